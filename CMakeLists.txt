@@ -1,0 +1,52 @@
+# SPDX-License-Identifier: Apache-2.0
+# DropletFX — ray-traced water droplets for photographs, as OIIO/OCIO operators.
+cmake_minimum_required(VERSION 3.20)
+project(DropletFX VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(DFX_WERROR "Treat warnings as errors (CI turns this on)" OFF)
+option(DFX_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(DFX_BUILD_BENCH "Build the Google Benchmark programs" ON)
+# Restrict which plugins are built (a ;-list of folder names under plugins/).
+# Empty = all. Handy while one operator is under construction.
+set(DFX_PLUGINS "" CACHE STRING "Plugins to build (empty = all)")
+
+# Everything lands in build/{bin,lib}; plugins in build/lib/dfx/plugins, the
+# bundled OCIO config in build/share/dfx/ocio_configs — the same layout as an
+# install, so the host finds both relative to its own executable.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+set(DFX_PLUGIN_OUTPUT_DIR ${PROJECT_BINARY_DIR}/lib/dfx/plugins)
+set(DFX_PLUGIN_INSTALL_DIR lib/dfx/plugins)
+
+include(cmake/dfx_dependencies.cmake)
+include(cmake/dfx_operator.cmake)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(DFX_WERROR)
+    add_compile_options(-Werror)
+endif()
+
+file(COPY ${PROJECT_SOURCE_DIR}/ocio_configs/ DESTINATION ${PROJECT_BINARY_DIR}/share/dfx/ocio_configs)
+
+add_subdirectory(core)
+add_subdirectory(plugins)
+add_subdirectory(tools/dfxtool)
+if(DFX_BUILD_TESTS)
+    enable_testing()
+    add_subdirectory(tests)
+endif()
+if(DFX_BUILD_BENCH)
+    add_subdirectory(bench)
+endif()
+
+install(DIRECTORY ocio_configs/ DESTINATION share/dfx/ocio_configs)

@@ -1,0 +1,13 @@
+# SPDX-License-Identifier: Apache-2.0
+# dfx_core: what every plugin, the host and the tests link.
+file(GLOB DFX_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(dfx_core SHARED ${DFX_CORE_SOURCES})
+target_include_directories(dfx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(dfx_core PUBLIC OpenImageIO::OpenImageIO PkgConfig::OCIO Imath::Imath
+                                      Eigen3::Eigen TBB::tbb Threads::Threads ${CMAKE_DL_LIBS})
+target_compile_definitions(dfx_core PRIVATE
+    DFX_SOURCE_OCIO_CONFIG="${PROJECT_SOURCE_DIR}/ocio_configs/dfx/config.ocio")
+target_compile_definitions(dfx_core PUBLIC DFX_VERSION_STRING="${PROJECT_VERSION}")
+set_target_properties(dfx_core PROPERTIES OUTPUT_NAME dfx)
+install(TARGETS dfx_core LIBRARY DESTINATION lib)
+install(DIRECTORY include/dfx DESTINATION include)

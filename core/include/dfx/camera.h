@@ -1,0 +1,59 @@
+// SPDX-License-Identifier: Apache-2.0
+// The camera model shared by ProxyGeometry, droplet placement and the renderer
+// (DESIGN.md §2): a pinhole at the world origin, looking down −Z of camera
+// space with +Y up; pitch (about camera +X, positive looks up) then roll (about
+// the view axis) relate camera to world: world_from_camera = R_pitch · R_roll.
+// Pixel coordinates are continuous: (0,0) is the top-left corner of the top-left
+// pixel, the centre of pixel (i, j) is (i + 0.5, j + 0.5); y grows downwards.
+#pragma once
+
+#include <string>
+
+#include <Imath/ImathMatrix.h>
+#include <Imath/ImathVec.h>
+#include <OpenImageIO/imageio.h>
+
+namespace dfx {
+
+/// m·v for a column-vector matrix stored as m[row][col]. (Imath's own `v * m`
+/// treats v as a row vector; we keep textbook matrices and this one helper.)
+inline Imath::V3d
+apply(const Imath::M33d& m, const Imath::V3d& v)
+{
+    return Imath::V3d(m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z,
+                      m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
+                      m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z);
+}
+
+struct Camera {
+    int width = 0, height = 0;
+    double hfov_radians = 0;            ///< horizontal field of view
+    double focal_pixels = 0;            ///< (width/2) / tan(hfov/2)
+    Imath::M33d world_from_camera;      ///< rotation only (camera at the origin)
+    Imath::M33d camera_from_world;
+
+    /// Unit world-space direction of the ray through pixel position (px, py).
+    Imath::V3d ray_direction(double px, double py) const;
+    /// Project a world point; false when it is behind the camera.
+    bool project(const Imath::V3d& p_world, double& px, double& py) const;
+    /// World-space size of one pixel at distance `depth` along the view axis.
+    double pixel_footprint(double depth) const { return depth / focal_pixels; }
+};
+
+/// Where the field of view came from, for messages and metadata.
+enum class FovSource { Parameter, Exif, Default50mm };
+
+/// Build the camera for an image of `width`×`height`. hfov: `hfov_degrees` if
+/// > 0, else EXIF FocalLengthIn35mmFilm in `spec` (hfov = 2·atan(36 / 2f)),
+/// else a 50 mm lens.
+Camera make_camera(int width, int height, double hfov_degrees, const OIIO::ImageSpec* spec,
+                   double pitch_degrees, double roll_degrees, FovSource* source = nullptr);
+
+/// Store the camera on an ImageSpec (dfx:hfov, dfx:pitch, dfx:roll in degrees)
+/// and read it back, so later operators in a chain agree on it.
+void set_camera_metadata(OIIO::ImageSpec& spec, double hfov_degrees, double pitch_degrees,
+                         double roll_degrees);
+bool get_camera_metadata(const OIIO::ImageSpec& spec, double& hfov_degrees,
+                         double& pitch_degrees, double& roll_degrees);
+
+}  // namespace dfx

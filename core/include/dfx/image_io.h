@@ -1,0 +1,65 @@
+// SPDX-License-Identifier: Apache-2.0
+// Reading images onto the stack and writing stack items to files.
+//
+// Reading: pixels are always float. The colour space comes from --iscolorspace,
+// else the file's `colorInteropID` / `dfx:ColorSpace` string, else
+// `oiio:ColorSpace`, else scene_linear for float files and sRGB for 8-bit ones.
+// Colour images are converted to scene_linear when an operator takes them as a
+// colour input (never for data inputs).
+//
+// Writing: to a temporary file beside the target, then rename, so a failed
+// write leaves nothing behind. EXR is float unless asked otherwise, with
+// `chromaticities` and `colorInteropID` written explicitly (OIIO 2.4 drops
+// oiio:ColorSpace on EXR write). PNG/JPEG/TIFF-8 colour images go through the
+// config's display/view. Data images are written as they are. Mesh items go
+// to .obj or .ply.
+#pragma once
+
+#include <string>
+
+#include <dfx/operator.h>
+
+namespace dfx {
+
+class ColorContext;
+
+/// Read `path` as float. `colorspace_override` is --iscolorspace (may be
+/// empty). The item is tagged with its resolved colour space; pixels are not
+/// converted yet. Fails on a missing/unreadable/truncated file, an empty image
+/// or an unknown colour-space name.
+bool read_item(const std::string& path, const ColorContext& color,
+               const std::string& colorspace_override, Item& out, std::string* error);
+
+/// Make a colour item scene-linear float (no-op if it already is).
+bool ensure_scene_linear(Item& item, const ColorContext& color, std::string* error,
+                         int nthreads = 0);
+/// Make an item float data (drops the colour tag; pixel values unchanged).
+bool ensure_float_data(Item& item, std::string* error);
+
+struct WriteOptions {
+    std::string datatype;     ///< "", "half", "float", "uint8", "uint16"
+    std::string compression;  ///< EXR: "zip", "piz", "dwaa:45", ...; "" = zip
+    std::string display, view;  ///< for display-referred outputs; "" = default
+    bool no_clobber = false;
+};
+
+/// Result of a write: `written` is false when --no-clobber skipped it
+/// (with `warning` set), which is not an error.
+struct WriteResult {
+    bool ok = false;
+    bool written = false;
+    std::string error, warning;
+};
+
+WriteResult write_item(const Item& item, const std::string& path, const ColorContext& color,
+                       const WriteOptions& options);
+
+/// Write any ImageBuf atomically (temporary file + rename) with OIIO's writer.
+bool write_image_atomic(const OIIO::ImageBuf& buf, const std::string& path,
+                        OIIO::TypeDesc type, std::string* error);
+
+/// True for the file extensions whose pixels are display-referred (png, jpg,
+/// jpeg, gif, bmp, webp).
+bool is_display_format(const std::string& path);
+
+}  // namespace dfx

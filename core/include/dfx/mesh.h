@@ -1,0 +1,37 @@
+// SPDX-License-Identifier: Apache-2.0
+// Triangle meshes: droplet geometry as it travels between operators and to the
+// renderer, plus OBJ / PLY export. World frame, metres (DESIGN.md §2).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Imath/ImathVec.h>
+
+namespace dfx {
+
+struct TriangleMesh {
+    std::string name;
+    std::vector<Imath::V3f> positions;
+    std::vector<Imath::V3f> normals;     ///< per vertex, unit; empty = flat shading
+    std::vector<Imath::V3i> triangles;   ///< counter-clockwise seen from outside
+    /// Vertex index pairs of edges that must stay sharp (the contact line).
+    std::vector<Imath::V2i> crease_edges;
+    /// Vertices that lie on the surface the droplet rests on / hangs from.
+    std::vector<int> contact_vertices;
+};
+
+using MeshList = std::vector<TriangleMesh>;
+
+/// Every undirected edge is shared by exactly two triangles, used once in each
+/// direction (so the surface is closed and consistently oriented).
+bool is_watertight(const TriangleMesh& mesh, std::string* why = nullptr);
+/// Signed volume by the divergence theorem; positive for outward orientation.
+double signed_volume(const TriangleMesh& mesh);
+/// Area-weighted vertex normals from the triangles.
+void compute_vertex_normals(TriangleMesh& mesh);
+
+/// Write all meshes to one .obj or .ply (chosen by extension), atomically.
+bool write_meshes(const MeshList& meshes, const std::string& path, std::string* error);
+
+}  // namespace dfx

@@ -1,0 +1,88 @@
+// SPDX-License-Identifier: Apache-2.0
+#include <dfx/camera.h>
+
+#include <cmath>
+
+#include <dfx/latlong.h>
+
+namespace dfx {
+
+Imath::V3d
+Camera::ray_direction(double px, double py) const
+{
+    // Camera space: x right, y up, looking down −Z.
+    const Imath::V3d d_camera(px - 0.5 * width, 0.5 * height - py, -focal_pixels);
+    return apply(world_from_camera, d_camera).normalized();
+}
+
+bool
+Camera::project(const Imath::V3d& p_world, double& px, double& py) const
+{
+    const Imath::V3d p_camera = apply(camera_from_world, p_world);
+    if (p_camera.z >= 0.0)
+        return false;
+    const double scale = focal_pixels / -p_camera.z;
+    px = 0.5 * width + p_camera.x * scale;
+    py = 0.5 * height - p_camera.y * scale;
+    return true;
+}
+
+Camera
+make_camera(int width, int height, double hfov_degrees, const OIIO::ImageSpec* spec,
+            double pitch_degrees, double roll_degrees, FovSource* source)
+{
+    Camera cam;
+    cam.width = width;
+    cam.height = height;
+    FovSource from = FovSource::Default50mm;
+    double focal_35mm = 50.0;
+    if (hfov_degrees > 0.0) {
+        from = FovSource::Parameter;
+        cam.hfov_radians = hfov_degrees * k_pi / 180.0;
+    } else {
+        if (spec) {
+            const float f = spec->get_float_attribute("Exif:FocalLengthIn35mmFilm", 0.0f);
+            if (f > 0.0f) {
+                focal_35mm = f;
+                from = FovSource::Exif;
+            }
+        }
+        cam.hfov_radians = 2.0 * std::atan(36.0 / (2.0 * focal_35mm));  // 36 mm film width
+    }
+    if (source)
+        *source = from;
+    cam.focal_pixels = 0.5 * width / std::tan(0.5 * cam.hfov_radians);
+
+    // world_from_camera = R_pitch · R_roll (column-vector convention).
+    const double p = pitch_degrees * k_pi / 180.0, r = roll_degrees * k_pi / 180.0;
+    const Imath::M33d pitch(1, 0, 0, 0, std::cos(p), -std::sin(p), 0, std::sin(p), std::cos(p));
+    const Imath::M33d roll(std::cos(r), -std::sin(r), 0, std::sin(r), std::cos(r), 0, 0, 0, 1);
+    // Matrices here are column-vector matrices (m[row][col]) applied with
+    // dfx::apply(); Imath's array product a*b is then the composition a·b.
+    cam.world_from_camera = pitch * roll;
+    cam.camera_from_world = cam.world_from_camera.transposed();  // inverse of a rotation
+    return cam;
+}
+
+void
+set_camera_metadata(OIIO::ImageSpec& spec, double hfov_degrees, double pitch_degrees,
+                    double roll_degrees)
+{
+    spec.attribute("dfx:hfov", float(hfov_degrees));
+    spec.attribute("dfx:pitch", float(pitch_degrees));
+    spec.attribute("dfx:roll", float(roll_degrees));
+}
+
+bool
+get_camera_metadata(const OIIO::ImageSpec& spec, double& hfov_degrees, double& pitch_degrees,
+                    double& roll_degrees)
+{
+    if (!spec.find_attribute("dfx:hfov"))
+        return false;
+    hfov_degrees = spec.get_float_attribute("dfx:hfov");
+    pitch_degrees = spec.get_float_attribute("dfx:pitch");
+    roll_degrees = spec.get_float_attribute("dfx:roll");
+    return true;
+}
+
+}  // namespace dfx

@@ -1,0 +1,230 @@
+// SPDX-License-Identifier: Apache-2.0
+#include <dfx/operator.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+
+#include <OpenImageIO/strutil.h>
+
+#include <dfx/mesh.h>
+
+namespace dfx {
+
+const ParamDesc*
+OpDecl::find_param(const std::string& param_name) const
+{
+    for (const ParamDesc& p : params)
+        if (p.name == param_name)
+            return &p;
+    return nullptr;
+}
+
+int
+OpDecl::required_input_count() const
+{
+    int n = 0;
+    for (const PortDesc& p : inputs)
+        n += p.optional ? 0 : 1;
+    return n;
+}
+
+Item
+Item::colour(OIIO::ImageBuf buf, std::string colorspace, std::string source)
+{
+    Item item;
+    item.image = std::make_shared<OIIO::ImageBuf>(std::move(buf));
+    item.colorspace = std::move(colorspace);
+    item.source = std::move(source);
+    return item;
+}
+
+Item
+Item::data(OIIO::ImageBuf buf, std::string source)
+{
+    Item item;
+    item.image = std::make_shared<OIIO::ImageBuf>(std::move(buf));
+    item.is_data = true;
+    item.source = std::move(source);
+    return item;
+}
+
+Item
+Item::mesh(MeshList meshes, std::string source)
+{
+    Item item;
+    item.meshes = std::make_shared<const MeshList>(std::move(meshes));
+    item.source = std::move(source);
+    return item;
+}
+
+namespace {
+
+bool
+parse_double(const std::string& text, double& value)
+{
+    const std::string t = OIIO::Strutil::strip(text);
+    if (t.empty())
+        return false;
+    char* end = nullptr;
+    errno = 0;
+    value = std::strtod(t.c_str(), &end);
+    return errno == 0 && end && *end == '\0' && std::isfinite(value);
+}
+
+bool
+parse_bool(const std::string& text, bool& value)
+{
+    const std::string t = OIIO::Strutil::lower(OIIO::Strutil::strip(text));
+    if (t == "1" || t == "true" || t == "on" || t == "yes") {
+        value = true;
+        return true;
+    }
+    if (t == "0" || t == "false" || t == "off" || t == "no") {
+        value = false;
+        return true;
+    }
+    return false;
+}
+
+std::vector<std::string>
+split_list(const std::string& text)
+{
+    std::vector<std::string> parts;
+    for (auto& piece : OIIO::Strutil::splitsv(text, ","))
+        parts.emplace_back(OIIO::Strutil::strip(piece));
+    return parts;
+}
+
+std::string
+range_text(const ParamDesc& p)
+{
+    std::ostringstream out;
+    out << "[" << p.min_value << ", " << p.max_value << "]";
+    return out.str();
+}
+
+}  // namespace
+
+bool
+check_param_value(const ParamDesc& p, const std::string& text, std::string* why)
+{
+    auto fail = [&](const std::string& reason) {
+        if (why)
+            *why = reason;
+        return false;
+    };
+    double v = 0;
+    switch (p.type) {
+    case ParamType::Int:
+        if (!parse_double(text, v) || v != std::floor(v))
+            return fail("'" + p.name + "' must be an integer, got '" + text + "'");
+        if (v < p.min_value || v > p.max_value)
+            return fail("'" + p.name + "' = " + text + " is outside " + range_text(p));
+        return true;
+    case ParamType::Float:
+        if (!parse_double(text, v))
+            return fail("'" + p.name + "' must be a finite number, got '" + text + "'");
+        if (v < p.min_value || v > p.max_value)
+            return fail("'" + p.name + "' = " + text + " is outside " + range_text(p));
+        return true;
+    case ParamType::Bool: {
+        bool b;
+        if (!parse_bool(text, b))
+            return fail("'" + p.name + "' must be 0 or 1, got '" + text + "'");
+        return true;
+    }
+    case ParamType::FloatList: {
+        const auto parts = split_list(text);
+        if (p.list_size > 0 && int(parts.size()) != p.list_size)
+            return fail("'" + p.name + "' needs " + std::to_string(p.list_size)
+                        + " comma-separated numbers, got '" + text + "'");
+        for (const auto& part : parts) {
+            if (!parse_double(part, v))
+                return fail("'" + p.name + "' must be numbers separated by commas, got '"
+                            + text + "'");
+            if (v < p.min_value || v > p.max_value)
+                return fail("'" + p.name + "' value " + part + " is outside "
+                            + range_text(p));
+        }
+        return true;
+    }
+    case ParamType::Enum:
+        for (const auto& c : p.choices)
+            if (c == text)
+                return true;
+        return fail("'" + p.name + "' must be one of " + OIIO::Strutil::join(p.choices, ", ")
+                    + ", got '" + text + "'");
+    case ParamType::String: return true;
+    }
+    return true;
+}
+
+bool
+Params::set(const std::string& name, const std::string& value, std::string* why)
+{
+    const ParamDesc* p = m_decl ? m_decl->find_param(name) : nullptr;
+    if (!p) {
+        if (why)
+            *why = "unknown modifier '" + name + "'";
+        return false;
+    }
+    if (!check_param_value(*p, value, why))
+        return false;
+    m_values[name] = value;
+    return true;
+}
+
+std::string
+Params::raw(const std::string& name) const
+{
+    auto it = m_values.find(name);
+    if (it != m_values.end())
+        return it->second;
+    const ParamDesc* p = m_decl ? m_decl->find_param(name) : nullptr;
+    return p ? p->default_value : std::string();
+}
+
+int
+Params::get_int(const std::string& name) const
+{
+    double v = 0;
+    return parse_double(raw(name), v) ? int(v) : 0;
+}
+
+float
+Params::get_float(const std::string& name) const
+{
+    double v = 0;
+    return parse_double(raw(name), v) ? float(v) : 0.0f;
+}
+
+bool
+Params::get_bool(const std::string& name) const
+{
+    bool b = false;
+    return parse_bool(raw(name), b) && b;
+}
+
+std::string
+Params::get_string(const std::string& name) const
+{
+    return raw(name);
+}
+
+std::vector<float>
+Params::get_floats(const std::string& name) const
+{
+    std::vector<float> values;
+    const std::string text = raw(name);
+    if (OIIO::Strutil::strip(text).empty())
+        return values;
+    for (const auto& part : split_list(text)) {
+        double v = 0;
+        values.push_back(parse_double(part, v) ? float(v) : 0.0f);
+    }
+    return values;
+}
+
+}  // namespace dfx

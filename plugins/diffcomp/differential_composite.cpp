@@ -1,0 +1,193 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "differential_composite.h"
+
+#include <cstring>
+
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imagebufalgo_util.h>
+
+#include <dfx/metadata.h>
+
+using OIIO::ImageBuf;
+using OIIO::ROI;
+
+namespace dfx {
+
+namespace {
+
+std::string
+describe(const ImageBuf& buf, const char* role)
+{
+    const OIIO::ImageSpec& s = buf.spec();
+    std::string name = buf.name();
+    return std::string(role) + (name.empty() ? "" : " '" + name + "'") + " ("
+           + std::to_string(s.width) + "x" + std::to_string(s.height) + ", "
+           + std::to_string(s.nchannels) + " channels)";
+}
+
+bool
+check_inputs(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug, const ImageBuf& I_naug,
+             const ImageBuf& M)
+{
+    const ImageBuf* images[] = { &I, &I_aug, &I_naug, &M };
+    const char* roles[] = { "I", "I_aug", "I_naug", "M" };
+    for (int k = 0; k < 4; ++k)
+        if (!images[k]->initialized() || images[k]->spec().nchannels < 1) {
+            dst.errorfmt("DifferentialComposite: input {} is empty", roles[k]);
+            return false;
+        }
+    for (int k = 1; k < 4; ++k) {
+        const OIIO::ImageSpec &a = I.spec(), &b = images[k]->spec();
+        if (a.width != b.width || a.height != b.height || a.x != b.x || a.y != b.y) {
+            dst.errorfmt("DifferentialComposite: size mismatch between {} and {}",
+                         describe(I, "I"), describe(*images[k], roles[k]));
+            return false;
+        }
+        if (k < 3 && a.nchannels != b.nchannels) {
+            dst.errorfmt("DifferentialComposite: channel count mismatch between {} and {}",
+                         describe(I, "I"), describe(*images[k], roles[k]));
+            return false;
+        }
+    }
+    return true;
+}
+
+// The kernel: pure, writes only its ROI of dst (STYLE.md 4). All inputs float.
+void
+differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
+                            const ImageBuf& I_naug, const ImageBuf& M, ROI roi)
+{
+    const int nch = roi.chend - roi.chbegin;
+    ImageBuf::Iterator<float> out(dst, roi);
+    ImageBuf::ConstIterator<float> i(I, roi), aug(I_aug, roi), naug(I_naug, roi), m(M, roi);
+    for (; !out.done(); ++out, ++i, ++aug, ++naug, ++m) {
+        const float coverage = m[0];
+        for (int c = roi.chbegin; c < roi.chbegin + nch; ++c) {
+            const float a = aug[c], n = naug[c], photo = i[c];
+            // Untouched pixel: exactly the photo (no (a + I) − a rounding).
+            if (coverage == 0.0f && a == n)
+                out[c] = photo;
+            else
+                out[c] = coverage * a + (1.0f - coverage) * (a + photo - n);  // §6
+        }
+    }
+}
+
+}  // namespace
+
+bool
+differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
+                       const ImageBuf& I_naug, const ImageBuf& M, ROI roi, int nthreads)
+{
+    if (!check_inputs(dst, I, I_aug, I_naug, M))
+        return false;
+    if (!roi.defined())
+        roi = I.roi();
+    roi.chend = std::min(roi.chend, I.nchannels());
+    if (!dst.initialized()) {
+        OIIO::ImageSpec spec = I.spec();
+        spec.set_format(OIIO::TypeFloat);
+        spec.set_roi(roi);
+        spec.nchannels = I.nchannels();
+        spec.channelnames = I.spec().channelnames;
+        dst.reset(spec);
+        copy_dfx_metadata(dst.specmod(), I_aug.spec());
+    }
+    // The iterators read float; convert any other pixel type once up front.
+    auto as_float = [](const ImageBuf& src, ImageBuf& tmp) -> const ImageBuf& {
+        if (src.spec().format == OIIO::TypeFloat && src.localpixels())
+            return src;
+        tmp.copy(src, OIIO::TypeFloat);
+        return tmp;
+    };
+    ImageBuf t0, t1, t2, t3;
+    const ImageBuf& fI = as_float(I, t0);
+    const ImageBuf& fA = as_float(I_aug, t1);
+    const ImageBuf& fN = as_float(I_naug, t2);
+    const ImageBuf& fM = as_float(M, t3);
+    OIIO::ImageBufAlgo::parallel_image(roi, OIIO::paropt(nthreads), [&](ROI tile) {
+        differential_composite_impl(dst, fI, fA, fN, fM, tile);
+    });
+    return true;
+}
+
+ImageBuf
+differential_composite(const ImageBuf& I, const ImageBuf& I_aug, const ImageBuf& I_naug,
+                       const ImageBuf& M, ROI roi, int nthreads)
+{
+    ImageBuf dst;
+    if (!differential_composite(dst, I, I_aug, I_naug, M, roi, nthreads) && !dst.has_error())
+        dst.errorfmt("DifferentialComposite: failed");
+    return dst;
+}
+
+bool
+differential_composite_is_identity(const ImageBuf& I_aug, const ImageBuf& I_naug,
+                                   const ImageBuf& M)
+{
+    if (I_aug.spec().format != OIIO::TypeFloat || I_naug.spec().format != OIIO::TypeFloat
+        || !I_aug.localpixels() || !I_naug.localpixels())
+        return false;
+    if (I_aug.spec().image_bytes() != I_naug.spec().image_bytes())
+        return false;
+    if (std::memcmp(I_aug.localpixels(), I_naug.localpixels(), I_aug.spec().image_bytes()) != 0)
+        return false;
+    // Is M zero everywhere (first channel)?
+    ROI first = M.roi();
+    first.chend = first.chbegin + 1;
+    const auto range = OIIO::ImageBufAlgo::computePixelStats(M, first);
+    return range.min.size() && range.min[0] == 0.0f && range.max[0] == 0.0f;
+}
+
+// ---------------------------------------------------------------------------
+// The operator
+// ---------------------------------------------------------------------------
+
+const OpDecl&
+DifferentialCompositeOp::decl() const
+{
+    static const OpDecl d = [] {
+        OpDecl d;
+        d.name = "DifferentialComposite";
+        d.verb = "diffcomp";
+        d.help = "Differential composite: I_f = M*I_aug + (1-M)*(I_aug + I - I_naug)";
+        d.description
+            = "Paper §6 (Debevec 1998): per pixel and channel\n"
+              "    I_f = M ⊙ I_aug + (1 − M) ⊙ (I_aug + I − I_naug)\n"
+              "Stack order: dfxtool I.exr I_aug.exr I_naug.exr M.exr --diffcomp -o out.exr\n"
+              "(M is the first channel of the fourth image). I, I_aug and I_naug must have the\n"
+              "same size and channel count. Where M = 0 and I_aug = I_naug the photo passes\n"
+              "through bit-exactly; when that holds everywhere the input I is pushed unchanged.";
+        d.inputs = { { "I", PortKind::Colour, "the photo" },
+                     { "I_aug", PortKind::Colour, "render with the droplets" },
+                     { "I_naug", PortKind::Colour, "render without the droplets" },
+                     { "M", PortKind::Data, "droplet coverage in [0,1] (first channel)" } };
+        d.outputs = { { "I_f", PortKind::Colour, "the composite" } };
+        return d;
+    }();
+    return d;
+}
+
+bool
+DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params&,
+                             std::vector<Item>& outputs) const
+{
+    const ImageBuf &I = *inputs[0].image, &I_aug = *inputs[1].image, &I_naug = *inputs[2].image,
+                   &M = *inputs[3].image;
+    ImageBuf check;
+    if (!check_inputs(check, I, I_aug, I_naug, M))
+        return ctx.fail(check.geterror());
+    // Identity is free: nothing to add, pass the photo through (STYLE.md 8).
+    if (differential_composite_is_identity(I_aug, I_naug, M)) {
+        ctx.info("identity (I_aug == I_naug, M == 0): photo passed through");
+        outputs = { inputs[0] };
+        return true;
+    }
+    ImageBuf dst;
+    if (!differential_composite(dst, I, I_aug, I_naug, M, {}, ctx.nthreads))
+        return ctx.fail(dst.geterror());
+    outputs = { Item::colour(std::move(dst), inputs[0].colorspace) };
+    return true;
+}
+
+}  // namespace dfx

@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
+# DropletFX set-up on a fresh Debian 12 machine (run as root), in one command:
+#
+#   bash scripts/dfx.sh demo   install what is missing, build, run the main job on samples/
+#   bash scripts/dfx.sh test   install what is missing, build, run every test
+#   bash scripts/dfx.sh build  install what is missing and build only
+#
+# Idempotent: packages already installed are not touched, the build is
+# incremental, so a second run with nothing changed takes seconds.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+what="${1:-demo}"
+
+packages=(
+  cmake g++ make pkg-config
+  libopenimageio-dev openimageio-tools
+  libopencolorio-dev opencolorio-tools
+  libopenexr-dev libimath-dev libeigen3-dev
+  libembree-dev libosd-dev libtbb-dev
+  libgtest-dev libbenchmark-dev nlohmann-json3-dev
+  python3-numpy python3-scipy
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+if ((${#missing[@]})); then
+  echo "dfx.sh: installing ${missing[*]}"
+  if [ "$(id -u)" -ne 0 ]; then
+    echo "dfx.sh: these Debian packages are missing and installing them needs root: ${missing[*]}" >&2
+    exit 1
+  fi
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+jobs="$(nproc 2>/dev/null || echo 2)"
+werror=OFF
+[ "${CI:-}" = "true" ] && werror=ON
+if [ ! -f build/CMakeCache.txt ]; then
+  cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DDFX_WERROR="$werror"
+fi
+cmake --build build -j"$jobs"
+
+case "$what" in
+  build) ;;
+  demo)
+    bash samples/run_demo.sh
+    ;;
+  test)
+    ctest --test-dir build --output-on-failure -j"$jobs"
+    ;;
+  *)
+    echo "usage: bash scripts/dfx.sh [demo|test|build]" >&2
+    exit 2
+    ;;
+esac

@@ -1,0 +1,52 @@
+# SPDX-License-Identifier: Apache-2.0
+# One GoogleTest binary per folder under tests/ (tests/core -> dfx_core_tests,
+# tests/<operator folder> -> dfx_<folder>_tests linking dfx_op_<folder>), and
+# shell-driven CLI cases in tests/cli/*.sh. Folders are found by glob, so an
+# operator's tests need no edit here.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+set(DFX_TEST_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
+set(DFX_TEST_ENV
+    "DFX_PLUGIN_PATH=${DFX_PLUGIN_OUTPUT_DIR}"
+    "OCIO=${PROJECT_SOURCE_DIR}/ocio_configs/dfx/config.ocio"
+    "DFX_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+    "DFX_BUILD_DIR=${PROJECT_BINARY_DIR}")
+
+get_property(_op_folders GLOBAL PROPERTY DFX_OPERATOR_FOLDERS)
+file(GLOB _children RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
+list(SORT _children)
+foreach(child ${_children})
+    file(GLOB _sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${child}/*_test.cpp)
+    if(NOT _sources)
+        continue()
+    endif()
+    if(NOT child STREQUAL "core" AND NOT child IN_LIST _op_folders)
+        continue()  # operator not built (DFX_PLUGINS)
+    endif()
+    set(target dfx_${child}_tests)
+    add_executable(${target} ${_sources})
+    target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/common)
+    target_link_libraries(${target} PRIVATE dfx_core GTest::gtest GTest::gtest_main)
+    if(TARGET dfx_op_${child})
+        target_link_libraries(${target} PRIVATE dfx_op_${child})
+    endif()
+    # Extra libraries a test folder needs (e.g. another operator's library).
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${child}/test_libs.cmake)
+        include(${CMAKE_CURRENT_SOURCE_DIR}/${child}/test_libs.cmake)
+    endif()
+    target_compile_definitions(${target} PRIVATE
+        DFX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+        DFX_BUILD_DIR="${PROJECT_BINARY_DIR}"
+        DFX_TEST_OCIO_CONFIG="${PROJECT_SOURCE_DIR}/ocio_configs/dfx/config.ocio")
+    add_dependencies(${target} dfxtool)
+    gtest_discover_tests(${target} PROPERTIES ENVIRONMENT "${DFX_TEST_ENV}" DISCOVERY_TIMEOUT 60)
+endforeach()
+
+# CLI cases: each tests/cli/<name>.sh runs with the built dfxtool and exits 0 on success.
+file(GLOB _cli_cases CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.sh)
+foreach(case ${_cli_cases})
+    get_filename_component(name ${case} NAME_WE)
+    add_test(NAME cli_${name} COMMAND bash ${case} ${PROJECT_BINARY_DIR}/bin/dfxtool)
+    set_tests_properties(cli_${name} PROPERTIES ENVIRONMENT "${DFX_TEST_ENV}" TIMEOUT 300)
+endforeach()

@@ -1,0 +1,946 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "dfxtool.h"
+
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+#include <thread>
+#include <cstring>
+#include <algorithm>
+
+#include <OpenImageIO/imageio.h>
+#include <OpenImageIO/strutil.h>
+#include <OpenColorIO/OpenColorIO.h>
+#include <tbb/global_control.h>
+
+#include <dfx/mesh.h>
+#include <dfx/progress.h>
+
+namespace fs = std::filesystem;
+using OIIO::Strutil::fmt::format;
+
+namespace dfx::tool {
+
+// ---------------------------------------------------------------------------
+// Argument grammar
+// ---------------------------------------------------------------------------
+
+ParsedArg
+parse_arg(const std::string& arg)
+{
+    ParsedArg parsed;
+    // Negative numbers are values, not options.
+    const bool numeric = arg.size() > 1 && arg[0] == '-'
+                         && (std::isdigit(static_cast<unsigned char>(arg[1])) || arg[1] == '.');
+    parsed.is_option = arg.size() > 1 && arg[0] == '-' && !numeric;
+    if (!parsed.is_option) {
+        parsed.command = arg;
+        return parsed;
+    }
+    size_t start = arg[1] == '-' ? 2 : 1;  // one or two dashes are equivalent
+    // Split on ':' outside quotes.
+    std::vector<std::string> pieces(1);
+    char quote = 0;
+    for (size_t i = start; i < arg.size(); ++i) {
+        const char c = arg[i];
+        if (quote) {
+            if (c == quote)
+                quote = 0;
+            else
+                pieces.back() += c;
+        } else if (c == '\'' || c == '"') {
+            quote = c;
+        } else if (c == ':') {
+            pieces.emplace_back();
+        } else {
+            pieces.back() += c;
+        }
+    }
+    parsed.command = pieces[0];
+    for (size_t i = 1; i < pieces.size(); ++i) {
+        const size_t eq = pieces[i].find('=');
+        if (eq == std::string::npos)
+            parsed.modifiers.emplace_back(pieces[i], "1");
+        else
+            parsed.modifiers.emplace_back(pieces[i].substr(0, eq), pieces[i].substr(eq + 1));
+    }
+    return parsed;
+}
+
+bool
+parse_frame_range(const std::string& text, std::vector<int>& frames, std::string* error)
+{
+    frames.clear();
+    for (auto& piece_sv : OIIO::Strutil::splitsv(text, ",")) {
+        std::string piece(piece_sv);
+        int step = 1;
+        const size_t x = piece.find('x');
+        if (x != std::string::npos) {
+            step = std::atoi(piece.c_str() + x + 1);
+            piece = piece.substr(0, x);
+        }
+        int first = 0, last = 0;
+        char dash = 0;
+        const int n = std::sscanf(piece.c_str(), "%d%c%d", &first, &dash, &last);
+        if (n == 1) {
+            last = first;
+        } else if (n != 3 || dash != '-') {
+            if (error)
+                *error = "bad frame range '" + text + "' (use 1-10, 1-10x2 or 1,3,5)";
+            return false;
+        }
+        if (step <= 0) {
+            if (error)
+                *error = "bad frame step in '" + text + "'";
+            return false;
+        }
+        if (first <= last)
+            for (int f = first; f <= last; f += step)
+                frames.push_back(f);
+        else
+            for (int f = first; f >= last; f -= step)
+                frames.push_back(f);
+    }
+    if (frames.empty() && error)
+        *error = "empty frame range '" + text + "'";
+    return !frames.empty();
+}
+
+std::string
+substitute_frame(const std::string& text, int frame, bool* changed)
+{
+    std::string out;
+    bool any = false;
+    for (size_t i = 0; i < text.size();) {
+        const char c = text[i];
+        if (c == '#' || c == '@') {
+            int width = 0;
+            while (i < text.size() && (text[i] == '#' || text[i] == '@')) {
+                width += text[i] == '#' ? 4 : 1;
+                ++i;
+            }
+            out += format("{:0{}d}", frame, width);
+            any = true;
+        } else if (c == '%' && i + 1 < text.size()) {
+            size_t j = i + 1;
+            while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j])))
+                ++j;
+            if (j < text.size() && text[j] == 'd') {
+                const std::string spec = text.substr(i, j - i + 1);
+                char buf[64];
+                std::snprintf(buf, sizeof(buf), spec.c_str(), frame);
+                out += buf;
+                any = true;
+                i = j + 1;
+            } else {
+                out += c;
+                ++i;
+            }
+        } else {
+            out += c;
+            ++i;
+        }
+    }
+    if (changed)
+        *changed = any;
+    return out;
+}
+
+// ---------------------------------------------------------------------------
+// Built-in options (the non-operator part of the command line)
+// ---------------------------------------------------------------------------
+
+namespace {
+
+struct BuiltinOption {
+    const char* name;    // without dashes
+    const char* args;    // placeholder text
+    int nargs;           // positional arguments consumed
+    bool global;         // applies to the whole run (parsed before execution)
+    const char* section;
+    const char* help;
+};
+
+const BuiltinOption k_builtins[] = {
+    { "help", "", 0, true, "General", "Print help and exit" },
+    { "version", "", 0, true, "General", "Print the version and exit" },
+    { "list-ops", "", 0, true, "General", "List the operators found in plugins, with their origin" },
+    { "help-op", "NAME", 1, true, "General", "Print the declaration of one operator (name or verb)" },
+    { "v", "", 0, true, "General", "Verbose: per-command info, progress as lines when not a terminal" },
+    { "q", "", 0, true, "General", "Quiet: no warnings, no progress" },
+    { "runstats", "", 0, true, "General", "Print time and peak memory per command" },
+    { "threads", "N", 1, true, "General", "Number of threads (0 = all cores)" },
+    { "no-clobber", "", 0, true, "General", "Do not overwrite existing output files (a warning, not an error)" },
+    { "noclobber", "", 0, true, "General", "Same as --no-clobber" },
+    { "frames", "RANGE", 1, true, "General", "Run the command once per frame (1-10, 1-10x2, 1,3,5); '#' = 4 digits, '@' = 1 digit, '%04d' in arguments" },
+    { "colorconfig", "FILE", 1, true, "Colour", "OCIO config to use (overrides $OCIO and the bundled config)" },
+    { "i", "FILE", 1, false, "Reading", "Read an image (same as a bare name; options: colorspace=)" },
+    { "o", "FILE", 1, false, "Writing", "Write the top of the stack, without popping (options: datatype=, compression=, display=, view=)" },
+    { "d", "TYPE", 1, false, "Writing", "Data type of subsequent outputs: uint8, uint16, half, float" },
+    { "compression", "NAME", 1, false, "Writing", "Compression of subsequent outputs (EXR: zip, piz, dwaa:45, none, ...)" },
+    { "iscolorspace", "NAME", 1, false, "Colour", "Set the colour space of the top image (metadata only; pixels are converted when an operator reads it)" },
+    { "tocolorspace", "NAME", 1, false, "Colour", "Convert the top image to the named colour space" },
+    { "label", "NAME", 1, false, "Stack", "Name the top item; the bare NAME pushes it again later" },
+    { "dup", "", 0, false, "Stack", "Push a copy of the top item" },
+    { "swap", "", 0, false, "Stack", "Swap the two top items" },
+    { "pop", "", 0, false, "Stack", "Discard the top item" },
+};
+
+const BuiltinOption*
+find_builtin(const std::string& name)
+{
+    for (const BuiltinOption& b : k_builtins)
+        if (name == b.name)
+            return &b;
+    return nullptr;
+}
+
+long
+peak_memory_kb()
+{
+    struct rusage usage {};
+    getrusage(RUSAGE_SELF, &usage);
+    return usage.ru_maxrss;
+}
+
+std::string
+kind_name(PortKind kind)
+{
+    switch (kind) {
+    case PortKind::Colour: return "colour";
+    case PortKind::Data: return "data";
+    case PortKind::Mesh: return "mesh";
+    }
+    return "?";
+}
+
+std::string
+type_name(const ParamDesc& p)
+{
+    switch (p.type) {
+    case ParamType::Int: return "int";
+    case ParamType::Float: return "float";
+    case ParamType::Bool: return "bool";
+    case ParamType::String: return "string";
+    case ParamType::FloatList:
+        return p.list_size > 0 ? "float[" + std::to_string(p.list_size) + "]" : "float list";
+    case ParamType::Enum: return OIIO::Strutil::join(p.choices, "|");
+    }
+    return "?";
+}
+
+std::string
+range_of(const ParamDesc& p)
+{
+    if (p.type != ParamType::Int && p.type != ParamType::Float && p.type != ParamType::FloatList)
+        return "";
+    const bool lo = std::isfinite(p.min_value), hi = std::isfinite(p.max_value);
+    if (!lo && !hi)
+        return "";
+    return format(" range [{}, {}]", lo ? format("{}", p.min_value) : "-inf",
+                  hi ? format("{}", p.max_value) : "inf");
+}
+
+// ---------------------------------------------------------------------------
+// The tool
+// ---------------------------------------------------------------------------
+
+struct CommandStat {
+    std::string name;
+    double seconds = 0;
+    long peak_kb = 0;
+};
+
+class Tool {
+public:
+    explicit Tool(std::vector<std::string> args) : m_args(std::move(args)) {}
+    int main();
+
+private:
+    // Global flags, read before execution.
+    bool parse_globals(std::vector<std::string>& positional);
+    bool load_plugins();
+    int run_sequence(const std::vector<std::string>& positional);
+    bool execute(const std::vector<std::string>& args);
+    bool execute_builtin(const BuiltinOption& b, const ParsedArg& parsed,
+                         const std::vector<std::string>& values);
+    bool execute_operator(const Operator& op, const ParsedArg& parsed,
+                          const std::vector<std::string>& values);
+    bool push_file(const std::string& path, const std::string& colorspace);
+    bool write_top(const std::string& path, const ParsedArg& parsed);
+
+    void print_help() const;
+    void print_list_ops() const;
+    bool print_help_op(const std::string& name) const;
+    void print_runstats() const;
+
+    bool error(const std::string& command, const std::string& why);
+    void warning(const std::string& command, const std::string& why) const;
+    std::string suggest(const std::string& unknown) const;
+
+    std::vector<std::string> m_args;
+    Registry m_registry;
+    std::unique_ptr<ColorContext> m_color;
+    std::string m_colorconfig;
+    bool m_verbose = false, m_quiet = false, m_runstats = false, m_no_clobber = false;
+    int m_threads = 0;
+    std::string m_frames;
+    std::vector<std::string> m_immediate;  // --help, --version, ...
+    std::string m_help_op;
+
+    // Per-run (per-frame) state.
+    std::vector<Item> m_stack;
+    std::map<std::string, Item> m_labels;
+    std::string m_default_datatype, m_default_compression;
+    bool m_wrote_output = false, m_modified_since_write = false;
+    std::vector<CommandStat> m_stats;
+    bool m_failed = false;
+};
+
+bool
+Tool::error(const std::string& command, const std::string& why)
+{
+    std::fprintf(stderr, "dfxtool ERROR: %s : %s\n", command.c_str(), why.c_str());
+    std::string line = "dfxtool";
+    for (const auto& a : m_args)
+        line += " " + (a.find_first_of(" \t'\"") == std::string::npos ? a : "'" + a + "'");
+    std::fprintf(stderr, "Full command line was:\n> %s\n", line.c_str());
+    m_failed = true;
+    return false;
+}
+
+void
+Tool::warning(const std::string& command, const std::string& why) const
+{
+    if (!m_quiet)
+        std::fprintf(stderr, "dfxtool WARNING: %s : %s\n", command.c_str(), why.c_str());
+}
+
+std::string
+Tool::suggest(const std::string& unknown) const
+{
+    std::string best;
+    int best_distance = 1 << 30;
+    auto consider = [&](const std::string& candidate) {
+        const int d = edit_distance(unknown, candidate);
+        if (d < best_distance) {
+            best_distance = d;
+            best = candidate;
+        }
+    };
+    for (const BuiltinOption& b : k_builtins)
+        consider(b.name);
+    for (const Operator* op : m_registry.operators())
+        consider(op->decl().verb);
+    if (best.empty() || best_distance > std::max<int>(3, int(unknown.size()) / 2))
+        return "";
+    return best;
+}
+
+bool
+Tool::parse_globals(std::vector<std::string>& positional)
+{
+    for (size_t i = 0; i < m_args.size(); ++i) {
+        const ParsedArg parsed = parse_arg(m_args[i]);
+        const BuiltinOption* b = parsed.is_option ? find_builtin(parsed.command) : nullptr;
+        if (!b || !b->global) {
+            positional.push_back(m_args[i]);
+            continue;
+        }
+        if (b->nargs > 0 && i + b->nargs >= m_args.size()) {
+            return error(m_args[i], format("needs {} argument{} ({})", b->nargs,
+                                           b->nargs > 1 ? "s" : "", b->args));
+        }
+        const std::string value = b->nargs ? m_args[i + 1] : "";
+        i += b->nargs;
+        const std::string& c = parsed.command;
+        if (c == "help" || c == "version" || c == "list-ops")
+            m_immediate.push_back(c);
+        else if (c == "help-op") {
+            m_immediate.push_back(c);
+            m_help_op = value;
+        } else if (c == "v")
+            m_verbose = true;
+        else if (c == "q")
+            m_quiet = true;
+        else if (c == "runstats")
+            m_runstats = true;
+        else if (c == "no-clobber" || c == "noclobber")
+            m_no_clobber = true;
+        else if (c == "frames")
+            m_frames = value;
+        else if (c == "colorconfig")
+            m_colorconfig = value;
+        else if (c == "threads") {
+            char* end = nullptr;
+            const long n = std::strtol(value.c_str(), &end, 10);
+            if (!end || *end || n < 0)
+                return error("--threads", "'" + value + "' is not a thread count (0 = all cores)");
+            m_threads = int(n);
+        }
+    }
+    return true;
+}
+
+bool
+Tool::load_plugins()
+{
+    m_registry.load_plugins(Registry::default_search_path());
+    for (const std::string& w : m_registry.take_warnings())
+        warning("plugins", w);
+    return true;
+}
+
+int
+Tool::main()
+{
+    std::vector<std::string> positional;
+    if (!parse_globals(positional))
+        return EXIT_FAILURE;
+    load_plugins();
+
+    for (const std::string& what : m_immediate) {
+        if (what == "help")
+            print_help();
+        else if (what == "version")
+            std::printf("dfxtool %s (DropletFX), OpenImageIO %s, OpenColorIO %s\n",
+                        DFX_VERSION_STRING, OIIO_VERSION_STRING, OCIO_VERSION);
+        else if (what == "list-ops")
+            print_list_ops();
+        else if (what == "help-op" && !print_help_op(m_help_op))
+            return EXIT_FAILURE;
+    }
+    if (!m_immediate.empty())
+        return EXIT_SUCCESS;
+    if (m_args.empty()) {
+        std::printf("dfxtool -- DropletFX operators, oiiotool style\n"
+                    "Usage: dfxtool [filename|command]...\nFor detailed help: dfxtool --help\n");
+        return EXIT_SUCCESS;
+    }
+
+    std::string why;
+    m_color = ColorContext::create(m_colorconfig, &why);
+    if (!m_color) {
+        error("--colorconfig", why);
+        return EXIT_FAILURE;
+    }
+    OIIO::attribute("threads", m_threads);
+    std::unique_ptr<tbb::global_control> tbb_threads;
+    if (m_threads > 0)
+        tbb_threads = std::make_unique<tbb::global_control>(
+            tbb::global_control::max_allowed_parallelism, size_t(m_threads));
+
+    return run_sequence(positional);
+}
+
+int
+Tool::run_sequence(const std::vector<std::string>& positional)
+{
+    std::vector<int> frames;
+    if (!m_frames.empty()) {
+        std::string why;
+        if (!parse_frame_range(m_frames, frames, &why)) {
+            error("--frames", why);
+            return EXIT_FAILURE;
+        }
+    }
+    const auto start = std::chrono::steady_clock::now();
+    if (frames.empty()) {
+        if (!execute(positional))
+            return EXIT_FAILURE;
+    } else {
+        for (size_t f = 0; f < frames.size(); ++f) {
+            std::vector<std::string> args;
+            for (const std::string& a : positional)
+                args.push_back(substitute_frame(a, frames[f]));
+            const auto t0 = std::chrono::steady_clock::now();
+            if (!execute(args))
+                return EXIT_FAILURE;
+            if (m_runstats)
+                std::fprintf(stderr, "End iteration %zu (frame %d): %5.2f s  peak %.1f MB\n", f,
+                             frames[f],
+                             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
+                                 .count(),
+                             peak_memory_kb() / 1024.0);
+        }
+    }
+    if (m_runstats) {
+        const double total
+            = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        std::fprintf(stderr, "\nThreads: %d\ndfxtool runtime statistics:\n  Total time: %.2f s\n",
+                     m_threads ? m_threads : int(std::thread::hardware_concurrency()), total);
+        print_runstats();
+    }
+    return EXIT_SUCCESS;
+}
+
+void
+Tool::print_runstats() const
+{
+    std::map<std::string, double> seconds;
+    std::vector<std::string> order;
+    for (const CommandStat& s : m_stats) {
+        if (!seconds.count(s.name))
+            order.push_back(s.name);
+        seconds[s.name] += s.seconds;
+    }
+    for (const std::string& name : order)
+        std::fprintf(stderr, "      %-12s : %6.2f s\n", name.c_str(), seconds[name]);
+    std::fprintf(stderr, "  Per command (in order): time, peak memory of the process so far\n");
+    for (const CommandStat& s : m_stats)
+        std::fprintf(stderr, "      %-12s : %6.2f s  %8.1f MB\n", s.name.c_str(), s.seconds,
+                     s.peak_kb / 1024.0);
+    std::fprintf(stderr, "  Peak memory:    %.1f MB\n", peak_memory_kb() / 1024.0);
+}
+
+bool
+Tool::execute(const std::vector<std::string>& args)
+{
+    m_stack.clear();
+    m_labels.clear();
+    m_wrote_output = m_modified_since_write = false;
+    for (size_t i = 0; i < args.size(); ++i) {
+        const ParsedArg parsed = parse_arg(args[i]);
+        const auto t0 = std::chrono::steady_clock::now();
+        std::string stat_name;
+        bool ok = true;
+        if (!parsed.is_option) {
+            // A label pushes its item again; anything else is a file to read.
+            auto it = m_labels.find(parsed.command);
+            if (it != m_labels.end())
+                m_stack.push_back(it->second);
+            else
+                ok = push_file(parsed.command, "");
+            stat_name = "read";
+        } else if (const BuiltinOption* b = find_builtin(parsed.command)) {
+            if (b->global) {
+                i += b->nargs;  // handled before execution
+                continue;
+            }
+            if (b->nargs > 0 && i + b->nargs >= args.size())
+                return error(args[i], format("needs an argument ({})", b->args));
+            std::vector<std::string> values(args.begin() + i + 1,
+                                            args.begin() + i + 1 + b->nargs);
+            i += b->nargs;
+            ok = execute_builtin(*b, parsed, values);
+            stat_name = b->name;
+        } else if (const Operator* op = m_registry.find_by_verb(parsed.command)) {
+            const size_t npos = op->decl().positional.size();
+            if (npos > 0 && i + npos >= args.size())
+                return error(args[i], format("needs {} argument(s): {}", npos,
+                                             OIIO::Strutil::join(op->decl().positional, " ")));
+            std::vector<std::string> values(args.begin() + i + 1, args.begin() + i + 1 + npos);
+            i += npos;
+            ok = execute_operator(*op, parsed, values);
+            stat_name = op->decl().verb;
+        } else {
+            const std::string hint = suggest(parsed.command);
+            return error(args[i], "unknown command" + (hint.empty() ? std::string()
+                                                                     : ". Did you mean --" + hint
+                                                                           + "?"));
+        }
+        if (!ok)
+            return false;
+        m_stats.push_back({ stat_name,
+                            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
+                                .count(),
+                            peak_memory_kb() });
+    }
+    if (!m_wrote_output && !m_stack.empty())
+        warning("dfxtool", "produced no output. Did you forget -o?");
+    else if (m_modified_since_write)
+        warning("dfxtool", "modified images without outputting them. Did you forget -o?");
+    return true;
+}
+
+bool
+Tool::push_file(const std::string& path, const std::string& colorspace)
+{
+    Item item;
+    std::string why;
+    if (!read_item(path, *m_color, colorspace, item, &why))
+        return error("read " + path, why);
+    m_stack.push_back(std::move(item));
+    return true;
+}
+
+bool
+Tool::execute_builtin(const BuiltinOption& b, const ParsedArg& parsed,
+                      const std::vector<std::string>& values)
+{
+    const std::string cmd = std::string("--") + b.name;
+    const std::string name = b.name;
+    auto need_stack = [&](size_t n) {
+        if (m_stack.size() < n)
+            return error(cmd, format("needs {} item{} on the stack, found {}", n,
+                                     n > 1 ? "s" : "", m_stack.size()));
+        return true;
+    };
+    auto unknown_modifiers = [&](std::initializer_list<const char*> known) {
+        for (const auto& [key, value] : parsed.modifiers) {
+            bool ok = false;
+            for (const char* k : known)
+                ok |= key == k;
+            if (!ok)
+                warning(cmd, "unknown modifier '" + key + "' ignored (known: "
+                                 + OIIO::Strutil::join(std::vector<std::string>(known.begin(),
+                                                                                known.end()),
+                                                       ", ")
+                                 + ")");
+        }
+    };
+    auto modifier = [&](const char* key) -> std::string {
+        for (const auto& [k, v] : parsed.modifiers)
+            if (k == key)
+                return v;
+        return "";
+    };
+
+    if (name == "i") {
+        unknown_modifiers({ "colorspace" });
+        return push_file(values[0], modifier("colorspace"));
+    }
+    if (name == "o") {
+        unknown_modifiers({ "datatype", "type", "compression", "display", "view" });
+        if (!need_stack(1))
+            return false;
+        return write_top(values[0], parsed);
+    }
+    if (name == "d") {
+        const OIIO::TypeDesc t(values[0]);
+        if (t == OIIO::TypeUnknown)
+            return error(cmd, "unknown data type '" + values[0]
+                                  + "' (use uint8, uint16, half or float)");
+        m_default_datatype = values[0];
+        return true;
+    }
+    if (name == "compression") {
+        m_default_compression = values[0];
+        return true;
+    }
+    if (name == "iscolorspace") {
+        if (!need_stack(1))
+            return false;
+        const std::string resolved = m_color->resolve(values[0]);
+        if (resolved.empty())
+            return error(cmd, "unknown colour space '" + values[0] + "' (known: "
+                                  + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
+        Item& top = m_stack.back();
+        if (top.is_mesh())
+            return error(cmd, "the top of the stack is a mesh list");
+        top.colorspace = resolved;
+        top.is_data = m_color->is_data(resolved);
+        return true;
+    }
+    if (name == "tocolorspace") {
+        if (!need_stack(1))
+            return false;
+        const std::string resolved = m_color->resolve(values[0]);
+        if (resolved.empty())
+            return error(cmd, "unknown colour space '" + values[0] + "' (known: "
+                                  + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
+        Item& top = m_stack.back();
+        if (top.is_mesh() || top.is_data)
+            return error(cmd, "the top of the stack is not a colour image");
+        auto converted = std::make_shared<OIIO::ImageBuf>();
+        std::string why;
+        if (!m_color->convert(*converted, *top.image, top.colorspace, resolved, &why, m_threads))
+            return error(cmd, why);
+        top.image = converted;
+        top.colorspace = resolved;
+        m_modified_since_write = true;
+        return true;
+    }
+    if (name == "label") {
+        if (!need_stack(1))
+            return false;
+        m_labels[values[0]] = m_stack.back();
+        return true;
+    }
+    if (name == "dup") {
+        if (!need_stack(1))
+            return false;
+        m_stack.push_back(m_stack.back());
+        return true;
+    }
+    if (name == "swap") {
+        if (!need_stack(2))
+            return false;
+        std::swap(m_stack[m_stack.size() - 1], m_stack[m_stack.size() - 2]);
+        return true;
+    }
+    if (name == "pop") {
+        if (!need_stack(1))
+            return false;
+        m_stack.pop_back();
+        return true;
+    }
+    return error(cmd, "not implemented");
+}
+
+bool
+Tool::write_top(const std::string& path, const ParsedArg& parsed)
+{
+    WriteOptions options;
+    options.datatype = m_default_datatype;
+    options.compression = m_default_compression;
+    options.no_clobber = m_no_clobber;
+    for (const auto& [key, value] : parsed.modifiers) {
+        if (key == "datatype" || key == "type")
+            options.datatype = value;
+        else if (key == "compression")
+            options.compression = value;
+        else if (key == "display")
+            options.display = value;
+        else if (key == "view")
+            options.view = value;
+    }
+    const WriteResult result = write_item(m_stack.back(), path, *m_color, options);
+    if (!result.ok)
+        return error("-o " + path, result.error);
+    if (!result.warning.empty())
+        warning("-o", result.warning);
+    m_wrote_output = true;
+    m_modified_since_write = false;
+    if (m_verbose && result.written)
+        std::fprintf(stderr, "Wrote %s\n", path.c_str());
+    return true;
+}
+
+bool
+Tool::execute_operator(const Operator& op, const ParsedArg& parsed,
+                       const std::vector<std::string>& values)
+{
+    const OpDecl& decl = op.decl();
+    const std::string cmd = "--" + decl.verb;
+
+    // 1. Parameters: modifiers and positional arguments, checked against the declaration.
+    Params params(&decl);
+    for (const auto& [key, value] : parsed.modifiers) {
+        std::string why;
+        if (!decl.find_param(key)) {
+            std::vector<std::string> names;
+            for (const ParamDesc& p : decl.params)
+                names.push_back(p.name);
+            warning(cmd, "unknown modifier '" + key + "' ignored (known: "
+                             + (names.empty() ? std::string("none") : OIIO::Strutil::join(names, ", "))
+                             + ")");
+            continue;
+        }
+        if (!params.set(key, value, &why))
+            return error(cmd, why);
+    }
+    for (size_t k = 0; k < decl.positional.size(); ++k) {
+        std::string why;
+        if (!params.set(decl.positional[k], values[k], &why))
+            return error(cmd, why);
+    }
+
+    // 2. Inputs, popped from the top: the last declared input is the top of
+    //    the stack. An optional input is taken only when the top item is of its
+    //    kind (mesh vs image).
+    std::vector<Item> inputs(decl.inputs.size());
+    std::vector<bool> present(decl.inputs.size(), false);
+    size_t depth = m_stack.size();
+    for (int k = int(decl.inputs.size()) - 1; k >= 0; --k) {
+        const PortDesc& port = decl.inputs[k];
+        if (depth == 0) {
+            if (port.optional)
+                continue;
+            return error(cmd, format("needs {} input{} ({}), the stack has {}",
+                                     decl.required_input_count(),
+                                     decl.required_input_count() > 1 ? "s" : "",
+                                     [&] {
+                                         std::vector<std::string> n;
+                                         for (const auto& p : decl.inputs)
+                                             n.push_back(p.name + (p.optional ? "?" : ""));
+                                         return OIIO::Strutil::join(n, ", ");
+                                     }(),
+                                     m_stack.size()));
+        }
+        const Item& candidate = m_stack[depth - 1];
+        const bool kind_matches = (port.kind == PortKind::Mesh) == candidate.is_mesh();
+        if (!kind_matches) {
+            if (port.optional)
+                continue;
+            return error(cmd, format("input '{}' must be {}, but '{}' is {}", port.name,
+                                     port.kind == PortKind::Mesh ? "a mesh list" : "an image",
+                                     candidate.source,
+                                     candidate.is_mesh() ? "a mesh list" : "an image"));
+        }
+        inputs[k] = candidate;
+        present[k] = true;
+        --depth;
+    }
+    // Convert: colour inputs to scene-linear float, data inputs to float.
+    for (size_t k = 0; k < inputs.size(); ++k) {
+        if (!present[k])
+            continue;
+        std::string why;
+        const PortDesc& port = decl.inputs[k];
+        bool ok = true;
+        if (port.kind == PortKind::Colour)
+            ok = ensure_scene_linear(inputs[k], *m_color, &why, m_threads);
+        else if (port.kind == PortKind::Data)
+            ok = ensure_float_data(inputs[k], &why);
+        if (!ok)
+            return error(cmd, "input '" + port.name + "': " + why);
+    }
+
+    // 3. Run.
+    OpContext ctx;
+    ctx.color = m_color.get();
+    ctx.nthreads = m_threads;
+    ctx.verbose = m_verbose;
+    ProgressBar bar(decl.verb, ProgressBar::mode_for(m_verbose, m_quiet));
+    ctx.progress = bar.callback();
+    std::vector<Item> outputs;
+    bool ok = false;
+    try {
+        ok = op.run(ctx, inputs, params, outputs);
+    } catch (const std::exception& e) {
+        ok = false;
+        ctx.error = std::string("unexpected exception: ") + e.what();
+    }
+    bar.finish();
+    for (const std::string& w : ctx.warnings)
+        warning(cmd, w);
+    if (m_verbose)
+        for (const std::string& info : ctx.infos)
+            std::fprintf(stderr, "%s : %s\n", cmd.c_str(), info.c_str());
+    if (!ok)
+        return error(cmd, ctx.error.empty() ? "failed" : ctx.error);
+
+    // 4. Pop the inputs, push the outputs (tagging colour outputs scene-linear).
+    m_stack.resize(depth);
+    for (Item& out : outputs) {
+        if (out.source.empty())
+            out.source = cmd;
+        if (out.image && !out.is_data && out.colorspace.empty())
+            out.colorspace = m_color->scene_linear();
+        m_stack.push_back(std::move(out));
+    }
+    m_modified_since_write = true;
+    return true;
+}
+
+// ---------------------------------------------------------------------------
+// Help
+// ---------------------------------------------------------------------------
+
+void
+Tool::print_help() const
+{
+    std::printf("dfxtool -- DropletFX: ray-traced water droplets for photographs\n"
+                "dfxtool %s, OpenImageIO %s, OpenColorIO %s\n\n"
+                "Usage: dfxtool [filename|command]...\n\n"
+                "Important usage tips:\n"
+                "  * Arguments are read LEFT to RIGHT.\n"
+                "  * Names of files (or of --label NAMEs) push onto the stack; commands start\n"
+                "    with one or two dashes, pop their inputs and push their results.\n"
+                "  * -o writes the top of the stack without popping it.\n"
+                "  * Modifiers ride on a command: --verb:name=value:name2='a:b'.\n"
+                "  * Colour inputs are converted to scene_linear on use; data inputs never are.\n",
+                DFX_VERSION_STRING, OIIO_VERSION_STRING, OCIO_VERSION);
+    const char* sections[] = { "General", "Reading", "Writing", "Colour", "Stack" };
+    for (const char* section : sections) {
+        std::printf("\n%s:\n", section);
+        for (const BuiltinOption& b : k_builtins)
+            if (std::string(section) == b.section) {
+                const std::string head = std::string(std::strlen(b.name) > 1 ? "--" : "-")
+                                         + b.name + (b.nargs ? std::string(" ") + b.args : "");
+                std::printf("    %-28s %s\n", head.c_str(), b.help);
+            }
+    }
+    std::printf("\nOperators (from plugins; dfxtool --help-op NAME for details):\n");
+    for (const Operator* op : m_registry.operators()) {
+        const OpDecl& d = op->decl();
+        std::string head = "--" + d.verb;
+        for (const auto& p : d.positional)
+            head += " " + OIIO::Strutil::upper(p);
+        std::vector<std::string> names;
+        for (const auto& p : d.params)
+            if (std::find(d.positional.begin(), d.positional.end(), p.name) == d.positional.end())
+                names.push_back(p.name + "=");
+        std::printf("    %-28s %s%s\n", head.c_str(), d.help.c_str(),
+                    names.empty() ? ""
+                                  : (" (options: " + OIIO::Strutil::join(names, ", ") + ")").c_str());
+    }
+    std::printf("\nEnvironment:\n"
+                "    DFX_PLUGIN_PATH              ':'-separated plugin folders, searched before\n"
+                "                                 <prefix>/lib/dfx/plugins\n"
+                "    OCIO                         colour config (after --colorconfig, before the bundled one)\n"
+                "\nColour config: %s\n",
+                ColorContext::bundled_config_path().c_str());
+}
+
+void
+Tool::print_list_ops() const
+{
+    for (const Operator* op : m_registry.operators()) {
+        const OpDecl& d = op->decl();
+        std::printf("%-24s --%-14s %s\n%24s   from %s\n", d.name.c_str(), d.verb.c_str(),
+                    d.help.c_str(), "", m_registry.origin(op).c_str());
+    }
+    if (m_registry.operators().empty())
+        std::printf("(no operators found; plugin path: %s)\n",
+                    Registry::default_search_path().c_str());
+}
+
+bool
+Tool::print_help_op(const std::string& name) const
+{
+    std::string key = name;
+    while (!key.empty() && key[0] == '-')
+        key.erase(0, 1);
+    const Operator* op = m_registry.find_by_name(key);
+    if (!op)
+        op = m_registry.find_by_verb(key);
+    if (!op) {
+        const std::string hint = suggest(key);
+        std::fprintf(stderr, "dfxtool ERROR: --help-op : no operator named '%s'%s\n",
+                     name.c_str(), hint.empty() ? "" : (". Did you mean " + hint + "?").c_str());
+        return false;
+    }
+    const OpDecl& d = op->decl();
+    std::printf("%s (--%s): %s\n", d.name.c_str(), d.verb.c_str(), d.help.c_str());
+    std::printf("  from %s\n", m_registry.origin(op).c_str());
+    if (!d.description.empty())
+        std::printf("\n%s\n", d.description.c_str());
+    std::printf("\nInputs (popped; the last is the top of the stack):\n");
+    if (d.inputs.empty())
+        std::printf("    (none)\n");
+    for (const PortDesc& p : d.inputs)
+        std::printf("    %-14s %-7s %s%s\n", p.name.c_str(), kind_name(p.kind).c_str(),
+                    p.help.c_str(), p.optional ? " (optional)" : "");
+    std::printf("Outputs (pushed in this order):\n");
+    for (const PortDesc& p : d.outputs)
+        std::printf("    %-14s %-7s %s\n", p.name.c_str(), kind_name(p.kind).c_str(),
+                    p.help.c_str());
+    if (!d.positional.empty())
+        std::printf("Arguments: %s\n", OIIO::Strutil::join(d.positional, " ").c_str());
+    std::printf("Modifiers (--%s:name=value):\n", d.verb.c_str());
+    if (d.params.empty())
+        std::printf("    (none)\n");
+    for (const ParamDesc& p : d.params)
+        std::printf("    %-14s %-10s default %-10s %s%s\n", p.name.c_str(), type_name(p).c_str(),
+                    p.default_value.empty() ? "\"\"" : p.default_value.c_str(), p.help.c_str(),
+                    range_of(p).c_str());
+    return true;
+}
+
+}  // namespace
+
+int
+run(const std::vector<std::string>& args)
+{
+    Tool tool(args);
+    return tool.main();
+}
+
+}  // namespace dfx::tool

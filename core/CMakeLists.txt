@@ -4,7 +4,8 @@ file(GLOB DFX_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.c
 add_library(dfx_core SHARED ${DFX_CORE_SOURCES})
 target_include_directories(dfx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(dfx_core PUBLIC OpenImageIO::OpenImageIO PkgConfig::OCIO Imath::Imath
-                                      Eigen3::Eigen TBB::tbb Threads::Threads ${CMAKE_DL_LIBS})
+                                      Eigen3::Eigen TBB::tbb Threads::Threads dfx_opensubdiv
+                                      ${CMAKE_DL_LIBS})
 target_compile_definitions(dfx_core PRIVATE
     DFX_SOURCE_OCIO_CONFIG="${PROJECT_SOURCE_DIR}/ocio_configs/dfx/config.ocio")
 target_compile_definitions(dfx_core PUBLIC DFX_VERSION_STRING="${PROJECT_VERSION}")

@@ -31,7 +31,7 @@ set(DFX_PLUGIN_INSTALL_DIR lib/dfx/plugins)
 include(cmake/dfx_dependencies.cmake)
 include(cmake/dfx_operator.cmake)
 
-add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initializers)
 if(DFX_WERROR)
     add_compile_options(-Werror)
 endif()

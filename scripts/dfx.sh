@@ -16,7 +16,7 @@ packages=(
   cmake g++ make pkg-config
   libopenimageio-dev openimageio-tools
   libopencolorio-dev opencolorio-tools
-  libopenexr-dev libimath-dev libeigen3-dev
+  libopenexr-dev libimath-dev python3-imath libeigen3-dev
   libembree-dev libosd-dev libtbb-dev
   libgtest-dev libbenchmark-dev nlohmann-json3-dev
   python3-numpy python3-scipy

@@ -1,6 +1,11 @@
 # SPDX-License-Identifier: Apache-2.0
 # dfxtool: the oiiotool-style host. Lands at build/bin/dfxtool.
-add_executable(dfxtool main.cpp dfxtool.cpp)
-target_link_libraries(dfxtool PRIVATE dfx_core)
+# The stack machine is a static library so tests can reach its grammar
+# (modifier parsing, frame patterns) directly.
+add_library(dfxtool_lib STATIC dfxtool.cpp)
+target_include_directories(dfxtool_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dfxtool_lib PUBLIC dfx_core)
+add_executable(dfxtool main.cpp)
+target_link_libraries(dfxtool PRIVATE dfxtool_lib)
 set_target_properties(dfxtool PROPERTIES INSTALL_RPATH "$ORIGIN/../lib")
 install(TARGETS dfxtool RUNTIME DESTINATION bin)

@@ -1,0 +1,290 @@
+// SPDX-License-Identifier: Apache-2.0
+// Colour management against independent oracles:
+//  - the IEC 61966-2-1 sRGB formula and the published ACEScg matrix (closed forms);
+//  - `oiiotool --colorconfig <bundled> --colorconvert` (OIIO's CLI on the same config);
+//  - `ocioconvert` (OpenColorIO's own CLI, no OIIO involved).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <OpenImageIO/imagebufalgo.h>
+
+#include <dfx/color.h>
+#include <dfx/image_io.h>
+
+#include "dfx_test_util.h"
+
+using namespace dfx;
+using dfx_test::TempDir;
+
+namespace {
+
+std::unique_ptr<ColorContext>
+bundled()
+{
+    std::string why;
+    auto ctx = ColorContext::create(dfx_test::bundled_config(), &why);
+    EXPECT_TRUE(ctx) << why;
+    return ctx;
+}
+
+// IEC 61966-2-1 decode, the closed form the srgb_texture space must implement.
+double
+srgb_to_linear(double v)
+{
+    return v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4);
+}
+
+}  // namespace
+
+TEST(Color, BundledConfigHasTheRequiredSpacesAndRoles)
+{
+    auto ctx = bundled();
+    ASSERT_TRUE(ctx);
+    EXPECT_EQ(ctx->scene_linear(), "lin_rec709");
+    // Aliases OIIO uses when it tags files must resolve (case-insensitive).
+    EXPECT_EQ(ctx->resolve("linear"), "lin_rec709");
+    EXPECT_EQ(ctx->resolve("Linear"), "lin_rec709");
+    EXPECT_EQ(ctx->resolve("sRGB"), "srgb_texture");
+    EXPECT_EQ(ctx->resolve("srgb"), "srgb_texture");
+    EXPECT_EQ(ctx->resolve("ACEScg"), "acescg");
+    EXPECT_EQ(ctx->resolve("ACES2065-1"), "aces2065_1");
+    EXPECT_EQ(ctx->resolve("rec709_g22"), "rec709_g22");
+    EXPECT_EQ(ctx->resolve("data"), "raw");  // the data role
+    for (const char* role : { "default", "reference", "color_picking", "texture_paint", "rendering",
+                              "scene_linear" })
+        EXPECT_FALSE(ctx->resolve(role).empty()) << role;
+    EXPECT_TRUE(ctx->is_data("raw"));
+    EXPECT_FALSE(ctx->is_data("lin_rec709"));
+    EXPECT_EQ(ctx->resolve("no such space"), "");
+    EXPECT_EQ(ctx->default_display(), "sRGB");
+    EXPECT_EQ(ctx->default_view("sRGB"), "Standard");
+}
+
+TEST(Color, OciocheckPassesOnTheBundledConfig)
+{
+    // Oracle: OpenColorIO's own validator.
+    auto r = dfx_test::run_command("ociocheck --iconfig " + dfx_test::bundled_config());
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_NE(r.output.find("passed"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("ERROR"), std::string::npos) << r.output;
+}
+
+TEST(Color, SrgbDecodeMatchesTheIecFormula)
+{
+    auto ctx = bundled();
+    OIIO::ImageBuf ramp = dfx_test::make_ramp(64, 4, 3, 0.0f, 1.0f);
+    OIIO::ImageBuf lin;
+    std::string why;
+    ASSERT_TRUE(ctx->convert(lin, ramp, "sRGB", "scene_linear", &why)) << why;
+    double worst = 0;
+    for (OIIO::ImageBuf::ConstIterator<float> a(ramp), b(lin); !a.done(); ++a, ++b)
+        for (int c = 0; c < 3; ++c)
+            worst = std::max(worst, std::abs(double(b[c]) - srgb_to_linear(a[c])));
+    // OCIO's ExponentWithLinear is the exact piecewise curve; float evaluation.
+    EXPECT_LT(worst, 1e-5);
+}
+
+TEST(Color, SrgbRoundTripIsIdentity)
+{
+    auto ctx = bundled();
+    OIIO::ImageBuf ramp = dfx_test::make_ramp(256, 4, 3, 0.0f, 1.0f);
+    OIIO::ImageBuf lin, back;
+    std::string why;
+    ASSERT_TRUE(ctx->convert(lin, ramp, "srgb_texture", "lin_rec709", &why)) << why;
+    ASSERT_TRUE(ctx->convert(back, lin, "lin_rec709", "srgb_texture", &why)) << why;
+    EXPECT_LT(dfx_test::max_abs_difference(ramp, back), 1e-6);
+}
+
+TEST(Color, AcescgMatrixMatchesThePublishedValues)
+{
+    // Oracle: ACEScg of linear Rec.709 red/green/blue, i.e. the columns of the
+    // standard Rec.709 → AP1 (Bradford) matrix: red → (0.6131, 0.0702, 0.0206).
+    auto ctx = bundled();
+    OIIO::ImageBuf rgb(OIIO::ImageSpec(3, 1, 3, OIIO::TypeFloat));
+    const float primaries[3][3] = { { 1, 0, 0 }, { 0, 1, 0 }, { 0, 0, 1 } };
+    for (int x = 0; x < 3; ++x)
+        rgb.setpixel(x, 0, primaries[x], 3);
+    OIIO::ImageBuf ap1;
+    std::string why;
+    ASSERT_TRUE(ctx->convert(ap1, rgb, "lin_rec709", "ACEScg", &why)) << why;
+    const float expected[3][3] = { { 0.6131f, 0.0702f, 0.0206f },
+                                   { 0.3395f, 0.9164f, 0.1096f },
+                                   { 0.0474f, 0.0134f, 0.8698f } };
+    for (int x = 0; x < 3; ++x) {
+        float px[3];
+        ap1.getpixel(x, 0, px, 3);
+        for (int c = 0; c < 3; ++c)
+            EXPECT_NEAR(px[c], expected[x][c], 2e-4) << "primary " << x << " channel " << c;
+    }
+}
+
+// Conversions agree with oiiotool and with ocioconvert on a ramp (1e-5).
+class ColorAgainstTools : public ::testing::TestWithParam<std::pair<const char*, const char*>> {};
+
+TEST_P(ColorAgainstTools, AgreeWithin1e5)
+{
+    const auto [from, to] = GetParam();
+    auto ctx = bundled();
+    TempDir dir;
+    const std::string in = dir.file("ramp.exr");
+    OIIO::ImageBuf ramp = dfx_test::make_ramp(128, 8, 3, 0.0f, 1.5f);
+    ASSERT_TRUE(ramp.write(in, OIIO::TypeFloat));
+
+    OIIO::ImageBuf ours;
+    std::string why;
+    ASSERT_TRUE(ctx->convert(ours, ramp, from, to, &why)) << why;
+
+    // oiiotool on the bundled config.
+    const std::string by_oiiotool = dir.file("oiiotool.exr");
+    auto r = dfx_test::run_command("oiiotool --colorconfig " + dfx_test::bundled_config() + " "
+                                   + in + " --colorconvert " + from + " " + to
+                                   + " -d float -o " + by_oiiotool);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    OIIO::ImageBuf theirs(by_oiiotool);
+    ASSERT_TRUE(theirs.read(0, 0, true, OIIO::TypeFloat));
+    EXPECT_LT(dfx_test::max_abs_difference(ours, theirs), 1e-5) << "vs oiiotool";
+
+    // ocioconvert (OCIO's CLI) reads the config from $OCIO.
+    const std::string by_ocio = dir.file("ocioconvert.exr");
+    r = dfx_test::run_command("OCIO=" + dfx_test::bundled_config() + " ocioconvert " + in + " "
+                              + from + " " + by_ocio + " " + to);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    OIIO::ImageBuf ocio(by_ocio);
+    ASSERT_TRUE(ocio.read(0, 0, true, OIIO::TypeFloat));
+    ASSERT_EQ(ocio.spec().width, ours.spec().width);
+    // ocioconvert may write fewer/more channels; compare RGB.
+    double worst = 0;
+    for (OIIO::ImageBuf::ConstIterator<float> a(ours), b(ocio); !a.done(); ++a, ++b)
+        for (int c = 0; c < 3; ++c)
+            worst = std::max(worst, double(std::abs(a[c] - b[c])));
+    EXPECT_LT(worst, 1e-5) << "vs ocioconvert";
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Pairs, ColorAgainstTools,
+    ::testing::Values(std::make_pair("srgb_texture", "lin_rec709"),
+                      std::make_pair("lin_rec709", "srgb_texture"),
+                      std::make_pair("lin_rec709", "acescg"),
+                      std::make_pair("acescg", "aces2065_1"),
+                      std::make_pair("rec709_g22", "lin_rec709")),
+    [](const auto& info) {
+        return std::string(info.param.first) + "_to_" + info.param.second;
+    });
+
+TEST(Color, ExrColourMetadataSurvivesWriteAndRead)
+{
+    auto ctx = bundled();
+    TempDir dir;
+    OIIO::ImageBuf ramp = dfx_test::make_ramp(16, 4, 3, 0.0f, 1.0f);
+    for (const char* space : { "lin_rec709", "acescg", "aces2065_1" }) {
+        const std::string path = dir.file(std::string(space) + ".exr");
+        Item item = Item::colour(ramp, space);
+        WriteResult w = write_item(item, path, *ctx, {});
+        ASSERT_TRUE(w.ok) << w.error;
+        // Read back with plain OIIO: the attributes are really in the file.
+        OIIO::ImageBuf raw(path);
+        ASSERT_TRUE(raw.read());
+        const OIIO::ParamValue* chroma = raw.spec().find_attribute("chromaticities");
+        ASSERT_TRUE(chroma) << space;
+        Chromaticities expected;
+        ASSERT_TRUE(ctx->chromaticities(space, expected));
+        const float* xy = static_cast<const float*>(chroma->data());
+        for (int k = 0; k < 8; ++k)
+            EXPECT_FLOAT_EQ(xy[k], expected.xy[k]) << space << " " << k;
+        EXPECT_EQ(raw.spec().get_string_attribute("colorInteropID"), ctx->interop_id(space));
+        EXPECT_EQ(raw.spec().format, OIIO::TypeFloat) << "EXR output is float by default";
+        // And our reader maps it back to the same colour space.
+        Item back;
+        std::string why;
+        ASSERT_TRUE(read_item(path, *ctx, "", back, &why)) << why;
+        EXPECT_EQ(back.colorspace, space);
+    }
+}
+
+TEST(Color, HalfOutputOnRequest)
+{
+    auto ctx = bundled();
+    TempDir dir;
+    const std::string path = dir.file("half.exr");
+    WriteOptions options;
+    options.datatype = "half";
+    WriteResult w = write_item(Item::colour(dfx_test::make_ramp(8, 2, 3, 0, 1), "lin_rec709"),
+                               path, *ctx, options);
+    ASSERT_TRUE(w.ok) << w.error;
+    OIIO::ImageBuf raw(path);
+    ASSERT_TRUE(raw.read());
+    EXPECT_EQ(raw.nativespec().format, OIIO::TypeHalf);
+}
+
+TEST(Color, PngGoesThroughTheDisplayView)
+{
+    // Oracle: oiiotool --ociodisplay sRGB Standard on the same config.
+    auto ctx = bundled();
+    TempDir dir;
+    OIIO::ImageBuf ramp = dfx_test::make_ramp(64, 4, 3, 0.0f, 1.0f);
+    const std::string in = dir.file("lin.exr"), ours = dir.file("ours.png"),
+                      theirs = dir.file("theirs.png");
+    ASSERT_TRUE(ramp.write(in, OIIO::TypeFloat));
+    WriteResult w = write_item(Item::colour(ramp, "lin_rec709"), ours, *ctx, {});
+    ASSERT_TRUE(w.ok) << w.error;
+    auto r = dfx_test::run_command("oiiotool --colorconfig " + dfx_test::bundled_config() + " "
+                                   + in + " --ociodisplay:from=lin_rec709 sRGB Standard -d uint8 -o "
+                                   + theirs);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    OIIO::ImageBuf a(ours), b(theirs);
+    ASSERT_TRUE(a.read(0, 0, true, OIIO::TypeFloat) && b.read(0, 0, true, OIIO::TypeFloat));
+    EXPECT_EQ(dfx_test::max_abs_difference(a, b), 0.0) << "identical 8-bit codes";
+}
+
+TEST(Color, ConfigPrecedence)
+{
+    // --colorconfig > $OCIO > bundled.
+    TempDir dir;
+    std::string why;
+    const char* saved = std::getenv("OCIO");
+    const std::string saved_value = saved ? saved : "";
+
+    unsetenv("OCIO");
+    auto b = ColorContext::create("", &why);
+    ASSERT_TRUE(b) << why;
+    EXPECT_EQ(b->config_origin(), "bundled");
+
+    setenv("OCIO", dfx_test::bundled_config().c_str(), 1);
+    auto e = ColorContext::create("", &why);
+    ASSERT_TRUE(e) << why;
+    EXPECT_EQ(e->config_origin(), "$OCIO");
+
+    auto x = ColorContext::create(dfx_test::bundled_config(), &why);
+    ASSERT_TRUE(x) << why;
+    EXPECT_EQ(x->config_origin(), "--colorconfig");
+
+    // A missing or broken config is an error naming it.
+    EXPECT_FALSE(ColorContext::create(dir.file("missing.ocio"), &why));
+    EXPECT_NE(why.find("missing.ocio"), std::string::npos) << why;
+    {
+        FILE* f = std::fopen(dir.file("broken.ocio").c_str(), "w");
+        std::fputs("ocio_profile_version: 2.1\nroles: {\n", f);
+        std::fclose(f);
+    }
+    EXPECT_FALSE(ColorContext::create(dir.file("broken.ocio"), &why));
+    EXPECT_NE(why.find("broken.ocio"), std::string::npos) << why;
+
+    if (saved)
+        setenv("OCIO", saved_value.c_str(), 1);
+    else
+        unsetenv("OCIO");
+}
+
+TEST(Color, UnknownColourSpaceIsAnError)
+{
+    auto ctx = bundled();
+    TempDir dir;
+    const std::string path = dir.file("a.exr");
+    ASSERT_TRUE(dfx_test::make_ramp(4, 4, 3, 0, 1).write(path));
+    Item item;
+    std::string why;
+    EXPECT_FALSE(read_item(path, *ctx, "NotASpace", item, &why));
+    EXPECT_NE(why.find("NotASpace"), std::string::npos) << why;
+    EXPECT_NE(why.find("a.exr"), std::string::npos) << why;
+}

@@ -1,0 +1,668 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "proxy_geometry.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <sstream>
+#include <vector>
+
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imagebufalgo_util.h>
+
+#include <dfx/latlong.h>
+#include <dfx/metadata.h>
+
+using Imath::V3d;
+using OIIO::ImageBuf;
+using OIIO::ROI;
+
+namespace dfx {
+
+namespace {
+
+constexpr int k_spindle_steps = 64;       // marching samples along the ray's chord
+constexpr int k_refine_iterations = 48;   // golden-section / bisection steps
+
+// ---------------------------------------------------------------------------
+// Shape pieces shared by the intersection and the silhouette function
+// ---------------------------------------------------------------------------
+
+struct Axis {
+    V3d start, dir;
+    double length;
+};
+
+Axis
+shape_axis(const ProxyShape& s)
+{
+    const V3d d = s.axis_end - s.point;
+    return { s.point, d / d.length(), d.length() };
+}
+
+// Spindle radius profile r(u) = R·sin(πu)^k on [0,1], continued to a negative
+// value outside (sign(sin)·|sin|^k on [−½, 3/2], −R beyond) so that
+// ρ − r(u) is continuous everywhere and positive off the spindle.
+double
+spindle_profile(const ProxyShape& s, double u)
+{
+    const double uc = std::clamp(u, -0.5, 1.5);
+    const double sn = std::sin(k_pi * uc);
+    return s.radius * std::copysign(std::pow(std::abs(sn), s.exponent), sn);
+}
+
+// Implicit function of the spindle at a point: ρ − r(u) (metres).
+double
+spindle_implicit(const ProxyShape& s, const Axis& ax, const V3d& p)
+{
+    const V3d rel = p - ax.start;
+    const double along = rel.dot(ax.dir);
+    const double rho = (rel - along * ax.dir).length();
+    return rho - spindle_profile(s, along / ax.length);
+}
+
+// March the spindle's implicit function along the ray's chord through the
+// bounding sphere. Returns the minimum of ρ − r(u) along the chord (positive
+// when the ray misses); when `t_root` is given and the ray hits, the first
+// root along the ray.
+double
+spindle_march(const ProxyShape& s, const V3d& dir, double* t_root)
+{
+    const Axis ax = shape_axis(s);
+    const V3d middle = ax.start + 0.5 * ax.length * ax.dir;
+    const double bound = std::sqrt(0.25 * ax.length * ax.length + s.radius * s.radius);
+    const double t_mid = dir.dot(middle);
+    const double miss = (middle - t_mid * dir).length();
+    if (miss >= bound)
+        return miss - bound;  // outside the bounding sphere: a miss (>= 0)
+    const double half = std::sqrt(bound * bound - miss * miss);
+    const double t_lo = t_mid - half, step = 2.0 * half / k_spindle_steps;
+    auto g = [&](double t) { return spindle_implicit(s, ax, t * dir); };
+    auto root_between = [&](double a, double b) {  // g(a) > 0 >= g(b)
+        for (int it = 0; it < k_refine_iterations; ++it) {
+            const double m = 0.5 * (a + b);
+            (g(m) > 0.0 ? a : b) = m;
+        }
+        return b;
+    };
+    double best = g(t_lo);
+    int best_index = 0;
+    for (int i = 1; i <= k_spindle_steps; ++i) {
+        const double v = g(t_lo + i * step);
+        if (v < 0.0 && t_root) {  // first negative sample: the first root is before it
+            *t_root = root_between(t_lo + (i - 1) * step, t_lo + i * step);
+            return v;  // negative: a hit (its exact minimum is not needed)
+        }
+        if (v < best) {
+            best = v;
+            best_index = i;
+        }
+    }
+    // No negative sample: refine the minimum between the neighbouring samples
+    // (golden section), so that grazing rays are judged consistently.
+    double a = t_lo + std::max(best_index - 1, 0) * step;
+    double b = t_lo + std::min(best_index + 1, k_spindle_steps) * step;
+    const double r = 0.5 * (std::sqrt(5.0) - 1.0);
+    double x1 = b - r * (b - a), x2 = a + r * (b - a), f1 = g(x1), f2 = g(x2);
+    for (int it = 0; it < k_refine_iterations; ++it) {
+        if (f1 < f2) {
+            b = x2, x2 = x1, f2 = f1, x1 = b - r * (b - a), f1 = g(x1);
+        } else {
+            a = x1, x1 = x2, f1 = f2, x2 = a + r * (b - a), f2 = g(x2);
+        }
+    }
+    const double t_min = f1 < f2 ? x1 : x2;
+    best = std::min(best, std::min(f1, f2));
+    if (best < 0.0 && t_root)
+        *t_root = root_between(t_lo + std::max(best_index - 1, 0) * step, t_min);
+    return best;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// Geometry
+// ---------------------------------------------------------------------------
+
+std::string
+ProxyShape::describe() const
+{
+    std::ostringstream out;
+    out.precision(6);
+    auto v = [&](const V3d& p) { out << "(" << p.x << "," << p.y << "," << p.z << ")"; };
+    switch (kind) {
+    case Kind::Plane:
+        out << "plane point=";
+        v(point);
+        out << " normal=";
+        v(normal);
+        break;
+    case Kind::Sphere:
+        out << "sphere centre=";
+        v(point);
+        out << " radius=" << radius;
+        break;
+    case Kind::Cylinder:
+    case Kind::Spindle:
+        out << (kind == Kind::Cylinder ? "cylinder" : "spindle") << " axis=";
+        v(point);
+        out << "-";
+        v(axis_end);
+        out << " radius=" << radius;
+        if (kind == Kind::Spindle)
+            out << " profile=R*sin(pi*u)^" << exponent;
+        break;
+    }
+    out << " (world metres, camera at the origin)";
+    return out.str();
+}
+
+bool
+intersect_proxy(const ProxyShape& s, const V3d& dir, ProxyHit& hit)
+{
+    switch (s.kind) {
+    case ProxyShape::Kind::Plane: {
+        const double facing = s.normal.dot(dir);
+        if (!(facing < 0.0))
+            return false;
+        hit.t = s.normal.dot(s.point) / facing;  // n·p0 < 0 (camera on the normal's side)
+        hit.position = hit.t * dir;
+        hit.normal = s.normal;
+        return hit.t > 0.0;
+    }
+    case ProxyShape::Kind::Sphere: {
+        const double t_mid = dir.dot(s.point);
+        const double miss2 = (s.point - t_mid * dir).length2();
+        if (!(miss2 < s.radius * s.radius))
+            return false;
+        hit.t = t_mid - std::sqrt(s.radius * s.radius - miss2);
+        if (!(hit.t > 0.0))
+            return false;
+        hit.position = hit.t * dir;
+        hit.normal = (hit.position - s.point) / s.radius;
+        return true;
+    }
+    case ProxyShape::Kind::Cylinder: {
+        const Axis ax = shape_axis(s);
+        const V3d w = -ax.start;  // ray origin (0) minus axis start
+        const V3d dp = dir - dir.dot(ax.dir) * ax.dir, wp = w - w.dot(ax.dir) * ax.dir;
+        const double qa = dp.dot(dp), qb = 2.0 * dp.dot(wp), qc = wp.dot(wp) - s.radius * s.radius;
+        const double disc = qb * qb - 4.0 * qa * qc;
+        if (!(qa > 1e-300) || !(disc > 0.0))
+            return false;
+        hit.t = (-qb - std::sqrt(disc)) / (2.0 * qa);  // the entering root only
+        if (!(hit.t > 0.0))
+            return false;
+        hit.position = hit.t * dir;
+        const double along = (hit.position - ax.start).dot(ax.dir);
+        if (!(along > 0.0 && along < ax.length))
+            return false;
+        hit.normal = (hit.position - ax.start - along * ax.dir) / s.radius;
+        hit.normal.normalize();
+        return true;
+    }
+    case ProxyShape::Kind::Spindle: {
+        double t = 0;
+        if (!(spindle_march(s, dir, &t) < 0.0))
+            return false;
+        hit.t = t;
+        hit.position = t * dir;
+        hit.normal = proxy_normal_at(s, hit.position);
+        return true;
+    }
+    }
+    return false;
+}
+
+double
+proxy_silhouette_function(const ProxyShape& s, const V3d& dir)
+{
+    switch (s.kind) {
+    case ProxyShape::Kind::Plane: return s.normal.dot(dir);  // < 0: the ray meets the front
+    case ProxyShape::Kind::Sphere: {
+        const double t_mid = dir.dot(s.point);
+        return (s.point - t_mid * dir).length() - s.radius;
+    }
+    case ProxyShape::Kind::Cylinder: {
+        // max(distance between the ray's line and the axis − R, distance past an end).
+        const Axis ax = shape_axis(s);
+        const V3d cross = dir.cross(ax.dir);
+        const double sin_angle = cross.length();
+        if (sin_angle < 1e-12)
+            return 1.0;  // looking along the axis: the open ends show nothing
+        const double side = std::abs(ax.start.dot(cross)) / sin_angle - s.radius;
+        double along;
+        if (side < 0.0) {
+            // Inside the infinite cylinder's silhouette: the axial position of
+            // the entering root, the point intersect_proxy() would return.
+            const V3d w = -ax.start;
+            const V3d dp = dir - dir.dot(ax.dir) * ax.dir, wp = w - w.dot(ax.dir) * ax.dir;
+            const double qa = dp.dot(dp), qb = 2.0 * dp.dot(wp),
+                         qc = wp.dot(wp) - s.radius * s.radius;
+            const double t_enter
+                = (-qb - std::sqrt(std::max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa);
+            along = (t_enter * dir - ax.start).dot(ax.dir);
+        } else {
+            // Closest point of the axis line to the ray's line (mutual
+            // perpendicular); equals the entering root's at tangency.
+            const double b = dir.dot(ax.dir), d = -dir.dot(ax.start), e = -ax.dir.dot(ax.start);
+            along = (e - b * d) / (1.0 - b * b);
+        }
+        const double past_end = std::max(-along, along - ax.length);
+        const double g = std::max(side, past_end);
+        return g < 0.0 ? g : std::max(g, 0.0);
+    }
+    case ProxyShape::Kind::Spindle: return spindle_march(s, dir, nullptr);
+    }
+    return 1.0;
+}
+
+V3d
+proxy_normal_at(const ProxyShape& s, const V3d& p)
+{
+    switch (s.kind) {
+    case ProxyShape::Kind::Plane: return s.normal;
+    case ProxyShape::Kind::Sphere: return (p - s.point).normalized();
+    case ProxyShape::Kind::Cylinder: {
+        const Axis ax = shape_axis(s);
+        const V3d rel = p - ax.start;
+        return (rel - rel.dot(ax.dir) * ax.dir).normalized();
+    }
+    case ProxyShape::Kind::Spindle: {
+        // ∇(ρ − r(u)) = e_ρ − (r'(u)/L)·axis, r'(u) = R·k·π·sin^(k−1)(πu)·cos(πu).
+        const Axis ax = shape_axis(s);
+        const V3d rel = p - ax.start;
+        const double along = rel.dot(ax.dir), u = along / ax.length;
+        const V3d radial = rel - along * ax.dir;
+        if (radial.length() < 1e-300)
+            return u < 0.5 ? -ax.dir : ax.dir;  // a tip
+        const double sn = std::max(std::sin(k_pi * u), 1e-12);
+        const double slope = s.radius * s.exponent * k_pi * std::pow(sn, s.exponent - 1.0)
+                             * std::cos(k_pi * u);
+        return (radial.normalized() - (slope / ax.length) * ax.dir).normalized();
+    }
+    }
+    return V3d(0, 0, 1);
+}
+
+V3d
+point_at_depth(const Camera& cam, double px, double py, double depth)
+{
+    const V3d p_camera((px - 0.5 * cam.width) * depth / cam.focal_pixels,
+                       (0.5 * cam.height - py) * depth / cam.focal_pixels, -depth);
+    return apply(cam.world_from_camera, p_camera);
+}
+
+double
+clipped_square_area(double g00, double g10, double g11, double g01)
+{
+    const double xs[4] = { 0, 1, 1, 0 }, ys[4] = { 0, 0, 1, 1 };
+    const double gs[4] = { g00, g10, g11, g01 };
+    if (g00 < 0 && g10 < 0 && g11 < 0 && g01 < 0)
+        return 1.0;
+    if (g00 >= 0 && g10 >= 0 && g11 >= 0 && g01 >= 0)
+        return 0.0;
+    // Sutherland–Hodgman against g < 0, then the shoelace formula.
+    double px[8], py[8];
+    int n = 0;
+    for (int i = 0; i < 4; ++i) {
+        const int j = (i + 1) % 4;
+        const bool in_i = gs[i] < 0, in_j = gs[j] < 0;
+        if (in_i) {
+            px[n] = xs[i], py[n] = ys[i], ++n;
+        }
+        if (in_i != in_j) {
+            const double f = gs[i] / (gs[i] - gs[j]);
+            px[n] = xs[i] + f * (xs[j] - xs[i]), py[n] = ys[i] + f * (ys[j] - ys[i]), ++n;
+        }
+    }
+    double area = 0;
+    for (int i = 0; i < n; ++i) {
+        const int j = (i + 1) % n;
+        area += px[i] * py[j] - px[j] * py[i];
+    }
+    return std::clamp(0.5 * std::abs(area), 0.0, 1.0);
+}
+
+// ---------------------------------------------------------------------------
+// Parameters → shape
+// ---------------------------------------------------------------------------
+
+bool
+proxy_shape_from_params(const Camera& cam, const Params& params, ProxyShape& shape,
+                        std::string* error)
+{
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = why;
+        return false;
+    };
+    const std::string kind = params.get_string("shape");
+    const double depth = params.get_float("depth");
+    const double radius_px = params.get_float("radius");
+    const double metres_per_pixel = depth / cam.focal_pixels;
+    auto pixel_point = [&](const char* name, bool required, double& x, double& y) {
+        const std::vector<float> v = params.get_floats(name);
+        if (v.size() == 2) {
+            x = v[0], y = v[1];
+            return true;
+        }
+        if (required)
+            return fail(std::string("shape=") + kind + " needs '" + name
+                        + "=x,y' (pixels), which is missing");
+        x = 0.5 * cam.width, y = 0.5 * cam.height;  // default: the image centre
+        return true;
+    };
+    if (kind == "plane") {
+        double cx, cy;
+        if (!pixel_point("center", false, cx, cy))
+            return false;
+        const double tilt = params.get_float("tilt") * k_pi / 180.0;
+        const double yaw = params.get_float("yaw") * k_pi / 180.0;
+        // Camera space: facing the camera (+Z) at tilt = yaw = 0; tilt turns the
+        // normal towards camera +Y (the top of the plane recedes), yaw towards +X.
+        const V3d n_camera(std::sin(yaw) * std::cos(tilt), std::sin(tilt),
+                           std::cos(yaw) * std::cos(tilt));
+        shape.kind = ProxyShape::Kind::Plane;
+        shape.point = point_at_depth(cam, cx, cy, depth);
+        shape.normal = apply(cam.world_from_camera, n_camera).normalized();
+        if (!(shape.normal.dot(shape.point) < -1e-9 * depth))
+            return fail("the plane passes through the camera (tilt/yaw too close to ±90°)");
+        return true;
+    }
+    if (!(radius_px > 0.0))
+        return fail("shape=" + kind + " needs 'radius=R' (pixels, > 0)");
+    shape.radius = radius_px * metres_per_pixel;
+    if (shape.radius >= depth)
+        return fail("radius=" + std::to_string(radius_px) + " pixels is " + std::to_string(shape.radius)
+                    + " m at depth=" + std::to_string(depth)
+                    + " m: the shape would contain the camera; use a smaller radius or a larger depth");
+    if (kind == "sphere") {
+        double cx, cy;
+        if (!pixel_point("center", false, cx, cy))
+            return false;
+        shape.kind = ProxyShape::Kind::Sphere;
+        shape.point = point_at_depth(cam, cx, cy, depth);
+        return true;
+    }
+    double x0, y0, x1, y1;
+    if (!pixel_point("p0", true, x0, y0) || !pixel_point("p1", true, x1, y1))
+        return false;
+    if (std::hypot(x1 - x0, y1 - y0) < 1e-6)
+        return fail("p0 and p1 are the same point: the axis has no direction");
+    shape.kind = kind == "cylinder" ? ProxyShape::Kind::Cylinder : ProxyShape::Kind::Spindle;
+    shape.point = point_at_depth(cam, x0, y0, depth);
+    shape.axis_end = point_at_depth(cam, x1, y1, depth);
+    shape.exponent = params.get_float("exponent");
+    return true;
+}
+
+// ---------------------------------------------------------------------------
+// The image
+// ---------------------------------------------------------------------------
+
+namespace {
+
+// One tile of the PROXY image. Pure: reads the camera and shape, writes its ROI.
+void
+proxy_geometry_impl(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int samples,
+                    ROI roi)
+{
+    const int w = roi.width(), h = roi.height();
+    // Hit / miss at the pixel corners of the tile.
+    std::vector<unsigned char> corner((w + 1) * (h + 1));
+    for (int j = 0; j <= h; ++j)
+        for (int i = 0; i <= w; ++i) {
+            ProxyHit hit;
+            corner[j * (w + 1) + i] = intersect_proxy(
+                shape, cam.ray_direction(roi.xbegin + i, roi.ybegin + j), hit);
+        }
+    std::vector<double> g((samples + 1) * (samples + 1));
+    for (int j = 0; j < h; ++j) {
+        const int y = roi.ybegin + j;
+        float* row = static_cast<float*>(dst.pixeladdr(roi.xbegin, y));
+        for (int i = 0; i < w; ++i) {
+            const int x = roi.xbegin + i;
+            float* px = row + 7 * i;
+            ProxyHit hit;
+            const bool centre = intersect_proxy(shape, cam.ray_direction(x + 0.5, y + 0.5), hit);
+            const int corners = corner[j * (w + 1) + i] + corner[j * (w + 1) + i + 1]
+                                + corner[(j + 1) * (w + 1) + i]
+                                + corner[(j + 1) * (w + 1) + i + 1];
+            double coverage;
+            if (corners == 4 && centre) {
+                coverage = 1.0;
+            } else if (corners == 0 && !centre) {
+                coverage = 0.0;
+            } else {
+                // Silhouette pixel: the area where the silhouette function is
+                // negative, linear on each of samples² sub-squares.
+                const int n = samples;
+                for (int b = 0; b <= n; ++b)
+                    for (int a = 0; a <= n; ++a)
+                        g[b * (n + 1) + a] = proxy_silhouette_function(
+                            shape, cam.ray_direction(x + double(a) / n, y + double(b) / n));
+                double area = 0;
+                for (int b = 0; b < n; ++b)
+                    for (int a = 0; a < n; ++a)
+                        area += clipped_square_area(g[b * (n + 1) + a], g[b * (n + 1) + a + 1],
+                                                    g[(b + 1) * (n + 1) + a + 1],
+                                                    g[(b + 1) * (n + 1) + a]);
+                coverage = area / (double(n) * n);
+                if (!centre && coverage > 0.0) {
+                    // N, P from the hitting sub-grid point nearest the centre.
+                    double best = 1e300;
+                    for (int b = 0; b <= n; ++b)
+                        for (int a = 0; a <= n; ++a) {
+                            const double d2 = (a - 0.5 * n) * (a - 0.5 * n)
+                                              + (b - 0.5 * n) * (b - 0.5 * n);
+                            if (g[b * (n + 1) + a] >= 0.0 || d2 >= best)
+                                continue;
+                            ProxyHit sub;
+                            if (intersect_proxy(shape,
+                                                cam.ray_direction(x + double(a) / n,
+                                                                  y + double(b) / n),
+                                                sub)) {
+                                best = d2;
+                                hit = sub;
+                            }
+                        }
+                    if (best == 1e300)
+                        coverage = 0.0;  // no sub-sample really hits: nothing to shade
+                }
+            }
+            if (coverage > 0.0) {
+                px[0] = float(hit.normal.x), px[1] = float(hit.normal.y),
+                px[2] = float(hit.normal.z);
+                px[3] = float(hit.position.x), px[4] = float(hit.position.y),
+                px[5] = float(hit.position.z);
+            } else {
+                std::fill(px, px + 6, 0.0f);
+            }
+            px[6] = float(coverage);
+        }
+    }
+}
+
+}  // namespace
+
+bool
+proxy_geometry(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int samples, ROI roi,
+               int nthreads, const ProgressFn& progress)
+{
+    if (cam.width <= 0 || cam.height <= 0 || !(cam.focal_pixels > 0.0)) {
+        dst.errorfmt("ProxyGeometry: invalid camera ({}x{}, focal {} px)", cam.width, cam.height,
+                     cam.focal_pixels);
+        return false;
+    }
+    if (samples < 1 || samples > 64) {
+        dst.errorfmt("ProxyGeometry: samples = {} is outside [1, 64]", samples);
+        return false;
+    }
+    if (!dst.initialized()) {
+        OIIO::ImageSpec spec(cam.width, cam.height, 7, OIIO::TypeFloat);
+        spec.channelnames = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
+        spec.alpha_channel = -1;  // data: coverage is not a premultiplying alpha
+        dst.reset(spec);
+    }
+    if (dst.nchannels() != 7 || dst.spec().format != OIIO::TypeFloat
+        || dst.spec().width != cam.width || dst.spec().height != cam.height) {
+        dst.errorfmt("ProxyGeometry: dst must be {}x{} with 7 float channels", cam.width,
+                     cam.height);
+        return false;
+    }
+    if (!roi.defined())
+        roi = dst.roi();
+    roi.chbegin = 0, roi.chend = 7;
+    std::atomic<int64_t> rows_done { 0 };
+    const double total_rows = roi.height();
+    OIIO::ImageBufAlgo::parallel_image(roi, OIIO::paropt(nthreads), [&](ROI tile) {
+        // Rows of 16 so progress moves smoothly and tiles stay cache-friendly.
+        for (int y = tile.ybegin; y < tile.yend; y += 16) {
+            ROI band = tile;
+            band.ybegin = y, band.yend = std::min(y + 16, tile.yend);
+            proxy_geometry_impl(dst, cam, shape, samples, band);
+            const int64_t done = rows_done += band.height();
+            if (progress)
+                progress(done / total_rows);
+        }
+    });
+    return true;
+}
+
+ImageBuf
+proxy_geometry(const Camera& cam, const ProxyShape& shape, int samples, ROI roi, int nthreads)
+{
+    ImageBuf dst;
+    if (!proxy_geometry(dst, cam, shape, samples, roi, nthreads) && !dst.has_error())
+        dst.errorfmt("ProxyGeometry: failed");
+    return dst;
+}
+
+// ---------------------------------------------------------------------------
+// The operator
+// ---------------------------------------------------------------------------
+
+const OpDecl&
+ProxyGeometryOp::decl() const
+{
+    static const OpDecl d = [] {
+        OpDecl d;
+        d.name = "ProxyGeometry";
+        d.verb = "proxy";
+        d.help = "Proxy geometry (plane, cylinder, spindle, sphere): world normals, positions, "
+                 "coverage";
+        d.description
+            = "Paper §4.1. One analytic shape placed by pixel-space parameters and seen by the\n"
+              "pinhole camera (hfov = parameter, else the photo's dfx:hfov, else EXIF\n"
+              "FocalLengthIn35mmFilm: 2·atan(36/2f), else 50 mm; pitch/roll likewise).\n"
+              "A pixel position at depth d is the point of its ray d metres along the view axis;\n"
+              "R pixels at depth d are R·d/f metres (f = focal length in pixels).\n"
+              "  plane:    center=x,y (default image centre), tilt= (normal towards camera +Y),\n"
+              "            yaw= (towards +X), degrees; tilt=yaw=0 faces the camera\n"
+              "  cylinder: axis p0=x,y -> p1=x,y, radius=R (lateral surface between the ends)\n"
+              "  spindle:  axis p0 -> p1, radius profile r(u) = R·sin(πu)^exponent, u∈[0,1]\n"
+              "  sphere:   center=x,y, radius=R\n"
+              "Output (data): N.X N.Y N.Z P.X P.Y P.Z A = unit world normal, world position (m),\n"
+              "coverage in [0,1]; N = P = 0 where A = 0. Coverage: pixels whose corners and\n"
+              "centre disagree are integrated on a samples×samples sub-grid with a linear\n"
+              "silhouette function (exact for straight silhouettes). N and P come from the\n"
+              "centre ray, or the hitting sub-grid ray nearest the centre.\n"
+              "Metadata: dfx:hfov, dfx:pitch, dfx:roll (degrees), dfx:proxy.\n"
+              "Stack: photo --proxy:shape=...  (pops the photo, used for size and EXIF only;\n"
+              "pushes the proxy).";
+        d.inputs = { { "photo", PortKind::Colour, "the photo (size and EXIF only)" } };
+        d.outputs = { { "proxy", PortKind::Data, "N.X N.Y N.Z P.X P.Y P.Z A" } };
+        auto param = [&](std::string name, ParamType type, std::string def, std::string help,
+                         double lo = -std::numeric_limits<double>::infinity(),
+                         double hi = std::numeric_limits<double>::infinity()) {
+            ParamDesc p;
+            p.name = std::move(name), p.type = type, p.default_value = std::move(def);
+            p.help = std::move(help), p.min_value = lo, p.max_value = hi;
+            d.params.push_back(p);
+            return &d.params.back();
+        };
+        param("shape", ParamType::Enum, "plane", "plane, cylinder, spindle or sphere")->choices
+            = { "plane", "cylinder", "spindle", "sphere" };
+        param("depth", ParamType::Float, "0.3",
+              "camera-space depth (m) of the placement points (close-up default)", 1e-4, 1e6);
+        param("hfov", ParamType::Float, "0",
+              "horizontal field of view (degrees); 0 = photo metadata/EXIF/50 mm", 0, 179);
+        param("pitch", ParamType::Float, "0", "camera pitch (degrees, + looks up)", -90, 90);
+        param("roll", ParamType::Float, "0", "camera roll (degrees)", -180, 180);
+        param("p0", ParamType::FloatList, "", "cylinder/spindle axis start x,y (pixels)")
+            ->list_size = 2;
+        param("p1", ParamType::FloatList, "", "cylinder/spindle axis end x,y (pixels)")
+            ->list_size = 2;
+        param("center", ParamType::FloatList, "",
+              "sphere centre / plane point x,y (pixels); default the image centre")
+            ->list_size = 2;
+        param("radius", ParamType::Float, "0",
+              "sphere/cylinder radius, spindle largest radius (pixels at depth)", 0);
+        param("tilt", ParamType::Float, "0", "plane: normal turned towards camera +Y (degrees)",
+              -89, 89);
+        param("yaw", ParamType::Float, "0", "plane: normal turned towards camera +X (degrees)",
+              -89, 89);
+        param("exponent", ParamType::Float, "1",
+              "spindle profile exponent k in R·sin(πu)^k (1 = pointed ends)", 0.1, 10);
+        param("samples", ParamType::Int, "8", "silhouette sub-grid per axis", 1, 64);
+        return d;
+    }();
+    return d;
+}
+
+bool
+ProxyGeometryOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
+                     std::vector<Item>& outputs) const
+{
+    const ImageBuf& photo = *inputs[0].image;
+    const OIIO::ImageSpec& spec = photo.spec();
+    if (spec.width <= 0 || spec.height <= 0)
+        return ctx.fail("input photo is empty");
+    // Camera: explicit parameter > the photo's dfx: metadata > EXIF > 50 mm.
+    double hfov = params.get_float("hfov"), pitch = params.get_float("pitch"),
+           roll = params.get_float("roll");
+    double meta_hfov = 0, meta_pitch = 0, meta_roll = 0;
+    if (get_camera_metadata(spec, meta_hfov, meta_pitch, meta_roll)) {
+        if (!params.has("hfov"))
+            hfov = meta_hfov;
+        if (!params.has("pitch"))
+            pitch = meta_pitch;
+        if (!params.has("roll"))
+            roll = meta_roll;
+    }
+    FovSource source = FovSource::Default50mm;
+    const Camera cam = make_camera(spec.width, spec.height, hfov, &spec, pitch, roll, &source);
+    const double hfov_degrees = cam.hfov_radians * 180.0 / k_pi;
+    if (source == FovSource::Default50mm)
+        ctx.info("no hfov parameter or EXIF FocalLengthIn35mmFilm: assuming a 50 mm lens (hfov "
+                 + std::to_string(hfov_degrees) + "°)");
+
+    ProxyShape shape;
+    std::string why;
+    if (!proxy_shape_from_params(cam, params, shape, &why))
+        return ctx.fail(why);
+
+    ImageBuf dst;
+    if (!proxy_geometry(dst, cam, shape, params.get_int("samples"), {}, ctx.nthreads,
+                        ctx.progress))
+        return ctx.fail(dst.geterror());
+    OIIO::ImageSpec& out = dst.specmod();
+    copy_dfx_metadata(out, spec);
+    set_camera_metadata(out, hfov_degrees, pitch, roll);
+    out.attribute("dfx:proxy", shape.describe());
+
+    ROI coverage_roi = dst.roi();
+    coverage_roi.chbegin = 6, coverage_roi.chend = 7;
+    const auto stats = OIIO::ImageBufAlgo::computePixelStats(dst, coverage_roi);
+    // PixelStats vectors are indexed by channel number.
+    if (stats.max.size() > 6 && stats.max[6] <= 0.0f)
+        ctx.warn("the " + params.get_string("shape")
+                 + " covers no pixel of the photo (check its placement): coverage is 0 everywhere");
+    else if (stats.avg.size() > 6)
+        ctx.info("proxy covers " + std::to_string(100.0 * stats.avg[6]) + "% of the image");
+    outputs = { Item::data(std::move(dst), "proxy") };
+    return true;
+}
+
+}  // namespace dfx

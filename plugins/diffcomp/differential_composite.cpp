@@ -52,23 +52,31 @@ check_inputs(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug, const Imag
     return true;
 }
 
-// The kernel: pure, writes only its ROI of dst (STYLE.md 4). All inputs float.
+// The kernel: pure, writes only its ROI of dst (STYLE.md 4). All inputs are
+// float images in memory; rows are walked with raw pointers (the iterator form
+// costs ~3x here, and this operator is memory-bound).
 void
 differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
                             const ImageBuf& I_naug, const ImageBuf& M, ROI roi)
 {
-    const int nch = roi.chend - roi.chbegin;
-    ImageBuf::Iterator<float> out(dst, roi);
-    ImageBuf::ConstIterator<float> i(I, roi), aug(I_aug, roi), naug(I_naug, roi), m(M, roi);
-    for (; !out.done(); ++out, ++i, ++aug, ++naug, ++m) {
-        const float coverage = m[0];
-        for (int c = roi.chbegin; c < roi.chbegin + nch; ++c) {
-            const float a = aug[c], n = naug[c], photo = i[c];
-            // Untouched pixel: exactly the photo (no (a + I) − a rounding).
-            if (coverage == 0.0f && a == n)
-                out[c] = photo;
-            else
-                out[c] = coverage * a + (1.0f - coverage) * (a + photo - n);  // §6
+    const int chbegin = roi.chbegin, chend = roi.chend;
+    const int nch_dst = dst.nchannels(), nch = I.nchannels(), nch_m = M.nchannels();
+    for (int y = roi.ybegin; y < roi.yend; ++y) {
+        float* out = static_cast<float*>(dst.pixeladdr(roi.xbegin, y));
+        const float* i = static_cast<const float*>(I.pixeladdr(roi.xbegin, y));
+        const float* aug = static_cast<const float*>(I_aug.pixeladdr(roi.xbegin, y));
+        const float* naug = static_cast<const float*>(I_naug.pixeladdr(roi.xbegin, y));
+        const float* m = static_cast<const float*>(M.pixeladdr(roi.xbegin, y));
+        for (int x = roi.xbegin; x < roi.xend;
+             ++x, out += nch_dst, i += nch, aug += nch, naug += nch, m += nch_m) {
+            const float coverage = m[0];
+            for (int c = chbegin; c < chend; ++c) {
+                const float a = aug[c], n = naug[c], photo = i[c];
+                // Untouched pixel: exactly the photo (no (a + I) − a rounding).
+                out[c] = (coverage == 0.0f && a == n)
+                             ? photo
+                             : coverage * a + (1.0f - coverage) * (a + photo - n);  // §6
+            }
         }
     }
 }
@@ -92,6 +100,11 @@ differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
         spec.channelnames = I.spec().channelnames;
         dst.reset(spec);
         copy_dfx_metadata(dst.specmod(), I_aug.spec());
+    } else if (dst.spec().format != OIIO::TypeFloat || !dst.localpixels()
+               || dst.nchannels() < roi.chend) {
+        dst.errorfmt("DifferentialComposite: the destination must be a float image in memory "
+                     "with at least {} channels", roi.chend);
+        return false;
     }
     // The iterators read float; convert any other pixel type once up front.
     auto as_float = [](const ImageBuf& src, ImageBuf& tmp) -> const ImageBuf& {

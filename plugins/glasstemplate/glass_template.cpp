@@ -1,0 +1,441 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "glass_template.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/strutil.h>
+
+#include <dfx/camera.h>
+#include <dfx/metadata.h>
+
+using OIIO::ImageBuf;
+using OIIO::ImageSpec;
+using OIIO::ROI;
+
+namespace dfx {
+
+namespace {
+
+namespace IBA = OIIO::ImageBufAlgo;
+using namespace glass;
+
+/// Number of blurred levels between the clear background (k = 0) and the full
+/// fog (k = K): the gloss map picks and blends two neighbouring levels.
+constexpr int k_fog_levels = 4;
+
+std::string
+size_text(const ImageSpec& s)
+{
+    return std::to_string(s.width) + "x" + std::to_string(s.height);
+}
+
+/// Gaussian blur of width `width` pixels (OIIO's kernel, as `oiiotool --blur
+/// WxW`), applied separably: the normalised 2-D kernel is the product of the
+/// two normalised 1-D kernels.
+ImageBuf
+gaussian_blur(const ImageBuf& src, float width, int nthreads)
+{
+    if (width < 1.0f) {
+        ImageBuf copy;
+        copy.copy(src, OIIO::TypeFloat);
+        return copy;
+    }
+    ImageBuf kx = IBA::make_kernel("gaussian", width, 1.0f);
+    ImageBuf ky = IBA::make_kernel("gaussian", 1.0f, width);
+    ImageBuf tmp = IBA::convolve(src, kx, true, {}, nthreads);
+    return IBA::convolve(tmp, ky, true, {}, nthreads);
+}
+
+/// The view through the pane before droplets: the background where the gloss
+/// map G is 0 (bit for bit), else a blur whose width follows G — linear blend
+/// of the two pre-blurred levels around G·K — veiled by scattered room light.
+ImageBuf
+fogged_base(const ImageBuf& background, const ImageBuf& gloss, const GlassTemplateSettings& s,
+            bool any_fog, int nthreads)
+{
+    ImageBuf base;
+    base.copy(background, OIIO::TypeFloat);
+    if (!any_fog)
+        return base;
+    std::vector<ImageBuf> levels(k_fog_levels + 1);
+    for (int k = 0; k <= k_fog_levels; ++k)
+        levels[k] = k == 0 ? base : gaussian_blur(background, s.fog_blur * k / k_fog_levels, nthreads);
+    const int w = background.spec().width, h = background.spec().height;
+    const int nch = background.spec().nchannels;
+    const float* g = static_cast<const float*>(gloss.localpixels());
+    float* out = static_cast<float*>(base.localpixels());
+    std::vector<const float*> level_px(k_fog_levels + 1);
+    for (int k = 0; k <= k_fog_levels; ++k)
+        level_px[k] = static_cast<const float*>(levels[k].localpixels());
+    for (size_t p = 0; p < size_t(w) * h; ++p) {
+        const float G = g[p];
+        if (G <= 0.0f)
+            continue;
+        const float x = G * k_fog_levels;
+        const int k = std::min(int(x), k_fog_levels - 1);
+        const float frac = x - k;
+        const float veil = s.fog_veil * G;
+        for (int c = 0; c < nch; ++c) {
+            const float a = level_px[k][p * nch + c], b = level_px[k + 1][p * nch + c];
+            const float blurred = frac == 0.0f ? a : (frac == 1.0f ? b : (1.0f - frac) * a + frac * b);
+            const float veil_colour = c < 3 ? s.fog_color[c] : blurred;
+            out[p * nch + c] = veil > 0.0f ? (1.0f - veil) * blurred + veil * veil_colour : blurred;
+        }
+    }
+    return base;
+}
+
+}  // namespace
+
+bool
+glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in, const ImageBuf& background_in,
+               const GlassTemplateSettings& s, GlassTemplateReport& report, std::string& error,
+               const std::function<void(double)>& progress, int nthreads)
+{
+    auto stage = [&](double fraction) {
+        if (progress)
+            progress(fraction);
+    };
+    // 0. Inputs.
+    if (!templ_in.initialized() || templ_in.spec().width <= 0 || templ_in.spec().height <= 0
+        || templ_in.spec().nchannels <= 0) {
+        error = "the template is empty (no pixels)";
+        return false;
+    }
+    if (!background_in.initialized() || background_in.spec().width <= 0 || background_in.spec().height <= 0
+        || background_in.spec().nchannels <= 0) {
+        error = "the background is empty (no pixels)";
+        return false;
+    }
+    if (!(s.black_below <= s.white_above)) {
+        error = OIIO::Strutil::fmt::format("black_below={} is above white_above={}: the grey band "
+                                          "[black_below, white_above] would be empty",
+                                          s.black_below, s.white_above);
+        return false;
+    }
+    if (!(s.droplets.radius_min > 0 && s.droplets.radius_min <= s.droplets.radius_max)) {
+        error = OIIO::Strutil::fmt::format("radius={},{}: need 0 < min <= max (pixels)", s.droplets.radius_min,
+                                          s.droplets.radius_max);
+        return false;
+    }
+    ImageBuf background;
+    background.copy(background_in, OIIO::TypeFloat);
+    background.set_origin(0, 0);
+    const ImageSpec& bspec = background.spec();
+    const int w = bspec.width, h = bspec.height;
+
+    ImageBuf templ;
+    if (templ_in.spec().width != w || templ_in.spec().height != h) {
+        // Nearest neighbour: a filtered resize would invent grey fringes between
+        // black and white regions.
+        templ = IBA::resample(templ_in, /*interpolate=*/false, ROI(0, w, 0, h, 0, 1, 0, templ_in.nchannels()),
+                              nthreads);
+        if (templ.has_error()) {
+            error = "could not resample the template: " + templ.geterror();
+            return false;
+        }
+        report.template_resampled = true;
+        report.warnings.push_back("template is " + size_text(templ_in.spec()) + " but the background is "
+                                  + size_text(bspec) + ": template resampled (nearest neighbour) to "
+                                  + size_text(bspec));
+    } else {
+        templ.copy(templ_in, OIIO::TypeFloat);
+        templ.set_origin(0, 0);
+    }
+
+    // 1. Sub-templates T_b, T_g, T_w.
+    const RegionMap regions = classify_template(templ, s.black_below, s.white_above);
+    report.white_pixels = regions.count[k_white];
+    report.grey_pixels = regions.count[k_grey];
+    report.black_pixels = regions.count[k_black];
+
+    ImageSpec pspec(w, h, 5, OIIO::TypeFloat);
+    pspec.channelnames = { "droplet.A", "gloss.Y", "fog.dots", "height", "region" };
+    pspec.attribute("dfx:height_units", "pixels");
+    pspec.attribute("dfx:region_codes", "0 = white (clear), 1 = grey (droplets), 2 = black (fog)");
+    pspec.attribute("dfx:seed", int(s.seed));
+
+    if (regions.count[k_grey] == 0 && regions.count[k_black] == 0) {
+        // Identity: all clear glass.
+        report.identity = true;
+        report.warnings.push_back("template has no black or grey pixels (all white, clear glass): "
+                                  "the background is returned unchanged");
+        final_image.copy(background);
+        passes.reset(pspec);
+        IBA::zero(passes);
+        stage(1.0);
+        return true;
+    }
+    if (regions.count[k_black] == size_t(w) * h)
+        report.warnings.push_back("template is entirely black: the whole pane is fogged and there are no "
+                                  "droplets (raise black_below if that is not meant)");
+
+    // 2. Grey: droplet strokes, Poisson-disc, ⊙ T_g.
+    report.droplets_wanted = expected_droplet_count(s.droplets, regions.count[k_grey]);
+    if (report.droplets_wanted > double(s.max_droplets)) {
+        error = OIIO::Strutil::fmt::format(
+            "density={} over {} grey pixels with radius={},{} needs about {:.0f} droplets, more than "
+            "max_droplets={}; lower density, raise the radius range, or raise max_droplets",
+            s.droplets.coverage, regions.count[k_grey], s.droplets.radius_min, s.droplets.radius_max,
+            report.droplets_wanted, s.max_droplets);
+        return false;
+    }
+    const size_t target = size_t(std::llround(report.droplets_wanted));
+    DropletPatternSettings pattern = s.droplets;
+    pattern.seed = s.seed;
+    const std::vector<DropletStroke> strokes = place_droplet_strokes(regions, pattern, target, 40 * target + 1000);
+    report.droplets_placed = strokes.size();
+    if (target > 0 && strokes.size() < size_t(0.9 * target))
+        report.warnings.push_back(OIIO::Strutil::fmt::format(
+            "only {} of the {} droplets asked for fit without overlapping (density={} is near the "
+            "Poisson-disc limit for gap={}); the grey regions are less covered than asked",
+            strokes.size(), target, s.droplets.coverage, s.droplets.gap));
+    stage(0.05);
+
+    ImageBuf height_field;
+    {
+        const ImageBuf stroke_image = rasterize_strokes(regions, strokes);
+        ImageBuf hf;
+        if (!standin_stroke_to_heightfield(hf, stroke_image, s.heightfield, nthreads)) {
+            error = "StrokeToHeightfield failed";
+            return false;
+        }
+        height_field = IBA::channels(hf, 1, { 0 });
+    }
+    stage(0.15);
+
+    // 3. Black: tiny dots → gloss map → fogged blur.
+    FogSettings fog = s.fog;
+    fog.seed = s.seed;
+    ImageBuf dots = fog_dots(regions, fog, nthreads);
+    ImageBuf gloss = gloss_map(dots, regions, fog, nthreads);
+    const bool any_fog = regions.count[k_black] > 0 && s.fog.density > 0 && s.fog_blur >= 1.0f;
+    const ImageBuf base = fogged_base(background, gloss, s, any_fog, nthreads);
+    stage(0.3);
+
+    // 4. Droplets on the pane, refracting the clear background.
+    PaneScene scene = s.scene;
+    scene.seed = s.seed;
+    {
+        double hfov = s.hfov_degrees, pitch = 0, roll = 0;
+        if (hfov <= 0)
+            get_camera_metadata(bspec, hfov, pitch, roll);
+        const Camera camera = make_camera(w, h, hfov > 0 ? hfov : 0.0, &bspec, 0, 0);
+        scene.focal_pixels = camera.focal_pixels;
+    }
+    ImageBuf coverage;
+    if (!render_pane(final_image, coverage, height_field, background, base, scene,
+                     [&](double f) { stage(0.3 + 0.7 * f); }, nthreads)) {
+        error = "rendering the droplets failed";
+        return false;
+    }
+    copy_dfx_metadata(final_image.specmod(), background_in.spec());
+
+    // 5. Passes.
+    passes.reset(pspec);
+    {
+        float* out = static_cast<float*>(passes.localpixels());
+        const float* a = static_cast<const float*>(coverage.localpixels());
+        const float* g = static_cast<const float*>(gloss.localpixels());
+        const float* d = static_cast<const float*>(dots.localpixels());
+        const float* hp = static_cast<const float*>(height_field.localpixels());
+        for (size_t p = 0; p < size_t(w) * h; ++p) {
+            out[5 * p + 0] = a[p];
+            out[5 * p + 1] = g[p];
+            out[5 * p + 2] = d[p];
+            out[5 * p + 3] = hp[p];
+            out[5 * p + 4] = float(regions.region[p]);
+        }
+    }
+    ImageSpec& ps = passes.specmod();
+    ps.attribute("dfx:droplet_count", int(strokes.size()));
+    ps.attribute("dfx:glass_distance", float(scene.glass_distance));
+    ps.attribute("dfx:background_distance", float(scene.background_distance));
+    set_camera_metadata(ps, 2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / 3.14159265358979323846,
+                        0, 0);
+    set_camera_metadata(final_image.specmod(),
+                        2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / 3.14159265358979323846, 0, 0);
+    stage(1.0);
+    return true;
+}
+
+// ---------------------------------------------------------------------------
+// The operator
+// ---------------------------------------------------------------------------
+
+const OpDecl&
+GlassTemplateOp::decl() const
+{
+    static const OpDecl d = [] {
+        OpDecl d;
+        d.name = "GlassTemplate";
+        d.verb = "glasstemplate";
+        d.help = "Droplets on a window pane from a black/grey/white template, over a background (paper §7)";
+        d.description
+            = "Paper §7, Fig. 14. The template splits into sub-templates by its value v (luminance of\n"
+              "the stored code values): black v < black_below, white v > white_above, grey between.\n"
+              "  grey : Poisson-disc droplet strokes P_g (radius range, density = covered fraction),\n"
+              "         T_g ⊙ P_g → StrokeToHeightfield (h = aspect·d_max·g^(1/n), Gaussian σ, ⊙ mask)\n"
+              "         → water (IOR, exact Fresnel) on the pane at glass_distance, refracting the\n"
+              "         background plane background_distance behind it (bilinear lookup); highlights of\n"
+              "         a key light (disc), a uniform room seen in reflections and past TIR.\n"
+              "  black: tiny dots (Boolean model, fog_density covered) → gloss map G = local density /\n"
+              "         (0.5·fog_density), clamped, ⊙ T_b → blur of the background of width G·fog_blur\n"
+              "         (OIIO gaussian, as oiiotool --blur), veiled by fog_veil·G of fog_color.\n"
+              "  white: clear glass: the background bit for bit where no droplet reaches.\n"
+              "Stack order: dfxtool template.png background.jpg --glasstemplate -o final.exr\n"
+              "pushes the final image (colour), then the passes (data): droplet.A (coverage),\n"
+              "gloss.Y, fog.dots, height (pixels), region (0 white, 1 grey, 2 black); use --swap or\n"
+              "--pop to reach the final image. Deterministic for a seed, any thread count.";
+        d.inputs = { { "template", PortKind::Data, "black / grey / white template (resampled to the background)" },
+                     { "background", PortKind::Colour, "the scene seen through the glass" } };
+        d.outputs = { { "final", PortKind::Colour, "the pane with droplets and fog over the background" },
+                      { "passes", PortKind::Data, "droplet.A, gloss.Y, fog.dots, height, region" } };
+        auto f = [](std::string name, std::string def, double lo, double hi, std::string help) {
+            ParamDesc p;
+            p.name = std::move(name);
+            p.type = ParamType::Float;
+            p.default_value = std::move(def);
+            p.min_value = lo;
+            p.max_value = hi;
+            p.help = std::move(help);
+            return p;
+        };
+        auto list = [](std::string name, std::string def, int n, std::string help) {
+            ParamDesc p;
+            p.name = std::move(name);
+            p.type = ParamType::FloatList;
+            p.default_value = std::move(def);
+            p.list_size = n;
+            p.help = std::move(help);
+            return p;
+        };
+        auto integer = [](std::string name, std::string def, double lo, double hi, std::string help) {
+            ParamDesc p;
+            p.name = std::move(name);
+            p.type = ParamType::Int;
+            p.default_value = std::move(def);
+            p.min_value = lo;
+            p.max_value = hi;
+            p.help = std::move(help);
+            return p;
+        };
+        d.params = {
+            f("black_below", "0.25", 0, 1, "template value below which a pixel is black (fog)"),
+            f("white_above", "0.75", 0, 1, "template value above which a pixel is white (clear glass)"),
+            f("density", "0.45", 0, 0.9, "grey: fraction of the grey area covered by droplet strokes"),
+            list("radius", "2,14", 2, "grey: droplet radius range min,max in pixels (log-uniform)"),
+            f("elongation", "0.2", 0, 2, "grey: ellipse stretch e, semi-axes r(1+e·u), r/(1+e·u)"),
+            f("gap", "1.5", 0, 1000, "grey: clear distance kept between droplet strokes, pixels"),
+            integer("max_droplets", "20000", 0, 1e8, "grey: refuse densities that need more droplets"),
+            f("aspect", "0.5", 0.01, 5, "droplet peak height / d_max (StrokeToHeightfield)"),
+            f("exponent", "4", 0.1, 100, "n of the profile g^(1/n) (StrokeToHeightfield)"),
+            f("smooth", "1", 0, 100, "Gaussian σ of the height field, pixels (StrokeToHeightfield)"),
+            f("fog_density", "0.35", 0, 0.99, "black: fraction of the black area covered by tiny dots"),
+            f("dot_size", "0.7", 0.3, 8, "black: dot radius in pixels"),
+            f("gloss_window", "9", 0, 1000, "black: Gaussian width measuring the local dot density, pixels"),
+            f("fog_blur", "41", 0, 2000, "black: blur width (oiiotool --blur W) where the gloss map is 1"),
+            f("fog_veil", "0.3", 0, 1, "black: fraction of scattered fog_color light where the gloss is 1"),
+            list("fog_color", "0.22,0.23,0.25", 3, "black: scene-linear colour of the fog veil"),
+            f("hfov", "0", 0, 179, "horizontal field of view, degrees (0: dfx:hfov, EXIF, else 50 mm)"),
+            f("glass_distance", "0.6", 1e-4, 1e6, "camera to glass, metres"),
+            f("background_distance", "4", 0, 1e9, "glass to background plane, metres"),
+            f("ior", "1.333", 1, 3, "index of refraction of the droplets"),
+            list("key_dir", "-0.45,0.55,1", 3, "direction towards the key light, camera space (+Z = behind camera)"),
+            list("key_color", "6,5.8,5.5", 3, "key light radiance (scene-linear)"),
+            f("key_size", "4", 0.1, 90, "key light angular radius, degrees"),
+            list("room", "0.02,0.02,0.025", 3, "uniform radiance of the room seen in reflections / past TIR"),
+            integer("samples", "3", 1, 16, "sub-pixel samples per axis on droplet pixels"),
+            integer("seed", "1", 0, 2147483647, "random seed (droplets, dots, sub-pixel jitter)"),
+        };
+        return d;
+    }();
+    return d;
+}
+
+bool
+GlassTemplateOp::settings_from_params(const Params& p, GlassTemplateSettings& s, std::string& error)
+{
+    s.black_below = p.get_float("black_below");
+    s.white_above = p.get_float("white_above");
+    s.droplets.coverage = p.get_float("density");
+    const std::vector<float> radius = p.get_floats("radius");
+    if (radius.size() != 2) {
+        error = "radius needs two values min,max";
+        return false;
+    }
+    s.droplets.radius_min = radius[0];
+    s.droplets.radius_max = radius[1];
+    s.droplets.elongation = p.get_float("elongation");
+    s.droplets.gap = p.get_float("gap");
+    s.max_droplets = size_t(std::max(0, p.get_int("max_droplets")));
+    s.heightfield.aspect = p.get_float("aspect");
+    s.heightfield.exponent = p.get_float("exponent");
+    s.heightfield.sigma = p.get_float("smooth");
+    s.fog.density = p.get_float("fog_density");
+    s.fog.dot_radius = p.get_float("dot_size");
+    s.fog.window = p.get_float("gloss_window");
+    s.fog_blur = p.get_float("fog_blur");
+    s.fog_veil = p.get_float("fog_veil");
+    const std::vector<float> fc = p.get_floats("fog_color");
+    const std::vector<float> kd = p.get_floats("key_dir");
+    const std::vector<float> kc = p.get_floats("key_color");
+    const std::vector<float> room = p.get_floats("room");
+    if (fc.size() != 3 || kd.size() != 3 || kc.size() != 3 || room.size() != 3) {
+        error = "fog_color, key_dir, key_color and room need three values each";
+        return false;
+    }
+    s.fog_color = Imath::V3f(fc[0], fc[1], fc[2]);
+    const Imath::V3d key(kd[0], kd[1], kd[2]);
+    if (!(key.length() > 0)) {
+        error = "key_dir must not be the zero vector";
+        return false;
+    }
+    s.scene.key_direction = key.normalized();
+    s.scene.key_radiance = Imath::V3f(kc[0], kc[1], kc[2]);
+    s.scene.room_radiance = Imath::V3f(room[0], room[1], room[2]);
+    s.scene.key_radius_degrees = p.get_float("key_size");
+    s.hfov_degrees = p.get_float("hfov");
+    s.scene.glass_distance = p.get_float("glass_distance");
+    s.scene.background_distance = p.get_float("background_distance");
+    s.scene.ior = p.get_float("ior");
+    s.scene.samples_per_axis = p.get_int("samples");
+    s.seed = uint64_t(p.get_int("seed"));
+    return true;
+}
+
+bool
+GlassTemplateOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
+                     std::vector<Item>& outputs) const
+{
+    GlassTemplateSettings settings;
+    std::string error;
+    if (!settings_from_params(params, settings, error))
+        return ctx.fail(error);
+    const ImageBuf& templ = *inputs[0].image;
+    const ImageBuf& background = *inputs[1].image;
+    ImageBuf final_image, passes;
+    GlassTemplateReport report;
+    const bool ok = glass_template(final_image, passes, templ, background, settings, report, error,
+                                   [&](double f) { ctx.report_progress(f); }, ctx.nthreads);
+    for (const std::string& w : report.warnings)
+        ctx.warn(w);
+    if (!ok)
+        return ctx.fail("template '" + inputs[0].source + "', background '" + inputs[1].source + "': " + error);
+    ctx.info(OIIO::Strutil::fmt::format("regions: {} white, {} grey, {} black pixels; {} droplets placed "
+                                        "({:.0f} asked for)",
+                                        report.white_pixels, report.grey_pixels, report.black_pixels,
+                                        report.droplets_placed, report.droplets_wanted));
+    Item passes_item = Item::data(std::move(passes), "glasstemplate passes");
+    if (report.identity) {
+        // Identity is free: the background item itself.
+        outputs = { inputs[1], std::move(passes_item) };
+        return true;
+    }
+    outputs = { Item::colour(std::move(final_image), inputs[1].colorspace), std::move(passes_item) };
+    return true;
+}
+
+}  // namespace dfx

@@ -1,0 +1,77 @@
+// SPDX-License-Identifier: Apache-2.0
+// GlassTemplate (paper §7, Fig. 14; DESIGN.md §3 "GlassTemplate"): a picture
+// made of droplets on a window pane, from a hand-drawn template with black,
+// grey and white regions, over a background seen through the glass.
+//
+//   grey  (T_g): random droplet strokes P_g (Poisson-disc), T_g ⊙ P_g →
+//                StrokeToHeightfield → water droplets refracting the background
+//                (pane_render.h);
+//   black (T_b): random tiny dots → gloss map G (their local density) → a
+//                fogged-glass blur of the background, strength ∝ G, made by
+//                blending OIIO Gaussian blurs of widths w·k/4, k = 0…4;
+//   white (T_w): clear glass, the background unchanged.
+//
+// Stack order: template (data), background (colour) → pushes the final image
+// (colour), then the passes (data): droplet.A, gloss.Y, fog.dots, height, region.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <OpenImageIO/imagebuf.h>
+
+#include <dfx/operator.h>
+
+#include "droplet_pattern.h"
+#include "heightfield_standin.h"
+#include "pane_render.h"
+
+namespace dfx {
+
+struct GlassTemplateSettings {
+    float black_below = 0.25f;   ///< template value < this → black (fog)
+    float white_above = 0.75f;   ///< template value > this → white (clear)
+    glass::DropletPatternSettings droplets;
+    size_t max_droplets = 20000;
+    glass::HeightfieldParams heightfield;
+    glass::FogSettings fog;
+    float fog_blur = 25.0f;      ///< Gaussian width (oiiotool --blur W) where G = 1, pixels
+    float fog_veil = 0.1f;       ///< scattered room light mixed in where G = 1
+    Imath::V3f fog_color{ 0.22f, 0.23f, 0.25f };
+    double hfov_degrees = 0;     ///< 0: EXIF of the background, else a 50 mm lens
+    glass::PaneScene scene;      ///< focal_pixels is set from hfov
+    uint64_t seed = 1;           ///< drives droplets, dots and sub-pixel jitter
+};
+
+/// What a run produced besides the images (for messages and tests).
+struct GlassTemplateReport {
+    size_t grey_pixels = 0, black_pixels = 0, white_pixels = 0;
+    double droplets_wanted = 0;
+    size_t droplets_placed = 0;
+    bool template_resampled = false;
+    bool identity = false;       ///< all white: the background was returned unchanged
+    std::vector<std::string> warnings;
+};
+
+/// Working form. `background` is scene-linear float; `templ` data float (any
+/// size: resampled to the background with a warning). Writes `final_image`
+/// (background's channels) and `passes` (droplet.A, gloss.Y, fog.dots,
+/// height, region). Returns false with `error` set on bad input.
+bool glass_template(OIIO::ImageBuf& final_image, OIIO::ImageBuf& passes, const OIIO::ImageBuf& templ,
+                    const OIIO::ImageBuf& background, const GlassTemplateSettings& settings,
+                    GlassTemplateReport& report, std::string& error,
+                    const std::function<void(double)>& progress = {}, int nthreads = 0);
+
+/// The registry entry (what the plugin exports).
+class GlassTemplateOp final : public Operator {
+public:
+    const OpDecl& decl() const override;
+    bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
+             std::vector<Item>& outputs) const override;
+    /// Settings from parsed parameters (shared by run() and tests).
+    static bool settings_from_params(const Params& params, GlassTemplateSettings& settings,
+                                     std::string& error);
+};
+
+}  // namespace dfx

@@ -1,4 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
+# Strokes → height field is StrokeToHeightfield's code (plugins/heightfield/),
+# linked here, not a copy.
 dfx_add_operator(glasstemplate
-    SOURCES glass_template.cpp droplet_pattern.cpp pane_render.cpp heightfield_standin.cpp
-    PLUGIN  plugin.cpp)
+    SOURCES glass_template.cpp droplet_pattern.cpp pane_render.cpp
+    PLUGIN  plugin.cpp
+    LIBS    dfx_op_heightfield)

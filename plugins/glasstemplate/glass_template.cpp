@@ -198,10 +198,15 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
     {
         const ImageBuf stroke_image = rasterize_strokes(regions, strokes);
         ImageBuf hf;
-        if (!standin_stroke_to_heightfield(hf, stroke_image, s.heightfield, nthreads)) {
-            error = "StrokeToHeightfield failed";
+        HeightfieldReport hf_report;
+        if (!stroke_to_heightfield(hf, stroke_image, s.heightfield, &hf_report, nthreads)) {
+            error = "StrokeToHeightfield: " + hf.geterror();
             return false;
         }
+        if (hf_report.removed_small > 0)
+            report.warnings.push_back(OIIO::Strutil::fmt::format(
+                "{} droplet strokes clipped by the grey region to under {} pixels were dropped",
+                hf_report.removed_small, s.heightfield.min_area));
         height_field = IBA::channels(hf, 1, { 0 });
     }
     stage(0.15);
@@ -372,7 +377,7 @@ GlassTemplateOp::settings_from_params(const Params& p, GlassTemplateSettings& s,
     s.droplets.gap = p.get_float("gap");
     s.max_droplets = size_t(std::max(0, p.get_int("max_droplets")));
     s.heightfield.aspect = p.get_float("aspect");
-    s.heightfield.exponent = p.get_float("exponent");
+    s.heightfield.n = p.get_float("exponent");
     s.heightfield.sigma = p.get_float("smooth");
     s.fog.density = p.get_float("fog_density");
     s.fog.dot_radius = p.get_float("dot_size");

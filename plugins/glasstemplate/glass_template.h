@@ -24,7 +24,7 @@
 #include <dfx/operator.h>
 
 #include "droplet_pattern.h"
-#include "heightfield_standin.h"
+#include "stroke_to_heightfield.h"
 #include "pane_render.h"
 
 namespace dfx {
@@ -34,7 +34,7 @@ struct GlassTemplateSettings {
     float white_above = 0.75f;   ///< template value > this → white (clear)
     glass::DropletPatternSettings droplets;
     size_t max_droplets = 20000;
-    glass::HeightfieldParams heightfield;
+    HeightfieldOptions heightfield{ 0.5f, 4.0f, false, 0.5f, 1.0f, 3 };  ///< StrokeToHeightfield
     glass::FogSettings fog;
     float fog_blur = 25.0f;      ///< Gaussian width (oiiotool --blur W) where G = 1, pixels
     float fog_veil = 0.1f;       ///< scattered room light mixed in where G = 1

@@ -44,7 +44,7 @@ ProgressBar::update(double fraction)
                      "========================================", width - filled, "", percent);
         std::fflush(stderr);
     } else {
-        if (percent / 10 == m_last_percent / 10)
+        if (m_last_percent >= 0 && percent / 10 == m_last_percent / 10)
             return;
         std::fprintf(stderr, "%s: %d%%\n", m_label.c_str(), (percent / 10) * 10);
     }

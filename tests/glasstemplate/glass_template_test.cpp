@@ -1,0 +1,306 @@
+// SPDX-License-Identifier: Apache-2.0
+// GlassTemplate: the three regions behave as issue 6 specifies, determinism,
+// identity, bad input. Each test names its oracle.
+#include <cmath>
+#include <cstring>
+#include <memory>
+
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imagebufalgo.h>
+
+#include <dfx/operator.h>
+
+#include "dfx_test_util.h"
+#include "glass_template.h"
+
+using OIIO::ImageBuf;
+using OIIO::ImageSpec;
+
+namespace {
+
+constexpr int W = 120, H = 80;
+
+/// A template of vertical bands: value `v[k]` in band k of `n` equal bands.
+ImageBuf
+band_template(std::initializer_list<float> values, int w = W, int h = H)
+{
+    const std::vector<float> v(values);
+    ImageBuf t(ImageSpec(w, h, 1, OIIO::TypeFloat));
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const float value = v[size_t(x) * v.size() / w];
+            t.setpixel(x, y, &value, 1);
+        }
+    return t;
+}
+
+ImageBuf
+uniform_template(float value, int w = W, int h = H)
+{
+    return band_template({ value }, w, h);
+}
+
+/// Settings scaled for tiny images: small droplets, modest blur.
+dfx::GlassTemplateSettings
+small_settings()
+{
+    dfx::GlassTemplateSettings s;
+    s.droplets.radius_min = 2.0f;
+    s.droplets.radius_max = 5.0f;
+    s.droplets.coverage = 0.4f;
+    s.fog_blur = 9.0f;
+    s.fog.window = 5.0f;
+    s.scene.samples_per_axis = 2;
+    return s;
+}
+
+struct GlassRun {
+    ImageBuf final_image, passes;
+    dfx::GlassTemplateReport report;
+    std::string error;
+    bool ok = false;
+};
+
+GlassRun
+run(const ImageBuf& templ, const ImageBuf& background, const dfx::GlassTemplateSettings& s, int nthreads = 0)
+{
+    GlassRun r;
+    r.ok = dfx::glass_template(r.final_image, r.passes, templ, background, s, r.report, r.error, {}, nthreads);
+    return r;
+}
+
+float
+pass(const ImageBuf& passes, int x, int y, int channel)
+{
+    float v[5];
+    passes.getpixel(x, y, v, 5);
+    return v[channel];
+}
+enum { k_a = 0, k_gloss = 1, k_dots = 2, k_height = 3, k_region = 4 };
+
+bool
+same_bits(const ImageBuf& a, const ImageBuf& b)
+{
+    return a.spec().image_bytes() == b.spec().image_bytes()
+           && std::memcmp(a.localpixels(), b.localpixels(), a.spec().image_bytes()) == 0;
+}
+
+bool
+contains(const std::vector<std::string>& messages, const std::string& word)
+{
+    for (const auto& m : messages)
+        if (m.find(word) != std::string::npos)
+            return true;
+    return false;
+}
+
+}  // namespace
+
+// Oracle: the definition "white = clear glass": every white pixel that no
+// droplet sample reached (droplet.A = 0) is the background, bit for bit; and
+// white pixels farther from any grey pixel than the renderer's parallax bound
+// (max_h·|p − c|/f + 1 px, pane_render.h) are never reached.
+TEST(GlassTemplate, WhiteRegionIsTheBackgroundBitForBit)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 7, 0.05f, 0.9f);
+    const ImageBuf templ = band_template({ 0.0f, 0.5f, 1.0f });  // black | grey | white
+    const GlassRun r = run(templ, background, small_settings());
+    ASSERT_TRUE(r.ok) << r.error;
+    ASSERT_GT(r.report.droplets_placed, 5u);
+    int white = 0, exact = 0, far_white = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            if (pass(r.passes, x, y, k_region) != 0.0f)
+                continue;
+            ++white;
+            float f[3], b[3];
+            r.final_image.getpixel(x, y, f, 3);
+            background.getpixel(x, y, b, 3);
+            if (pass(r.passes, x, y, k_a) == 0.0f) {
+                EXPECT_EQ(0, std::memcmp(f, b, sizeof f)) << "white pixel " << x << "," << y;
+                ++exact;
+            }
+            // Grey band ends at x = 80; max height ≤ aspect·r_max = 2.5 px,
+            // parallax ≤ 2.5·|p − c|/f < 1 px here, + 1 px rim.
+            if (x >= 80 + 3) {
+                EXPECT_EQ(pass(r.passes, x, y, k_a), 0.0f) << x << "," << y;
+                ++far_white;
+            }
+        }
+    EXPECT_EQ(white, 40 * H);
+    EXPECT_GT(exact, 35 * H);
+    EXPECT_GT(far_white, 30 * H);
+}
+
+// Oracle: oiiotool (an independent program) blurring the background with the
+// stated width, `oiiotool bg.exr --blur 9x9`: where the gloss map is 1, the
+// fog with veil 0 is exactly that blur. Tolerance 2e-6: our blur is the
+// separable form of the same normalised Gaussian (float rounding of two 1-D
+// sums vs one 2-D sum, values ≤ 1).
+TEST(GlassTemplate, BlackRegionIsBlurredByTheStatedWidth)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 11, 0.0f, 1.0f);
+    dfx_test::TempDir dir;
+    ASSERT_TRUE(background.write(dir.file("bg.exr"), OIIO::TypeFloat));
+    const auto tool = dfx_test::run_command("oiiotool " + dir.file("bg.exr") + " --blur 9x9 -d float -o "
+                                            + dir.file("ref.exr"));
+    ASSERT_EQ(tool.exit_code, 0) << tool.output;
+    ImageBuf reference(dir.file("ref.exr"));
+    ASSERT_TRUE(reference.read(0, 0, true, OIIO::TypeFloat));
+
+    dfx::GlassTemplateSettings s = small_settings();
+    s.fog_veil = 0.0f;
+    const GlassRun r = run(uniform_template(0.0f), background, s);
+    ASSERT_TRUE(r.ok) << r.error;
+    EXPECT_TRUE(contains(r.report.warnings, "entirely black"));  // stated warning
+    EXPECT_EQ(r.report.droplets_placed, 0u);
+    int saturated = 0;
+    double worst = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            EXPECT_EQ(pass(r.passes, x, y, k_region), 2.0f);
+            if (pass(r.passes, x, y, k_gloss) != 1.0f)
+                continue;
+            ++saturated;
+            float f[3], ref[3];
+            r.final_image.getpixel(x, y, f, 3);
+            reference.getpixel(x, y, ref, 3);
+            for (int c = 0; c < 3; ++c)
+                worst = std::max(worst, double(std::abs(f[c] - ref[c])));
+        }
+    EXPECT_GT(saturated, W * H * 8 / 10);  // the comparison covers most of the frame
+    EXPECT_LE(worst, 2e-6);
+
+    // With a veil v the fog is (1 − v·G)·blur + v·G·fog_color (closed form).
+    s.fog_veil = 0.25f;
+    const GlassRun veiled = run(uniform_template(0.0f), background, s);
+    ASSERT_TRUE(veiled.ok) << veiled.error;
+    for (int y = 0; y < H; y += 7)
+        for (int x = 0; x < W; x += 5) {
+            if (pass(veiled.passes, x, y, k_gloss) != 1.0f)
+                continue;
+            float f[3], ref[3];
+            veiled.final_image.getpixel(x, y, f, 3);
+            reference.getpixel(x, y, ref, 3);
+            for (int c = 0; c < 3; ++c)
+                EXPECT_NEAR(f[c], 0.75f * ref[c] + 0.25f * s.fog_color[c], 3e-6);
+        }
+}
+
+// Oracle: the Hadamard product T_g ⊙ P_g (paper §7) — the height field is
+// exactly 0 off the grey sub-template; droplet coverage appears only within
+// the parallax bound of grey pixels; and the grey band is covered by droplets
+// near the asked density (Poisson-disc dart throwing reaches it below the
+// ~0.55 jamming limit; clipping at the band edges loses a little: ≥ 60 %).
+TEST(GlassTemplate, GreyDropletsOnlyInsideTheGreyRegion)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 3, 0.1f, 0.8f);
+    const ImageBuf templ = band_template({ 1.0f, 0.5f, 0.0f, 0.5f, 1.0f });  // grey bands at x 24-47, 72-95
+    const GlassRun r = run(templ, background, small_settings());
+    ASSERT_TRUE(r.ok) << r.error;
+    int grey = 0, wet = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const float region = pass(r.passes, x, y, k_region);
+            const float h = pass(r.passes, x, y, k_height);
+            if (region == 1.0f) {
+                ++grey;
+                wet += h > 0.0f;
+            } else {
+                EXPECT_EQ(h, 0.0f) << "height off grey at " << x << "," << y;
+            }
+            const bool near_grey = (x >= 24 - 2 && x < 48 + 2) || (x >= 72 - 2 && x < 96 + 2);
+            if (!near_grey)
+                EXPECT_EQ(pass(r.passes, x, y, k_a), 0.0f) << "droplet coverage at " << x << "," << y;
+        }
+    ASSERT_EQ(grey, 48 * H);
+    EXPECT_GT(double(wet) / grey, 0.6 * 0.4);
+    EXPECT_LT(double(wet) / grey, 0.4 * 1.05);
+}
+
+// Oracle: DESIGN.md §2 determinism — counter-based hashing, so the same seed
+// gives the same bits with 1 or 2 threads, and another seed another pattern.
+TEST(GlassTemplate, SameSeedSameImageAnyThreadCount)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 5);
+    const ImageBuf templ = band_template({ 0.0f, 0.5f, 1.0f, 0.5f });
+    dfx::GlassTemplateSettings s = small_settings();
+    const GlassRun a = run(templ, background, s, 1);
+    const GlassRun b = run(templ, background, s, 2);
+    ASSERT_TRUE(a.ok && b.ok);
+    EXPECT_TRUE(same_bits(a.final_image, b.final_image));
+    EXPECT_TRUE(same_bits(a.passes, b.passes));
+    s.seed = 2;
+    const GlassRun c = run(templ, background, s, 2);
+    ASSERT_TRUE(c.ok);
+    EXPECT_FALSE(same_bits(a.final_image, c.final_image));
+    EXPECT_FALSE(same_bits(a.passes, c.passes));
+}
+
+// Oracle: identity — an all-white template changes nothing: the C++ form
+// returns the background bit for bit, the operator pushes the very same item.
+TEST(GlassTemplate, AllWhiteTemplateReturnsTheBackground)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 9);
+    const GlassRun r = run(uniform_template(1.0f), background, small_settings());
+    ASSERT_TRUE(r.ok) << r.error;
+    EXPECT_TRUE(r.report.identity);
+    EXPECT_TRUE(same_bits(r.final_image, background));
+
+    dfx::GlassTemplateOp op;
+    dfx::Params params(&op.decl());
+    dfx::OpContext ctx;
+    std::vector<dfx::Item> inputs = { dfx::Item::data(uniform_template(1.0f), "white.png"),
+                                      dfx::Item::colour(background, "lin_rec709", "bg.exr") };
+    std::vector<dfx::Item> outputs;
+    ASSERT_TRUE(op.run(ctx, inputs, params, outputs)) << ctx.error;
+    ASSERT_EQ(outputs.size(), 2u);
+    EXPECT_EQ(outputs[0].image.get(), inputs[1].image.get());
+    EXPECT_TRUE(contains(ctx.warnings, "unchanged"));
+}
+
+// Bad input: a template of another size is resampled (nearest neighbour, so
+// no grey fringe appears between black and white), with a warning.
+TEST(GlassTemplate, TemplateOfAnotherSizeIsResampledWithAWarning)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 1);
+    const ImageBuf templ = band_template({ 0.0f, 1.0f }, 30, 20);  // black | white, 4× smaller
+    const GlassRun r = run(templ, background, small_settings());
+    ASSERT_TRUE(r.ok) << r.error;
+    EXPECT_TRUE(r.report.template_resampled);
+    EXPECT_TRUE(contains(r.report.warnings, "resampled"));
+    EXPECT_EQ(r.final_image.spec().width, W);
+    EXPECT_EQ(r.passes.spec().height, H);
+    EXPECT_EQ(r.report.grey_pixels, 0u);  // nearest neighbour: no invented grey
+    EXPECT_EQ(r.report.black_pixels, size_t(W / 2 * H));
+}
+
+TEST(GlassTemplate, EmptyTemplateFailsWithAMessage)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 1);
+    const GlassRun r = run(ImageBuf(), background, small_settings());
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.error.find("template is empty"), std::string::npos) << r.error;
+}
+
+TEST(GlassTemplate, DensityAboveTheDropletLimitFailsWithAMessage)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 1);
+    dfx::GlassTemplateSettings s = small_settings();
+    s.max_droplets = 10;  // 0.4·9600 grey px / (π·E[r²] ≈ 39 px²) ≈ 98 droplets needed
+    const GlassRun r = run(uniform_template(0.5f), background, s);
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.error.find("max_droplets=10"), std::string::npos) << r.error;
+}
+
+TEST(GlassTemplate, InvertedThresholdsFailWithAMessage)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 1);
+    dfx::GlassTemplateSettings s = small_settings();
+    s.black_below = 0.8f;
+    s.white_above = 0.2f;
+    const GlassRun r = run(uniform_template(0.5f), background, s);
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.error.find("black_below"), std::string::npos) << r.error;
+}

@@ -1,0 +1,1358 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "droplet_render.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <numeric>
+#include <set>
+
+#include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <dfx/camera.h>
+#include <dfx/metadata.h>
+
+#include "environment.h"
+#include "water_optics.h"
+
+using OIIO::ImageBuf;
+using OIIO::ImageSpec;
+
+namespace dfx {
+
+namespace render {
+
+namespace {
+
+constexpr unsigned k_proxy_geom = 0;  // geometry id of the proxy; droplet j is 1 + j
+constexpr float k_inf = std::numeric_limits<float>::infinity();
+
+inline V3f
+cw_mul(const V3f& a, const V3f& b)
+{
+    return V3f(a.x * b.x, a.y * b.y, a.z * b.z);
+}
+
+inline V3f
+load3(const float* p)
+{
+    return V3f(p[0], p[1], p[2]);
+}
+
+inline bool
+finite3(const V3f& v)
+{
+    return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+}
+
+/// The proxy shading of DESIGN.md §2, one expression for I_naug and I_aug so
+/// that an unchanged sample equals the I_naug pixel bit for bit:
+///   (a/π)·(E_sun·(n·l)·s + E_c + E_env + ΔE_env) + k·(n·h)^α·s·E_sun
+inline V3f
+shade_proxy(const V3f& albedo, float k_spec, float n_dot_l, float n_dot_h_pow, const V3f& e_sun,
+            float visibility, const V3f& e_caustic, const V3f& e_env, const V3f& e_env_delta)
+{
+    const V3f irradiance = e_sun * (n_dot_l * visibility) + e_caustic + e_env + e_env_delta;
+    return cw_mul(albedo, irradiance) * (1.0f / k_pi_f)
+           + e_sun * (k_spec * n_dot_h_pow * visibility);
+}
+
+struct DropletGeometry {
+    std::vector<float> positions;  // xyz, padded by one vertex for Embree's 16-byte loads
+    std::vector<float> normals;
+    std::vector<uint32_t> indices;
+    std::vector<uint8_t> is_base;  // per triangle: all three vertices on the contact surface
+    V3f box_min, box_max;
+    size_t vertex_count = 0;
+    int source_index = 0;          // index in the input MeshList
+};
+
+struct Hit {
+    bool valid = false;
+    unsigned geom = 0, prim = 0;
+    float t = 0, u = 0, v = 0;
+};
+
+/// Counter-based sampler of one camera sample or photon: dimension counter
+/// advances deterministically along the path.
+struct Sampler {
+    uint64_t seed, stream, index;
+    uint32_t dimension = 0;
+    float next() { return random01(seed, stream, index, dimension++); }
+};
+
+class Renderer {
+public:
+    Renderer(const DropletRenderSettings& s) : m_settings(s) {}
+    ~Renderer();
+
+    bool setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& solve,
+               const ImageBuf& env, const MeshList& drops, std::vector<std::string>& warnings,
+               std::string* error);
+    bool has_droplets() const { return !m_droplets.empty(); }
+    void scene_stats(DropletRenderStats& stats) const
+    {
+        stats.droplets = m_droplets.size();
+        stats.proxy_triangles = m_stats_proxy_triangles;
+        for (const auto& d : m_droplets)
+            stats.droplet_triangles += d.indices.size() / 3;
+        stats.bad_env_texels = m_env.bad_texels();
+    }
+    void photon_pass(DropletRenderStats& stats, const ProgressFn& progress);
+    void camera_pass(DropletRenderResult& out, const ImageBuf& photo, const ProgressFn& progress);
+
+private:
+    // Scene construction
+    bool build_proxy(std::string* error);
+    bool add_droplets(const MeshList& drops, std::vector<std::string>& warnings,
+                      std::string* error);
+    void check_overlaps(std::vector<std::string>& warnings);
+    void commit_scenes();
+
+    // Queries
+    Hit intersect(RTCScene scene, const V3f& org, const V3f& dir,
+                  float tfar = k_inf) const;
+    bool occluded(RTCScene scene, const V3f& org, const V3f& dir) const;
+    void surface(const Hit& h, V3f& p, V3f& ng, V3f& ns) const;
+
+    // Shading
+    V3f escape_radiance(const V3f& dir, bool with_sun) const;
+    V3f trace(const V3f& org, const V3f& dir, float ior, int depth, float weight, int inside,
+              bool with_sun, bool nested, Sampler& rng) const;
+    V3f trace_dispersive(const V3f& org, const V3f& dir, bool with_sun, bool nested,
+                         Sampler& rng) const;
+    V3f proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool nested, Sampler& rng) const;
+    float sun_visibility(const V3f& p, const V3f& n, Sampler& rng) const;
+    V3f env_delta(const V3f& p, const V3f& n, Sampler& rng) const;
+    V3f caustic_at(const V3f& p) const;
+    float specular_pow(float k, const V3f& n, const V3f& to_viewer) const;
+    void footprint(std::vector<uint8_t>& mask) const;
+
+    const DropletRenderSettings& m_settings;
+    Camera m_camera;
+    int m_width = 0, m_height = 0;
+    V3f m_esun, m_sundir;
+    float m_sun_half_angle = 0, m_sun_cos_half = 1, m_alpha = 1;
+    V3f m_sun_radiance;
+    EnvironmentMap m_env;
+    std::vector<float> m_sh9;
+
+    // Per-pixel proxy data (row-major, W×H)
+    std::vector<V3f> m_pix_n, m_pix_p, m_pix_albedo;
+    std::vector<float> m_pix_a, m_pix_k;
+    std::vector<V3f> m_pix_caustic;  // caustic irradiance E_c (W/m² in the solve's units)
+
+    // Proxy mesh
+    std::vector<float> m_proxy_positions, m_proxy_normals, m_proxy_albedo, m_proxy_k;
+    std::vector<uint32_t> m_proxy_indices;
+    std::vector<DropletGeometry> m_droplets;
+
+    size_t m_stats_proxy_triangles = 0;
+    RTCDevice m_device = nullptr;
+    RTCScene m_scene_all = nullptr, m_scene_drops = nullptr, m_scene_proxy = nullptr;
+};
+
+Renderer::~Renderer()
+{
+    if (m_scene_all)
+        rtcReleaseScene(m_scene_all);
+    if (m_scene_drops)
+        rtcReleaseScene(m_scene_drops);
+    if (m_scene_proxy)
+        rtcReleaseScene(m_scene_proxy);
+    if (m_device)
+        rtcReleaseDevice(m_device);
+}
+
+// --- Setup -------------------------------------------------------------------
+
+int
+find_channel(const ImageSpec& spec, const char* name)
+{
+    return spec.channelindex(name);
+}
+
+bool
+read_channels(const ImageBuf& buf, const std::vector<int>& channels, std::vector<float>& out)
+{
+    const ImageSpec& spec = buf.spec();
+    const size_t n = size_t(spec.width) * spec.height;
+    std::vector<float> all(n * spec.nchannels);
+    if (!buf.get_pixels(buf.roi(), OIIO::TypeFloat, all.data()))
+        return false;
+    out.assign(n * channels.size(), 0.0f);
+    for (size_t i = 0; i < n; ++i)
+        for (size_t c = 0; c < channels.size(); ++c)
+            out[i * channels.size() + c]
+                = channels[c] >= 0 ? all[i * spec.nchannels + channels[c]] : 0.0f;
+    return true;
+}
+
+bool
+Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& solve,
+                const ImageBuf& env, const MeshList& drops, std::vector<std::string>& warnings,
+                std::string* error)
+{
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = why;
+        return false;
+    };
+    const ImageSpec &ps = photo.spec(), &xs = proxy.spec(), &ss = solve.spec();
+    m_width = ps.width;
+    m_height = ps.height;
+    if (ps.nchannels < 3)
+        return fail("photo has " + std::to_string(ps.nchannels) + " channel(s); RGB is needed");
+    if (xs.width != m_width || xs.height != m_height)
+        return fail("proxy is " + std::to_string(xs.width) + "x" + std::to_string(xs.height)
+                    + " but the photo is " + std::to_string(m_width) + "x"
+                    + std::to_string(m_height));
+    if (ss.width != m_width || ss.height != m_height)
+        return fail("solve is " + std::to_string(ss.width) + "x" + std::to_string(ss.height)
+                    + " but the photo is " + std::to_string(m_width) + "x"
+                    + std::to_string(m_height));
+    static const char* proxy_names[] = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
+    std::vector<int> proxy_channels;
+    for (const char* name : proxy_names) {
+        const int c = find_channel(xs, name);
+        if (c < 0)
+            return fail(std::string("proxy has no channel '") + name
+                        + "' (PROXY layout: N.X,N.Y,N.Z,P.X,P.Y,P.Z,A)");
+        proxy_channels.push_back(c);
+    }
+    std::vector<int> solve_channels = { find_channel(ss, "albedo.R"), find_channel(ss, "albedo.G"),
+                                        find_channel(ss, "albedo.B"),
+                                        find_channel(ss, "specular.k") };
+    for (int c = 0; c < 3; ++c)
+        if (solve_channels[c] < 0)
+            return fail("solve has no channels albedo.R,albedo.G,albedo.B (SOLVE layout)");
+
+    // Sun: explicit parameters override the solve's metadata (DESIGN.md §2).
+    std::vector<float> esun = m_settings.esun, sundir = m_settings.sundir;
+    if (esun.empty() && !get_float_array(ss, "dfx:Esun", esun, 3))
+        return fail("solve has no dfx:Esun metadata and no esun= was given");
+    if (sundir.empty() && !get_float_array(ss, "dfx:sundir", sundir, 3))
+        return fail("solve has no dfx:sundir metadata and no sundir= was given");
+    if (esun.size() != 3 || sundir.size() != 3)
+        return fail("E_sun and the sun direction need 3 values each");
+    m_esun = V3f(esun[0], esun[1], esun[2]);
+    m_sundir = V3f(sundir[0], sundir[1], sundir[2]);
+    if (!finite3(m_esun) || std::min({ m_esun.x, m_esun.y, m_esun.z }) < 0.0f)
+        return fail("E_sun must be finite and non-negative");
+    if (!finite3(m_sundir) || m_sundir.length() < 1e-6f)
+        return fail("the sun direction is zero or not finite");
+    m_sundir.normalize();
+    m_alpha = solve.spec().get_float_attribute("dfx:alpha", 1.0f);
+    m_sun_half_angle = 0.5f * m_settings.sun_diameter_degrees * k_pi_f / 180.0f;
+    m_sun_cos_half = std::cos(m_sun_half_angle);
+    const float sun_solid_angle = 2.0f * k_pi_f * (1.0f - m_sun_cos_half);
+    m_sun_radiance = sun_solid_angle > 0 ? m_esun / sun_solid_angle : V3f(0);
+
+    // Camera from the proxy (else the solve), as ProxyGeometry stored it.
+    double hfov = 0, pitch = 0, roll = 0;
+    if (!get_camera_metadata(xs, hfov, pitch, roll) && !get_camera_metadata(ss, hfov, pitch, roll))
+        return fail("proxy has no camera metadata (dfx:hfov, dfx:pitch, dfx:roll)");
+    m_camera = make_camera(m_width, m_height, hfov, nullptr, pitch, roll);
+
+    // Environment: sanitised panorama, SH from dfx:sh9 or projected here.
+    std::string why;
+    if (!m_env.load(env, &why))
+        return fail("env: " + why);
+    if (m_env.bad_texels())
+        warnings.push_back("env: " + std::to_string(m_env.bad_texels())
+                           + " texel(s) were NaN, infinite or negative and were set to 0");
+    if (!get_float_array(env.spec(), "dfx:sh9", m_sh9, 27) || m_env.bad_texels()) {
+        m_sh9 = m_env.project_sh9();
+    }
+    for (float& v : m_sh9)
+        if (!std::isfinite(v))
+            v = 0.0f;
+
+    // Per-pixel proxy and albedo data.
+    std::vector<float> px, sv;
+    if (!read_channels(proxy, proxy_channels, px))
+        return fail("proxy: cannot read pixels");
+    if (!read_channels(solve, solve_channels, sv))
+        return fail("solve: cannot read pixels");
+    const size_t n = size_t(m_width) * m_height;
+    m_pix_n.resize(n);
+    m_pix_p.resize(n);
+    m_pix_albedo.resize(n);
+    m_pix_a.resize(n);
+    m_pix_k.resize(n);
+    size_t bad = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const float* q = &px[7 * i];
+        V3f nn(q[0], q[1], q[2]), pp(q[3], q[4], q[5]);
+        float a = q[6];
+        if (!finite3(nn) || !finite3(pp) || !std::isfinite(a) || nn.length() < 1e-6f)
+            a = 0.0f;
+        a = std::clamp(a, 0.0f, 1.0f);
+        if (a > 0.0f) {
+            nn.normalize();
+        } else {
+            nn = V3f(0);
+            pp = V3f(0);
+        }
+        m_pix_n[i] = nn;
+        m_pix_p[i] = pp;
+        m_pix_a[i] = a;
+        V3f alb(sv[4 * i], sv[4 * i + 1], sv[4 * i + 2]);
+        float k = sv[4 * i + 3];
+        if (!finite3(alb) || !std::isfinite(k)) {
+            alb = V3f(0);
+            k = 0;
+            ++bad;
+        }
+        for (int c = 0; c < 3; ++c)
+            alb[c] = std::clamp(alb[c], 0.0f, 1.0f);
+        m_pix_albedo[i] = alb;
+        m_pix_k[i] = std::max(0.0f, k);
+    }
+    if (bad)
+        warnings.push_back("solve: " + std::to_string(bad)
+                           + " pixel(s) with non-finite albedo/specular were set to 0");
+    m_pix_caustic.assign(n, V3f(0));
+
+    m_device = rtcNewDevice(nullptr);
+    if (!m_device)
+        return fail("Embree: cannot create a device");
+    if (!build_proxy(error))
+        return false;
+    if (!add_droplets(drops, warnings, error))
+        return false;
+    commit_scenes();
+    m_stats_proxy_triangles = m_proxy_indices.size() / 3;
+    if (m_droplets.size() > 1)
+        check_overlaps(warnings);
+    return true;
+}
+
+RTCGeometry
+make_triangle_geometry(RTCDevice device, const std::vector<float>& positions, size_t vertex_count,
+                       const std::vector<uint32_t>& indices)
+{
+    RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, positions.data(), 0,
+                               3 * sizeof(float), vertex_count);
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, indices.data(), 0,
+                               3 * sizeof(uint32_t), indices.size() / 3);
+    rtcSetGeometryBuildQuality(g, RTC_BUILD_QUALITY_HIGH);
+    rtcCommitGeometry(g);
+    return g;
+}
+
+bool
+Renderer::build_proxy(std::string* error)
+{
+    // One vertex per covered pixel centre, two triangles per covered 2×2 quad.
+    std::vector<int> vertex_of(size_t(m_width) * m_height, -1);
+    size_t count = 0;
+    for (size_t i = 0; i < vertex_of.size(); ++i)
+        if (m_pix_a[i] > 0.0f)
+            vertex_of[i] = int(count++);
+    m_proxy_positions.assign(3 * (count + 1), 0.0f);
+    m_proxy_normals.assign(3 * (count + 1), 0.0f);
+    m_proxy_albedo.assign(3 * (count + 1), 0.0f);
+    m_proxy_k.assign(count + 1, 0.0f);
+    for (size_t i = 0; i < vertex_of.size(); ++i) {
+        const int v = vertex_of[i];
+        if (v < 0)
+            continue;
+        for (int c = 0; c < 3; ++c) {
+            m_proxy_positions[3 * v + c] = m_pix_p[i][c];
+            m_proxy_normals[3 * v + c] = m_pix_n[i][c];
+            m_proxy_albedo[3 * v + c] = m_pix_albedo[i][c];
+        }
+        m_proxy_k[v] = m_pix_k[i];
+    }
+    for (int y = 0; y + 1 < m_height; ++y)
+        for (int x = 0; x + 1 < m_width; ++x) {
+            const int a = vertex_of[size_t(y) * m_width + x],
+                      b = vertex_of[size_t(y) * m_width + x + 1],
+                      c = vertex_of[size_t(y + 1) * m_width + x],
+                      d = vertex_of[size_t(y + 1) * m_width + x + 1];
+            if (a < 0 || b < 0 || c < 0 || d < 0)
+                continue;
+            m_proxy_indices.insert(m_proxy_indices.end(),
+                                   { uint32_t(a), uint32_t(c), uint32_t(b), uint32_t(b),
+                                     uint32_t(c), uint32_t(d) });
+        }
+    return true;
+}
+
+bool
+Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings,
+                       std::string* error)
+{
+    for (size_t j = 0; j < drops.size(); ++j) {
+        const TriangleMesh& mesh = drops[j];
+        const std::string label = "droplet " + std::to_string(j)
+                                  + (mesh.name.empty() ? "" : " '" + mesh.name + "'");
+        if (mesh.positions.empty() || mesh.triangles.empty()) {
+            warnings.push_back(label + " is empty; skipped");
+            continue;
+        }
+        bool ok = true;
+        for (const auto& p : mesh.positions)
+            ok = ok && std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
+        for (const auto& t : mesh.triangles)
+            for (int c = 0; c < 3; ++c)
+                ok = ok && t[c] >= 0 && size_t(t[c]) < mesh.positions.size();
+        if (!ok) {
+            warnings.push_back(label
+                               + " has non-finite positions or out-of-range indices; skipped");
+            continue;
+        }
+        std::string why;
+        if (!is_watertight(mesh, &why))
+            warnings.push_back(label + " is not closed (" + why
+                               + "); refraction through it is approximate");
+        TriangleMesh with_normals;
+        const TriangleMesh* src = &mesh;
+        bool normals_ok = mesh.normals.size() == mesh.positions.size();
+        for (size_t i = 0; normals_ok && i < mesh.normals.size(); ++i)
+            normals_ok = std::isfinite(mesh.normals[i].x) && mesh.normals[i].length() > 0.5f;
+        if (!normals_ok) {
+            with_normals = mesh;
+            compute_vertex_normals(with_normals);
+            src = &with_normals;
+        }
+        DropletGeometry g;
+        g.source_index = int(j);
+        g.vertex_count = src->positions.size();
+        g.positions.assign(3 * (g.vertex_count + 1), 0.0f);
+        g.normals.assign(3 * (g.vertex_count + 1), 0.0f);
+        g.box_min = V3f(k_inf);
+        g.box_max = V3f(-k_inf);
+        for (size_t i = 0; i < g.vertex_count; ++i) {
+            const V3f p = src->positions[i];
+            const V3f nn = src->normals[i].normalized();
+            for (int c = 0; c < 3; ++c) {
+                g.positions[3 * i + c] = p[c];
+                g.normals[3 * i + c] = nn[c];
+                g.box_min[c] = std::min(g.box_min[c], p[c]);
+                g.box_max[c] = std::max(g.box_max[c], p[c]);
+            }
+        }
+        std::set<int> contact(src->contact_vertices.begin(), src->contact_vertices.end());
+        for (const auto& t : src->triangles) {
+            g.indices.insert(g.indices.end(), { uint32_t(t.x), uint32_t(t.y), uint32_t(t.z) });
+            g.is_base.push_back(contact.count(t.x) && contact.count(t.y) && contact.count(t.z));
+        }
+        // Where is it on screen, and what lies under it?
+        double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
+        bool behind = false;
+        int on_proxy = 0, tested = 0;
+        for (size_t i = 0; i < g.vertex_count; ++i) {
+            double sx, sy;
+            const V3f p = src->positions[i];
+            if (!m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy)) {
+                behind = true;
+                continue;
+            }
+            x0 = std::min(x0, sx), y0 = std::min(y0, sy), x1 = std::max(x1, sx),
+            y1 = std::max(y1, sy);
+            if (!contact.empty() && !contact.count(int(i)))
+                continue;
+            ++tested;
+            const int ix = int(std::floor(sx)), iy = int(std::floor(sy));
+            if (ix >= 0 && iy >= 0 && ix < m_width && iy < m_height
+                && m_pix_a[size_t(iy) * m_width + ix] > 0.0f)
+                ++on_proxy;
+        }
+        if (behind)
+            warnings.push_back(label + " reaches behind the camera");
+        if (x1 < 0 || y1 < 0 || x0 > m_width || y0 > m_height)
+            warnings.push_back(label
+                               + " lies outside the image; only its shadow and caustic can show");
+        else if (tested > 0 && on_proxy == 0)
+            warnings.push_back(label
+                               + " is off the proxy (no proxy surface under its contact line); "
+                                 "it is rendered floating, with no shadow on the photo");
+        m_droplets.push_back(std::move(g));
+    }
+    return true;
+}
+
+void
+Renderer::commit_scenes()
+{
+    m_scene_all = rtcNewScene(m_device);
+    m_scene_drops = rtcNewScene(m_device);
+    m_scene_proxy = rtcNewScene(m_device);
+    for (RTCScene s : { m_scene_all, m_scene_drops, m_scene_proxy }) {
+        rtcSetSceneFlags(s, RTC_SCENE_FLAG_ROBUST);
+        rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_HIGH);
+    }
+    if (!m_proxy_indices.empty()) {
+        RTCGeometry g = make_triangle_geometry(m_device, m_proxy_positions,
+                                               m_proxy_positions.size() / 3 - 1, m_proxy_indices);
+        rtcAttachGeometryByID(m_scene_all, g, k_proxy_geom);
+        rtcAttachGeometryByID(m_scene_proxy, g, k_proxy_geom);
+        rtcReleaseGeometry(g);
+    }
+    for (size_t j = 0; j < m_droplets.size(); ++j) {
+        const DropletGeometry& d = m_droplets[j];
+        RTCGeometry g = make_triangle_geometry(m_device, d.positions, d.vertex_count, d.indices);
+        rtcAttachGeometryByID(m_scene_all, g, unsigned(1 + j));
+        rtcAttachGeometryByID(m_scene_drops, g, unsigned(1 + j));
+        rtcReleaseGeometry(g);
+    }
+    rtcCommitScene(m_scene_all);
+    rtcCommitScene(m_scene_drops);
+    rtcCommitScene(m_scene_proxy);
+}
+
+void
+Renderer::check_overlaps(std::vector<std::string>& warnings)
+{
+    // Candidate pairs by box overlap (sorted sweep on x), then a parity test of
+    // a few vertices of one droplet against the other.
+    std::vector<size_t> order(m_droplets.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(),
+              [&](size_t a, size_t b) { return m_droplets[a].box_min.x < m_droplets[b].box_min.x; });
+    size_t reported = 0, pairs = 0;
+    for (size_t ia = 0; ia < order.size(); ++ia) {
+        const DropletGeometry& A = m_droplets[order[ia]];
+        for (size_t ib = ia + 1; ib < order.size(); ++ib) {
+            const DropletGeometry& B = m_droplets[order[ib]];
+            if (B.box_min.x > A.box_max.x)
+                break;
+            bool boxes = true;
+            for (int c = 1; c < 3; ++c)
+                boxes = boxes && A.box_min[c] <= B.box_max[c] && B.box_min[c] <= A.box_max[c];
+            if (!boxes)
+                continue;
+            // Is some vertex of A strictly inside B (odd crossings along +Y')?
+            const unsigned geom_b = unsigned(1 + order[ib]);
+            bool inside = false;
+            const size_t step = std::max<size_t>(1, A.vertex_count / 64);
+            for (size_t i = 0; i < A.vertex_count && !inside; i += step) {
+                V3f org(A.positions[3 * i], A.positions[3 * i + 1], A.positions[3 * i + 2]);
+                if (org.x < B.box_min.x || org.x > B.box_max.x || org.y < B.box_min.y
+                    || org.y > B.box_max.y || org.z < B.box_min.z || org.z > B.box_max.z)
+                    continue;
+                const V3f dir = V3f(0.267f, 0.873f, 0.408f).normalized();
+                int crossings = 0;
+                float tnear = 0;
+                for (int guard = 0; guard < 64; ++guard) {
+                    RTCIntersectContext context;
+                    rtcInitIntersectContext(&context);
+                    RTCRayHit rh {};
+                    rh.ray.org_x = org.x, rh.ray.org_y = org.y, rh.ray.org_z = org.z;
+                    rh.ray.dir_x = dir.x, rh.ray.dir_y = dir.y, rh.ray.dir_z = dir.z;
+                    rh.ray.tnear = tnear, rh.ray.tfar = k_inf, rh.ray.mask = unsigned(-1);
+                    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                    rtcIntersect1(m_scene_drops, &context, &rh);
+                    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID)
+                        break;
+                    if (rh.hit.geomID == geom_b)
+                        ++crossings;
+                    tnear = rh.ray.tfar * 1.0001f + 1e-7f;
+                }
+                inside = (crossings % 2) == 1;
+            }
+            if (inside) {
+                ++pairs;
+                if (reported++ < 5)
+                    warnings.push_back(
+                        "droplets " + std::to_string(A.source_index) + " and "
+                        + std::to_string(B.source_index)
+                        + " overlap; they are rendered as one body of water (their union)");
+            }
+        }
+    }
+    if (pairs > 5)
+        warnings.push_back(std::to_string(pairs) + " overlapping droplet pairs in all");
+}
+
+// --- Queries -------------------------------------------------------------------
+
+Hit
+Renderer::intersect(RTCScene scene, const V3f& org, const V3f& dir, float tfar) const
+{
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    RTCRayHit rh;
+    rh.ray.org_x = org.x, rh.ray.org_y = org.y, rh.ray.org_z = org.z;
+    rh.ray.dir_x = dir.x, rh.ray.dir_y = dir.y, rh.ray.dir_z = dir.z;
+    rh.ray.tnear = 0.0f;
+    rh.ray.tfar = tfar;
+    rh.ray.time = 0.0f;
+    rh.ray.mask = unsigned(-1);
+    rh.ray.id = 0;
+    rh.ray.flags = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(scene, &context, &rh);
+    Hit h;
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID)
+        return h;
+    h.valid = true;
+    h.geom = rh.hit.geomID;
+    h.prim = rh.hit.primID;
+    h.t = rh.ray.tfar;
+    h.u = rh.hit.u;
+    h.v = rh.hit.v;
+    return h;
+}
+
+bool
+Renderer::occluded(RTCScene scene, const V3f& org, const V3f& dir) const
+{
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    RTCRay ray;
+    ray.org_x = org.x, ray.org_y = org.y, ray.org_z = org.z;
+    ray.dir_x = dir.x, ray.dir_y = dir.y, ray.dir_z = dir.z;
+    ray.tnear = 0.0f;
+    ray.tfar = k_inf;
+    ray.time = 0.0f;
+    ray.mask = unsigned(-1);
+    ray.id = 0;
+    ray.flags = 0;
+    rtcOccluded1(scene, &context, &ray);
+    return ray.tfar < 0.0f;
+}
+
+void
+Renderer::surface(const Hit& h, V3f& p, V3f& ng, V3f& ns) const
+{
+    const float* pos;
+    const float* nrm;
+    const uint32_t* tri;
+    if (h.geom == k_proxy_geom) {
+        pos = m_proxy_positions.data();
+        nrm = m_proxy_normals.data();
+        tri = &m_proxy_indices[3 * size_t(h.prim)];
+    } else {
+        const DropletGeometry& d = m_droplets[h.geom - 1];
+        pos = d.positions.data();
+        nrm = d.normals.data();
+        tri = &d.indices[3 * size_t(h.prim)];
+    }
+    const V3f p0 = load3(pos + 3 * tri[0]), p1 = load3(pos + 3 * tri[1]), p2 = load3(pos + 3 * tri[2]);
+    const V3f n0 = load3(nrm + 3 * tri[0]), n1 = load3(nrm + 3 * tri[1]), n2 = load3(nrm + 3 * tri[2]);
+    const float w = 1.0f - h.u - h.v;
+    // Barycentric position is more accurate than org + t·dir (tech-research §5).
+    p = w * p0 + h.u * p1 + h.v * p2;
+    ng = (p1 - p0).cross(p2 - p0);  // counter-clockwise seen from outside → outward
+    const float len = ng.length();
+    ng = len > 0 ? ng / len : V3f(0, 1, 0);
+    ns = w * n0 + h.u * n1 + h.v * n2;
+    const float ls = ns.length();
+    ns = ls > 1e-12f ? ns / ls : ng;
+}
+
+// --- Shading -------------------------------------------------------------------
+
+V3f
+Renderer::escape_radiance(const V3f& dir, bool with_sun) const
+{
+    V3f L = m_env.lookup(dir);
+    if (with_sun && m_settings.sun_in_env && dir.dot(m_sundir) >= m_sun_cos_half)
+        L += m_sun_radiance;
+    return L;
+}
+
+float
+Renderer::specular_pow(float k, const V3f& n, const V3f& to_viewer) const
+{
+    if (k <= 0.0f)
+        return 0.0f;
+    const V3f h = (m_sundir + to_viewer).normalized();
+    return std::pow(std::max(0.0f, n.dot(h)), m_alpha);
+}
+
+V3f
+Renderer::caustic_at(const V3f& p) const
+{
+    double sx, sy;
+    if (!m_settings.caustics || !m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy))
+        return V3f(0);
+    const double fx = sx - 0.5, fy = sy - 0.5;
+    const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+    const float wx = float(fx - x0), wy = float(fy - y0);
+    V3f sum(0);
+    float wsum = 0;
+    for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx) {
+            const int x = x0 + dx, y = y0 + dy;
+            if (x < 0 || y < 0 || x >= m_width || y >= m_height)
+                continue;
+            const size_t i = size_t(y) * m_width + x;
+            if (m_pix_a[i] <= 0.0f)
+                continue;
+            const float w = (dx ? wx : 1 - wx) * (dy ? wy : 1 - wy);
+            sum += w * m_pix_caustic[i];
+            wsum += w;
+        }
+    return wsum > 0 ? sum / wsum : V3f(0);
+}
+
+float
+Renderer::sun_visibility(const V3f& p, const V3f& n, Sampler& rng) const
+{
+    const float u1 = rng.next(), u2 = rng.next();
+    if (!m_settings.shadows)
+        return 1.0f;
+    const V3f dir = sample_cone(m_sundir, m_sun_half_angle, u1, u2);
+    return occluded(m_scene_drops, offset_ray_origin(p, n), dir) ? 0.0f : 1.0f;
+}
+
+V3f
+Renderer::env_delta(const V3f& p, const V3f& n, Sampler& rng) const
+{
+    // ΔE_env = ∫_{Ω hitting a droplet} (L_through − L_pano)(n·ω) dω, estimated
+    // with cosine-weighted rays (pdf cos/π → weight π/N).
+    V3f delta(0);
+    const int count = std::max(1, m_settings.env_rays);
+    const V3f org = offset_ray_origin(p, n);
+    for (int k = 0; k < count; ++k) {
+        const float u1 = rng.next(), u2 = rng.next();
+        if (!m_settings.env_occlusion)
+            continue;
+        const V3f dir = sample_cosine(n, u1, u2);
+        if (!occluded(m_scene_drops, org, dir))
+            continue;
+        const V3f through = m_settings.dispersion
+                                ? trace_dispersive(org, dir, false, true, rng)
+                                : trace(org, dir, m_settings.ior, 0, 1.0f, 0, false, true, rng);
+        delta += (k_pi_f / count) * (through - m_env.lookup(dir));
+    }
+    return delta;
+}
+
+V3f
+Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool nested, Sampler& rng) const
+{
+    // A point of the proxy seen through (or reflected by) a droplet: the same
+    // shading with interpolated albedo/normal and traced visibility.
+    const uint32_t* tri = &m_proxy_indices[3 * size_t(h.prim)];
+    const float w = 1.0f - h.u - h.v;
+    V3f p, ng, n;
+    surface(h, p, ng, n);
+    if (n.dot(dir) > 0.0f)
+        n = -n;  // seen from behind: shade the side facing the ray
+    V3f albedo(0);
+    float k = 0;
+    const float bw[3] = { w, h.u, h.v };
+    for (int c = 0; c < 3; ++c) {
+        albedo += bw[c] * load3(&m_proxy_albedo[3 * tri[c]]);
+        k += bw[c] * m_proxy_k[tri[c]];
+    }
+    const V3f e_env = sh9_irradiance_rgb(m_sh9, n);
+    const float vis = sun_visibility(p, n, rng);
+    const V3f delta = nested ? V3f(0) : env_delta(p, n, rng);
+    const float n_dot_l = std::max(0.0f, n.dot(m_sundir));
+    return shade_proxy(albedo, k, n_dot_l, specular_pow(k, n, -dir), m_esun, vis, caustic_at(p),
+                       e_env, delta);
+}
+
+V3f
+Renderer::trace(const V3f& org, const V3f& dir, float ior, int depth, float weight, int inside,
+                bool with_sun, bool nested, Sampler& rng) const
+{
+    V3f o = org;
+    for (;;) {
+        const Hit h = intersect(m_scene_all, o, dir);
+        if (!h.valid)
+            return escape_radiance(dir, with_sun);
+        if (h.geom == k_proxy_geom)
+            return proxy_radiance_at_hit(h, dir, nested, rng);
+        const DropletGeometry& d = m_droplets[h.geom - 1];
+        V3f p, ng, ns;
+        surface(h, p, ng, ns);
+        const bool entering = dir.dot(ng) < 0.0f;
+        if (!entering && inside == 0)
+            inside = 1;  // the ray started in water (e.g. a proxy point under a droplet)
+        if (inside > 0 && d.is_base[h.prim]) {
+            // The droplet's base lies on the proxy: under water we see the leaf.
+            const Hit proxy_hit = intersect(m_scene_proxy, o - dir * 1e-4f, dir, h.t + 2e-4f);
+            if (proxy_hit.valid)
+                return proxy_radiance_at_hit(proxy_hit, dir, nested, rng);
+            // no proxy below: the base behaves as a water–air interface
+        }
+        // Overlapping droplets: water to water, no interface.
+        if ((entering && inside > 0) || (!entering && inside > 1)) {
+            inside += entering ? 1 : -1;
+            o = offset_ray_origin(p, entering ? -ng : ng);
+            continue;
+        }
+        if (depth >= m_settings.max_depth)
+            return escape_radiance(dir, with_sun);
+        const float eta_i = entering ? 1.0f : ior, eta_t = entering ? ior : 1.0f;
+        const V3f ng_in = entering ? ng : -ng;  // geometric normal on the incident side
+        V3f n = ns;
+        if (n.dot(ng_in) < 0.0f)
+            n = -n;
+        const float cos_i = std::max(0.0f, -dir.dot(n));
+        const float R = fresnel_dielectric(cos_i, eta_i, eta_t);
+        V3f result(0);
+        // Reflected branch.
+        if (weight * R > m_settings.cutoff) {
+            V3f r = reflect(dir, n);
+            if (r.dot(ng_in) <= 0.0f)
+                r = reflect(dir, ng_in);  // shading normal bent it through the surface
+            result += R * trace(offset_ray_origin(p, ng_in), r, ior, depth + 1, weight * R, inside,
+                                with_sun, nested, rng);
+        }
+        // Transmitted branch (T = 1 − R; radiance factors (η_i/η_t)² cancel in and out).
+        const float T = 1.0f - R;
+        if (T > 0.0f && weight * T > m_settings.cutoff) {
+            V3f t;
+            if (!refract(dir, n, eta_i / eta_t, t) || t.dot(ng_in) >= 0.0f)
+                refract(dir, ng_in, eta_i / eta_t, t);
+            if (t.dot(ng_in) < 0.0f)
+                result += T * trace(offset_ray_origin(p, -ng_in), t, ior, depth + 1, weight * T,
+                                    entering ? inside + 1 : inside - 1, with_sun, nested, rng);
+        }
+        return result;
+    }
+}
+
+V3f
+Renderer::trace_dispersive(const V3f& org, const V3f& dir, bool with_sun, bool nested,
+                           Sampler& rng) const
+{
+    static const float ior_rgb[3] = { 1.3315f, 1.3354f, 1.3396f };  // tech-research §5
+    V3f out;
+    for (int c = 0; c < 3; ++c)
+        out[c] = trace(org, dir, ior_rgb[c], 0, 1.0f, 0, with_sun, nested, rng)[c];
+    return out;
+}
+
+// --- Photons (caustics) ------------------------------------------------------------
+
+struct PhotonTask {
+    int droplet;
+    int stratum_count;  // k: the droplet's emitter is a k×k grid of strata
+    int first, count;   // photon indices [first, first + count)
+};
+
+struct Deposit {
+    float x, y;
+    V3f power;
+};
+
+struct TaskResult {
+    std::vector<Deposit> deposits;
+    double entering[3] = { 0, 0, 0 }, deposited[3] = { 0, 0, 0 }, escaped[3] = { 0, 0, 0 },
+           lost[3] = { 0, 0, 0 };
+};
+
+void
+add3(double acc[3], const V3f& v)
+{
+    for (int c = 0; c < 3; ++c)
+        acc[c] += v[c];
+}
+
+void
+Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
+{
+    if (!m_settings.caustics || m_esun == V3f(0))
+        return;
+    // Emitters: a square of side 2R perpendicular to the sun around each
+    // droplet's bounding sphere, photons on a stratified k×k grid. Each photon
+    // carries E_sun·(2R)²/k² and counts only if its first hit is that droplet,
+    // so every sun ray through a droplet is counted once.
+    V3f e1, e2;
+    make_basis(m_sundir, e1, e2);
+    std::vector<PhotonTask> tasks;
+    std::vector<float> radius(m_droplets.size());
+    std::vector<V3f> centre(m_droplets.size());
+    std::vector<int> strata(m_droplets.size());
+    const V3f axis = V3f(float(m_camera.world_from_camera[0][2]),
+                         float(m_camera.world_from_camera[1][2]),
+                         float(m_camera.world_from_camera[2][2]))
+                     * -1.0f;  // camera −Z in world
+    for (size_t j = 0; j < m_droplets.size(); ++j) {
+        const DropletGeometry& d = m_droplets[j];
+        centre[j] = 0.5f * (d.box_min + d.box_max);
+        radius[j] = 0.5f * (d.box_max - d.box_min).length() * 1.01f + 1e-6f;
+        const float depth = std::max(1e-4f, centre[j].dot(axis));
+        const double side_pixels = 2.0 * radius[j] / m_camera.pixel_footprint(depth);
+        double wanted = m_settings.photons_per_pixel * side_pixels * side_pixels;
+        wanted = std::clamp(wanted, 256.0, double(m_settings.max_photons_per_droplet));
+        const int k = int(std::ceil(std::sqrt(wanted)));
+        strata[j] = k;
+        const int total = k * k;
+        for (int first = 0; first < total; first += 4096)
+            tasks.push_back({ int(j), k, first, std::min(4096, total - first) });
+        stats.photons_emitted += size_t(total);
+    }
+    std::vector<float> power_grid(size_t(m_width) * m_height * 3, 0.0f);
+    const size_t chunk = 256;
+    std::vector<TaskResult> results;
+    for (size_t start = 0; start < tasks.size(); start += chunk) {
+        const size_t end = std::min(tasks.size(), start + chunk);
+        results.assign(end - start, TaskResult());
+        tbb::parallel_for(tbb::blocked_range<size_t>(start, end, 1), [&](const auto& range) {
+            for (size_t ti = range.begin(); ti != range.end(); ++ti) {
+                const PhotonTask& task = tasks[ti];
+                TaskResult& res = results[ti - start];
+                const int j = task.droplet, k = task.stratum_count;
+                const float R = radius[j];
+                const V3f photon_power = m_esun * (4.0f * R * R / float(k * k));
+                for (int i = task.first; i < task.first + task.count; ++i) {
+                    Sampler rng { m_settings.seed, 0x70686f746f6e0000ULL + uint64_t(j),
+                                  uint64_t(i) };
+                    const float u1 = (float(i % k) + rng.next()) / float(k);
+                    const float u2 = (float(i / k) + rng.next()) / float(k);
+                    const V3f to_sun = sample_cone(m_sundir, m_sun_half_angle, rng.next(),
+                                                   rng.next());
+                    V3f power = photon_power;
+                    float ior = m_settings.ior;
+                    if (m_settings.dispersion) {
+                        static const float ior_rgb[3] = { 1.3315f, 1.3354f, 1.3396f };
+                        const int c = i % 3;
+                        ior = ior_rgb[c];
+                        power = V3f(0);
+                        power[c] = 3.0f * photon_power[c];
+                    }
+                    V3f o = centre[j] + m_sundir * (2.0f * R) + ((2.0f * u1 - 1.0f) * R) * e1
+                            + ((2.0f * u2 - 1.0f) * R) * e2;
+                    V3f dir = -to_sun;
+                    int inside = 0;
+                    bool first = true, finished = false;
+                    for (int depth = 0; depth <= m_settings.max_depth; ++depth) {
+                        const Hit h = intersect(m_scene_all, o, dir);
+                        if (first) {
+                            if (!h.valid || h.geom != unsigned(1 + j))
+                                break;  // direct sun, or another emitter's photon
+                            add3(res.entering, power);
+                            first = false;
+                        }
+                        if (!h.valid) {
+                            add3(res.escaped, power);
+                            finished = true;
+                            break;
+                        }
+                        V3f p, ng, ns;
+                        surface(h, p, ng, ns);
+                        const bool is_proxy = h.geom == k_proxy_geom;
+                        const bool entering = dir.dot(ng) < 0.0f;
+                        if (!is_proxy && !entering && inside == 0)
+                            inside = 1;
+                        if (is_proxy || (inside > 0 && m_droplets[h.geom - 1].is_base[h.prim])) {
+                            double sx, sy;
+                            add3(res.deposited, power);
+                            if (m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy))
+                                res.deposits.push_back({ float(sx), float(sy), power });
+                            finished = true;
+                            break;
+                        }
+                        if ((entering && inside > 0) || (!entering && inside > 1)) {
+                            inside += entering ? 1 : -1;
+                            o = offset_ray_origin(p, entering ? -ng : ng);
+                            continue;
+                        }
+                        const float eta_i = entering ? 1.0f : ior, eta_t = entering ? ior : 1.0f;
+                        const V3f ng_in = entering ? ng : -ng;
+                        V3f n = ns;
+                        if (n.dot(ng_in) < 0.0f)
+                            n = -n;
+                        const float Rf = fresnel_dielectric(std::max(0.0f, -dir.dot(n)), eta_i,
+                                                            eta_t);
+                        V3f t;
+                        // Russian roulette on Fresnel: power is kept, the choice is random.
+                        const bool can_refract = refract(dir, n, eta_i / eta_t, t)
+                                                 && t.dot(ng_in) < 0.0f;
+                        if (rng.next() < Rf || !can_refract) {
+                            V3f r = reflect(dir, n);
+                            if (r.dot(ng_in) <= 0.0f)
+                                r = reflect(dir, ng_in);
+                            dir = r;
+                            o = offset_ray_origin(p, ng_in);
+                        } else {
+                            dir = t;
+                            o = offset_ray_origin(p, -ng_in);
+                            inside += entering ? 1 : -1;
+                        }
+                    }
+                    if (!first && !finished)
+                        add3(res.lost, power);
+                }
+            }
+        });
+        // Merge in task order: deterministic for any thread count.
+        for (TaskResult& res : results) {
+            for (int c = 0; c < 3; ++c) {
+                stats.photon_power_entering[c] += res.entering[c];
+                stats.photon_power_deposited[c] += res.deposited[c];
+                stats.photon_power_escaped[c] += res.escaped[c];
+                stats.photon_power_lost[c] += res.lost[c];
+            }
+            for (const Deposit& dep : res.deposits) {
+                // Bilinear splat of power onto pixel centres: conserves power.
+                const float fx = dep.x - 0.5f, fy = dep.y - 0.5f;
+                const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+                const float wx = fx - x0, wy = fy - y0;
+                for (int dy = 0; dy < 2; ++dy)
+                    for (int dx = 0; dx < 2; ++dx) {
+                        const int x = std::clamp(x0 + dx, 0, m_width - 1),
+                                  y = std::clamp(y0 + dy, 0, m_height - 1);
+                        const float w = (dx ? wx : 1 - wx) * (dy ? wy : 1 - wy);
+                        float* g = &power_grid[3 * (size_t(y) * m_width + x)];
+                        for (int c = 0; c < 3; ++c)
+                            g[c] += w * dep.power[c];
+                    }
+            }
+        }
+        if (progress)
+            progress(0.3 * double(end) / double(tasks.size()));
+    }
+
+    // Density estimate: Gaussian (σ = caustic_radius px) on the power grid,
+    // separable, then divide by the proxy area each pixel sees.
+    const float sigma = std::max(0.0f, m_settings.caustic_radius);
+    if (sigma > 0.0f) {
+        const int radius_px = std::max(1, int(std::ceil(3.0f * sigma)));
+        std::vector<float> kernel(2 * radius_px + 1);
+        float ksum = 0;
+        for (int i = -radius_px; i <= radius_px; ++i)
+            ksum += kernel[i + radius_px] = std::exp(-0.5f * i * i / (sigma * sigma));
+        for (float& v : kernel)
+            v /= ksum;
+        std::vector<float> tmp(power_grid.size(), 0.0f);
+        auto pass = [&](const std::vector<float>& src, std::vector<float>& dst, bool horizontal) {
+            tbb::parallel_for(0, m_height, [&](int y) {
+                for (int x = 0; x < m_width; ++x) {
+                    float acc[3] = { 0, 0, 0 };
+                    for (int i = -radius_px; i <= radius_px; ++i) {
+                        // Mirror at the border so no power leaves the image.
+                        int sx = horizontal ? x + i : x, sy = horizontal ? y : y + i;
+                        if (sx < 0) sx = -sx - 1;
+                        if (sy < 0) sy = -sy - 1;
+                        if (sx >= m_width) sx = 2 * m_width - sx - 1;
+                        if (sy >= m_height) sy = 2 * m_height - sy - 1;
+                        sx = std::clamp(sx, 0, m_width - 1);
+                        sy = std::clamp(sy, 0, m_height - 1);
+                        const float* s = &src[3 * (size_t(sy) * m_width + sx)];
+                        const float w = kernel[i + radius_px];
+                        acc[0] += w * s[0], acc[1] += w * s[1], acc[2] += w * s[2];
+                    }
+                    float* o = &dst[3 * (size_t(y) * m_width + x)];
+                    o[0] = acc[0], o[1] = acc[1], o[2] = acc[2];
+                }
+            });
+        };
+        pass(power_grid, tmp, true);
+        pass(tmp, power_grid, false);
+    }
+    const V3f axis_c = axis;
+    for (int y = 0; y < m_height; ++y)
+        for (int x = 0; x < m_width; ++x) {
+            const size_t i = size_t(y) * m_width + x;
+            const float* g = &power_grid[3 * i];
+            if (m_pix_a[i] <= 0.0f || (g[0] == 0.0f && g[1] == 0.0f && g[2] == 0.0f))
+                continue;
+            // Proxy area seen by the pixel: A = r²·cos³α / (f²·|n·v|).
+            const V3f P = m_pix_p[i];
+            const float r = P.length();
+            if (r <= 0.0f)
+                continue;
+            const V3f v = P / r;
+            const float cos_alpha = std::max(1e-3f, v.dot(axis_c));
+            const float cos_n = std::max(0.05f, std::fabs(m_pix_n[i].dot(v)));
+            const float f = float(m_camera.focal_pixels);
+            const float area = r * r * cos_alpha * cos_alpha * cos_alpha / (f * f * cos_n);
+            m_pix_caustic[i] = V3f(g[0], g[1], g[2]) / area;
+            for (int c = 0; c < 3; ++c)
+                stats.caustic_power_in_grid[c] += double(g[c]);
+        }
+}
+
+// --- Footprint and camera pass ---------------------------------------------------
+
+void
+Renderer::footprint(std::vector<uint8_t>& mask) const
+{
+    mask.assign(size_t(m_width) * m_height, 0);
+    if (m_settings.trace_all) {
+        std::fill(mask.begin(), mask.end(), 1);
+        return;
+    }
+    auto fill = [&](double x0, double y0, double x1, double y1) {
+        const int ix0 = std::max(0, int(std::floor(x0))),
+                  iy0 = std::max(0, int(std::floor(y0))),
+                  ix1 = std::min(m_width - 1, int(std::ceil(x1))),
+                  iy1 = std::min(m_height - 1, int(std::ceil(y1)));
+        for (int y = iy0; y <= iy1; ++y)
+            for (int x = ix0; x <= ix1; ++x)
+                mask[size_t(y) * m_width + x] = 1;
+    };
+    for (const DropletGeometry& d : m_droplets) {
+        // Screen box of the droplet (and the ΔE_env margin around it).
+        double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
+        double sx0 = 1e30, sy0 = 1e30, sx1 = -1e30, sy1 = -1e30;
+        bool behind = false;
+        const size_t step = std::max<size_t>(1, d.vertex_count / 2048);
+        for (size_t i = 0; i < d.vertex_count; i += step) {
+            const V3f p = load3(&d.positions[3 * i]);
+            double sx, sy;
+            if (!m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy)) {
+                behind = true;
+                continue;
+            }
+            x0 = std::min(x0, sx), y0 = std::min(y0, sy), x1 = std::max(x1, sx),
+            y1 = std::max(y1, sy);
+            // Shadow: where the ray from this vertex away from the sun meets the proxy.
+            if (m_settings.shadows || m_settings.caustics) {
+                const Hit h = intersect(m_scene_proxy, p, -m_sundir);
+                if (h.valid) {
+                    const V3f q = p - h.t * m_sundir;
+                    if (m_camera.project(Imath::V3d(q.x, q.y, q.z), sx, sy)) {
+                        sx0 = std::min(sx0, sx), sy0 = std::min(sy0, sy),
+                        sx1 = std::max(sx1, sx), sy1 = std::max(sy1, sy);
+                    }
+                }
+            }
+        }
+        if (behind) {
+            fill(0, 0, m_width, m_height);
+            return;
+        }
+        if (x1 >= x0) {
+            const double grow = m_settings.footprint_margin * std::max(x1 - x0, y1 - y0) + 2.0;
+            fill(x0 - grow, y0 - grow, x1 + grow, y1 + grow);
+        }
+        if (sx1 >= sx0) {
+            const double grow = 0.25 * std::max(sx1 - sx0, sy1 - sy0) + 3.0;
+            fill(sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow);
+        }
+    }
+    // Every pixel a caustic photon reached.
+    for (size_t i = 0; i < mask.size(); ++i)
+        if (m_pix_caustic[i] != V3f(0))
+            mask[i] = 1;
+}
+
+void
+Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const ProgressFn& progress)
+{
+    const int W = m_width, H = m_height;
+    const size_t n = size_t(W) * H;
+    const ImageSpec& ps = photo.spec();
+    const int nch = ps.nchannels;
+    std::vector<float> photo_px(n * nch);
+    photo.get_pixels(photo.roi(), OIIO::TypeFloat, photo_px.data());
+
+    // I_naug everywhere: the proxy shading without droplets (photo off the proxy).
+    std::vector<float> naug(photo_px), aug;
+    std::vector<V3f> e_env(n, V3f(0));
+    std::vector<float> n_dot_l(n, 0), n_dot_h(n, 0);
+    double rel_num = 0, rel_den = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const size_t i = size_t(y) * W + x;
+            if (m_pix_a[i] <= 0.0f)
+                continue;
+            const V3f nn = m_pix_n[i];
+            const Imath::V3d centre_dir = m_camera.ray_direction(x + 0.5, y + 0.5);
+            const V3f to_viewer(-float(centre_dir.x), -float(centre_dir.y), -float(centre_dir.z));
+            e_env[i] = sh9_irradiance_rgb(m_sh9, nn);
+            n_dot_l[i] = std::max(0.0f, nn.dot(m_sundir));
+            n_dot_h[i] = specular_pow(m_pix_k[i], nn, to_viewer);
+            const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i], m_esun,
+                                      1.0f, V3f(0), e_env[i], V3f(0));
+            for (int c = 0; c < 3; ++c) {
+                naug[i * nch + c] = L[c];
+                if (m_pix_a[i] >= 0.999f) {
+                    rel_num += std::fabs(double(L[c]) - photo_px[i * nch + c]);
+                    rel_den += std::fabs(double(photo_px[i * nch + c]));
+                }
+            }
+        }
+    out.stats.naug_mean_relative_error = rel_den > 0 ? rel_num / rel_den : 0.0;
+    aug = naug;
+
+    std::vector<uint8_t> mask;
+    footprint(mask);
+    size_t traced = 0;
+    for (uint8_t m : mask)
+        traced += m;
+    out.stats.traced_pixels = traced;
+    out.stats.traced_fraction = double(traced) / double(n);
+
+    std::vector<float> coverage(n, 0.0f), shadow(n, 0.0f);
+    std::vector<V3f> droplet_rgb(n, V3f(0)), caustic_rad(n, V3f(0));
+    const int sx = std::max(1, int(std::lround(std::sqrt(double(std::max(1, m_settings.spp))))));
+    const int sy = (std::max(1, m_settings.spp) + sx - 1) / sx;
+    const int spp = sx * sy;
+    std::atomic<size_t> rows_done { 0 }, rays { 0 };
+
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 1), [&](const tbb::blocked_range<int>& range) {
+        for (int y = range.begin(); y != range.end(); ++y) {
+            size_t row_rays = 0;
+            for (int x = 0; x < W; ++x) {
+                const size_t i = size_t(y) * W + x;
+                if (!mask[i])
+                    continue;
+                const bool on_proxy = m_pix_a[i] > 0.0f;
+                const V3f base(load3(&naug[i * nch]));
+                double diff[3] = { 0, 0, 0 }, drop[3] = { 0, 0, 0 };
+                int hits = 0;
+                double blocked = 0;
+                for (int s = 0; s < spp; ++s) {
+                    Sampler rng { m_settings.seed, uint64_t(i), uint64_t(s) };
+                    const float jx = (float(s % sx) + rng.next()) / float(sx);
+                    const float jy = (float(s / sx) + rng.next()) / float(sy);
+                    const Imath::V3d dd = m_camera.ray_direction(x + jx, y + jy);
+                    const V3f dir(float(dd.x), float(dd.y), float(dd.z));
+                    const Hit h = intersect(m_scene_all, V3f(0), dir);
+                    ++row_rays;
+                    if (h.valid && h.geom != k_proxy_geom) {
+                        const V3f L = m_settings.dispersion
+                                          ? trace_dispersive(V3f(0), dir, true, false, rng)
+                                          : trace(V3f(0), dir, m_settings.ior, 0, 1.0f, 0, true,
+                                                  false, rng);
+                        ++hits;
+                        for (int c = 0; c < 3; ++c) {
+                            diff[c] += double(L[c]) - double(base[c]);
+                            drop[c] += L[c];
+                        }
+                        continue;
+                    }
+                    if (!on_proxy)
+                        continue;  // not our surface: the photo stays
+                    // The proxy seen directly: the pixel's own albedo and normal,
+                    // visibility and ΔE_env from where this sample meets the proxy.
+                    V3f q = m_pix_p[i];
+                    if (h.valid) {
+                        V3f ng, ns;
+                        surface(h, q, ng, ns);
+                    }
+                    const V3f nn = m_pix_n[i];
+                    const float vis = sun_visibility(q, nn, rng);
+                    const V3f delta = env_delta(q, nn, rng);
+                    const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i],
+                                              m_esun, vis, m_pix_caustic[i], e_env[i], delta);
+                    blocked += 1.0 - vis;
+                    for (int c = 0; c < 3; ++c)
+                        diff[c] += double(L[c]) - double(base[c]);
+                }
+                for (int c = 0; c < 3; ++c) {
+                    float v = float(double(base[c]) + diff[c] / spp);
+                    if (!std::isfinite(v))
+                        v = base[c];
+                    aug[i * nch + c] = diff[c] == 0.0 ? base[c] : v;
+                    droplet_rgb[i][c] = float(drop[c] / spp);
+                }
+                coverage[i] = float(hits) / float(spp);
+                shadow[i] = float(blocked / spp);
+                if (on_proxy)
+                    caustic_rad[i] = cw_mul(m_pix_albedo[i], m_pix_caustic[i]) * (1.0f / k_pi_f);
+            }
+            rays += row_rays;
+            const size_t done = ++rows_done;
+            if (progress && (done % 16 == 0 || done == size_t(H)))
+                progress(0.3 + 0.7 * double(done) / double(H));
+        }
+    });
+    out.stats.camera_rays = rays;
+
+    // Images: I_aug / I_naug with the photo's channels, M, and the passes.
+    ImageSpec spec(W, H, nch, OIIO::TypeFloat);
+    spec.x = ps.x, spec.y = ps.y;
+    spec.full_x = ps.full_x, spec.full_y = ps.full_y;
+    spec.full_width = ps.full_width, spec.full_height = ps.full_height;
+    spec.channelnames = ps.channelnames;
+    spec.alpha_channel = ps.alpha_channel;
+    out.I_aug.reset(spec);
+    out.I_naug.reset(spec);
+    out.I_aug.set_pixels(out.I_aug.roi(), OIIO::TypeFloat, aug.data());
+    out.I_naug.set_pixels(out.I_naug.roi(), OIIO::TypeFloat, naug.data());
+    ImageSpec mspec(W, H, 1, OIIO::TypeFloat);
+    mspec.x = ps.x, mspec.y = ps.y;
+    mspec.channelnames = { "A" };
+    out.M.reset(mspec);
+    out.M.set_pixels(out.M.roi(), OIIO::TypeFloat, coverage.data());
+    ImageSpec pspec(W, H, 8, OIIO::TypeFloat);
+    pspec.x = ps.x, pspec.y = ps.y;
+    pspec.channelnames = { "droplets.R", "droplets.G", "droplets.B", "droplets.A",
+                           "shadow.Y",   "caustic.R",  "caustic.G",  "caustic.B" };
+    std::vector<float> passes(n * 8);
+    for (size_t i = 0; i < n; ++i) {
+        float* p = &passes[8 * i];
+        p[0] = droplet_rgb[i].x, p[1] = droplet_rgb[i].y, p[2] = droplet_rgb[i].z;
+        p[3] = coverage[i];
+        p[4] = shadow[i];
+        p[5] = caustic_rad[i].x, p[6] = caustic_rad[i].y, p[7] = caustic_rad[i].z;
+    }
+    out.passes.reset(pspec);
+    out.passes.set_pixels(out.passes.roi(), OIIO::TypeFloat, passes.data());
+}
+
+}  // namespace
+}  // namespace render
+
+// --- The C++ form ------------------------------------------------------------------
+
+bool
+droplet_render(DropletRenderResult& out, const ImageBuf& photo, const ImageBuf& proxy,
+               const ImageBuf& solve, const ImageBuf& env, const MeshList& drops,
+               const DropletRenderSettings& settings, std::string* error,
+               const ProgressFn& progress)
+{
+    out = DropletRenderResult();
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = why;
+        return false;
+    };
+    if (!photo.initialized() || !proxy.initialized() || !solve.initialized()
+        || !env.initialized())
+        return fail("an input image is empty (photo, proxy, solve and env are needed)");
+    if (settings.spp < 1)
+        return fail("spp=" + std::to_string(settings.spp) + ": at least 1 sample per pixel is needed");
+    if (settings.max_depth < 1)
+        return fail("depth must be at least 1");
+    if (!(settings.ior >= 1.0f) || !std::isfinite(settings.ior))
+        return fail("ior must be a finite number ≥ 1");
+    if (!std::isfinite(settings.sun_diameter_degrees) || settings.sun_diameter_degrees < 0
+        || settings.sun_diameter_degrees > 30)
+        return fail("sun_diameter must lie in [0, 30] degrees");
+
+    auto run = [&]() -> bool {
+        render::Renderer renderer(settings);
+        if (!renderer.setup(photo, proxy, solve, env, drops, out.warnings, error))
+            return false;
+        if (!renderer.has_droplets()) {
+            if (!drops.empty())
+                out.warnings.push_back("no usable droplets: the outputs are the photo");
+            out.identity = true;
+            out.I_aug.copy(photo, OIIO::TypeFloat);
+            out.I_naug.copy(photo, OIIO::TypeFloat);
+            ImageSpec mspec(photo.spec().width, photo.spec().height, 1, OIIO::TypeFloat);
+            mspec.x = photo.spec().x, mspec.y = photo.spec().y;
+            mspec.channelnames = { "A" };
+            out.M.reset(mspec, OIIO::InitializePixels::Yes);
+            return true;
+        }
+        renderer.scene_stats(out.stats);
+        renderer.photon_pass(out.stats, progress);
+        renderer.camera_pass(out, photo, progress);
+        return true;
+    };
+    bool ok;
+    if (settings.nthreads > 0) {
+        tbb::task_arena arena(settings.nthreads);
+        arena.execute([&] { ok = run(); });
+    } else {
+        ok = run();
+    }
+    if (ok && progress)
+        progress(1.0);
+    return ok;
+}
+
+}  // namespace dfx

@@ -1,0 +1,183 @@
+// SPDX-License-Identifier: Apache-2.0
+// The DropletRender operator: declaration (parameters, stack order) and run().
+#include <cstdio>
+
+#include <dfx/image_io.h>
+#include <dfx/metadata.h>
+
+#include "droplet_render.h"
+
+using OIIO::ImageBuf;
+
+namespace dfx {
+
+namespace {
+
+ParamDesc
+param(std::string name, ParamType type, std::string def, std::string help, double lo = -1e300,
+      double hi = 1e300, int list_size = 0)
+{
+    ParamDesc p;
+    p.name = std::move(name);
+    p.type = type;
+    p.default_value = std::move(def);
+    p.help = std::move(help);
+    p.min_value = lo;
+    p.max_value = hi;
+    p.list_size = list_size;
+    return p;
+}
+
+std::string
+fmt3(const double v[3])
+{
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "(%.4g, %.4g, %.4g)", v[0], v[1], v[2]);
+    return buf;
+}
+
+}  // namespace
+
+const OpDecl&
+DropletRenderOp::decl() const
+{
+    static const OpDecl d = [] {
+        OpDecl d;
+        d.name = "DropletRender";
+        d.verb = "dropletrender";
+        d.help = "Ray-trace water droplets on the proxy (Embree): pushes I, I_aug, I_naug, M";
+        d.description
+            = "Paper §6 (Fig. 10-13), DESIGN.md §3. Scene: the proxy mesh from the PROXY image with\n"
+              "the solve's albedo texture (Lambertian + the solve's specular k), the droplet meshes\n"
+              "(water, IOR 1.333, exact unpolarised Fresnel, TIR), the sun (dfx:Esun, dfx:sundir of\n"
+              "the solve, angular diameter) and the rescaled panorama (dfx:sh9 irradiance).\n"
+              "Proxy radiance (DESIGN.md §2 units):\n"
+              "  L = (a/pi)(E_sun max(n.l,0) s_sun + E_caustic + E_env(n) + dE_env) + k (n.h)^a s_sun E_sun\n"
+              "I_naug: s_sun = 1, E_caustic = dE_env = 0 (reproduces the photo where albedo = photo /\n"
+              "shading). I_aug: s_sun traced through the droplets, E_caustic from sun photons through\n"
+              "the droplets (pixel-space density estimate), dE_env from cosine rays that hit droplets.\n"
+              "Only the footprint (droplet screen boxes, their shadow and caustic) is traced; elsewhere\n"
+              "I_aug == I_naug bit for bit, so --diffcomp returns the photo there.\n"
+              "Stack order: photo proxy solve env [drops] --dropletrender  ->  I I_aug I_naug M\n"
+              "(I = the photo item unchanged; M has one channel A). Without a mesh list (or with an\n"
+              "empty one) the outputs are the photo itself and M = 0: identity.\n"
+              "passes=FILE.exr writes the compositor layers droplets.{R,G,B,A}, shadow.Y and\n"
+              "caustic.{R,G,B} (premultiplied droplet colour and coverage, sun-shadow fraction, caustic\n"
+              "radiance added on the proxy).";
+        d.inputs = { { "photo", PortKind::Colour, "the photograph (scene-linear)" },
+                     { "proxy", PortKind::Data, "PROXY image: N.X,N.Y,N.Z,P.X,P.Y,P.Z,A + camera" },
+                     { "solve", PortKind::Data, "SOLVE image: albedo.RGB, specular.k, dfx:Esun/sundir" },
+                     { "env", PortKind::Colour, "rescaled lat-long panorama (dfx:sh9)" },
+                     { "drops", PortKind::Mesh, "droplet meshes (world metres)", true } };
+        d.outputs = { { "I", PortKind::Colour, "the photo, unchanged" },
+                      { "I_aug", PortKind::Colour, "render with the droplets" },
+                      { "I_naug", PortKind::Colour, "render without the droplets" },
+                      { "M", PortKind::Data, "droplet coverage in [0,1] (channel A)" } };
+        using T = ParamType;
+        d.params = {
+            param("spp", T::Int, "16", "camera samples per pixel (stratified sx*sy, sx = round(sqrt(spp)))", 1, 65536),
+            param("seed", T::Int, "0", "random seed (results are bit-identical for any thread count)", 0, 2147483647),
+            param("depth", T::Int, "12", "maximum interactions per path (>= 8 recommended)", 1, 64),
+            param("cutoff", T::Float, "0.001", "drop Fresnel branches whose throughput is below this", 0, 1),
+            param("ior", T::Float, "1.333", "refractive index of water", 1, 3),
+            param("dispersion", T::Bool, "0", "per-channel IOR R 1.3315, G 1.3354, B 1.3396"),
+            param("sun_diameter", T::Float, "0.53", "angular diameter of the sun, degrees (soft shadows, glints)", 0, 30),
+            param("caustics", T::Bool, "1", "trace sun photons through the droplets onto the proxy"),
+            param("photons", T::Float, "64", "photons per pixel of each droplet's sun cross-section", 0, 1e6),
+            param("caustic_radius", T::Float, "1", "Gaussian sigma of the caustic density estimate, pixels", 0, 50),
+            param("shadows", T::Bool, "1", "sun visibility through the droplets (0 = droplets cast no shadow)"),
+            param("env_occlusion", T::Bool, "1", "change of sky light near droplets (cosine rays)"),
+            param("env_rays", T::Int, "1", "cosine rays per camera sample for the sky-light change", 1, 64),
+            param("sun_glints", T::Bool, "1", "rays leaving the droplets towards the sun see its disc"),
+            param("trace_all", T::Bool, "0", "trace every pixel, not only the footprint (for checks)"),
+            param("margin", T::Float, "1", "sky-light footprint: droplet screen box grown by margin x its size", 0, 20),
+            param("esun", T::FloatList, "", "override dfx:Esun of the solve (R,G,B)", 0, 1e9, 3),
+            param("sundir", T::FloatList, "", "override dfx:sundir of the solve (x,y,z towards the sun, world)", -1e9, 1e9, 3),
+            param("passes", T::String, "", "write the compositor passes to this multi-layer EXR"),
+        };
+        return d;
+    }();
+    return d;
+}
+
+bool
+DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
+                     std::vector<Item>& outputs) const
+{
+    DropletRenderSettings s;
+    s.spp = params.get_int("spp");
+    s.seed = unsigned(params.get_int("seed"));
+    s.max_depth = params.get_int("depth");
+    s.cutoff = params.get_float("cutoff");
+    s.ior = params.get_float("ior");
+    s.dispersion = params.get_bool("dispersion");
+    s.sun_diameter_degrees = params.get_float("sun_diameter");
+    s.caustics = params.get_bool("caustics");
+    s.photons_per_pixel = params.get_float("photons");
+    s.caustic_radius = params.get_float("caustic_radius");
+    s.shadows = params.get_bool("shadows");
+    s.env_occlusion = params.get_bool("env_occlusion");
+    s.env_rays = params.get_int("env_rays");
+    s.sun_in_env = params.get_bool("sun_glints");
+    s.trace_all = params.get_bool("trace_all");
+    s.footprint_margin = params.get_float("margin");
+    s.esun = params.get_floats("esun");
+    s.sundir = params.get_floats("sundir");
+    s.nthreads = ctx.nthreads;
+
+    const Item& photo = inputs[0];
+    static const MeshList no_meshes;
+    const bool have_meshes = inputs.size() > 4 && inputs[4].meshes;
+    const MeshList& drops = have_meshes ? *inputs[4].meshes : no_meshes;
+
+    DropletRenderResult result;
+    std::string error;
+    if (!droplet_render(result, *photo.image, *inputs[1].image, *inputs[2].image,
+                        *inputs[3].image, drops, s, &error, ctx.progress))
+        return ctx.fail(error);
+    for (auto& w : result.warnings)
+        ctx.warn(w);
+    if (!have_meshes)
+        ctx.info("no droplet meshes on the stack: identity (outputs are the photo, M = 0)");
+    else if (have_meshes && drops.empty())
+        ctx.warn("the droplet mesh list is empty: identity (outputs are the photo, M = 0)");
+
+    if (result.identity) {
+        // Identity is free: the same shared photo image three times, M = 0.
+        outputs = { photo, photo, photo, Item::data(std::move(result.M), "dropletrender") };
+        return true;
+    }
+    const DropletRenderStats& st = result.stats;
+    ctx.info("traced " + std::to_string(st.traced_pixels) + " pixels = "
+             + std::to_string(100.0 * st.traced_fraction) + " % of the image; "
+             + std::to_string(st.droplets) + " droplets (" + std::to_string(st.droplet_triangles)
+             + " triangles), proxy " + std::to_string(st.proxy_triangles) + " triangles, "
+             + std::to_string(st.camera_rays) + " camera rays");
+    ctx.info("photons " + std::to_string(st.photons_emitted) + ": power entering "
+             + fmt3(st.photon_power_entering) + ", deposited " + fmt3(st.photon_power_deposited)
+             + ", escaped " + fmt3(st.photon_power_escaped) + ", lost at the depth cap "
+             + fmt3(st.photon_power_lost));
+    ctx.info("I_naug vs photo on proxy pixels: mean relative difference "
+             + std::to_string(100.0 * st.naug_mean_relative_error) + " %");
+    if (st.naug_mean_relative_error > 0.01)
+        ctx.warn("I_naug differs from the photo by "
+                 + std::to_string(100.0 * st.naug_mean_relative_error)
+                 + " % on proxy pixels (albedo clamped, or the panorama's SH irradiance differs "
+                   "from the solve's sky); the composite stays consistent");
+
+    for (ImageBuf* b : { &result.I_aug, &result.I_naug, &result.M, &result.passes })
+        copy_dfx_metadata(b->specmod(), inputs[1].image->spec());
+    const std::string passes_path = params.get_string("passes");
+    if (!passes_path.empty()) {
+        std::string why;
+        if (!write_image_atomic(result.passes, passes_path, OIIO::TypeHalf, &why))
+            return ctx.fail("passes=" + passes_path + ": " + why);
+        ctx.info("passes written to " + passes_path);
+    }
+    outputs = { photo, Item::colour(std::move(result.I_aug), photo.colorspace, "dropletrender"),
+                Item::colour(std::move(result.I_naug), photo.colorspace, "dropletrender"),
+                Item::data(std::move(result.M), "dropletrender") };
+    return true;
+}
+
+}  // namespace dfx

@@ -1,0 +1,56 @@
+// SPDX-License-Identifier: Apache-2.0
+// The environment light of DropletRender: the rescaled lat-long panorama
+// (DESIGN.md §2 convention, dfx/latlong.h) with a bilinear lookup, its 9 SH
+// irradiance coefficients, and the sun as a small disc of radiance
+// L_sun = E_sun / Ω_sun for rays that escape towards it.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <OpenImageIO/imagebuf.h>
+
+#include "water_optics.h"
+
+namespace dfx::render {
+
+class EnvironmentMap {
+public:
+    /// Copy the first three channels of `pano` (scene-linear float). Texels
+    /// that are NaN, ±Inf or negative are replaced by 0 and counted, so a
+    /// broken panorama can never put a NaN into a render.
+    bool load(const OIIO::ImageBuf& pano, std::string* error);
+    size_t bad_texels() const { return m_bad_texels; }
+    int width() const { return m_width; }
+    int height() const { return m_height; }
+
+    /// Bilinearly filtered radiance seen along unit world direction `d`.
+    V3f lookup(const V3f& d) const;
+
+    /// Project onto the 9 real SH basis functions with the exact per-row solid
+    /// angle (tech-research §1.4); coefficient-major, 27 floats (L00.RGB, ...).
+    std::vector<float> project_sh9() const;
+
+private:
+    V3f texel(int x, int y) const
+    {
+        const float* p = &m_texels[3 * (size_t(y) * m_width + x)];
+        return V3f(p[0], p[1], p[2]);
+    }
+    int m_width = 0, m_height = 0;
+    std::vector<float> m_texels;
+    size_t m_bad_texels = 0;
+};
+
+/// SH irradiance of a unit normal from coefficient-major RGB coefficients.
+inline V3f
+sh9_irradiance_rgb(const std::vector<float>& sh27, const V3f& n)
+{
+    float L[3][9];
+    for (int k = 0; k < 9; ++k)
+        for (int c = 0; c < 3; ++c)
+            L[c][k] = sh27[3 * k + c];
+    return V3f(sh9_irradiance(L[0], n), sh9_irradiance(L[1], n), sh9_irradiance(L[2], n));
+}
+
+}  // namespace dfx::render

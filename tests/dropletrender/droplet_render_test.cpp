@@ -1,0 +1,530 @@
+// SPDX-License-Identifier: Apache-2.0
+// DropletRender oracles (issue 5 §6) on scenes built in code:
+//  - a water sphere in front of a panorama vs an analytic per-pixel reference
+//    (exact ray–sphere refraction/reflection, Fresnel, internal bounces);
+//  - no droplets ⇒ outputs and composite == photo, bit for bit;
+//  - I_naug reproduces a photo made with the DESIGN.md §2 model (< 1 %);
+//  - outside the traced footprint I_aug == I_naug bit for bit;
+//  - energy: sun power into a droplet = deposited on the proxy + escaped (2 %);
+//  - bit-identical results for 1 and 2 threads;
+//  - bad input: NaN/Inf/negative panorama, droplets outside the image or off
+//    the proxy, overlapping droplets, zero samples, an empty scene.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+
+#include <OpenImageIO/imagebufalgo.h>
+
+#include "differential_composite.h"
+#include "droplet_render.h"
+#include "render_scenes.h"
+#include "water_optics.h"
+
+using namespace dfx;
+using namespace dfx::testing;
+using Imath::V3f;
+using OIIO::ImageBuf;
+
+namespace {
+
+std::vector<float>
+pixels(const ImageBuf& b)
+{
+    std::vector<float> v(size_t(b.spec().width) * b.spec().height * b.spec().nchannels);
+    b.get_pixels(b.roi(), OIIO::TypeFloat, v.data());
+    return v;
+}
+
+ImageBuf
+constant_photo(const TestCamera& tc, float value)
+{
+    ImageBuf photo(OIIO::ImageSpec(tc.width, tc.height, 3, OIIO::TypeFloat));
+    const float v[3] = { value, value * 0.9f, value * 0.8f };
+    OIIO::ImageBufAlgo::fill(photo, v);
+    return photo;
+}
+
+// Set DFX_RENDER_DUMP=dir to look at the test scenes (not used by assertions).
+void
+dump(const ImageBuf& b, const std::string& name)
+{
+    if (const char* dir = std::getenv("DFX_RENDER_DUMP"))
+        b.write(std::string(dir) + "/" + name + ".exr");
+}
+
+bool
+any_warning_contains(const DropletRenderResult& r, const std::string& text)
+{
+    for (const auto& w : r.warnings)
+        if (w.find(text) != std::string::npos)
+            return true;
+    return false;
+}
+
+// Smooth analytic sky used by the sphere oracle (all channels > 0).
+V3f
+sky(const V3f& d)
+{
+    return V3f(0.6f + 0.5f * d.x, 0.6f + 0.5f * d.y + 0.15f * d.x * d.z, 0.6f + 0.5f * d.z);
+}
+
+// --- The independent analytic reference: exact ray–sphere optics ---------------
+V3f
+reference_sphere_radiance(const V3f& org, const V3f& dir, const V3f& centre, float radius,
+                          float ior, int depth, float weight)
+{
+    // Ray–sphere intersection, nearest t > ε.
+    const V3f oc = org - centre;
+    const double b = double(oc.dot(dir)), c = double(oc.dot(oc)) - double(radius) * radius;
+    const double disc = b * b - c;
+    double t = -1;
+    if (disc > 0) {
+        const double s = std::sqrt(disc);
+        if (-b - s > 1e-7)
+            t = -b - s;
+        else if (-b + s > 1e-7)
+            t = -b + s;
+    }
+    if (t < 0 || depth > 12)
+        return sky(dir);
+    const V3f p = org + float(t) * dir;
+    V3f n = (p - centre) / radius;
+    const bool entering = dir.dot(n) < 0;
+    if (!entering)
+        n = -n;
+    const float eta_i = entering ? 1.0f : ior, eta_t = entering ? ior : 1.0f;
+    const float R = render::fresnel_dielectric(-dir.dot(n), eta_i, eta_t);
+    V3f out(0);
+    if (weight * R > 1e-5f)
+        out += R * reference_sphere_radiance(p + 1e-6f * n, render::reflect(dir, n), centre, radius,
+                                             ior, depth + 1, weight * R);
+    V3f t_dir;
+    if (R < 1 && weight * (1 - R) > 1e-5f && render::refract(dir, n, eta_i / eta_t, t_dir))
+        out += (1 - R) * reference_sphere_radiance(p - 1e-6f * n, t_dir, centre, radius, ior,
+                                                   depth + 1, weight * (1 - R));
+    return out;
+}
+
+struct SphereScene {
+    TestCamera tc;
+    ImageBuf photo, proxy, solve, env;
+    MeshList drops;
+    V3f centre { 0.0f, 0.0f, -0.5f };
+    float radius = 0.12f;
+    SphereScene()
+    {
+        tc.width = 64, tc.height = 48, tc.hfov = 40;
+        photo = constant_photo(tc, 0.2f);
+        proxy = make_plane_proxy(tc, V3f(0, 0, -5), V3f(0, 0, 1), /*covered=*/false);
+        solve = make_solve(tc, [](int, int) { return V3f(0); }, V3f(0), V3f(0, 1, 0));
+        env = make_panorama(1024, 512, sky);
+        drops.push_back(make_sphere(centre, radius, 96, 192));
+    }
+};
+
+}  // namespace
+
+TEST(WaterOptics, FresnelClosedForms)
+{
+    // Normal incidence: R0 = ((n−1)/(n+1))² (closed form), symmetric in direction.
+    const float n = 1.333f, r0 = std::pow((n - 1) / (n + 1), 2.0f);
+    EXPECT_NEAR(render::fresnel_dielectric(1.0f, 1.0f, n), r0, 1e-6f);
+    EXPECT_NEAR(render::fresnel_dielectric(1.0f, n, 1.0f), r0, 1e-6f);
+    // Past the critical angle asin(1/n) = 48.6° inside water: total internal reflection.
+    const float critical = std::asin(1.0f / n);
+    EXPECT_EQ(render::fresnel_dielectric(std::cos(critical + 0.01f), n, 1.0f), 1.0f);
+    EXPECT_LT(render::fresnel_dielectric(std::cos(critical - 0.01f), n, 1.0f), 1.0f);
+    // Stokes reciprocity: R(θ_i, air→water) = R(θ_t, water→air).
+    const float theta_i = 0.9f, theta_t = std::asin(std::sin(theta_i) / n);
+    EXPECT_NEAR(render::fresnel_dielectric(std::cos(theta_i), 1.0f, n),
+                render::fresnel_dielectric(std::cos(theta_t), n, 1.0f), 1e-6f);
+    // Grazing incidence reflects everything.
+    EXPECT_NEAR(render::fresnel_dielectric(0.0f, 1.0f, n), 1.0f, 1e-6f);
+}
+
+TEST(WaterOptics, SnellAndOffsets)
+{
+    const V3f d = V3f(std::sin(0.6f), -std::cos(0.6f), 0).normalized();
+    V3f t;
+    ASSERT_TRUE(render::refract(d, V3f(0, 1, 0), 1.0f / 1.333f, t));
+    EXPECT_NEAR(std::sin(0.6f), 1.333f * t.x, 1e-6f);  // n1 sin θ1 = n2 sin θ2
+    // The offset moves the point to the side of the normal, for far and near points.
+    for (float y : { 1e-3f, 0.5f, 100.0f }) {
+        const V3f p(0.1f, y, -0.3f), o = render::offset_ray_origin(p, V3f(0, 1, 0));
+        EXPECT_GT(o.y, p.y);
+    }
+}
+
+TEST(DropletRender, WaterSphereMatchesAnalyticReference)
+{
+    // Oracle: exact ray–sphere optics evaluated per sample in this test
+    // (reference_sphere_radiance, analytic sky). The renderer sees a
+    // 96×192 UV-sphere mesh and a 1024×512 bilinear lat-long map of the same
+    // sky, hence the 1 % mean tolerance of issue 5 (tessellation of the
+    // silhouette and texel interpolation are well below it).
+    SphereScene sc;
+    DropletRenderSettings s;
+    s.spp = 4;
+    s.caustics = false;
+    s.env_occlusion = false;
+    s.sun_in_env = false;
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s, &error))
+        << error;
+    const Camera cam = sc.tc.camera();
+    const auto aug = pixels(r.I_aug), M = pixels(r.M);
+    double err = 0, ref_sum = 0;
+    int count = 0;
+    for (int y = 0; y < sc.tc.height; ++y)
+        for (int x = 0; x < sc.tc.width; ++x) {
+            const size_t i = size_t(y) * sc.tc.width + x;
+            if (M[i] < 1.0f)
+                continue;  // sphere pixels only (fully covered)
+            V3f ref(0);
+            const int n = 4;
+            for (int sy = 0; sy < n; ++sy)
+                for (int sx = 0; sx < n; ++sx) {
+                    const Imath::V3d d = cam.ray_direction(x + (sx + 0.5) / n, y + (sy + 0.5) / n);
+                    ref += reference_sphere_radiance(V3f(0), V3f(d.x, d.y, d.z), sc.centre,
+                                                     sc.radius, 1.333f, 0, 1.0f);
+                }
+            ref /= float(n * n);
+            for (int c = 0; c < 3; ++c) {
+                err += std::fabs(aug[3 * i + c] - ref[c]);
+                ref_sum += ref[c];
+            }
+            ++count;
+        }
+    ASSERT_GT(count, 200);  // the sphere covers a good part of the image
+    const double mean_relative = err / ref_sum;
+    std::printf("water sphere: %d pixels, mean relative error %.4f %%\n", count,
+                100 * mean_relative);
+    EXPECT_LT(mean_relative, 0.01);
+}
+
+TEST(DropletRender, NoDropletsIsThePhotoBitExactly)
+{
+    SphereScene sc;
+    DropletRenderSettings s;
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, {}, s, &error)) << error;
+    EXPECT_TRUE(r.identity);
+    const auto photo = pixels(sc.photo), aug = pixels(r.I_aug), naug = pixels(r.I_naug);
+    EXPECT_EQ(0, std::memcmp(photo.data(), aug.data(), photo.size() * sizeof(float)));
+    EXPECT_EQ(0, std::memcmp(photo.data(), naug.data(), photo.size() * sizeof(float)));
+    ImageBuf final_image = differential_composite(sc.photo, r.I_aug, r.I_naug, r.M);
+    const auto fin = pixels(final_image);
+    EXPECT_EQ(0, std::memcmp(photo.data(), fin.data(), photo.size() * sizeof(float)));
+
+    // The operator pushes the photo Item itself (shared image), M = 0.
+    DropletRenderOp op;
+    OpContext ctx;
+    std::vector<Item> in = { Item::colour(sc.photo, "lin_rec709"), Item::data(sc.proxy),
+                             Item::data(sc.solve), Item::colour(sc.env, "lin_rec709") }, out;
+    ASSERT_TRUE(op.run(ctx, in, Params(&op.decl()), out)) << ctx.error;
+    ASSERT_EQ(out.size(), 4u);
+    EXPECT_EQ(out[0].image, in[0].image);
+    EXPECT_EQ(out[1].image, in[0].image);
+    EXPECT_EQ(out[2].image, in[0].image);
+}
+
+namespace {
+
+// A leaf-like plane seen from above at 35° pitch, sun from the upper left.
+struct PlaneScene {
+    TestCamera tc;
+    V3f sundir = V3f(-0.6f, 0.7f, 0.3f).normalized();
+    V3f esun { 3.0f, 2.8f, 2.5f };
+    V3f sky_radiance { 0.20f, 0.25f, 0.35f };
+    float plane_y = -0.25f;
+    ImageBuf photo, proxy, solve, env;
+    std::function<V3f(int, int)> albedo = [](int x, int y) {
+        return V3f(0.2f + 0.3f * float((x / 6 + y / 6) % 2), 0.45f, 0.15f + 0.002f * x);
+    };
+    PlaneScene(int w = 96, int h = 72)
+    {
+        tc.width = w, tc.height = h, tc.hfov = 40, tc.pitch = -35;
+        proxy = make_plane_proxy(tc, V3f(0, plane_y, 0), V3f(0, 1, 0));
+        solve = make_solve(tc, albedo, esun, sundir);
+        const V3f L = sky_radiance;
+        env = make_panorama(256, 128, [L](const V3f&) { return L; });
+        // The photo from DESIGN.md §2 with C_p = π (uniform sky), k = 0.
+        photo.reset(OIIO::ImageSpec(w, h, 3, OIIO::TypeFloat));
+        const float ndotl = std::max(0.0f, sundir.y);
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                const V3f a = albedo(x, y);
+                float px[3];
+                for (int c = 0; c < 3; ++c)
+                    px[c] = a[c] / float(k_pi) * (esun[c] * ndotl + float(k_pi) * L[c]);
+                photo.setpixel(x, y, px, 3);
+            }
+    }
+    Camera camera() const { return tc.camera(); }
+    /// World point on the plane seen at pixel (x, y).
+    V3f plane_point(double x, double y) const
+    {
+        const Imath::V3d d = camera().ray_direction(x, y);
+        const double t = plane_y / d.y;
+        return V3f(float(t * d.x), float(plane_y), float(t * d.z));
+    }
+};
+
+}  // namespace
+
+TEST(DropletRender, NaugReproducesThePhotoWithinOnePercent)
+{
+    // Oracle: the photo is computed in this test from the DESIGN.md §2 model
+    // (uniform sky L, C_p = π) with the true albedo; the renderer gets the
+    // albedo texture, E_sun, the sun direction and a constant panorama whose
+    // SH irradiance it projects itself (π·L up to the 6-digit SH constants,
+    // tech-research §1.4: 1e-4 relative).
+    PlaneScene sc;
+    const V3f c = sc.plane_point(48, 36);
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.01f, 70.0f) };
+    DropletRenderSettings s;
+    s.spp = 4;
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    const auto photo = pixels(sc.photo), naug = pixels(r.I_naug);
+    double max_rel = 0;
+    for (size_t i = 0; i < photo.size(); ++i)
+        max_rel = std::max(max_rel, std::fabs(double(naug[i]) - photo[i]) / photo[i]);
+    std::printf("I_naug vs photo: max relative difference %.3g\n", max_rel);
+    EXPECT_LT(max_rel, 0.01);
+    EXPECT_LT(r.stats.naug_mean_relative_error, 0.01);
+}
+
+TEST(DropletRender, OutsideTheFootprintAugEqualsNaugAndCompositeIsThePhoto)
+{
+    PlaneScene sc(std::getenv("DFX_RENDER_BIG") ? 384 : 160, std::getenv("DFX_RENDER_BIG") ? 288 : 120);
+    const V3f c = sc.plane_point(sc.tc.width / 2, sc.tc.height / 2);
+    // A resting cap and a ball of water above the leaf (a hanging droplet's
+    // lens: back focal length ≈ r/2 behind it, tech-research §5).
+    MeshList drops = { make_cap(c.x - 0.03f, c.z, sc.plane_y, 0.015f, 75.0f),
+                       make_sphere(c + V3f(0.02f, 0.016f, 0), 0.01f, 48, 96) };
+    std::string why;
+    ASSERT_TRUE(is_watertight(drops[0], &why)) << why;
+    ASSERT_GT(signed_volume(drops[0]), 0.0);
+    DropletRenderSettings s;
+    s.spp = 4;
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    EXPECT_GT(r.stats.traced_fraction, 0.0);
+    EXPECT_LT(r.stats.traced_fraction, 0.5);  // a small droplet changes a small part
+    const auto photo = pixels(sc.photo), aug = pixels(r.I_aug), naug = pixels(r.I_naug),
+               M = pixels(r.M);
+    dump(r.I_aug, "footprint_aug");
+    dump(r.I_naug, "footprint_naug");
+    dump(r.passes, "footprint_passes");
+    ImageBuf fin = differential_composite(sc.photo, r.I_aug, r.I_naug, r.M);
+    const auto final_px = pixels(fin);
+    const size_t n = size_t(sc.tc.width) * sc.tc.height;
+    size_t untouched = 0;
+    for (size_t i = 0; i < n; ++i) {
+        bool same = M[i] == 0.0f;
+        for (int ch = 0; ch < 3; ++ch)
+            same = same && std::memcmp(&aug[3 * i + ch], &naug[3 * i + ch], sizeof(float)) == 0;
+        if (!same)
+            continue;
+        ++untouched;
+        for (int ch = 0; ch < 3; ++ch)
+            ASSERT_EQ(0, std::memcmp(&final_px[3 * i + ch], &photo[3 * i + ch], sizeof(float)))
+                << "pixel " << i;
+    }
+    // Every pixel outside the traced footprint is untouched (and some inside).
+    EXPECT_GE(double(untouched), (1.0 - r.stats.traced_fraction) * n);
+
+    // The droplet casts a shadow (darker than I_naug) with a caustic core
+    // brighter than the sunlit leaf: a water cap focuses the sun (ball lens).
+    double min_ratio = 10, max_ratio = 0;
+    for (size_t i = 0; i < n; ++i) {
+        if (M[i] > 0.0f)
+            continue;
+        const double ratio = (aug[3 * i + 1]) / naug[3 * i + 1];
+        min_ratio = std::min(min_ratio, ratio);
+        max_ratio = std::max(max_ratio, ratio);
+    }
+    std::printf("off-droplet I_aug/I_naug (G): min %.3f max %.3f\n", min_ratio, max_ratio);
+    EXPECT_LT(min_ratio, 0.6);  // shadow: most of the sunlight is gone somewhere
+    EXPECT_GT(max_ratio, 1.5);  // caustic core
+}
+
+TEST(DropletRender, EnergyIsConservedWithinTwoPercent)
+{
+    // Oracle: sun power entering a sphere of radius r is E_sun·πr² (its
+    // cross-section; closed form). With no absorption it must all reach the
+    // proxy or escape: entering (analytic) = deposited + escaped + lost, 2 %.
+    // The density estimate must keep that power: Σ E_c·area = deposited.
+    PlaneScene sc(128, 96);
+    const V3f c = sc.plane_point(64, 48);
+    const float radius = 0.01f;
+    MeshList drops = { make_sphere(c + V3f(0, 0.025f, 0), radius, 64, 128) };
+    DropletRenderSettings s;
+    s.spp = 1;
+    s.photons_per_pixel = 64;
+    s.sun_diameter_degrees = 0;  // the cross-section is exact for a parallel beam
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    const auto& st = r.stats;
+    for (int ch = 0; ch < 3; ++ch) {
+        const double analytic = sc.esun[ch] * k_pi * radius * radius;
+        const double out = st.photon_power_deposited[ch] + st.photon_power_escaped[ch]
+                           + st.photon_power_lost[ch];
+        std::printf("channel %d: analytic %.6g entering %.6g deposited %.6g escaped %.6g lost "
+                    "%.3g grid %.6g\n",
+                    ch, analytic, st.photon_power_entering[ch], st.photon_power_deposited[ch],
+                    st.photon_power_escaped[ch], st.photon_power_lost[ch],
+                    st.caustic_power_in_grid[ch]);
+        EXPECT_NEAR(st.photon_power_entering[ch], analytic, 0.02 * analytic);
+        EXPECT_NEAR(out, analytic, 0.02 * analytic);
+        EXPECT_NEAR(st.caustic_power_in_grid[ch], st.photon_power_deposited[ch],
+                    0.02 * st.photon_power_deposited[ch]);
+        // Most of the light goes through to the leaf (Fresnel loses a few %).
+        EXPECT_GT(st.photon_power_deposited[ch], 0.8 * analytic);
+    }
+}
+
+TEST(DropletRender, BitIdenticalForOneAndTwoThreads)
+{
+    PlaneScene sc(64, 48);
+    const V3f c = sc.plane_point(32, 24);
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.012f, 80.0f) };
+    DropletRenderSettings s;
+    s.spp = 4;
+    DropletRenderResult r1, r2;
+    std::string error;
+    s.nthreads = 1;
+    ASSERT_TRUE(droplet_render(r1, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error));
+    s.nthreads = 2;
+    ASSERT_TRUE(droplet_render(r2, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error));
+    for (auto [a, b] : { std::pair { &r1.I_aug, &r2.I_aug }, std::pair { &r1.M, &r2.M },
+                         std::pair { &r1.passes, &r2.passes } }) {
+        const auto pa = pixels(*a), pb = pixels(*b);
+        ASSERT_EQ(pa.size(), pb.size());
+        EXPECT_EQ(0, std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(float)));
+    }
+}
+
+// --- Bad input -----------------------------------------------------------------
+
+TEST(DropletRenderBadInput, PanoramaWithNanInfNegativeWarnsAndNoNanOut)
+{
+    PlaneScene sc(48, 36);
+    float bad[3] = { std::nanf(""), INFINITY, -1.0f };
+    sc.env.setpixel(10, 10, bad, 3);
+    sc.env.setpixel(100, 60, bad, 3);
+    const V3f c = sc.plane_point(24, 18);
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.01f, 70.0f) };
+    DropletRenderSettings s;
+    s.spp = 4;
+    s.trace_all = true;
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    EXPECT_TRUE(any_warning_contains(r, "NaN, infinite or negative")) << "no warning";
+    for (const ImageBuf* b : { &r.I_aug, &r.I_naug, &r.M, &r.passes })
+        for (float v : pixels(*b))
+            ASSERT_TRUE(std::isfinite(v));
+}
+
+TEST(DropletRenderBadInput, DropletOutsideTheImageOrOffTheProxyWarns)
+{
+    PlaneScene sc(48, 36);
+    // Far to the side: outside the image.
+    MeshList outside = { make_cap(5.0f, -0.5f, sc.plane_y, 0.01f, 70.0f) };
+    DropletRenderSettings s;
+    s.spp = 1;
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, outside, s, &error));
+    EXPECT_TRUE(any_warning_contains(r, "outside the image"));
+    // On screen, but the proxy covers nothing: off the proxy.
+    ImageBuf empty_proxy = make_plane_proxy(sc.tc, V3f(0, sc.plane_y, 0), V3f(0, 1, 0), false);
+    const V3f c = sc.plane_point(24, 18);
+    MeshList on_screen = { make_cap(c.x, c.z, sc.plane_y, 0.01f, 70.0f) };
+    ASSERT_TRUE(droplet_render(r, sc.photo, empty_proxy, sc.solve, sc.env, on_screen, s, &error));
+    EXPECT_TRUE(any_warning_contains(r, "off the proxy"));
+    for (float v : pixels(r.I_aug))
+        ASSERT_TRUE(std::isfinite(v));
+}
+
+TEST(DropletRenderBadInput, OverlappingDropletsWarnAndRenderAsUnion)
+{
+    PlaneScene sc(48, 36);
+    const V3f c = sc.plane_point(24, 18);
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.012f, 70.0f),
+                       make_cap(c.x + 0.008f, c.z, sc.plane_y, 0.012f, 70.0f) };
+    DropletRenderSettings s;
+    s.spp = 2;
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error));
+    EXPECT_TRUE(any_warning_contains(r, "overlap"));
+    for (float v : pixels(r.I_aug))
+        ASSERT_TRUE(std::isfinite(v));
+    // Two separate droplets do not warn.
+    drops[1] = make_cap(c.x + 0.05f, c.z, sc.plane_y, 0.012f, 70.0f);
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error));
+    EXPECT_FALSE(any_warning_contains(r, "overlap"));
+}
+
+TEST(DropletRenderBadInput, ZeroSamplesFailsWithAMessage)
+{
+    PlaneScene sc(16, 12);
+    DropletRenderSettings s;
+    s.spp = 0;
+    DropletRenderResult r;
+    std::string error;
+    EXPECT_FALSE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, {}, s, &error));
+    EXPECT_NE(error.find("spp"), std::string::npos) << error;
+    // And the declaration refuses spp=0 on the command line.
+    DropletRenderOp op;
+    Params p(&op.decl());
+    std::string why;
+    EXPECT_FALSE(p.set("spp", "0", &why));
+    EXPECT_NE(why.find("spp"), std::string::npos);
+}
+
+TEST(DropletRenderBadInput, EmptySceneWarnsAndIsIdentity)
+{
+    PlaneScene sc(16, 12);
+    DropletRenderOp op;
+    OpContext ctx;
+    MeshList empty_list;
+    std::vector<Item> in = { Item::colour(sc.photo, "lin_rec709"), Item::data(sc.proxy),
+                             Item::data(sc.solve), Item::colour(sc.env, "lin_rec709"),
+                             Item::mesh(empty_list) }, out;
+    ASSERT_TRUE(op.run(ctx, in, Params(&op.decl()), out)) << ctx.error;
+    ASSERT_FALSE(ctx.warnings.empty());
+    EXPECT_NE(ctx.warnings[0].find("empty"), std::string::npos);
+    EXPECT_EQ(out[1].image, in[0].image);
+    // A list with one mesh without triangles: a warning naming the droplet.
+    MeshList degenerate(1);
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, degenerate, {}, &error));
+    EXPECT_TRUE(any_warning_contains(r, "droplet 0 is empty"));
+    EXPECT_TRUE(r.identity);
+}
+
+TEST(DropletRenderBadInput, MissingMetadataOrChannelsFailsClearly)
+{
+    PlaneScene sc(16, 12);
+    ImageBuf no_sun = sc.solve;
+    no_sun.specmod().erase_attribute("dfx:Esun");
+    DropletRenderResult r;
+    std::string error;
+    EXPECT_FALSE(droplet_render(r, sc.photo, sc.proxy, no_sun, sc.env, {}, {}, &error));
+    EXPECT_NE(error.find("dfx:Esun"), std::string::npos) << error;
+    ImageBuf small_proxy = make_plane_proxy(TestCamera(), V3f(0, -1, 0), V3f(0, 1, 0));
+    EXPECT_FALSE(droplet_render(r, sc.photo, small_proxy, sc.solve, sc.env, {}, {}, &error));
+    EXPECT_NE(error.find("proxy is"), std::string::npos) << error;
+}

@@ -1,0 +1,151 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "light_lsq.h"
+
+#include <cmath>
+#include <limits>
+
+#include <Eigen/Dense>
+
+namespace dfx {
+
+namespace {
+
+using Mat9 = Eigen::Matrix<double, 9, 9>;
+using Vec9 = Eigen::Matrix<double, 9, 1>;
+
+// θ = T·z: θ = (E_R, E_G, E_B, L_R, L_G, L_B, S_R, S_G, S_B),
+// z = (E_B, E_G−E_B, E_R−E_G, L_R, L_G−L_R, L_B−L_G, S_R, S_G, S_B).
+Mat9
+substitution_matrix()
+{
+    Mat9 T = Mat9::Zero();
+    T(0, 0) = T(0, 1) = T(0, 2) = 1;  // E_R = z0 + z1 + z2
+    T(1, 0) = T(1, 1) = 1;            // E_G = z0 + z1
+    T(2, 0) = 1;                      // E_B = z0
+    T(3, 3) = 1;                      // L_R = z3
+    T(4, 3) = T(4, 4) = 1;            // L_G = z3 + z4
+    T(5, 3) = T(5, 4) = T(5, 5) = 1;  // L_B = z3 + z4 + z5
+    T(6, 6) = T(7, 7) = T(8, 8) = 1;  // S_c
+    return T;
+}
+
+}  // namespace
+
+LightSolution
+solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior& prior,
+                         double margin)
+{
+    // Cost(θ) = θᵀHθ − 2gᵀθ + Σ I², per channel over the columns (X, Y, Z).
+    Mat9 H = Mat9::Zero();
+    Vec9 g = Vec9::Zero();
+    double total_ii = 0;
+    bool with_specular = false;
+    for (int c = 0; c < 3; ++c) {
+        double xx = ne.xx[c], xy = ne.xy[c], yy = ne.yy[c];
+        if (prior.enabled) {
+            const double pe = (1.0 - prior.sun_fraction) * prior.mean_cos;
+            const double pl = -prior.sun_fraction * prior.mean_C;
+            xx += prior.weight2 * pe * pe;
+            xy += prior.weight2 * pe * pl;
+            yy += prior.weight2 * pl * pl;
+        }
+        H(c, c) = xx;
+        H(c, 3 + c) = H(3 + c, c) = xy;
+        H(3 + c, 3 + c) = yy;
+        H(c, 6 + c) = H(6 + c, c) = ne.xz[c];
+        H(3 + c, 6 + c) = H(6 + c, 3 + c) = ne.yz[c];
+        H(6 + c, 6 + c) = ne.zz[c];
+        g(c) = ne.xi[c];
+        g(3 + c) = ne.yi[c];
+        g(6 + c) = ne.zi[c];
+        total_ii += ne.ii[c];
+        with_specular = with_specular || ne.zz[c] > 0;
+    }
+    const int nvar = with_specular ? 9 : 6;
+    LightSolution out;
+
+    // Unconstrained optimum (minimum-norm when H is singular), for the report.
+    {
+        const Eigen::MatrixXd Hn = H.topLeftCorner(nvar, nvar);
+        const Eigen::VectorXd gn = g.head(nvar);
+        Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(Hn);
+        const Eigen::VectorXd theta = cod.solve(gn);
+        out.unconstrained_cost = theta.dot(Hn * theta) - 2.0 * gn.dot(theta);
+    }
+
+    const Mat9 T = substitution_matrix();
+    const Mat9 Hz = T.transpose() * H * T;
+    const Vec9 gz = T.transpose() * g;
+    Vec9 lower;
+    lower << 0, margin, margin, 0, margin, margin, 0, 0, 0;
+
+    // Exact solution: enumerate the active sets of the lower bounds; each gives a
+    // reduced linear system; keep the feasible candidate of lowest cost (a convex QP,
+    // so that is the optimum).
+    const double scale = std::max(1e-300, gz.head(nvar).cwiseAbs().maxCoeff());
+    double best_cost = std::numeric_limits<double>::infinity();
+    Vec9 best_z = lower;
+    int best_mask = (1 << nvar) - 1;
+    for (int mask = 0; mask < (1 << nvar); ++mask) {
+        int free_index[9], nfree = 0;
+        for (int i = 0; i < nvar; ++i)
+            if (!(mask & (1 << i)))
+                free_index[nfree++] = i;
+        Vec9 z = lower;
+        if (nfree > 0) {
+            Eigen::MatrixXd A(nfree, nfree);
+            Eigen::VectorXd b(nfree);
+            for (int r = 0; r < nfree; ++r) {
+                b(r) = gz(free_index[r]);
+                for (int k = 0; k < nvar; ++k)
+                    if (mask & (1 << k))
+                        b(r) -= Hz(free_index[r], k) * lower(k);
+                for (int s = 0; s < nfree; ++s)
+                    A(r, s) = Hz(free_index[r], free_index[s]);
+            }
+            Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(A);
+            const Eigen::VectorXd zf = cod.solve(b);
+            if (!zf.allFinite())
+                continue;
+            bool feasible = true;
+            for (int r = 0; r < nfree; ++r) {
+                if (zf(r) < lower(free_index[r]) - 1e-12 * (1.0 + std::abs(zf(r)))) {
+                    feasible = false;
+                    break;
+                }
+                z(free_index[r]) = std::max(zf(r), lower(free_index[r]));
+            }
+            if (!feasible)
+                continue;
+        }
+        const double cost = z.dot(Hz * z) - 2.0 * gz.dot(z);
+        if (!std::isfinite(best_cost) || cost < best_cost - 1e-15 * std::abs(best_cost)) {
+            best_cost = cost;
+            best_z = z;
+            best_mask = mask;
+        }
+    }
+    const Vec9 theta = T * best_z;
+    for (int c = 0; c < 3; ++c) {
+        out.E[c] = theta(c);
+        out.L[c] = theta(3 + c);
+        out.S[c] = with_specular ? theta(6 + c) : 0.0;
+    }
+    out.cost = best_cost;
+    out.ok = std::isfinite(best_cost) && theta.allFinite();
+
+    // A constraint binds when it costs something: the constrained optimum is worse
+    // than the unconstrained one, and its multiplier (the gradient on the bound) is
+    // positive. Only the six E/L constraints are reported.
+    const double excess = best_cost - out.unconstrained_cost;
+    const double noticeable = 1e-10 * std::max(total_ii, 1e-300);
+    if (excess > noticeable) {
+        const Vec9 gradient = 2.0 * (Hz * best_z - gz);
+        for (int i = 0; i < 6; ++i)
+            if ((best_mask & (1 << i)) && gradient(i) > 1e-9 * scale)
+                out.active[i] = true;
+    }
+    return out;
+}
+
+}  // namespace dfx

@@ -1,0 +1,108 @@
+// SPDX-License-Identifier: Apache-2.0
+// MaterialStrokeSolve (paper §4.3–4.4, Algorithm 1; DESIGN.md §3).
+//
+// Shading model (paper eq. 1 in DESIGN.md §2 units), per stroke pixel p, channel c:
+//   I_pc = (a_pc/π)·(E_c·max(n_p·l, 0)·s_p + C_p·L_c) + k_p·max(n_p·h_p, 0)^α·s_p·S_c
+// with S = E_sun in the physical frame. Only a·E, a·L and E/L are identifiable per
+// channel (step 3), and the per-channel gauge rescales E but not the pixels' specular
+// highlight, so the highlight colour S is solved with E and L in eq. 4 (three more
+// non-negative unknowns; its scale shared with k is fixed by lum(S) = lum(E)). When
+// the photo's highlights have the gauge's sun colour S = E exactly.
+// a ∈ [0,1] albedo, k ∈ [0,1] specular, s_p ∈ {0,1} the stroke's sun visibility
+// (shadow labels), C_p = π (hemisphere) or π(1 + n·up)/2 (skydome), h_p the half
+// vector between l and the direction to the camera (the camera is at the origin).
+//
+//  1. Initialisation (§4.3, eq. 2): diffuse only, one albedo per material, the
+//     lights by the colour-order-constrained 6-variable least squares (light_lsq.h),
+//     alternated with the closed-form per-material albedo.
+//  2. Algorithm 1: eq. 3 (per-pixel a, k; box-constrained sparse QP by FISTA,
+//     material_qp.h) then eq. 4 (E, L; light_lsq.h), until |ΔE|² + |ΔL|² ≤ T or the cap.
+//  3. Gauge (only a·E, a·L and E/L are identifiable per channel): after every light
+//     update, rescale each channel so that the total irradiance E_c·max(n̄·l,0) + C(n̄)·L_c
+//     on the mean stroke normal n̄ is neutral and the mean stroke albedo luminance is
+//     `mean_albedo`; or so that the mean albedo of one stroke label is `known_albedo`.
+//  4. Albedo texture for every proxy pixel: a = π·I / (E·max(n·l,0)·s + C·L), clamped.
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include <Imath/ImathVec.h>
+#include <OpenImageIO/imagebuf.h>
+
+#include <dfx/operator.h>
+
+namespace dfx {
+
+enum class SkyModel { Hemisphere, Skydome };
+enum class GaugeMode { MeanAlbedo, Region };
+
+struct StrokeSolveOptions {
+    bool sun_auto = false;
+    Imath::V3d sundir { 0, 1, 0 };  ///< world, towards the sun (used when !sun_auto)
+    double alpha = 1.0;             ///< specular exponent
+    double gamma1 = 5.0, gamma2 = 3.0, gamma3 = 5.0;  ///< eq. 3 weights
+    double s = 10.0, c = 0.15;      ///< m_p = 1 − 1/(1 + e^{−s(|∇I|² − c)})
+    double threshold = 1e-10;       ///< T on |ΔE|² + |ΔL|²
+    int max_iterations = 100;       ///< cap of Algorithm 1
+    SkyModel sky_model = SkyModel::Hemisphere;
+    GaugeMode gauge = GaugeMode::MeanAlbedo;
+    double mean_albedo = 0.25;      ///< gauge: mean stroke albedo (luminance)
+    int gauge_label = 1;            ///< gauge=region: the material label of known albedo
+    std::array<double, 3> known_albedo { 0.5, 0.5, 0.5 };
+    double sun_fraction = 0.6;      ///< prior when sun and sky cannot be separated
+    double min_separability = 1e-3; ///< sin² of the angle between the sun and sky columns
+    int fista_max_iterations = 3000;
+    double fista_tolerance = 1e-9;  ///< max |Δx| of an eq. 3 sweep that stops it
+};
+
+/// Everything the solve found (the C++ form's report; the operator turns it into
+/// metadata, infos and warnings).
+struct StrokeSolveResult {
+    std::array<double, 3> E_sun {}, L_env {};
+    std::array<double, 3> S_spec {};  ///< specular colour S (lum(S) = lum(E_sun))
+    std::array<double, 3> E_init {}, L_init {};  ///< after the initialisation
+    Imath::V3d sundir { 0, 1, 0 };
+    double sun_uncertainty_degrees = 0;  ///< sun=auto: 95 % radius; 0 when given
+    bool sun_estimated = false;
+    int iterations = 0;
+    bool converged = false;         ///< stopped by T (false: the cap)
+    double last_change = 0;         ///< |ΔE|² + |ΔL|² of the last iteration
+    double residual_rms = 0;        ///< RMS of model − photo over stroke pixels, channels
+    bool separable = true;
+    double separability = 0;
+    bool order_active = false;
+    std::string order_active_which;
+    // Per stroke pixel used by the solve (same order everywhere).
+    std::vector<int> pixel_x, pixel_y, material;
+    std::vector<std::array<float, 3>> albedo;
+    std::vector<float> specular;
+    std::vector<std::string> warnings, infos;
+};
+
+/// Working form: `dst` becomes the SOLVE image (albedo.R/G/B, specular.k,
+/// stroke.mask, stroke_albedo.R/G/B; DESIGN chain layout) with its metadata.
+/// Returns false with `error` set on bad input.
+bool stroke_solve(OIIO::ImageBuf& dst, const OIIO::ImageBuf& photo, const OIIO::ImageBuf& proxy,
+                  const OIIO::ImageBuf& strokes, const StrokeSolveOptions& options,
+                  StrokeSolveResult& result, std::string& error, const ProgressFn& progress = {},
+                  int nthreads = 0);
+
+/// Decode the stroke label of a first-channel value (README: label = round(v·255)).
+/// material 0 = no stroke; shadow = true for labels 129..255.
+void decode_stroke_label(float value, int& material, bool& shadow);
+
+/// Sun direction from azimuth/elevation in degrees: elevation above the horizon
+/// (+Y up), azimuth in the horizontal plane from −Z (the camera's forward at zero
+/// pitch) towards +X.
+Imath::V3d sun_direction_from_angles(double azimuth_degrees, double elevation_degrees);
+
+class MaterialStrokeSolveOp final : public Operator {
+public:
+    const OpDecl& decl() const override;
+    bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
+             std::vector<Item>& outputs) const override;
+};
+
+}  // namespace dfx

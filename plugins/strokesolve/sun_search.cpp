@@ -1,0 +1,250 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "sun_search.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <Eigen/Dense>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <dfx/latlong.h>
+
+using Imath::V3d;
+
+namespace dfx {
+
+namespace {
+
+// min_{u,w ≥ 0} of the 2-variable least squares with these sums (closed form: the
+// unconstrained solution, else the best of the two one-variable ones).
+double
+nonnegative_rss(double xx, double xy, double yy, double xi, double yi, double ii)
+{
+    auto cost = [&](double u, double w) {
+        return ii - 2 * (u * xi + w * yi) + u * u * xx + 2 * u * w * xy + w * w * yy;
+    };
+    const double det = xx * yy - xy * xy;
+    if (det > 1e-14 * std::max(1e-300, xx * yy)) {
+        const double u = (yy * xi - xy * yi) / det, w = (xx * yi - xy * xi) / det;
+        if (u >= 0 && w >= 0)
+            return std::max(0.0, cost(u, w));
+    }
+    double best = ii;  // u = w = 0
+    if (xx > 0)
+        best = std::min(best, cost(std::max(0.0, xi / xx), 0.0));
+    if (yy > 0)
+        best = std::min(best, cost(0.0, std::max(0.0, yi / yy)));
+    return std::max(0.0, best);
+}
+
+void
+tangent_basis(const V3d& l, V3d& e1, V3d& e2)
+{
+    const V3d helper = std::abs(l.y) < 0.9 ? V3d(0, 1, 0) : V3d(1, 0, 0);
+    e1 = helper.cross(l).normalized();
+    e2 = l.cross(e1).normalized();
+}
+
+V3d
+offset_direction(const V3d& l, const V3d& e1, const V3d& e2, double u, double v)
+{
+    return (l + u * e1 + v * e2).normalized();
+}
+
+double
+angle_degrees(const V3d& a, const V3d& b)
+{
+    return std::acos(std::clamp(a.dot(b), -1.0, 1.0)) * 180.0 / k_pi;
+}
+
+template<class F>
+void
+parallel_range(int n, int nthreads, F&& body)
+{
+    auto loop = [&] {
+        tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int>& r) {
+            for (int i = r.begin(); i < r.end(); ++i)
+                body(i);
+        });
+    };
+    if (nthreads > 0) {
+        tbb::task_arena arena(nthreads);
+        arena.execute(loop);
+    } else {
+        loop();
+    }
+}
+
+}  // namespace
+
+double
+sun_residual(const SunSearchInput& in, const V3d& l, int stride)
+{
+    const int N = int(in.normal->size());
+    const int M = std::max(1, in.nmaterials);
+    // Per material: xx, xy, yy and per channel xi, yi, ii.
+    std::vector<double> sums(size_t(M) * 12, 0.0);
+    for (int p = 0; p < N; p += stride) {
+        const double x = std::max(0.0, (*in.normal)[p].dot(l)) * (*in.sun_visible)[p];
+        const double y = (*in.sky)[p];
+        double* s = &sums[size_t((*in.material)[p]) * 12];
+        s[0] += x * x, s[1] += x * y, s[2] += y * y;
+        for (int c = 0; c < 3; ++c) {
+            const double I = (*in.photo)[p][c];
+            s[3 + c] += x * I, s[6 + c] += y * I, s[9 + c] += I * I;
+        }
+    }
+    double rss = 0;
+    for (int m = 0; m < M; ++m) {
+        const double* s = &sums[size_t(m) * 12];
+        for (int c = 0; c < 3; ++c)
+            rss += nonnegative_rss(s[0], s[1], s[2], s[3 + c], s[6 + c], s[9 + c]);
+    }
+    return rss;
+}
+
+bool
+estimate_sun_direction(const SunSearchInput& in, SunSearchResult& out, std::string& why,
+                       int nthreads)
+{
+    const int N = int(in.normal->size());
+    if (N < 8) {
+        why = "too few stroke pixels to estimate the sun direction";
+        return false;
+    }
+    // The normals must vary: the spread of the lit stroke normals (covariance).
+    {
+        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+        int lit = 0;
+        for (int p = 0; p < N; ++p)
+            if ((*in.sun_visible)[p] > 0) {
+                mean += Eigen::Vector3d((*in.normal)[p].x, (*in.normal)[p].y, (*in.normal)[p].z);
+                ++lit;
+            }
+        if (lit < 8) {
+            why = "fewer than 8 sunlit (non-shadow) stroke pixels";
+            return false;
+        }
+        mean /= lit;
+        Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+        for (int p = 0; p < N; ++p)
+            if ((*in.sun_visible)[p] > 0) {
+                const Eigen::Vector3d d
+                    = Eigen::Vector3d((*in.normal)[p].x, (*in.normal)[p].y, (*in.normal)[p].z)
+                      - mean;
+                cov += d * d.transpose();
+            }
+        cov /= lit;
+        if (cov.trace() < 1e-6) {
+            why = "the stroke normals do not vary (a flat proxy under the strokes): the sun "
+                  "direction cannot be estimated; give sundir= or sun_azimuth=/sun_elevation=";
+            return false;
+        }
+    }
+
+    // 1. Fibonacci grid over the upper hemisphere (uniform in y = area-uniform).
+    const int grid_size = 1500;
+    const int stride = std::max(1, N / 3000);
+    const double golden = k_pi * (3.0 - std::sqrt(5.0));
+    std::vector<V3d> grid(grid_size);
+    for (int i = 0; i < grid_size; ++i) {
+        const double y = (i + 0.5) / grid_size, r = std::sqrt(std::max(0.0, 1.0 - y * y));
+        grid[i] = V3d(r * std::cos(golden * i), y, r * std::sin(golden * i));
+    }
+    std::vector<double> grid_rss(grid_size);
+    parallel_range(grid_size, nthreads, [&](int i) { grid_rss[i] = sun_residual(in, grid[i], stride); });
+    int evaluations = grid_size;
+
+    // 2. Pattern search from the best few grid points, on all pixels.
+    std::vector<int> order(grid_size);
+    for (int i = 0; i < grid_size; ++i)
+        order[i] = i;
+    std::sort(order.begin(), order.end(),
+              [&](int a, int b) { return grid_rss[a] < grid_rss[b] || (grid_rss[a] == grid_rss[b] && a < b); });
+    const int starts = 4;
+    std::vector<V3d> start_best(starts);
+    std::vector<double> start_rss(starts);
+    std::vector<int> start_evals(starts, 0);
+    parallel_range(starts, nthreads, [&](int s) {
+        V3d l = grid[order[s]];
+        double f = sun_residual(in, l);
+        int evals = 1;
+        double step = 4.0 * k_pi / 180.0;
+        while (step > 1e-5 * k_pi / 180.0) {
+            V3d e1, e2;
+            tangent_basis(l, e1, e2);
+            bool moved = false;
+            static const double dirs[8][2] = { { 1, 0 },  { -1, 0 }, { 0, 1 },  { 0, -1 },
+                                               { 1, 1 },  { 1, -1 }, { -1, 1 }, { -1, -1 } };
+            for (const auto& d : dirs) {
+                V3d c = offset_direction(l, e1, e2, step * d[0], step * d[1]);
+                if (c.y < 0) {  // stay in the upper hemisphere
+                    c.y = 0;
+                    if (c.length() < 1e-9)
+                        continue;
+                    c.normalize();
+                }
+                const double fc = sun_residual(in, c);
+                ++evals;
+                if (fc < f) {
+                    f = fc;
+                    l = c;
+                    moved = true;
+                    break;
+                }
+            }
+            if (!moved)
+                step *= 0.5;
+        }
+        start_best[s] = l;
+        start_rss[s] = f;
+        start_evals[s] = evals;
+    });
+    int best = 0;
+    for (int s = 0; s < starts; ++s) {
+        evaluations += start_evals[s];
+        if (start_rss[s] < start_rss[best])
+            best = s;
+    }
+    const V3d l = start_best[best];
+    const double rss = start_rss[best];
+
+    // 3. Uncertainty: 95 % region of the 2-parameter fit.
+    const int dof = 3 * N - 6 * std::max(1, in.nmaterials) - 2;
+    const double sigma2 = rss / std::max(1, dof);
+    const double tolerance = 5.991 * sigma2;  // χ²₂(0.95)
+    V3d e1, e2;
+    tangent_basis(l, e1, e2);
+    const double h = 0.2 * k_pi / 180.0;
+    auto f_at = [&](double u, double v) { return sun_residual(in, offset_direction(l, e1, e2, u, v)); };
+    const double fuu = (f_at(h, 0) - 2 * rss + f_at(-h, 0)) / (h * h);
+    const double fvv = (f_at(0, h) - 2 * rss + f_at(0, -h)) / (h * h);
+    const double fuv = (f_at(h, h) - f_at(h, -h) - f_at(-h, h) + f_at(-h, -h)) / (4 * h * h);
+    evaluations += 8;
+    Eigen::Matrix2d hessian;
+    hessian << fuu, fuv, fuv, fvv;
+    const double lambda_min = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(hessian).eigenvalues()(0);
+    double radius = 90.0;
+    if (lambda_min > 0)
+        radius = std::min(90.0, std::sqrt(2.0 * tolerance / lambda_min) * 180.0 / k_pi);
+    // Any grid direction (subsample residual) within the tolerance widens it.
+    const double rss_sub = sun_residual(in, l, stride);
+    const double tol_sub = tolerance * double((N + stride - 1) / stride) / N;
+    for (int i = 0; i < grid_size; ++i)
+        if (grid_rss[i] <= rss_sub + tol_sub)
+            radius = std::max(radius, angle_degrees(grid[i], l));
+
+    out.direction = l;
+    out.elevation_degrees = std::asin(std::clamp(l.y, -1.0, 1.0)) * 180.0 / k_pi;
+    out.azimuth_degrees = std::atan2(l.x, -l.z) * 180.0 / k_pi;
+    out.uncertainty_degrees = radius;
+    out.rms = std::sqrt(rss / (3.0 * N));
+    out.evaluations = evaluations;
+    out.on_horizon = out.elevation_degrees < 0.5;
+    return true;
+}
+
+}  // namespace dfx

@@ -1,0 +1,641 @@
+// SPDX-License-Identifier: Apache-2.0
+#include <dfx/droplet_mesh.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <OpenImageIO/strutil.h>
+
+#include <dfx/latlong.h>
+
+using OIIO::ImageBuf;
+
+namespace dfx {
+
+// ---------------------------------------------------------------------------
+// ProxySurface
+// ---------------------------------------------------------------------------
+
+bool
+ProxySurface::init(const ImageBuf& proxy, std::string* error)
+{
+    const OIIO::ImageSpec& spec = proxy.spec();
+    const char* names[7] = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
+    int index[7];
+    for (int k = 0; k < 7; ++k) {
+        index[k] = spec.channelindex(names[k]);
+        if (index[k] < 0) {
+            if (error)
+                *error = std::string("the proxy image has no channel '") + names[k]
+                         + "' (expected N.X,N.Y,N.Z,P.X,P.Y,P.Z,A from --proxy)";
+            return false;
+        }
+    }
+    double hfov = 0, pitch = 0, roll = 0;
+    if (!get_camera_metadata(spec, hfov, pitch, roll)) {
+        if (error)
+            *error = "the proxy image has no camera metadata (dfx:hfov, dfx:pitch, dfx:roll)";
+        return false;
+    }
+    m_width = spec.width;
+    m_height = spec.height;
+    m_camera = make_camera(m_width, m_height, hfov, nullptr, pitch, roll);
+    std::vector<float> all(size_t(m_width) * m_height * spec.nchannels);
+    proxy.get_pixels(proxy.roi(), OIIO::TypeFloat, all.data());
+    const size_t npix = size_t(m_width) * m_height;
+    m_N.resize(npix * 3);
+    m_P.resize(npix * 3);
+    m_A.resize(npix);
+    for (size_t i = 0; i < npix; ++i) {
+        const float* px = &all[i * spec.nchannels];
+        for (int c = 0; c < 3; ++c) {
+            m_N[i * 3 + c] = px[index[c]];
+            m_P[i * 3 + c] = px[index[3 + c]];
+        }
+        m_A[i] = px[index[6]];
+    }
+    return true;
+}
+
+Imath::V3d
+ProxySurface::position_at(int x, int y) const
+{
+    const float* p = &m_P[(size_t(y) * m_width + x) * 3];
+    return Imath::V3d(p[0], p[1], p[2]);
+}
+
+Imath::V3d
+ProxySurface::normal_at(int x, int y) const
+{
+    const float* n = &m_N[(size_t(y) * m_width + x) * 3];
+    return Imath::V3d(n[0], n[1], n[2]);
+}
+
+bool
+ProxySurface::sample(double px, double py, Imath::V3d& position, Imath::V3d& normal,
+                     double min_coverage) const
+{
+    const double fx = px - 0.5, fy = py - 0.5;
+    const int ix = int(std::floor(fx)), iy = int(std::floor(fy));
+    const double tx = fx - ix, ty = fy - iy;
+    const Imath::V3d ray = m_camera.ray_direction(px, py);  // from the camera at the origin
+    Imath::V3d p_sum(0.0), n_sum(0.0);
+    double w_sum = 0.0;
+    for (int b = 0; b <= 1; ++b)
+        for (int a = 0; a <= 1; ++a) {
+            const int x = ix + a, y = iy + b;
+            if (x < 0 || y < 0 || x >= m_width || y >= m_height || coverage(x, y) < min_coverage)
+                continue;
+            const Imath::V3d p = position_at(x, y), n = normal_at(x, y);
+            const double denom = ray.dot(n);
+            if (std::abs(denom) < 1e-6)
+                continue;  // tangent plane seen edge-on
+            const double t = p.dot(n) / denom;  // ray ∩ tangent plane of that pixel
+            if (!(t > 0.0))
+                continue;
+            const double w = (a ? tx : 1.0 - tx) * (b ? ty : 1.0 - ty) + 1e-9;
+            p_sum += w * t * ray;
+            n_sum += w * n;
+            w_sum += w;
+        }
+    if (w_sum <= 0.0 || n_sum.length() <= 0.0)
+        return false;
+    position = p_sum / w_sum;
+    normal = n_sum.normalized();
+    return true;
+}
+
+// ---------------------------------------------------------------------------
+// Resting droplets: height field → closed mesh
+// ---------------------------------------------------------------------------
+
+namespace {
+
+struct Component {
+    int label = 0;
+    int x0 = 0, y0 = 0, x1 = -1, y1 = -1;
+    long long area = 0;
+};
+
+enum class MeshStatus { Ok, OffProxy, Empty };
+
+struct ComponentResult {
+    TriangleMesh mesh;
+    MeshStatus status = MeshStatus::Empty;
+    bool coarsened = false;
+    double height_integral = 0;
+    double volume_factor = 1;
+};
+
+/// Continuous field sampled at pixel centres of a local window, bilinear.
+struct LocalField {
+    int x0 = 0, y0 = 0, width = 0, height = 0;
+    std::vector<float> values;
+    double at(double px, double py) const
+    {
+        const double fx = px - 0.5 - x0, fy = py - 0.5 - y0;
+        const int ix = std::clamp(int(std::floor(fx)), 0, width - 2);
+        const int iy = std::clamp(int(std::floor(fy)), 0, height - 2);
+        const double tx = std::clamp(fx - ix, 0.0, 1.0), ty = std::clamp(fy - iy, 0.0, 1.0);
+        auto v = [&](int x, int y) { return double(values[size_t(y) * width + x]); };
+        return (1 - ty) * ((1 - tx) * v(ix, iy) + tx * v(ix + 1, iy))
+               + ty * ((1 - tx) * v(ix, iy + 1) + tx * v(ix + 1, iy + 1));
+    }
+};
+
+void
+blur_local(std::vector<float>& field, int width, int height, double sigma)
+{
+    if (sigma <= 0.0)
+        return;
+    const int radius = int(std::ceil(3.0 * sigma));
+    std::vector<double> kernel(size_t(2 * radius + 1));
+    double sum = 0;
+    for (int k = -radius; k <= radius; ++k)
+        sum += kernel[size_t(k + radius)] = std::exp(-0.5 * k * k / (sigma * sigma));
+    for (double& w : kernel)
+        w /= sum;
+    std::vector<float> tmp(field.size());
+    for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x) {
+            double acc = 0;
+            for (int k = std::max(-radius, -x); k <= std::min(radius, width - 1 - x); ++k)
+                acc += kernel[size_t(k + radius)] * field[size_t(y) * width + x + k];
+            tmp[size_t(y) * width + x] = float(acc);
+        }
+    for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x) {
+            double acc = 0;
+            for (int k = std::max(-radius, -y); k <= std::min(radius, height - 1 - y); ++k)
+                acc += kernel[size_t(k + radius)] * tmp[size_t(y + k) * width + x];
+            field[size_t(y) * width + x] = float(acc);
+        }
+}
+
+ComponentResult
+mesh_component(const Component& comp, const std::vector<float>& height_px,
+               const std::vector<int32_t>& labels, int W, int H, const ProxySurface& proxy,
+               const RestingMeshOptions& options, double aspect)
+{
+    ComponentResult result;
+    const int L = comp.label;
+    auto label_at = [&](int x, int y) {
+        return (x >= 0 && y >= 0 && x < W && y < H) ? labels[size_t(y) * W + x] : 0;
+    };
+
+    // 1. Every droplet pixel must lie on the proxy; mean depth → footprint s
+    //    (metres per pixel); oracle integral Σ h·s·A_pixel for the report.
+    const Camera& cam = proxy.camera();
+    double depth_sum = 0;
+    long long count = 0;
+    for (int y = comp.y0; y <= comp.y1; ++y)
+        for (int x = comp.x0; x <= comp.x1; ++x) {
+            if (label_at(x, y) != L)
+                continue;
+            if (proxy.coverage(x, y) < options.min_coverage) {
+                result.status = MeshStatus::OffProxy;
+                return result;
+            }
+            depth_sum += -apply(cam.camera_from_world, proxy.position_at(x, y)).z;
+            ++count;
+        }
+    if (count == 0)
+        return result;
+    const double s = cam.pixel_footprint(depth_sum / double(count));
+    for (int y = comp.y0; y <= comp.y1; ++y)
+        for (int x = comp.x0; x <= comp.x1; ++x) {
+            if (label_at(x, y) != L)
+                continue;
+            // Pixel preimage area on the surface: dist²·Ω / cos θ, Ω ≈ cos³φ / f².
+            const Imath::V3d p = proxy.position_at(x, y), n = proxy.normal_at(x, y);
+            const Imath::V3d ray = cam.ray_direction(x + 0.5, y + 0.5);
+            const double cos_phi = -apply(cam.camera_from_world, ray).z;
+            const double omega = cos_phi * cos_phi * cos_phi / (cam.focal_pixels * cam.focal_pixels);
+            const double area = p.length2() * omega / std::max(1e-6, std::abs(ray.dot(n)));
+            result.height_integral += double(height_px[size_t(y) * W + x]) * s * area;
+        }
+
+    // 2. Cage grid step: ~cells_per_radius cells across the equivalent radius,
+    //    enlarged so the cage stays under max_vertices.
+    // Droplet half-width: d_max ≈ peak height / aspect (the heightfield's
+    // metadata), never more than the equivalent radius √(area/π).
+    double peak = 0;
+    for (int y = comp.y0; y <= comp.y1; ++y)
+        for (int x = comp.x0; x <= comp.x1; ++x)
+            if (label_at(x, y) == L)
+                peak = std::max(peak, double(height_px[size_t(y) * W + x]));
+    const double r_eq = std::sqrt(double(comp.area) / k_pi);
+    const double half_width = std::min(r_eq, peak / std::max(1e-3, aspect));
+    int cell = options.cell > 0
+                   ? options.cell
+                   : std::clamp(int(std::lround(half_width / std::max(0.5f, options.cells_per_radius))), 1, 64);
+    const int bound_cell = int(std::ceil(std::sqrt(2.0 * double(comp.area) / std::max(16, options.max_vertices))));
+    if (bound_cell > cell) {
+        cell = bound_cell;
+        result.coarsened = true;
+    }
+
+    // 3. Nodes at pixel centres every `cell` pixels, one outside node each side.
+    const int ox = comp.x0 - cell, oy = comp.y0 - cell;
+    const int gw = (comp.x1 - ox) / cell + 2, gh = (comp.y1 - oy) / cell + 2;
+    auto node_x = [&](int i) { return ox + i * cell; };
+    auto node_y = [&](int j) { return oy + j * cell; };
+    std::vector<uint8_t> inside(size_t(gw) * gh, 0);
+    for (int j = 0; j < gh; ++j)
+        for (int i = 0; i < gw; ++i)
+            inside[size_t(j) * gw + i] = label_at(node_x(i), node_y(j)) == L;
+
+    // 4. Contour field: the droplet mask blurred a little, minus 0.5.
+    LocalField phi;
+    phi.x0 = ox;
+    phi.y0 = oy;
+    phi.width = (gw - 1) * cell + 1;
+    phi.height = (gh - 1) * cell + 1;
+    phi.values.assign(size_t(phi.width) * phi.height, 0.0f);
+    for (int y = 0; y < phi.height; ++y)
+        for (int x = 0; x < phi.width; ++x)
+            phi.values[size_t(y) * phi.width + x] = label_at(ox + x, oy + y) == L ? 1.0f : 0.0f;
+    blur_local(phi.values, phi.width, phi.height, std::max(double(options.contour_sigma), 0.35 * cell));
+    for (float& v : phi.values)
+        v -= 0.5f;
+
+    // 5. Vertices (lazily): top and base per inside node, one per crossing edge.
+    TriangleMesh& mesh = result.mesh;
+    std::vector<Imath::V3d> base_normal;  // per vertex, for the base normals
+    std::vector<int> top_id(inside.size(), -1), base_id(inside.size(), -1);
+    std::vector<int> cross_h(inside.size(), -1), cross_v(inside.size(), -1);
+    std::vector<uint8_t> is_base;
+    std::vector<Imath::V3d> top_offset;  // h·s·n of each vertex (0 on the base)
+    bool off_proxy = false;
+    const double min_height_px = 0.05;
+    auto add_vertex = [&](const Imath::V3d& p, const Imath::V3d& n, bool base) {
+        mesh.positions.emplace_back(p);
+        base_normal.push_back(-n);
+        is_base.push_back(base);
+        top_offset.emplace_back(0.0);
+        return int(mesh.positions.size()) - 1;
+    };
+    auto sample = [&](double px, double py, Imath::V3d& p, Imath::V3d& n) {
+        if (!proxy.sample(px, py, p, n, options.min_coverage)) {
+            off_proxy = true;
+            p = Imath::V3d(0);
+            n = Imath::V3d(0, 0, 1);
+        }
+        p += double(options.lift) * s * n;
+    };
+    auto node_top = [&](int i, int j) {
+        int& id = top_id[size_t(j) * gw + i];
+        if (id < 0) {
+            const int x = node_x(i), y = node_y(j);
+            Imath::V3d p, n;
+            sample(x + 0.5, y + 0.5, p, n);
+            const double h = std::max(min_height_px, double(height_px[size_t(y) * W + x]));
+            id = add_vertex(p + h * s * n, n, false);
+            top_offset[size_t(id)] = h * s * n;
+        }
+        return id;
+    };
+    auto node_base = [&](int i, int j) {
+        int& id = base_id[size_t(j) * gw + i];
+        if (id < 0) {
+            Imath::V3d p, n;
+            sample(node_x(i) + 0.5, node_y(j) + 0.5, p, n);
+            id = add_vertex(p, n, true);
+        }
+        return id;
+    };
+    // Crossing on the edge between node a (inside) and node b (outside):
+    // bisection of the contour field along the edge, signs forced at the ends.
+    auto crossing = [&](int ia, int ja, int ib, int jb, int& id) {
+        if (id >= 0)
+            return id;
+        const double ax = node_x(ia) + 0.5, ay = node_y(ja) + 0.5;
+        const double bx = node_x(ib) + 0.5, by = node_y(jb) + 0.5;
+        double lo = 0.0, hi = 1.0;
+        for (int it = 0; it < 30; ++it) {
+            const double mid = 0.5 * (lo + hi);
+            (phi.at(ax + mid * (bx - ax), ay + mid * (by - ay)) > 0.0 ? lo : hi) = mid;
+        }
+        const double t = std::clamp(0.5 * (lo + hi), 0.15, 0.85);  // no sliver triangles
+        Imath::V3d p, n;
+        sample(ax + t * (bx - ax), ay + t * (by - ay), p, n);
+        id = add_vertex(p, n, true);
+        return id;
+    };
+
+    // 6. Marching squares, cell by cell. Corners in image order c0 (i,j),
+    //    c1 (i+1,j), c2 (i+1,j+1), c3 (i,j+1) (clockwise on screen); the top
+    //    is emitted reversed (counter-clockwise seen from the camera, outward),
+    //    the base in image order (outward on the far side).
+    std::vector<Imath::V3i> top_triangles, base_triangles;
+    struct PolyVertex {
+        int top, base;
+        bool contour;
+    };
+    for (int j = 0; j + 1 < gh; ++j)
+        for (int i = 0; i + 1 < gw; ++i) {
+            const int ci[4] = { i, i + 1, i + 1, i }, cj[4] = { j, j, j + 1, j + 1 };
+            bool in[4];
+            int n_in = 0;
+            for (int k = 0; k < 4; ++k)
+                n_in += in[k] = inside[size_t(cj[k]) * gw + ci[k]];
+            if (n_in == 0)
+                continue;
+            PolyVertex poly[8];
+            int np = 0;
+            for (int k = 0; k < 4; ++k) {
+                const int k1 = (k + 1) % 4;
+                if (in[k])
+                    poly[np++] = { node_top(ci[k], cj[k]), node_base(ci[k], cj[k]), false };
+                if (in[k] != in[k1]) {
+                    // Edge k: 0 = c0c1 (h,j), 1 = c1c2 (v,i+1), 2 = c3c2 (h,j+1), 3 = c0c3 (v,i)
+                    int* slot = nullptr;
+                    switch (k) {
+                    case 0: slot = &cross_h[size_t(j) * gw + i]; break;
+                    case 1: slot = &cross_v[size_t(j) * gw + i + 1]; break;
+                    case 2: slot = &cross_h[size_t(j + 1) * gw + i]; break;
+                    default: slot = &cross_v[size_t(j) * gw + i]; break;
+                    }
+                    const int a = in[k] ? k : k1, b = in[k] ? k1 : k;
+                    const int id = crossing(ci[a], cj[a], ci[b], cj[b], *slot);
+                    poly[np++] = { id, id, true };
+                }
+            }
+            auto emit = [&](const PolyVertex& a, const PolyVertex& b, const PolyVertex& c) {
+                top_triangles.emplace_back(a.top, c.top, b.top);
+                base_triangles.emplace_back(a.base, b.base, c.base);
+            };
+            if (n_in == 4) {
+                auto h = [&](int k) {
+                    return height_px[size_t(node_y(cj[k])) * W + node_x(ci[k])];
+                };
+                if (std::abs(h(0) - h(2)) <= std::abs(h(1) - h(3))) {
+                    emit(poly[0], poly[1], poly[2]);
+                    emit(poly[0], poly[2], poly[3]);
+                } else {
+                    emit(poly[0], poly[1], poly[3]);
+                    emit(poly[1], poly[2], poly[3]);
+                }
+            } else {
+                for (int k = 1; k + 1 < np; ++k)
+                    emit(poly[0], poly[k], poly[k + 1]);
+                for (int k = 0; k < np; ++k) {
+                    const PolyVertex &a = poly[k], &b = poly[(k + 1) % np];
+                    if (a.contour && b.contour)
+                        mesh.crease_edges.emplace_back(a.top, b.top);
+                }
+            }
+        }
+    if (off_proxy) {
+        result.status = MeshStatus::OffProxy;
+        return result;
+    }
+    if (top_triangles.empty())
+        return result;
+    mesh.triangles = top_triangles;
+    mesh.triangles.insert(mesh.triangles.end(), base_triangles.begin(), base_triangles.end());
+    // A proxy whose normals face away from the camera mirrors the winding.
+    const bool flipped = signed_volume(mesh) < 0.0;
+    if (flipped)
+        for (Imath::V3i& t : mesh.triangles)
+            std::swap(t[1], t[2]);
+
+    // Volume: scale the heights so the mesh holds the height-field integral.
+    if (options.preserve_volume && result.height_integral > 0.0) {
+        const double volume = signed_volume(mesh);
+        if (volume > 0.0) {
+            const double factor = std::clamp(result.height_integral / volume, 0.8, 1.25);
+            for (size_t v = 0; v < mesh.positions.size(); ++v)
+                mesh.positions[v] = Imath::V3f(Imath::V3d(mesh.positions[v])
+                                               + (factor - 1.0) * top_offset[v]);
+            result.volume_factor = factor;
+        }
+    }
+
+    // 7. Normals: top and contour vertices from the top faces (area weighted;
+    //    the contact crease is not averaged across), base vertices −N.
+    std::vector<Imath::V3d> sum(mesh.positions.size(), Imath::V3d(0));
+    for (size_t f = 0; f < top_triangles.size(); ++f) {
+        const Imath::V3i& t = mesh.triangles[f];
+        const Imath::V3d p0(mesh.positions[t[0]]), p1(mesh.positions[t[1]]), p2(mesh.positions[t[2]]);
+        const Imath::V3d an = (p1 - p0).cross(p2 - p0);
+        for (int k = 0; k < 3; ++k)
+            sum[t[k]] += an;
+    }
+    mesh.normals.resize(mesh.positions.size());
+    for (size_t v = 0; v < mesh.positions.size(); ++v) {
+        const bool pure_base = is_base[v] && sum[v].length() == 0.0;
+        const Imath::V3d n = pure_base ? (flipped ? -base_normal[v] : base_normal[v]) : sum[v];
+        mesh.normals[v] = n.length() > 0 ? Imath::V3f(n.normalized()) : Imath::V3f(0, 0, 1);
+        if (is_base[v])
+            mesh.contact_vertices.push_back(int(v));
+    }
+    mesh.name = "resting_" + std::to_string(L);
+    result.status = MeshStatus::Ok;
+    return result;
+}
+
+}  // namespace
+
+bool
+build_resting_meshes(const ImageBuf& heightfield, const ProxySurface& proxy,
+                     const RestingMeshOptions& options, MeshList& meshes,
+                     RestingMeshReport* report_out, std::string* error, int nthreads)
+{
+    RestingMeshReport report;
+    const OIIO::ImageSpec& spec = heightfield.spec();
+    const int ch_height = spec.channelindex("height"), ch_label = spec.channelindex("label");
+    if (ch_height < 0 || ch_label < 0) {
+        if (error)
+            *error = "the height field has no 'height' and 'label' channels (make it with --heightfield)";
+        return false;
+    }
+    const std::string units = spec.get_string_attribute("dfx:height_units", "pixels");
+    if (units != "pixels") {
+        if (error)
+            *error = "height units '" + units + "' are not supported (expected \"pixels\")";
+        return false;
+    }
+    const int W = spec.width, H = spec.height;
+    if (W != proxy.width() || H != proxy.height()) {
+        if (error)
+            *error = OIIO::Strutil::fmt::format("the height field is {}x{} but the proxy is {}x{}",
+                                                W, H, proxy.width(), proxy.height());
+        return false;
+    }
+    const size_t npix = size_t(W) * H;
+    std::vector<float> all(npix * spec.nchannels);
+    heightfield.get_pixels(heightfield.roi(), OIIO::TypeFloat, all.data());
+    std::vector<float> height_px(npix);
+    std::vector<int32_t> labels(npix);
+    int max_label = 0;
+    for (size_t i = 0; i < npix; ++i) {
+        const float h = all[i * spec.nchannels + ch_height];
+        const float l = all[i * spec.nchannels + ch_label];
+        if (!std::isfinite(h) || h < 0.0f || !std::isfinite(l) || l < 0.0f || l > 1.6e7f) {
+            if (error)
+                *error = OIIO::Strutil::fmt::format(
+                    "the height field has an invalid value at pixel ({}, {}): height {}, label {}",
+                    i % W, i / W, h, l);
+            return false;
+        }
+        height_px[i] = h;
+        labels[i] = int32_t(std::lround(l));
+        max_label = std::max(max_label, labels[i]);
+    }
+    all.clear();
+    all.shrink_to_fit();
+    std::vector<Component> components(size_t(max_label) + 1);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const int l = labels[size_t(y) * W + x];
+            if (!l)
+                continue;
+            Component& c = components[size_t(l)];
+            if (c.area == 0) {
+                c.label = l;
+                c.x0 = c.x1 = x;
+                c.y0 = c.y1 = y;
+            }
+            c.x0 = std::min(c.x0, x);
+            c.x1 = std::max(c.x1, x);
+            c.y0 = std::min(c.y0, y);
+            c.y1 = std::max(c.y1, y);
+            ++c.area;
+        }
+    std::vector<Component> todo;
+    for (const Component& c : components)
+        if (c.area > 0)
+            todo.push_back(c);
+
+    const double aspect = spec.get_float_attribute("dfx:heightfield_aspect", 0.6f);
+    std::vector<ComponentResult> results(todo.size());
+    std::atomic<size_t> done { 0 };
+    auto work = [&] {
+        tbb::parallel_for(size_t(0), todo.size(), [&](size_t k) {
+            results[k] = mesh_component(todo[k], height_px, labels, W, H, proxy, options, aspect);
+            const size_t d = ++done;
+            if (options.progress && (d % 16 == 0 || d == todo.size()))
+                options.progress(double(d) / double(todo.size()));
+        });
+    };
+    if (nthreads > 0) {
+        tbb::task_arena arena(nthreads);
+        arena.execute(work);
+    } else {
+        work();
+    }
+    // Gather in label order (deterministic whatever the thread count).
+    for (size_t k = 0; k < results.size(); ++k) {
+        ComponentResult& r = results[k];
+        if (r.status == MeshStatus::OffProxy) {
+            ++report.off_proxy;
+            report.skipped_labels.push_back(todo[k].label);
+            continue;
+        }
+        if (r.status != MeshStatus::Ok)
+            continue;
+        report.coarsened += r.coarsened;
+        report.height_integral += r.height_integral;
+        if (std::abs(r.volume_factor - 1.0) > std::abs(report.worst_volume_factor - 1.0))
+            report.worst_volume_factor = r.volume_factor;
+        ++report.droplets;
+        meshes.push_back(std::move(r.mesh));
+    }
+    if (report_out)
+        *report_out = report;
+    return true;
+}
+
+// ---------------------------------------------------------------------------
+// Hanging droplets
+// ---------------------------------------------------------------------------
+
+double
+hanging_level_radius(double r, double alpha, double epsilon)
+{
+    const double c = std::cos(alpha);
+    const double w = 1.0 + (epsilon - 1.0) * c;  // elongation weight w_i
+    return w * std::abs((r / k_pi) * std::asin(std::clamp(2.0 * c - 1.0, -1.0, 1.0)) - 0.5 * r);
+}
+
+bool
+build_hanging_mesh(const Imath::V3d& attach, double r, double epsilon, int slices, int levels,
+                   TriangleMesh& mesh, std::string* why)
+{
+    if (!(epsilon >= 1.0 && epsilon <= 2.0)) {
+        if (why)
+            *why = OIIO::Strutil::fmt::format("epsilon = {} is outside [1, 2]", epsilon);
+        return false;
+    }
+    if (slices < 3 || levels < 1 || !(r > 0.0) || !std::isfinite(r)) {
+        if (why)
+            *why = OIIO::Strutil::fmt::format(
+                "needs m >= 3 slices, n >= 1 levels and a positive radius (m = {}, n = {}, r = {})",
+                slices, levels, r);
+        return false;
+    }
+    const int m = slices, n = levels;
+    mesh = TriangleMesh();
+    mesh.positions.reserve(size_t(m) * n + 1);
+    // Level i = 1..n at α_i = (π/2)(n − i + 1)/n: depth r·cos α_i below the
+    // ring along gravity (world −Y), radius r_i (DESIGN.md §3).
+    for (int i = 1; i <= n; ++i) {
+        const double alpha = 0.5 * k_pi * double(n - i + 1) / double(n);
+        const double depth = r * std::cos(alpha);
+        const double radius = hanging_level_radius(r, alpha, epsilon);
+        for (int j = 0; j < m; ++j) {
+            const double beta = 2.0 * k_pi * j / m;
+            mesh.positions.emplace_back(attach + Imath::V3d(radius * std::cos(beta), -depth,
+                                                            radius * std::sin(beta)));
+        }
+    }
+    mesh.positions.emplace_back(attach + Imath::V3d(0, -r, 0));  // apex (α = 0)
+    auto vid = [&](int i, int j) { return (i - 1) * m + (j % m); };
+    const int apex = m * n;
+    for (int i = 1; i < n; ++i)
+        for (int j = 0; j < m; ++j) {
+            mesh.triangles.emplace_back(vid(i, j), vid(i + 1, j), vid(i + 1, j + 1));
+            mesh.triangles.emplace_back(vid(i, j), vid(i + 1, j + 1), vid(i, j + 1));
+        }
+    for (int j = 0; j < m; ++j)
+        mesh.triangles.emplace_back(vid(n, j), apex, vid(n, j + 1));
+    // Flat cap at the ring: a zig-zag strip (no centre vertex, so m·n + 1 vertices).
+    int lo = 0, hi = m - 1;
+    bool left = true;
+    while (hi - lo >= 2) {
+        if (left)
+            mesh.triangles.emplace_back(vid(1, lo), vid(1, lo + 1), vid(1, hi)), ++lo;
+        else
+            mesh.triangles.emplace_back(vid(1, lo), vid(1, hi - 1), vid(1, hi)), --hi;
+        left = !left;
+    }
+    if (signed_volume(mesh) < 0.0)
+        for (Imath::V3i& t : mesh.triangles)
+            std::swap(t[1], t[2]);
+    for (int j = 0; j < m; ++j) {
+        mesh.contact_vertices.push_back(vid(1, j));
+        mesh.crease_edges.emplace_back(vid(1, j), vid(1, j + 1));
+    }
+    // Normals: the side from its faces; ring vertices from the side faces only
+    // (the cap is the attachment, not averaged across the crease).
+    const size_t cap_begin = size_t(m) * (2 * n - 1);  // side + apex triangles come first
+    std::vector<Imath::V3d> sum(mesh.positions.size(), Imath::V3d(0));
+    for (size_t f = 0; f < cap_begin && f < mesh.triangles.size(); ++f) {
+        const Imath::V3i& t = mesh.triangles[f];
+        const Imath::V3d p0(mesh.positions[t[0]]), p1(mesh.positions[t[1]]), p2(mesh.positions[t[2]]);
+        const Imath::V3d an = (p1 - p0).cross(p2 - p0);
+        for (int k = 0; k < 3; ++k)
+            sum[t[k]] += an;
+    }
+    mesh.normals.resize(mesh.positions.size());
+    for (size_t v = 0; v < sum.size(); ++v)
+        mesh.normals[v] = sum[v].length() > 0 ? Imath::V3f(sum[v].normalized()) : Imath::V3f(0, 1, 0);
+    return true;
+}
+
+}  // namespace dfx

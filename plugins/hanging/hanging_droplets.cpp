@@ -1,0 +1,346 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "hanging_droplets.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <OpenImageIO/strutil.h>
+
+#ifdef DFX_HAVE_JSON
+#    include <nlohmann/json.hpp>
+#endif
+
+namespace fs = std::filesystem;
+
+namespace dfx {
+
+using OIIO::Strutil::fmt::format;
+
+namespace {
+
+bool
+check_placement(const HangingPlacement& p, const std::string& where, std::string* error)
+{
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = where + ": " + why;
+        return false;
+    };
+    if (!std::isfinite(p.x) || !std::isfinite(p.y))
+        return fail("x and y must be finite numbers");
+    if (!(p.radius > 0.0) || !std::isfinite(p.radius))
+        return fail(format("radius = {} must be a positive number of pixels", p.radius));
+    if (!(p.epsilon >= 1.0 && p.epsilon <= 2.0))
+        return fail(format("epsilon = {} is outside [1, 2]", p.epsilon));
+    if (p.slices < 3 || p.slices > 1024 || p.levels < 1 || p.levels > 1024)
+        return fail(format("m = {} must be in [3, 1024] and n = {} in [1, 1024]", p.slices, p.levels));
+    return true;
+}
+
+// CSV or inline: one placement per line (or per ';'), numbers separated by ','
+// or whitespace; '#' starts a comment; a first line with letters is a header.
+bool
+parse_text(const std::string& text, const std::string& name, const HangingPlacement& defaults,
+           std::vector<HangingPlacement>& out, std::string* error)
+{
+    std::string normalised = text;
+    for (char& c : normalised)
+        if (c == ';')
+            c = '\n';
+    std::istringstream lines(normalised);
+    std::string line;
+    int line_no = 0;
+    while (std::getline(lines, line)) {
+        ++line_no;
+        const auto hash = line.find('#');
+        if (hash != std::string::npos)
+            line.resize(hash);
+        std::string cleaned = line;
+        for (char& c : cleaned)
+            if (c == ',' || c == '\t')
+                c = ' ';
+        if (OIIO::Strutil::strip(cleaned).empty())
+            continue;
+        std::istringstream fields(cleaned);
+        std::vector<double> v;
+        std::string token;
+        bool numeric = true;
+        while (fields >> token) {
+            char* end = nullptr;
+            const double d = std::strtod(token.c_str(), &end);
+            if (end == token.c_str() || *end != '\0') {
+                numeric = false;
+                break;
+            }
+            v.push_back(d);
+        }
+        const std::string where = format("'{}' line {}", name, line_no);
+        if (!numeric) {
+            if (out.empty() && line_no == 1)
+                continue;  // header
+            if (error)
+                *error = where + ": '" + line + "' is not a list of numbers (x, y, radius[, epsilon[, m, n]])";
+            return false;
+        }
+        if (v.size() < 3 || v.size() > 6 || v.size() == 5) {
+            if (error)
+                *error = where + format(": needs x, y, radius[, epsilon[, m, n]], got {} numbers", v.size());
+            return false;
+        }
+        HangingPlacement p = defaults;
+        p.x = v[0];
+        p.y = v[1];
+        p.radius = v[2];
+        if (v.size() >= 4)
+            p.epsilon = v[3];
+        if (v.size() == 6) {
+            p.slices = int(v[4]);
+            p.levels = int(v[5]);
+        }
+        if (!check_placement(p, where, error))
+            return false;
+        out.push_back(p);
+    }
+    return true;
+}
+
+#ifdef DFX_HAVE_JSON
+bool
+parse_json(const std::string& text, const std::string& name, const HangingPlacement& defaults,
+           std::vector<HangingPlacement>& out, std::string* error)
+{
+    nlohmann::json doc;
+    try {
+        doc = nlohmann::json::parse(text);
+    } catch (const std::exception& e) {
+        if (error)
+            *error = "'" + name + "' is not valid JSON: " + e.what();
+        return false;
+    }
+    const nlohmann::json* list = &doc;
+    if (doc.is_object()) {
+        if (!doc.contains("droplets") || !doc["droplets"].is_array()) {
+            if (error)
+                *error = "'" + name + "': expected an array of placements or {\"droplets\": [...]}";
+            return false;
+        }
+        list = &doc["droplets"];
+    }
+    if (!list->is_array()) {
+        if (error)
+            *error = "'" + name + "': expected an array of placements";
+        return false;
+    }
+    for (size_t k = 0; k < list->size(); ++k) {
+        const nlohmann::json& e = (*list)[k];
+        const std::string where = format("'{}' entry {}", name, k);
+        auto number = [&](const char* key, double& value, bool required) {
+            if (!e.contains(key)) {
+                if (required && error)
+                    *error = where + ": missing \"" + key + "\"";
+                return !required;
+            }
+            if (!e[key].is_number()) {
+                if (error)
+                    *error = where + ": \"" + key + "\" must be a number";
+                return false;
+            }
+            value = e[key].get<double>();
+            return true;
+        };
+        if (!e.is_object()) {
+            if (error)
+                *error = where + ": expected an object {\"x\":..,\"y\":..,\"radius\":..}";
+            return false;
+        }
+        HangingPlacement p = defaults;
+        double m = p.slices, n = p.levels;
+        const char* radius_key = e.contains("r") && !e.contains("radius") ? "r" : "radius";
+        if (!number("x", p.x, true) || !number("y", p.y, true) || !number(radius_key, p.radius, true)
+            || !number("epsilon", p.epsilon, false) || !number("m", m, false)
+            || !number("n", n, false))
+            return false;
+        p.slices = int(m);
+        p.levels = int(n);
+        if (!check_placement(p, where, error))
+            return false;
+        out.push_back(p);
+    }
+    return true;
+}
+#endif
+
+}  // namespace
+
+bool
+read_hanging_placements(const std::string& source, const HangingPlacement& defaults,
+                        std::vector<HangingPlacement>& placements, std::string* error)
+{
+    placements.clear();
+    std::error_code ec;
+    if (!fs::is_regular_file(source, ec)) {
+        const bool looks_like_file = source.find(".json") != std::string::npos
+                                     || source.find(".csv") != std::string::npos
+                                     || source.find('/') != std::string::npos;
+        if (looks_like_file) {
+            if (error)
+                *error = "cannot read placements file '" + source + "' (no such file)";
+            return false;
+        }
+        return parse_text(source, "inline placements", defaults, placements, error);
+    }
+    std::ifstream f(source);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    if (!f.good() && !f.eof()) {
+        if (error)
+            *error = "cannot read placements file '" + source + "'";
+        return false;
+    }
+    const std::string ext = OIIO::Strutil::lower(fs::path(source).extension().string());
+    if (ext == ".json") {
+#ifdef DFX_HAVE_JSON
+        return parse_json(ss.str(), source, defaults, placements, error);
+#else
+        if (error)
+            *error = "JSON placements need nlohmann_json at build time; use a .csv file";
+        return false;
+#endif
+    }
+    return parse_text(ss.str(), source, defaults, placements, error);
+}
+
+bool
+make_hanging_droplets(const std::vector<HangingPlacement>& placements, const ProxySurface& proxy,
+                      const HangingOptions& options, MeshList& meshes, HangingReport* report_out,
+                      std::string* error)
+{
+    HangingReport report;
+    const Camera& cam = proxy.camera();
+    for (size_t k = 0; k < placements.size(); ++k) {
+        const HangingPlacement& p = placements[k];
+        const int ix = int(std::floor(p.x)), iy = int(std::floor(p.y));
+        if (ix < 0 || iy < 0 || ix >= proxy.width() || iy >= proxy.height()) {
+            report.skipped.push_back(format("placement {} at ({}, {}) is outside the {}x{} image",
+                                            k, p.x, p.y, proxy.width(), proxy.height()));
+            continue;
+        }
+        Imath::V3d attach, normal;
+        if (proxy.coverage(ix, iy) < options.min_coverage
+            || !proxy.sample(p.x, p.y, attach, normal, options.min_coverage)) {
+            report.skipped.push_back(format("placement {} at ({}, {}) is outside the proxy "
+                                            "(coverage {:.2f} < {})",
+                                            k, p.x, p.y, proxy.coverage(ix, iy), options.min_coverage));
+            continue;
+        }
+        const double depth = -apply(cam.camera_from_world, attach).z;
+        const double r = p.radius * options.radius_scale * cam.pixel_footprint(depth);
+        // Ring centre: on the surface for an underside (horizontal surface);
+        // shifted by r along the horizontal part of the normal for a wall, so
+        // the ring touches it rather than cutting into it.
+        Imath::V3d centre = attach;
+        if (options.attach_surface)
+            centre += r * Imath::V3d(normal.x, 0.0, normal.z);
+        TriangleMesh mesh;
+        std::string why;
+        if (!build_hanging_mesh(centre, r, p.epsilon, p.slices, p.levels, mesh, &why)) {
+            if (error)
+                *error = format("placement {}: {}", k, why);
+            return false;
+        }
+        mesh.name = "hanging_" + std::to_string(k);
+        meshes.push_back(std::move(mesh));
+        ++report.made;
+    }
+    if (report_out)
+        *report_out = report;
+    return true;
+}
+
+const OpDecl&
+HangingDropletGenOp::decl() const
+{
+    static const OpDecl d = [] {
+        OpDecl d;
+        d.name = "HangingDropletGen";
+        d.verb = "hanging";
+        d.help = "Hanging droplets (paper 5.1) at listed pixels of the proxy";
+        d.description
+            = "Paper §5.1 / DESIGN.md §3: m slices, n levels, m*n + 1 vertices; level i at polar\n"
+              "angle a_i = (pi/2)(n-i+1)/n from the apex keeps its depth r*cos(a_i) and gets the\n"
+              "radius r_i = w_i*|(r/pi)*asin(2cos(a_i) - 1) - r/2|, w_i = 1 + (eps-1)*cos(a_i),\n"
+              "eps in [1, 2] (smaller eps, longer droplet; outside is an error). Raised-cosine\n"
+              "bell: radius r at the attachment ring, 0 at the apex. The ring is perpendicular to\n"
+              "gravity (world -Y), attached at the proxy point under the pixel and closed by a\n"
+              "flat cap (crease); r = radius_px * pixel footprint at that depth.\n"
+              "PLACEMENTS: a .json file ([{\"x\":..,\"y\":..,\"radius\":..,\"epsilon\":..}, ...] or\n"
+              "{\"droplets\": [...]}, optional \"m\", \"n\"), a .csv file (x,y,radius[,epsilon[,m,n]]\n"
+              "per line, '#' comments, optional header), or inline \"x,y,r[,eps];x,y,r...\".\n"
+              "x, y are continuous pixel coordinates (pixel (i,j) has its centre at i+0.5, j+0.5).\n"
+              "Placements outside the image or the proxy are skipped with a warning.\n"
+              "Stack: [meshes] proxy --hanging FILE  (pushes a mesh list; an optional mesh list\n"
+              "below the proxy is appended to).";
+        d.positional = { "placements" };
+        d.inputs = { { "meshes", PortKind::Mesh, "mesh list to append to", true },
+                     { "proxy", PortKind::Data, "PROXY image (N, P, A + camera metadata)" } };
+        d.outputs = { { "meshes", PortKind::Mesh, "input meshes + one mesh per placement" } };
+        d.params = {
+            { "placements", ParamType::String, "", "placements file (.json/.csv) or inline list" },
+            { "epsilon", ParamType::Float, "1.6", "default elongation eps for entries without one",
+              1.0, 2.0 },
+            { "m", ParamType::Int, "32", "default radial slices", 3, 1024 },
+            { "n", ParamType::Int, "16", "default levels", 1, 1024 },
+            { "radius_scale", ParamType::Float, "1", "multiplies every radius", 0.001, 1000 },
+            { "min_coverage", ParamType::Float, "0.5", "proxy coverage required at the pixel", 0.0,
+              1.0 },
+            { "attach", ParamType::Enum, "surface",
+              "surface: ring touches a wall (centre shifted by r*n_horizontal); centre: ring "
+              "centred on the proxy point",
+              -1e300, 1e300, { "surface", "centre" } },
+        };
+        return d;
+    }();
+    return d;
+}
+
+bool
+HangingDropletGenOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
+                         std::vector<Item>& outputs) const
+{
+    ProxySurface proxy;
+    std::string why;
+    if (!proxy.init(*inputs[1].image, &why))
+        return ctx.fail("input 'proxy' ('" + inputs[1].source + "'): " + why);
+    HangingOptions options;
+    options.defaults.epsilon = params.get_float("epsilon");
+    options.defaults.slices = params.get_int("m");
+    options.defaults.levels = params.get_int("n");
+    options.radius_scale = params.get_float("radius_scale");
+    options.min_coverage = params.get_float("min_coverage");
+    options.attach_surface = params.get_string("attach") == "surface";
+    std::vector<HangingPlacement> placements;
+    if (!read_hanging_placements(params.get_string("placements"), options.defaults, placements, &why))
+        return ctx.fail(why);
+    MeshList created;
+    HangingReport report;
+    if (!make_hanging_droplets(placements, proxy, options, created, &report, &why))
+        return ctx.fail(why);
+    for (const std::string& s : report.skipped)
+        ctx.warn(s + ": skipped");
+    ctx.info(format("{} hanging droplets from {} placements", report.made, placements.size()));
+    ctx.report_progress(1.0);
+    const bool have_input = inputs[0].meshes != nullptr;
+    if (created.empty() && have_input) {
+        outputs = { inputs[0] };
+        return true;
+    }
+    MeshList all = have_input ? *inputs[0].meshes : MeshList();
+    for (TriangleMesh& m : created)
+        all.push_back(std::move(m));
+    outputs = { Item::mesh(std::move(all), "--hanging") };
+    return true;
+}
+
+}  // namespace dfx

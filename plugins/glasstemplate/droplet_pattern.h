@@ -79,9 +79,9 @@ RegionMap classify_template(const OIIO::ImageBuf& templ, float black_below, floa
 // Grey regions: droplet strokes
 // ---------------------------------------------------------------------------
 struct DropletPatternSettings {
-    float coverage = 0.3f;      ///< target fraction of the grey area covered by strokes
-    float radius_min = 3.0f;    ///< pixels
-    float radius_max = 12.0f;   ///< pixels
+    float coverage = 0.45f;     ///< target fraction of the grey area covered by strokes
+    float radius_min = 2.0f;    ///< pixels
+    float radius_max = 14.0f;   ///< pixels
     float elongation = 0.2f;    ///< ellipses: semi-axes r(1+e·u), r/(1+e·u), u ∈ [0,1)
     float gap = 1.5f;           ///< minimum clear distance between strokes, pixels
     uint64_t seed = 1;

@@ -360,6 +360,16 @@ GlassTemplateOp::decl() const
     return d;
 }
 
+GlassTemplateSettings
+GlassTemplateOp::default_settings()
+{
+    static const GlassTemplateOp op;
+    GlassTemplateSettings s;
+    std::string error;
+    settings_from_params(Params(&op.decl()), s, error);
+    return s;
+}
+
 bool
 GlassTemplateOp::settings_from_params(const Params& p, GlassTemplateSettings& s, std::string& error)
 {

@@ -36,8 +36,8 @@ struct GlassTemplateSettings {
     size_t max_droplets = 20000;
     HeightfieldOptions heightfield{ 0.5f, 4.0f, false, 0.5f, 1.0f, 3 };  ///< StrokeToHeightfield
     glass::FogSettings fog;
-    float fog_blur = 25.0f;      ///< Gaussian width (oiiotool --blur W) where G = 1, pixels
-    float fog_veil = 0.1f;       ///< scattered room light mixed in where G = 1
+    float fog_blur = 41.0f;      ///< Gaussian width (oiiotool --blur W) where G = 1, pixels
+    float fog_veil = 0.3f;       ///< scattered room light mixed in where G = 1
     Imath::V3f fog_color{ 0.22f, 0.23f, 0.25f };
     double hfov_degrees = 0;     ///< 0: EXIF of the background, else a 50 mm lens
     glass::PaneScene scene;      ///< focal_pixels is set from hfov
@@ -69,6 +69,9 @@ public:
     const OpDecl& decl() const override;
     bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
              std::vector<Item>& outputs) const override;
+    /// The declared defaults as settings (what `--glasstemplate` alone uses).
+    /// GlassTemplateSettings{} holds the same values; a test keeps them equal.
+    static GlassTemplateSettings default_settings();
     /// Settings from parsed parameters (shared by run() and tests).
     static bool settings_from_params(const Params& params, GlassTemplateSettings& settings,
                                      std::string& error);

@@ -260,6 +260,40 @@ TEST(GlassTemplate, AllWhiteTemplateReturnsTheBackground)
     EXPECT_TRUE(contains(ctx.warnings, "unchanged"));
 }
 
+// Oracle: the operator's declaration is the one place defaults live; the C++
+// struct's member defaults must equal it field by field.
+TEST(GlassTemplate, StructDefaultsEqualTheDeclaredDefaults)
+{
+    const dfx::GlassTemplateSettings d = dfx::GlassTemplateOp::default_settings(), s;
+    EXPECT_EQ(d.black_below, s.black_below);
+    EXPECT_EQ(d.white_above, s.white_above);
+    EXPECT_EQ(d.droplets.coverage, s.droplets.coverage);
+    EXPECT_EQ(d.droplets.radius_min, s.droplets.radius_min);
+    EXPECT_EQ(d.droplets.radius_max, s.droplets.radius_max);
+    EXPECT_EQ(d.droplets.elongation, s.droplets.elongation);
+    EXPECT_EQ(d.droplets.gap, s.droplets.gap);
+    EXPECT_EQ(d.max_droplets, s.max_droplets);
+    EXPECT_EQ(d.heightfield.aspect, s.heightfield.aspect);
+    EXPECT_EQ(d.heightfield.n, s.heightfield.n);
+    EXPECT_EQ(d.heightfield.sigma, s.heightfield.sigma);
+    EXPECT_EQ(d.fog.density, s.fog.density);
+    EXPECT_EQ(d.fog.dot_radius, s.fog.dot_radius);
+    EXPECT_EQ(d.fog.window, s.fog.window);
+    EXPECT_EQ(d.fog_blur, s.fog_blur);
+    EXPECT_EQ(d.fog_veil, s.fog_veil);
+    EXPECT_EQ(d.fog_color, s.fog_color);
+    EXPECT_EQ(d.hfov_degrees, s.hfov_degrees);
+    EXPECT_FLOAT_EQ(d.scene.glass_distance, s.scene.glass_distance);
+    EXPECT_FLOAT_EQ(d.scene.background_distance, s.scene.background_distance);
+    EXPECT_FLOAT_EQ(d.scene.ior, s.scene.ior);
+    EXPECT_NEAR((d.scene.key_direction - s.scene.key_direction.normalized()).length(), 0.0, 1e-7);
+    EXPECT_EQ(d.scene.key_radiance, s.scene.key_radiance);
+    EXPECT_FLOAT_EQ(d.scene.key_radius_degrees, s.scene.key_radius_degrees);
+    EXPECT_EQ(d.scene.room_radiance, s.scene.room_radiance);
+    EXPECT_EQ(d.scene.samples_per_axis, s.scene.samples_per_axis);
+    EXPECT_EQ(d.seed, s.seed);
+}
+
 // Bad input: a template of another size is resampled (nearest neighbour, so
 // no grey fringe appears between black and white), with a warning.
 TEST(GlassTemplate, TemplateOfAnotherSizeIsResampledWithAWarning)

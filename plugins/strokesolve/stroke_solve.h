@@ -44,7 +44,7 @@ struct StrokeSolveOptions {
     double alpha = 1.0;             ///< specular exponent
     double gamma1 = 5.0, gamma2 = 3.0, gamma3 = 5.0;  ///< eq. 3 weights
     double s = 10.0, c = 0.15;      ///< m_p = 1 − 1/(1 + e^{−s(|∇I|² − c)})
-    double threshold = 1e-10;       ///< T on |ΔE|² + |ΔL|²
+    double threshold = 1e-6;        ///< T on |ΔE|² + |ΔL|² (light units squared)
     int max_iterations = 100;       ///< cap of Algorithm 1
     SkyModel sky_model = SkyModel::Hemisphere;
     GaugeMode gauge = GaugeMode::MeanAlbedo;

@@ -124,7 +124,7 @@ MaterialStrokeSolveOp::decl() const
             F("gamma3", "5", 0, 1e6, "eq. 3 weight of the specular smoothness"),
             F("s", "10", 0, 1e4, "m_p = 1 - 1/(1 + exp(-s(|grad I|^2 - c)))"),
             F("c", "0.15", -inf, inf, "m_p offset (see s)"),
-            F("threshold", "1e-10", 0, 1e6, "T: stop when |dE|^2 + |dL|^2 <= T"),
+            F("threshold", "1e-6", 0, 1e6, "T: stop when |dE|^2 + |dL|^2 <= T (E, L in linear pixel units)"),
             iterations,
             cmodel,
             gauge,

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <dfx/metadata.h>
+
 #include "stroke_solve.h"
 #include "synthetic_scene.h"
 
@@ -62,27 +64,229 @@ given_sun(const Truth& t)
     return o;
 }
 
-}  // namespace
-
-TEST(StrokeSolveRecovery, SphereTwoMaterialsNoiseFree)
+// Every output pixel finite; albedo, specular and mask in [0,1] (the box of eq. 3).
+void
+expect_clean_output(const OIIO::ImageBuf& dst)
 {
-    Truth truth;
-    truth.k = { 0, 0.04, 0.02 };
-    Shape shape;
-    const Scene sc = make_scene(shape, truth, halves);
+    ASSERT_EQ(dst.nchannels(), 8);
+    EXPECT_EQ(dst.spec().channelnames[0], "albedo.R");
+    EXPECT_EQ(dst.spec().channelnames[3], "specular.k");
+    EXPECT_EQ(dst.spec().channelnames[4], "stroke.mask");
+    std::vector<float> px(size_t(dst.spec().width) * dst.spec().height * 8);
+    dst.get_pixels(dst.roi(), OIIO::TypeFloat, px.data());
+    for (float v : px) {
+        ASSERT_TRUE(std::isfinite(v));
+        ASSERT_GE(v, 0.0f);
+        ASSERT_LE(v, 1.0f);
+    }
+}
+
+struct SolveRun {
     OIIO::ImageBuf dst;
     dfx::StrokeSolveResult r;
     std::string error;
-    ASSERT_TRUE(dfx::stroke_solve(dst, sc.photo, sc.proxy, sc.strokes, given_sun(truth), r, error))
-        << error;
-    const Recovery rec = compare(sc, truth, r);
-    for (auto& i : r.infos)
-        std::printf("info: %s\n", i.c_str());
-    for (auto& w : r.warnings)
-        std::printf("warn: %s\n", w.c_str());
-    std::printf("worst a*E %.3g a*L %.3g  mean a*E %.3g a*L %.3g  E/L ratio R: %.5g vs %.5g\n",
-                rec.worst_aE, rec.worst_aL, rec.worst_mean_aE, rec.worst_mean_aL,
-                r.E_sun[0] / r.L_env[0], truth.E[0] / truth.L[0]);
+    bool ok = false;
+};
+
+SolveRun
+run(const Scene& sc, const dfx::StrokeSolveOptions& o)
+{
+    SolveRun out;
+    out.ok = dfx::stroke_solve(out.dst, sc.photo, sc.proxy, sc.strokes, o, out.r, out.error);
+    return out;
+}
+
+Shape
+sphere()
+{
+    Shape s;
+    s.kind = Shape::Sphere;
+    s.centre = V3d(0, 0, -5);
+    s.radius = 1.0;
+    return s;
+}
+
+Shape
+cylinder()
+{
+    Shape s;
+    s.kind = Shape::Cylinder;
+    s.centre = V3d(0, 0, -5);
+    s.radius = 0.8;
+    s.half_length = 1.4;
+    return s;
+}
+
+bool
+has_warning(const dfx::StrokeSolveResult& r, const std::string& text)
+{
+    for (const auto& w : r.warnings)
+        if (w.find(text) != std::string::npos)
+            return true;
+    return false;
+}
+
+}  // namespace
+
+// Noise-free eq. 1 images with two materials and specular: the identifiable
+// quantities a·E_sun and a·L_env (per pixel, per channel) come back within 1e-3
+// relative (the issue's tolerance; the solver's own floor is ~1e-7, float photo).
+TEST(StrokeSolveRecovery, SphereNoiseFree)
+{
+    Truth truth;
+    truth.k = { 0, 0.04, 0.02 };
+    const Scene sc = make_scene(sphere(), truth, halves);
+    const SolveRun r = run(sc, given_sun(truth));
+    ASSERT_TRUE(r.ok) << r.error;
+    const Recovery rec = compare(sc, truth, r.r);
+    std::printf("sphere noise-free: max rel. error a*E %.2e, a*L %.2e, %d iterations\n",
+                rec.worst_aE, rec.worst_aL, r.r.iterations);
     EXPECT_LE(rec.worst_aE, 1e-3);
     EXPECT_LE(rec.worst_aL, 1e-3);
+    EXPECT_TRUE(r.r.converged);
+    expect_clean_output(r.dst);
+}
+
+TEST(StrokeSolveRecovery, CylinderNoiseFree)
+{
+    Truth truth;
+    truth.k = { 0, 0.03, 0.05 };
+    const Scene sc = make_scene(cylinder(), truth, halves);
+    const SolveRun r = run(sc, given_sun(truth));
+    ASSERT_TRUE(r.ok) << r.error;
+    const Recovery rec = compare(sc, truth, r.r);
+    std::printf("cylinder noise-free: max rel. error a*E %.2e, a*L %.2e, %d iterations\n",
+                rec.worst_aE, rec.worst_aL, r.r.iterations);
+    EXPECT_LE(rec.worst_aE, 1e-3);
+    EXPECT_LE(rec.worst_aL, 1e-3);
+    expect_clean_output(r.dst);
+}
+
+// 1 % multiplicative Gaussian noise: the per-material means of a·E and a·L within 3 %.
+TEST(StrokeSolveRecovery, OnePercentNoise)
+{
+    for (const Shape& shape : { sphere(), cylinder() }) {
+        Truth truth;
+        truth.k = { 0, 0.04, 0.02 };
+        const Scene sc = make_scene(shape, truth, halves, 0.01, 7);
+        const SolveRun r = run(sc, given_sun(truth));
+        ASSERT_TRUE(r.ok) << r.error;
+        const Recovery rec = compare(sc, truth, r.r);
+        std::printf("%s 1%% noise: rel. error of material means a*E %.2e, a*L %.2e "
+                    "(per-pixel max %.2e, %.2e), %d iterations\n",
+                    shape.kind == Shape::Sphere ? "sphere" : "cylinder", rec.worst_mean_aE,
+                    rec.worst_mean_aL, rec.worst_aE, rec.worst_aL, r.r.iterations);
+        EXPECT_LE(rec.worst_mean_aE, 0.03);
+        EXPECT_LE(rec.worst_mean_aL, 0.03);
+        expect_clean_output(r.dst);
+    }
+}
+
+// When the true scene satisfies the default gauge (total irradiance on the mean
+// stroke normal neutral, mean stroke albedo luminance 0.25), E_sun and L_env
+// themselves come back (1e-3 relative).
+TEST(StrokeSolveRecovery, MeanAlbedoGaugeRecoversLights)
+{
+    Truth truth;
+    truth.k = { 0, 0.03, 0.03 };
+    const auto luminance = [](const std::array<double, 3>& a) {
+        return 0.2126 * a[0] + 0.7152 * a[1] + 0.0722 * a[2];
+    };
+    truth.albedo[1] = { 0.30, 0.25, 0.12 };
+    truth.albedo[2] = { 0.20, 0.26, 0.35 };
+    for (int m = 1; m <= 2; ++m) {
+        const double f = 0.25 / luminance(truth.albedo[m]);
+        for (double& v : truth.albedo[m])
+            v *= f;
+    }
+    // Mean normal of the stroke pixels (every hit pixel is a stroke here).
+    const Scene probe = make_scene(sphere(), truth, halves);
+    V3d sum(0, 0, 0);
+    for (size_t i = 0; i < probe.label.size(); ++i)
+        if (probe.label[i] > 0)
+            sum += probe.normal[i];
+    const V3d mean_normal = sum.normalized();
+    const double cos_bar = std::max(0.0, mean_normal.dot(truth.sundir.normalized()));
+    const double total = 3.0;
+    truth.L = { 0.20, 0.26, 0.34 };
+    for (int c = 0; c < 3; ++c)
+        truth.E[c] = (total - k_pi * truth.L[c]) / cos_bar;
+    const Scene sc = make_scene(sphere(), truth, halves);
+    const SolveRun r = run(sc, given_sun(truth));
+    ASSERT_TRUE(r.ok) << r.error;
+    for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(r.r.E_sun[c], truth.E[c], 1e-3 * truth.E[c]) << c;
+        EXPECT_NEAR(r.r.L_env[c], truth.L[c], 1e-3 * truth.L[c]) << c;
+    }
+}
+
+// gauge=region with the true albedo of one label: absolute E_sun, L_env come back.
+TEST(StrokeSolveRecovery, RegionGaugeRecoversLights)
+{
+    Truth truth;
+    truth.k = { 0, 0.02, 0.04 };
+    const Scene sc = make_scene(cylinder(), truth, halves);
+    dfx::StrokeSolveOptions o = given_sun(truth);
+    o.gauge = dfx::GaugeMode::Region;
+    o.gauge_label = 2;
+    o.known_albedo = truth.albedo[2];
+    const SolveRun r = run(sc, o);
+    ASSERT_TRUE(r.ok) << r.error;
+    for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(r.r.E_sun[c], truth.E[c], 1e-3 * truth.E[c]) << c;
+        EXPECT_NEAR(r.r.L_env[c], truth.L[c], 1e-3 * truth.L[c]) << c;
+    }
+    // Metadata carries the same numbers.
+    std::vector<float> E;
+    ASSERT_TRUE(dfx::get_float_array(r.dst.spec(), "dfx:Esun", E, 3));
+    EXPECT_NEAR(E[0], r.r.E_sun[0], 1e-5 * r.r.E_sun[0]);
+}
+
+// The box 0 ≤ a, k ≤ 1 holds even when the gauge asks for a mean albedo that pushes
+// the brighter material past 1 (it is clamped, not exceeded), and when specular is strong.
+TEST(StrokeSolveRecovery, BoundsHold)
+{
+    Truth truth;
+    truth.k = { 0, 0.3, 0.6 };
+    const Scene sc = make_scene(sphere(), truth, halves, 0.01, 3);
+    dfx::StrokeSolveOptions o = given_sun(truth);
+    o.mean_albedo = 0.95;
+    o.max_iterations = 8;  // the box holds at every iterate; no need to converge
+    const SolveRun r = run(sc, o);
+    ASSERT_TRUE(r.ok) << r.error;
+    for (size_t p = 0; p < r.r.albedo.size(); ++p) {
+        for (int c = 0; c < 3; ++c) {
+            EXPECT_GE(r.r.albedo[p][c], 0.0f);
+            EXPECT_LE(r.r.albedo[p][c], 1.0f);
+        }
+        EXPECT_GE(r.r.specular[p], 0.0f);
+        EXPECT_LE(r.r.specular[p], 1.0f);
+    }
+    expect_clean_output(r.dst);
+}
+
+// Algorithm 1 stops by the threshold T (err_i ≤ T) or at the cap.
+TEST(StrokeSolveRecovery, StopsByThresholdOrCap)
+{
+    Truth truth;
+    truth.k = { 0, 0.04, 0.02 };
+    const Scene sc = make_scene(sphere(), truth, halves, 0.01, 5);
+    dfx::StrokeSolveOptions o = given_sun(truth);
+    o.threshold = 1e-6;
+    const SolveRun by_t = run(sc, o);
+    ASSERT_TRUE(by_t.ok) << by_t.error;
+    EXPECT_TRUE(by_t.r.converged);
+    EXPECT_LE(by_t.r.last_change, o.threshold);
+    EXPECT_LT(by_t.r.iterations, o.max_iterations);
+    EXPECT_FALSE(has_warning(by_t.r, "iteration cap"));
+
+    o.threshold = 0.0;
+    o.max_iterations = 3;
+    const SolveRun by_cap = run(sc, o);
+    ASSERT_TRUE(by_cap.ok) << by_cap.error;
+    EXPECT_FALSE(by_cap.r.converged);
+    EXPECT_EQ(by_cap.r.iterations, 3);
+    EXPECT_GT(by_cap.r.last_change, 0.0);
+    EXPECT_TRUE(has_warning(by_cap.r, "iteration cap reached"));
+    expect_clean_output(by_cap.dst);
 }

@@ -9,6 +9,7 @@
 #include <array>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -96,21 +97,41 @@ hit(const Shape& s, const V3d& d, V3d& P, V3d& N)
     return true;
 }
 
-/// `labeller(x, y, N, P)` returns the stroke label (0..255 in the README encoding).
+/// Nearest hit among several shapes; `id` is the index of the shape hit.
+inline bool
+hit_nearest(const std::vector<Shape>& shapes, const V3d& d, V3d& P, V3d& N, int& id)
+{
+    double best = std::numeric_limits<double>::infinity();
+    id = -1;
+    for (size_t i = 0; i < shapes.size(); ++i) {
+        V3d p, n;
+        if (hit(shapes[i], d, p, n) && p.length() < best) {
+            best = p.length();
+            P = p;
+            N = n;
+            id = int(i);
+        }
+    }
+    return id >= 0;
+}
+
+using Labeller = std::function<int(int x, int y, const V3d& N, const V3d& P, int shape)>;
+
+/// `labeller(x, y, N, P, shape)` returns the stroke label (0..255, README encoding).
+/// The photo uses material max(1, label) (shadow labels: s_sun = 0) on every hit.
 inline Scene
-make_scene(const Shape& shape, const Truth& truth,
-           const std::function<int(int, int, const V3d&, const V3d&)>& labeller,
+make_scene(const std::vector<Shape>& shapes, const Truth& truth, const Labeller& labeller,
            double noise_relative = 0.0, unsigned seed = 1, int width = 128, int height = 96,
-           double hfov = 40.0)
+           double hfov = 40.0, double pitch = 0.0)
 {
     Scene sc;
     sc.width = width;
     sc.height = height;
-    const dfx::Camera cam = dfx::make_camera(width, height, hfov, nullptr, 0, 0);
+    const dfx::Camera cam = dfx::make_camera(width, height, hfov, nullptr, pitch, 0);
     OIIO::ImageSpec pspec(width, height, 3, OIIO::TypeFloat);
     OIIO::ImageSpec xspec(width, height, 7, OIIO::TypeFloat);
     xspec.channelnames = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
-    dfx::set_camera_metadata(xspec, hfov, 0, 0);
+    dfx::set_camera_metadata(xspec, hfov, pitch, 0);
     OIIO::ImageSpec sspec(width, height, 1, OIIO::TypeFloat);
     std::vector<float> photo(size_t(width) * height * 3, 0.0f), proxy(size_t(width) * height * 7, 0.0f),
         strokes(size_t(width) * height, 0.0f);
@@ -128,7 +149,8 @@ make_scene(const Shape& shape, const Truth& truth,
             // Background: a dim constant.
             for (int c = 0; c < 3; ++c)
                 photo[i * 3 + c] = 0.05f;
-            if (!hit(shape, cam.ray_direction(x + 0.5, y + 0.5), P, N))
+            int shape_id;
+            if (!hit_nearest(shapes, cam.ray_direction(x + 0.5, y + 0.5), P, N, shape_id))
                 continue;
             N = N.normalized();
             for (int k = 0; k < 3; ++k) {
@@ -138,7 +160,7 @@ make_scene(const Shape& shape, const Truth& truth,
             proxy[i * 7 + 6] = 1.0f;
             sc.normal[i] = N;
             sc.coverage[i] = 1.0;
-            const int label = labeller(x, y, N, P);
+            const int label = labeller(x, y, N, P, shape_id);
             const int material = label > 128 ? label - 128 : label;
             const bool in_shadow = label > 128;
             sc.label[i] = material;
@@ -166,6 +188,20 @@ make_scene(const Shape& shape, const Truth& truth,
     sc.strokes.reset(sspec);
     sc.strokes.set_pixels(OIIO::ROI::All(), OIIO::TypeFloat, strokes.data());
     return sc;
+}
+
+/// One shape; `labeller(x, y, N, P)`.
+inline Scene
+make_scene(const Shape& shape, const Truth& truth,
+           const std::function<int(int, int, const V3d&, const V3d&)>& labeller,
+           double noise_relative = 0.0, unsigned seed = 1, int width = 128, int height = 96,
+           double hfov = 40.0)
+{
+    return make_scene(std::vector<Shape> { shape }, truth,
+                      [&](int x, int y, const V3d& N, const V3d& P, int) {
+                          return labeller(x, y, N, P);
+                      },
+                      noise_relative, seed, width, height, hfov);
 }
 
 }  // namespace strokesolve_test

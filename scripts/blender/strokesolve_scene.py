@@ -1,0 +1,149 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Render the MaterialStrokeSolve check scene with Blender Cycles (an independent renderer).
+
+A diffuse ground plane and a diffuse horizontal cylinder lying on it, lit by a Sun
+lamp of known strength and colour and a uniform world of known colour, seen by a
+pinhole camera at the origin looking down -Z (DropletFX world frame, +Y up),
+pitched by --pitch degrees (camera.h convention).
+In Cycles a sun of strength S on albedo rho gives radiance rho*S*cos(theta)/pi and
+a uniform world of radiance L gives rho*L on an unoccluded surface, so the solve
+should recover E_sun = S*colour and L_env = world colour (DESIGN.md §2 units).
+
+Only direct light is rendered (max_bounces = 0): the ground is black to the cylinder
+below its horizon (the solve's Cmodel=skydome), and there is no interreflection.
+
+Usage (headless):
+  blender -b --factory-startup -noaudio --python-exit-code 1 \
+      --python scripts/blender/strokesolve_scene.py -- --out render.exr [options]
+The DropletFX world (x, y, z) is Blender's (x, -z, y): a proper rotation (Blender is
++Z up). Pixel (0,0) of the EXR is the top-left corner, as in camera.h.
+"""
+import argparse
+import math
+import sys
+
+import bpy
+from mathutils import Vector
+
+
+def triple(text):
+    values = [float(v) for v in text.split(",")]
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError("need x,y,z")
+    return values
+
+
+def to_blender(v):
+    x, y, z = v
+    return Vector((x, -z, y))
+
+
+def parse():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--out", required=True)
+    p.add_argument("--width", type=int, default=96)
+    p.add_argument("--height", type=int, default=72)
+    p.add_argument("--hfov", type=float, default=40.0, help="horizontal field of view, degrees")
+    p.add_argument("--pitch", type=float, default=0.0, help="camera pitch, degrees (positive looks up)")
+    p.add_argument("--samples", type=int, default=64)
+    p.add_argument("--sun", type=triple, default=[0.4, 0.8, 0.45], help="towards the sun (dfx world)")
+    p.add_argument("--sun-strength", type=float, default=3.0)
+    p.add_argument("--sun-colour", type=triple, default=[1.0, 0.9, 0.75])
+    p.add_argument("--world", type=triple, default=[0.18, 0.24, 0.34])
+    p.add_argument("--plane-y", type=float, default=-1.0)
+    p.add_argument("--plane-albedo", type=triple, default=[0.5, 0.5, 0.5])
+    p.add_argument("--cyl-albedo", type=triple, default=[0.6, 0.35, 0.2])
+    p.add_argument("--cyl-centre", type=triple, default=[0.0, -0.6, -5.0])
+    p.add_argument("--cyl-radius", type=float, default=0.4)
+    p.add_argument("--cyl-half-length", type=float, default=1.6)
+    return p.parse_args(argv)
+
+
+def diffuse_material(name, albedo):
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nodes = mat.node_tree.nodes
+    nodes.clear()
+    bsdf = nodes.new("ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (albedo[0], albedo[1], albedo[2], 1.0)
+    bsdf.inputs["Roughness"].default_value = 0.0  # Lambertian
+    out = nodes.new("ShaderNodeOutputMaterial")
+    mat.node_tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    return mat
+
+
+def main():
+    a = parse()
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = a.samples
+    scene.cycles.use_adaptive_sampling = False
+    scene.cycles.use_denoising = False
+    scene.cycles.max_bounces = 0
+    scene.cycles.seed = 1
+    scene.cycles.pixel_filter_type = "BOX"
+    scene.cycles.filter_width = 1.0
+    scene.render.resolution_x = a.width
+    scene.render.resolution_y = a.height
+    scene.render.resolution_percentage = 100
+    scene.render.film_transparent = False
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.image_settings.exr_codec = "ZIP"
+
+    # World: uniform radiance.
+    world = bpy.data.worlds.new("world")
+    world.use_nodes = True
+    bg = world.node_tree.nodes["Background"]
+    bg.inputs["Color"].default_value = (a.world[0], a.world[1], a.world[2], 1.0)
+    bg.inputs["Strength"].default_value = 1.0
+    scene.world = world
+
+    # Camera at the origin looking down dfx -Z (Blender +Y), dfx +Y up (Blender +Z).
+    cam_data = bpy.data.cameras.new("camera")
+    cam_data.sensor_fit = "HORIZONTAL"
+    cam_data.angle = math.radians(a.hfov)
+    cam_data.clip_start = 0.01
+    cam_data.clip_end = 1000.0
+    cam = bpy.data.objects.new("camera", cam_data)
+    cam.location = (0.0, 0.0, 0.0)
+    cam.rotation_euler = (math.radians(90.0 + a.pitch), 0.0, 0.0)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+
+    # Sun lamp: emits along its local -Z, so -Z must point away from the sun.
+    sun_data = bpy.data.lights.new("sun", type="SUN")
+    sun_data.energy = a.sun_strength
+    sun_data.color = a.sun_colour
+    sun_data.angle = 0.0
+    sun = bpy.data.objects.new("sun", sun_data)
+    towards_sun = to_blender(a.sun).normalized()
+    sun.rotation_euler = (-towards_sun).to_track_quat("-Z", "Y").to_euler()
+    scene.collection.objects.link(sun)
+
+    # Ground plane y = plane_y (dfx), i.e. Blender z = plane_y; large so it is the horizon.
+    bpy.ops.mesh.primitive_plane_add(size=400.0, location=(0.0, 0.0, a.plane_y))
+    plane = bpy.context.active_object
+    plane.data.materials.append(diffuse_material("plane", a.plane_albedo))
+
+    # Cylinder along dfx X (Blender X): Blender's primitive is along its local Z.
+    c = to_blender(a.cyl_centre)
+    bpy.ops.mesh.primitive_cylinder_add(vertices=256, radius=a.cyl_radius,
+                                        depth=2.0 * a.cyl_half_length, location=c,
+                                        rotation=(0.0, math.radians(90.0), 0.0))
+    cyl = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    cyl.data.materials.append(diffuse_material("cylinder", a.cyl_albedo))
+
+    scene.render.filepath = a.out
+    bpy.ops.render.render(write_still=True)
+
+
+main()

@@ -12,6 +12,7 @@
 #include <embree3/rtcore.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/task_arena.h>
 
 #include <dfx/camera.h>
@@ -126,12 +127,14 @@ private:
               bool with_sun, bool nested, Sampler& rng) const;
     V3f trace_dispersive(const V3f& org, const V3f& dir, bool with_sun, bool nested,
                          Sampler& rng) const;
-    V3f proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool nested, Sampler& rng) const;
+    V3f proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
+                              Sampler& rng) const;
     float sun_visibility(const V3f& p, const V3f& n, Sampler& rng) const;
-    V3f env_delta(const V3f& p, const V3f& n, Sampler& rng) const;
+    V3f env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) const;
+    void build_tiles();
     V3f caustic_at(const V3f& p) const;
     float specular_pow(float k, const V3f& n, const V3f& to_viewer) const;
-    void footprint(std::vector<uint8_t>& mask) const;
+    void footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& tiles) const;
 
     const DropletRenderSettings& m_settings;
     Camera m_camera;
@@ -152,7 +155,26 @@ private:
     std::vector<uint32_t> m_proxy_indices;
     std::vector<DropletGeometry> m_droplets;
 
+    // Droplets near each 32×32 tile (their screen box grown by the margin) and
+    // their bounding spheres, for the ΔE_env cones.
+    static constexpr int k_tile = 32;
+    int m_tiles_x = 0, m_tiles_y = 0;
+    std::vector<std::vector<int>> m_tile_droplets;
+    std::vector<V3f> m_sphere_centre;
+    std::vector<float> m_sphere_radius;
     size_t m_stats_proxy_triangles = 0;
+    mutable tbb::enumerable_thread_specific<size_t> m_ray_count { 0 };
+
+public:
+    size_t rays_cast() const
+    {
+        size_t total = 0;
+        for (size_t v : m_ray_count)
+            total += v;
+        return total;
+    }
+
+private:
     RTCDevice m_device = nullptr;
     RTCScene m_scene_all = nullptr, m_scene_drops = nullptr, m_scene_proxy = nullptr;
 };
@@ -326,6 +348,14 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
         return false;
     if (!add_droplets(drops, warnings, error))
         return false;
+    for (const DropletGeometry& d : m_droplets) {
+        const V3f c = 0.5f * (d.box_min + d.box_max);
+        float r = 0;
+        for (size_t i = 0; i < d.vertex_count; ++i)
+            r = std::max(r, (load3(&d.positions[3 * i]) - c).length());
+        m_sphere_centre.push_back(c);
+        m_sphere_radius.push_back(r * 1.001f + 1e-7f);
+    }
     commit_scenes();
     m_stats_proxy_triangles = m_proxy_indices.size() / 3;
     if (m_droplets.size() > 1)
@@ -592,6 +622,7 @@ Renderer::intersect(RTCScene scene, const V3f& org, const V3f& dir, float tfar) 
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(scene, &context, &rh);
+    ++m_ray_count.local();
     Hit h;
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID)
         return h;
@@ -619,6 +650,7 @@ Renderer::occluded(RTCScene scene, const V3f& org, const V3f& dir) const
     ray.id = 0;
     ray.flags = 0;
     rtcOccluded1(scene, &context, &ray);
+    ++m_ray_count.local();
     return ray.tfar < 0.0f;
 }
 
@@ -708,30 +740,54 @@ Renderer::sun_visibility(const V3f& p, const V3f& n, Sampler& rng) const
 }
 
 V3f
-Renderer::env_delta(const V3f& p, const V3f& n, Sampler& rng) const
+Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) const
 {
-    // ΔE_env = ∫_{Ω hitting a droplet} (L_through − L_pano)(n·ω) dω, estimated
-    // with cosine-weighted rays (pdf cos/π → weight π/N).
+    // ΔE_env = Σ_j ∫_{cone of droplet j} (L_through − L_pano)(n·ω) dω over the
+    // droplets near this pixel, one direction per droplet sampled uniformly in
+    // the cone of its bounding sphere (pdf 1/Ω_j). A ray that meets another
+    // droplet first belongs to that droplet's cone, so nothing counts twice.
     V3f delta(0);
-    const int count = std::max(1, m_settings.env_rays);
+    if (!m_settings.env_occlusion || m_tile_droplets.empty())
+        return delta;
+    const int tx = std::clamp(px / k_tile, 0, m_tiles_x - 1),
+              ty = std::clamp(py / k_tile, 0, m_tiles_y - 1);
     const V3f org = offset_ray_origin(p, n);
-    for (int k = 0; k < count; ++k) {
-        const float u1 = rng.next(), u2 = rng.next();
-        if (!m_settings.env_occlusion)
-            continue;
-        const V3f dir = sample_cosine(n, u1, u2);
-        if (!occluded(m_scene_drops, org, dir))
-            continue;
-        const V3f through = m_settings.dispersion
-                                ? trace_dispersive(org, dir, false, true, rng)
-                                : trace(org, dir, m_settings.ior, 0, 1.0f, 0, false, true, rng);
-        delta += (k_pi_f / count) * (through - m_env.lookup(dir));
+    const int count = std::max(1, m_settings.env_rays);
+    for (int j : m_tile_droplets[size_t(ty) * m_tiles_x + tx]) {
+        const V3f to_centre = m_sphere_centre[j] - p;
+        const float d = to_centre.length(), R = m_sphere_radius[j];
+        if (d <= R * 1.0001f)
+            continue;  // inside the bounding sphere: no cone (under water is handled apart)
+        const V3f axis = to_centre / d;
+        const float sin_max = R / d, cos_max = std::sqrt(std::max(0.0f, 1 - sin_max * sin_max));
+        if (axis.dot(n) < -sin_max)
+            continue;  // the droplet is entirely below this point's horizon
+        const float solid_angle = 2.0f * k_pi_f * (1.0f - cos_max);
+        for (int k = 0; k < count; ++k) {
+            const float u1 = rng.next(), u2 = rng.next();
+            const V3f dir = sample_cone(axis, std::asin(std::min(1.0f, sin_max)), u1, u2);
+            const float cos_n = dir.dot(n);
+            if (cos_n <= 0.0f)
+                continue;
+            const Hit h = intersect(m_scene_drops, org, dir);
+            if (!h.valid || h.geom != unsigned(1 + j))
+                continue;
+            // caustics=0: no light reaches the proxy through the droplets at all
+            // (as a renderer whose glass blocks shadow rays, e.g. Cycles without
+            // caustics), so the sky seen through a droplet is lost too.
+            const V3f through = !m_settings.caustics ? V3f(0)
+                                : m_settings.dispersion
+                                    ? trace_dispersive(org, dir, false, true, rng)
+                                    : trace(org, dir, m_settings.ior, 0, 1.0f, 0, false, true, rng);
+            delta += (solid_angle * cos_n / count) * (through - m_env.lookup(dir));
+        }
     }
     return delta;
 }
 
 V3f
-Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool nested, Sampler& rng) const
+Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
+                                Sampler& rng) const
 {
     // A point of the proxy seen through (or reflected by) a droplet: the same
     // shading with interpolated albedo/normal and traced visibility.
@@ -750,7 +806,13 @@ Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool nested, Sampl
     }
     const V3f e_env = sh9_irradiance_rgb(m_sh9, n);
     const float vis = sun_visibility(p, n, rng);
-    const V3f delta = nested ? V3f(0) : env_delta(p, n, rng);
+    // Sky light under a droplet: it comes through the water surface, which
+    // reflects ≈ 6.6 % of diffuse light (hemispherical Fresnel average of
+    // water); with caustics=0 the droplet blocks it. Elsewhere (seen in a
+    // reflection) the unchanged sky. Deterministic: no noise under droplets.
+    V3f delta(0);
+    if (under_water && m_settings.env_occlusion)
+        delta = e_env * (m_settings.caustics ? -0.066f : -1.0f);
     const float n_dot_l = std::max(0.0f, n.dot(m_sundir));
     return shade_proxy(albedo, k, n_dot_l, specular_pow(k, n, -dir), m_esun, vis, caustic_at(p),
                        e_env, delta);
@@ -766,7 +828,7 @@ Renderer::trace(const V3f& org, const V3f& dir, float ior, int depth, float weig
         if (!h.valid)
             return escape_radiance(dir, with_sun);
         if (h.geom == k_proxy_geom)
-            return proxy_radiance_at_hit(h, dir, nested, rng);
+            return proxy_radiance_at_hit(h, dir, inside > 0, rng);
         const DropletGeometry& d = m_droplets[h.geom - 1];
         V3f p, ng, ns;
         surface(h, p, ng, ns);
@@ -777,7 +839,7 @@ Renderer::trace(const V3f& org, const V3f& dir, float ior, int depth, float weig
             // The droplet's base lies on the proxy: under water we see the leaf.
             const Hit proxy_hit = intersect(m_scene_proxy, o - dir * 1e-4f, dir, h.t + 2e-4f);
             if (proxy_hit.valid)
-                return proxy_radiance_at_hit(proxy_hit, dir, nested, rng);
+                return proxy_radiance_at_hit(proxy_hit, dir, true, rng);
             // no proxy below: the base behaves as a water–air interface
         }
         // Overlapping droplets: water to water, no interface.
@@ -1074,13 +1136,12 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
 // --- Footprint and camera pass ---------------------------------------------------
 
 void
-Renderer::footprint(std::vector<uint8_t>& mask) const
+Renderer::footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& tiles) const
 {
     mask.assign(size_t(m_width) * m_height, 0);
-    if (m_settings.trace_all) {
+    tiles.assign(size_t(m_tiles_x) * m_tiles_y, {});
+    if (m_settings.trace_all)
         std::fill(mask.begin(), mask.end(), 1);
-        return;
-    }
     auto fill = [&](double x0, double y0, double x1, double y1) {
         const int ix0 = std::max(0, int(std::floor(x0))),
                   iy0 = std::max(0, int(std::floor(y0))),
@@ -1119,11 +1180,21 @@ Renderer::footprint(std::vector<uint8_t>& mask) const
         }
         if (behind) {
             fill(0, 0, m_width, m_height);
-            return;
+            for (auto& t : tiles)
+                t.push_back(int(&d - m_droplets.data()));
+            continue;
         }
         if (x1 >= x0) {
             const double grow = m_settings.footprint_margin * std::max(x1 - x0, y1 - y0) + 2.0;
             fill(x0 - grow, y0 - grow, x1 + grow, y1 + grow);
+            const int j = int(&d - m_droplets.data());
+            const int tx0 = std::clamp(int(std::floor((x0 - grow) / k_tile)), 0, m_tiles_x - 1),
+                      tx1 = std::clamp(int(std::floor((x1 + grow) / k_tile)), 0, m_tiles_x - 1),
+                      ty0 = std::clamp(int(std::floor((y0 - grow) / k_tile)), 0, m_tiles_y - 1),
+                      ty1 = std::clamp(int(std::floor((y1 + grow) / k_tile)), 0, m_tiles_y - 1);
+            for (int ty = ty0; ty <= ty1; ++ty)
+                for (int tx = tx0; tx <= tx1; ++tx)
+                    tiles[size_t(ty) * m_tiles_x + tx].push_back(j);
         }
         if (sx1 >= sx0) {
             const double grow = 0.25 * std::max(sx1 - sx0, sy1 - sy0) + 3.0;
@@ -1175,8 +1246,10 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
     out.stats.naug_mean_relative_error = rel_den > 0 ? rel_num / rel_den : 0.0;
     aug = naug;
 
+    m_tiles_x = (W + k_tile - 1) / k_tile;
+    m_tiles_y = (H + k_tile - 1) / k_tile;
     std::vector<uint8_t> mask;
-    footprint(mask);
+    footprint(mask, m_tile_droplets);
     size_t traced = 0;
     for (uint8_t m : mask)
         traced += m;
@@ -1233,7 +1306,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     }
                     const V3f nn = m_pix_n[i];
                     const float vis = sun_visibility(q, nn, rng);
-                    const V3f delta = env_delta(q, nn, rng);
+                    const V3f delta = env_delta(q, nn, x, y, rng);
                     const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i],
                                               m_esun, vis, m_pix_caustic[i], e_env[i], delta);
                     blocked += 1.0 - vis;
@@ -1341,6 +1414,7 @@ droplet_render(DropletRenderResult& out, const ImageBuf& photo, const ImageBuf& 
         renderer.scene_stats(out.stats);
         renderer.photon_pass(out.stats, progress);
         renderer.camera_pass(out, photo, progress);
+        out.stats.total_rays = renderer.rays_cast();
         return true;
     };
     bool ok;

@@ -40,7 +40,7 @@ struct DropletRenderSettings {
     float ior = 1.333f;            ///< water
     bool dispersion = false;       ///< per-channel IOR (R 1.3315, G 1.3354, B 1.3396)
     float sun_diameter_degrees = 0.53f;  ///< angular diameter (soft shadows, glints)
-    bool caustics = true;          ///< sun photons through the droplets
+    bool caustics = true;          ///< light through the droplets onto the proxy (0: blocked)
     float photons_per_pixel = 64;  ///< photons per pixel of each droplet's sun cross-section
     int max_photons_per_droplet = 2000000;
     float caustic_radius = 1.0f;   ///< Gaussian σ of the density estimate, pixels
@@ -67,6 +67,7 @@ struct DropletRenderStats {
     double caustic_power_in_grid[3] = { 0, 0, 0 };   ///< Σ E_c·area over the image (after the estimate)
     double naug_mean_relative_error = 0;             ///< |I_naug − photo| / photo on proxy pixels
     size_t camera_rays = 0;                          ///< rays cast for camera samples
+    size_t total_rays = 0;                           ///< every Embree query (camera, paths, shadow, sky, photons)
     size_t bad_env_texels = 0;
 };
 

@@ -82,7 +82,7 @@ DropletRenderOp::decl() const
             param("ior", T::Float, "1.333", "refractive index of water", 1, 3),
             param("dispersion", T::Bool, "0", "per-channel IOR R 1.3315, G 1.3354, B 1.3396"),
             param("sun_diameter", T::Float, "0.53", "angular diameter of the sun, degrees (soft shadows, glints)", 0, 30),
-            param("caustics", T::Bool, "1", "trace sun photons through the droplets onto the proxy"),
+            param("caustics", T::Bool, "1", "light through the droplets onto the proxy (sun photons; sky via cosine rays); 0 = droplets block it"),
             param("photons", T::Float, "64", "photons per pixel of each droplet's sun cross-section", 0, 1e6),
             param("caustic_radius", T::Float, "1", "Gaussian sigma of the caustic density estimate, pixels", 0, 50),
             param("shadows", T::Bool, "1", "sun visibility through the droplets (0 = droplets cast no shadow)"),

@@ -1,0 +1,431 @@
+// SPDX-License-Identifier: Apache-2.0
+// DropletRender benchmarks (issue 5 §8) and the scenes of the Cycles
+// comparison (scripts/compare_cycles.sh).
+//
+//   bench_dropletrender                      Google Benchmark figures and ratios:
+//     - tracer rays/s (every Embree query of a render) vs raw rtcIntersect1 on
+//       the same scene (camera rays and random rays), target ≥ 50 %;
+//     - 1920×1080 plane with 300 resting + 20 hanging droplets at default
+//       quality: time and peak memory (target ≤ 20 s, ≤ 2 GiB).
+//   bench_dropletrender --scene=a|b --spp=N --out=FILE.exr [--caustics=0|1]
+//                       [--mesh-out=FILE.txt]
+//     renders comparison scene (a) water sphere in a panorama or (b) a resting
+//     droplet on a diffuse plane under a sun plus the panorama, and can write
+//     the droplet mesh in Blender's frame for scripts/blender/render_*.py.
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <string>
+#include <thread>
+
+#include <sys/resource.h>
+
+#include <embree3/rtcore.h>
+#include <OpenImageIO/imagebufalgo.h>
+
+#include "bench_util.h"
+#include "droplet_render.h"
+#include "../tests/dropletrender/render_scenes.h"
+
+using namespace dfx;
+using namespace dfx::testing;
+using Imath::V3f;
+using OIIO::ImageBuf;
+
+namespace {
+
+std::string
+source_dir()
+{
+#ifdef DFX_SOURCE_DIR
+    return DFX_SOURCE_DIR;
+#else
+    const char* s = std::getenv("DFX_SOURCE_DIR");
+    return s ? s : ".";
+#endif
+}
+
+ImageBuf
+load_panorama(const std::string& name)
+{
+    ImageBuf in(source_dir() + "/samples/panoramas/" + name);
+    ImageBuf out;
+    out.copy(in, OIIO::TypeFloat);
+    return out;
+}
+
+// --- The comparison scenes (the Blender scripts rebuild exactly these) -------------
+struct ComparisonScene {
+    TestCamera tc;
+    ImageBuf photo, proxy, solve, env;
+    MeshList drops;
+};
+
+/// (a) A water sphere, radius 0.12 m at (0, 0, −0.5), camera hfov 40°, in
+/// courtyard.exr; the "photo" is the panorama seen by the camera (box filter).
+ComparisonScene
+scene_a(int width, int height)
+{
+    ComparisonScene s;
+    s.tc.width = width, s.tc.height = height, s.tc.hfov = 40;
+    s.env = load_panorama("courtyard.exr");
+    s.proxy = make_plane_proxy(s.tc, V3f(0, 0, -5), V3f(0, 0, 1), false);
+    s.solve = make_solve(s.tc, [](int, int) { return V3f(0); }, V3f(0), V3f(0, 1, 0));
+    s.drops.push_back(make_sphere(V3f(0, 0, -0.5f), 0.12f, 128, 256));
+    // Background: the panorama through each pixel, 8×8 box-filtered samples.
+    const OIIO::ImageSpec& es = s.env.spec();
+    std::vector<float> pano(size_t(es.width) * es.height * 3);
+    s.env.get_pixels(s.env.roi(), OIIO::TypeFloat, pano.data());
+    s.photo.reset(OIIO::ImageSpec(width, height, 3, OIIO::TypeFloat));
+    const Camera cam = s.tc.camera();
+    for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x) {
+            double acc[3] = { 0, 0, 0 };
+            for (int j = 0; j < 8; ++j)
+                for (int i = 0; i < 8; ++i) {
+                    const Imath::V3d d = cam.ray_direction(x + (i + 0.5) / 8, y + (j + 0.5) / 8);
+                    const Imath::V2d st = latlong_from_direction(d);
+                    // bilinear, as the renderer
+                    const double fx = st.x * es.width - 0.5, fy = st.y * es.height - 0.5;
+                    const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+                    const double wx = fx - x0, wy = fy - y0;
+                    for (int dy = 0; dy < 2; ++dy)
+                        for (int dx = 0; dx < 2; ++dx) {
+                            const int xx = ((x0 + dx) % es.width + es.width) % es.width;
+                            const int yy = std::clamp(y0 + dy, 0, es.height - 1);
+                            const double w = (dx ? wx : 1 - wx) * (dy ? wy : 1 - wy);
+                            for (int c = 0; c < 3; ++c)
+                                acc[c] += w * pano[3 * (size_t(yy) * es.width + xx) + c];
+                        }
+                }
+            const float px[3] = { float(acc[0] / 64), float(acc[1] / 64), float(acc[2] / 64) };
+            s.photo.setpixel(x, y, px, 3);
+        }
+    return s;
+}
+
+/// (b) A resting cap (base radius 3 cm, contact angle 75°) at (0, −0.25, −0.357)
+/// on the diffuse plane y = −0.25 (albedo 0.5), camera pitch −35°, sun E = 3
+/// from (−0.6, 0.7, 0.3), angular diameter 0.53°, courtyard.exr.
+ComparisonScene
+scene_b(int width, int height)
+{
+    ComparisonScene s;
+    s.tc.width = width, s.tc.height = height, s.tc.hfov = 40, s.tc.pitch = -35;
+    s.env = load_panorama("courtyard.exr");
+    s.proxy = make_plane_proxy(s.tc, V3f(0, -0.25f, 0), V3f(0, 1, 0));
+    s.solve = make_solve(s.tc, [](int, int) { return V3f(0.5f); }, V3f(3.0f),
+                         V3f(-0.6f, 0.7f, 0.3f));
+    s.photo.reset(OIIO::ImageSpec(width, height, 3, OIIO::TypeFloat), OIIO::InitializePixels::Yes);
+    s.drops.push_back(make_cap(0.0f, -0.357f, -0.25f, 0.03f, 75.0f, 48, 144));
+    return s;
+}
+
+/// Write a mesh in Blender's frame: our (x, y, z) is Blender's (z, x, y)
+/// (tech-research §1.7: the same lat-long texel), one "v x y z" / "f a b c" per line.
+bool
+write_blender_mesh(const TriangleMesh& m, const std::string& path)
+{
+    FILE* f = std::fopen(path.c_str(), "w");
+    if (!f)
+        return false;
+    for (const auto& p : m.positions)
+        std::fprintf(f, "v %.9g %.9g %.9g\n", p.z, p.x, p.y);
+    for (const auto& t : m.triangles)
+        std::fprintf(f, "f %d %d %d\n", t.x, t.y, t.z);
+    std::fclose(f);
+    return true;
+}
+
+int
+render_scene_main(int argc, char** argv)
+{
+    std::string scene = "a", out = "scene.exr", mesh_out;
+    int spp = 16, width = 160, height = 120;
+    bool caustics = true, glints = true, env_occlusion = true;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        auto value = [&](const char* key) -> const char* {
+            const size_t n = std::strlen(key);
+            return a.compare(0, n, key) == 0 ? a.c_str() + n : nullptr;
+        };
+        if (const char* v = value("--scene="))
+            scene = v;
+        else if (const char* v = value("--spp="))
+            spp = std::atoi(v);
+        else if (const char* v = value("--out="))
+            out = v;
+        else if (const char* v = value("--mesh-out="))
+            mesh_out = v;
+        else if (const char* v = value("--caustics="))
+            caustics = std::atoi(v) != 0;
+        else if (const char* v = value("--glints="))
+            glints = std::atoi(v) != 0;
+        else if (const char* v = value("--env-occlusion="))
+            env_occlusion = std::atoi(v) != 0;
+        else if (const char* v = value("--res="))
+            std::sscanf(v, "%dx%d", &width, &height);
+    }
+    ComparisonScene s = scene == "b" ? scene_b(width, height) : scene_a(width, height);
+    if (!mesh_out.empty() && !write_blender_mesh(s.drops[0], mesh_out)) {
+        std::fprintf(stderr, "cannot write %s\n", mesh_out.c_str());
+        return 1;
+    }
+    DropletRenderSettings settings;
+    settings.spp = spp;
+    settings.caustics = caustics;
+    settings.sun_in_env = glints && scene == "b";
+    settings.env_occlusion = env_occlusion;
+    DropletRenderResult r;
+    std::string error;
+    const auto t0 = std::chrono::steady_clock::now();
+    if (!droplet_render(r, s.photo, s.proxy, s.solve, s.env, s.drops, settings, &error)) {
+        std::fprintf(stderr, "render failed: %s\n", error.c_str());
+        return 1;
+    }
+    const double seconds
+        = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    r.I_aug.write(out);
+    std::string mask_out = out;
+    mask_out.replace(mask_out.size() - 4, 4, "_M.exr");
+    r.M.write(mask_out);
+    std::printf("scene %s %dx%d spp %d: %.3f s, traced %.1f %%, %zu rays\n", scene.c_str(), width,
+                height, spp, seconds, 100 * r.stats.traced_fraction, r.stats.total_rays);
+    return 0;
+}
+
+// --- Benchmarks ------------------------------------------------------------------
+
+struct Timing {
+    double seconds = 0;
+    size_t rays = 0;
+};
+
+/// Raw Embree: the same proxy mesh and droplets, `rtcIntersect1` on
+/// (1) the camera rays of every pixel at 4 spp and (2) random rays starting
+/// on the proxy towards the upper hemisphere.
+Timing
+raw_embree(const ComparisonScene& s, bool random_rays)
+{
+    RTCDevice device = rtcNewDevice(nullptr);
+    RTCScene scene = rtcNewScene(device);
+    rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+    const OIIO::ImageSpec& ps = s.proxy.spec();
+    std::vector<float> px(size_t(ps.width) * ps.height * 7);
+    s.proxy.get_pixels(s.proxy.roi(), OIIO::TypeFloat, px.data());
+    std::vector<float> verts;
+    std::vector<unsigned> index;
+    std::vector<int> id(size_t(ps.width) * ps.height, -1);
+    for (size_t i = 0; i < id.size(); ++i)
+        if (px[7 * i + 6] > 0) {
+            id[i] = int(verts.size() / 3);
+            verts.insert(verts.end(), { px[7 * i + 3], px[7 * i + 4], px[7 * i + 5] });
+        }
+    for (int y = 0; y + 1 < ps.height; ++y)
+        for (int x = 0; x + 1 < ps.width; ++x) {
+            const int a = id[y * ps.width + x], b = id[y * ps.width + x + 1],
+                      c = id[(y + 1) * ps.width + x], d = id[(y + 1) * ps.width + x + 1];
+            if (a >= 0 && b >= 0 && c >= 0 && d >= 0)
+                index.insert(index.end(), { unsigned(a), unsigned(c), unsigned(b), unsigned(b),
+                                            unsigned(c), unsigned(d) });
+        }
+    verts.resize(verts.size() + 3);
+    auto add = [&](std::vector<float>& v, std::vector<unsigned>& t) {
+        RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, v.data(), 0,
+                                   12, v.size() / 3 - 1);
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, t.data(), 0, 12,
+                                   t.size() / 3);
+        rtcCommitGeometry(g);
+        rtcAttachGeometry(scene, g);
+        rtcReleaseGeometry(g);
+    };
+    if (!index.empty())
+        add(verts, index);
+    std::vector<std::vector<float>> dv(s.drops.size());
+    std::vector<std::vector<unsigned>> di(s.drops.size());
+    for (size_t j = 0; j < s.drops.size(); ++j) {
+        for (auto& p : s.drops[j].positions)
+            dv[j].insert(dv[j].end(), { p.x, p.y, p.z });
+        dv[j].resize(dv[j].size() + 3);
+        for (auto& t : s.drops[j].triangles)
+            di[j].insert(di[j].end(), { unsigned(t.x), unsigned(t.y), unsigned(t.z) });
+        add(dv[j], di[j]);
+    }
+    rtcCommitScene(scene);
+    const Camera cam = s.tc.camera();
+    std::mt19937 rng(1);
+    std::uniform_real_distribution<float> u(0, 1);
+    Timing timing;
+    size_t hits = 0;
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int y = 0; y < ps.height; ++y)
+        for (int x = 0; x < ps.width; ++x)
+            for (int k = 0; k < 4; ++k) {
+                RTCIntersectContext ctx;
+                rtcInitIntersectContext(&ctx);
+                RTCRayHit rh {};
+                V3f o(0), d;
+                if (random_rays) {
+                    const size_t i = size_t(y) * ps.width + x;
+                    o = V3f(px[7 * i + 3], px[7 * i + 4] + 1e-4f, px[7 * i + 5]);
+                    const float z = u(rng), phi = 6.2831853f * u(rng), r = std::sqrt(1 - z * z);
+                    d = V3f(r * std::cos(phi), z, r * std::sin(phi));
+                } else {
+                    const Imath::V3d dd = cam.ray_direction(x + u(rng), y + u(rng));
+                    d = V3f(dd.x, dd.y, dd.z);
+                }
+                rh.ray.org_x = o.x, rh.ray.org_y = o.y, rh.ray.org_z = o.z;
+                rh.ray.dir_x = d.x, rh.ray.dir_y = d.y, rh.ray.dir_z = d.z;
+                rh.ray.tnear = 0, rh.ray.tfar = 1e30f, rh.ray.mask = ~0u;
+                rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                rtcIntersect1(scene, &ctx, &rh);
+                hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+                ++timing.rays;
+            }
+    timing.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    benchmark::DoNotOptimize(hits);
+    rtcReleaseScene(scene);
+    rtcReleaseDevice(device);
+    return timing;
+}
+
+/// The droplet-heavy scene: a 1920×1080 plane proxy, 300 resting caps and 20
+/// hanging (water balls below the surface line are the same optics), random
+/// but fixed placement.
+ComparisonScene
+scene_many(int width, int height, int resting, int hanging)
+{
+    ComparisonScene s;
+    s.tc.width = width, s.tc.height = height, s.tc.hfov = 40, s.tc.pitch = -35;
+    s.env = load_panorama("courtyard.exr");
+    s.proxy = make_plane_proxy(s.tc, V3f(0, -0.25f, 0), V3f(0, 1, 0));
+    s.solve = make_solve(
+        s.tc, [](int x, int y) { return V3f(0.2f + 0.2f * ((x / 40 + y / 40) % 2), 0.5f, 0.1f); },
+        V3f(3.0f), V3f(-0.6f, 0.7f, 0.3f));
+    s.photo.reset(OIIO::ImageSpec(width, height, 3, OIIO::TypeFloat), OIIO::InitializePixels::Yes);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(0, 1);
+    const Camera cam = s.tc.camera();
+    auto plane_point = [&](double x, double y) {
+        const Imath::V3d d = cam.ray_direction(x, y);
+        const double t = -0.25 / d.y;
+        return V3f(float(t * d.x), -0.25f, float(t * d.z));
+    };
+    for (int k = 0; k < resting; ++k) {
+        const V3f c = plane_point(width * u(rng), height * (0.05 + 0.9 * u(rng)));
+        s.drops.push_back(make_cap(c.x, c.z, -0.25f, 0.002f + 0.004f * u(rng),
+                                   60 + 30 * u(rng), 16, 48));
+    }
+    for (int k = 0; k < hanging; ++k) {
+        const V3f c = plane_point(width * u(rng), height * u(rng));
+        const float r = 0.004f + 0.004f * u(rng);
+        s.drops.push_back(make_sphere(c + V3f(0, 0.03f + r, 0), r, 24, 48));
+    }
+    return s;
+}
+
+DropletRenderStats g_stats;
+
+void
+BM_TracerRaysPerSecond(benchmark::State& state)
+{
+    static ComparisonScene s = scene_b(320, 240);
+    DropletRenderSettings settings;
+    settings.trace_all = true;  // the whole image, like the raw loops below
+    settings.spp = 4;
+    for (auto _ : state) {
+        DropletRenderResult r;
+        std::string error;
+        droplet_render(r, s.photo, s.proxy, s.solve, s.env, s.drops, settings, &error);
+        g_stats = r.stats;
+    }
+    state.counters["rays"] = double(g_stats.total_rays);
+}
+BENCHMARK(BM_TracerRaysPerSecond)->Unit(benchmark::kMillisecond)->Repetitions(3)
+    ->ReportAggregatesOnly(true)->Iterations(1);
+
+size_t g_raw_rays[2] = { 0, 0 };
+void
+BM_RawEmbreeCameraRays(benchmark::State& state)
+{
+    static ComparisonScene s = scene_b(320, 240);
+    for (auto _ : state) {
+        const Timing t = raw_embree(s, false);
+        g_raw_rays[0] = t.rays;
+        state.SetIterationTime(t.seconds);
+    }
+}
+BENCHMARK(BM_RawEmbreeCameraRays)->UseManualTime()->Unit(benchmark::kMillisecond)
+    ->Repetitions(3)->ReportAggregatesOnly(true)->Iterations(1);
+
+void
+BM_RawEmbreeRandomRays(benchmark::State& state)
+{
+    static ComparisonScene s = scene_b(320, 240);
+    for (auto _ : state) {
+        const Timing t = raw_embree(s, true);
+        g_raw_rays[1] = t.rays;
+        state.SetIterationTime(t.seconds);
+    }
+}
+BENCHMARK(BM_RawEmbreeRandomRays)->UseManualTime()->Unit(benchmark::kMillisecond)
+    ->Repetitions(3)->ReportAggregatesOnly(true)->Iterations(1);
+
+DropletRenderStats g_many_stats;
+void
+BM_EndToEnd1080p_300Resting20Hanging(benchmark::State& state)
+{
+    static ComparisonScene s = scene_many(1920, 1080, 300, 20);
+    DropletRenderSettings settings;  // default quality
+    for (auto _ : state) {
+        DropletRenderResult r;
+        std::string error;
+        droplet_render(r, s.photo, s.proxy, s.solve, s.env, s.drops, settings, &error);
+        g_many_stats = r.stats;
+    }
+}
+BENCHMARK(BM_EndToEnd1080p_300Resting20Hanging)->Unit(benchmark::kSecond)->Repetitions(3)
+    ->ReportAggregatesOnly(true)->Iterations(1);
+
+}  // namespace
+
+int
+main(int argc, char** argv)
+{
+    for (int i = 1; i < argc; ++i)
+        if (std::strncmp(argv[i], "--scene=", 8) == 0)
+            return render_scene_main(argc, argv);
+    dfx_bench::MedianReporter reporter;
+    dfx_bench::run_with_medians(argc, argv, reporter);
+    // Single-thread-equivalent comparison: the raw loops run on one thread,
+    // the tracer on all threads; report both per-thread and total.
+    const double tracer = reporter.seconds("BM_TracerRaysPerSecond");
+    const double raw_cam = reporter.seconds("BM_RawEmbreeCameraRays");
+    const double raw_rand = reporter.seconds("BM_RawEmbreeRandomRays");
+    const unsigned threads = std::max(1u, std::thread::hardware_concurrency());
+    if (tracer > 0 && raw_cam > 0 && raw_rand > 0) {
+        const double tracer_rate = g_stats.total_rays / tracer;
+        const double cam_rate = g_raw_rays[0] / raw_cam, rand_rate = g_raw_rays[1] / raw_rand;
+        std::printf("\ntracer: %zu rays in %.3f s = %.2f Mray/s on %u threads = %.2f Mray/s per "
+                    "thread\n",
+                    g_stats.total_rays, tracer, tracer_rate / 1e6, threads,
+                    tracer_rate / threads / 1e6);
+        std::printf("raw rtcIntersect1 (1 thread): camera rays %.2f Mray/s, random rays %.2f "
+                    "Mray/s\n",
+                    cam_rate / 1e6, rand_rate / 1e6);
+        std::printf("ratio tracer per thread / raw camera = %.0f %%, / raw random = %.0f %%\n",
+                    100 * tracer_rate / threads / cam_rate, 100 * tracer_rate / threads / rand_rate);
+    }
+    const double many = reporter.seconds("BM_EndToEnd1080p_300Resting20Hanging");
+    if (many > 0) {
+        struct rusage usage;
+        getrusage(RUSAGE_SELF, &usage);
+        std::printf("1920x1080, 300 resting + 20 hanging, default quality: %.2f s (median), "
+                    "traced %.1f %% of the image, %zu rays; peak RSS of this program %.0f MiB\n",
+                    many, 100 * g_many_stats.traced_fraction, g_many_stats.total_rays,
+                    usage.ru_maxrss / 1024.0);
+    }
+    return 0;
+}

@@ -1,0 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
+# bench_dropletrender: raw Embree loops next to the tracer, and the test scenes.
+target_link_libraries(bench_${folder} PRIVATE embree)
+target_compile_definitions(bench_${folder} PRIVATE DFX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

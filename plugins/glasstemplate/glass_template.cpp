@@ -2,6 +2,8 @@
 #include "glass_template.h"
 
 #include <algorithm>
+#include <chrono>
+#include <ctime>
 #include <cmath>
 
 #include <OpenImageIO/imagebufalgo.h>
@@ -32,20 +34,25 @@ size_text(const ImageSpec& s)
 }
 
 /// Gaussian blur of width `width` pixels (OIIO's kernel, as `oiiotool --blur
-/// WxW`), applied separably: the normalised 2-D kernel is the product of the
-/// two normalised 1-D kernels.
-ImageBuf
-gaussian_blur(const ImageBuf& src, float width, int nthreads)
+/// WxW`) of the pixels in `roi`, applied separably: the normalised 2-D kernel
+/// is the product of the two normalised 1-D kernels. `dst` is full size; the
+/// horizontal pass covers `roi` grown by the kernel's half height, so the
+/// vertical pass reads exactly what a full-frame blur would.
+void
+gaussian_blur(ImageBuf& dst, const ImageBuf& src, float width, ROI roi, int nthreads)
 {
-    if (width < 1.0f) {
-        ImageBuf copy;
-        copy.copy(src, OIIO::TypeFloat);
-        return copy;
-    }
+    dst.reset(ImageSpec(src.spec().width, src.spec().height, src.nchannels(), OIIO::TypeFloat));
+    IBA::zero(dst);
     ImageBuf kx = IBA::make_kernel("gaussian", width, 1.0f);
     ImageBuf ky = IBA::make_kernel("gaussian", 1.0f, width);
-    ImageBuf tmp = IBA::convolve(src, kx, true, {}, nthreads);
-    return IBA::convolve(tmp, ky, true, {}, nthreads);
+    const int half = ky.spec().height / 2 + 1;
+    ROI grown = roi;
+    grown.ybegin = std::max(src.roi().ybegin, roi.ybegin - half);
+    grown.yend = std::min(src.roi().yend, roi.yend + half);
+    ImageBuf tmp(dst.spec());
+    IBA::zero(tmp);
+    IBA::convolve(tmp, src, kx, true, grown, nthreads);
+    IBA::convolve(dst, tmp, ky, true, roi, nthreads);
 }
 
 /// The view through the pane before droplets: the background where the gloss
@@ -59,15 +66,28 @@ fogged_base(const ImageBuf& background, const ImageBuf& gloss, const GlassTempla
     base.copy(background, OIIO::TypeFloat);
     if (!any_fog)
         return base;
-    std::vector<ImageBuf> levels(k_fog_levels + 1);
-    for (int k = 0; k <= k_fog_levels; ++k)
-        levels[k] = k == 0 ? base : gaussian_blur(background, s.fog_blur * k / k_fog_levels, nthreads);
+    // Only the bounding box of G > 0 is blurred (the kernel still reads around it).
     const int w = background.spec().width, h = background.spec().height;
-    const int nch = background.spec().nchannels;
     const float* g = static_cast<const float*>(gloss.localpixels());
+    ROI box(w, 0, h, 0, 0, 1, 0, background.nchannels());
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+            if (g[size_t(y) * w + x] > 0.0f) {
+                box.xbegin = std::min(box.xbegin, x);
+                box.xend = std::max(box.xend, x + 1);
+                box.ybegin = std::min(box.ybegin, y);
+                box.yend = std::max(box.yend, y + 1);
+            }
+    if (box.xbegin >= box.xend)
+        return base;
+    std::vector<ImageBuf> levels(k_fog_levels + 1);
+    for (int k = 1; k <= k_fog_levels; ++k)
+        gaussian_blur(levels[k], background, s.fog_blur * k / k_fog_levels, box, nthreads);
+    const int nch = background.spec().nchannels;
     float* out = static_cast<float*>(base.localpixels());
     std::vector<const float*> level_px(k_fog_levels + 1);
-    for (int k = 0; k <= k_fog_levels; ++k)
+    level_px[0] = static_cast<const float*>(background.localpixels());  // float, local (caller)
+    for (int k = 1; k <= k_fog_levels; ++k)
         level_px[k] = static_cast<const float*>(levels[k].localpixels());
     for (size_t p = 0; p < size_t(w) * h; ++p) {
         const float G = g[p];
@@ -97,6 +117,18 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
     auto stage = [&](double fraction) {
         if (progress)
             progress(fraction);
+    };
+    using clock = std::chrono::steady_clock;
+    // Wall seconds since the last call; process CPU seconds (all threads) into `cpu`.
+    auto lap = [last = clock::now(), last_cpu = std::clock()](double* cpu = nullptr) mutable {
+        const auto now = clock::now();
+        const std::clock_t now_cpu = std::clock();
+        const double seconds = std::chrono::duration<double>(now - last).count();
+        if (cpu)
+            *cpu = double(now_cpu - last_cpu) / CLOCKS_PER_SEC;
+        last = now;
+        last_cpu = now_cpu;
+        return seconds;
     };
     // 0. Inputs.
     if (!templ_in.initialized() || templ_in.spec().width <= 0 || templ_in.spec().height <= 0
@@ -173,6 +205,7 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
                                   "droplets (raise black_below if that is not meant)");
 
     // 2. Grey: droplet strokes, Poisson-disc, ⊙ T_g.
+    lap();
     report.droplets_wanted = expected_droplet_count(s.droplets, regions.count[k_grey]);
     if (report.droplets_wanted > double(s.max_droplets)) {
         error = OIIO::Strutil::fmt::format(
@@ -193,6 +226,7 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
             "Poisson-disc limit for gap={}); the grey regions are less covered than asked",
             strokes.size(), target, s.droplets.coverage, s.droplets.gap));
     stage(0.05);
+    report.seconds_pattern = lap(&report.cpu_seconds_pattern);
 
     ImageBuf height_field;
     {
@@ -210,6 +244,7 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
         height_field = IBA::channels(hf, 1, { 0 });
     }
     stage(0.15);
+    report.seconds_heightfield = lap(&report.cpu_seconds_heightfield);
 
     // 3. Black: tiny dots → gloss map → fogged blur.
     FogSettings fog = s.fog;
@@ -219,6 +254,7 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
     const bool any_fog = regions.count[k_black] > 0 && s.fog.density > 0 && s.fog_blur >= 1.0f;
     const ImageBuf base = fogged_base(background, gloss, s, any_fog, nthreads);
     stage(0.3);
+    report.seconds_fog = lap(&report.cpu_seconds_fog);
 
     // 4. Droplets on the pane, refracting the clear background.
     PaneScene scene = s.scene;
@@ -236,6 +272,7 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
         error = "rendering the droplets failed";
         return false;
     }
+    report.seconds_render = lap(&report.cpu_seconds_render);
     copy_dfx_metadata(final_image.specmod(), background_in.spec());
 
     // 5. Passes.
@@ -443,6 +480,12 @@ GlassTemplateOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
                                         "({:.0f} asked for)",
                                         report.white_pixels, report.grey_pixels, report.black_pixels,
                                         report.droplets_placed, report.droplets_wanted));
+    ctx.info(OIIO::Strutil::fmt::format(
+        "wall (CPU) seconds: pattern {:.2f} ({:.2f}), height field {:.2f} ({:.2f}), fog {:.2f} ({:.2f}), "
+        "render {:.2f} ({:.2f})",
+        report.seconds_pattern, report.cpu_seconds_pattern, report.seconds_heightfield,
+        report.cpu_seconds_heightfield, report.seconds_fog, report.cpu_seconds_fog, report.seconds_render,
+        report.cpu_seconds_render));
     Item passes_item = Item::data(std::move(passes), "glasstemplate passes");
     if (report.identity) {
         // Identity is free: the background item itself.

@@ -52,6 +52,10 @@ struct GlassTemplateReport {
     bool template_resampled = false;
     bool identity = false;       ///< all white: the background was returned unchanged
     std::vector<std::string> warnings;
+    /// Wall-clock seconds of the stages: pattern, height field, fog, render.
+    double seconds_pattern = 0, seconds_heightfield = 0, seconds_fog = 0, seconds_render = 0;
+    /// Process CPU seconds (all threads) of the same stages.
+    double cpu_seconds_pattern = 0, cpu_seconds_heightfield = 0, cpu_seconds_fog = 0, cpu_seconds_render = 0;
 };
 
 /// Working form. `background` is scene-linear float; `templ` data float (any

@@ -1,0 +1,181 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Cycles reference renders of the DropletRender comparison scenes.
+
+Run headless:
+  blender -b --factory-startup -P scripts/blender/render_droplet_scene.py -- \
+      --scene a|b --mesh MESH.txt --pano PANO.exr --out OUT.exr --spp N \
+      [--res 160x120] [--caustics 0|1]
+
+The scenes are the ones bench/dropletrender_bench.cpp renders with DropletRender
+(`--scene=a|b`), rebuilt in Blender's frame. Frames: DropletFX is +Y up and its
+lat-long lookup is OIIO's `latlong_up = "y"`; a Blender world direction (x, y, z)
+reads the same equirectangular texel as our direction (y, z, x)
+(../shared/notes/tech-research.md §1.7). So every world point/direction (x, y, z)
+of ours is placed at Blender (z, x, y) — a proper rotation — and the panorama
+needs no rotation. The droplet mesh comes from the bench already in that frame.
+
+(a) water sphere r = 0.12 m at (0, 0, -0.5) in the panorama, camera hfov 40°.
+(b) the same camera pitched -35°, a diffuse plane y = -0.25 (albedo 0.5), a
+    resting cap (mesh file), a sun of irradiance 3 (Blender's sun strength is
+    irradiance in W/m², our E_sun) towards (-0.6, 0.7, 0.3), angle 0.53°.
+Water: Glass BSDF, sharp, IOR 1.333. Film: box filter 1 px, Standard view,
+linear float EXR. Cycles' glass blocks shadow rays; `--caustics 0` also turns
+refractive/reflective caustics off, matching DropletRender's caustics=0.
+"""
+import math
+import sys
+
+import bpy
+from mathutils import Matrix, Vector
+
+
+def args():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    opts = {"scene": "a", "mesh": "", "pano": "", "out": "/tmp/cycles.exr", "spp": "256",
+            "res": "160x120", "caustics": "1", "threads": "2"}
+    for i in range(0, len(argv) - 1, 2):
+        opts[argv[i].lstrip("-")] = argv[i + 1]
+    return opts
+
+
+def ours_to_blender(v):
+    return Vector((v[2], v[0], v[1]))
+
+
+def main():
+    o = args()
+    width, height = (int(x) for x in o["res"].split("x"))
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    cy = scene.cycles
+    cy.device = "CPU"
+    cy.samples = int(o["spp"])
+    cy.use_adaptive_sampling = False
+    cy.use_denoising = False
+    cy.max_bounces = 16
+    cy.diffuse_bounces = 2
+    cy.glossy_bounces = 16
+    cy.transmission_bounces = 16
+    cy.transparent_max_bounces = 16
+    cy.sample_clamp_direct = 0.0
+    cy.sample_clamp_indirect = 0.0
+    cy.blur_glossy = 0.0
+    cy.caustics_reflective = o["caustics"] == "1"
+    cy.caustics_refractive = o["caustics"] == "1"
+    cy.pixel_filter_type = "BOX"
+    cy.filter_width = 1.0
+    cy.seed = 1
+    scene.render.threads_mode = "FIXED"
+    scene.render.threads = int(o["threads"])
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    scene.render.film_transparent = False
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.image_settings.exr_codec = "ZIP"
+
+    # World: the panorama, equirectangular, strength 1.
+    world = bpy.data.worlds.new("pano")
+    scene.world = world
+    world.use_nodes = True
+    nodes = world.node_tree.nodes
+    env = nodes.new("ShaderNodeTexEnvironment")
+    env.image = bpy.data.images.load(o["pano"])
+    env.image.colorspace_settings.name = "Linear"
+    env.interpolation = "Linear"
+    env.projection = "EQUIRECTANGULAR"
+    world.node_tree.links.new(env.outputs["Color"], nodes["Background"].inputs["Color"])
+    nodes["Background"].inputs["Strength"].default_value = 1.0
+
+    # Camera at the origin: our camera looks down -Z with +Y up, pitched about +X.
+    pitch = math.radians(-35.0 if o["scene"] == "b" else 0.0)
+    forward = (0.0, math.sin(pitch), -math.cos(pitch))
+    up = (0.0, math.cos(pitch), math.sin(pitch))
+    right = (1.0, 0.0, 0.0)
+    cam_data = bpy.data.cameras.new("cam")
+    cam_data.sensor_fit = "HORIZONTAL"
+    cam_data.angle = math.radians(40.0)
+    cam_data.clip_start = 1e-3
+    cam = bpy.data.objects.new("cam", cam_data)
+    scene.collection.objects.link(cam)
+    bx, by, bz = ours_to_blender(right), ours_to_blender(up), ours_to_blender([-c for c in forward])
+    cam.matrix_world = Matrix(((bx.x, by.x, bz.x, 0), (bx.y, by.y, bz.y, 0),
+                               (bx.z, by.z, bz.z, 0), (0, 0, 0, 1)))
+    scene.camera = cam
+
+    # Water.
+    water = bpy.data.materials.new("water")
+    water.use_nodes = True
+    wn = water.node_tree.nodes
+    wn.clear()
+    glass = wn.new("ShaderNodeBsdfGlass")
+    glass.distribution = "SHARP"
+    glass.inputs["IOR"].default_value = 1.333
+    glass.inputs["Color"].default_value = (1, 1, 1, 1)
+    out = wn.new("ShaderNodeOutputMaterial")
+    water.node_tree.links.new(glass.outputs["BSDF"], out.inputs["Surface"])
+
+    verts, faces = [], []
+    if o["mesh"]:
+        with open(o["mesh"]) as f:
+            for line in f:
+                parts = line.split()
+                if parts and parts[0] == "v":
+                    verts.append(tuple(float(x) for x in parts[1:4]))
+                elif parts and parts[0] == "f":
+                    faces.append(tuple(int(x) for x in parts[1:4]))
+    mesh = bpy.data.meshes.new("droplet")
+    if verts:
+        mesh.from_pydata(verts, [], faces)
+    else:  # scene (a) without a mesh file: an analytic-quality UV sphere
+        import bmesh
+        bm = bmesh.new()
+        bmesh.ops.create_uvsphere(bm, u_segments=256, v_segments=128, radius=0.12)
+        bm.to_mesh(mesh)
+        bm.free()
+    mesh.update()
+    for poly in mesh.polygons:
+        poly.use_smooth = True
+    mesh.use_auto_smooth = True
+    mesh.auto_smooth_angle = math.radians(50.0)  # keeps the contact crease sharp
+    drop = bpy.data.objects.new("droplet", mesh)
+    if not verts:
+        drop.location = ours_to_blender((0.0, 0.0, -0.5))
+    drop.data.materials.append(water)
+    scene.collection.objects.link(drop)
+
+    if o["scene"] == "b":
+        # Diffuse plane y = -0.25 (ours) = Blender z = -0.25, albedo 0.5.
+        bpy.ops.mesh.primitive_plane_add(size=20.0, location=(0, 0, -0.25))
+        plane = bpy.context.active_object
+        mat = bpy.data.materials.new("leaf")
+        mat.use_nodes = True
+        mn = mat.node_tree.nodes
+        mn.clear()
+        diffuse = mn.new("ShaderNodeBsdfDiffuse")
+        diffuse.inputs["Color"].default_value = (0.5, 0.5, 0.5, 1)
+        diffuse.inputs["Roughness"].default_value = 0.0
+        mout = mn.new("ShaderNodeOutputMaterial")
+        mat.node_tree.links.new(diffuse.outputs["BSDF"], mout.inputs["Surface"])
+        plane.data.materials.append(mat)
+        # The sun: light travels along -l; a Blender sun shines along its local -Z.
+        l = Vector((-0.6, 0.7, 0.3)).normalized()
+        lb = ours_to_blender(l)
+        sun_data = bpy.data.lights.new("sun", type="SUN")
+        sun_data.energy = 3.0
+        sun_data.angle = math.radians(0.53)
+        sun = bpy.data.objects.new("sun", sun_data)
+        sun.rotation_mode = "QUATERNION"
+        sun.rotation_quaternion = Vector((0, 0, 1)).rotation_difference(lb)
+        scene.collection.objects.link(sun)
+
+    scene.render.filepath = o["out"]
+    bpy.ops.render.render(write_still=True)
+
+
+main()

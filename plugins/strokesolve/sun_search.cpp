@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 
 #include <Eigen/Dense>
@@ -214,7 +216,14 @@ estimate_sun_direction(const SunSearchInput& in, SunSearchResult& out, std::stri
 
     // 3. Uncertainty: 95 % region of the 2-parameter fit.
     const int dof = 3 * N - 6 * std::max(1, in.nmaterials) - 2;
-    const double sigma2 = rss / std::max(1, dof);
+    // σ̂² from the residual, floored at (1e-4·RMS pixel value)² so that a noise-free
+    // photo (float rounding only) still reports directions it cannot tell apart.
+    double mean_square = 0;
+    for (int p = 0; p < N; ++p)
+        for (int c = 0; c < 3; ++c)
+            mean_square += (*in.photo)[p][c] * (*in.photo)[p][c];
+    mean_square /= 3.0 * N;
+    const double sigma2 = std::max(rss / std::max(1, dof), 1e-8 * mean_square);
     const double tolerance = 5.991 * sigma2;  // χ²₂(0.95)
     V3d e1, e2;
     tangent_basis(l, e1, e2);
@@ -226,10 +235,29 @@ estimate_sun_direction(const SunSearchInput& in, SunSearchResult& out, std::stri
     evaluations += 8;
     Eigen::Matrix2d hessian;
     hessian << fuu, fuv, fuv, fvv;
-    const double lambda_min = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(hessian).eigenvalues()(0);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eigen(hessian);
+    const double lambda_min = eigen.eigenvalues()(0);
     double radius = 90.0;
     if (lambda_min > 0)
         radius = std::min(90.0, std::sqrt(2.0 * tolerance / lambda_min) * 180.0 / k_pi);
+    // The quadratic model is least reliable along the flattest direction (finite
+    // differences lose it to rounding), so walk that great circle directly, doubling
+    // the angle, and keep the largest angle still inside the tolerance.
+    {
+        const Eigen::Vector2d flat = eigen.eigenvectors().col(0);
+        double within = 0;
+        for (double sign : { 1.0, -1.0 }) {
+            for (double angle = std::max(0.01, 0.5 * radius); angle <= 90.0; angle *= 2.0) {
+                const double t = std::tan(angle * k_pi / 180.0);
+                const double f = f_at(sign * t * flat(0), sign * t * flat(1));
+                ++evaluations;
+                if (f > rss + tolerance)
+                    break;
+                within = std::max(within, angle);
+            }
+        }
+        radius = std::max(radius, std::min(90.0, within));
+    }
     // Any grid direction (subsample residual) within the tolerance widens it.
     const double rss_sub = sun_residual(in, l, stride);
     const double tol_sub = tolerance * double((N + stride - 1) / stride) / N;

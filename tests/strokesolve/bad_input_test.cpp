@@ -1,0 +1,332 @@
+// SPDX-License-Identifier: Apache-2.0
+// MaterialStrokeSolve: the bad-input list and the stated warnings. Each case
+// gives a clear error naming the input, or a warning, and never a NaN in any output.
+#include <cmath>
+
+#include <gtest/gtest.h>
+#include <OpenImageIO/imagebufalgo.h>
+
+#include "stroke_solve.h"
+#include "synthetic_scene.h"
+
+using namespace strokesolve_test;
+
+namespace {
+
+Shape
+sphere()
+{
+    Shape s;
+    s.kind = Shape::Sphere;
+    s.centre = V3d(0, 0, -5);
+    s.radius = 1.0;
+    return s;
+}
+
+Shape
+plane()
+{
+    Shape s;
+    s.kind = Shape::Plane;
+    s.centre = V3d(0, 0, -5);
+    s.plane_normal = V3d(0, 0, 1);
+    return s;
+}
+
+int
+halves(int, int, const V3d&, const V3d& P)
+{
+    return P.x < 0 ? 1 : 2;
+}
+
+struct Outcome {
+    bool ok = false;
+    std::string error;
+    dfx::StrokeSolveResult r;
+    OIIO::ImageBuf dst;
+};
+
+Outcome
+solve(const OIIO::ImageBuf& photo, const OIIO::ImageBuf& proxy, const OIIO::ImageBuf& strokes,
+      dfx::StrokeSolveOptions o = {})
+{
+    if (!o.sun_auto && o.sundir == V3d(0, 1, 0))
+        o.sundir = Truth().sundir;
+    Outcome out;
+    out.ok = dfx::stroke_solve(out.dst, photo, proxy, strokes, o, out.r, out.error);
+    return out;
+}
+
+bool
+warned(const Outcome& o, const std::string& text)
+{
+    for (const auto& w : o.r.warnings)
+        if (w.find(text) != std::string::npos)
+            return true;
+    return false;
+}
+
+void
+expect_finite(const Outcome& o)
+{
+    ASSERT_TRUE(o.ok) << o.error;
+    std::vector<float> px(size_t(o.dst.spec().width) * o.dst.spec().height * o.dst.nchannels());
+    o.dst.get_pixels(o.dst.roi(), OIIO::TypeFloat, px.data());
+    for (float v : px)
+        ASSERT_TRUE(std::isfinite(v));
+    for (double v : o.r.E_sun)
+        ASSERT_TRUE(std::isfinite(v));
+    for (double v : o.r.L_env)
+        ASSERT_TRUE(std::isfinite(v));
+}
+
+void
+set_pixel(OIIO::ImageBuf& buf, int x, int y, int channel, float value)
+{
+    std::vector<float> px(buf.nchannels());
+    buf.getpixel(x, y, px.data(), buf.nchannels());
+    px[channel] = value;
+    buf.setpixel(x, y, px.data(), buf.nchannels());
+}
+
+double
+max_rel_error_aE(const Outcome& o, const Truth& t)
+{
+    double worst = 0;
+    for (size_t p = 0; p < o.r.albedo.size(); ++p)
+        for (int c = 0; c < 3; ++c) {
+            const double est = o.r.albedo[p][c] * o.r.E_sun[c];
+            const double ref = t.albedo[o.r.material[p]][c] * t.E[c];
+            worst = std::max(worst, std::abs(est - ref) / ref);
+        }
+    return worst;
+}
+
+}  // namespace
+
+TEST(StrokeSolveLabels, Decoding)
+{
+    // README encoding: label = round(v·255); 1..127 lit, 129..255 shadow of label−128.
+    int m;
+    bool shadow;
+    dfx::decode_stroke_label(0.0f, m, shadow);
+    EXPECT_EQ(m, 0);
+    dfx::decode_stroke_label(1.0f / 255, m, shadow);
+    EXPECT_EQ(m, 1);
+    EXPECT_FALSE(shadow);
+    dfx::decode_stroke_label(2.0f / 255, m, shadow);
+    EXPECT_EQ(m, 2);
+    dfx::decode_stroke_label(129.0f / 255, m, shadow);
+    EXPECT_EQ(m, 1);
+    EXPECT_TRUE(shadow);
+    dfx::decode_stroke_label(130.4f / 255, m, shadow);  // rounding
+    EXPECT_EQ(m, 2);
+    EXPECT_TRUE(shadow);
+    dfx::decode_stroke_label(128.0f / 255, m, shadow);  // not a material
+    EXPECT_EQ(m, 0);
+    dfx::decode_stroke_label(std::nanf(""), m, shadow);
+    EXPECT_EQ(m, 0);
+}
+
+TEST(StrokeSolveBadInput, NoStrokes)
+{
+    const Scene sc = make_scene(sphere(), Truth(), [](int, int, const V3d&, const V3d&) { return 0; });
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
+    EXPECT_FALSE(o.ok);
+    EXPECT_NE(o.error.find("strokes: no stroke pixels"), std::string::npos) << o.error;
+}
+
+TEST(StrokeSolveBadInput, StrokesOutsideTheProxy)
+{
+    Truth truth;
+    Scene sc = make_scene(sphere(), truth, halves);
+    // Paint strokes over the background corner (A = 0 there).
+    for (int y = 0; y < 6; ++y)
+        for (int x = 0; x < 6; ++x)
+            set_pixel(sc.strokes, x, y, 0, 1.0f / 255);
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
+    expect_finite(o);
+    EXPECT_TRUE(warned(o, "outside the proxy")) << o.r.warnings.size();
+    EXPECT_LE(max_rel_error_aE(o, truth), 1e-3);  // the dropped pixels do not bias it
+
+    // Only off-proxy strokes: nothing usable, a clear error.
+    OIIO::ImageBuf only_outside(sc.strokes.spec());
+    OIIO::ImageBufAlgo::zero(only_outside);
+    for (int y = 0; y < 6; ++y)
+        for (int x = 0; x < 6; ++x)
+            set_pixel(only_outside, x, y, 0, 1.0f / 255);
+    const Outcome none = solve(sc.photo, sc.proxy, only_outside);
+    EXPECT_FALSE(none.ok);
+    EXPECT_NE(none.error.find("none of the"), std::string::npos) << none.error;
+}
+
+TEST(StrokeSolveBadInput, NonUnitNormalsAreRenormalisedWithWarning)
+{
+    Truth truth;
+    Scene sc = make_scene(sphere(), truth, halves);
+    OIIO::ImageBuf scaled = sc.proxy;
+    OIIO::ImageBufAlgo::mul(scaled, sc.proxy, { 1.1f, 1.1f, 1.1f, 1.0f, 1.0f, 1.0f, 1.0f });
+    const Outcome o = solve(sc.photo, scaled, sc.strokes);
+    expect_finite(o);
+    EXPECT_TRUE(warned(o, "not unit length"));
+    EXPECT_LE(max_rel_error_aE(o, truth), 1e-3);
+}
+
+TEST(StrokeSolveBadInput, NaNNormalUnderAStroke)
+{
+    Scene sc = make_scene(sphere(), Truth(), halves);
+    set_pixel(sc.proxy, sc.width / 2, sc.height / 2, 1, std::nanf(""));
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
+    EXPECT_FALSE(o.ok);
+    EXPECT_NE(o.error.find("proxy: the normal N is NaN"), std::string::npos) << o.error;
+    EXPECT_NE(o.error.find("x=64, y=48"), std::string::npos) << o.error;
+}
+
+TEST(StrokeSolveBadInput, NaNAndInfPhotoPixels)
+{
+    Truth truth;
+    Scene sc = make_scene(sphere(), truth, halves);
+    set_pixel(sc.photo, 60, 40, 0, std::nanf(""));                                 // a stroke pixel
+    set_pixel(sc.photo, 70, 50, 2, std::numeric_limits<float>::infinity());      // a stroke pixel
+    set_pixel(sc.photo, 2, 2, 1, std::nanf(""));                                   // background
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
+    expect_finite(o);
+    EXPECT_TRUE(warned(o, "photo: 2 stroke pixel(s) are NaN or Inf"));
+    EXPECT_TRUE(warned(o, "albedo texture: 2 proxy pixel(s)"));
+    EXPECT_LE(max_rel_error_aE(o, truth), 1e-3);
+}
+
+TEST(StrokeSolveBadInput, MismatchedSizes)
+{
+    const Scene sc = make_scene(sphere(), Truth(), halves);
+    const Scene small = make_scene(sphere(), Truth(), halves, 0.0, 1, 64, 48);
+    Outcome o = solve(sc.photo, small.proxy, sc.strokes);
+    EXPECT_FALSE(o.ok);
+    EXPECT_NE(o.error.find("size mismatch: photo is 128x96 but proxy is 64x48"), std::string::npos)
+        << o.error;
+    o = solve(sc.photo, sc.proxy, small.strokes);
+    EXPECT_FALSE(o.ok);
+    EXPECT_NE(o.error.find("strokes is 64x48"), std::string::npos) << o.error;
+}
+
+TEST(StrokeSolveBadInput, MissingProxyChannel)
+{
+    const Scene sc = make_scene(sphere(), Truth(), halves);
+    OIIO::ImageBuf renamed = sc.proxy;
+    renamed.specmod().channelnames[6] = "alpha";
+    const Outcome o = solve(sc.photo, renamed, sc.strokes);
+    EXPECT_FALSE(o.ok);
+    EXPECT_NE(o.error.find("proxy has no channel 'A'"), std::string::npos) << o.error;
+}
+
+TEST(StrokeSolveBadInput, SunBelowTheHorizon)
+{
+    Truth truth;
+    truth.sundir = V3d(0.3, -0.2, 0.93).normalized();  // lights the sphere's lower front
+    const Scene sc = make_scene(sphere(), truth, halves);
+    dfx::StrokeSolveOptions opt;
+    opt.sundir = truth.sundir;
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes, opt);
+    expect_finite(o);
+    EXPECT_TRUE(warned(o, "below the horizon"));
+    EXPECT_LE(max_rel_error_aE(o, truth), 1e-3);  // the model still holds
+}
+
+TEST(StrokeSolveBadInput, ZeroSunDirection)
+{
+    const Scene sc = make_scene(sphere(), Truth(), halves);
+    dfx::StrokeSolveOptions opt;
+    opt.sundir = V3d(0, 0, 0);
+    Outcome o;
+    o.ok = dfx::stroke_solve(o.dst, sc.photo, sc.proxy, sc.strokes, opt, o.r, o.error);
+    EXPECT_FALSE(o.ok);
+    EXPECT_NE(o.error.find("sun direction"), std::string::npos) << o.error;
+}
+
+TEST(StrokeSolveBadInput, Label128IsIgnoredWithWarning)
+{
+    Scene sc = make_scene(sphere(), Truth(), halves);
+    set_pixel(sc.strokes, 64, 48, 0, 128.0f / 255);
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
+    expect_finite(o);
+    EXPECT_TRUE(warned(o, "label 128"));
+}
+
+// A plane facing the camera, no shadow strokes: n·l and C are the same for every
+// pixel, so only E·cos + C·L is identifiable. The warning names the cause and the
+// prior fixes the split: E·cos̄ / (E·cos̄ + C̄·L) = sun_fraction in every channel.
+TEST(StrokeSolveWarnings, NotSeparableUsesTheSunFractionPrior)
+{
+    Truth truth;
+    const Scene sc = make_scene(plane(), truth, halves);
+    dfx::StrokeSolveOptions opt;
+    opt.sundir = truth.sundir;
+    opt.sun_fraction = 0.7;
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes, opt);
+    expect_finite(o);
+    EXPECT_FALSE(o.r.separable);
+    EXPECT_TRUE(warned(o, "not separable"));
+    EXPECT_TRUE(warned(o, "no shadow strokes"));
+    const double cos_bar = V3d(0, 0, 1).dot(truth.sundir);
+    for (int c = 0; c < 3; ++c) {
+        const double sun = o.r.E_sun[c] * cos_bar, total = sun + k_pi * o.r.L_env[c];
+        EXPECT_NEAR(sun / total, 0.7, 1e-3) << c;
+    }
+    // The total shading a·(E cos + C L)/π still reproduces the photo (the oracle).
+    for (size_t p = 0; p < o.r.albedo.size(); ++p)
+        for (int c = 0; c < 3; ++c) {
+            const int m = o.r.material[p];
+            const double est = o.r.albedo[p][c] * (o.r.E_sun[c] * cos_bar + k_pi * o.r.L_env[c]);
+            const double ref = truth.albedo[m][c] * (truth.E[c] * cos_bar + k_pi * truth.L[c]);
+            ASSERT_NEAR(est, ref, 1e-3 * ref);
+        }
+}
+
+// The same plane with shadow-labelled strokes of both materials: separable again,
+// and a·E, a·L come back (1e-3).
+TEST(StrokeSolveWarnings, ShadowStrokesMakeAPlaneSeparable)
+{
+    Truth truth;
+    const Scene sc = make_scene(plane(), truth, [](int, int y, const V3d&, const V3d& P) {
+        const int material = P.x < 0 ? 1 : 2;
+        return y < 30 ? material + 128 : material;  // top rows in shadow
+    });
+    dfx::StrokeSolveOptions opt;
+    opt.sundir = truth.sundir;
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes, opt);
+    expect_finite(o);
+    EXPECT_TRUE(o.r.separable);
+    EXPECT_FALSE(warned(o, "not separable"));
+    EXPECT_LE(max_rel_error_aE(o, truth), 1e-3);
+    for (size_t p = 0; p < o.r.albedo.size(); ++p)
+        for (int c = 0; c < 3; ++c) {
+            const double est = o.r.albedo[p][c] * o.r.L_env[c];
+            const double ref = truth.albedo[o.r.material[p]][c] * truth.L[c];
+            ASSERT_NEAR(est, ref, 1e-3 * ref);
+        }
+}
+
+// A sun bluer than the sky contradicts E_R ≥ E_G ≥ E_B, L_R ≤ L_G ≤ L_B: the
+// constraint is active at the optimum and says so; the default scene does not warn.
+TEST(StrokeSolveWarnings, ColourOrderConstraintActive)
+{
+    Truth truth;
+    truth.E = { 2.2, 2.6, 3.0 };
+    truth.L = { 0.34, 0.26, 0.20 };
+    const Scene sc = make_scene(sphere(), truth, halves);
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
+    expect_finite(o);
+    EXPECT_TRUE(o.r.order_active);
+    EXPECT_TRUE(warned(o, "colour-order constraint is active"));
+    // The result obeys the constraints (closed, margin ε).
+    EXPECT_GE(o.r.E_sun[0], o.r.E_sun[1]);
+    EXPECT_GE(o.r.E_sun[1], o.r.E_sun[2]);
+    EXPECT_LE(o.r.L_env[0], o.r.L_env[1]);
+    EXPECT_LE(o.r.L_env[1], o.r.L_env[2]);
+
+    const Scene ok_scene = make_scene(sphere(), Truth(), halves);
+    const Outcome fine = solve(ok_scene.photo, ok_scene.proxy, ok_scene.strokes);
+    expect_finite(fine);
+    EXPECT_FALSE(fine.r.order_active);
+    EXPECT_FALSE(warned(fine, "colour-order"));
+}

@@ -10,6 +10,7 @@
 #include <OpenImageIO/strutil.h>
 
 #include <dfx/camera.h>
+#include <dfx/image_io.h>
 #include <dfx/metadata.h>
 
 using OIIO::ImageBuf;
@@ -389,6 +390,16 @@ GlassTemplateOp::decl() const
             list("key_color", "6,5.8,5.5", 3, "key light radiance (scene-linear)"),
             f("key_size", "4", 0.1, 90, "key light angular radius, degrees"),
             list("room", "0.02,0.02,0.025", 3, "uniform radiance of the room seen in reflections / past TIR"),
+            [] {
+                ParamDesc p;
+                p.name = "env";
+                p.type = ParamType::String;
+                p.default_value = "";
+                p.help = "lat-long panorama file for the room instead of `room` (camera looks at its seam, -Z)";
+                return p;
+            }(),
+            f("env_scale", "1", 0, 1e6, "multiplier of the env panorama"),
+            f("env_yaw", "0", -360, 360, "rotation of the env panorama about +Y, degrees"),
             integer("samples", "3", 1, 16, "sub-pixel samples per axis on droplet pixels"),
             integer("seed", "1", 0, 2147483647, "random seed (droplets, dots, sub-pixel jitter)"),
         };
@@ -449,6 +460,8 @@ GlassTemplateOp::settings_from_params(const Params& p, GlassTemplateSettings& s,
     s.scene.key_radiance = Imath::V3f(kc[0], kc[1], kc[2]);
     s.scene.room_radiance = Imath::V3f(room[0], room[1], room[2]);
     s.scene.key_radius_degrees = p.get_float("key_size");
+    s.scene.environment_scale = p.get_float("env_scale");
+    s.scene.environment_yaw_degrees = p.get_float("env_yaw");
     s.hfov_degrees = p.get_float("hfov");
     s.scene.glass_distance = p.get_float("glass_distance");
     s.scene.background_distance = p.get_float("background_distance");
@@ -468,6 +481,20 @@ GlassTemplateOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
         return ctx.fail(error);
     const ImageBuf& templ = *inputs[0].image;
     const ImageBuf& background = *inputs[1].image;
+    Item environment;
+    const std::string env_path = params.get_string("env");
+    if (!env_path.empty()) {
+        if (!ctx.color)
+            return ctx.fail("env=" + env_path + ": no colour configuration to read it with");
+        if (!read_item(env_path, *ctx.color, "", environment, &error)
+            || !ensure_scene_linear(environment, *ctx.color, &error, ctx.nthreads))
+            return ctx.fail("env=" + env_path + ": " + error);
+        const ImageSpec& es = environment.image->spec();
+        if (es.width != 2 * es.height)
+            ctx.warn(OIIO::Strutil::fmt::format("env={} is {}x{}, not 2:1: read as lat-long anyway", env_path,
+                                                es.width, es.height));
+        settings.scene.environment = environment.image.get();
+    }
     ImageBuf final_image, passes;
     GlassTemplateReport report;
     const bool ok = glass_template(final_image, passes, templ, background, settings, report, error,

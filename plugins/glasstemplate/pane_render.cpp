@@ -8,6 +8,8 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imagebufalgo_util.h>
 
+#include <dfx/latlong.h>
+
 #include "droplet_pattern.h"
 
 using Imath::V2d;
@@ -82,7 +84,8 @@ smoothstep(double e0, double e1, double x)
 
 /// Everything one ray needs, shared read-only by all threads.
 struct Tracer {
-    Grid height, grad_u, grad_v, background;
+    Grid height, grad_u, grad_v, background, environment;
+    double environment_yaw = 0;
     double max_height = 0;
     double cx = 0, cy = 0;
     PaneScene scene;
@@ -139,11 +142,13 @@ struct Tracer {
         V3d t1;
         if (!refract(d, n, 1.0 / scene.ior, t1) || t1.z > -1e-9) {
             out.reflectance_out = 1.0;
+            out.internal_direction = n;
             return out;
         }
         // 2. Straight to the base on the glass (z = −f), then through the
         //    thin parallel pane: water → air at the plane normal +Z.
         const V3d base = hit_point + t1 * (eta_hit / -t1.z);
+        out.internal_direction = V3d(t1.x, t1.y, -t1.z);
         const V3d up(0, 0, 1);
         out.reflectance_out = fresnel_dielectric(-t1.z, scene.ior, 1.0);
         V3d t2;
@@ -158,6 +163,18 @@ struct Tracer {
         return out;
     }
 
+    /// The room's radiance towards `dir` (channel c): uniform, or the panorama.
+    double room(const V3d& dir, int c) const
+    {
+        if (!environment.data)
+            return scene.room_radiance[std::min(c, 2)];
+        const Imath::V2d st = latlong_from_direction(dir.normalized(), environment_yaw);
+        double u = st.x * environment.width;
+        u -= environment.width * std::floor(u / environment.width);  // wrap the seam
+        return scene.environment_scale
+               * environment.sample(u, st.y * environment.height, std::min(c, environment.nchannels - 1));
+    }
+
     /// Radiance of a sample (channels as the background).
     void shade(const PaneSample& s, double px, double py, float* out) const
     {
@@ -167,12 +184,11 @@ struct Tracer {
         const double key = smoothstep(key_cos_outer, key_cos_inner, r.dot(key_direction));
         const bool through = s.reflectance_out < 1.0;
         for (int c = 0; c < nch; ++c) {
-            const int lc = std::min(c, 2);
-            const double room = nch >= 3 && c > 2 ? 0.0 : scene.room_radiance[lc];
-            const double key_c = nch >= 3 && c > 2 ? 0.0 : scene.key_radiance[lc];
-            const double reflected = room + key * key_c;
+            const bool light = nch < 3 || c <= 2;  // extra channels (alpha) get no light
+            const double reflected = light ? room(r, c) + key * scene.key_radiance[std::min(c, 2)] : 0.0;
+            const double internal = light ? room(s.internal_direction, c) : 0.0;
             const double bg = through ? background.sample(s.background_uv.x, s.background_uv.y, c) : 0.0;
-            const double transmitted = (1.0 - s.reflectance_out) * bg + s.reflectance_out * room;
+            const double transmitted = (1.0 - s.reflectance_out) * bg + s.reflectance_out * internal;
             out[c] = float(s.reflectance_in * reflected + (1.0 - s.reflectance_in) * transmitted);
         }
     }
@@ -192,6 +208,7 @@ make_tracer(const std::vector<float>& h, const std::vector<float>& gu, const std
     t.cy = 0.5 * hgt;
     t.scene = scene;
     t.key_direction = scene.key_direction.normalized();
+    t.environment_yaw = scene.environment_yaw_degrees * k_pi / 180.0;
     const double radius = scene.key_radius_degrees * k_pi / 180.0;
     t.key_cos_inner = std::cos(0.7 * radius);
     t.key_cos_outer = std::cos(1.3 * radius);
@@ -286,7 +303,13 @@ render_pane(ImageBuf& final_image, ImageBuf& coverage, const ImageBuf& height, c
                         traced[size_t(j) * w + x] = 1;
     }
 
-    const Tracer tracer = make_tracer(h, gu, gv, bg, w, hgt, nch, max_height, scene);
+    Tracer tracer = make_tracer(h, gu, gv, bg, w, hgt, nch, max_height, scene);
+    std::vector<float> env;
+    if (scene.environment && scene.environment->initialized()) {
+        env = float_pixels(*scene.environment);
+        tracer.environment = { env.data(), scene.environment->spec().width, scene.environment->spec().height,
+                               scene.environment->spec().nchannels };
+    }
     const int S = std::max(1, scene.samples_per_axis);
     float* out = static_cast<float*>(final_image.localpixels());
     float* cov = static_cast<float*>(coverage.localpixels());

@@ -23,9 +23,11 @@
 // of the droplet on the glass; leaving through the thin pane (parallel faces,
 // so water → air overall, again exact Fresnel; total internal reflection past
 // 48.6°); the transmitted ray hits the background plane, read bilinearly.
-//   L = R₁·L_refl(r) + (1 − R₁)·[(1 − R₂)·L_bg + R₂·L_room]      (TIR: R₂ = 1)
-//   L_refl(r) = L_room + L_key·disc(r; key direction, key radius)
-// Internal reflections are not followed further: they see the (dim) room.
+//   L = R₁·L_refl(r) + (1 − R₁)·[(1 − R₂)·L_bg + R₂·L_room(t₁')]  (TIR: R₂ = 1)
+//   L_refl(r) = L_room(r) + L_key·disc(r; key direction, key radius)
+// L_room is uniform, or a lat-long panorama when one is given. Internal
+// reflections are not followed further: R₂ (and TIR) light sees L_room in the
+// direction mirrored at the base.
 // The clear pane itself is an ideal window (no reflection), so pixels no
 // droplet reaches keep the base image bit for bit.
 #pragma once
@@ -47,6 +49,12 @@ struct PaneScene {
     Imath::V3f key_radiance{ 6.0f, 5.8f, 5.5f };   ///< scene-linear radiance of the key disc
     double key_radius_degrees = 4.0;     ///< angular radius of the key light
     Imath::V3f room_radiance{ 0.02f, 0.02f, 0.025f };  ///< uniform room behind the camera
+    /// Optional lat-long panorama (scene-linear float, latlong.h convention,
+    /// camera space = world: the camera looks at −Z, the seam) replacing the
+    /// uniform room: seen in reflections and by light reflected inside.
+    const OIIO::ImageBuf* environment = nullptr;
+    double environment_scale = 1.0;
+    double environment_yaw_degrees = 0.0;
     int samples_per_axis = 3;            ///< stratified jittered sub-pixel samples
     uint64_t seed = 1;
 };
@@ -65,6 +73,7 @@ struct PaneSample {
     double reflectance_in = 0;     ///< R₁
     double reflectance_out = 0;    ///< R₂ (1 for TIR)
     Imath::V2d background_uv;      ///< where the transmitted ray meets the background (pixels)
+    Imath::V3d internal_direction; ///< the ray in the water mirrored at the base (R₂ light)
 };
 
 /// Trace one camera ray through continuous pixel position (px, py) against

@@ -294,6 +294,32 @@ TEST(GlassTemplate, StructDefaultsEqualTheDeclaredDefaults)
     EXPECT_EQ(d.seed, s.seed);
 }
 
+// Oracle: a constant panorama of radiance L is, by definition, the uniform
+// room L: the two renders agree to float rounding of the bilinear weights.
+TEST(GlassTemplate, ConstantPanoramaEqualsTheUniformRoom)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 4, 0.1f, 0.7f);
+    const ImageBuf templ = band_template({ 0.5f });
+    dfx::GlassTemplateSettings s = small_settings();
+    s.scene.room_radiance = Imath::V3f(0.3f, 0.2f, 0.1f);
+    const GlassRun uniform = run(templ, background, s);
+    ImageBuf env(ImageSpec(32, 16, 3, OIIO::TypeFloat));
+    const float colour[3] = { 0.3f, 0.2f, 0.1f };
+    OIIO::ImageBufAlgo::fill(env, colour);
+    s.scene.environment = &env;
+    s.scene.environment_yaw_degrees = 33;
+    const GlassRun panorama = run(templ, background, s);
+    ASSERT_TRUE(uniform.ok && panorama.ok);
+    ASSERT_GT(uniform.report.droplets_placed, 10u);
+    EXPECT_LE(dfx_test::max_abs_difference(uniform.final_image, panorama.final_image), 1e-6);
+    // ...and a brighter panorama brightens the droplets (reflections are seen).
+    const float bright[3] = { 3.0f, 2.0f, 1.0f };
+    OIIO::ImageBufAlgo::fill(env, bright);
+    const GlassRun brighter = run(templ, background, s);
+    EXPECT_GT(OIIO::ImageBufAlgo::computePixelStats(brighter.final_image).avg[0],
+              OIIO::ImageBufAlgo::computePixelStats(uniform.final_image).avg[0] + 1e-3);
+}
+
 // Bad input: a template of another size is resampled (nearest neighbour, so
 // no grey fringe appears between black and white), with a warning.
 TEST(GlassTemplate, TemplateOfAnotherSizeIsResampledWithAWarning)

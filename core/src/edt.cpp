@@ -85,25 +85,47 @@ squared_distance_transform(const uint8_t* mask, int width, int height,
     // Every 1-D line is padded with one background site at each end, so the
     // image border counts as background (DESIGN.md §3).
     run_with_threads(nthreads, [&] {
-        // Pass 1: columns. f = 0 on background, +inf inside the mask.
-        tbb::parallel_for(tbb::blocked_range<int>(0, width, 16), [&](const tbb::blocked_range<int>& r) {
-            std::vector<double> f(size_t(height) + 2), d(size_t(height) + 2), bounds;
-            std::vector<int> sites;
-            for (int x = r.begin(); x < r.end(); ++x) {
-                f[0] = f[size_t(height) + 1] = 0.0;
-                for (int y = 0; y < height; ++y)
-                    f[size_t(y) + 1] = mask[size_t(y) * width + x] ? k_inf : 0.0;
-                distance_transform_1d(f.data(), height + 2, d.data(), sites, bounds);
-                for (int y = 0; y < height; ++y)
-                    squared[size_t(y) * width + x] = d[size_t(y) + 1];
+        // Pass 1: columns. With a binary input (f = 0 or +inf) the 1-D
+        // transform of a column is the squared distance to the nearest
+        // background pixel of that column (the padding rows −1 and height are
+        // background), so two scans over rows suffice; they run on row-major
+        // memory for all columns at once (cache-friendly) and are exact.
+        tbb::parallel_for(tbb::blocked_range<int>(0, width, 256), [&](const tbb::blocked_range<int>& r) {
+            const int x0 = r.begin(), x1 = r.end();
+            std::vector<int> last(size_t(x1 - x0));
+            // Downwards: distance to the nearest background at or above.
+            std::fill(last.begin(), last.end(), -1);
+            for (int y = 0; y < height; ++y) {
+                const uint8_t* m = mask + size_t(y) * width;
+                double* out = squared.data() + size_t(y) * width;
+                for (int x = x0; x < x1; ++x) {
+                    if (!m[x])
+                        last[size_t(x - x0)] = y;
+                    out[x] = double(y - last[size_t(x - x0)]);
+                }
+            }
+            // Upwards: the nearest background at or below, then square.
+            std::fill(last.begin(), last.end(), height);
+            for (int y = height - 1; y >= 0; --y) {
+                const uint8_t* m = mask + size_t(y) * width;
+                double* out = squared.data() + size_t(y) * width;
+                for (int x = x0; x < x1; ++x) {
+                    if (!m[x])
+                        last[size_t(x - x0)] = y;
+                    const double d = std::min(out[x], double(last[size_t(x - x0)] - y));
+                    out[x] = d * d;
+                }
             }
         });
-        // Pass 2: rows of the column result.
+        // Pass 2: rows of the column result, FH lower envelope (exact).
         tbb::parallel_for(tbb::blocked_range<int>(0, height, 8), [&](const tbb::blocked_range<int>& r) {
             std::vector<double> f(size_t(width) + 2), d(size_t(width) + 2), bounds;
             std::vector<int> sites;
             for (int y = r.begin(); y < r.end(); ++y) {
                 double* row = squared.data() + size_t(y) * width;
+                const uint8_t* m = mask + size_t(y) * width;
+                if (std::none_of(m, m + width, [](uint8_t v) { return v != 0; }))
+                    continue;  // all background: already 0
                 f[0] = f[size_t(width) + 1] = 0.0;
                 std::copy(row, row + width, f.begin() + 1);
                 distance_transform_1d(f.data(), width + 2, d.data(), sites, bounds);

@@ -14,8 +14,10 @@
 namespace dfx {
 
 /// Squared EDT (px²) of `mask` (width×height, row-major, nonzero = inside),
-/// Felzenszwalb–Huttenlocher lower envelope of parabolas, separable (columns,
-/// then rows), double precision; exact (the squared distances are integers).
+/// Felzenszwalb–Huttenlocher, separable: columns first (for a binary input the
+/// 1-D transform is the squared distance to the column's nearest background,
+/// two scans), then the lower envelope of parabolas along rows; double
+/// precision, exact (the squared distances are integers).
 /// `squared` is resized to width·height. Threads over rows/columns
 /// (nthreads = 0: all cores); the result does not depend on the thread count.
 void squared_distance_transform(const uint8_t* mask, int width, int height,

@@ -636,14 +636,16 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                                                         o.fista_max_iterations,
                                                         o.fista_tolerance, nthreads);
         fista_total += st.iterations;
-        // eq. 4 with a_i, k_i: I ≈ E_c·(a cos s/π) + L_c·(a C/π) + S_c·(k spec s).
+        // eq. 4 with a_i, k_i: I − S_c·(k spec s) ≈ E_c·(a cos s/π) + L_c·(a C/π). The
+        // specular colour S stays as the initialisation found it (per material, where
+        // it is well determined); per-pixel k with a free S over-fits noise.
         LightNormalEquations ne;
         for (int p = 0; p < N; ++p)
             for (int c = 0; c < 3; ++c) {
                 const double xv = albedo[p][c] * cosine[p] * set.sun_visible[p] * k_inv_pi;
                 const double yv = albedo[p][c] * set.sky[p] * k_inv_pi;
                 const double zv = k[p] * specular_lobe[p] * set.sun_visible[p];
-                ne.add(c, xv, yv, set.photo[p][c], zv);
+                ne.add(c, xv, yv, set.photo[p][c] - zv * S[c]);
             }
         light = solve_lights(ne);
         if (!light.ok)
@@ -668,22 +670,6 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
             for (int p = 0; p < N; ++p)
                 for (int c = 0; c < 3; ++c)
                     albedo[p][c] = std::clamp(albedo[p][c] / alpha[c], 0.0, 1.0);
-        }
-        // The specular term k·S is in pixel units (no gauge); its scale is shared
-        // between k and S: keep lum(S) = lum(E), S = E when there is no specular.
-        {
-            double lum_s = 0, lum_e = 0;
-            for (int c = 0; c < 3; ++c)
-                lum_s += k_luma[c] * light.S[c], lum_e += k_luma[c] * E_new[c];
-            if (lum_s > 1e-12 * lum_e && lum_e > 0) {
-                const double r = lum_e / lum_s;
-                for (int c = 0; c < 3; ++c)
-                    S[c] = light.S[c] * r;
-                for (int p = 0; p < N; ++p)
-                    k[p] = std::clamp(k[p] / r, 0.0, 1.0);
-            } else {
-                S = E_new;
-            }
         }
         double change = 0;
         for (int c = 0; c < 3; ++c)

@@ -139,7 +139,11 @@ def main():
                                         depth=2.0 * a.cyl_half_length, location=c,
                                         rotation=(0.0, math.radians(90.0), 0.0))
     cyl = bpy.context.active_object
+    # Smooth sides, sharp caps: without auto-smooth the rim normals average with the
+    # caps' and tilt the side's shading along the whole length.
     bpy.ops.object.shade_smooth()
+    cyl.data.use_auto_smooth = True
+    cyl.data.auto_smooth_angle = math.radians(30.0)
     cyl.data.materials.append(diffuse_material("cylinder", a.cyl_albedo))
 
     scene.render.filepath = a.out

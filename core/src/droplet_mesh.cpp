@@ -316,7 +316,7 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
         const double ax = node_x(ia) + 0.5, ay = node_y(ja) + 0.5;
         const double bx = node_x(ib) + 0.5, by = node_y(jb) + 0.5;
         double lo = 0.0, hi = 1.0;
-        for (int it = 0; it < 30; ++it) {
+        for (int it = 0; it < 18; ++it) {  // 2^-18 of a cell
             const double mid = 0.5 * (lo + hi);
             (phi.at(ax + mid * (bx - ax), ay + mid * (by - ay)) > 0.0 ? lo : hi) = mid;
         }

@@ -8,7 +8,12 @@ blender -b -P plugins/smooth/render_droplets_blender.py -- drops.obj out.png \
 
 Workbench engine, studio light, transparent film (composite it over the photo
 with `oiiotool photo.png out.png --over`, or the other way round).
+
+Oblique view for a closer look at the shapes: set DFX_EYE="x,y,z" and
+DFX_TARGET="x,y,z" (dfxtool world frame, metres); the camera then sits at the
+eye and looks at the target (+Y up), with the same horizontal field of view.
 """
+import os
 import math
 import sys
 
@@ -40,6 +45,16 @@ bpy.context.scene.collection.objects.link(cam)
 cam.rotation_mode = "XYZ"
 cam.rotation_euler = (math.radians(90.0 + pitch), math.radians(roll), 0.0)
 cam.location = (0.0, 0.0, 0.0)
+if os.environ.get("DFX_EYE") and os.environ.get("DFX_TARGET"):
+    import mathutils
+
+    def blender_point(text):
+        x, y, z = (float(v) for v in text.split(","))
+        return mathutils.Vector((x, -z, y))
+
+    eye, target = blender_point(os.environ["DFX_EYE"]), blender_point(os.environ["DFX_TARGET"])
+    cam.location = eye
+    cam.rotation_euler = (target - eye).to_track_quat("-Z", "Z").to_euler()
 scene = bpy.context.scene
 scene.camera = cam
 scene.render.engine = "BLENDER_WORKBENCH"

@@ -678,9 +678,6 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         L = L_new;
         result.iterations = it;
         result.last_change = change;
-        if (std::getenv("DFX_SS_DEBUG"))
-            std::fprintf(stderr, "it %d fista %d E/L %.6g %.6g %.6g  E %.6g %.6g %.6g change %.3g\n", it,
-                         st.iterations, E[0] / L[0], E[1] / L[1], E[2] / L[2], E[0], E[1], E[2], change);
         report(0.15 + 0.8 * double(it) / o.max_iterations);
         if (change <= o.threshold) {
             result.converged = true;

@@ -20,28 +20,6 @@ namespace dfx {
 
 namespace {
 
-// min_{u,w ≥ 0} of the 2-variable least squares with these sums (closed form: the
-// unconstrained solution, else the best of the two one-variable ones).
-double
-nonnegative_rss(double xx, double xy, double yy, double xi, double yi, double ii)
-{
-    auto cost = [&](double u, double w) {
-        return ii - 2 * (u * xi + w * yi) + u * u * xx + 2 * u * w * xy + w * w * yy;
-    };
-    const double det = xx * yy - xy * xy;
-    if (det > 1e-14 * std::max(1e-300, xx * yy)) {
-        const double u = (yy * xi - xy * yi) / det, w = (xx * yi - xy * xi) / det;
-        if (u >= 0 && w >= 0)
-            return std::max(0.0, cost(u, w));
-    }
-    double best = ii;  // u = w = 0
-    if (xx > 0)
-        best = std::min(best, cost(std::max(0.0, xi / xx), 0.0));
-    if (yy > 0)
-        best = std::min(best, cost(0.0, std::max(0.0, yi / yy)));
-    return std::max(0.0, best);
-}
-
 void
 tangent_basis(const V3d& l, V3d& e1, V3d& e2)
 {
@@ -99,11 +77,38 @@ sun_residual(const SunSearchInput& in, const V3d& l, int stride)
             s[3 + c] += x * I, s[6 + c] += y * I, s[9 + c] += I * I;
         }
     }
+    // Per channel, the sun-to-sky ratio f_c = E_c/L_c is shared by every material
+    // (u = ρE/π, w = ρL/π): R_c(f) = Σ_m [Σ I² − (f·Σ xI + Σ yI)² / Σ (f x + y)²], each
+    // material's ρ ≥ 0 in closed form; f by golden-section search on t = f/(1+f).
     double rss = 0;
-    for (int m = 0; m < M; ++m) {
-        const double* s = &sums[size_t(m) * 12];
-        for (int c = 0; c < 3; ++c)
-            rss += nonnegative_rss(s[0], s[1], s[2], s[3 + c], s[6 + c], s[9 + c]);
+    for (int c = 0; c < 3; ++c) {
+        auto cost = [&](double t) {
+            const double f = t / (1.0 - t);
+            double r = 0;
+            for (int m = 0; m < M; ++m) {
+                const double* s = &sums[size_t(m) * 12];
+                const double num = f * s[3 + c] + s[6 + c];
+                const double den = f * f * s[0] + 2 * f * s[1] + s[2];
+                r += s[9 + c] - (num > 0 && den > 0 ? num * num / den : 0.0);
+            }
+            return std::max(0.0, r);
+        };
+        double lo = 0.0, hi = 1.0 - 1e-9;
+        const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+        double t1 = hi - g * (hi - lo), t2 = lo + g * (hi - lo);
+        double f1 = cost(t1), f2 = cost(t2);
+        for (int it = 0; it < 60; ++it) {
+            if (f1 <= f2) {
+                hi = t2, t2 = t1, f2 = f1;
+                t1 = hi - g * (hi - lo);
+                f1 = cost(t1);
+            } else {
+                lo = t1, t1 = t2, f1 = f2;
+                t2 = lo + g * (hi - lo);
+                f2 = cost(t2);
+            }
+        }
+        rss += std::min({ f1, f2, cost(0.0) });
     }
     return rss;
 }

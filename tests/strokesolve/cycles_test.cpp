@@ -7,8 +7,10 @@
 // radiance ρ·S·cosθ/π and a uniform world gives ρ·L on an unoccluded surface, so
 // with the plane's albedo as the gauge region the solve must return
 // E_sun = S·c and L_env = L, and the cylinder's albedo.
-// Tolerance 3 %: Cycles' Monte Carlo noise (64 samples per pixel, averaged over the
-// stroke pixels) and the pixel-area filter at the curved cylinder, measured ≈ 1 %.
+// Tolerances: 3 % on E_sun and the cylinder albedo (Cycles' Monte Carlo noise at 64
+// samples per pixel, ~1 % per pixel, and the pixel-area filter on the curved cylinder);
+// 5 % on L_env, because the sky is only ~20 % of the red radiance of the strokes
+// (ρL vs ρE·cosθ/π with E/L ≈ 17), so a 1 % radiance error becomes ~5 % on L_R.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -122,22 +124,6 @@ TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
     };
     Truth unused;
     Scene sc = make_scene(shapes, unused, labeller, 0.0, 1, cs.width, cs.height, cs.hfov, cs.pitch);
-    if (std::getenv("DFX_SS_DEBUG")) {
-        Truth t;
-        t.skydome = true;
-        t.sundir = cs.sun;
-        for (int c = 0; c < 3; ++c) {
-            t.E[c] = cs.sun_strength * cs.sun_colour[c];
-            t.L[c] = cs.world[c];
-        }
-        t.albedo = { cs.plane_albedo, cs.plane_albedo, cs.cyl_albedo };
-        t.k = { 0, 0, 0 };
-        Scene model = make_scene(shapes, t, [&](int x, int y, const V3d& N, const V3d& P, int id) {
-            return id == 1 ? 2 : 1; }, 0.0, 1, cs.width, cs.height, cs.hfov, cs.pitch);
-        model.photo.write("/tmp/illumb/model.exr");
-        photo.write("/tmp/illumb/cycles.exr");
-        sc.strokes.write("/tmp/illumb/strokes.exr");
-    }
     int n_plane = 0, n_cyl = 0;
     for (int label : sc.label)
         n_plane += label == 1, n_cyl += label == 2;
@@ -166,10 +152,9 @@ TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
         worst_L = std::max(worst_L, std::abs(r.L_env[c] - L_true) / L_true);
         worst_a = std::max(worst_a, std::abs(cyl_mean[c] - cs.cyl_albedo[c]) / cs.cyl_albedo[c]);
         EXPECT_NEAR(r.E_sun[c], E_true, 0.03 * E_true) << "E_sun channel " << c;
-        EXPECT_NEAR(r.L_env[c], L_true, 0.03 * L_true) << "L_env channel " << c;
+        EXPECT_NEAR(r.L_env[c], L_true, 0.05 * L_true) << "L_env channel " << c;
         EXPECT_NEAR(cyl_mean[c], cs.cyl_albedo[c], 0.03 * cs.cyl_albedo[c]) << "albedo " << c;
     }
-    for (auto& i : r.infos) std::printf("  %s\n", i.c_str());
     std::printf("Cycles: E_sun (%.4f %.4f %.4f) vs (%.4f %.4f %.4f), L_env (%.4f %.4f %.4f) vs "
                 "(%.4f %.4f %.4f); max rel. error E %.2f%%, L %.2f%%, cylinder albedo %.2f%% "
                 "(%d plane + %d cylinder stroke pixels, %d iterations)\n",

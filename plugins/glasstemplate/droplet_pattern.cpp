@@ -26,6 +26,7 @@ classify_template(const ImageBuf& templ, float black_below, float white_above)
     map.width = spec.width;
     map.height = spec.height;
     map.region.assign(size_t(spec.width) * spec.height, k_white);
+    map.value.assign(map.region.size(), 1.0f);
     const int nch = spec.nchannels;
     std::vector<float> pixels(size_t(spec.width) * spec.height * nch);
     templ.get_pixels(ROI(spec.x, spec.x + spec.width, spec.y, spec.y + spec.height, 0, 1, 0, nch),
@@ -41,9 +42,39 @@ classify_template(const ImageBuf& templ, float black_below, float white_above)
         else if (v <= white_above)
             r = k_grey;
         map.region[p] = r;
+        map.value[p] = v;
         ++map.count[r];
     }
     return map;
+}
+
+size_t
+remove_thin_grey(RegionMap& regions, float min_width, float split, int nthreads)
+{
+    namespace IBA = OIIO::ImageBufAlgo;
+    if (min_width < 2.0f || regions.count[k_grey] == 0)
+        return 0;
+    const int side = 2 * int(min_width / 2) + 1;
+    ImageBuf grey(ImageSpec(regions.width, regions.height, 1, OIIO::TypeFloat));
+    float* g = static_cast<float*>(grey.localpixels());
+    for (size_t p = 0; p < regions.region.size(); ++p)
+        g[p] = regions.region[p] == k_grey ? 1.0f : 0.0f;
+    // Opening = dilate(erode(mask)). Whatever erode assumes outside the frame,
+    // a border pixel of a region at least `side` wide is restored by the
+    // dilation of the interior pixels within side/2 of it.
+    ImageBuf eroded = IBA::erode(grey, side, side, {}, nthreads);
+    ImageBuf opened = IBA::dilate(eroded, side, side, {}, nthreads);
+    const float* o = static_cast<const float*>(opened.localpixels());
+    size_t changed = 0;
+    for (size_t p = 0; p < regions.region.size(); ++p)
+        if (regions.region[p] == k_grey && o[p] < 0.5f) {
+            const uint8_t r = regions.value[p] < split ? k_black : k_white;
+            regions.region[p] = r;
+            --regions.count[k_grey];
+            ++regions.count[r];
+            ++changed;
+        }
+    return changed;
 }
 
 double

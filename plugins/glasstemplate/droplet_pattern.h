@@ -64,6 +64,7 @@ enum Region : uint8_t { k_white = 0, k_grey = 1, k_black = 2 };
 struct RegionMap {
     int width = 0, height = 0;
     std::vector<uint8_t> region;  ///< row-major, one Region per pixel
+    std::vector<float> value;     ///< the template value v of each pixel
     size_t count[3] = { 0, 0, 0 };
     uint8_t at(int x, int y) const { return region[size_t(y) * width + x]; }
 };
@@ -74,6 +75,13 @@ struct RegionMap {
 /// → white, otherwise grey. Values are the stored code values (a template is
 /// data, never colour-converted). Non-finite values count as white.
 RegionMap classify_template(const OIIO::ImageBuf& templ, float black_below, float white_above);
+
+/// Remove grey slivers narrower than `min_width` pixels (the antialiased rim of
+/// a black/white edge would otherwise grow a line of droplets): grey pixels not
+/// covered by the morphological opening of the grey mask with a square of
+/// odd side 2⌊min_width/2⌋+1 become black if v < split, else white. Returns
+/// the number of pixels reassigned. min_width < 2 does nothing.
+size_t remove_thin_grey(RegionMap& regions, float min_width, float split, int nthreads = 0);
 
 // ---------------------------------------------------------------------------
 // Grey regions: droplet strokes

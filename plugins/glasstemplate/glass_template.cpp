@@ -179,7 +179,14 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
     }
 
     // 1. Sub-templates T_b, T_g, T_w.
-    const RegionMap regions = classify_template(templ, s.black_below, s.white_above);
+    RegionMap regions = classify_template(templ, s.black_below, s.white_above);
+    report.thin_grey_removed
+        = remove_thin_grey(regions, s.grey_min_width, 0.5f * (s.black_below + s.white_above), nthreads);
+    if (report.thin_grey_removed > 0)
+        report.warnings.push_back(OIIO::Strutil::fmt::format(
+            "{} grey template pixels in slivers narrower than grey_min_width={} px (e.g. antialiased "
+            "black/white edges) were made black or white",
+            report.thin_grey_removed, s.grey_min_width));
     report.white_pixels = regions.count[k_white];
     report.grey_pixels = regions.count[k_grey];
     report.black_pixels = regions.count[k_black];
@@ -368,6 +375,7 @@ GlassTemplateOp::decl() const
         d.params = {
             f("black_below", "0.25", 0, 1, "template value below which a pixel is black (fog)"),
             f("white_above", "0.75", 0, 1, "template value above which a pixel is white (clear glass)"),
+            f("grey_min_width", "3", 0, 100, "grey slivers narrower than this (px, e.g. antialiased edges) become black/white"),
             f("density", "0.45", 0, 0.9, "grey: fraction of the grey area covered by droplet strokes"),
             list("radius", "2,14", 2, "grey: droplet radius range min,max in pixels (log-uniform)"),
             f("elongation", "0.2", 0, 2, "grey: ellipse stretch e, semi-axes r(1+e·u), r/(1+e·u)"),
@@ -423,6 +431,7 @@ GlassTemplateOp::settings_from_params(const Params& p, GlassTemplateSettings& s,
 {
     s.black_below = p.get_float("black_below");
     s.white_above = p.get_float("white_above");
+    s.grey_min_width = p.get_float("grey_min_width");
     s.droplets.coverage = p.get_float("density");
     const std::vector<float> radius = p.get_floats("radius");
     if (radius.size() != 2) {

@@ -32,6 +32,7 @@ namespace dfx {
 struct GlassTemplateSettings {
     float black_below = 0.25f;   ///< template value < this → black (fog)
     float white_above = 0.75f;   ///< template value > this → white (clear)
+    float grey_min_width = 3.0f; ///< thinner grey slivers (antialiased edges) are reassigned
     glass::DropletPatternSettings droplets;
     size_t max_droplets = 20000;
     HeightfieldOptions heightfield{ 0.5f, 4.0f, false, 0.5f, 1.0f, 3 };  ///< StrokeToHeightfield
@@ -49,6 +50,7 @@ struct GlassTemplateReport {
     size_t grey_pixels = 0, black_pixels = 0, white_pixels = 0;
     double droplets_wanted = 0;
     size_t droplets_placed = 0;
+    size_t thin_grey_removed = 0;  ///< grey pixels reassigned by grey_min_width
     bool template_resampled = false;
     bool identity = false;       ///< all white: the background was returned unchanged
     std::vector<std::string> warnings;

@@ -267,6 +267,7 @@ TEST(GlassTemplate, StructDefaultsEqualTheDeclaredDefaults)
     const dfx::GlassTemplateSettings d = dfx::GlassTemplateOp::default_settings(), s;
     EXPECT_EQ(d.black_below, s.black_below);
     EXPECT_EQ(d.white_above, s.white_above);
+    EXPECT_EQ(d.grey_min_width, s.grey_min_width);
     EXPECT_EQ(d.droplets.coverage, s.droplets.coverage);
     EXPECT_EQ(d.droplets.radius_min, s.droplets.radius_min);
     EXPECT_EQ(d.droplets.radius_max, s.droplets.radius_max);
@@ -318,6 +319,32 @@ TEST(GlassTemplate, ConstantPanoramaEqualsTheUniformRoom)
     const GlassRun brighter = run(templ, background, s);
     EXPECT_GT(OIIO::ImageBufAlgo::computePixelStats(brighter.final_image).avg[0],
               OIIO::ImageBufAlgo::computePixelStats(uniform.final_image).avg[0] + 1e-3);
+}
+
+// Oracle: morphological opening (by definition it keeps every region at least
+// as wide as the square): a 2-px antialiased rim between black and white is
+// not a grey region; a 24-px grey band is kept whole.
+TEST(GlassTemplate, AntialiasedEdgesGrowNoDroplets)
+{
+    ImageBuf templ(ImageSpec(W, H, 1, OIIO::TypeFloat));
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            // black | 2-px ramp (0.33, 0.66) | white | grey band x 90..113 | white
+            float v = x < 40 ? 0.0f : x < 42 ? (x - 39) / 3.0f : (x >= 90 && x < 114) ? 0.5f : 1.0f;
+            templ.setpixel(x, y, &v, 1);
+        }
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 2);
+    const GlassRun r = run(templ, background, small_settings());
+    ASSERT_TRUE(r.ok) << r.error;
+    EXPECT_EQ(r.report.thin_grey_removed, size_t(2 * H));
+    EXPECT_EQ(r.report.grey_pixels, size_t(24 * H));
+    EXPECT_TRUE(contains(r.report.warnings, "grey_min_width"));
+    for (int y = 0; y < H; ++y) {
+        EXPECT_EQ(pass(r.passes, 40, y, k_region), 2.0f);  // 0.33 < 0.5: black
+        EXPECT_EQ(pass(r.passes, 41, y, k_region), 0.0f);  // 0.66: white
+        for (int x = 36; x < 46; ++x)
+            EXPECT_EQ(pass(r.passes, x, y, k_height), 0.0f);
+    }
 }
 
 // Bad input: a template of another size is resampled (nearest neighbour, so

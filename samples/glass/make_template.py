@@ -13,6 +13,7 @@ import zlib
 import struct
 
 import numpy as np
+from scipy import ndimage
 
 BLACK, GREY, WHITE = 0, 128, 255
 
@@ -73,6 +74,12 @@ def main():
         side = disc(cx, cy, r) | disc(cx - 0.04 * scale, cy + 0.07, r * 0.75) | disc(cx + 0.045 * scale, cy + 0.06, r * 0.7)
         img[side] = WHITE
         img[trunk(cx, cy + 0.08, 0.93, 0.008 * scale, 0.02 * scale)] = GREY
+
+    # No grey slivers narrower than 3 px (where branches cut the canopy): they
+    # would be reassigned by GlassTemplate's grey_min_width with a warning.
+    grey = img == GREY
+    sliver = grey & ~ndimage.binary_opening(grey, structure=np.ones((3, 3)))
+    img[sliver] = WHITE
 
     out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "tree_template.png")
     write_png(out, img)

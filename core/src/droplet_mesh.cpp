@@ -10,6 +10,7 @@
 
 #include <OpenImageIO/strutil.h>
 
+#include <dfx/edt.h>
 #include <dfx/latlong.h>
 
 using OIIO::ImageBuf;
@@ -263,6 +264,31 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
     for (float& v : phi.values)
         v -= 0.5f;
 
+    // Node heights. On a coarse cage (cell > 1) the droplet's steep rim (the
+    // g^(1/n) profile is almost vertical at the contact line) cannot follow the
+    // sub-pixel contour: rim nodes lie anywhere from 0.15 to 1 cell inside it,
+    // and their full heights would form a ragged cliff. So heights are ramped
+    // down linearly over one cell from the contact line,
+    //   h_node = h · clamp((d − 0.5) / cell, 0, 1),
+    // d = exact EDT of the droplet mask at the node (0.5 px = pixel centre to
+    // the mask edge). preserve_volume restores the volume.
+    std::vector<double> node_distance2;
+    {
+        std::vector<uint8_t> local_mask(size_t(phi.width) * phi.height, 0);
+        for (int y = 0; y < phi.height; ++y)
+            for (int x = 0; x < phi.width; ++x)
+                local_mask[size_t(y) * phi.width + x] = label_at(ox + x, oy + y) == L;
+        if (cell > 1)
+            squared_distance_transform(local_mask.data(), phi.width, phi.height, node_distance2, 1);
+    }
+    auto height_at_node = [&](int i, int j) {
+        const double h = double(height_px[size_t(node_y(j)) * W + node_x(i)]);
+        if (cell <= 1)
+            return h;
+        const double d = std::sqrt(node_distance2[size_t(j * cell) * phi.width + size_t(i * cell)]);
+        return h * std::clamp((d - 0.5) / cell, 0.0, 1.0);
+    };
+
     // 5. Vertices (lazily): top and base per inside node, one per crossing edge.
     TriangleMesh& mesh = result.mesh;
     std::vector<Imath::V3d> base_normal;  // per vertex, for the base normals
@@ -293,7 +319,7 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
             const int x = node_x(i), y = node_y(j);
             Imath::V3d p, n;
             sample(x + 0.5, y + 0.5, p, n);
-            const double h = std::max(min_height_px, double(height_px[size_t(y) * W + x]));
+            const double h = std::max(min_height_px, height_at_node(i, j));
             id = add_vertex(p + h * s * n, n, false);
             top_offset[size_t(id)] = h * s * n;
         }
@@ -370,9 +396,7 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
                 base_triangles.emplace_back(a.base, b.base, c.base);
             };
             if (n_in == 4) {
-                auto h = [&](int k) {
-                    return height_px[size_t(node_y(cj[k])) * W + node_x(ci[k])];
-                };
+                auto h = [&](int k) { return height_at_node(ci[k], cj[k]); };
                 if (std::abs(h(0) - h(2)) <= std::abs(h(1) - h(3))) {
                     emit(poly[0], poly[1], poly[2]);
                     emit(poly[0], poly[2], poly[3]);

@@ -2,7 +2,8 @@
 // GlassTemplate on a 1920×1080 template with about 2 000 grey-region droplets
 // (issue 6: target ≤ 30 s on 2 cores). Figures, never pass/fail.
 //
-//   build-x/bin/bench_glasstemplate --benchmark_repetitions=3 --benchmark_report_aggregates_only=true
+//   build-x/bin/bench_glasstemplate --benchmark_repetitions=3
+//   --benchmark_report_aggregates_only=true
 //
 // Template: black (fog) left third, grey middle third, white right third;
 // defaults (density 0.45, radius 2–14 px → π·E[r²] ≈ 155 px², so ≈ 2 000
@@ -59,18 +60,23 @@ BM_GlassTemplate_1080p(benchmark::State& state)
         ImageBuf final_image, passes;
         report = {};
         std::string error;
-        if (!dfx::glass_template(final_image, passes, bench_template(), bench_background(), settings, report,
-                                 error, {}, threads))
+        if (!dfx::glass_template(final_image, passes, bench_template(), bench_background(),
+                settings, report, error, {}, threads))
             state.SkipWithError(error.c_str());
         benchmark::DoNotOptimize(final_image.localpixels());
     }
     state.counters["droplets"] = double(report.droplets_placed);
     state.counters["grey_px"] = double(report.grey_pixels);
-    state.counters["Mpixel/s"]
-        = benchmark::Counter(double(W) * H, benchmark::Counter::kIsIterationInvariantRate, benchmark::Counter::kIs1000);
+    state.counters["Mpixel/s"] = benchmark::Counter(
+        double(W) * H, benchmark::Counter::kIsIterationInvariantRate, benchmark::Counter::kIs1000);
 }
-BENCHMARK(BM_GlassTemplate_1080p)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
+BENCHMARK(BM_GlassTemplate_1080p)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kSecond)
+    ->Iterations(1)
+    ->UseRealTime();
 
-}  // namespace
+} // namespace
 
 BENCHMARK_MAIN();

@@ -30,7 +30,7 @@ classify_template(const ImageBuf& templ, float black_below, float white_above)
     const int nch = spec.nchannels;
     std::vector<float> pixels(size_t(spec.width) * spec.height * nch);
     templ.get_pixels(ROI(spec.x, spec.x + spec.width, spec.y, spec.y + spec.height, 0, 1, 0, nch),
-                     OIIO::TypeFloat, pixels.data());
+        OIIO::TypeFloat, pixels.data());
     for (size_t p = 0; p < map.region.size(); ++p) {
         const float* px = &pixels[p * nch];
         const float v = nch >= 3 ? 0.2126f * px[0] + 0.7152f * px[1] + 0.0722f * px[2] : px[0];
@@ -83,8 +83,8 @@ mean_stroke_area(const DropletPatternSettings& s)
     // a·b = r², so E[π a b] = π E[r²]; for r log-uniform on [r0, r1]
     // E[r²] = (r1² − r0²) / (2 ln(r1/r0)).
     const double r0 = s.radius_min, r1 = s.radius_max;
-    const double mean_r2 = (r1 > r0 * (1 + 1e-9)) ? (r1 * r1 - r0 * r0) / (2.0 * std::log(r1 / r0))
-                                                  : r0 * r0;
+    const double mean_r2
+        = (r1 > r0 * (1 + 1e-9)) ? (r1 * r1 - r0 * r0) / (2.0 * std::log(r1 / r0)) : r0 * r0;
     return k_pi * mean_r2;
 }
 
@@ -96,7 +96,7 @@ expected_droplet_count(const DropletPatternSettings& s, size_t grey_pixels)
 
 std::vector<DropletStroke>
 place_droplet_strokes(const RegionMap& regions, const DropletPatternSettings& s,
-                      size_t target_count, size_t max_attempts)
+    size_t target_count, size_t max_attempts)
 {
     std::vector<DropletStroke> kept;
     if (target_count == 0 || regions.count[k_grey] == 0)
@@ -125,7 +125,8 @@ place_droplet_strokes(const RegionMap& regions, const DropletPatternSettings& s,
         DropletStroke d;
         d.x = float(p % regions.width + hash01(s.seed, k_stream_droplet_jitter_x, k));
         d.y = float(p / regions.width + hash01(s.seed, k_stream_droplet_jitter_y, k));
-        const double r = std::exp(log_r0 + (log_r1 - log_r0) * hash01(s.seed, k_stream_droplet_radius, k));
+        const double r
+            = std::exp(log_r0 + (log_r1 - log_r0) * hash01(s.seed, k_stream_droplet_radius, k));
         const double stretch = 1.0 + s.elongation * hash01(s.seed, k_stream_droplet_elongation, k);
         d.a = float(r * stretch);
         d.b = float(r / stretch);
@@ -160,14 +161,16 @@ rasterize_strokes(const RegionMap& regions, const std::vector<DropletStroke>& st
     float* px = static_cast<float*>(out.localpixels());
     for (const DropletStroke& d : strokes) {
         const double c = std::cos(d.angle), s = std::sin(d.angle);
-        const int x0 = std::max(0, int(std::floor(d.x - d.a))), x1 = std::min(regions.width - 1, int(std::ceil(d.x + d.a)));
-        const int y0 = std::max(0, int(std::floor(d.y - d.a))), y1 = std::min(regions.height - 1, int(std::ceil(d.y + d.a)));
+        const int x0 = std::max(0, int(std::floor(d.x - d.a))),
+                  x1 = std::min(regions.width - 1, int(std::ceil(d.x + d.a)));
+        const int y0 = std::max(0, int(std::floor(d.y - d.a))),
+                  y1 = std::min(regions.height - 1, int(std::ceil(d.y + d.a)));
         for (int y = y0; y <= y1; ++y)
             for (int x = x0; x <= x1; ++x) {
                 // Pixel centre in the stroke's frame; inside the ellipse?
                 const double dx = x + 0.5 - d.x, dy = y + 0.5 - d.y;
                 const double u = (c * dx + s * dy) / d.a, v = (-s * dx + c * dy) / d.b;
-                if (u * u + v * v <= 1.0 && regions.at(x, y) == k_grey)  // T_g ⊙ P_g
+                if (u * u + v * v <= 1.0 && regions.at(x, y) == k_grey) // T_g ⊙ P_g
                     px[size_t(y) * regions.width + x] = 1.0f;
             }
     }
@@ -194,7 +197,8 @@ fog_dots(const RegionMap& regions, const FogSettings& s, int nthreads)
                         for (int i = x - reach; i <= x + reach; ++i) {
                             // The candidate of pixel (i, j) (outside the frame too,
                             // so the pattern has no border effect).
-                            const uint64_t index = uint64_t(uint32_t(j + 65536)) << 32 | uint32_t(i + 65536);
+                            const uint64_t index
+                                = uint64_t(uint32_t(j + 65536)) << 32 | uint32_t(i + 65536);
                             if (hash01(s.seed, k_stream_fog_dot, index) >= q)
                                 continue;
                             const double cx = i + hash01(s.seed, k_stream_fog_dot_x, index);
@@ -236,5 +240,5 @@ gloss_map(const ImageBuf& dots, const RegionMap& regions, const FogSettings& s, 
     return out;
 }
 
-}  // namespace glass
-}  // namespace dfx
+} // namespace glass
+} // namespace dfx

@@ -63,8 +63,8 @@ enum Region : uint8_t { k_white = 0, k_grey = 1, k_black = 2 };
 
 struct RegionMap {
     int width = 0, height = 0;
-    std::vector<uint8_t> region;  ///< row-major, one Region per pixel
-    std::vector<float> value;     ///< the template value v of each pixel
+    std::vector<uint8_t> region; ///< row-major, one Region per pixel
+    std::vector<float> value; ///< the template value v of each pixel
     size_t count[3] = { 0, 0, 0 };
     uint8_t at(int x, int y) const { return region[size_t(y) * width + x]; }
 };
@@ -87,18 +87,18 @@ size_t remove_thin_grey(RegionMap& regions, float min_width, float split, int nt
 // Grey regions: droplet strokes
 // ---------------------------------------------------------------------------
 struct DropletPatternSettings {
-    float coverage = 0.45f;     ///< target fraction of the grey area covered by strokes
-    float radius_min = 2.0f;    ///< pixels
-    float radius_max = 14.0f;   ///< pixels
-    float elongation = 0.2f;    ///< ellipses: semi-axes r(1+e·u), r/(1+e·u), u ∈ [0,1)
-    float gap = 1.5f;           ///< minimum clear distance between strokes, pixels
+    float coverage = 0.45f; ///< target fraction of the grey area covered by strokes
+    float radius_min = 2.0f; ///< pixels
+    float radius_max = 14.0f; ///< pixels
+    float elongation = 0.2f; ///< ellipses: semi-axes r(1+e·u), r/(1+e·u), u ∈ [0,1)
+    float gap = 1.5f; ///< minimum clear distance between strokes, pixels
     uint64_t seed = 1;
 };
 
 struct DropletStroke {
-    float x, y;        ///< centre, continuous pixel coordinates
-    float a, b;        ///< semi-axes (a ≥ b), pixels
-    float angle;       ///< radians, of the a axis from +x (image x right, y down)
+    float x, y; ///< centre, continuous pixel coordinates
+    float a, b; ///< semi-axes (a ≥ b), pixels
+    float angle; ///< radians, of the a axis from +x (image x right, y down)
 };
 
 /// Mean stroke area E[π a b] = π E[r²] for r log-uniform in [r0, r1].
@@ -114,21 +114,20 @@ double expected_droplet_count(const DropletPatternSettings& settings, size_t gre
 /// pixels clear of every kept stroke. Stops at `target_count` strokes or after
 /// `max_attempts` candidates (sequential, so deterministic).
 std::vector<DropletStroke> place_droplet_strokes(const RegionMap& regions,
-                                                 const DropletPatternSettings& settings,
-                                                 size_t target_count, size_t max_attempts);
+    const DropletPatternSettings& settings, size_t target_count, size_t max_attempts);
 
 /// The stroke image T_g ⊙ P_g: 1 where a pixel centre lies inside a stroke
 /// and on a grey pixel, else 0. One float channel, size of `regions`.
-OIIO::ImageBuf rasterize_strokes(const RegionMap& regions,
-                                 const std::vector<DropletStroke>& strokes);
+OIIO::ImageBuf rasterize_strokes(
+    const RegionMap& regions, const std::vector<DropletStroke>& strokes);
 
 // ---------------------------------------------------------------------------
 // Black regions: tiny dots → gloss map
 // ---------------------------------------------------------------------------
 struct FogSettings {
-    float density = 0.35f;     ///< fraction of the black area covered by dots
-    float dot_radius = 0.7f;   ///< pixels
-    float window = 9.0f;       ///< width of the Gaussian window measuring dot density, pixels
+    float density = 0.35f; ///< fraction of the black area covered by dots
+    float dot_radius = 0.7f; ///< pixels
+    float window = 9.0f; ///< width of the Gaussian window measuring dot density, pixels
     uint64_t seed = 1;
 };
 
@@ -143,11 +142,11 @@ OIIO::ImageBuf fog_dots(const RegionMap& regions, const FogSettings& settings, i
 /// to the nominal density, G = clamp(ρ_local / (k_gloss_saturation · density),
 /// 0, 1), then ⊙ T_b so there is no fog outside black regions.
 OIIO::ImageBuf gloss_map(const OIIO::ImageBuf& dots, const RegionMap& regions,
-                         const FogSettings& settings, int nthreads = 0);
+    const FogSettings& settings, int nthreads = 0);
 /// Local density at which the gloss map saturates, as a fraction of the
 /// nominal density (half: the interior of a black region is fully fogged
 /// although the measured density fluctuates around its nominal value).
 constexpr float k_gloss_saturation = 0.5f;
 
-}  // namespace glass
-}  // namespace dfx
+} // namespace glass
+} // namespace dfx

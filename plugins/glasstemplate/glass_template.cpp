@@ -61,7 +61,7 @@ gaussian_blur(ImageBuf& dst, const ImageBuf& src, float width, ROI roi, int nthr
 /// of the two pre-blurred levels around G·K — veiled by scattered room light.
 ImageBuf
 fogged_base(const ImageBuf& background, const ImageBuf& gloss, const GlassTemplateSettings& s,
-            bool any_fog, int nthreads)
+    bool any_fog, int nthreads)
 {
     ImageBuf base;
     base.copy(background, OIIO::TypeFloat);
@@ -87,7 +87,7 @@ fogged_base(const ImageBuf& background, const ImageBuf& gloss, const GlassTempla
     const int nch = background.spec().nchannels;
     float* out = static_cast<float*>(base.localpixels());
     std::vector<const float*> level_px(k_fog_levels + 1);
-    level_px[0] = static_cast<const float*>(background.localpixels());  // float, local (caller)
+    level_px[0] = static_cast<const float*>(background.localpixels()); // float, local (caller)
     for (int k = 1; k <= k_fog_levels; ++k)
         level_px[k] = static_cast<const float*>(levels[k].localpixels());
     for (size_t p = 0; p < size_t(w) * h; ++p) {
@@ -100,7 +100,8 @@ fogged_base(const ImageBuf& background, const ImageBuf& gloss, const GlassTempla
         const float veil = s.fog_veil * G;
         for (int c = 0; c < nch; ++c) {
             const float a = level_px[k][p * nch + c], b = level_px[k + 1][p * nch + c];
-            const float blurred = frac == 0.0f ? a : (frac == 1.0f ? b : (1.0f - frac) * a + frac * b);
+            const float blurred
+                = frac == 0.0f ? a : (frac == 1.0f ? b : (1.0f - frac) * a + frac * b);
             const float veil_colour = c < 3 ? s.fog_color[c] : blurred;
             out[p * nch + c] = veil > 0.0f ? (1.0f - veil) * blurred + veil * veil_colour : blurred;
         }
@@ -108,12 +109,12 @@ fogged_base(const ImageBuf& background, const ImageBuf& gloss, const GlassTempla
     return base;
 }
 
-}  // namespace
+} // namespace
 
 bool
-glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in, const ImageBuf& background_in,
-               const GlassTemplateSettings& s, GlassTemplateReport& report, std::string& error,
-               const std::function<void(double)>& progress, int nthreads)
+glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in,
+    const ImageBuf& background_in, const GlassTemplateSettings& s, GlassTemplateReport& report,
+    std::string& error, const std::function<void(double)>& progress, int nthreads)
 {
     auto stage = [&](double fraction) {
         if (progress)
@@ -137,20 +138,20 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
         error = "the template is empty (no pixels)";
         return false;
     }
-    if (!background_in.initialized() || background_in.spec().width <= 0 || background_in.spec().height <= 0
-        || background_in.spec().nchannels <= 0) {
+    if (!background_in.initialized() || background_in.spec().width <= 0
+        || background_in.spec().height <= 0 || background_in.spec().nchannels <= 0) {
         error = "the background is empty (no pixels)";
         return false;
     }
     if (!(s.black_below <= s.white_above)) {
         error = OIIO::Strutil::fmt::format("black_below={} is above white_above={}: the grey band "
-                                          "[black_below, white_above] would be empty",
-                                          s.black_below, s.white_above);
+                                           "[black_below, white_above] would be empty",
+            s.black_below, s.white_above);
         return false;
     }
     if (!(s.droplets.radius_min > 0 && s.droplets.radius_min <= s.droplets.radius_max)) {
-        error = OIIO::Strutil::fmt::format("radius={},{}: need 0 < min <= max (pixels)", s.droplets.radius_min,
-                                          s.droplets.radius_max);
+        error = OIIO::Strutil::fmt::format("radius={},{}: need 0 < min <= max (pixels)",
+            s.droplets.radius_min, s.droplets.radius_max);
         return false;
     }
     ImageBuf background;
@@ -163,16 +164,16 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
     if (templ_in.spec().width != w || templ_in.spec().height != h) {
         // Nearest neighbour: a filtered resize would invent grey fringes between
         // black and white regions.
-        templ = IBA::resample(templ_in, /*interpolate=*/false, ROI(0, w, 0, h, 0, 1, 0, templ_in.nchannels()),
-                              nthreads);
+        templ = IBA::resample(templ_in, /*interpolate=*/false,
+            ROI(0, w, 0, h, 0, 1, 0, templ_in.nchannels()), nthreads);
         if (templ.has_error()) {
             error = "could not resample the template: " + templ.geterror();
             return false;
         }
         report.template_resampled = true;
-        report.warnings.push_back("template is " + size_text(templ_in.spec()) + " but the background is "
-                                  + size_text(bspec) + ": template resampled (nearest neighbour) to "
-                                  + size_text(bspec));
+        report.warnings.push_back("template is " + size_text(templ_in.spec())
+            + " but the background is " + size_text(bspec)
+            + ": template resampled (nearest neighbour) to " + size_text(bspec));
     } else {
         templ.copy(templ_in, OIIO::TypeFloat);
         templ.set_origin(0, 0);
@@ -180,13 +181,14 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
 
     // 1. Sub-templates T_b, T_g, T_w.
     RegionMap regions = classify_template(templ, s.black_below, s.white_above);
-    report.thin_grey_removed
-        = remove_thin_grey(regions, s.grey_min_width, 0.5f * (s.black_below + s.white_above), nthreads);
+    report.thin_grey_removed = remove_thin_grey(
+        regions, s.grey_min_width, 0.5f * (s.black_below + s.white_above), nthreads);
     if (report.thin_grey_removed > 0)
-        report.warnings.push_back(OIIO::Strutil::fmt::format(
-            "{} grey template pixels in slivers narrower than grey_min_width={} px (e.g. antialiased "
-            "black/white edges) were made black or white",
-            report.thin_grey_removed, s.grey_min_width));
+        report.warnings.push_back(
+            OIIO::Strutil::fmt::format("{} grey template pixels in slivers narrower than "
+                                       "grey_min_width={} px (e.g. antialiased "
+                                       "black/white edges) were made black or white",
+                report.thin_grey_removed, s.grey_min_width));
     report.white_pixels = regions.count[k_white];
     report.grey_pixels = regions.count[k_grey];
     report.black_pixels = regions.count[k_black];
@@ -209,24 +211,27 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
         return true;
     }
     if (regions.count[k_black] == size_t(w) * h)
-        report.warnings.push_back("template is entirely black: the whole pane is fogged and there are no "
-                                  "droplets (raise black_below if that is not meant)");
+        report.warnings.push_back(
+            "template is entirely black: the whole pane is fogged and there are no "
+            "droplets (raise black_below if that is not meant)");
 
     // 2. Grey: droplet strokes, Poisson-disc, ⊙ T_g.
     lap();
     report.droplets_wanted = expected_droplet_count(s.droplets, regions.count[k_grey]);
     if (report.droplets_wanted > double(s.max_droplets)) {
         error = OIIO::Strutil::fmt::format(
-            "density={} over {} grey pixels with radius={},{} needs about {:.0f} droplets, more than "
+            "density={} over {} grey pixels with radius={},{} needs about {:.0f} droplets, more "
+            "than "
             "max_droplets={}; lower density, raise the radius range, or raise max_droplets",
-            s.droplets.coverage, regions.count[k_grey], s.droplets.radius_min, s.droplets.radius_max,
-            report.droplets_wanted, s.max_droplets);
+            s.droplets.coverage, regions.count[k_grey], s.droplets.radius_min,
+            s.droplets.radius_max, report.droplets_wanted, s.max_droplets);
         return false;
     }
     const size_t target = size_t(std::llround(report.droplets_wanted));
     DropletPatternSettings pattern = s.droplets;
     pattern.seed = s.seed;
-    const std::vector<DropletStroke> strokes = place_droplet_strokes(regions, pattern, target, 40 * target + 1000);
+    const std::vector<DropletStroke> strokes
+        = place_droplet_strokes(regions, pattern, target, 40 * target + 1000);
     report.droplets_placed = strokes.size();
     if (target > 0 && strokes.size() < size_t(0.9 * target))
         report.warnings.push_back(OIIO::Strutil::fmt::format(
@@ -275,8 +280,9 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
         scene.focal_pixels = camera.focal_pixels;
     }
     ImageBuf coverage;
-    if (!render_pane(final_image, coverage, height_field, background, base, scene,
-                     [&](double f) { stage(0.3 + 0.7 * f); }, nthreads)) {
+    if (!render_pane(
+            final_image, coverage, height_field, background, base, scene,
+            [&](double f) { stage(0.3 + 0.7 * f); }, nthreads)) {
         error = "rendering the droplets failed";
         return false;
     }
@@ -303,10 +309,10 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
     ps.attribute("dfx:droplet_count", int(strokes.size()));
     ps.attribute("dfx:glass_distance", float(scene.glass_distance));
     ps.attribute("dfx:background_distance", float(scene.background_distance));
-    set_camera_metadata(ps, 2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / 3.14159265358979323846,
-                        0, 0);
+    set_camera_metadata(
+        ps, 2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / 3.14159265358979323846, 0, 0);
     set_camera_metadata(final_image.specmod(),
-                        2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / 3.14159265358979323846, 0, 0);
+        2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / 3.14159265358979323846, 0, 0);
     stage(1.0);
     return true;
 }
@@ -322,27 +328,39 @@ GlassTemplateOp::decl() const
         OpDecl d;
         d.name = "GlassTemplate";
         d.verb = "glasstemplate";
-        d.help = "Droplets on a window pane from a black/grey/white template, over a background (paper §7)";
+        d.help = "Droplets on a window pane from a black/grey/white template, over a background "
+                 "(paper §7)";
         d.description
-            = "Paper §7, Fig. 14. The template splits into sub-templates by its value v (luminance of\n"
-              "the stored code values): black v < black_below, white v > white_above, grey between.\n"
-              "  grey : Poisson-disc droplet strokes P_g (radius range, density = covered fraction),\n"
-              "         T_g ⊙ P_g → StrokeToHeightfield (h = aspect·d_max·g^(1/n), Gaussian σ, ⊙ mask)\n"
-              "         → water (IOR, exact Fresnel) on the pane at glass_distance, refracting the\n"
-              "         background plane background_distance behind it (bilinear lookup); highlights of\n"
+            = "Paper §7, Fig. 14. The template splits into sub-templates by its value v (luminance "
+              "of\n"
+              "the stored code values): black v < black_below, white v > white_above, grey "
+              "between.\n"
+              "  grey : Poisson-disc droplet strokes P_g (radius range, density = covered "
+              "fraction),\n"
+              "         T_g ⊙ P_g → StrokeToHeightfield (h = aspect·d_max·g^(1/n), Gaussian σ, ⊙ "
+              "mask)\n"
+              "         → water (IOR, exact Fresnel) on the pane at glass_distance, refracting "
+              "the\n"
+              "         background plane background_distance behind it (bilinear lookup); "
+              "highlights of\n"
               "         a key light (disc), a uniform room seen in reflections and past TIR.\n"
-              "  black: tiny dots (Boolean model, fog_density covered) → gloss map G = local density /\n"
-              "         (0.5·fog_density), clamped, ⊙ T_b → blur of the background of width G·fog_blur\n"
+              "  black: tiny dots (Boolean model, fog_density covered) → gloss map G = local "
+              "density /\n"
+              "         (0.5·fog_density), clamped, ⊙ T_b → blur of the background of width "
+              "G·fog_blur\n"
               "         (OIIO gaussian, as oiiotool --blur), veiled by fog_veil·G of fog_color.\n"
               "  white: clear glass: the background bit for bit where no droplet reaches.\n"
               "Stack order: dfxtool template.png background.jpg --glasstemplate -o final.exr\n"
               "pushes the final image (colour), then the passes (data): droplet.A (coverage),\n"
-              "gloss.Y, fog.dots, height (pixels), region (0 white, 1 grey, 2 black); use --swap or\n"
+              "gloss.Y, fog.dots, height (pixels), region (0 white, 1 grey, 2 black); use --swap "
+              "or\n"
               "--pop to reach the final image. Deterministic for a seed, any thread count.";
-        d.inputs = { { "template", PortKind::Data, "black / grey / white template (resampled to the background)" },
-                     { "background", PortKind::Colour, "the scene seen through the glass" } };
-        d.outputs = { { "final", PortKind::Colour, "the pane with droplets and fog over the background" },
-                      { "passes", PortKind::Data, "droplet.A, gloss.Y, fog.dots, height, region" } };
+        d.inputs = { { "template", PortKind::Data,
+                         "black / grey / white template (resampled to the background)" },
+            { "background", PortKind::Colour, "the scene seen through the glass" } };
+        d.outputs
+            = { { "final", PortKind::Colour, "the pane with droplets and fog over the background" },
+                  { "passes", PortKind::Data, "droplet.A, gloss.Y, fog.dots, height, region" } };
         auto f = [](std::string name, std::string def, double lo, double hi, std::string help) {
             ParamDesc p;
             p.name = std::move(name);
@@ -362,48 +380,62 @@ GlassTemplateOp::decl() const
             p.help = std::move(help);
             return p;
         };
-        auto integer = [](std::string name, std::string def, double lo, double hi, std::string help) {
-            ParamDesc p;
-            p.name = std::move(name);
-            p.type = ParamType::Int;
-            p.default_value = std::move(def);
-            p.min_value = lo;
-            p.max_value = hi;
-            p.help = std::move(help);
-            return p;
-        };
+        auto integer
+            = [](std::string name, std::string def, double lo, double hi, std::string help) {
+                  ParamDesc p;
+                  p.name = std::move(name);
+                  p.type = ParamType::Int;
+                  p.default_value = std::move(def);
+                  p.min_value = lo;
+                  p.max_value = hi;
+                  p.help = std::move(help);
+                  return p;
+              };
         d.params = {
             f("black_below", "0.25", 0, 1, "template value below which a pixel is black (fog)"),
-            f("white_above", "0.75", 0, 1, "template value above which a pixel is white (clear glass)"),
-            f("grey_min_width", "3", 0, 100, "grey slivers narrower than this (px, e.g. antialiased edges) become black/white"),
-            f("density", "0.45", 0, 0.9, "grey: fraction of the grey area covered by droplet strokes"),
+            f("white_above", "0.75", 0, 1,
+                "template value above which a pixel is white (clear glass)"),
+            f("grey_min_width", "3", 0, 100,
+                "grey slivers narrower than this (px, e.g. antialiased edges) become black/white"),
+            f("density", "0.45", 0, 0.9,
+                "grey: fraction of the grey area covered by droplet strokes"),
             list("radius", "2,14", 2, "grey: droplet radius range min,max in pixels (log-uniform)"),
             f("elongation", "0.2", 0, 2, "grey: ellipse stretch e, semi-axes r(1+e·u), r/(1+e·u)"),
             f("gap", "1.5", 0, 1000, "grey: clear distance kept between droplet strokes, pixels"),
-            integer("max_droplets", "20000", 0, 1e8, "grey: refuse densities that need more droplets"),
+            integer(
+                "max_droplets", "20000", 0, 1e8, "grey: refuse densities that need more droplets"),
             f("aspect", "0.5", 0.01, 5, "droplet peak height / d_max (StrokeToHeightfield)"),
             f("exponent", "4", 0.1, 100, "n of the profile g^(1/n) (StrokeToHeightfield)"),
-            f("smooth", "1", 0, 100, "Gaussian σ of the height field, pixels (StrokeToHeightfield)"),
-            f("fog_density", "0.35", 0, 0.99, "black: fraction of the black area covered by tiny dots"),
+            f("smooth", "1", 0, 100,
+                "Gaussian σ of the height field, pixels (StrokeToHeightfield)"),
+            f("fog_density", "0.35", 0, 0.99,
+                "black: fraction of the black area covered by tiny dots"),
             f("dot_size", "0.7", 0.3, 8, "black: dot radius in pixels"),
-            f("gloss_window", "9", 0, 1000, "black: Gaussian width measuring the local dot density, pixels"),
-            f("fog_blur", "41", 0, 2000, "black: blur width (oiiotool --blur W) where the gloss map is 1"),
-            f("fog_veil", "0.3", 0, 1, "black: fraction of scattered fog_color light where the gloss is 1"),
+            f("gloss_window", "9", 0, 1000,
+                "black: Gaussian width measuring the local dot density, pixels"),
+            f("fog_blur", "41", 0, 2000,
+                "black: blur width (oiiotool --blur W) where the gloss map is 1"),
+            f("fog_veil", "0.3", 0, 1,
+                "black: fraction of scattered fog_color light where the gloss is 1"),
             list("fog_color", "0.22,0.23,0.25", 3, "black: scene-linear colour of the fog veil"),
-            f("hfov", "0", 0, 179, "horizontal field of view, degrees (0: dfx:hfov, EXIF, else 50 mm)"),
+            f("hfov", "0", 0, 179,
+                "horizontal field of view, degrees (0: dfx:hfov, EXIF, else 50 mm)"),
             f("glass_distance", "0.6", 1e-4, 1e6, "camera to glass, metres"),
             f("background_distance", "4", 0, 1e9, "glass to background plane, metres"),
             f("ior", "1.333", 1, 3, "index of refraction of the droplets"),
-            list("key_dir", "-0.45,0.55,1", 3, "direction towards the key light, camera space (+Z = behind camera)"),
+            list("key_dir", "-0.45,0.55,1", 3,
+                "direction towards the key light, camera space (+Z = behind camera)"),
             list("key_color", "6,5.8,5.5", 3, "key light radiance (scene-linear)"),
             f("key_size", "4", 0.1, 90, "key light angular radius, degrees"),
-            list("room", "0.02,0.02,0.025", 3, "uniform radiance of the room seen in reflections / past TIR"),
+            list("room", "0.02,0.02,0.025", 3,
+                "uniform radiance of the room seen in reflections / past TIR"),
             [] {
                 ParamDesc p;
                 p.name = "env";
                 p.type = ParamType::String;
                 p.default_value = "";
-                p.help = "lat-long panorama file for the room instead of `room` (camera looks at its seam, -Z)";
+                p.help = "lat-long panorama file for the room instead of `room` (camera looks at "
+                         "its seam, -Z)";
                 return p;
             }(),
             f("env_scale", "1", 0, 1e6, "multiplier of the env panorama"),
@@ -482,7 +514,7 @@ GlassTemplateOp::settings_from_params(const Params& p, GlassTemplateSettings& s,
 
 bool
 GlassTemplateOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                     std::vector<Item>& outputs) const
+    std::vector<Item>& outputs) const
 {
     GlassTemplateSettings settings;
     std::string error;
@@ -500,36 +532,40 @@ GlassTemplateOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
             return ctx.fail("env=" + env_path + ": " + error);
         const ImageSpec& es = environment.image->spec();
         if (es.width != 2 * es.height)
-            ctx.warn(OIIO::Strutil::fmt::format("env={} is {}x{}, not 2:1: read as lat-long anyway", env_path,
-                                                es.width, es.height));
+            ctx.warn(OIIO::Strutil::fmt::format("env={} is {}x{}, not 2:1: read as lat-long anyway",
+                env_path, es.width, es.height));
         settings.scene.environment = environment.image.get();
     }
     ImageBuf final_image, passes;
     GlassTemplateReport report;
-    const bool ok = glass_template(final_image, passes, templ, background, settings, report, error,
-                                   [&](double f) { ctx.report_progress(f); }, ctx.nthreads);
+    const bool ok = glass_template(
+        final_image, passes, templ, background, settings, report, error,
+        [&](double f) { ctx.report_progress(f); }, ctx.nthreads);
     for (const std::string& w : report.warnings)
         ctx.warn(w);
     if (!ok)
-        return ctx.fail("template '" + inputs[0].source + "', background '" + inputs[1].source + "': " + error);
-    ctx.info(OIIO::Strutil::fmt::format("regions: {} white, {} grey, {} black pixels; {} droplets placed "
-                                        "({:.0f} asked for)",
-                                        report.white_pixels, report.grey_pixels, report.black_pixels,
-                                        report.droplets_placed, report.droplets_wanted));
+        return ctx.fail(
+            "template '" + inputs[0].source + "', background '" + inputs[1].source + "': " + error);
     ctx.info(OIIO::Strutil::fmt::format(
-        "wall (CPU) seconds: pattern {:.2f} ({:.2f}), height field {:.2f} ({:.2f}), fog {:.2f} ({:.2f}), "
-        "render {:.2f} ({:.2f})",
+        "regions: {} white, {} grey, {} black pixels; {} droplets placed "
+        "({:.0f} asked for)",
+        report.white_pixels, report.grey_pixels, report.black_pixels, report.droplets_placed,
+        report.droplets_wanted));
+    ctx.info(OIIO::Strutil::fmt::format("wall (CPU) seconds: pattern {:.2f} ({:.2f}), height field "
+                                        "{:.2f} ({:.2f}), fog {:.2f} ({:.2f}), "
+                                        "render {:.2f} ({:.2f})",
         report.seconds_pattern, report.cpu_seconds_pattern, report.seconds_heightfield,
-        report.cpu_seconds_heightfield, report.seconds_fog, report.cpu_seconds_fog, report.seconds_render,
-        report.cpu_seconds_render));
+        report.cpu_seconds_heightfield, report.seconds_fog, report.cpu_seconds_fog,
+        report.seconds_render, report.cpu_seconds_render));
     Item passes_item = Item::data(std::move(passes), "glasstemplate passes");
     if (report.identity) {
         // Identity is free: the background item itself.
         outputs = { inputs[1], std::move(passes_item) };
         return true;
     }
-    outputs = { Item::colour(std::move(final_image), inputs[1].colorspace), std::move(passes_item) };
+    outputs
+        = { Item::colour(std::move(final_image), inputs[1].colorspace), std::move(passes_item) };
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

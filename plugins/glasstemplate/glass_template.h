@@ -30,19 +30,19 @@
 namespace dfx {
 
 struct GlassTemplateSettings {
-    float black_below = 0.25f;   ///< template value < this → black (fog)
-    float white_above = 0.75f;   ///< template value > this → white (clear)
+    float black_below = 0.25f; ///< template value < this → black (fog)
+    float white_above = 0.75f; ///< template value > this → white (clear)
     float grey_min_width = 3.0f; ///< thinner grey slivers (antialiased edges) are reassigned
     glass::DropletPatternSettings droplets;
     size_t max_droplets = 20000;
-    HeightfieldOptions heightfield{ 0.5f, 4.0f, false, 0.5f, 1.0f, 3 };  ///< StrokeToHeightfield
+    HeightfieldOptions heightfield { 0.5f, 4.0f, false, 0.5f, 1.0f, 3 }; ///< StrokeToHeightfield
     glass::FogSettings fog;
-    float fog_blur = 41.0f;      ///< Gaussian width (oiiotool --blur W) where G = 1, pixels
-    float fog_veil = 0.3f;       ///< scattered room light mixed in where G = 1
-    Imath::V3f fog_color{ 0.22f, 0.23f, 0.25f };
-    double hfov_degrees = 0;     ///< 0: EXIF of the background, else a 50 mm lens
-    glass::PaneScene scene;      ///< focal_pixels is set from hfov
-    uint64_t seed = 1;           ///< drives droplets, dots and sub-pixel jitter
+    float fog_blur = 41.0f; ///< Gaussian width (oiiotool --blur W) where G = 1, pixels
+    float fog_veil = 0.3f; ///< scattered room light mixed in where G = 1
+    Imath::V3f fog_color { 0.22f, 0.23f, 0.25f };
+    double hfov_degrees = 0; ///< 0: EXIF of the background, else a 50 mm lens
+    glass::PaneScene scene; ///< focal_pixels is set from hfov
+    uint64_t seed = 1; ///< drives droplets, dots and sub-pixel jitter
 };
 
 /// What a run produced besides the images (for messages and tests).
@@ -50,37 +50,38 @@ struct GlassTemplateReport {
     size_t grey_pixels = 0, black_pixels = 0, white_pixels = 0;
     double droplets_wanted = 0;
     size_t droplets_placed = 0;
-    size_t thin_grey_removed = 0;  ///< grey pixels reassigned by grey_min_width
+    size_t thin_grey_removed = 0; ///< grey pixels reassigned by grey_min_width
     bool template_resampled = false;
-    bool identity = false;       ///< all white: the background was returned unchanged
+    bool identity = false; ///< all white: the background was returned unchanged
     std::vector<std::string> warnings;
     /// Wall-clock seconds of the stages: pattern, height field, fog, render.
     double seconds_pattern = 0, seconds_heightfield = 0, seconds_fog = 0, seconds_render = 0;
     /// Process CPU seconds (all threads) of the same stages.
-    double cpu_seconds_pattern = 0, cpu_seconds_heightfield = 0, cpu_seconds_fog = 0, cpu_seconds_render = 0;
+    double cpu_seconds_pattern = 0, cpu_seconds_heightfield = 0, cpu_seconds_fog = 0,
+           cpu_seconds_render = 0;
 };
 
 /// Working form. `background` is scene-linear float; `templ` data float (any
 /// size: resampled to the background with a warning). Writes `final_image`
 /// (background's channels) and `passes` (droplet.A, gloss.Y, fog.dots,
 /// height, region). Returns false with `error` set on bad input.
-bool glass_template(OIIO::ImageBuf& final_image, OIIO::ImageBuf& passes, const OIIO::ImageBuf& templ,
-                    const OIIO::ImageBuf& background, const GlassTemplateSettings& settings,
-                    GlassTemplateReport& report, std::string& error,
-                    const std::function<void(double)>& progress = {}, int nthreads = 0);
+bool glass_template(OIIO::ImageBuf& final_image, OIIO::ImageBuf& passes,
+    const OIIO::ImageBuf& templ, const OIIO::ImageBuf& background,
+    const GlassTemplateSettings& settings, GlassTemplateReport& report, std::string& error,
+    const std::function<void(double)>& progress = {}, int nthreads = 0);
 
 /// The registry entry (what the plugin exports).
 class GlassTemplateOp final : public Operator {
 public:
     const OpDecl& decl() const override;
     bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-             std::vector<Item>& outputs) const override;
+        std::vector<Item>& outputs) const override;
     /// The declared defaults as settings (what `--glasstemplate` alone uses).
     /// GlassTemplateSettings{} holds the same values; a test keeps them equal.
     static GlassTemplateSettings default_settings();
     /// Settings from parsed parameters (shared by run() and tests).
-    static bool settings_from_params(const Params& params, GlassTemplateSettings& settings,
-                                     std::string& error);
+    static bool settings_from_params(
+        const Params& params, GlassTemplateSettings& settings, std::string& error);
 };
 
-}  // namespace dfx
+} // namespace dfx

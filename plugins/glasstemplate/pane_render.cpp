@@ -55,8 +55,8 @@ float_pixels(const ImageBuf& src)
 {
     const ImageSpec& s = src.spec();
     std::vector<float> px(size_t(s.width) * s.height * s.nchannels);
-    src.get_pixels(ROI(s.x, s.x + s.width, s.y, s.y + s.height, 0, 1, 0, s.nchannels), OIIO::TypeFloat,
-                   px.data());
+    src.get_pixels(ROI(s.x, s.x + s.width, s.y, s.y + s.height, 0, 1, 0, s.nchannels),
+        OIIO::TypeFloat, px.data());
     return px;
 }
 
@@ -103,16 +103,16 @@ struct Tracer {
             const double k = 1.0 - eta / f;
             return height.sample(cx + qx * k, cy + qy * k);
         };
-        const double travel = std::hypot(qx, qy) * H / f;  // uv path length, pixels
+        const double travel = std::hypot(qx, qy) * H / f; // uv path length, pixels
         const int steps = std::max(2, int(std::ceil(travel / 0.25)));
         double eta_above = H, eta_hit = -1;
         for (int k = 1; k <= steps; ++k) {
             const double eta = H * (1.0 - double(k) / steps);
             const double h = h_at(eta);
             if (eta - h <= 0.0) {
-                if (h <= 1e-4)  // reached the bare glass
+                if (h <= 1e-4) // reached the bare glass
                     break;
-                double lo = eta, hi = eta_above;  // F(lo) ≤ 0 < F(hi)
+                double lo = eta, hi = eta_above; // F(lo) ≤ 0 < F(hi)
                 for (int it = 0; it < 30; ++it) {
                     const double mid = 0.5 * (lo + hi);
                     (mid - h_at(mid) <= 0.0 ? lo : hi) = mid;
@@ -130,7 +130,7 @@ struct Tracer {
         out.glass_uv = V2d(cx + qx * k, cy + qy * k);
         const double gu = grad_u.sample(out.glass_uv.x, out.glass_uv.y);
         const double gv = grad_v.sample(out.glass_uv.x, out.glass_uv.y);
-        V3d n(-gu, gv, 1.0);  // surface z = −f + h(u, v), y = −(v − c_y)
+        V3d n(-gu, gv, 1.0); // surface z = −f + h(u, v), y = −(v − c_y)
         n.normalize();
         out.normal = n;
 
@@ -157,7 +157,8 @@ struct Tracer {
             return out;
         }
         // 3. The background plane z = −Z_b, projected back to pixels.
-        const double z_b = f * (scene.glass_distance + scene.background_distance) / scene.glass_distance;
+        const double z_b
+            = f * (scene.glass_distance + scene.background_distance) / scene.glass_distance;
         const V3d b = base + t2 * ((z_b - f) / -t2.z);
         out.background_uv = V2d(cx + f * b.x / -b.z, cy - f * b.y / -b.z);
         return out;
@@ -170,9 +171,10 @@ struct Tracer {
             return scene.room_radiance[std::min(c, 2)];
         const Imath::V2d st = latlong_from_direction(dir.normalized(), environment_yaw);
         double u = st.x * environment.width;
-        u -= environment.width * std::floor(u / environment.width);  // wrap the seam
+        u -= environment.width * std::floor(u / environment.width); // wrap the seam
         return scene.environment_scale
-               * environment.sample(u, st.y * environment.height, std::min(c, environment.nchannels - 1));
+            * environment.sample(
+                u, st.y * environment.height, std::min(c, environment.nchannels - 1));
     }
 
     /// Radiance of a sample (channels as the background).
@@ -184,11 +186,14 @@ struct Tracer {
         const double key = smoothstep(key_cos_outer, key_cos_inner, r.dot(key_direction));
         const bool through = s.reflectance_out < 1.0;
         for (int c = 0; c < nch; ++c) {
-            const bool light = nch < 3 || c <= 2;  // extra channels (alpha) get no light
-            const double reflected = light ? room(r, c) + key * scene.key_radiance[std::min(c, 2)] : 0.0;
+            const bool light = nch < 3 || c <= 2; // extra channels (alpha) get no light
+            const double reflected
+                = light ? room(r, c) + key * scene.key_radiance[std::min(c, 2)] : 0.0;
             const double internal = light ? room(s.internal_direction, c) : 0.0;
-            const double bg = through ? background.sample(s.background_uv.x, s.background_uv.y, c) : 0.0;
-            const double transmitted = (1.0 - s.reflectance_out) * bg + s.reflectance_out * internal;
+            const double bg
+                = through ? background.sample(s.background_uv.x, s.background_uv.y, c) : 0.0;
+            const double transmitted
+                = (1.0 - s.reflectance_out) * bg + s.reflectance_out * internal;
             out[c] = float(s.reflectance_in * reflected + (1.0 - s.reflectance_in) * transmitted);
         }
     }
@@ -196,7 +201,7 @@ struct Tracer {
 
 Tracer
 make_tracer(const std::vector<float>& h, const std::vector<float>& gu, const std::vector<float>& gv,
-            const std::vector<float>& bg, int w, int hgt, int nch, float max_height, const PaneScene& scene)
+    const std::vector<float>& bg, int w, int hgt, int nch, float max_height, const PaneScene& scene)
 {
     Tracer t;
     t.height = { h.data(), w, hgt, 1 };
@@ -216,7 +221,8 @@ make_tracer(const std::vector<float>& h, const std::vector<float>& gu, const std
 }
 
 void
-gradients(const std::vector<float>& h, int w, int hgt, std::vector<float>& gu, std::vector<float>& gv)
+gradients(
+    const std::vector<float>& h, int w, int hgt, std::vector<float>& gu, std::vector<float>& gv)
 {
     // Central differences ∂h/∂u, ∂h/∂v (one-sided at the frame edge).
     gu.assign(h.size(), 0.0f);
@@ -226,12 +232,14 @@ gradients(const std::vector<float>& h, int w, int hgt, std::vector<float>& gu, s
             const int xl = std::max(0, x - 1), xr = std::min(w - 1, x + 1);
             const int yt = std::max(0, y - 1), yb = std::min(hgt - 1, y + 1);
             const size_t p = size_t(y) * w + x;
-            gu[p] = (xr > xl) ? (h[size_t(y) * w + xr] - h[size_t(y) * w + xl]) / float(xr - xl) : 0.0f;
-            gv[p] = (yb > yt) ? (h[size_t(yb) * w + x] - h[size_t(yt) * w + x]) / float(yb - yt) : 0.0f;
+            gu[p] = (xr > xl) ? (h[size_t(y) * w + xr] - h[size_t(y) * w + xl]) / float(xr - xl)
+                              : 0.0f;
+            gv[p] = (yb > yt) ? (h[size_t(yb) * w + x] - h[size_t(yt) * w + x]) / float(yb - yt)
+                              : 0.0f;
         }
 }
 
-}  // namespace
+} // namespace
 
 double
 fresnel_dielectric(double cos_i, double eta_i, double eta_t)
@@ -247,7 +255,8 @@ fresnel_dielectric(double cos_i, double eta_i, double eta_t)
 }
 
 PaneSample
-trace_pane_sample(const ImageBuf& height, float max_height, const PaneScene& scene, double px, double py)
+trace_pane_sample(
+    const ImageBuf& height, float max_height, const PaneScene& scene, double px, double py)
 {
     const int w = height.spec().width, hgt = height.spec().height;
     std::vector<float> h = float_pixels(height), gu, gv;
@@ -259,9 +268,9 @@ trace_pane_sample(const ImageBuf& height, float max_height, const PaneScene& sce
 }
 
 bool
-render_pane(ImageBuf& final_image, ImageBuf& coverage, const ImageBuf& height, const ImageBuf& background,
-            const ImageBuf& base, const PaneScene& scene, const std::function<void(double)>& progress,
-            int nthreads)
+render_pane(ImageBuf& final_image, ImageBuf& coverage, const ImageBuf& height,
+    const ImageBuf& background, const ImageBuf& base, const PaneScene& scene,
+    const std::function<void(double)>& progress, int nthreads)
 {
     const int w = base.spec().width, hgt = base.spec().height, nch = base.spec().nchannels;
     std::vector<float> h = float_pixels(height), gu, gv;
@@ -307,8 +316,8 @@ render_pane(ImageBuf& final_image, ImageBuf& coverage, const ImageBuf& height, c
     std::vector<float> env;
     if (scene.environment && scene.environment->initialized()) {
         env = float_pixels(*scene.environment);
-        tracer.environment = { env.data(), scene.environment->spec().width, scene.environment->spec().height,
-                               scene.environment->spec().nchannels };
+        tracer.environment = { env.data(), scene.environment->spec().width,
+            scene.environment->spec().height, scene.environment->spec().nchannels };
     }
     const int S = std::max(1, scene.samples_per_axis);
     float* out = static_cast<float*>(final_image.localpixels());
@@ -329,8 +338,10 @@ render_pane(ImageBuf& final_image, ImageBuf& coverage, const ImageBuf& height, c
                     for (int j = 0; j < S; ++j)
                         for (int i = 0; i < S; ++i) {
                             const uint64_t index = (uint64_t(p) * S + j) * S + i;
-                            const double px = x + (i + hash01(scene.seed, k_stream_subpixel_x, index)) / S;
-                            const double py = y + (j + hash01(scene.seed, k_stream_subpixel_y, index)) / S;
+                            const double px
+                                = x + (i + hash01(scene.seed, k_stream_subpixel_x, index)) / S;
+                            const double py
+                                = y + (j + hash01(scene.seed, k_stream_subpixel_y, index)) / S;
                             const PaneSample s = tracer.trace(px, py);
                             if (s.hit) {
                                 tracer.shade(s, px, py, sample.data());
@@ -342,7 +353,7 @@ render_pane(ImageBuf& final_image, ImageBuf& coverage, const ImageBuf& height, c
                                 sum[c] += sample[c];
                         }
                     if (hits == 0)
-                        continue;  // nothing reached this pixel: the base stays bit-exact
+                        continue; // nothing reached this pixel: the base stays bit-exact
                     for (int c = 0; c < nch; ++c)
                         pixel[c] = sum[c] / float(S * S);
                     cov[p] = float(hits) / float(S * S);
@@ -354,5 +365,5 @@ render_pane(ImageBuf& final_image, ImageBuf& coverage, const ImageBuf& height, c
     return true;
 }
 
-}  // namespace glass
-}  // namespace dfx
+} // namespace glass
+} // namespace dfx

@@ -41,21 +41,21 @@ namespace dfx {
 namespace glass {
 
 struct PaneScene {
-    double focal_pixels = 0;             ///< f = (W/2)/tan(hfov/2)
-    double glass_distance = 0.6;         ///< D, metres
-    double background_distance = 4.0;    ///< B, metres behind the glass
-    double ior = 1.333;                  ///< water
-    Imath::V3d key_direction{ -0.45, 0.55, 1.0 };  ///< towards the key light, camera space
-    Imath::V3f key_radiance{ 6.0f, 5.8f, 5.5f };   ///< scene-linear radiance of the key disc
-    double key_radius_degrees = 4.0;     ///< angular radius of the key light
-    Imath::V3f room_radiance{ 0.02f, 0.02f, 0.025f };  ///< uniform room behind the camera
+    double focal_pixels = 0; ///< f = (W/2)/tan(hfov/2)
+    double glass_distance = 0.6; ///< D, metres
+    double background_distance = 4.0; ///< B, metres behind the glass
+    double ior = 1.333; ///< water
+    Imath::V3d key_direction { -0.45, 0.55, 1.0 }; ///< towards the key light, camera space
+    Imath::V3f key_radiance { 6.0f, 5.8f, 5.5f }; ///< scene-linear radiance of the key disc
+    double key_radius_degrees = 4.0; ///< angular radius of the key light
+    Imath::V3f room_radiance { 0.02f, 0.02f, 0.025f }; ///< uniform room behind the camera
     /// Optional lat-long panorama (scene-linear float, latlong.h convention,
     /// camera space = world: the camera looks at −Z, the seam) replacing the
     /// uniform room: seen in reflections and by light reflected inside.
     const OIIO::ImageBuf* environment = nullptr;
     double environment_scale = 1.0;
     double environment_yaw_degrees = 0.0;
-    int samples_per_axis = 3;            ///< stratified jittered sub-pixel samples
+    int samples_per_axis = 3; ///< stratified jittered sub-pixel samples
     uint64_t seed = 1;
 };
 
@@ -67,19 +67,19 @@ double fresnel_dielectric(double cos_incident, double eta_i, double eta_t);
 /// What one camera sample sees; for tests.
 struct PaneSample {
     bool hit = false;
-    double height = 0;             ///< η at the hit, pixels
-    Imath::V2d glass_uv;           ///< glass point under the hit
-    Imath::V3d normal;             ///< unit, camera space
-    double reflectance_in = 0;     ///< R₁
-    double reflectance_out = 0;    ///< R₂ (1 for TIR)
-    Imath::V2d background_uv;      ///< where the transmitted ray meets the background (pixels)
+    double height = 0; ///< η at the hit, pixels
+    Imath::V2d glass_uv; ///< glass point under the hit
+    Imath::V3d normal; ///< unit, camera space
+    double reflectance_in = 0; ///< R₁
+    double reflectance_out = 0; ///< R₂ (1 for TIR)
+    Imath::V2d background_uv; ///< where the transmitted ray meets the background (pixels)
     Imath::V3d internal_direction; ///< the ray in the water mirrored at the base (R₂ light)
 };
 
 /// Trace one camera ray through continuous pixel position (px, py) against
 /// the height field `height` (1 channel, pixels). `max_height` bounds h.
-PaneSample trace_pane_sample(const OIIO::ImageBuf& height, float max_height, const PaneScene& scene,
-                             double px, double py);
+PaneSample trace_pane_sample(
+    const OIIO::ImageBuf& height, float max_height, const PaneScene& scene, double px, double py);
 
 /// Render the droplets over `base`: pixels a droplet can reach (the droplet
 /// footprint dilated by the parallax f·… bound) are supersampled; a sample
@@ -87,9 +87,9 @@ PaneSample trace_pane_sample(const OIIO::ImageBuf& height, float max_height, con
 /// miss keeps the base pixel exactly. `background` is what refraction reads
 /// (the clear view behind the glass). Writes `final` (channels of `base`) and
 /// `coverage` (1 channel: fraction of samples that hit a droplet).
-bool render_pane(OIIO::ImageBuf& final_image, OIIO::ImageBuf& coverage, const OIIO::ImageBuf& height,
-                 const OIIO::ImageBuf& background, const OIIO::ImageBuf& base, const PaneScene& scene,
-                 const std::function<void(double)>& progress, int nthreads = 0);
+bool render_pane(OIIO::ImageBuf& final_image, OIIO::ImageBuf& coverage,
+    const OIIO::ImageBuf& height, const OIIO::ImageBuf& background, const OIIO::ImageBuf& base,
+    const PaneScene& scene, const std::function<void(double)>& progress, int nthreads = 0);
 
-}  // namespace glass
-}  // namespace dfx
+} // namespace glass
+} // namespace dfx

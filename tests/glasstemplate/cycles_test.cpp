@@ -54,12 +54,13 @@ TEST(PaneRenderCycles, OneDropletMatchesCycles)
     const std::string out = tmp.file("cycles.exr");
     char args[512];
     std::snprintf(args, sizeof(args),
-                  " -- --out %s --background %s --res %dx%d --hfov %g --glass %g --behind %g"
-                  " --cap-centre %g,%g --cap-radius %g --cap-height %g --room %g --spp 128",
-                  out.c_str(), bg_path.c_str(), W, H, hfov, glass, behind, cu, cv, R, cap, room);
-    const std::string script = std::string(DFX_SOURCE_DIR) + "/tests/glasstemplate/cycles_pane_scene.py";
-    const auto rendered = dfx_test::run_command(blender + " -b --factory-startup -noaudio --python-exit-code 1 --python "
-                                                + script + args);
+        " -- --out %s --background %s --res %dx%d --hfov %g --glass %g --behind %g"
+        " --cap-centre %g,%g --cap-radius %g --cap-height %g --room %g --spp 128",
+        out.c_str(), bg_path.c_str(), W, H, hfov, glass, behind, cu, cv, R, cap, room);
+    const std::string script
+        = std::string(DFX_SOURCE_DIR) + "/tests/glasstemplate/cycles_pane_scene.py";
+    const auto rendered = dfx_test::run_command(
+        blender + " -b --factory-startup -noaudio --python-exit-code 1 --python " + script + args);
     ASSERT_EQ(rendered.exit_code, 0) << rendered.output;
     ImageBuf cycles(out);
     ASSERT_TRUE(cycles.read(0, 0, true, OIIO::TypeFloat)) << cycles.geterror();
@@ -71,7 +72,8 @@ TEST(PaneRenderCycles, OneDropletMatchesCycles)
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
             const double rho2 = (x + 0.5 - cu) * (x + 0.5 - cu) + (y + 0.5 - cv) * (y + 0.5 - cv);
-            const float h = float(std::max(0.0, std::sqrt(std::max(0.0, R * R - rho2)) - (R - cap)));
+            const float h
+                = float(std::max(0.0, std::sqrt(std::max(0.0, R * R - rho2)) - (R - cap)));
             height.setpixel(x, y, &h, 1);
         }
     dfx::glass::PaneScene scene;
@@ -82,13 +84,14 @@ TEST(PaneRenderCycles, OneDropletMatchesCycles)
     scene.room_radiance = Imath::V3f(float(room));
     scene.samples_per_axis = 4;
     ImageBuf ours, coverage;
-    ASSERT_TRUE(dfx::glass::render_pane(ours, coverage, height, background, background, scene, {}, 2));
+    ASSERT_TRUE(
+        dfx::glass::render_pane(ours, coverage, height, background, background, scene, {}, 2));
 
     if (const char* dump = std::getenv("DFX_GLASS_DUMP")) {
         ours.write(std::string(dump) + "/ours.exr");
         cycles.write(std::string(dump) + "/cycles.exr");
     }
-    const double a = std::sqrt(R * R - (R - cap) * (R - cap));  // contact radius, px
+    const double a = std::sqrt(R * R - (R - cap) * (R - cap)); // contact radius, px
     double outside_sum = 0, inside_sum = 0, inside_ref = 0;
     int outside_n = 0, inside_n = 0;
     for (int y = 0; y < H; ++y)
@@ -113,8 +116,9 @@ TEST(PaneRenderCycles, OneDropletMatchesCycles)
         }
     ASSERT_GT(inside_n, 250);
     const double outside_mean = outside_sum / outside_n, inside_rel = inside_sum / inside_ref;
-    std::printf("Cycles vs pane_render: off-droplet mean |diff| %.4f, droplet interior %.2f %% of the mean\n",
-                outside_mean, 100 * inside_rel);
+    std::printf("Cycles vs pane_render: off-droplet mean |diff| %.4f, droplet interior %.2f %% of "
+                "the mean\n",
+        outside_mean, 100 * inside_rel);
     EXPECT_LE(outside_mean, 0.015);
     EXPECT_LE(inside_rel, 0.04);
 }

@@ -63,10 +63,12 @@ struct GlassRun {
 };
 
 GlassRun
-run(const ImageBuf& templ, const ImageBuf& background, const dfx::GlassTemplateSettings& s, int nthreads = 0)
+run(const ImageBuf& templ, const ImageBuf& background, const dfx::GlassTemplateSettings& s,
+    int nthreads = 0)
 {
     GlassRun r;
-    r.ok = dfx::glass_template(r.final_image, r.passes, templ, background, s, r.report, r.error, {}, nthreads);
+    r.ok = dfx::glass_template(
+        r.final_image, r.passes, templ, background, s, r.report, r.error, {}, nthreads);
     return r;
 }
 
@@ -83,7 +85,7 @@ bool
 same_bits(const ImageBuf& a, const ImageBuf& b)
 {
     return a.spec().image_bytes() == b.spec().image_bytes()
-           && std::memcmp(a.localpixels(), b.localpixels(), a.spec().image_bytes()) == 0;
+        && std::memcmp(a.localpixels(), b.localpixels(), a.spec().image_bytes()) == 0;
 }
 
 bool
@@ -95,7 +97,7 @@ contains(const std::vector<std::string>& messages, const std::string& word)
     return false;
 }
 
-}  // namespace
+} // namespace
 
 // Oracle: the definition "white = clear glass": every white pixel that no
 // droplet sample reached (droplet.A = 0) is the background, bit for bit; and
@@ -104,7 +106,7 @@ contains(const std::vector<std::string>& messages, const std::string& word)
 TEST(GlassTemplate, WhiteRegionIsTheBackgroundBitForBit)
 {
     const ImageBuf background = dfx_test::make_noise(W, H, 3, 7, 0.05f, 0.9f);
-    const ImageBuf templ = band_template({ 0.0f, 0.5f, 1.0f });  // black | grey | white
+    const ImageBuf templ = band_template({ 0.0f, 0.5f, 1.0f }); // black | grey | white
     const GlassRun r = run(templ, background, small_settings());
     ASSERT_TRUE(r.ok) << r.error;
     ASSERT_GT(r.report.droplets_placed, 5u);
@@ -143,8 +145,8 @@ TEST(GlassTemplate, BlackRegionIsBlurredByTheStatedWidth)
     const ImageBuf background = dfx_test::make_noise(W, H, 3, 11, 0.0f, 1.0f);
     dfx_test::TempDir dir;
     ASSERT_TRUE(background.write(dir.file("bg.exr"), OIIO::TypeFloat));
-    const auto tool = dfx_test::run_command("oiiotool " + dir.file("bg.exr") + " --blur 9x9 -d float -o "
-                                            + dir.file("ref.exr"));
+    const auto tool = dfx_test::run_command(
+        "oiiotool " + dir.file("bg.exr") + " --blur 9x9 -d float -o " + dir.file("ref.exr"));
     ASSERT_EQ(tool.exit_code, 0) << tool.output;
     ImageBuf reference(dir.file("ref.exr"));
     ASSERT_TRUE(reference.read(0, 0, true, OIIO::TypeFloat));
@@ -153,7 +155,7 @@ TEST(GlassTemplate, BlackRegionIsBlurredByTheStatedWidth)
     s.fog_veil = 0.0f;
     const GlassRun r = run(uniform_template(0.0f), background, s);
     ASSERT_TRUE(r.ok) << r.error;
-    EXPECT_TRUE(contains(r.report.warnings, "entirely black"));  // stated warning
+    EXPECT_TRUE(contains(r.report.warnings, "entirely black")); // stated warning
     EXPECT_EQ(r.report.droplets_placed, 0u);
     int saturated = 0;
     double worst = 0;
@@ -169,7 +171,7 @@ TEST(GlassTemplate, BlackRegionIsBlurredByTheStatedWidth)
             for (int c = 0; c < 3; ++c)
                 worst = std::max(worst, double(std::abs(f[c] - ref[c])));
         }
-    EXPECT_GT(saturated, W * H * 8 / 10);  // the comparison covers most of the frame
+    EXPECT_GT(saturated, W * H * 8 / 10); // the comparison covers most of the frame
     EXPECT_LE(worst, 2e-6);
 
     // With a veil v the fog is (1 − v·G)·blur + v·G·fog_color (closed form).
@@ -196,7 +198,8 @@ TEST(GlassTemplate, BlackRegionIsBlurredByTheStatedWidth)
 TEST(GlassTemplate, GreyDropletsOnlyInsideTheGreyRegion)
 {
     const ImageBuf background = dfx_test::make_noise(W, H, 3, 3, 0.1f, 0.8f);
-    const ImageBuf templ = band_template({ 1.0f, 0.5f, 0.0f, 0.5f, 1.0f });  // grey bands at x 24-47, 72-95
+    const ImageBuf templ
+        = band_template({ 1.0f, 0.5f, 0.0f, 0.5f, 1.0f }); // grey bands at x 24-47, 72-95
     const GlassRun r = run(templ, background, small_settings());
     ASSERT_TRUE(r.ok) << r.error;
     int grey = 0, wet = 0;
@@ -212,7 +215,8 @@ TEST(GlassTemplate, GreyDropletsOnlyInsideTheGreyRegion)
             }
             const bool near_grey = (x >= 24 - 2 && x < 48 + 2) || (x >= 72 - 2 && x < 96 + 2);
             if (!near_grey)
-                EXPECT_EQ(pass(r.passes, x, y, k_a), 0.0f) << "droplet coverage at " << x << "," << y;
+                EXPECT_EQ(pass(r.passes, x, y, k_a), 0.0f)
+                    << "droplet coverage at " << x << "," << y;
         }
     ASSERT_EQ(grey, 48 * H);
     EXPECT_GT(double(wet) / grey, 0.6 * 0.4);
@@ -252,7 +256,7 @@ TEST(GlassTemplate, AllWhiteTemplateReturnsTheBackground)
     dfx::Params params(&op.decl());
     dfx::OpContext ctx;
     std::vector<dfx::Item> inputs = { dfx::Item::data(uniform_template(1.0f), "white.png"),
-                                      dfx::Item::colour(background, "lin_rec709", "bg.exr") };
+        dfx::Item::colour(background, "lin_rec709", "bg.exr") };
     std::vector<dfx::Item> outputs;
     ASSERT_TRUE(op.run(ctx, inputs, params, outputs)) << ctx.error;
     ASSERT_EQ(outputs.size(), 2u);
@@ -318,7 +322,7 @@ TEST(GlassTemplate, ConstantPanoramaEqualsTheUniformRoom)
     OIIO::ImageBufAlgo::fill(env, bright);
     const GlassRun brighter = run(templ, background, s);
     EXPECT_GT(OIIO::ImageBufAlgo::computePixelStats(brighter.final_image).avg[0],
-              OIIO::ImageBufAlgo::computePixelStats(uniform.final_image).avg[0] + 1e-3);
+        OIIO::ImageBufAlgo::computePixelStats(uniform.final_image).avg[0] + 1e-3);
 }
 
 // Oracle: morphological opening (by definition it keeps every region at least
@@ -340,8 +344,8 @@ TEST(GlassTemplate, AntialiasedEdgesGrowNoDroplets)
     EXPECT_EQ(r.report.grey_pixels, size_t(24 * H));
     EXPECT_TRUE(contains(r.report.warnings, "grey_min_width"));
     for (int y = 0; y < H; ++y) {
-        EXPECT_EQ(pass(r.passes, 40, y, k_region), 2.0f);  // 0.33 < 0.5: black
-        EXPECT_EQ(pass(r.passes, 41, y, k_region), 0.0f);  // 0.66: white
+        EXPECT_EQ(pass(r.passes, 40, y, k_region), 2.0f); // 0.33 < 0.5: black
+        EXPECT_EQ(pass(r.passes, 41, y, k_region), 0.0f); // 0.66: white
         for (int x = 36; x < 46; ++x)
             EXPECT_EQ(pass(r.passes, x, y, k_height), 0.0f);
     }
@@ -352,14 +356,14 @@ TEST(GlassTemplate, AntialiasedEdgesGrowNoDroplets)
 TEST(GlassTemplate, TemplateOfAnotherSizeIsResampledWithAWarning)
 {
     const ImageBuf background = dfx_test::make_noise(W, H, 3, 1);
-    const ImageBuf templ = band_template({ 0.0f, 1.0f }, 30, 20);  // black | white, 4× smaller
+    const ImageBuf templ = band_template({ 0.0f, 1.0f }, 30, 20); // black | white, 4× smaller
     const GlassRun r = run(templ, background, small_settings());
     ASSERT_TRUE(r.ok) << r.error;
     EXPECT_TRUE(r.report.template_resampled);
     EXPECT_TRUE(contains(r.report.warnings, "resampled"));
     EXPECT_EQ(r.final_image.spec().width, W);
     EXPECT_EQ(r.passes.spec().height, H);
-    EXPECT_EQ(r.report.grey_pixels, 0u);  // nearest neighbour: no invented grey
+    EXPECT_EQ(r.report.grey_pixels, 0u); // nearest neighbour: no invented grey
     EXPECT_EQ(r.report.black_pixels, size_t(W / 2 * H));
 }
 
@@ -375,7 +379,7 @@ TEST(GlassTemplate, DensityAboveTheDropletLimitFailsWithAMessage)
 {
     const ImageBuf background = dfx_test::make_noise(W, H, 3, 1);
     dfx::GlassTemplateSettings s = small_settings();
-    s.max_droplets = 10;  // 0.4·9600 grey px / (π·E[r²] ≈ 39 px²) ≈ 98 droplets needed
+    s.max_droplets = 10; // 0.4·9600 grey px / (π·E[r²] ≈ 39 px²) ≈ 98 droplets needed
     const GlassRun r = run(uniform_template(0.5f), background, s);
     EXPECT_FALSE(r.ok);
     EXPECT_NE(r.error.find("max_droplets=10"), std::string::npos) << r.error;

@@ -34,11 +34,11 @@ snell(const V3d& d, const V3d& n, double eta)
 {
     const double cos_i = -d.dot(n);
     const double theta_t = std::asin(eta * std::sqrt(1 - cos_i * cos_i));
-    const V3d tangent = (d + cos_i * n).normalized();  // in-plane direction along the surface
+    const V3d tangent = (d + cos_i * n).normalized(); // in-plane direction along the surface
     return (std::sin(theta_t) * tangent - std::cos(theta_t) * n).normalized();
 }
 
-}  // namespace
+} // namespace
 
 // Oracle: the Fresnel equations in angle form (Born & Wolf):
 // R_s = sin²(θi−θt)/sin²(θi+θt), R_p = tan²(θi−θt)/tan²(θi+θt), R = (R_s+R_p)/2;
@@ -51,9 +51,11 @@ TEST(PaneRender, FresnelMatchesTheAngleForm)
         const double ti = deg * k_pi / 180, tt = std::asin(std::sin(ti) / n);
         const double rs = std::pow(std::sin(ti - tt) / std::sin(ti + tt), 2);
         const double rp = std::pow(std::tan(ti - tt) / std::tan(ti + tt), 2);
-        EXPECT_NEAR(dfx::glass::fresnel_dielectric(std::cos(ti), 1.0, n), 0.5 * (rs + rp), 1e-12) << deg;
+        EXPECT_NEAR(dfx::glass::fresnel_dielectric(std::cos(ti), 1.0, n), 0.5 * (rs + rp), 1e-12)
+            << deg;
         // Reciprocity: the same interface crossed from the water side at θt.
-        EXPECT_NEAR(dfx::glass::fresnel_dielectric(std::cos(tt), n, 1.0), 0.5 * (rs + rp), 1e-12) << deg;
+        EXPECT_NEAR(dfx::glass::fresnel_dielectric(std::cos(tt), n, 1.0), 0.5 * (rs + rp), 1e-12)
+            << deg;
     }
     const double critical = std::asin(1 / n);
     EXPECT_EQ(dfx::glass::fresnel_dielectric(std::cos(critical + 1e-6), n, 1.0), 1.0);
@@ -75,16 +77,19 @@ TEST(PaneRender, FlatSlabShiftsTheBackgroundByTheClosedForm)
     scene.glass_distance = 0.5;
     scene.background_distance = 2.0;
     const double f = scene.focal_pixels, z_b = f * (0.5 + 2.0) / 0.5;
-    for (auto [px, py] : { std::pair{ 32.0, 24.0 }, { 50.3, 10.7 }, { 3.2, 40.1 }, { 60.0, 2.0 } }) {
-        const dfx::glass::PaneSample s = dfx::glass::trace_pane_sample(slab, float(eta0), scene, px, py);
+    for (auto [px, py] :
+        { std::pair { 32.0, 24.0 }, { 50.3, 10.7 }, { 3.2, 40.1 }, { 60.0, 2.0 } }) {
+        const dfx::glass::PaneSample s
+            = dfx::glass::trace_pane_sample(slab, float(eta0), scene, px, py);
         ASSERT_TRUE(s.hit);
         EXPECT_NEAR(s.height, eta0, 1e-6);
         const double qx = px - 32, qy = py - 24, rho = std::hypot(qx, qy);
         const double tan_air = rho / f;
         const double sin_w = std::sin(std::atan(tan_air)) / scene.ior;
         const double tan_water = sin_w / std::sqrt(1 - sin_w * sin_w);
-        const double shift = eta0 * (tan_air - tan_water) * f / z_b;  // pixels, towards the axis
-        const double ex = rho > 0 ? px - shift * qx / rho : px, ey = rho > 0 ? py - shift * qy / rho : py;
+        const double shift = eta0 * (tan_air - tan_water) * f / z_b; // pixels, towards the axis
+        const double ex = rho > 0 ? px - shift * qx / rho : px,
+                     ey = rho > 0 ? py - shift * qy / rho : py;
         EXPECT_NEAR(s.background_uv.x, ex, 1e-6) << px << "," << py;
         EXPECT_NEAR(s.background_uv.y, ey, 1e-6) << px << "," << py;
         EXPECT_LT(s.reflectance_out, 1.0);
@@ -112,9 +117,11 @@ TEST(PaneRender, SphericalCapMatchesRaySphereIntersection)
     scene.glass_distance = 0.5;
     scene.background_distance = 0.5;
     const double f = scene.focal_pixels, z_b = f * 2.0;
-    const V3d centre(0, 0, -f - (R - cap));  // sphere centre, pixel units, camera space
-    for (auto [px, py] : { std::pair{ 48.0, 48.0 }, { 55.5, 44.2 }, { 40.0, 60.0 }, { 62.0, 50.0 } }) {
-        const dfx::glass::PaneSample s = dfx::glass::trace_pane_sample(bump, float(cap), scene, px, py);
+    const V3d centre(0, 0, -f - (R - cap)); // sphere centre, pixel units, camera space
+    for (auto [px, py] :
+        { std::pair { 48.0, 48.0 }, { 55.5, 44.2 }, { 40.0, 60.0 }, { 62.0, 50.0 } }) {
+        const dfx::glass::PaneSample s
+            = dfx::glass::trace_pane_sample(bump, float(cap), scene, px, py);
         ASSERT_TRUE(s.hit) << px << "," << py;
         // Exact: ray o = 0, d through (px, py); nearest root of |t d − C| = R.
         const V3d d = V3d(px - cx, -(py - cy), -f).normalized();

@@ -351,6 +351,24 @@ TEST(GlassTemplate, AntialiasedEdgesGrowNoDroplets)
     }
 }
 
+// Oracle: the progress contract (operator.h): fractions in [0, 1], never
+// decreasing, ending at 1, several updates over a run.
+TEST(GlassTemplate, ReportsProgressUpToOne)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 6);
+    std::vector<double> seen;
+    dfx::GlassTemplateReport report;
+    std::string error;
+    ImageBuf final_image, passes;
+    ASSERT_TRUE(dfx::glass_template(final_image, passes, band_template({ 0.0f, 0.5f, 1.0f }),
+        background, small_settings(), report, error, [&](double f) { seen.push_back(f); }));
+    ASSERT_GE(seen.size(), 4u);
+    for (size_t k = 1; k < seen.size(); ++k)
+        EXPECT_GE(seen[k], seen[k - 1]);
+    EXPECT_GE(seen.front(), 0.0);
+    EXPECT_EQ(seen.back(), 1.0);
+}
+
 // Bad input: a template of another size is resampled (nearest neighbour, so
 // no grey fringe appears between black and white), with a warning.
 TEST(GlassTemplate, TemplateOfAnotherSizeIsResampledWithAWarning)

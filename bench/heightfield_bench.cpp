@@ -43,11 +43,14 @@ disc_grid(int width, int height, int columns, int rows, double r_min, double r_m
     for (int j = 0; j < rows; ++j)
         for (int i = 0; i < columns; ++i) {
             const double r = r_min + (r_max - r_min) * unit(rng);
-            const double slack_x = std::max(0.0, 0.5 * cw - r - 2), slack_y = std::max(0.0, 0.5 * ch - r - 2);
+            const double slack_x = std::max(0.0, 0.5 * cw - r - 2),
+                         slack_y = std::max(0.0, 0.5 * ch - r - 2);
             const double cx = (i + 0.5) * cw + (2 * unit(rng) - 1) * slack_x;
             const double cy = (j + 0.5) * ch + (2 * unit(rng) - 1) * slack_y;
-            for (int y = std::max(0, int(cy - r - 1)); y <= std::min(height - 1, int(cy + r + 1)); ++y)
-                for (int x = std::max(0, int(cx - r - 1)); x <= std::min(width - 1, int(cx + r + 1)); ++x) {
+            for (int y = std::max(0, int(cy - r - 1)); y <= std::min(height - 1, int(cy + r + 1));
+                 ++y)
+                for (int x = std::max(0, int(cx - r - 1));
+                     x <= std::min(width - 1, int(cx + r + 1)); ++x) {
                     const double dx = x + 0.5 - cx, dy = y + 0.5 - cy;
                     if (dx * dx + dy * dy <= r * r)
                         img.mask[size_t(y) * width + x] = 1;
@@ -137,7 +140,8 @@ hanging_meshes(int count)
     dfx::MeshList meshes(static_cast<size_t>(count), dfx::TriangleMesh());
     tbb::parallel_for(0, count, [&](int k) {
         const Imath::V3d attach(0.001 * (k % 40), -0.001 * (k / 40), -0.5);
-        dfx::build_hanging_mesh(attach, 0.0008, 1.0 + (k % 11) / 10.0, 32, 16, meshes[size_t(k)], nullptr);
+        dfx::build_hanging_mesh(
+            attach, 0.0008, 1.0 + (k % 11) / 10.0, 32, 16, meshes[size_t(k)], nullptr);
     });
     return meshes;
 }
@@ -150,11 +154,12 @@ BM_Edt3840x2160(benchmark::State& state)
     const StrokeImage& img = edt_image();
     std::vector<double> squared;
     for (auto _ : state) {
-        dfx::squared_distance_transform(img.mask.data(), img.width, img.height, squared, int(state.range(0)));
+        dfx::squared_distance_transform(
+            img.mask.data(), img.width, img.height, squared, int(state.range(0)));
         benchmark::DoNotOptimize(squared.data());
     }
-    state.counters["Mpix/s"] = benchmark::Counter(double(img.width) * img.height * state.iterations() / 1e6,
-                                                  benchmark::Counter::kIsRate);
+    state.counters["Mpix/s"] = benchmark::Counter(
+        double(img.width) * img.height * state.iterations() / 1e6, benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_Edt3840x2160)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
@@ -248,29 +253,34 @@ compare_with_scipy()
     for (int k = 0; k < 5; ++k) {
         const auto t0 = std::chrono::steady_clock::now();
         dfx::squared_distance_transform(img.mask.data(), img.width, img.height, squared, 2);
-        ours.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        ours.push_back(
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                .count());
     }
     const double ours_ms = median(ours);
     std::printf("\nEDT 3840x2160 (%zu stroke pixels), ours, 2 threads: median of 5 = %.1f ms\n",
-                size_t(std::count(img.mask.begin(), img.mask.end(), 1)), ours_ms);
+        size_t(std::count(img.mask.begin(), img.mask.end(), 1)), ours_ms);
     if (std::getenv("DFX_BENCH_NO_SCIPY")) {
         std::printf("scipy comparison skipped (DFX_BENCH_NO_SCIPY)\n");
         return;
     }
-    const std::string mask_path = "/tmp/dfx_bench_edt_mask.bin", script_path = "/tmp/dfx_bench_edt.py";
-    std::ofstream(mask_path, std::ios::binary).write(reinterpret_cast<const char*>(img.mask.data()),
-                                                     std::streamsize(img.mask.size()));
+    const std::string mask_path = "/tmp/dfx_bench_edt_mask.bin",
+                      script_path = "/tmp/dfx_bench_edt.py";
+    std::ofstream(mask_path, std::ios::binary)
+        .write(reinterpret_cast<const char*>(img.mask.data()), std::streamsize(img.mask.size()));
     std::ofstream(script_path)
         << "import sys, time, numpy as np\n"
            "from scipy import ndimage\n"
-           "m = np.fromfile(sys.argv[1], dtype=np.uint8).reshape(int(sys.argv[3]), int(sys.argv[2]))\n"
+           "m = np.fromfile(sys.argv[1], dtype=np.uint8).reshape(int(sys.argv[3]), "
+           "int(sys.argv[2]))\n"
            "p = np.pad(m, 1)\n"
            "t = []\n"
            "for _ in range(3):\n"
-           "    t0 = time.perf_counter(); d = ndimage.distance_transform_edt(p); t.append(time.perf_counter() - t0)\n"
+           "    t0 = time.perf_counter(); d = ndimage.distance_transform_edt(p); "
+           "t.append(time.perf_counter() - t0)\n"
            "print(sorted(t)[1] * 1000.0)\n";
     const std::string cmd = "/usr/bin/python3 " + script_path + " " + mask_path + " "
-                            + std::to_string(img.width) + " " + std::to_string(img.height);
+        + std::to_string(img.width) + " " + std::to_string(img.height);
     FILE* pipe = popen(cmd.c_str(), "r");
     double scipy_ms = -1;
     if (pipe) {
@@ -281,12 +291,12 @@ compare_with_scipy()
     if (scipy_ms > 0)
         std::printf("EDT 3840x2160, scipy.ndimage.distance_transform_edt: median of 3 = %.1f ms\n"
                     "ratio scipy / ours = %.1fx\n",
-                    scipy_ms, scipy_ms / ours_ms);
+            scipy_ms, scipy_ms / ours_ms);
     else
         std::printf("scipy not available (/usr/bin/python3 with scipy): no ratio\n");
 }
 
-}  // namespace
+} // namespace
 
 int
 main(int argc, char** argv)

@@ -32,7 +32,7 @@ ProxySurface::init(const ImageBuf& proxy, std::string* error)
         if (index[k] < 0) {
             if (error)
                 *error = std::string("the proxy image has no channel '") + names[k]
-                         + "' (expected N.X,N.Y,N.Z,P.X,P.Y,P.Z,A from --proxy)";
+                    + "' (expected N.X,N.Y,N.Z,P.X,P.Y,P.Z,A from --proxy)";
             return false;
         }
     }
@@ -77,13 +77,13 @@ ProxySurface::normal_at(int x, int y) const
 }
 
 bool
-ProxySurface::sample(double px, double py, Imath::V3d& position, Imath::V3d& normal,
-                     double min_coverage) const
+ProxySurface::sample(
+    double px, double py, Imath::V3d& position, Imath::V3d& normal, double min_coverage) const
 {
     const double fx = px - 0.5, fy = py - 0.5;
     const int ix = int(std::floor(fx)), iy = int(std::floor(fy));
     const double tx = fx - ix, ty = fy - iy;
-    const Imath::V3d ray = m_camera.ray_direction(px, py);  // from the camera at the origin
+    const Imath::V3d ray = m_camera.ray_direction(px, py); // from the camera at the origin
     Imath::V3d p_sum(0.0), n_sum(0.0);
     double w_sum = 0.0;
     for (int b = 0; b <= 1; ++b)
@@ -94,8 +94,8 @@ ProxySurface::sample(double px, double py, Imath::V3d& position, Imath::V3d& nor
             const Imath::V3d p = position_at(x, y), n = normal_at(x, y);
             const double denom = ray.dot(n);
             if (std::abs(denom) < 1e-6)
-                continue;  // tangent plane seen edge-on
-            const double t = p.dot(n) / denom;  // ray ∩ tangent plane of that pixel
+                continue; // tangent plane seen edge-on
+            const double t = p.dot(n) / denom; // ray ∩ tangent plane of that pixel
             if (!(t > 0.0))
                 continue;
             const double w = (a ? tx : 1.0 - tx) * (b ? ty : 1.0 - ty) + 1e-9;
@@ -144,7 +144,7 @@ struct LocalField {
         const double tx = std::clamp(fx - ix, 0.0, 1.0), ty = std::clamp(fy - iy, 0.0, 1.0);
         auto v = [&](int x, int y) { return double(values[size_t(y) * width + x]); };
         return (1 - ty) * ((1 - tx) * v(ix, iy) + tx * v(ix + 1, iy))
-               + ty * ((1 - tx) * v(ix, iy + 1) + tx * v(ix + 1, iy + 1));
+            + ty * ((1 - tx) * v(ix, iy + 1) + tx * v(ix + 1, iy + 1));
     }
 };
 
@@ -179,8 +179,8 @@ blur_local(std::vector<float>& field, int width, int height, double sigma)
 
 ComponentResult
 mesh_component(const Component& comp, const std::vector<float>& height_px,
-               const std::vector<int32_t>& labels, int W, int H, const ProxySurface& proxy,
-               const RestingMeshOptions& options, double aspect)
+    const std::vector<int32_t>& labels, int W, int H, const ProxySurface& proxy,
+    const RestingMeshOptions& options, double aspect)
 {
     ComponentResult result;
     const int L = comp.label;
@@ -215,7 +215,8 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
             const Imath::V3d p = proxy.position_at(x, y), n = proxy.normal_at(x, y);
             const Imath::V3d ray = cam.ray_direction(x + 0.5, y + 0.5);
             const double cos_phi = -apply(cam.camera_from_world, ray).z;
-            const double omega = cos_phi * cos_phi * cos_phi / (cam.focal_pixels * cam.focal_pixels);
+            const double omega
+                = cos_phi * cos_phi * cos_phi / (cam.focal_pixels * cam.focal_pixels);
             const double area = p.length2() * omega / std::max(1e-6, std::abs(ray.dot(n)));
             result.height_integral += double(height_px[size_t(y) * W + x]) * s * area;
         }
@@ -232,9 +233,11 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
     const double r_eq = std::sqrt(double(comp.area) / k_pi);
     const double half_width = std::min(r_eq, peak / std::max(1e-3, aspect));
     int cell = options.cell > 0
-                   ? options.cell
-                   : std::clamp(int(std::lround(half_width / std::max(0.5f, options.cells_per_radius))), 1, 64);
-    const int bound_cell = int(std::ceil(std::sqrt(2.0 * double(comp.area) / std::max(16, options.max_vertices))));
+        ? options.cell
+        : std::clamp(
+            int(std::lround(half_width / std::max(0.5f, options.cells_per_radius))), 1, 64);
+    const int bound_cell
+        = int(std::ceil(std::sqrt(2.0 * double(comp.area) / std::max(16, options.max_vertices))));
     if (bound_cell > cell) {
         cell = bound_cell;
         result.coarsened = true;
@@ -260,7 +263,8 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
     for (int y = 0; y < phi.height; ++y)
         for (int x = 0; x < phi.width; ++x)
             phi.values[size_t(y) * phi.width + x] = label_at(ox + x, oy + y) == L ? 1.0f : 0.0f;
-    blur_local(phi.values, phi.width, phi.height, std::max(double(options.contour_sigma), 0.35 * cell));
+    blur_local(
+        phi.values, phi.width, phi.height, std::max(double(options.contour_sigma), 0.35 * cell));
     for (float& v : phi.values)
         v -= 0.5f;
 
@@ -291,11 +295,11 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
 
     // 5. Vertices (lazily): top and base per inside node, one per crossing edge.
     TriangleMesh& mesh = result.mesh;
-    std::vector<Imath::V3d> base_normal;  // per vertex, for the base normals
+    std::vector<Imath::V3d> base_normal; // per vertex, for the base normals
     std::vector<int> top_id(inside.size(), -1), base_id(inside.size(), -1);
     std::vector<int> cross_h(inside.size(), -1), cross_v(inside.size(), -1);
     std::vector<uint8_t> is_base;
-    std::vector<Imath::V3d> top_offset;  // h·s·n of each vertex (0 on the base)
+    std::vector<Imath::V3d> top_offset; // h·s·n of each vertex (0 on the base)
     bool off_proxy = false;
     const double min_height_px = 0.05;
     auto add_vertex = [&](const Imath::V3d& p, const Imath::V3d& n, bool base) {
@@ -342,11 +346,11 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
         const double ax = node_x(ia) + 0.5, ay = node_y(ja) + 0.5;
         const double bx = node_x(ib) + 0.5, by = node_y(jb) + 0.5;
         double lo = 0.0, hi = 1.0;
-        for (int it = 0; it < 18; ++it) {  // 2^-18 of a cell
+        for (int it = 0; it < 18; ++it) { // 2^-18 of a cell
             const double mid = 0.5 * (lo + hi);
             (phi.at(ax + mid * (bx - ax), ay + mid * (by - ay)) > 0.0 ? lo : hi) = mid;
         }
-        const double t = std::clamp(0.5 * (lo + hi), 0.15, 0.85);  // no sliver triangles
+        const double t = std::clamp(0.5 * (lo + hi), 0.15, 0.85); // no sliver triangles
         Imath::V3d p, n;
         sample(ax + t * (bx - ax), ay + t * (by - ay), p, n);
         id = add_vertex(p, n, true);
@@ -381,10 +385,18 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
                     // Edge k: 0 = c0c1 (h,j), 1 = c1c2 (v,i+1), 2 = c3c2 (h,j+1), 3 = c0c3 (v,i)
                     int* slot = nullptr;
                     switch (k) {
-                    case 0: slot = &cross_h[size_t(j) * gw + i]; break;
-                    case 1: slot = &cross_v[size_t(j) * gw + i + 1]; break;
-                    case 2: slot = &cross_h[size_t(j + 1) * gw + i]; break;
-                    default: slot = &cross_v[size_t(j) * gw + i]; break;
+                    case 0:
+                        slot = &cross_h[size_t(j) * gw + i];
+                        break;
+                    case 1:
+                        slot = &cross_v[size_t(j) * gw + i + 1];
+                        break;
+                    case 2:
+                        slot = &cross_h[size_t(j + 1) * gw + i];
+                        break;
+                    default:
+                        slot = &cross_v[size_t(j) * gw + i];
+                        break;
                     }
                     const int a = in[k] ? k : k1, b = in[k] ? k1 : k;
                     const int id = crossing(ci[a], cj[a], ci[b], cj[b], *slot);
@@ -434,8 +446,8 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
         if (volume > 0.0) {
             const double factor = std::clamp(result.height_integral / volume, 0.8, 1.25);
             for (size_t v = 0; v < mesh.positions.size(); ++v)
-                mesh.positions[v] = Imath::V3f(Imath::V3d(mesh.positions[v])
-                                               + (factor - 1.0) * top_offset[v]);
+                mesh.positions[v]
+                    = Imath::V3f(Imath::V3d(mesh.positions[v]) + (factor - 1.0) * top_offset[v]);
             result.volume_factor = factor;
         }
     }
@@ -445,7 +457,8 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
     std::vector<Imath::V3d> sum(mesh.positions.size(), Imath::V3d(0));
     for (size_t f = 0; f < top_triangles.size(); ++f) {
         const Imath::V3i& t = mesh.triangles[f];
-        const Imath::V3d p0(mesh.positions[t[0]]), p1(mesh.positions[t[1]]), p2(mesh.positions[t[2]]);
+        const Imath::V3d p0(mesh.positions[t[0]]), p1(mesh.positions[t[1]]),
+            p2(mesh.positions[t[2]]);
         const Imath::V3d an = (p1 - p0).cross(p2 - p0);
         for (int k = 0; k < 3; ++k)
             sum[t[k]] += an;
@@ -463,19 +476,20 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
     return result;
 }
 
-}  // namespace
+} // namespace
 
 bool
 build_resting_meshes(const ImageBuf& heightfield, const ProxySurface& proxy,
-                     const RestingMeshOptions& options, MeshList& meshes,
-                     RestingMeshReport* report_out, std::string* error, int nthreads)
+    const RestingMeshOptions& options, MeshList& meshes, RestingMeshReport* report_out,
+    std::string* error, int nthreads)
 {
     RestingMeshReport report;
     const OIIO::ImageSpec& spec = heightfield.spec();
     const int ch_height = spec.channelindex("height"), ch_label = spec.channelindex("label");
     if (ch_height < 0 || ch_label < 0) {
         if (error)
-            *error = "the height field has no 'height' and 'label' channels (make it with --heightfield)";
+            *error = "the height field has no 'height' and 'label' channels (make it with "
+                     "--heightfield)";
         return false;
     }
     const std::string units = spec.get_string_attribute("dfx:height_units", "pixels");
@@ -488,7 +502,7 @@ build_resting_meshes(const ImageBuf& heightfield, const ProxySurface& proxy,
     if (W != proxy.width() || H != proxy.height()) {
         if (error)
             *error = OIIO::Strutil::fmt::format("the height field is {}x{} but the proxy is {}x{}",
-                                                W, H, proxy.width(), proxy.height());
+                W, H, proxy.width(), proxy.height());
         return false;
     }
     const size_t npix = size_t(W) * H;
@@ -583,13 +597,13 @@ double
 hanging_level_radius(double r, double alpha, double epsilon)
 {
     const double c = std::cos(alpha);
-    const double w = 1.0 + (epsilon - 1.0) * c;  // elongation weight w_i
+    const double w = 1.0 + (epsilon - 1.0) * c; // elongation weight w_i
     return w * std::abs((r / k_pi) * std::asin(std::clamp(2.0 * c - 1.0, -1.0, 1.0)) - 0.5 * r);
 }
 
 bool
 build_hanging_mesh(const Imath::V3d& attach, double r, double epsilon, int slices, int levels,
-                   TriangleMesh& mesh, std::string* why)
+    TriangleMesh& mesh, std::string* why)
 {
     if (!(epsilon >= 1.0 && epsilon <= 2.0)) {
         if (why)
@@ -614,11 +628,11 @@ build_hanging_mesh(const Imath::V3d& attach, double r, double epsilon, int slice
         const double radius = hanging_level_radius(r, alpha, epsilon);
         for (int j = 0; j < m; ++j) {
             const double beta = 2.0 * k_pi * j / m;
-            mesh.positions.emplace_back(attach + Imath::V3d(radius * std::cos(beta), -depth,
-                                                            radius * std::sin(beta)));
+            mesh.positions.emplace_back(
+                attach + Imath::V3d(radius * std::cos(beta), -depth, radius * std::sin(beta)));
         }
     }
-    mesh.positions.emplace_back(attach + Imath::V3d(0, -r, 0));  // apex (α = 0)
+    mesh.positions.emplace_back(attach + Imath::V3d(0, -r, 0)); // apex (α = 0)
     auto vid = [&](int i, int j) { return (i - 1) * m + (j % m); };
     const int apex = m * n;
     for (int i = 1; i < n; ++i)
@@ -647,19 +661,21 @@ build_hanging_mesh(const Imath::V3d& attach, double r, double epsilon, int slice
     }
     // Normals: the side from its faces; ring vertices from the side faces only
     // (the cap is the attachment, not averaged across the crease).
-    const size_t cap_begin = size_t(m) * (2 * n - 1);  // side + apex triangles come first
+    const size_t cap_begin = size_t(m) * (2 * n - 1); // side + apex triangles come first
     std::vector<Imath::V3d> sum(mesh.positions.size(), Imath::V3d(0));
     for (size_t f = 0; f < cap_begin && f < mesh.triangles.size(); ++f) {
         const Imath::V3i& t = mesh.triangles[f];
-        const Imath::V3d p0(mesh.positions[t[0]]), p1(mesh.positions[t[1]]), p2(mesh.positions[t[2]]);
+        const Imath::V3d p0(mesh.positions[t[0]]), p1(mesh.positions[t[1]]),
+            p2(mesh.positions[t[2]]);
         const Imath::V3d an = (p1 - p0).cross(p2 - p0);
         for (int k = 0; k < 3; ++k)
             sum[t[k]] += an;
     }
     mesh.normals.resize(mesh.positions.size());
     for (size_t v = 0; v < sum.size(); ++v)
-        mesh.normals[v] = sum[v].length() > 0 ? Imath::V3f(sum[v].normalized()) : Imath::V3f(0, 1, 0);
+        mesh.normals[v]
+            = sum[v].length() > 0 ? Imath::V3f(sum[v].normalized()) : Imath::V3f(0, 1, 0);
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

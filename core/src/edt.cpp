@@ -14,7 +14,7 @@ namespace {
 
 constexpr double k_inf = std::numeric_limits<double>::infinity();
 
-template<class Fn>
+template <class Fn>
 void
 run_with_threads(int nthreads, Fn&& fn)
 {
@@ -26,11 +26,11 @@ run_with_threads(int nthreads, Fn&& fn)
     }
 }
 
-}  // namespace
+} // namespace
 
 void
-distance_transform_1d(const double* f, int n, double* d, std::vector<int>& sites,
-                      std::vector<double>& bounds)
+distance_transform_1d(
+    const double* f, int n, double* d, std::vector<int>& sites, std::vector<double>& bounds)
 {
     // Felzenszwalb & Huttenlocher 2012, Algorithm 1, with sites where f = +inf
     // skipped (a sentinel such as 1e20 would lose precision in the intersection).
@@ -53,7 +53,7 @@ distance_transform_1d(const double* f, int n, double* d, std::vector<int>& sites
             // Abscissa where the parabolas rooted at p and q intersect.
             s = ((f[q] + double(q) * q) - (f[p] + double(p) * p)) / (2.0 * q - 2.0 * p);
             if (s <= bounds[k])
-                --k;  // parabola p is hidden by q; bounds[0] = -inf stops this at k = 0
+                --k; // parabola p is hidden by q; bounds[0] = -inf stops this at k = 0
             else
                 break;
         }
@@ -76,8 +76,8 @@ distance_transform_1d(const double* f, int n, double* d, std::vector<int>& sites
 }
 
 void
-squared_distance_transform(const uint8_t* mask, int width, int height,
-                           std::vector<double>& squared, int nthreads)
+squared_distance_transform(
+    const uint8_t* mask, int width, int height, std::vector<double>& squared, int nthreads)
 {
     squared.assign(size_t(width) * height, 0.0);
     if (width <= 0 || height <= 0)
@@ -90,48 +90,50 @@ squared_distance_transform(const uint8_t* mask, int width, int height,
         // background pixel of that column (the padding rows −1 and height are
         // background), so two scans over rows suffice; they run on row-major
         // memory for all columns at once (cache-friendly) and are exact.
-        tbb::parallel_for(tbb::blocked_range<int>(0, width, 256), [&](const tbb::blocked_range<int>& r) {
-            const int x0 = r.begin(), x1 = r.end();
-            std::vector<int> last(size_t(x1 - x0));
-            // Downwards: distance to the nearest background at or above.
-            std::fill(last.begin(), last.end(), -1);
-            for (int y = 0; y < height; ++y) {
-                const uint8_t* m = mask + size_t(y) * width;
-                double* out = squared.data() + size_t(y) * width;
-                for (int x = x0; x < x1; ++x) {
-                    if (!m[x])
-                        last[size_t(x - x0)] = y;
-                    out[x] = double(y - last[size_t(x - x0)]);
+        tbb::parallel_for(
+            tbb::blocked_range<int>(0, width, 256), [&](const tbb::blocked_range<int>& r) {
+                const int x0 = r.begin(), x1 = r.end();
+                std::vector<int> last(size_t(x1 - x0));
+                // Downwards: distance to the nearest background at or above.
+                std::fill(last.begin(), last.end(), -1);
+                for (int y = 0; y < height; ++y) {
+                    const uint8_t* m = mask + size_t(y) * width;
+                    double* out = squared.data() + size_t(y) * width;
+                    for (int x = x0; x < x1; ++x) {
+                        if (!m[x])
+                            last[size_t(x - x0)] = y;
+                        out[x] = double(y - last[size_t(x - x0)]);
+                    }
                 }
-            }
-            // Upwards: the nearest background at or below, then square.
-            std::fill(last.begin(), last.end(), height);
-            for (int y = height - 1; y >= 0; --y) {
-                const uint8_t* m = mask + size_t(y) * width;
-                double* out = squared.data() + size_t(y) * width;
-                for (int x = x0; x < x1; ++x) {
-                    if (!m[x])
-                        last[size_t(x - x0)] = y;
-                    const double d = std::min(out[x], double(last[size_t(x - x0)] - y));
-                    out[x] = d * d;
+                // Upwards: the nearest background at or below, then square.
+                std::fill(last.begin(), last.end(), height);
+                for (int y = height - 1; y >= 0; --y) {
+                    const uint8_t* m = mask + size_t(y) * width;
+                    double* out = squared.data() + size_t(y) * width;
+                    for (int x = x0; x < x1; ++x) {
+                        if (!m[x])
+                            last[size_t(x - x0)] = y;
+                        const double d = std::min(out[x], double(last[size_t(x - x0)] - y));
+                        out[x] = d * d;
+                    }
                 }
-            }
-        });
+            });
         // Pass 2: rows of the column result, FH lower envelope (exact).
-        tbb::parallel_for(tbb::blocked_range<int>(0, height, 8), [&](const tbb::blocked_range<int>& r) {
-            std::vector<double> f(size_t(width) + 2), d(size_t(width) + 2), bounds;
-            std::vector<int> sites;
-            for (int y = r.begin(); y < r.end(); ++y) {
-                double* row = squared.data() + size_t(y) * width;
-                const uint8_t* m = mask + size_t(y) * width;
-                if (std::none_of(m, m + width, [](uint8_t v) { return v != 0; }))
-                    continue;  // all background: already 0
-                f[0] = f[size_t(width) + 1] = 0.0;
-                std::copy(row, row + width, f.begin() + 1);
-                distance_transform_1d(f.data(), width + 2, d.data(), sites, bounds);
-                std::copy(d.begin() + 1, d.begin() + 1 + width, row);
-            }
-        });
+        tbb::parallel_for(
+            tbb::blocked_range<int>(0, height, 8), [&](const tbb::blocked_range<int>& r) {
+                std::vector<double> f(size_t(width) + 2), d(size_t(width) + 2), bounds;
+                std::vector<int> sites;
+                for (int y = r.begin(); y < r.end(); ++y) {
+                    double* row = squared.data() + size_t(y) * width;
+                    const uint8_t* m = mask + size_t(y) * width;
+                    if (std::none_of(m, m + width, [](uint8_t v) { return v != 0; }))
+                        continue; // all background: already 0
+                    f[0] = f[size_t(width) + 1] = 0.0;
+                    std::copy(row, row + width, f.begin() + 1);
+                    distance_transform_1d(f.data(), width + 2, d.data(), sites, bounds);
+                    std::copy(d.begin() + 1, d.begin() + 1 + width, row);
+                }
+            });
     });
 }
 
@@ -170,4 +172,4 @@ label_components(const uint8_t* mask, int width, int height, std::vector<int32_t
     return count;
 }
 
-}  // namespace dfx
+} // namespace dfx

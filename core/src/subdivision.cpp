@@ -28,11 +28,11 @@ struct Vertex {
     }
 };
 
-}  // namespace
+} // namespace
 
 bool
 subdivide_mesh(const TriangleMesh& in, int level, SubdivisionScheme scheme, TriangleMesh& out,
-               std::string* error)
+    std::string* error)
 {
     if (level <= 0) {
         out = in;
@@ -66,8 +66,8 @@ subdivide_mesh(const TriangleMesh& in, int level, SubdivisionScheme scheme, Tria
     Sdc::Options sdc;
     sdc.SetVtxBoundaryInterpolation(Sdc::Options::VTX_BOUNDARY_EDGE_ONLY);
     using Factory = Far::TopologyRefinerFactory<Far::TopologyDescriptor>;
-    const Sdc::SchemeType type = scheme == SubdivisionScheme::Loop ? Sdc::SCHEME_LOOP
-                                                                    : Sdc::SCHEME_CATMARK;
+    const Sdc::SchemeType type
+        = scheme == SubdivisionScheme::Loop ? Sdc::SCHEME_LOOP : Sdc::SCHEME_CATMARK;
     std::unique_ptr<Far::TopologyRefiner> refiner;
     try {
         refiner.reset(Factory::Create(desc, Factory::Options(type, sdc)));
@@ -82,7 +82,7 @@ subdivide_mesh(const TriangleMesh& in, int level, SubdivisionScheme scheme, Tria
         return false;
     }
     Far::TopologyRefiner::UniformOptions uniform(level);
-    uniform.fullTopologyInLastLevel = true;  // required by PrimvarRefiner::Limit
+    uniform.fullTopologyInLastLevel = true; // required by PrimvarRefiner::Limit
     refiner->RefineUniform(uniform);
 
     std::vector<uint8_t> contact(size_t(nv), 0);
@@ -153,8 +153,8 @@ subdivide_mesh(const TriangleMesh& in, int level, SubdivisionScheme scheme, Tria
         const Imath::V3d p0(out.positions[size_t(t[0])]), p1(out.positions[size_t(t[1])]),
             p2(out.positions[size_t(t[2])]);
         const Imath::V3d an = (p1 - p0).cross(p2 - p0);
-        const bool base_face = is_contact[size_t(t[0])] && is_contact[size_t(t[1])]
-                               && is_contact[size_t(t[2])];
+        const bool base_face
+            = is_contact[size_t(t[0])] && is_contact[size_t(t[1])] && is_contact[size_t(t[2])];
         for (int k = 0; k < 3; ++k) {
             all_faces[size_t(t[k])] += an;
             if (!base_face)
@@ -180,4 +180,4 @@ subdivide_mesh(const TriangleMesh& in, int level, SubdivisionScheme scheme, Tria
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -9,7 +9,7 @@
 #include <OpenImageIO/strutil.h>
 
 #ifdef DFX_HAVE_JSON
-#    include <nlohmann/json.hpp>
+#include <nlohmann/json.hpp>
 #endif
 
 namespace fs = std::filesystem;
@@ -35,7 +35,8 @@ check_placement(const HangingPlacement& p, const std::string& where, std::string
     if (!(p.epsilon >= 1.0 && p.epsilon <= 2.0))
         return fail(format("epsilon = {} is outside [1, 2]", p.epsilon));
     if (p.slices < 3 || p.slices > 1024 || p.levels < 1 || p.levels > 1024)
-        return fail(format("m = {} must be in [3, 1024] and n = {} in [1, 1024]", p.slices, p.levels));
+        return fail(
+            format("m = {} must be in [3, 1024] and n = {} in [1, 1024]", p.slices, p.levels));
     return true;
 }
 
@@ -43,7 +44,7 @@ check_placement(const HangingPlacement& p, const std::string& where, std::string
 // or whitespace; '#' starts a comment; a first line with letters is a header.
 bool
 parse_text(const std::string& text, const std::string& name, const HangingPlacement& defaults,
-           std::vector<HangingPlacement>& out, std::string* error)
+    std::vector<HangingPlacement>& out, std::string* error)
 {
     std::string normalised = text;
     for (char& c : normalised)
@@ -79,14 +80,16 @@ parse_text(const std::string& text, const std::string& name, const HangingPlacem
         const std::string where = format("'{}' line {}", name, line_no);
         if (!numeric) {
             if (out.empty() && line_no == 1)
-                continue;  // header
+                continue; // header
             if (error)
-                *error = where + ": '" + line + "' is not a list of numbers (x, y, radius[, epsilon[, m, n]])";
+                *error = where + ": '" + line
+                    + "' is not a list of numbers (x, y, radius[, epsilon[, m, n]])";
             return false;
         }
         if (v.size() < 3 || v.size() > 6 || v.size() == 5) {
             if (error)
-                *error = where + format(": needs x, y, radius[, epsilon[, m, n]], got {} numbers", v.size());
+                *error = where
+                    + format(": needs x, y, radius[, epsilon[, m, n]], got {} numbers", v.size());
             return false;
         }
         HangingPlacement p = defaults;
@@ -109,7 +112,7 @@ parse_text(const std::string& text, const std::string& name, const HangingPlacem
 #ifdef DFX_HAVE_JSON
 bool
 parse_json(const std::string& text, const std::string& name, const HangingPlacement& defaults,
-           std::vector<HangingPlacement>& out, std::string* error)
+    std::vector<HangingPlacement>& out, std::string* error)
 {
     nlohmann::json doc;
     try {
@@ -158,9 +161,9 @@ parse_json(const std::string& text, const std::string& name, const HangingPlacem
         HangingPlacement p = defaults;
         double m = p.slices, n = p.levels;
         const char* radius_key = e.contains("r") && !e.contains("radius") ? "r" : "radius";
-        if (!number("x", p.x, true) || !number("y", p.y, true) || !number(radius_key, p.radius, true)
-            || !number("epsilon", p.epsilon, false) || !number("m", m, false)
-            || !number("n", n, false))
+        if (!number("x", p.x, true) || !number("y", p.y, true)
+            || !number(radius_key, p.radius, true) || !number("epsilon", p.epsilon, false)
+            || !number("m", m, false) || !number("n", n, false))
             return false;
         p.slices = int(m);
         p.levels = int(n);
@@ -172,18 +175,17 @@ parse_json(const std::string& text, const std::string& name, const HangingPlacem
 }
 #endif
 
-}  // namespace
+} // namespace
 
 bool
 read_hanging_placements(const std::string& source, const HangingPlacement& defaults,
-                        std::vector<HangingPlacement>& placements, std::string* error)
+    std::vector<HangingPlacement>& placements, std::string* error)
 {
     placements.clear();
     std::error_code ec;
     if (!fs::is_regular_file(source, ec)) {
         const bool looks_like_file = source.find(".json") != std::string::npos
-                                     || source.find(".csv") != std::string::npos
-                                     || source.find('/') != std::string::npos;
+            || source.find(".csv") != std::string::npos || source.find('/') != std::string::npos;
         if (looks_like_file) {
             if (error)
                 *error = "cannot read placements file '" + source + "' (no such file)";
@@ -214,8 +216,7 @@ read_hanging_placements(const std::string& source, const HangingPlacement& defau
 
 bool
 make_hanging_droplets(const std::vector<HangingPlacement>& placements, const ProxySurface& proxy,
-                      const HangingOptions& options, MeshList& meshes, HangingReport* report_out,
-                      std::string* error)
+    const HangingOptions& options, MeshList& meshes, HangingReport* report_out, std::string* error)
 {
     HangingReport report;
     const Camera& cam = proxy.camera();
@@ -224,7 +225,7 @@ make_hanging_droplets(const std::vector<HangingPlacement>& placements, const Pro
         const int ix = int(std::floor(p.x)), iy = int(std::floor(p.y));
         if (ix < 0 || iy < 0 || ix >= proxy.width() || iy >= proxy.height()) {
             report.skipped.push_back(format("placement {} at ({}, {}) is outside the {}x{} image",
-                                            k, p.x, p.y, proxy.width(), proxy.height()));
+                k, p.x, p.y, proxy.width(), proxy.height()));
             continue;
         }
         Imath::V3d attach, normal;
@@ -232,7 +233,7 @@ make_hanging_droplets(const std::vector<HangingPlacement>& placements, const Pro
             || !proxy.sample(p.x, p.y, attach, normal, options.min_coverage)) {
             report.skipped.push_back(format("placement {} at ({}, {}) is outside the proxy "
                                             "(coverage {:.2f} < {})",
-                                            k, p.x, p.y, proxy.coverage(ix, iy), options.min_coverage));
+                k, p.x, p.y, proxy.coverage(ix, iy), options.min_coverage));
             continue;
         }
         const double depth = -apply(cam.camera_from_world, attach).z;
@@ -275,30 +276,33 @@ HangingDropletGenOp::decl() const
               "bell: radius r at the attachment ring, 0 at the apex. The ring is perpendicular to\n"
               "gravity (world -Y), attached at the proxy point under the pixel and closed by a\n"
               "flat cap (crease); r = radius_px * pixel footprint at that depth.\n"
-              "PLACEMENTS: a .json file ([{\"x\":..,\"y\":..,\"radius\":..,\"epsilon\":..}, ...] or\n"
-              "{\"droplets\": [...]}, optional \"m\", \"n\"), a .csv file (x,y,radius[,epsilon[,m,n]]\n"
+              "PLACEMENTS: a .json file ([{\"x\":..,\"y\":..,\"radius\":..,\"epsilon\":..}, ...] "
+              "or\n"
+              "{\"droplets\": [...]}, optional \"m\", \"n\"), a .csv file "
+              "(x,y,radius[,epsilon[,m,n]]\n"
               "per line, '#' comments, optional header), or inline \"x,y,r[,eps];x,y,r...\".\n"
-              "x, y are continuous pixel coordinates (pixel (i,j) has its centre at i+0.5, j+0.5).\n"
+              "x, y are continuous pixel coordinates (pixel (i,j) has its centre at i+0.5, "
+              "j+0.5).\n"
               "Placements outside the image or the proxy are skipped with a warning.\n"
               "Stack: [meshes] proxy --hanging FILE  (pushes a mesh list; an optional mesh list\n"
               "below the proxy is appended to).";
         d.positional = { "placements" };
         d.inputs = { { "meshes", PortKind::Mesh, "mesh list to append to", true },
-                     { "proxy", PortKind::Data, "PROXY image (N, P, A + camera metadata)" } };
+            { "proxy", PortKind::Data, "PROXY image (N, P, A + camera metadata)" } };
         d.outputs = { { "meshes", PortKind::Mesh, "input meshes + one mesh per placement" } };
         d.params = {
             { "placements", ParamType::String, "", "placements file (.json/.csv) or inline list" },
             { "epsilon", ParamType::Float, "1.6", "default elongation eps for entries without one",
-              1.0, 2.0 },
+                1.0, 2.0 },
             { "m", ParamType::Int, "32", "default radial slices", 3, 1024 },
             { "n", ParamType::Int, "16", "default levels", 1, 1024 },
             { "radius_scale", ParamType::Float, "1", "multiplies every radius", 0.001, 1000 },
             { "min_coverage", ParamType::Float, "0.5", "proxy coverage required at the pixel", 0.0,
-              1.0 },
+                1.0 },
             { "attach", ParamType::Enum, "surface",
-              "surface: ring touches a wall (centre shifted by r*n_horizontal); centre: ring "
-              "centred on the proxy point",
-              -1e300, 1e300, { "surface", "centre" } },
+                "surface: ring touches a wall (centre shifted by r*n_horizontal); centre: ring "
+                "centred on the proxy point",
+                -1e300, 1e300, { "surface", "centre" } },
         };
         return d;
     }();
@@ -307,7 +311,7 @@ HangingDropletGenOp::decl() const
 
 bool
 HangingDropletGenOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                         std::vector<Item>& outputs) const
+    std::vector<Item>& outputs) const
 {
     ProxySurface proxy;
     std::string why;
@@ -321,7 +325,8 @@ HangingDropletGenOp::run(OpContext& ctx, const std::vector<Item>& inputs, const 
     options.min_coverage = params.get_float("min_coverage");
     options.attach_surface = params.get_string("attach") == "surface";
     std::vector<HangingPlacement> placements;
-    if (!read_hanging_placements(params.get_string("placements"), options.defaults, placements, &why))
+    if (!read_hanging_placements(
+            params.get_string("placements"), options.defaults, placements, &why))
         return ctx.fail(why);
     MeshList created;
     HangingReport report;
@@ -343,4 +348,4 @@ HangingDropletGenOp::run(OpContext& ctx, const std::vector<Item>& inputs, const 
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -18,7 +18,7 @@ namespace dfx {
 
 namespace {
 
-template<class Fn>
+template <class Fn>
 void
 with_threads(int nthreads, Fn&& fn)
 {
@@ -30,7 +30,7 @@ with_threads(int nthreads, Fn&& fn)
     }
 }
 
-}  // namespace
+} // namespace
 
 void
 gaussian_blur(std::vector<float>& field, int width, int height, float sigma, int nthreads)
@@ -47,37 +47,39 @@ gaussian_blur(std::vector<float>& field, int width, int height, float sigma, int
     std::vector<float> tmp(field.size());
     with_threads(nthreads, [&] {
         // Horizontal pass into tmp, vertical pass back into field; zero outside.
-        tbb::parallel_for(tbb::blocked_range<int>(0, height, 16), [&](const tbb::blocked_range<int>& r) {
-            for (int y = r.begin(); y < r.end(); ++y) {
-                const float* src = field.data() + size_t(y) * width;
-                float* out = tmp.data() + size_t(y) * width;
-                for (int x = 0; x < width; ++x) {
-                    double acc = 0.0;
-                    const int k0 = std::max(-radius, -x), k1 = std::min(radius, width - 1 - x);
-                    for (int k = k0; k <= k1; ++k)
-                        acc += kernel[size_t(k + radius)] * src[x + k];
-                    out[x] = float(acc);
+        tbb::parallel_for(
+            tbb::blocked_range<int>(0, height, 16), [&](const tbb::blocked_range<int>& r) {
+                for (int y = r.begin(); y < r.end(); ++y) {
+                    const float* src = field.data() + size_t(y) * width;
+                    float* out = tmp.data() + size_t(y) * width;
+                    for (int x = 0; x < width; ++x) {
+                        double acc = 0.0;
+                        const int k0 = std::max(-radius, -x), k1 = std::min(radius, width - 1 - x);
+                        for (int k = k0; k <= k1; ++k)
+                            acc += kernel[size_t(k + radius)] * src[x + k];
+                        out[x] = float(acc);
+                    }
                 }
-            }
-        });
-        tbb::parallel_for(tbb::blocked_range<int>(0, height, 16), [&](const tbb::blocked_range<int>& r) {
-            for (int y = r.begin(); y < r.end(); ++y) {
-                float* out = field.data() + size_t(y) * width;
-                const int k0 = std::max(-radius, -y), k1 = std::min(radius, height - 1 - y);
-                for (int x = 0; x < width; ++x) {
-                    double acc = 0.0;
-                    for (int k = k0; k <= k1; ++k)
-                        acc += kernel[size_t(k + radius)] * tmp[size_t(y + k) * width + x];
-                    out[x] = float(acc);
+            });
+        tbb::parallel_for(
+            tbb::blocked_range<int>(0, height, 16), [&](const tbb::blocked_range<int>& r) {
+                for (int y = r.begin(); y < r.end(); ++y) {
+                    float* out = field.data() + size_t(y) * width;
+                    const int k0 = std::max(-radius, -y), k1 = std::min(radius, height - 1 - y);
+                    for (int x = 0; x < width; ++x) {
+                        double acc = 0.0;
+                        for (int k = k0; k <= k1; ++k)
+                            acc += kernel[size_t(k + radius)] * tmp[size_t(y + k) * width + x];
+                        out[x] = float(acc);
+                    }
                 }
-            }
-        });
+            });
     });
 }
 
 bool
 stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldOptions& options,
-                      HeightfieldReport* report_out, int nthreads)
+    HeightfieldReport* report_out, int nthreads)
 {
     HeightfieldReport report;
     const OIIO::ImageSpec& in_spec = strokes.spec();
@@ -89,7 +91,7 @@ stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldO
     if (double(width) * height > k_heightfield_max_pixels) {
         dst.errorfmt("StrokeToHeightfield: the stroke image is {}x{} = {:.1f} Mpixels, above the "
                      "limit of {:.0f} Mpixels (memory is about 30 bytes per pixel)",
-                     width, height, double(width) * height / 1e6, k_heightfield_max_pixels / 1e6);
+            width, height, double(width) * height / 1e6, k_heightfield_max_pixels / 1e6);
         return false;
     }
     const auto progress = [&](double f) {
@@ -134,7 +136,7 @@ stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldO
             dst.errorfmt("StrokeToHeightfield: stroke component {} has {} pixels, more than "
                          "max_area={:.0f} (an inverted or unthresholded stroke image?); raise "
                          "max_area or fix the strokes",
-                         c, area[size_t(c)], options.max_area);
+                c, area[size_t(c)], options.max_area);
             return false;
         }
         if (area[size_t(c)] < options.min_area) {
@@ -171,7 +173,7 @@ stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldO
     for (size_t i = 0; i < npix; ++i)
         if (labels[i]) {
             const double dm = d_max[size_t(labels[i])];
-            const double g = std::sqrt(squared[i]) / dm;  // in (0, 1]
+            const double g = std::sqrt(squared[i]) / dm; // in (0, 1]
             field[i] = float(options.aspect * dm * std::pow(g, exponent));
         }
     squared.clear();
@@ -215,7 +217,7 @@ stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldO
 
 ImageBuf
 stroke_to_heightfield(const ImageBuf& strokes, const HeightfieldOptions& options,
-                      HeightfieldReport* report, int nthreads)
+    HeightfieldReport* report, int nthreads)
 {
     ImageBuf dst;
     if (!stroke_to_heightfield(dst, strokes, options, report, nthreads) && !dst.has_error())
@@ -240,7 +242,8 @@ StrokeToHeightfieldOp::decl() const
               "image is thresholded with a warning). d = exact Euclidean distance transform\n"
               "(Felzenszwalb-Huttenlocher, double; distance between pixel centres to the nearest\n"
               "background pixel; the image border counts as background). Per 8-connected\n"
-              "component: g = d/d_max, H = aspect*d_max, h = H*g^(1/n) (profile=root: the larger n\n"
+              "component: g = d/d_max, H = aspect*d_max, h = H*g^(1/n) (profile=root: the larger "
+              "n\n"
               "the flatter, bun-shaped droplet) or h = H*g^n (profile=literal). Then a separable\n"
               "Gaussian of sigma pixels and the Hadamard product with the mask.\n"
               "Output: channels height,label (height in pixels, dfx:height_units=\"pixels\";\n"
@@ -253,16 +256,16 @@ StrokeToHeightfieldOp::decl() const
         d.params = {
             { "n", ParamType::Float, "4", "profile exponent (root: h = H g^(1/n))", 0.05, 64 },
             { "profile", ParamType::Enum, "root",
-              "root: h = H g^(1/n) (flatter with larger n); literal: h = H g^n", -1e300, 1e300,
-              { "root", "literal" } },
+                "root: h = H g^(1/n) (flatter with larger n); literal: h = H g^n", -1e300, 1e300,
+                { "root", "literal" } },
             { "aspect", ParamType::Float, "0.6", "peak height / d_max of each droplet", 0.0, 10.0 },
             { "sigma", ParamType::Float, "1", "Gaussian sigma in pixels (0 = none)", 0.0, 50.0 },
             { "threshold", ParamType::Float, "0.5", "stroke value above which a pixel is droplet",
-              0.0, 1.0 },
+                0.0, 1.0 },
             { "min_area", ParamType::Int, "3",
-              "components with fewer pixels are removed (with a warning)", 0, 1e9 },
+                "components with fewer pixels are removed (with a warning)", 0, 1e9 },
             { "max_area", ParamType::Float, "4000000",
-              "a component with more pixels is an error (memory bound downstream)", 1, 1e12 },
+                "a component with more pixels is an error (memory bound downstream)", 1, 1e12 },
         };
         return d;
     }();
@@ -271,7 +274,7 @@ StrokeToHeightfieldOp::decl() const
 
 bool
 StrokeToHeightfieldOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                           std::vector<Item>& outputs) const
+    std::vector<Item>& outputs) const
 {
     HeightfieldOptions options;
     options.n = params.get_float("n");
@@ -304,10 +307,9 @@ StrokeToHeightfieldOp::run(OpContext& ctx, const std::vector<Item>& inputs, cons
     if (report.droplets == 0)
         ctx.info("no strokes in '" + inputs[0].source + "': empty height field (no droplets)");
     ctx.info(OIIO::Strutil::fmt::format("{} droplets, largest {} pixels, largest d_max {:.2f} px",
-                                        report.droplets, report.largest_area,
-                                        report.largest_d_max));
+        report.droplets, report.largest_area, report.largest_d_max));
     outputs = { Item::data(std::move(dst), "--heightfield") };
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -18,7 +18,8 @@ RestingDropletsOp::decl() const
         d.description
             = "For each label of the height field: a top surface over grid nodes every `cell`\n"
               "pixels (auto: about cells_per_radius cells across the droplet's half-width\n"
-              "d_max = peak height / dfx:heightfield_aspect), a marching-squares contact line at sub-pixel precision (zero crossing,\n"
+              "d_max = peak height / dfx:heightfield_aspect), a marching-squares contact line at "
+              "sub-pixel precision (zero crossing,\n"
               "by bisection, of the droplet mask blurred by contour_sigma, minus 0.5) and a base\n"
               "sharing the contour. The base follows the proxy (ray through the pixel position\n"
               "intersected with the tangent planes of the neighbouring proxy pixels, blended\n"
@@ -31,24 +32,25 @@ RestingDropletsOp::decl() const
               "Droplets with a pixel of proxy coverage < min_coverage are skipped with a warning.\n"
               "Memory: each droplet's cage stays under max_vertices vertices (cell enlarged).";
         d.inputs = { { "meshes", PortKind::Mesh, "mesh list to append to", true },
-                     { "proxy", PortKind::Data, "PROXY image (N, P, A + camera metadata)" },
-                     { "heightfield", PortKind::Data, "height field (height,label) from --heightfield" } };
+            { "proxy", PortKind::Data, "PROXY image (N, P, A + camera metadata)" },
+            { "heightfield", PortKind::Data, "height field (height,label) from --heightfield" } };
         d.outputs = { { "meshes", PortKind::Mesh, "input meshes + one mesh per droplet" } };
         d.params = {
             { "cell", ParamType::Int, "0", "cage grid step in pixels (0 = auto)", 0, 256 },
             { "cells_per_radius", ParamType::Float, "8",
-              "auto cell: cells across the droplet's half-width d_max (= peak height / aspect)", 1, 200 },
+                "auto cell: cells across the droplet's half-width d_max (= peak height / aspect)",
+                1, 200 },
             { "max_vertices", ParamType::Int, "20000",
-              "per droplet; the cell grows to stay below (memory bound)", 64, 1e8 },
+                "per droplet; the cell grows to stay below (memory bound)", 64, 1e8 },
             { "min_coverage", ParamType::Float, "0.5",
-              "proxy coverage required under every droplet pixel", 0.0, 1.0 },
+                "proxy coverage required under every droplet pixel", 0.0, 1.0 },
             { "contour_sigma", ParamType::Float, "0.7",
-              "blur (pixels) of the mask that places the sub-pixel contact line", 0.0, 10.0 },
+                "blur (pixels) of the mask that places the sub-pixel contact line", 0.0, 10.0 },
             { "preserve_volume", ParamType::Bool, "1",
-              "rescale each droplet's heights so its volume equals the height-field integral",
-              0, 1 },
+                "rescale each droplet's heights so its volume equals the height-field integral", 0,
+                1 },
             { "lift", ParamType::Float, "0",
-              "offset of the droplet along the proxy normal, in pixels", -10.0, 10.0 },
+                "offset of the droplet along the proxy normal, in pixels", -10.0, 10.0 },
         };
         return d;
     }();
@@ -57,7 +59,7 @@ RestingDropletsOp::decl() const
 
 bool
 RestingDropletsOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                       std::vector<Item>& outputs) const
+    std::vector<Item>& outputs) const
 {
     ProxySurface proxy;
     std::string why;
@@ -74,7 +76,8 @@ RestingDropletsOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Pa
     options.progress = [&ctx](double f) { ctx.report_progress(f); };
     MeshList created;
     RestingMeshReport report;
-    if (!build_resting_meshes(*inputs[2].image, proxy, options, created, &report, &why, ctx.nthreads))
+    if (!build_resting_meshes(
+            *inputs[2].image, proxy, options, created, &report, &why, ctx.nthreads))
         return ctx.fail("input 'heightfield' ('" + inputs[2].source + "'): " + why);
     if (report.off_proxy > 0) {
         std::string list;
@@ -82,13 +85,13 @@ RestingDropletsOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Pa
             list += (k ? ", " : "") + std::to_string(report.skipped_labels[k]);
         ctx.warn(format("{} droplet(s) lie (partly) outside the proxy (coverage < {}): skipped "
                         "(labels {}{})",
-                        report.off_proxy, options.min_coverage, list,
-                        report.skipped_labels.size() > 12 ? ", ..." : ""));
+            report.off_proxy, options.min_coverage, list,
+            report.skipped_labels.size() > 12 ? ", ..." : ""));
     }
     if (report.coarsened > 0)
         ctx.warn(format("{} droplet(s) would exceed max_vertices={}: their cage grid was "
                         "coarsened to keep memory bounded",
-                        report.coarsened, options.max_vertices));
+            report.coarsened, options.max_vertices));
     size_t triangles = 0;
     double volume = 0;
     for (const TriangleMesh& m : created) {
@@ -97,11 +100,10 @@ RestingDropletsOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Pa
     }
     ctx.info(format("{} droplet meshes, {} triangles, volume {:.4g} m^3 (height-field integral "
                     "{:.4g} m^3; height rescale furthest from 1: {:.4f})",
-                    created.size(), triangles, volume, report.height_integral,
-                    report.worst_volume_factor));
+        created.size(), triangles, volume, report.height_integral, report.worst_volume_factor));
     const bool have_input = inputs[0].meshes != nullptr;
     if (created.empty() && have_input) {
-        outputs = { inputs[0] };  // identity: nothing to add
+        outputs = { inputs[0] }; // identity: nothing to add
         return true;
     }
     MeshList all = have_input ? *inputs[0].meshes : MeshList();
@@ -111,4 +113,4 @@ RestingDropletsOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Pa
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

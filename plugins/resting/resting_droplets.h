@@ -14,7 +14,7 @@ class RestingDropletsOp final : public Operator {
 public:
     const OpDecl& decl() const override;
     bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-             std::vector<Item>& outputs) const override;
+        std::vector<Item>& outputs) const override;
 };
 
-}  // namespace dfx
+} // namespace dfx

@@ -15,20 +15,20 @@ using OIIO::Strutil::fmt::format;
 
 bool
 smooth_meshes(const MeshList& in, int level, SubdivisionScheme scheme, MeshList& out,
-              SmoothReport* report_out, std::string* error, size_t max_triangles, int nthreads)
+    SmoothReport* report_out, std::string* error, size_t max_triangles, int nthreads)
 {
     SmoothReport report;
     for (const TriangleMesh& m : in)
         report.triangles_before += m.triangles.size();
     // Loop: ×4 per level; Catmull–Clark on triangles: ×3 then ×4, ×2 when split.
-    const double growth = scheme == SubdivisionScheme::Loop ? std::pow(4.0, level)
-                                                            : 6.0 * std::pow(4.0, level - 1);
+    const double growth
+        = scheme == SubdivisionScheme::Loop ? std::pow(4.0, level) : 6.0 * std::pow(4.0, level - 1);
     if (level > 0 && double(report.triangles_before) * growth > double(max_triangles)) {
         if (error)
             *error = format("{} triangles at level {} would give about {:.0f} triangles, above the "
                             "limit of {}; use a lower level",
-                            report.triangles_before, level,
-                            double(report.triangles_before) * growth, max_triangles);
+                report.triangles_before, level, double(report.triangles_before) * growth,
+                max_triangles);
         return false;
     }
     out.assign(in.size(), TriangleMesh());
@@ -61,8 +61,8 @@ smooth_meshes(const MeshList& in, int level, SubdivisionScheme scheme, MeshList&
         report.volume_after += after;
         report.triangles_after += out[k].triangles.size();
         if (before != 0.0)
-            report.worst_relative_change = std::max(report.worst_relative_change,
-                                                    std::abs(after - before) / std::abs(before));
+            report.worst_relative_change = std::max(
+                report.worst_relative_change, std::abs(after - before) / std::abs(before));
     }
     if (report_out)
         *report_out = report;
@@ -81,7 +81,8 @@ SmoothMeshesOp::decl() const
             = "Uniform OpenSubdiv (Far) refinement of every mesh: Loop for triangle meshes\n"
               "(scheme=auto|loop), Catmull-Clark on request (scheme=catmark; triangles become\n"
               "quads at level 1, the output is re-triangulated). Crease edges (the contact line)\n"
-              "are infinitely sharp, so the contact line stays a curve on the base and a flat base\n"
+              "are infinitely sharp, so the contact line stays a curve on the base and a flat "
+              "base\n"
               "stays flat. Output: limit positions, limit normals (contact vertices take the\n"
               "visible side of the crease). The volume change is reported (-v).\n"
               "Stack: meshes --smooth  (pops a mesh list, pushes the smoothed list).\n"
@@ -91,9 +92,9 @@ SmoothMeshesOp::decl() const
         d.params = {
             { "level", ParamType::Int, "2", "refinement levels (each x4 triangles)", 0, 5 },
             { "scheme", ParamType::Enum, "auto", "auto (= loop for triangles), loop or catmark",
-              -1e300, 1e300, { "auto", "loop", "catmark" } },
+                -1e300, 1e300, { "auto", "loop", "catmark" } },
             { "max_triangles", ParamType::Float, "50000000",
-              "refuse to produce more triangles than this (memory bound)", 1000, 1e10 },
+                "refuse to produce more triangles than this (memory bound)", 1000, 1e10 },
         };
         return d;
     }();
@@ -102,34 +103,33 @@ SmoothMeshesOp::decl() const
 
 bool
 SmoothMeshesOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                    std::vector<Item>& outputs) const
+    std::vector<Item>& outputs) const
 {
     const int level = params.get_int("level");
     if (level == 0 || inputs[0].meshes->empty()) {
-        outputs = { inputs[0] };  // identity
+        outputs = { inputs[0] }; // identity
         return true;
     }
     const SubdivisionScheme scheme = params.get_string("scheme") == "catmark"
-                                         ? SubdivisionScheme::CatmullClark
-                                         : SubdivisionScheme::Loop;
+        ? SubdivisionScheme::CatmullClark
+        : SubdivisionScheme::Loop;
     MeshList out;
     SmoothReport report;
     std::string why;
     if (!smooth_meshes(*inputs[0].meshes, level, scheme, out, &report, &why,
-                       size_t(params.get_float("max_triangles")), ctx.nthreads))
+            size_t(params.get_float("max_triangles")), ctx.nthreads))
         return ctx.fail("input 'meshes' ('" + inputs[0].source + "'): " + why);
     const double change = report.volume_before != 0.0
-                              ? 100.0 * (report.volume_after - report.volume_before)
-                                    / report.volume_before
-                              : 0.0;
+        ? 100.0 * (report.volume_after - report.volume_before) / report.volume_before
+        : 0.0;
     ctx.info(format("level {} {}: {} meshes, {} -> {} triangles, volume change {:+.2f} % "
                     "(worst single mesh {:.2f} %)",
-                    level, scheme == SubdivisionScheme::Loop ? "Loop" : "Catmull-Clark",
-                    out.size(), report.triangles_before, report.triangles_after, change,
-                    100.0 * report.worst_relative_change));
+        level, scheme == SubdivisionScheme::Loop ? "Loop" : "Catmull-Clark", out.size(),
+        report.triangles_before, report.triangles_after, change,
+        100.0 * report.worst_relative_change));
     ctx.report_progress(1.0);
     outputs = { Item::mesh(std::move(out), "--smooth") };
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -32,7 +32,7 @@ write_temp(const std::string& name, const std::string& text)
     return path;
 }
 
-}  // namespace
+} // namespace
 
 // Closed form (DESIGN.md §3): r(0) = 0 (apex), r(π/3) = w·r/2 with
 // w = 1 + (ε−1)/2 since asin(0) = 0, r(π/2) = r (ring, w = 1, asin(−1) = −π/2).
@@ -43,14 +43,16 @@ TEST(Hanging, LevelRadiusClosedForm)
     for (double eps : { 1.0, 1.2, 1.6, 2.0 }) {
         const double r = 3.0;
         EXPECT_NEAR(dfx::hanging_level_radius(r, 0.0, eps), 0.0, 1e-12);
-        EXPECT_NEAR(dfx::hanging_level_radius(r, dfx::k_pi / 3, eps), (1 + (eps - 1) / 2) * r / 2, 1e-12);
+        EXPECT_NEAR(
+            dfx::hanging_level_radius(r, dfx::k_pi / 3, eps), (1 + (eps - 1) / 2) * r / 2, 1e-12);
         EXPECT_NEAR(dfx::hanging_level_radius(r, dfx::k_pi / 2, eps), r, 1e-7 * r);
     }
 }
 
 TEST(Hanging, VertexCountIsMnPlusOne)
 {
-    for (auto [m, n] : { std::pair{ 32, 16 }, std::pair{ 3, 1 }, std::pair{ 7, 5 }, std::pair{ 64, 40 } }) {
+    for (auto [m, n] :
+        { std::pair { 32, 16 }, std::pair { 3, 1 }, std::pair { 7, 5 }, std::pair { 64, 40 } }) {
         dfx::TriangleMesh mesh;
         std::string why;
         ASSERT_TRUE(dfx::build_hanging_mesh(Imath::V3d(0), 1.0, 1.6, m, n, mesh, &why)) << why;
@@ -81,7 +83,7 @@ TEST(Hanging, VerticesFollowTheModel)
         }
     }
     const Imath::V3d apex(mesh.positions.back());
-    EXPECT_NEAR((apex - attach).y, -r, 1e-6);  // apex along gravity
+    EXPECT_NEAR((apex - attach).y, -r, 1e-6); // apex along gravity
     EXPECT_NEAR(apex.x, attach.x, 1e-6);
     EXPECT_NEAR(apex.z, attach.z, 1e-6);
 }
@@ -124,12 +126,13 @@ TEST(HangingPlacements, JsonCsvAndInline)
         {"x": 30.5, "y": 40, "radius": 8, "epsilon": 1.2, "m": 16, "n": 8}]})");
     ASSERT_TRUE(dfx::read_hanging_placements(json, {}, p, &why)) << why;
     ASSERT_EQ(p.size(), 2u);
-    EXPECT_EQ(p[0].epsilon, 1.6);  // default
+    EXPECT_EQ(p[0].epsilon, 1.6); // default
     EXPECT_EQ(p[1].x, 30.5);
     EXPECT_EQ(p[1].epsilon, 1.2);
     EXPECT_EQ(p[1].slices, 16);
     EXPECT_EQ(p[1].levels, 8);
-    const std::string csv = write_temp("a.csv", "x,y,radius,epsilon\n# comment\n10 20 5\n1,2,3,1.1\n");
+    const std::string csv
+        = write_temp("a.csv", "x,y,radius,epsilon\n# comment\n10 20 5\n1,2,3,1.1\n");
     ASSERT_TRUE(dfx::read_hanging_placements(csv, {}, p, &why)) << why;
     ASSERT_EQ(p.size(), 2u);
     EXPECT_EQ(p[1].epsilon, 1.1);
@@ -142,7 +145,8 @@ TEST(HangingPlacements, MalformedInputNamesTheEntry)
 {
     std::vector<dfx::HangingPlacement> p;
     std::string why;
-    EXPECT_FALSE(dfx::read_hanging_placements(write_temp("b.json", "[{\"x\": 1, \"y\": 2}]"), {}, p, &why));
+    EXPECT_FALSE(
+        dfx::read_hanging_placements(write_temp("b.json", "[{\"x\": 1, \"y\": 2}]"), {}, p, &why));
     EXPECT_NE(why.find("entry 0: missing \"radius\""), std::string::npos) << why;
     EXPECT_FALSE(dfx::read_hanging_placements(write_temp("c.json", "{nope"), {}, p, &why));
     EXPECT_NE(why.find("not valid JSON"), std::string::npos) << why;
@@ -172,7 +176,7 @@ TEST(HangingPlacements, PlacedAtThePixelWithFootprintRadius)
     ASSERT_EQ(meshes.size(), 1u);
     const double s = k_depth / proxy.camera().focal_pixels;
     const Imath::V3d surface_point = k_depth / -proxy.camera().ray_direction(p.x, p.y).z
-                                     * proxy.camera().ray_direction(p.x, p.y);
+        * proxy.camera().ray_direction(p.x, p.y);
     const Imath::V3d centre = surface_point + Imath::V3d(0, 0, 10 * s);
     const Imath::V3d apex(meshes[0].positions.back());
     EXPECT_NEAR((apex - (centre - Imath::V3d(0, 10 * s, 0))).length(), 0.0, 1e-6);
@@ -197,8 +201,10 @@ TEST(HangingBadInput, PlacementsOutsideTheImageOrProxyAreSkippedWithAWarning)
         << ctx.error;
     ASSERT_EQ(outputs[0].meshes->size(), 1u);
     ASSERT_EQ(ctx.warnings.size(), 3u);
-    EXPECT_NE(ctx.warnings[0].find("outside the 200x150 image"), std::string::npos) << ctx.warnings[0];
-    EXPECT_NE(ctx.warnings[1].find("outside the 200x150 image"), std::string::npos) << ctx.warnings[1];
+    EXPECT_NE(ctx.warnings[0].find("outside the 200x150 image"), std::string::npos)
+        << ctx.warnings[0];
+    EXPECT_NE(ctx.warnings[1].find("outside the 200x150 image"), std::string::npos)
+        << ctx.warnings[1];
     EXPECT_NE(ctx.warnings[2].find("outside the proxy"), std::string::npos) << ctx.warnings[2];
 }
 
@@ -210,7 +216,8 @@ TEST(HangingBadInput, OperatorReportsEpsilonAndFileErrors)
         ASSERT_TRUE(params.set("placements", placements, nullptr));
         dfx::OpContext ctx;
         std::vector<dfx::Item> outputs;
-        EXPECT_FALSE(op.run(ctx, { dfx::Item(), dfx::Item::data(front_plane(), "proxy.exr") }, params, outputs));
+        EXPECT_FALSE(op.run(
+            ctx, { dfx::Item(), dfx::Item::data(front_plane(), "proxy.exr") }, params, outputs));
         EXPECT_FALSE(ctx.error.empty());
     }
 }

@@ -94,7 +94,7 @@ plateau_fraction(const std::vector<float>& height)
     return double(top) / double(inside);
 }
 
-}  // namespace
+} // namespace
 
 // Oracle: brute force over all background centres. Squared distances are
 // integers, so the comparison is exact.
@@ -112,8 +112,8 @@ TEST(HeightfieldEdt, EqualsBruteForceExactlyOnRandomMasks)
         const std::vector<double> slow = brute_force_squared_edt(mask, w, h);
         ASSERT_EQ(fast.size(), slow.size());
         for (size_t i = 0; i < fast.size(); ++i)
-            ASSERT_EQ(fast[i], slow[i]) << "trial " << trial << " pixel " << i << " (" << w << "x"
-                                        << h << ")";
+            ASSERT_EQ(fast[i], slow[i])
+                << "trial " << trial << " pixel " << i << " (" << w << "x" << h << ")";
     }
 }
 
@@ -123,7 +123,8 @@ TEST(HeightfieldEdt, EqualsBruteForceExactlyOnRandomMasks)
 // exact up to double rounding of a square root).
 TEST(HeightfieldEdt, EqualsScipyReference)
 {
-    const std::string path = std::string(DFX_SOURCE_DIR) + "/tests/heightfield/data/edt_reference.bin";
+    const std::string path
+        = std::string(DFX_SOURCE_DIR) + "/tests/heightfield/data/edt_reference.bin";
     std::ifstream f(path, std::ios::binary);
     ASSERT_TRUE(f.good()) << path;
     char magic[8];
@@ -158,7 +159,7 @@ TEST(HeightfieldEdt, ImageBorderCountsAsBackground)
     std::vector<double> squared;
     dfx::squared_distance_transform(mask.data(), 5, 5, squared);
     EXPECT_EQ(squared[0], 1.0);
-    EXPECT_EQ(squared[12], 9.0);  // centre: 3 pixels to the frame
+    EXPECT_EQ(squared[12], 9.0); // centre: 3 pixels to the frame
 }
 
 TEST(HeightfieldComponents, EightConnected)
@@ -166,8 +167,8 @@ TEST(HeightfieldComponents, EightConnected)
     // Two pixels touching by a corner form one component; a separate blob is a second.
     const int w = 6, h = 4;
     std::vector<uint8_t> mask(size_t(w) * h, 0);
-    mask[0 * w + 0] = mask[1 * w + 1] = 1;  // diagonal pair
-    mask[2 * w + 4] = mask[3 * w + 4] = 1;  // vertical pair, not touching
+    mask[0 * w + 0] = mask[1 * w + 1] = 1; // diagonal pair
+    mask[2 * w + 4] = mask[3 * w + 4] = 1; // vertical pair, not touching
     std::vector<int32_t> labels;
     EXPECT_EQ(dfx::label_components(mask.data(), w, h, labels), 2);
     EXPECT_EQ(labels[0], 1);
@@ -192,7 +193,7 @@ TEST(Heightfield, ProfileIsTheClosedFormWithoutBlur)
         options.literal = literal;
         const ImageBuf out = dfx::stroke_to_heightfield(mask_image(mask, w, h), options);
         ASSERT_FALSE(out.has_error()) << out.geterror();
-        EXPECT_EQ(out.spec().channelnames, (std::vector<std::string>{ "height", "label" }));
+        EXPECT_EQ(out.spec().channelnames, (std::vector<std::string> { "height", "label" }));
         EXPECT_EQ(out.spec().get_string_attribute("dfx:height_units"), "pixels");
         const auto height = channel(out, 0);
         for (size_t i = 0; i < height.size(); ++i) {
@@ -225,8 +226,8 @@ TEST(Heightfield, DiscIsRadiallySymmetric)
     for (int y = 0; y < size; ++y)
         for (int x = 0; x < size; ++x) {
             const int u = x - 40, v = y - 40;
-            const int images[8][2] = { { u, v }, { -u, v }, { u, -v }, { -u, -v },
-                                       { v, u }, { -v, u }, { v, -u }, { -v, -u } };
+            const int images[8][2] = { { u, v }, { -u, v }, { u, -v }, { -u, -v }, { v, u },
+                { -v, u }, { v, -u }, { -v, -u } };
             for (const auto& im : images)
                 worst = std::max(worst, double(std::abs(at(x, y) - at(im[0] + 40, im[1] + 40))));
         }
@@ -254,14 +255,16 @@ TEST(Heightfield, LargerNIsFlatter)
     auto mask = disc_mask(w, h, 45, 45, 30);
     auto blob = disc_mask(w, h, 85, 40, 20);
     for (size_t i = 0; i < mask.size(); ++i)
-        mask[i] |= blob[i];  // two overlapping discs: a non-circular droplet
+        mask[i] |= blob[i]; // two overlapping discs: a non-circular droplet
     double previous_root = 0, previous_literal = 2;
     for (float n : { 1.0f, 2.0f, 3.0f, 4.0f, 8.0f }) {
         dfx::HeightfieldOptions options;
         options.n = n;
-        const double root = plateau_fraction(channel(dfx::stroke_to_heightfield(mask_image(mask, w, h), options), 0));
+        const double root = plateau_fraction(
+            channel(dfx::stroke_to_heightfield(mask_image(mask, w, h), options), 0));
         options.literal = true;
-        const double literal = plateau_fraction(channel(dfx::stroke_to_heightfield(mask_image(mask, w, h), options), 0));
+        const double literal = plateau_fraction(
+            channel(dfx::stroke_to_heightfield(mask_image(mask, w, h), options), 0));
         EXPECT_GT(root, previous_root) << "n = " << n;
         if (n > 1.0f) {
             EXPECT_LT(literal, previous_literal) << "n = " << n;
@@ -341,7 +344,7 @@ any_contains(const std::vector<std::string>& messages, const std::string& needle
     return false;
 }
 
-}  // namespace
+} // namespace
 
 TEST(HeightfieldBadInput, NonBinaryStrokesAreThresholdedWithAWarning)
 {
@@ -351,7 +354,7 @@ TEST(HeightfieldBadInput, NonBinaryStrokesAreThresholdedWithAWarning)
     std::vector<float> v(size_t(w) * h * 3);
     for (size_t i = 0; i < mask.size(); ++i)
         for (int c = 0; c < 3; ++c)
-            v[i * 3 + c] = mask[i] ? 0.8f : 0.1f;  // antialiased / JPEG-like
+            v[i * 3 + c] = mask[i] ? 0.8f : 0.1f; // antialiased / JPEG-like
     grey.set_pixels(grey.roi(), OIIO::TypeFloat, v.data());
     RunResult r = run_op(grey);
     ASSERT_TRUE(r.ok) << r.ctx.error;
@@ -364,12 +367,12 @@ TEST(HeightfieldBadInput, NonBinaryStrokesAreThresholdedWithAWarning)
 TEST(HeightfieldBadInput, StrokesTouchingTheBorderWarn)
 {
     const int w = 40, h = 30;
-    auto mask = disc_mask(w, h, 0, 15, 10);  // cut by the left border
+    auto mask = disc_mask(w, h, 0, 15, 10); // cut by the left border
     RunResult r = run_op(mask_image(mask, w, h));
     ASSERT_TRUE(r.ok) << r.ctx.error;
     EXPECT_TRUE(any_contains(r.ctx.warnings, "touch the image border"));
     const auto height = channel(*r.outputs[0].image, 0);
-    EXPECT_GT(height[15 * w + 0], 0.0f);  // the border column is still droplet, finite
+    EXPECT_GT(height[15 * w + 0], 0.0f); // the border column is still droplet, finite
     EXPECT_TRUE(std::isfinite(height[15 * w + 0]));
 }
 
@@ -404,7 +407,7 @@ TEST(HeightfieldBadInput, NoStrokesIsNotAnError)
 
 TEST(HeightfieldBadInput, StrokeAreaAboveTheLimitIsAClearError)
 {
-    std::vector<uint8_t> mask(size_t(100) * 100, 1);  // everything white: inverted mask?
+    std::vector<uint8_t> mask(size_t(100) * 100, 1); // everything white: inverted mask?
     RunResult r = run_op(mask_image(mask, 100, 100), { { "max_area", "5000" } });
     EXPECT_FALSE(r.ok);
     EXPECT_NE(r.ctx.error.find("max_area"), std::string::npos) << r.ctx.error;

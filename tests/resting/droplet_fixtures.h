@@ -64,8 +64,8 @@ vertical_cylinder(const Imath::V3d& centre, double radius)
 /// PROXY image of a surface seen by the test camera (hfov 40°, no pitch/roll):
 /// N, P at the pixel-centre ray, A = 1 where it hits (coverage_fn may cut it).
 inline OIIO::ImageBuf
-make_proxy(int w, int h, const Surface& surface,
-           const std::function<bool(int, int)>& covered = nullptr)
+make_proxy(
+    int w, int h, const Surface& surface, const std::function<bool(int, int)>& covered = nullptr)
 {
     const dfx::Camera cam = dfx::make_camera(w, h, k_hfov, nullptr, 0, 0);
     OIIO::ImageSpec spec(w, h, 7, OIIO::TypeFloat);
@@ -180,4 +180,4 @@ min_triangle_area(const dfx::TriangleMesh& mesh)
     return best;
 }
 
-}  // namespace fixtures
+} // namespace fixtures

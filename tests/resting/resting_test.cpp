@@ -15,7 +15,7 @@ using namespace fixtures;
 namespace {
 
 constexpr int W = 320, H = 240;
-constexpr double k_depth = 0.5;  // metres
+constexpr double k_depth = 0.5; // metres
 
 struct Built {
     dfx::MeshList meshes;
@@ -25,15 +25,15 @@ struct Built {
 };
 
 Built
-build(const ImageBuf& heightfield, const ImageBuf& proxy_image, dfx::RestingMeshOptions options = {},
-      int nthreads = 0)
+build(const ImageBuf& heightfield, const ImageBuf& proxy_image,
+    dfx::RestingMeshOptions options = {}, int nthreads = 0)
 {
     Built b;
     dfx::ProxySurface proxy;
     if (!proxy.init(proxy_image, &b.error))
         return b;
-    b.ok = dfx::build_resting_meshes(heightfield, proxy, options, b.meshes, &b.report, &b.error,
-                                     nthreads);
+    b.ok = dfx::build_resting_meshes(
+        heightfield, proxy, options, b.meshes, &b.report, &b.error, nthreads);
     return b;
 }
 
@@ -49,9 +49,10 @@ focal_pixels()
     return dfx::make_camera(W, H, k_hfov, nullptr, 0, 0).focal_pixels;
 }
 
-const std::vector<Disc> k_discs = { { 80, 80, 30 }, { 200, 70, 18 }, { 250, 170, 40 }, { 90, 180, 12 } };
+const std::vector<Disc> k_discs
+    = { { 80, 80, 30 }, { 200, 70, 18 }, { 250, 170, 40 }, { 90, 180, 12 } };
 
-}  // namespace
+} // namespace
 
 // Closed: every edge in exactly two faces, used once in each direction;
 // outward: positive signed volume and vertex normals on the faces' side.
@@ -90,7 +91,8 @@ TEST(Resting, MeshesAreWatertightAndOutward)
 TEST(Resting, VolumeEqualsTheHeightFieldIntegral)
 {
     // Listed in raster order of their first pixel, i.e. label order.
-    const std::vector<Disc> discs = { { 250, 50, 40 }, { 80, 100, 30 }, { 200, 140, 18 }, { 60, 210, 10 } };
+    const std::vector<Disc> discs
+        = { { 250, 50, 40 }, { 80, 100, 30 }, { 200, 140, 18 }, { 60, 210, 10 } };
     const ImageBuf hf = heightfield_of(disc_strokes(W, H, discs));
     const double s = k_depth / focal_pixels();
     for (bool raw : { true, false }) {
@@ -104,7 +106,7 @@ TEST(Resting, VolumeEqualsTheHeightFieldIntegral)
         ASSERT_EQ(b.meshes.size(), discs.size());
         for (size_t k = 0; k < b.meshes.size(); ++k) {
             if (raw && k >= 2)
-                continue;  // small droplets: raw meshing is outside 1 % (see above)
+                continue; // small droplets: raw meshing is outside 1 % (see above)
             const double oracle = height_sum(hf, int(k) + 1) * s * s * s;
             const double volume = dfx::signed_volume(b.meshes[k]);
             EXPECT_NEAR(volume / oracle, 1.0, 0.01) << "droplet " << k << (raw ? " (raw)" : "");
@@ -128,7 +130,8 @@ TEST(Resting, BaseAndContactLineLieOnTheProxy)
         ASSERT_EQ(b.meshes.size(), k_discs.size());
         for (const auto& mesh : b.meshes)
             for (int v : mesh.contact_vertices)
-                EXPECT_NEAR((Imath::V3d(mesh.positions[v]) - tilt_p).dot(tilt_n), 0.0, 1e-6 * k_depth);
+                EXPECT_NEAR(
+                    (Imath::V3d(mesh.positions[v]) - tilt_p).dot(tilt_n), 0.0, 1e-6 * k_depth);
     }
     {
         const Imath::V3d axis_centre(0, 0, -k_depth - 0.4);
@@ -140,7 +143,8 @@ TEST(Resting, BaseAndContactLineLieOnTheProxy)
         for (const auto& mesh : b.meshes)
             for (int v : mesh.contact_vertices) {
                 const Imath::V3d p(mesh.positions[v]);
-                worst = std::max(worst, std::abs(std::hypot(p.x - axis_centre.x, p.z - axis_centre.z) - radius));
+                worst = std::max(
+                    worst, std::abs(std::hypot(p.x - axis_centre.x, p.z - axis_centre.z) - radius));
             }
         EXPECT_LT(worst, 0.01 * k_depth / focal_pixels());
     }
@@ -230,7 +234,7 @@ struct OpRun {
 
 OpRun
 run_op(const dfx::Item& meshes, const ImageBuf& proxy, const ImageBuf& hf,
-       const std::vector<std::pair<std::string, std::string>>& mods = {})
+    const std::vector<std::pair<std::string, std::string>>& mods = {})
 {
     static dfx::RestingDropletsOp op;
     dfx::Params params(&op.decl());
@@ -239,8 +243,9 @@ run_op(const dfx::Item& meshes, const ImageBuf& proxy, const ImageBuf& hf,
         EXPECT_TRUE(params.set(k, v, &why)) << why;
     }
     OpRun r;
-    r.ok = op.run(r.ctx, { meshes, dfx::Item::data(proxy, "proxy.exr"), dfx::Item::data(hf, "hf.exr") },
-                  params, r.outputs);
+    r.ok = op.run(r.ctx,
+        { meshes, dfx::Item::data(proxy, "proxy.exr"), dfx::Item::data(hf, "hf.exr") }, params,
+        r.outputs);
     return r;
 }
 
@@ -253,7 +258,7 @@ any_contains(const std::vector<std::string>& messages, const std::string& needle
     return false;
 }
 
-}  // namespace
+} // namespace
 
 TEST(RestingOp, AppendsToAnInputMeshList)
 {
@@ -279,29 +284,30 @@ TEST(RestingOp, NoStrokesGivesNoDropletsAndPassesInputThrough)
     const dfx::Item input = dfx::Item::mesh({ dfx::TriangleMesh() }, "earlier");
     OpRun identity = run_op(input, front_plane(), hf);
     ASSERT_TRUE(identity.ok);
-    EXPECT_EQ(identity.outputs[0].meshes.get(), input.meshes.get());  // the same list, untouched
+    EXPECT_EQ(identity.outputs[0].meshes.get(), input.meshes.get()); // the same list, untouched
 }
 
 TEST(RestingBadInput, DropletOutsideTheProxyIsSkippedWithAWarning)
 {
     // Proxy coverage only on the left half: the droplet at x = 250 is off it.
     const ImageBuf proxy = make_proxy(W, H, plane(Imath::V3d(0, 0, -k_depth), Imath::V3d(0, 0, 1)),
-                                      [](int x, int) { return x < 160; });
+        [](int x, int) { return x < 160; });
     OpRun r = run_op(dfx::Item(), proxy, heightfield_of(disc_strokes(W, H, k_discs)));
     ASSERT_TRUE(r.ok) << r.ctx.error;
     EXPECT_TRUE(any_contains(r.ctx.warnings, "outside the proxy")) << r.ctx.warnings.size();
-    EXPECT_EQ(r.outputs[0].meshes->size(), 2u);  // the two discs left of x = 160 (radius ≤ 30)
+    EXPECT_EQ(r.outputs[0].meshes->size(), 2u); // the two discs left of x = 160 (radius ≤ 30)
 }
 
 TEST(RestingBadInput, HugeDropletStaysUnderTheVertexBound)
 {
     const ImageBuf hf = heightfield_of(disc_strokes(W, H, { { 160, 120, 110 } }));
-    OpRun r = run_op(dfx::Item(), front_plane(), hf, { { "cell", "1" }, { "max_vertices", "2000" } });
+    OpRun r
+        = run_op(dfx::Item(), front_plane(), hf, { { "cell", "1" }, { "max_vertices", "2000" } });
     ASSERT_TRUE(r.ok) << r.ctx.error;
     EXPECT_TRUE(any_contains(r.ctx.warnings, "max_vertices"));
     ASSERT_EQ(r.outputs[0].meshes->size(), 1u);
     const auto& mesh = (*r.outputs[0].meshes)[0];
-    EXPECT_LE(mesh.positions.size(), 2000u + 2 * 400u);  // + contour (≤ 2·perimeter/cell)
+    EXPECT_LE(mesh.positions.size(), 2000u + 2 * 400u); // + contour (≤ 2·perimeter/cell)
     EXPECT_TRUE(dfx::is_watertight(mesh));
 }
 
@@ -309,7 +315,8 @@ TEST(RestingBadInput, ClearErrors)
 {
     const ImageBuf hf = heightfield_of(disc_strokes(W, H, k_discs));
     // Size mismatch.
-    OpRun size = run_op(dfx::Item(), make_proxy(W / 2, H / 2, plane(Imath::V3d(0, 0, -k_depth), Imath::V3d(0, 0, 1))), hf);
+    OpRun size = run_op(dfx::Item(),
+        make_proxy(W / 2, H / 2, plane(Imath::V3d(0, 0, -k_depth), Imath::V3d(0, 0, 1))), hf);
     EXPECT_FALSE(size.ok);
     EXPECT_NE(size.ctx.error.find("160x120"), std::string::npos) << size.ctx.error;
     // Not a proxy (no N/P/A channels).

@@ -21,15 +21,16 @@ resting_meshes(const OIIO::ImageBuf& proxy_image, const std::vector<Disc>& discs
     std::string why;
     EXPECT_TRUE(proxy.init(proxy_image, &why)) << why;
     dfx::MeshList meshes;
-    EXPECT_TRUE(dfx::build_resting_meshes(heightfield_of(disc_strokes(W, H, discs)), proxy, {},
-                                          meshes, nullptr, &why))
+    EXPECT_TRUE(dfx::build_resting_meshes(
+        heightfield_of(disc_strokes(W, H, discs)), proxy, {}, meshes, nullptr, &why))
         << why;
     return meshes;
 }
 
-const std::vector<Disc> k_discs = { { 80, 80, 30 }, { 200, 70, 20 }, { 250, 170, 50 }, { 90, 180, 12 } };
+const std::vector<Disc> k_discs
+    = { { 80, 80, 30 }, { 200, 70, 20 }, { 250, 170, 50 }, { 90, 180, 12 } };
 
-}  // namespace
+} // namespace
 
 // Level 2 Loop on resting droplets (a plane facing the camera) and hanging
 // droplets: closed and consistently oriented (is_watertight), positive volume,
@@ -44,7 +45,8 @@ TEST(Smooth, RestingDropletsStayClosedOutwardAndOnTheProxy)
         dfx::MeshList out;
         dfx::SmoothReport report;
         std::string why;
-        ASSERT_TRUE(dfx::smooth_meshes(in, level, dfx::SubdivisionScheme::Loop, out, &report, &why)) << why;
+        ASSERT_TRUE(dfx::smooth_meshes(in, level, dfx::SubdivisionScheme::Loop, out, &report, &why))
+            << why;
         ASSERT_EQ(out.size(), in.size());
         for (size_t k = 0; k < out.size(); ++k) {
             const auto& mesh = out[k];
@@ -56,7 +58,8 @@ TEST(Smooth, RestingDropletsStayClosedOutwardAndOnTheProxy)
             EXPECT_LT(std::abs(after / before - 1.0), 0.03) << mesh.name << " level " << level;
             ASSERT_FALSE(mesh.contact_vertices.empty());
             for (int v : mesh.contact_vertices)
-                ASSERT_NEAR((Imath::V3d(mesh.positions[size_t(v)]) - p0).dot(n), 0.0, 1e-6 * k_depth)
+                ASSERT_NEAR(
+                    (Imath::V3d(mesh.positions[size_t(v)]) - p0).dot(n), 0.0, 1e-6 * k_depth)
                     << mesh.name;
             EXPECT_FALSE(mesh.crease_edges.empty());
         }
@@ -90,7 +93,10 @@ TEST(SmoothOp, LevelZeroIsIdentity)
     static dfx::SmoothMeshesOp op;
     dfx::Params params(&op.decl());
     ASSERT_TRUE(params.set("level", "0", nullptr));
-    const dfx::Item input = dfx::Item::mesh(resting_meshes(make_proxy(W, H, plane(Imath::V3d(0, 0, -k_depth), Imath::V3d(0, 0, 1))), k_discs), "rest");
+    const dfx::Item input = dfx::Item::mesh(
+        resting_meshes(
+            make_proxy(W, H, plane(Imath::V3d(0, 0, -k_depth), Imath::V3d(0, 0, 1))), k_discs),
+        "rest");
     dfx::OpContext ctx;
     std::vector<dfx::Item> outputs;
     ASSERT_TRUE(op.run(ctx, { input }, params, outputs));
@@ -101,7 +107,10 @@ TEST(SmoothOp, ReportsTheVolumeChange)
 {
     static dfx::SmoothMeshesOp op;
     dfx::Params params(&op.decl());
-    const dfx::Item input = dfx::Item::mesh(resting_meshes(make_proxy(W, H, plane(Imath::V3d(0, 0, -k_depth), Imath::V3d(0, 0, 1))), k_discs), "rest");
+    const dfx::Item input = dfx::Item::mesh(
+        resting_meshes(
+            make_proxy(W, H, plane(Imath::V3d(0, 0, -k_depth), Imath::V3d(0, 0, 1))), k_discs),
+        "rest");
     dfx::OpContext ctx;
     std::vector<dfx::Item> outputs;
     ASSERT_TRUE(op.run(ctx, { input }, params, outputs)) << ctx.error;
@@ -115,7 +124,8 @@ TEST(SmoothBadInput, TooManyTrianglesIsAClearError)
     ASSERT_TRUE(dfx::build_hanging_mesh(Imath::V3d(0), 1, 1.6, 32, 16, mesh, nullptr));
     dfx::MeshList out;
     std::string why;
-    EXPECT_FALSE(dfx::smooth_meshes({ mesh }, 5, dfx::SubdivisionScheme::Loop, out, nullptr, &why, 100000));
+    EXPECT_FALSE(
+        dfx::smooth_meshes({ mesh }, 5, dfx::SubdivisionScheme::Loop, out, nullptr, &why, 100000));
     EXPECT_NE(why.find("above the limit"), std::string::npos) << why;
 }
 

@@ -28,7 +28,7 @@ public:
     /// camera ray through (px, py) with its tangent plane (exact for planes),
     /// blended with renormalised bilinear weights. False when none is covered.
     bool sample(double px, double py, Imath::V3d& position, Imath::V3d& normal,
-                double min_coverage = 0.5) const;
+        double min_coverage = 0.5) const;
     float coverage(int x, int y) const { return m_A[size_t(y) * m_width + x]; }
     Imath::V3d position_at(int x, int y) const;
     Imath::V3d normal_at(int x, int y) const;
@@ -47,12 +47,12 @@ private:
 // ---------------------------------------------------------------------------
 
 struct RestingMeshOptions {
-    int cell = 0;                  ///< cage grid step in pixels (0 = auto)
+    int cell = 0; ///< cage grid step in pixels (0 = auto)
     float cells_per_radius = 8.0f; ///< auto: cell = round(d_max / this), d_max ≈ peak / aspect
-    int max_vertices = 20000;      ///< per droplet: the cell grows to stay below
-    float min_coverage = 0.5f;     ///< proxy coverage needed under every droplet pixel
-    float contour_sigma = 0.7f;    ///< blur (px) of the droplet mask for the sub-pixel contour
-    float lift = 0.0f;             ///< offset of the whole droplet along the normal, pixels
+    int max_vertices = 20000; ///< per droplet: the cell grows to stay below
+    float min_coverage = 0.5f; ///< proxy coverage needed under every droplet pixel
+    float contour_sigma = 0.7f; ///< blur (px) of the droplet mask for the sub-pixel contour
+    float lift = 0.0f; ///< offset of the whole droplet along the normal, pixels
     /// Rescale each droplet's heights so the mesh volume equals the height-field
     /// integral Σ h·s·A_pixel (a coarse cage's linear interpolation under-fills
     /// the curved cap); the factor is clamped to [0.8, 1.25].
@@ -61,9 +61,9 @@ struct RestingMeshOptions {
 };
 
 struct RestingMeshReport {
-    int droplets = 0;          ///< meshes made
-    int off_proxy = 0;         ///< droplets skipped: (partly) outside the proxy
-    int coarsened = 0;         ///< droplets whose cell was enlarged by max_vertices
+    int droplets = 0; ///< meshes made
+    int off_proxy = 0; ///< droplets skipped: (partly) outside the proxy
+    int coarsened = 0; ///< droplets whose cell was enlarged by max_vertices
     std::vector<int> skipped_labels;
     double height_integral = 0; ///< Σ_pixels h·s·A_pixel of the meshed droplets, m³
     double worst_volume_factor = 1; ///< height rescale furthest from 1 (preserve_volume)
@@ -75,8 +75,8 @@ struct RestingMeshReport {
 /// sub-pixel precision; the base shares the contour and follows the proxy.
 /// Heights are scaled by the pixel footprint at the droplet's mean depth.
 bool build_resting_meshes(const OIIO::ImageBuf& heightfield, const ProxySurface& proxy,
-                          const RestingMeshOptions& options, MeshList& meshes,
-                          RestingMeshReport* report, std::string* error, int nthreads = 0);
+    const RestingMeshOptions& options, MeshList& meshes, RestingMeshReport* report,
+    std::string* error, int nthreads = 0);
 
 // ---------------------------------------------------------------------------
 // Hanging droplets (paper §5.1)
@@ -99,7 +99,7 @@ double hanging_level_radius(double r, double alpha, double epsilon);
 /// depth r·cos α_i, radius r_i) and the apex; closed at the ring by a flat cap
 /// (no extra vertex). Contact vertices = the ring; crease edges = the ring.
 /// False (with `why`) for ε outside [1, 2], m < 3 or n < 1.
-bool build_hanging_mesh(const Imath::V3d& attach, double r, double epsilon, int slices,
-                        int levels, TriangleMesh& mesh, std::string* why);
+bool build_hanging_mesh(const Imath::V3d& attach, double r, double epsilon, int slices, int levels,
+    TriangleMesh& mesh, std::string* why);
 
-}  // namespace dfx
+} // namespace dfx

@@ -20,13 +20,13 @@ namespace dfx {
 /// precision, exact (the squared distances are integers).
 /// `squared` is resized to width·height. Threads over rows/columns
 /// (nthreads = 0: all cores); the result does not depend on the thread count.
-void squared_distance_transform(const uint8_t* mask, int width, int height,
-                                std::vector<double>& squared, int nthreads = 0);
+void squared_distance_transform(
+    const uint8_t* mask, int width, int height, std::vector<double>& squared, int nthreads = 0);
 
 /// One pass of the 1-D transform, exposed for tests: d[q] = min_p (q − p)² + f[p]
 /// over p in [0, n), with f[p] = +inf for "no site". Work arrays are resized.
-void distance_transform_1d(const double* f, int n, double* d, std::vector<int>& sites,
-                           std::vector<double>& bounds);
+void distance_transform_1d(
+    const double* f, int n, double* d, std::vector<int>& sites, std::vector<double>& bounds);
 
 /// Connected components of the mask, 8-connected (pixels touching by an edge
 /// or a corner belong together, the natural reading of a drawn stroke).
@@ -34,4 +34,4 @@ void distance_transform_1d(const double* f, int n, double* d, std::vector<int>& 
 /// component's first pixel. Returns count.
 int label_components(const uint8_t* mask, int width, int height, std::vector<int32_t>& labels);
 
-}  // namespace dfx
+} // namespace dfx

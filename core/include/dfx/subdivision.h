@@ -11,8 +11,8 @@
 namespace dfx {
 
 enum class SubdivisionScheme {
-    Loop,         ///< triangles (our meshes): C² limit surface away from extraordinary vertices
-    CatmullClark  ///< quads; triangles are split into quads at level 1, output re-triangulated
+    Loop, ///< triangles (our meshes): C² limit surface away from extraordinary vertices
+    CatmullClark ///< quads; triangles are split into quads at level 1, output re-triangulated
 };
 
 /// Refine `in` `level` times (0 = copy). Crease edges of `in` become
@@ -22,7 +22,7 @@ enum class SubdivisionScheme {
 /// their non-contact faces (the visible side of the crease); the refined
 /// contact vertices and crease edges are carried over. False (with `error`)
 /// when OpenSubdiv rejects the topology (e.g. a non-manifold mesh).
-bool subdivide_mesh(const TriangleMesh& in, int level, SubdivisionScheme scheme,
-                    TriangleMesh& out, std::string* error);
+bool subdivide_mesh(const TriangleMesh& in, int level, SubdivisionScheme scheme, TriangleMesh& out,
+    std::string* error);
 
-}  // namespace dfx
+} // namespace dfx

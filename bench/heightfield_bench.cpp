@@ -17,6 +17,8 @@
 #include <fstream>
 #include <random>
 
+#include <sys/resource.h>
+
 #include <tbb/parallel_for.h>
 
 #include <dfx/droplet_mesh.h>
@@ -298,6 +300,58 @@ compare_with_scipy()
 
 } // namespace
 
+// Process CPU time of all threads (getrusage), for a load-independent figure.
+double
+process_cpu_ms()
+{
+    rusage usage {};
+    getrusage(RUSAGE_SELF, &usage);
+    return 1e3 * (usage.ru_utime.tv_sec + usage.ru_stime.tv_sec)
+        + 1e-3 * (usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+}
+
+void
+cpu_time_summary()
+{
+    RestingScene& s = resting_scene();
+    std::vector<double> wall, cpu;
+    size_t triangles = 0;
+    for (int k = 0; k < 3; ++k) {
+        const double c0 = process_cpu_ms();
+        const auto t0 = std::chrono::steady_clock::now();
+        dfx::MeshList meshes, smoothed;
+        dfx::build_resting_meshes(s.heightfield, s.proxy, {}, meshes, nullptr, nullptr, 2);
+        smooth_all(meshes, smoothed, 2);
+        wall.push_back(
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                .count());
+        cpu.push_back(process_cpu_ms() - c0);
+        triangles = 0;
+        for (const auto& m : smoothed)
+            triangles += m.triangles.size();
+    }
+    std::printf("\n500 resting droplets, mesh + Loop level 2 (%zu triangles): median wall %.0f ms, "
+                "median process CPU (all threads) %.0f ms -> about %.0f ms on 2 idle cores\n",
+        triangles, median(wall), median(cpu), median(cpu) / 2.0);
+    const dfx::MeshList hanging = hanging_meshes(1000);
+    wall.clear();
+    cpu.clear();
+    for (int k = 0; k < 3; ++k) {
+        const double c0 = process_cpu_ms();
+        const auto t0 = std::chrono::steady_clock::now();
+        dfx::MeshList generated = hanging_meshes(1000), smoothed;
+        smooth_all(generated, smoothed, 2);
+        wall.push_back(
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                .count());
+        cpu.push_back(process_cpu_ms() - c0);
+    }
+    std::printf(
+        "1000 hanging droplets, generate + Loop level 2: median wall %.0f ms, median process "
+        "CPU %.0f ms -> about %.0f ms on 2 idle cores\n",
+        median(wall), median(cpu), median(cpu) / 2.0);
+}
+
 int
 main(int argc, char** argv)
 {
@@ -305,5 +359,6 @@ main(int argc, char** argv)
     benchmark::RunSpecifiedBenchmarks();
     benchmark::Shutdown();
     compare_with_scipy();
+    cpu_time_summary();
     return 0;
 }

@@ -350,7 +350,10 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
             const double mid = 0.5 * (lo + hi);
             (phi.at(ax + mid * (bx - ax), ay + mid * (by - ay)) > 0.0 ? lo : hi) = mid;
         }
-        const double t = std::clamp(0.5 * (lo + hi), 0.15, 0.85); // no sliver triangles
+        // Keep the crossing at least 0.15 px (and 0.15 cell) from the nodes: no
+        // sliver triangles, and on coarse cages the contour stays within 0.15 px.
+        const double t_min = std::min(0.15, 0.15 / cell);
+        const double t = std::clamp(0.5 * (lo + hi), t_min, 1.0 - t_min);
         Imath::V3d p, n;
         sample(ax + t * (bx - ax), ay + t * (by - ay), p, n);
         id = add_vertex(p, n, true);

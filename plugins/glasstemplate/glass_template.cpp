@@ -343,7 +343,8 @@ GlassTemplateOp::decl() const
               "the\n"
               "         background plane background_distance behind it (bilinear lookup); "
               "highlights of\n"
-              "         a key light (disc), a uniform room seen in reflections and past TIR.\n"
+              "         a key and a fill light (discs), a uniform room (or env= panorama) seen\n"
+              "         in reflections and by internally reflected light.\n"
               "  black: tiny dots (Boolean model, fog_density covered) → gloss map G = local "
               "density /\n"
               "         (0.5·fog_density), clamped, ⊙ T_b → blur of the background of width "
@@ -427,6 +428,9 @@ GlassTemplateOp::decl() const
                 "direction towards the key light, camera space (+Z = behind camera)"),
             list("key_color", "6,5.8,5.5", 3, "key light radiance (scene-linear)"),
             f("key_size", "4", 0.1, 90, "key light angular radius, degrees"),
+            list("fill_dir", "0.6,-0.25,1", 3, "direction towards the fill light, camera space"),
+            list("fill_color", "0,0,0", 3, "fill light radiance (scene-linear; 0 = off)"),
+            f("fill_size", "10", 0.1, 90, "fill light angular radius, degrees"),
             list("room", "0.02,0.02,0.025", 3,
                 "uniform radiance of the room seen in reflections / past TIR"),
             [] {
@@ -501,6 +505,15 @@ GlassTemplateOp::settings_from_params(const Params& p, GlassTemplateSettings& s,
     s.scene.key_radiance = Imath::V3f(kc[0], kc[1], kc[2]);
     s.scene.room_radiance = Imath::V3f(room[0], room[1], room[2]);
     s.scene.key_radius_degrees = p.get_float("key_size");
+    const std::vector<float> fd = p.get_floats("fill_dir");
+    const std::vector<float> fcol = p.get_floats("fill_color");
+    if (fd.size() != 3 || fcol.size() != 3 || !(Imath::V3d(fd[0], fd[1], fd[2]).length() > 0)) {
+        error = "fill_dir and fill_color need three values each, fill_dir not zero";
+        return false;
+    }
+    s.scene.fill_direction = Imath::V3d(fd[0], fd[1], fd[2]).normalized();
+    s.scene.fill_radiance = Imath::V3f(fcol[0], fcol[1], fcol[2]);
+    s.scene.fill_radius_degrees = p.get_float("fill_size");
     s.scene.environment_scale = p.get_float("env_scale");
     s.scene.environment_yaw_degrees = p.get_float("env_yaw");
     s.hfov_degrees = p.get_float("hfov");

@@ -89,8 +89,12 @@ struct Tracer {
     double max_height = 0;
     double cx = 0, cy = 0;
     PaneScene scene;
-    V3d key_direction;
-    double key_cos_inner = 1, key_cos_outer = 1;
+    struct Disc {
+        V3d direction;
+        Imath::V3f radiance;
+        double cos_inner = 1, cos_outer = 1;
+    };
+    Disc lights[2];
 
     PaneSample trace(double px, double py) const
     {
@@ -183,12 +187,17 @@ struct Tracer {
         const int nch = background.nchannels;
         const V3d d = V3d(px - cx, -(py - cy), -scene.focal_pixels).normalized();
         const V3d r = d - 2.0 * d.dot(s.normal) * s.normal;
-        const double key = smoothstep(key_cos_outer, key_cos_inner, r.dot(key_direction));
+        double weight[2];
+        for (int k = 0; k < 2; ++k)
+            weight[k]
+                = smoothstep(lights[k].cos_outer, lights[k].cos_inner, r.dot(lights[k].direction));
         const bool through = s.reflectance_out < 1.0;
         for (int c = 0; c < nch; ++c) {
             const bool light = nch < 3 || c <= 2; // extra channels (alpha) get no light
-            const double reflected
-                = light ? room(r, c) + key * scene.key_radiance[std::min(c, 2)] : 0.0;
+            const double reflected = light
+                ? room(r, c) + weight[0] * lights[0].radiance[std::min(c, 2)]
+                    + weight[1] * lights[1].radiance[std::min(c, 2)]
+                : 0.0;
             const double internal = light ? room(s.internal_direction, c) : 0.0;
             const double bg
                 = through ? background.sample(s.background_uv.x, s.background_uv.y, c) : 0.0;
@@ -212,11 +221,19 @@ make_tracer(const std::vector<float>& h, const std::vector<float>& gu, const std
     t.cx = 0.5 * w;
     t.cy = 0.5 * hgt;
     t.scene = scene;
-    t.key_direction = scene.key_direction.normalized();
+    // Disc lights with a smooth edge between 0.7 and 1.3 of their radius.
+    auto disc = [](const V3d& direction, const Imath::V3f& radiance, double radius_degrees) {
+        Tracer::Disc d;
+        d.direction = direction.normalized();
+        d.radiance = radiance;
+        const double radius = radius_degrees * k_pi / 180.0;
+        d.cos_inner = std::cos(0.7 * radius);
+        d.cos_outer = std::cos(1.3 * radius);
+        return d;
+    };
+    t.lights[0] = disc(scene.key_direction, scene.key_radiance, scene.key_radius_degrees);
+    t.lights[1] = disc(scene.fill_direction, scene.fill_radiance, scene.fill_radius_degrees);
     t.environment_yaw = scene.environment_yaw_degrees * k_pi / 180.0;
-    const double radius = scene.key_radius_degrees * k_pi / 180.0;
-    t.key_cos_inner = std::cos(0.7 * radius);
-    t.key_cos_outer = std::cos(1.3 * radius);
     return t;
 }
 

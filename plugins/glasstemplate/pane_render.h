@@ -24,7 +24,7 @@
 // so water → air overall, again exact Fresnel; total internal reflection past
 // 48.6°); the transmitted ray hits the background plane, read bilinearly.
 //   L = R₁·L_refl(r) + (1 − R₁)·[(1 − R₂)·L_bg + R₂·L_room(t₁')]  (TIR: R₂ = 1)
-//   L_refl(r) = L_room(r) + L_key·disc(r; key direction, key radius)
+//   L_refl(r) = L_room(r) + Σ_lights L_i·disc(r; direction_i, radius_i)   (key, fill)
 // L_room is uniform, or a lat-long panorama when one is given. Internal
 // reflections are not followed further: R₂ (and TIR) light sees L_room in the
 // direction mirrored at the base.
@@ -48,6 +48,10 @@ struct PaneScene {
     Imath::V3d key_direction { -0.45, 0.55, 1.0 }; ///< towards the key light, camera space
     Imath::V3f key_radiance { 6.0f, 5.8f, 5.5f }; ///< scene-linear radiance of the key disc
     double key_radius_degrees = 4.0; ///< angular radius of the key light
+    /// A second disc light (fill / rim), off while its radiance is 0.
+    Imath::V3d fill_direction { 0.6, -0.25, 1.0 };
+    Imath::V3f fill_radiance { 0.0f, 0.0f, 0.0f };
+    double fill_radius_degrees = 10.0;
     Imath::V3f room_radiance { 0.02f, 0.02f, 0.025f }; ///< uniform room behind the camera
     /// Optional lat-long panorama (scene-linear float, latlong.h convention,
     /// camera space = world: the camera looks at −Z, the seam) replacing the

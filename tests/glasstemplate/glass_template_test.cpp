@@ -294,6 +294,9 @@ TEST(GlassTemplate, StructDefaultsEqualTheDeclaredDefaults)
     EXPECT_NEAR((d.scene.key_direction - s.scene.key_direction.normalized()).length(), 0.0, 1e-7);
     EXPECT_EQ(d.scene.key_radiance, s.scene.key_radiance);
     EXPECT_FLOAT_EQ(d.scene.key_radius_degrees, s.scene.key_radius_degrees);
+    EXPECT_NEAR((d.scene.fill_direction - s.scene.fill_direction.normalized()).length(), 0.0, 1e-7);
+    EXPECT_EQ(d.scene.fill_radiance, s.scene.fill_radiance);
+    EXPECT_FLOAT_EQ(d.scene.fill_radius_degrees, s.scene.fill_radius_degrees);
     EXPECT_EQ(d.scene.room_radiance, s.scene.room_radiance);
     EXPECT_EQ(d.scene.samples_per_axis, s.scene.samples_per_axis);
     EXPECT_EQ(d.seed, s.seed);
@@ -349,6 +352,36 @@ TEST(GlassTemplate, AntialiasedEdgesGrowNoDroplets)
         for (int x = 36; x < 46; ++x)
             EXPECT_EQ(pass(r.passes, x, y, k_height), 0.0f);
     }
+}
+
+// Oracle: the shading formula is a sum over lights: a fill light brightens
+// only pixels droplets cover (elsewhere bit-identical), never darkens one.
+TEST(GlassTemplate, FillLightAddsOnlyToDroplets)
+{
+    const ImageBuf background = dfx_test::make_noise(W, H, 3, 8, 0.1f, 0.6f);
+    const ImageBuf templ = band_template({ 0.5f, 1.0f });
+    dfx::GlassTemplateSettings s = small_settings();
+    const GlassRun dark = run(templ, background, s);
+    s.scene.fill_radiance = Imath::V3f(2.0f);
+    s.scene.fill_direction = Imath::V3d(0, 0, 1); // straight behind the camera
+    s.scene.fill_radius_degrees = 40;
+    const GlassRun lit = run(templ, background, s);
+    ASSERT_TRUE(dark.ok && lit.ok);
+    int brighter = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            float a[3], b[3];
+            dark.final_image.getpixel(x, y, a, 3);
+            lit.final_image.getpixel(x, y, b, 3);
+            if (pass(dark.passes, x, y, k_a) == 0.0f) {
+                EXPECT_EQ(0, std::memcmp(a, b, sizeof a)) << x << "," << y;
+                continue;
+            }
+            for (int c = 0; c < 3; ++c)
+                EXPECT_GE(b[c], a[c]);
+            brighter += b[0] > a[0] + 1e-4f;
+        }
+    EXPECT_GT(brighter, 50);
 }
 
 // Oracle: the progress contract (operator.h): fractions in [0, 1], never

@@ -498,15 +498,21 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         for (int m = 0; m < M; ++m)
             for (int c = 0; c < 3; ++c) {
                 const double r = rho[m][c] * k_inv_pi, kz = with_specular ? k_material[m] : 0.0;
-                ne.xx[c] += r * r * ms[m].xx;
-                ne.xy[c] += r * r * ms[m].xy;
+                if (o.free_specular_colour) {  // X = ρx/π, Z = k z (S solved)
+                    ne.xx[c] += r * r * ms[m].xx;
+                    ne.xy[c] += r * r * ms[m].xy;
+                    ne.xz[c] += r * kz * ms[m].xz;
+                    ne.yz[c] += r * kz * ms[m].yz;
+                    ne.zz[c] += kz * kz * ms[m].zz;
+                    ne.xi[c] += r * ms[m].xi[c];
+                    ne.zi[c] += kz * ms[m].zi[c];
+                } else {  // S = E: X = ρx/π + k z
+                    ne.xx[c] += r * r * ms[m].xx + 2 * r * kz * ms[m].xz + kz * kz * ms[m].zz;
+                    ne.xy[c] += r * r * ms[m].xy + r * kz * ms[m].yz;
+                    ne.xi[c] += r * ms[m].xi[c] + kz * ms[m].zi[c];
+                }
                 ne.yy[c] += r * r * ms[m].yy;
-                ne.xz[c] += r * kz * ms[m].xz;
-                ne.yz[c] += r * kz * ms[m].yz;
-                ne.zz[c] += kz * kz * ms[m].zz;
-                ne.xi[c] += r * ms[m].xi[c];
                 ne.yi[c] += r * ms[m].yi[c];
-                ne.zi[c] += kz * ms[m].zi[c];
                 ne.ii[c] += ms[m].ii[c];
             }
         return solve_lights(ne);
@@ -564,7 +570,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         double lum_s = 0, lum_e = 0;
         for (int c = 0; c < 3; ++c)
             lum_s += k_luma[c] * S_solved[c], lum_e += k_luma[c] * E[c];
-        if (with_specular && lum_s > 1e-12 * lum_e && lum_e > 0) {
+        if (o.free_specular_colour && with_specular && lum_s > 1e-12 * lum_e && lum_e > 0) {
             const double r = lum_e / lum_s;
             for (int c = 0; c < 3; ++c)
                 S[c] = S_solved[c] * r;
@@ -636,16 +642,20 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                                                         o.fista_max_iterations,
                                                         o.fista_tolerance, nthreads);
         fista_total += st.iterations;
-        // eq. 4 with a_i, k_i: I − S_c·(k spec s) ≈ E_c·(a cos s/π) + L_c·(a C/π). The
-        // specular colour S stays as the initialisation found it (per material, where
-        // it is well determined); per-pixel k with a free S over-fits noise.
+        // eq. 4 with a_i, k_i: I ≈ E_c·(a cos s/π + k spec s) + L_c·(a C/π) (S = E), or
+        // with specular_colour=free I − S_c·(k spec s) ≈ E_c·(a cos s/π) + L_c·(a C/π),
+        // S as the initialisation found it (per material, where it is best determined;
+        // per-pixel k with a free S over-fits noise).
         LightNormalEquations ne;
         for (int p = 0; p < N; ++p)
             for (int c = 0; c < 3; ++c) {
                 const double xv = albedo[p][c] * cosine[p] * set.sun_visible[p] * k_inv_pi;
                 const double yv = albedo[p][c] * set.sky[p] * k_inv_pi;
                 const double zv = k[p] * specular_lobe[p] * set.sun_visible[p];
-                ne.add(c, xv, yv, set.photo[p][c] - zv * S[c]);
+                if (o.free_specular_colour)
+                    ne.add(c, xv, yv, set.photo[p][c] - zv * S[c]);
+                else
+                    ne.add(c, xv + zv, yv, set.photo[p][c]);
             }
         light = solve_lights(ne);
         if (!light.ok)
@@ -676,6 +686,8 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
             change += (E_new[c] - E[c]) * (E_new[c] - E[c]) + (L_new[c] - L[c]) * (L_new[c] - L[c]);
         E = E_new;
         L = L_new;
+        if (!o.free_specular_colour)
+            S = E;
         result.iterations = it;
         result.last_change = change;
         report(0.15 + 0.8 * double(it) / o.max_iterations);

@@ -5,9 +5,10 @@
 //   I_pc = (a_pc/π)·(E_c·max(n_p·l, 0)·s_p + C_p·L_c) + k_p·max(n_p·h_p, 0)^α·s_p·S_c
 // with S = E_sun in the physical frame. Only a·E, a·L and E/L are identifiable per
 // channel (step 3), and the per-channel gauge rescales E but not the pixels' specular
-// highlight, so the highlight colour S is solved with E and L in eq. 4 (three more
-// non-negative unknowns; its scale shared with k is fixed by lum(S) = lum(E)). When
-// the photo's highlights have the gauge's sun colour S = E exactly.
+// highlight. Default (the paper): S = E in the gauge's frame, exact when the scene
+// satisfies the gauge. specular_colour=free: S is solved with E and L (three more
+// non-negative unknowns in the initialisation; its scale shared with k is fixed by
+// lum(S) = lum(E)), exact in any gauge on eq. 1 data.
 // a ∈ [0,1] albedo, k ∈ [0,1] specular, s_p ∈ {0,1} the stroke's sun visibility
 // (shadow labels), C_p = π (hemisphere) or π(1 + n·up)/2 (skydome), h_p the half
 // vector between l and the direction to the camera (the camera is at the origin).
@@ -45,7 +46,7 @@ struct StrokeSolveOptions {
     double gamma1 = 5.0, gamma2 = 3.0, gamma3 = 5.0;  ///< eq. 3 weights
     double s = 10.0, c = 0.15;      ///< m_p = 1 − 1/(1 + e^{−s(|∇I|² − c)})
     double threshold = 1e-6;        ///< T on |ΔE|² + |ΔL|² (light units squared)
-    int max_iterations = 100;       ///< cap of Algorithm 1
+    int max_iterations = 30;        ///< cap of Algorithm 1
     SkyModel sky_model = SkyModel::Hemisphere;
     GaugeMode gauge = GaugeMode::MeanAlbedo;
     double mean_albedo = 0.25;      ///< gauge: mean stroke albedo (luminance)
@@ -53,8 +54,12 @@ struct StrokeSolveOptions {
     std::array<double, 3> known_albedo { 0.5, 0.5, 0.5 };
     double sun_fraction = 0.6;      ///< prior when sun and sky cannot be separated
     double min_separability = 1e-3; ///< sin² of the angle between the sun and sky columns
-    int fista_max_iterations = 3000;
-    double fista_tolerance = 1e-9;  ///< max |Δx| of an eq. 3 sweep that stops it
+    /// false (default, the paper): the highlight has the sun's colour, S = E_sun, in the
+    /// gauge's frame. true: S is solved with the lights (exact in any gauge on synthetic
+    /// eq. 1 data; on real photos it can over-fit, so it is not the default).
+    bool free_specular_colour = false;
+    int fista_max_iterations = 1000;
+    double fista_tolerance = 1e-7;  ///< max |Δx| of an eq. 3 sweep that stops it
 };
 
 /// Everything the solve found (the C++ form's report; the operator turns it into

@@ -79,7 +79,7 @@ MaterialStrokeSolveOp::decl() const
         ParamDesc iterations;
         iterations.name = "max_iterations";
         iterations.type = ParamType::Int;
-        iterations.default_value = "100";
+        iterations.default_value = "30";
         iterations.min_value = 0;
         iterations.max_value = 100000;
         iterations.help = "cap of Algorithm 1 (0: initialisation only)";
@@ -89,6 +89,13 @@ MaterialStrokeSolveOp::decl() const
         cmodel.choices = { "hemisphere", "skydome" };
         cmodel.default_value = "hemisphere";
         cmodel.help = "C_p: hemisphere = pi (unoccluded), skydome = pi(1 + n.up)/2";
+        ParamDesc speccol;
+        speccol.name = "specular_colour";
+        speccol.type = ParamType::Enum;
+        speccol.choices = { "sun", "free" };
+        speccol.default_value = "sun";
+        speccol.help = "sun: highlights have the sun's colour, S = E_sun (paper); free: solve "
+                       "the highlight colour S with the lights (dfx:specular_colour)";
         ParamDesc gauge;
         gauge.name = "gauge";
         gauge.type = ParamType::Enum;
@@ -127,6 +134,7 @@ MaterialStrokeSolveOp::decl() const
             F("threshold", "1e-6", 0, 1e6, "T: stop when |dE|^2 + |dL|^2 <= T (E, L in linear pixel units)"),
             iterations,
             cmodel,
+            speccol,
             gauge,
             F("mean_albedo", "0.25", 1e-6, 1, "gauge=mean_albedo: mean stroke albedo (luminance)"),
             gauge_label,
@@ -163,6 +171,7 @@ MaterialStrokeSolveOp::run(OpContext& ctx, const std::vector<Item>& inputs, cons
                                                             : SkyModel::Hemisphere;
     o.gauge = params.get_string("gauge") == "region" ? GaugeMode::Region : GaugeMode::MeanAlbedo;
     o.mean_albedo = params.get_float("mean_albedo");
+    o.free_specular_colour = params.get_string("specular_colour") == "free";
     o.gauge_label = params.get_int("gauge_label");
     const std::vector<float> known = params.get_floats("known_albedo");
     if (known.size() == 3)

@@ -131,12 +131,23 @@ has_warning(const dfx::StrokeSolveResult& r, const std::string& text)
 // Noise-free eq. 1 images with two materials and specular: the identifiable
 // quantities a·E_sun and a·L_env (per pixel, per channel) come back within 1e-3
 // relative (the tolerance; the solver's own floor is ~1e-7, float photo).
+// The truth is not in the gauge's frame here, so its highlights are not the gauge's
+// sun colour: specular_colour=free (the default S = E is tested on a scene in the
+// gauge's frame, MeanAlbedoGaugeRecoversLights).
+dfx::StrokeSolveOptions
+free_colour(const Truth& t)
+{
+    dfx::StrokeSolveOptions o = given_sun(t);
+    o.free_specular_colour = true;
+    return o;
+}
+
 TEST(StrokeSolveRecovery, SphereNoiseFree)
 {
     Truth truth;
     truth.k = { 0, 0.04, 0.02 };
     const Scene sc = make_scene(sphere(), truth, halves);
-    const SolveRun r = run(sc, given_sun(truth));
+    const SolveRun r = run(sc, free_colour(truth));
     ASSERT_TRUE(r.ok) << r.error;
     const Recovery rec = compare(sc, truth, r.r);
     std::printf("sphere noise-free: max rel. error a*E %.2e, a*L %.2e, %d iterations\n",
@@ -152,7 +163,7 @@ TEST(StrokeSolveRecovery, CylinderNoiseFree)
     Truth truth;
     truth.k = { 0, 0.03, 0.05 };
     const Scene sc = make_scene(cylinder(), truth, halves);
-    const SolveRun r = run(sc, given_sun(truth));
+    const SolveRun r = run(sc, free_colour(truth));
     ASSERT_TRUE(r.ok) << r.error;
     const Recovery rec = compare(sc, truth, r.r);
     std::printf("cylinder noise-free: max rel. error a*E %.2e, a*L %.2e, %d iterations\n",
@@ -169,7 +180,7 @@ TEST(StrokeSolveRecovery, OnePercentNoise)
         Truth truth;
         truth.k = { 0, 0.04, 0.02 };
         const Scene sc = make_scene(shape, truth, halves, 0.01, 7);
-        const SolveRun r = run(sc, given_sun(truth));
+        const SolveRun r = run(sc, free_colour(truth));
         ASSERT_TRUE(r.ok) << r.error;
         const Recovery rec = compare(sc, truth, r.r);
         std::printf("%s 1%% noise: rel. error of material means a*E %.2e, a*L %.2e "
@@ -212,12 +223,25 @@ TEST(StrokeSolveRecovery, MeanAlbedoGaugeRecoversLights)
     for (int c = 0; c < 3; ++c)
         truth.E[c] = (total - k_pi * truth.L[c]) / cos_bar;
     const Scene sc = make_scene(sphere(), truth, halves);
-    const SolveRun r = run(sc, given_sun(truth));
+    const SolveRun r = run(sc, given_sun(truth));  // default specular_colour=sun
     ASSERT_TRUE(r.ok) << r.error;
     for (int c = 0; c < 3; ++c) {
         EXPECT_NEAR(r.r.E_sun[c], truth.E[c], 1e-3 * truth.E[c]) << c;
         EXPECT_NEAR(r.r.L_env[c], truth.L[c], 1e-3 * truth.L[c]) << c;
     }
+    const Recovery rec = compare(sc, truth, r.r);
+    EXPECT_LE(rec.worst_aE, 1e-3);
+    EXPECT_LE(rec.worst_aL, 1e-3);
+    // With 1 % noise, the default mode: material means of a·E, a·L within 3 %.
+    const Scene noisy = make_scene(sphere(), truth, halves, 0.01, 9);
+    const SolveRun rn = run(noisy, given_sun(truth));
+    ASSERT_TRUE(rn.ok) << rn.error;
+    const Recovery recn = compare(noisy, truth, rn.r);
+    std::printf("gauge-frame sphere, specular_colour=sun, 1%% noise: material means a*E %.2e, "
+                "a*L %.2e\n",
+                recn.worst_mean_aE, recn.worst_mean_aL);
+    EXPECT_LE(recn.worst_mean_aE, 0.03);
+    EXPECT_LE(recn.worst_mean_aL, 0.03);
 }
 
 // gauge=region with the true albedo of one label: absolute E_sun, L_env come back.

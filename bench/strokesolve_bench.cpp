@@ -1,0 +1,95 @@
+// SPDX-License-Identifier: Apache-2.0
+// MaterialStrokeSolve on ~50 000 stroke pixels (issue 3 target: ≤ 5 s on 2 cores):
+// a sphere filling a 320×240 photo made with eq. 1 (two materials, specular, 1 %
+// noise), sun given, and the same with sun=auto. Prints the median wall time of
+// 3 repetitions, the stroke pixel count, Algorithm 1 iterations and FISTA sweeps.
+#include <cstdio>
+
+#include "../tests/strokesolve/synthetic_scene.h"
+#include "bench_util.h"
+#include "stroke_solve.h"
+
+using namespace strokesolve_test;
+
+namespace {
+
+const Scene&
+scene()
+{
+    static const Scene sc = [] {
+        Shape s;
+        s.kind = Shape::Sphere;
+        s.centre = V3d(0, 0, -5);
+        s.radius = 1.43;  // ≈ 126 px radius at hfov 40°, 320 px wide: ≈ 50 000 pixels
+        Truth t;
+        t.k = { 0, 0.04, 0.02 };
+        return make_scene(
+            s, t, [](int, int, const V3d&, const V3d& P) { return P.x < 0 ? 1 : 2; }, 0.01, 3,
+            320, 240, 40.0);
+    }();
+    return sc;
+}
+
+void
+run_solve(benchmark::State& state, bool sun_auto)
+{
+    const Scene& sc = scene();
+    dfx::StrokeSolveOptions o;
+    o.sun_auto = sun_auto;
+    o.sundir = Truth().sundir;
+    dfx::StrokeSolveResult r;
+    for (auto _ : state) {
+        OIIO::ImageBuf dst;
+        std::string error;
+        if (!dfx::stroke_solve(dst, sc.photo, sc.proxy, sc.strokes, o, r, error, {}, 2)) {
+            state.SkipWithError(error.c_str());
+            return;
+        }
+    }
+    state.counters["stroke_pixels"] = double(r.albedo.size());
+    state.counters["iterations"] = r.iterations;
+    state.counters["converged"] = r.converged ? 1 : 0;
+}
+
+void
+BM_StrokeSolve_GivenSun(benchmark::State& state)
+{
+    run_solve(state, false);
+}
+
+void
+BM_StrokeSolve_AutoSun(benchmark::State& state)
+{
+    run_solve(state, true);
+}
+
+BENCHMARK(BM_StrokeSolve_GivenSun)->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(3)
+    ->ReportAggregatesOnly(false);
+BENCHMARK(BM_StrokeSolve_AutoSun)->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(3)
+    ->ReportAggregatesOnly(false);
+
+}  // namespace
+
+int
+main(int argc, char** argv)
+{
+    dfx_bench::MedianReporter reporter;
+    dfx_bench::run_with_medians(argc, argv, reporter);
+    const Scene& sc = scene();
+    dfx::StrokeSolveOptions o;
+    o.sundir = Truth().sundir;
+    dfx::StrokeSolveResult r;
+    OIIO::ImageBuf dst;
+    std::string error;
+    dfx::stroke_solve(dst, sc.photo, sc.proxy, sc.strokes, o, r, error, {}, 2);
+    const double given = reporter.seconds("BM_StrokeSolve_GivenSun"),
+                 autosun = reporter.seconds("BM_StrokeSolve_AutoSun");
+    std::printf("\nMaterialStrokeSolve, %zu stroke pixels, 2 threads:\n", r.albedo.size());
+    for (const auto& i : r.infos)
+        std::printf("  %s\n", i.c_str());
+    std::printf("  median wall time, sun given: %.3f s (target <= 5 s: %.2fx of it)\n", given,
+                given / 5.0);
+    std::printf("  median wall time, sun=auto : %.3f s (search adds %.3f s)\n", autosun,
+                autosun - given);
+    return 0;
+}

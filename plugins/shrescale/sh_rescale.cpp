@@ -8,6 +8,7 @@
 
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/parallel.h>
+#include <OpenImageIO/simd.h>
 
 #include <dfx/latlong.h>
 #include <dfx/metadata.h>
@@ -110,6 +111,8 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error,
             left = right;
         }
     }
+    const std::vector<float> exf(ex.begin(), ex.end()), ezf(ez.begin(), ez.end()),
+        exxf(exx.begin(), exx.end()), exzf(exz.begin(), exz.end());
     const double cos_exclude = exclude_radius > 0 ? std::cos(exclude_radius) : 2.0;
     const V3d sun = exclude_radius > 0 ? exclude_dir.normalized() : V3d(0, 1, 0);
 
@@ -145,18 +148,54 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error,
         const double sun_lat = std::asin(std::clamp(sun.y, -1.0, 1.0));
         const bool maybe_sun = cos_exclude <= 1.0
                                && std::abs(row_lat - sun_lat) <= exclude_radius + k_pi / H;
-        for (int j = 0; j < W; ++j) {
-            const float* p = row + size_t(j) * nch;
-            if (maybe_sun
-                && c * ex[j] * sun.x + y * sun.y + c * ez[j] * sun.z >= cos_exclude) {
-                ++excluded[i];
-                continue;
+        if (!maybe_sun && nch >= 3) {
+            // Fast path: one texel's R, G, B (+ one value of the next texel,
+            // ignored) in a 4-lane float register, five multiply-adds per texel,
+            // flushed into double sums every 128 texels (float partial sums of
+            // 128 terms: relative rounding ~1e-6).
+            using OIIO::simd::vfloat4;
+            vfloat4 a1 = 0.0f, ax = 0.0f, az = 0.0f, axx = 0.0f, axz = 0.0f;
+            auto flush = [&]() {
+                float t1[4], tx[4], tz[4], txx[4], txz[4];
+                a1.store(t1), ax.store(tx), az.store(tz), axx.store(txx), axz.store(txz);
+                for (int ch = 0; ch < 3; ++ch)
+                    s1[ch] += t1[ch], sx[ch] += tx[ch], sz[ch] += tz[ch], sxx[ch] += txx[ch],
+                        sxz[ch] += txz[ch];
+                a1 = ax = az = axx = axz = 0.0f;
+            };
+            const int last = (nch == 3) ? W - 1 : W;  // the last RGB texel has no 4th value
+            for (int j = 0; j < last; ++j) {
+                const vfloat4 v(row + size_t(j) * nch);
+                a1 += v;
+                ax += v * vfloat4(exf[j]);
+                az += v * vfloat4(ezf[j]);
+                axx += v * vfloat4(exxf[j]);
+                axz += v * vfloat4(exzf[j]);
+                if ((j & 127) == 127)
+                    flush();
             }
-            const double a = ex[j], b = ez[j], aa = exx[j], ab = exz[j];
-            for (int ch = 0; ch < 3; ++ch) {
-                const double v = p[ch];
-                s1[ch] += v, sx[ch] += v * a, sz[ch] += v * b, sxx[ch] += v * aa,
-                    sxz[ch] += v * ab;
+            flush();
+            for (int j = last; j < W; ++j) {
+                const float* p = row + size_t(j) * nch;
+                for (int ch = 0; ch < 3; ++ch) {
+                    const double v = p[ch];
+                    s1[ch] += v, sx[ch] += v * ex[j], sz[ch] += v * ez[j], sxx[ch] += v * exx[j],
+                        sxz[ch] += v * exz[j];
+                }
+            }
+        } else {
+            for (int j = 0; j < W; ++j) {
+                const float* p = row + size_t(j) * nch;
+                if (c * ex[j] * sun.x + y * sun.y + c * ez[j] * sun.z >= cos_exclude) {
+                    ++excluded[i];
+                    continue;
+                }
+                const double a = ex[j], b = ez[j], aa = exx[j], ab = exz[j];
+                for (int ch = 0; ch < 3; ++ch) {
+                    const double v = p[ch];
+                    s1[ch] += v, sx[ch] += v * a, sz[ch] += v * b, sxx[ch] += v * aa,
+                        sxz[ch] += v * ab;
+                }
             }
         }
         std::array<double, 27>& r = rows[i];

@@ -10,7 +10,7 @@ Encoding (plugins/strokesolve/README.md): one channel, label = round(value*255);
 
 How the strokes are placed: the photo's luminance is smoothed (Gaussian, sigma 6 px) and
 the local band direction (along the veins) is taken from the structure tensor. On a grid
-of seed points every 160 px, a short stroke (120 px long, 9 px wide) is drawn along the
+of seed points every 200 px, a short stroke (80 px long, 7 px wide) is drawn along the
 band direction through the brightest pixel within 40 px (label 1: the bright blade
 between veins). On every third seed a second stroke goes through the darkest pixel
 within 40 px (label 129: the darker pleat valleys, taken as the same material out of
@@ -64,7 +64,7 @@ with tempfile.TemporaryDirectory() as tmp:
 
     labels = np.zeros((h, w), np.uint8)
     yy, xx = np.mgrid[0:h, 0:w]
-    margin, spacing, search, half_length, half_width = 60, 160, 40, 60, 4.5
+    margin, spacing, search, half_length, half_width = 60, 200, 40, 40, 3.5
 
     def draw(cx, cy, value):
         a = band_angle[cy, cx]
@@ -93,6 +93,10 @@ with tempfile.TemporaryDirectory() as tmp:
     with open(pgm, "wb") as f:
         f.write(b"P5\n%d %d\n255\n" % (w, h))
         f.write(labels.tobytes())
-    subprocess.run(["oiiotool", pgm, "-d", "uint8", "-o", out_png], check=True)
+    # Tagged sRGB so the reader resolves its colour space (a data input is never
+    # converted); the temporary path is kept out of the file.
+    subprocess.run(["oiiotool", pgm, "-d", "uint8", "--attrib", "oiio:ColorSpace", "sRGB",
+                    "--eraseattrib", "Software", "--eraseattrib", "Exif:ImageHistory",
+                    "-o", out_png], check=True)
     print("wrote", out_png, ":", int((labels == 1).sum()), "lit and",
           int((labels == 129).sum()), "shadow stroke pixels", file=sys.stderr)

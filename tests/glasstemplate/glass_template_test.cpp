@@ -214,9 +214,10 @@ TEST(GlassTemplate, GreyDropletsOnlyInsideTheGreyRegion)
                 EXPECT_EQ(h, 0.0f) << "height off grey at " << x << "," << y;
             }
             const bool near_grey = (x >= 24 - 2 && x < 48 + 2) || (x >= 72 - 2 && x < 96 + 2);
-            if (!near_grey)
+            if (!near_grey) {
                 EXPECT_EQ(pass(r.passes, x, y, k_a), 0.0f)
                     << "droplet coverage at " << x << "," << y;
+            }
         }
     ASSERT_EQ(grey, 48 * H);
     EXPECT_GT(double(wet) / grey, 0.6 * 0.4);

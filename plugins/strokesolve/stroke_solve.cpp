@@ -758,9 +758,8 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                           "stroke.mask", "stroke_albedo.R", "stroke_albedo.G", "stroke_albedo.B" };
     copy_dfx_metadata(spec, proxy.spec());
     std::vector<float> out(size_t(W) * H * 8, 0.0f);
-    // Albedo texture a = π·I / (E·max(n·l,0)·s + C·L) for every proxy pixel (s = 1 off
-    // the strokes), clamped to [0,1]; 0 off the proxy and where the photo or the normal
-    // is not finite.
+    // Albedo texture a = π·I / (E·max(n·l,0) + C·L) for every proxy pixel, clamped to
+    // [0,1]; 0 off the proxy and where the photo or the normal is not finite.
     long n_texture_bad = 0;
     auto texture_rows = [&](int y0, int y1, long& bad) {
         for (int y = y0; y < y1; ++y)
@@ -779,7 +778,9 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                     continue;
                 }
                 n /= len;
-                const double s_sun = p >= 0 ? set.sun_visible[p] : 1.0;
+                // s = 1 everywhere, shadow strokes included: the renderer shades the proxy
+                // with its own (geometric) shadows, so this reproduces the photo there.
+                const double s_sun = 1.0;
                 const double cos_l = std::max(0.0, n.dot(l)), C = sky_factor(o.sky_model, n);
                 for (int c = 0; c < 3; ++c) {
                     const double shading = (E[c] * cos_l * s_sun + C * L[c]) * k_inv_pi;

@@ -22,7 +22,8 @@
 //     update, rescale each channel so that the total irradiance E_c·max(n̄·l,0) + C(n̄)·L_c
 //     on the mean stroke normal n̄ is neutral and the mean stroke albedo luminance is
 //     `mean_albedo`; or so that the mean albedo of one stroke label is `known_albedo`.
-//  4. Albedo texture for every proxy pixel: a = π·I / (E·max(n·l,0)·s + C·L), clamped.
+//  4. Albedo texture for every proxy pixel: a = π·I / (E·max(n·l,0) + C·L), clamped
+//     (s = 1: a Lambertian re-render of the proxy with its own shadows reproduces the photo).
 #pragma once
 
 #include <array>

@@ -39,8 +39,11 @@ for est, ref in zip(E + L, [3, 2.6, 2.2, 0.2, 0.26, 0.34]):
     if abs(est - ref) > 1e-3 * ref:
         print('got', E, L); sys.exit(1)
 EOF
-stats=$(oiiotool "$T/solve.exr" --ch albedo.R,albedo.G,albedo.B --printstats)
+# Albedo texture = photo / (E max(n.l,0) + C L): the true albedo on the lit half (the
+# shadow half is divided by the lit shading too, s = 1, as the renderer will light it).
+stats=$(oiiotool "$T/solve.exr" --ch albedo.R,albedo.G,albedo.B --cut 64x24+0+24 --printstats)
 echo "$stats" | grep -q "Min: 0.30000. 0.50000. 0.20000." || fail "albedo texture: $stats"
+echo "$stats" | grep -q "Max: 0.30000. 0.50000. 0.20000." || fail "albedo texture: $stats"
 
 # 2. --help-op lists the declared parameters.
 help=$("$DFXTOOL" --help-op strokesolve 2>&1) || fail "--help-op failed"

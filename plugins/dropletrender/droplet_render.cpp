@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -123,6 +124,15 @@ private:
 
     // Shading
     V3f escape_radiance(const V3f& dir, bool with_sun) const;
+    /// Unoccluded sky irradiance on normal n: the solve's model C_p·L_env
+    /// (sky=solve) or the panorama's SH irradiance (sky=sh).
+    V3f sky_irradiance(const V3f& n) const
+    {
+        if (!m_use_solve_sky)
+            return sh9_irradiance_rgb(m_sh9, n);
+        const float c_p = m_skydome ? 0.5f * k_pi_f * (1.0f + n.y) : k_pi_f;
+        return c_p * m_lenv;
+    }
     V3f trace(const V3f& org, const V3f& dir, float ior, int depth, float weight, int inside,
               bool with_sun, bool nested, Sampler& rng) const;
     V3f trace_dispersive(const V3f& org, const V3f& dir, bool with_sun, bool nested,
@@ -141,6 +151,8 @@ private:
     int m_width = 0, m_height = 0;
     V3f m_esun, m_sundir;
     float m_sun_half_angle = 0, m_sun_cos_half = 1, m_alpha = 1;
+    bool m_use_solve_sky = false, m_skydome = false;
+    V3f m_lenv { 0, 0, 0 };
     V3f m_sun_radiance;
     EnvironmentMap m_env;
     std::vector<float> m_sh9;
@@ -270,6 +282,19 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
         return fail("the sun direction is zero or not finite");
     m_sundir.normalize();
     m_alpha = solve.spec().get_float_attribute("dfx:alpha", 1.0f);
+    std::vector<float> lenv;
+    if (m_settings.sky == "solve") {
+        if (get_float_array(ss, "dfx:Lenv", lenv, 3)) {
+            m_use_solve_sky = true;
+            m_lenv = V3f(lenv[0], lenv[1], lenv[2]);
+            m_skydome = ss.get_string_attribute("dfx:Cmodel") == "skydome";
+            if (!finite3(m_lenv))
+                return fail("solve: dfx:Lenv is not finite");
+        } else {
+            warnings.push_back("solve has no dfx:Lenv: the sky irradiance comes from the "
+                               "panorama's SH (sky=sh)");
+        }
+    }
     m_sun_half_angle = 0.5f * m_settings.sun_diameter_degrees * k_pi_f / 180.0f;
     m_sun_cos_half = std::cos(m_sun_half_angle);
     const float sun_solid_angle = 2.0f * k_pi_f * (1.0f - m_sun_cos_half);
@@ -334,7 +359,7 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
         for (int c = 0; c < 3; ++c)
             alb[c] = std::clamp(alb[c], 0.0f, 1.0f);
         m_pix_albedo[i] = alb;
-        m_pix_k[i] = std::max(0.0f, k);
+        m_pix_k[i] = m_settings.specular ? std::max(0.0f, k) : 0.0f;
     }
     if (bad)
         warnings.push_back("solve: " + std::to_string(bad)
@@ -344,9 +369,9 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     m_device = rtcNewDevice(nullptr);
     if (!m_device)
         return fail("Embree: cannot create a device");
-    if (!build_proxy(error))
-        return false;
     if (!add_droplets(drops, warnings, error))
+        return false;
+    if (!build_proxy(error))
         return false;
     for (const DropletGeometry& d : m_droplets) {
         const V3f c = 0.5f * (d.box_min + d.box_max);
@@ -365,14 +390,15 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
 
 RTCGeometry
 make_triangle_geometry(RTCDevice device, const std::vector<float>& positions, size_t vertex_count,
-                       const std::vector<uint32_t>& indices)
+                       const std::vector<uint32_t>& indices,
+                       RTCBuildQuality quality = RTC_BUILD_QUALITY_HIGH)
 {
     RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
     rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, positions.data(), 0,
                                3 * sizeof(float), vertex_count);
     rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, indices.data(), 0,
                                3 * sizeof(uint32_t), indices.size() / 3);
-    rtcSetGeometryBuildQuality(g, RTC_BUILD_QUALITY_HIGH);
+    rtcSetGeometryBuildQuality(g, quality);
     rtcCommitGeometry(g);
     return g;
 }
@@ -380,11 +406,70 @@ make_triangle_geometry(RTCDevice device, const std::vector<float>& positions, si
 bool
 Renderer::build_proxy(std::string* error)
 {
-    // One vertex per covered pixel centre, two triangles per covered 2×2 quad.
+    // One vertex per covered pixel centre, two triangles per covered 2×2 quad,
+    // only in the region light through the droplets can reach: each droplet's
+    // screen box and the box of its shadow on the local tangent plane, both
+    // grown by max(48 px, 1.5 × the box size). (A full 1080p proxy is 4 M
+    // triangles; rays that leave this region see the panorama.)
+    std::vector<uint8_t> region(size_t(m_width) * m_height, m_settings.trace_all ? 1 : 0);
+    auto fill = [&](double x0, double y0, double x1, double y1) {
+        const double grow = std::min(4.0 * (m_width + m_height),
+                                     std::max(48.0, 1.5 * std::max(x1 - x0, y1 - y0)));
+        x0 = std::clamp(x0 - grow, -2.0, m_width + 2.0), x1 = std::clamp(x1 + grow, -2.0, m_width + 2.0);
+        y0 = std::clamp(y0 - grow, -2.0, m_height + 2.0), y1 = std::clamp(y1 + grow, -2.0, m_height + 2.0);
+        const int ix0 = std::max(0, int(std::floor(x0))), iy0 = std::max(0, int(std::floor(y0))),
+                  ix1 = std::min(m_width - 1, int(std::ceil(x1))),
+                  iy1 = std::min(m_height - 1, int(std::ceil(y1)));
+        if (ix0 > ix1 || iy0 > iy1)
+            return;  // off screen
+        for (int y = iy0; y <= iy1; ++y)
+            std::fill(region.begin() + size_t(y) * m_width + ix0,
+                      region.begin() + size_t(y) * m_width + ix1 + 1, 1);
+    };
+    for (const DropletGeometry& d : m_droplets) {
+        double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30, sx0 = 1e30, sy0 = 1e30,
+               sx1 = -1e30, sy1 = -1e30;
+        bool behind = false;
+        for (size_t i = 0; i < d.vertex_count; ++i) {
+            double sx, sy;
+            const V3f p = load3(&d.positions[3 * i]);
+            if (!m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy)) {
+                behind = true;
+                continue;
+            }
+            x0 = std::min(x0, sx), y0 = std::min(y0, sy), x1 = std::max(x1, sx),
+            y1 = std::max(y1, sy);
+        }
+        if (behind) {
+            std::fill(region.begin(), region.end(), 1);
+            break;
+        }
+        if (x1 < x0)
+            continue;
+        fill(x0, y0, x1, y1);
+        // Shadow on the tangent plane of the proxy under the droplet's box centre.
+        const int cx = std::clamp(int(0.5 * (x0 + x1)), 0, m_width - 1),
+                  cy = std::clamp(int(0.5 * (y0 + y1)), 0, m_height - 1);
+        const size_t ci = size_t(cy) * m_width + cx;
+        const float l_dot_n = m_sundir.dot(m_pix_n[ci]);
+        if (m_pix_a[ci] <= 0.0f || l_dot_n < 0.05f)
+            continue;
+        for (size_t i = 0; i < d.vertex_count; ++i) {
+            const V3f p = load3(&d.positions[3 * i]);
+            const float t = (p - m_pix_p[ci]).dot(m_pix_n[ci]) / l_dot_n;
+            const V3f q = p - t * m_sundir;
+            double sx, sy;
+            if (m_camera.project(Imath::V3d(q.x, q.y, q.z), sx, sy))
+                sx0 = std::min(sx0, sx), sy0 = std::min(sy0, sy), sx1 = std::max(sx1, sx),
+                sy1 = std::max(sy1, sy);
+        }
+        if (sx1 >= sx0)
+            fill(sx0, sy0, sx1, sy1);
+    }
     std::vector<int> vertex_of(size_t(m_width) * m_height, -1);
     size_t count = 0;
     for (size_t i = 0; i < vertex_of.size(); ++i)
-        if (m_pix_a[i] > 0.0f)
+        if (m_pix_a[i] > 0.0f && region[i])
             vertex_of[i] = int(count++);
     m_proxy_positions.assign(3 * (count + 1), 0.0f);
     m_proxy_normals.assign(3 * (count + 1), 0.0f);
@@ -518,11 +603,12 @@ Renderer::commit_scenes()
     m_scene_proxy = rtcNewScene(m_device);
     for (RTCScene s : { m_scene_all, m_scene_drops, m_scene_proxy }) {
         rtcSetSceneFlags(s, RTC_SCENE_FLAG_ROBUST);
-        rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_HIGH);
+        rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_MEDIUM);
     }
     if (!m_proxy_indices.empty()) {
         RTCGeometry g = make_triangle_geometry(m_device, m_proxy_positions,
-                                               m_proxy_positions.size() / 3 - 1, m_proxy_indices);
+                                               m_proxy_positions.size() / 3 - 1, m_proxy_indices,
+                                               RTC_BUILD_QUALITY_MEDIUM);
         rtcAttachGeometryByID(m_scene_all, g, k_proxy_geom);
         rtcAttachGeometryByID(m_scene_proxy, g, k_proxy_geom);
         rtcReleaseGeometry(g);
@@ -778,7 +864,9 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
             const V3f through = !m_settings.caustics ? V3f(0)
                                 : m_settings.dispersion
                                     ? trace_dispersive(org, dir, false, true, rng)
-                                    : trace(org, dir, m_settings.ior, 0, 1.0f, 0, false, true, rng);
+                                    : trace(org, dir, m_settings.ior, 0,
+                                            std::min(1.0f, m_settings.cutoff / 0.05f), 0, false,
+                                            true, rng);
             delta += (solid_angle * cos_n / count) * (through - m_env.lookup(dir));
         }
     }
@@ -804,7 +892,7 @@ Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
         albedo += bw[c] * load3(&m_proxy_albedo[3 * tri[c]]);
         k += bw[c] * m_proxy_k[tri[c]];
     }
-    const V3f e_env = sh9_irradiance_rgb(m_sh9, n);
+    const V3f e_env = sky_irradiance(n);
     const float vis = sun_visibility(p, n, rng);
     // Sky light under a droplet: it comes through the water surface, which
     // reflects ≈ 6.6 % of diffuse light (hemispherical Fresnel average of
@@ -1143,6 +1231,8 @@ Renderer::footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& t
     if (m_settings.trace_all)
         std::fill(mask.begin(), mask.end(), 1);
     auto fill = [&](double x0, double y0, double x1, double y1) {
+        x0 = std::clamp(x0, -2.0, m_width + 2.0), x1 = std::clamp(x1, -2.0, m_width + 2.0);
+        y0 = std::clamp(y0, -2.0, m_height + 2.0), y1 = std::clamp(y1, -2.0, m_height + 2.0);
         const int ix0 = std::max(0, int(std::floor(x0))),
                   iy0 = std::max(0, int(std::floor(y0))),
                   ix1 = std::min(m_width - 1, int(std::ceil(x1))),
@@ -1188,10 +1278,11 @@ Renderer::footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& t
             const double grow = m_settings.footprint_margin * std::max(x1 - x0, y1 - y0) + 2.0;
             fill(x0 - grow, y0 - grow, x1 + grow, y1 + grow);
             const int j = int(&d - m_droplets.data());
-            const int tx0 = std::clamp(int(std::floor((x0 - grow) / k_tile)), 0, m_tiles_x - 1),
-                      tx1 = std::clamp(int(std::floor((x1 + grow) / k_tile)), 0, m_tiles_x - 1),
-                      ty0 = std::clamp(int(std::floor((y0 - grow) / k_tile)), 0, m_tiles_y - 1),
-                      ty1 = std::clamp(int(std::floor((y1 + grow) / k_tile)), 0, m_tiles_y - 1);
+            auto tile = [](double v, int n) {
+                return std::clamp(int(std::floor(std::clamp(v / k_tile, -1.0, double(n)))), 0, n - 1);
+            };
+            const int tx0 = tile(x0 - grow, m_tiles_x), tx1 = tile(x1 + grow, m_tiles_x),
+                      ty0 = tile(y0 - grow, m_tiles_y), ty1 = tile(y1 + grow, m_tiles_y);
             for (int ty = ty0; ty <= ty1; ++ty)
                 for (int tx = tx0; tx <= tx1; ++tx)
                     tiles[size_t(ty) * m_tiles_x + tx].push_back(j);
@@ -1230,7 +1321,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
             const V3f nn = m_pix_n[i];
             const Imath::V3d centre_dir = m_camera.ray_direction(x + 0.5, y + 0.5);
             const V3f to_viewer(-float(centre_dir.x), -float(centre_dir.y), -float(centre_dir.z));
-            e_env[i] = sh9_irradiance_rgb(m_sh9, nn);
+            e_env[i] = sky_irradiance(nn);
             n_dot_l[i] = std::max(0.0f, nn.dot(m_sundir));
             n_dot_h[i] = specular_pow(m_pix_k[i], nn, to_viewer);
             const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i], m_esun,
@@ -1275,6 +1366,13 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                 double diff[3] = { 0, 0, 0 }, drop[3] = { 0, 0, 0 };
                 int hits = 0;
                 double blocked = 0;
+                // ΔE_env once per pixel (it is smooth): env_rays cone samples per
+                // nearby droplet from the pixel's proxy point, shared by all samples.
+                V3f delta(0);
+                if (on_proxy) {
+                    Sampler env_rng { m_settings.seed, uint64_t(i), 0x656e76ULL << 32 };
+                    delta = env_delta(m_pix_p[i], m_pix_n[i], x, y, env_rng);
+                }
                 for (int s = 0; s < spp; ++s) {
                     Sampler rng { m_settings.seed, uint64_t(i), uint64_t(s) };
                     const float jx = (float(s % sx) + rng.next()) / float(sx);
@@ -1306,7 +1404,6 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     }
                     const V3f nn = m_pix_n[i];
                     const float vis = sun_visibility(q, nn, rng);
-                    const V3f delta = env_delta(q, nn, x, y, rng);
                     const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i],
                                               m_esun, vis, m_pix_caustic[i], e_env[i], delta);
                     blocked += 1.0 - vis;
@@ -1412,8 +1509,13 @@ droplet_render(DropletRenderResult& out, const ImageBuf& photo, const ImageBuf& 
             return true;
         }
         renderer.scene_stats(out.stats);
+        const auto t0 = std::chrono::steady_clock::now();
         renderer.photon_pass(out.stats, progress);
+        const auto t1 = std::chrono::steady_clock::now();
         renderer.camera_pass(out, photo, progress);
+        const auto t2 = std::chrono::steady_clock::now();
+        out.stats.photon_seconds = std::chrono::duration<double>(t1 - t0).count();
+        out.stats.camera_seconds = std::chrono::duration<double>(t2 - t1).count();
         out.stats.total_rays = renderer.rays_cast();
         return true;
     };

@@ -41,12 +41,14 @@ struct DropletRenderSettings {
     bool dispersion = false;       ///< per-channel IOR (R 1.3315, G 1.3354, B 1.3396)
     float sun_diameter_degrees = 0.53f;  ///< angular diameter (soft shadows, glints)
     bool caustics = true;          ///< light through the droplets onto the proxy (0: blocked)
-    float photons_per_pixel = 64;  ///< photons per pixel of each droplet's sun cross-section
+    float photons_per_pixel = 16;  ///< photons per pixel of each droplet's sun cross-section
     int max_photons_per_droplet = 2000000;
-    float caustic_radius = 1.0f;   ///< Gaussian σ of the density estimate, pixels
+    float caustic_radius = 1.5f;   ///< Gaussian σ of the density estimate, pixels
     bool shadows = true;           ///< sun visibility through the droplets
     bool env_occlusion = true;     ///< ΔE_env from cosine rays near droplets
-    int env_rays = 1;              ///< cosine rays per camera sample for ΔE_env
+    int env_rays = 4;              ///< cone rays per pixel and nearby droplet for ΔE_env
+    std::string sky = "solve";     ///< unoccluded sky: "solve" (C_p·L_env) or "sh" (panorama SH)
+    bool specular = false;         ///< add the solve's k·(n·h)^α term (its albedo texture holds it already)
     bool sun_in_env = true;        ///< escaping rays see the sun disc (glints)
     bool trace_all = false;        ///< trace every pixel instead of the footprint (checks)
     float footprint_margin = 1.0f; ///< ΔE_env region: droplet screen box grown by this × its size
@@ -69,6 +71,7 @@ struct DropletRenderStats {
     size_t camera_rays = 0;                          ///< rays cast for camera samples
     size_t total_rays = 0;                           ///< every Embree query (camera, paths, shadow, sky, photons)
     size_t bad_env_texels = 0;
+    double photon_seconds = 0, camera_seconds = 0;
 };
 
 /// Everything the renderer produces. I_aug / I_naug have the photo's channels

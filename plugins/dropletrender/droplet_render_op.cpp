@@ -83,11 +83,13 @@ DropletRenderOp::decl() const
             param("dispersion", T::Bool, "0", "per-channel IOR R 1.3315, G 1.3354, B 1.3396"),
             param("sun_diameter", T::Float, "0.53", "angular diameter of the sun, degrees (soft shadows, glints)", 0, 30),
             param("caustics", T::Bool, "1", "light through the droplets onto the proxy (sun photons; sky via cosine rays); 0 = droplets block it"),
-            param("photons", T::Float, "64", "photons per pixel of each droplet's sun cross-section", 0, 1e6),
-            param("caustic_radius", T::Float, "1", "Gaussian sigma of the caustic density estimate, pixels", 0, 50),
+            param("photons", T::Float, "16", "photons per pixel of each droplet's sun cross-section", 0, 1e6),
+            param("caustic_radius", T::Float, "1.5", "Gaussian sigma of the caustic density estimate, pixels", 0, 50),
+            param("sky", T::Enum, "solve", "unoccluded sky irradiance: solve = C_p*L_env of the solve (I_naug = photo), sh = the panorama's SH"),
+            param("specular", T::Bool, "0", "add the solve's k (n.h)^alpha sun term (the albedo texture already holds it)"),
             param("shadows", T::Bool, "1", "sun visibility through the droplets (0 = droplets cast no shadow)"),
             param("env_occlusion", T::Bool, "1", "change of sky light near droplets (cosine rays)"),
-            param("env_rays", T::Int, "1", "cosine rays per camera sample for the sky-light change", 1, 64),
+            param("env_rays", T::Int, "4", "cone rays per pixel and nearby droplet for the sky-light change", 1, 256),
             param("sun_glints", T::Bool, "1", "rays leaving the droplets towards the sun see its disc"),
             param("trace_all", T::Bool, "0", "trace every pixel, not only the footprint (for checks)"),
             param("margin", T::Float, "1", "sky-light footprint: droplet screen box grown by margin x its size", 0, 20),
@@ -95,6 +97,9 @@ DropletRenderOp::decl() const
             param("sundir", T::FloatList, "", "override dfx:sundir of the solve (x,y,z towards the sun, world)", -1e9, 1e9, 3),
             param("passes", T::String, "", "write the compositor passes to this multi-layer EXR"),
         };
+        for (ParamDesc& p : d.params)
+            if (p.name == "sky")
+                p.choices = { "solve", "sh" };
         return d;
     }();
     return d;
@@ -118,6 +123,8 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     s.shadows = params.get_bool("shadows");
     s.env_occlusion = params.get_bool("env_occlusion");
     s.env_rays = params.get_int("env_rays");
+    s.sky = params.get_string("sky");
+    s.specular = params.get_bool("specular");
     s.sun_in_env = params.get_bool("sun_glints");
     s.trace_all = params.get_bool("trace_all");
     s.footprint_margin = params.get_float("margin");
@@ -157,6 +164,9 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
              + fmt3(st.photon_power_entering) + ", deposited " + fmt3(st.photon_power_deposited)
              + ", escaped " + fmt3(st.photon_power_escaped) + ", lost at the depth cap "
              + fmt3(st.photon_power_lost));
+    ctx.info("photon pass " + std::to_string(st.photon_seconds) + " s, camera pass "
+             + std::to_string(st.camera_seconds) + " s, " + std::to_string(st.total_rays)
+             + " rays in all");
     ctx.info("I_naug vs photo on proxy pixels: mean relative difference "
              + std::to_string(100.0 * st.naug_mean_relative_error) + " %");
     if (st.naug_mean_relative_error > 0.01)

@@ -249,7 +249,7 @@ struct PlaneScene {
     {
         tc.width = w, tc.height = h, tc.hfov = 40, tc.pitch = -35;
         proxy = make_plane_proxy(tc, V3f(0, plane_y, 0), V3f(0, 1, 0));
-        solve = make_solve(tc, albedo, esun, sundir);
+        solve = make_solve(tc, albedo, esun, sundir, sky_radiance);
         const V3f L = sky_radiance;
         env = make_panorama(256, 128, [L](const V3f&) { return L; });
         // The photo from DESIGN.md §2 with C_p = π (uniform sky), k = 0.
@@ -298,6 +298,16 @@ TEST(DropletRender, NaugReproducesThePhotoWithinOnePercent)
     std::printf("I_naug vs photo: max relative difference %.3g\n", max_rel);
     EXPECT_LT(max_rel, 0.01);
     EXPECT_LT(r.stats.naug_mean_relative_error, 0.01);
+    // sky=sh: the panorama's SH irradiance, projected by the renderer itself
+    // (constant map: E = π·L to the SH constants' 1e-4, tech-research §1.4).
+    s.sky = "sh";
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    const auto naug_sh = pixels(r.I_naug);
+    max_rel = 0;
+    for (size_t i = 0; i < photo.size(); ++i)
+        max_rel = std::max(max_rel, std::fabs(double(naug_sh[i]) - photo[i]) / photo[i]);
+    std::printf("I_naug (sky=sh) vs photo: max relative difference %.3g\n", max_rel);
+    EXPECT_LT(max_rel, 0.01);
 }
 
 TEST(DropletRender, OutsideTheFootprintAugEqualsNaugAndCompositeIsThePhoto)
@@ -503,8 +513,10 @@ TEST(DropletRenderBadInput, EmptySceneWarnsAndIsIdentity)
                              Item::data(sc.solve), Item::colour(sc.env, "lin_rec709"),
                              Item::mesh(empty_list) }, out;
     ASSERT_TRUE(op.run(ctx, in, Params(&op.decl()), out)) << ctx.error;
-    ASSERT_FALSE(ctx.warnings.empty());
-    EXPECT_NE(ctx.warnings[0].find("empty"), std::string::npos);
+    bool warned = false;
+    for (const auto& w : ctx.warnings)
+        warned = warned || w.find("empty") != std::string::npos;
+    EXPECT_TRUE(warned);
     EXPECT_EQ(out[1].image, in[0].image);
     // A list with one mesh without triangles: a warning naming the droplet.
     MeshList degenerate(1);

@@ -53,13 +53,17 @@ make_plane_proxy(const TestCamera& tc, const V3f& p0, const V3f& normal, bool co
 /// SOLVE image with a per-pixel albedo (function of the pixel), k = 0.
 inline OIIO::ImageBuf
 make_solve(const TestCamera& tc, const std::function<V3f(int, int)>& albedo, const V3f& esun,
-           const V3f& sundir)
+           const V3f& sundir, const V3f& lenv = V3f(-1))
 {
     OIIO::ImageSpec spec(tc.width, tc.height, 5, OIIO::TypeFloat);
     spec.channelnames = { "albedo.R", "albedo.G", "albedo.B", "specular.k", "stroke.mask" };
     set_float_array(spec, "dfx:Esun", { esun.x, esun.y, esun.z });
     const V3f l = sundir.normalized();
     set_float_array(spec, "dfx:sundir", { l.x, l.y, l.z });
+    if (lenv.x >= 0) {
+        set_float_array(spec, "dfx:Lenv", { lenv.x, lenv.y, lenv.z });
+        spec.attribute("dfx:Cmodel", "hemisphere");
+    }
     set_camera_metadata(spec, tc.hfov, tc.pitch, tc.roll);
     OIIO::ImageBuf buf(spec, OIIO::InitializePixels::Yes);
     for (int y = 0; y < tc.height; ++y)

@@ -1,18 +1,32 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: Apache-2.0
-# The README's main job on the bundled samples: writes out/final.exr and out/final.png.
-# (Placeholder until DropletRender lands: a DifferentialComposite chain where the
-# "render" is a brightened disc made with oiiotool.)
+# The README's main job: the whole droplet chain on the bundled samples with
+# default parameters -> out/final.exr and out/final.png.
+#
+#   photo ─ proxy (cylinder, samples/photo/leaf_proxy.txt)
+#         ─ strokesolve (material strokes)       -> E_sun, L_env, albedo texture
+#         ─ shrescale (CC0 sunset panorama)      -> rescaled environment
+#         ─ heightfield + resting (droplet strokes) + hanging (JSON list) + smooth
+#         ─ dropletrender (Embree)               -> I, I_aug, I_naug, M
+#         ─ diffcomp                             -> final EXR + PNG preview
+#
+# DFXTOOL overrides the host (default: build/bin/dfxtool); extra arguments are
+# passed to dfxtool before the chain (e.g. --threads 2 -v --runstats).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 dfxtool="${DFXTOOL:-$root/build/bin/dfxtool}"
-out="$root/out"; mkdir -p "$out"
-photo="$root/samples/photo/leaf.jpg"
-export OCIO="${OCIO:-$root/ocio_configs/dfx/config.ocio}"
-w=$(oiiotool --info "$photo" | awk '{print $3}'); h=$(oiiotool --info "$photo" | awk '{print $5}' | tr -d ',')
-oiiotool --colorconfig "$OCIO" "$photo" --colorconvert sRGB lin_rec709 -d float -o "$out/naug.exr"
-oiiotool --pattern constant:color=0 "${w}x${h}" 1 --fill:color=1 100x100+900+550 --blur 9x9 -d float -o "$out/mask.exr"
-oiiotool "$out/naug.exr" --mulc 1.6 -d float -o "$out/aug.exr"
-"$dfxtool" "$photo" "$out/aug.exr" "$out/naug.exr" "$out/mask.exr" --diffcomp \
-  -o "$out/final.exr" -o "$out/final.png"
+out="$root/out"
+mkdir -p "$out"
+s="$root/samples"
+# shellcheck disable=SC2046
+"$dfxtool" "$@" \
+    "$s/photo/leaf.jpg" --label photo \
+    $(cat "$s/photo/leaf_proxy.txt") --label proxy \
+    photo proxy "$s/photo/leaf_materials.png" --strokesolve --label solve \
+    proxy solve "$s/panoramas/sunset.exr" --shrescale --label env \
+    proxy "$s/photo/leaf_droplets.png" --heightfield --resting \
+    proxy --hanging "$s/photo/leaf_hanging.json" \
+    --smooth:level=2 --label drops \
+    photo proxy solve env drops --dropletrender \
+    --diffcomp -o "$out/final.exr" -o "$out/final.png"
 echo "demo: wrote $out/final.exr and $out/final.png"

@@ -251,9 +251,12 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
             return false;
         }
         if (hf_report.removed_small > 0)
-            report.warnings.push_back(OIIO::Strutil::fmt::format(
-                "{} droplet strokes clipped by the grey region to under {} pixels were dropped",
-                hf_report.removed_small, s.heightfield.min_area));
+            report.warnings.push_back(
+                OIIO::Strutil::fmt::format("{} droplet strokes under StrokeToHeightfield's "
+                                           "min_area={} pixels (tiny, or cut by the "
+                                           "grey region's edge) were dropped",
+                    hf_report.removed_small, s.heightfield.min_area));
+        report.droplets_rendered = size_t(hf_report.droplets);
         height_field = IBA::channels(hf, 1, { 0 });
     }
     stage(0.15);
@@ -306,7 +309,7 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
         }
     }
     ImageSpec& ps = passes.specmod();
-    ps.attribute("dfx:droplet_count", int(strokes.size()));
+    ps.attribute("dfx:droplet_count", int(report.droplets_rendered));
     ps.attribute("dfx:glass_distance", float(scene.glass_distance));
     ps.attribute("dfx:background_distance", float(scene.background_distance));
     set_camera_metadata(

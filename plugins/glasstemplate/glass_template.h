@@ -50,6 +50,7 @@ struct GlassTemplateReport {
     size_t grey_pixels = 0, black_pixels = 0, white_pixels = 0;
     double droplets_wanted = 0;
     size_t droplets_placed = 0;
+    size_t droplets_rendered = 0;  ///< height-field components (merged or too small ones gone)
     size_t thin_grey_removed = 0; ///< grey pixels reassigned by grey_min_width
     bool template_resampled = false;
     bool identity = false; ///< all white: the background was returned unchanged

@@ -11,10 +11,10 @@ TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 fail() { echo "FAIL: $*"; exit 1; }
 
-# 1. The sample, at half size (the template is resampled: a stated warning).
-oiiotool "$SRC/samples/glass/storm.jpg" --resize 640x427 -o "$TMP/bg.jpg" || fail "oiiotool resize"
+# 1. The sample, at 3/8 size (the template is resampled: a stated warning).
+oiiotool "$SRC/samples/glass/storm.jpg" --resize 480x320 -o "$TMP/bg.jpg" || fail "oiiotool resize"
 "$DFXTOOL" --threads 2 "$SRC/samples/glass/tree_template.png" "$TMP/bg.jpg" \
-    --glasstemplate:radius=1.5,7:fog_blur=21 -o "$TMP/passes.exr" --pop -o "$TMP/final.exr" -o "$TMP/final.png" \
+    --glasstemplate:radius=1.5,5:fog_blur=15 -o "$TMP/passes.exr" --pop -o "$TMP/final.exr" -o "$TMP/final.png" \
     > "$TMP/out.txt" 2>&1 || { cat "$TMP/out.txt"; fail "sample chain exited non-zero"; }
 grep -q "resampled" "$TMP/out.txt" || { cat "$TMP/out.txt"; fail "no resample warning"; }
 for f in passes.exr final.exr final.png; do [ -s "$TMP/$f" ] || fail "$f not written"; done
@@ -22,11 +22,11 @@ for f in passes.exr final.exr final.png; do [ -s "$TMP/$f" ] || fail "$f not wri
 for ch in droplet.A gloss.Y fog.dots height region; do
     iinfo -v "$TMP/passes.exr" | grep "channel list" | grep -q "$ch" || fail "passes lack $ch"
 done
-iinfo "$TMP/final.exr" | grep -q "640 x  427, 3 channel" || { iinfo "$TMP/final.exr"; fail "final size"; }
+iinfo "$TMP/final.exr" | grep -q "480 x  320, 3 channel" || { iinfo "$TMP/final.exr"; fail "final size"; }
 
 # 2. Same seed twice → identical files (pixel data).
 "$DFXTOOL" --threads 1 "$SRC/samples/glass/tree_template.png" "$TMP/bg.jpg" \
-    --glasstemplate:radius=1.5,7:fog_blur=21 --pop -o "$TMP/again.exr" > /dev/null 2>&1 || fail "second run"
+    --glasstemplate:radius=1.5,5:fog_blur=15 --pop -o "$TMP/again.exr" > /dev/null 2>&1 || fail "second run"
 idiff -a "$TMP/final.exr" "$TMP/again.exr" > /dev/null || fail "same seed, different image"
 
 # 3. Too many droplets for the stated limit → error naming the limit, no output.

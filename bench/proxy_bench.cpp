@@ -29,22 +29,36 @@ run(benchmark::State& state, std::initializer_list<std::pair<const char*, const 
         dfx::proxy_geometry(dst, cam, shape, 8);
         benchmark::DoNotOptimize(dst.localpixels());
     }
-    state.counters["Mpixel/s"] = benchmark::Counter(3840.0 * 2160.0 * state.iterations() / 1e6,
-                                                    benchmark::Counter::kIsRate);
+    state.counters["Mpixel/s"] = benchmark::Counter(
+        3840.0 * 2160.0 * state.iterations() / 1e6, benchmark::Counter::kIsRate);
 }
 
-void BM_Plane(benchmark::State& s) { run(s, { { "shape", "plane" }, { "tilt", "70" } }); }
-void BM_Sphere(benchmark::State& s) { run(s, { { "shape", "sphere" }, { "radius", "900" } }); }
-void BM_Cylinder(benchmark::State& s)
+void
+BM_Plane(benchmark::State& s)
 {
-    run(s, { { "shape", "cylinder" }, { "p0", "300,1900" }, { "p1", "3500,300" }, { "radius", "700" } });
+    run(s, { { "shape", "plane" }, { "tilt", "70" } });
 }
-void BM_Spindle(benchmark::State& s)
+void
+BM_Sphere(benchmark::State& s)
 {
-    run(s, { { "shape", "spindle" }, { "p0", "300,1900" }, { "p1", "3500,300" }, { "radius", "700" } });
+    run(s, { { "shape", "sphere" }, { "radius", "900" } });
+}
+void
+BM_Cylinder(benchmark::State& s)
+{
+    run(s,
+        { { "shape", "cylinder" }, { "p0", "300,1900" }, { "p1", "3500,300" },
+            { "radius", "700" } });
+}
+void
+BM_Spindle(benchmark::State& s)
+{
+    run(s,
+        { { "shape", "spindle" }, { "p0", "300,1900" }, { "p1", "3500,300" },
+            { "radius", "700" } });
 }
 
-}  // namespace
+} // namespace
 
 BENCHMARK(BM_Plane)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1)->Repetitions(3);
 BENCHMARK(BM_Sphere)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1)->Repetitions(3);

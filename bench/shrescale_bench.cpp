@@ -26,7 +26,8 @@ panorama()
     static const ImageBuf big = [] {
         ImageBuf src(std::string(DFX_BENCH_SOURCE_DIR) + "/samples/panoramas/sunset.exr");
         src.read(0, 0, true, OIIO::TypeFloat);
-        return OIIO::ImageBufAlgo::resize(src, "triangle", 0, OIIO::ROI(0, 4096, 0, 2048, 0, 1, 0, 3));
+        return OIIO::ImageBufAlgo::resize(
+            src, "triangle", 0, OIIO::ROI(0, 4096, 0, 2048, 0, 1, 0, 3));
     }();
     return big;
 }
@@ -65,8 +66,8 @@ BM_ReadPass(benchmark::State& state)
     const ImageBuf& pano = panorama();
     for (auto _ : state)
         benchmark::DoNotOptimize(read_pass(pano));
-    state.counters["Mtexel/s"] = benchmark::Counter(4096.0 * 2048.0 * state.iterations() / 1e6,
-                                                    benchmark::Counter::kIsRate);
+    state.counters["Mtexel/s"] = benchmark::Counter(
+        4096.0 * 2048.0 * state.iterations() / 1e6, benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_ReadPass)->Unit(benchmark::kMillisecond)->UseRealTime();
 
@@ -76,8 +77,8 @@ BM_ShProject(benchmark::State& state)
     const ImageBuf& pano = panorama();
     for (auto _ : state)
         benchmark::DoNotOptimize(project(pano));
-    state.counters["Mtexel/s"] = benchmark::Counter(4096.0 * 2048.0 * state.iterations() / 1e6,
-                                                    benchmark::Counter::kIsRate);
+    state.counters["Mtexel/s"] = benchmark::Counter(
+        4096.0 * 2048.0 * state.iterations() / 1e6, benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_ShProject)->Unit(benchmark::kMillisecond)->UseRealTime();
 
@@ -89,7 +90,7 @@ seconds(double (*f)(const ImageBuf&))
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-}  // namespace
+} // namespace
 
 int
 main(int argc, char** argv)
@@ -97,7 +98,7 @@ main(int argc, char** argv)
     benchmark::Initialize(&argc, argv);
     benchmark::RunSpecifiedBenchmarks();
     std::vector<double> read, sh;
-    for (int rep = 0; rep < 7; ++rep) {  // interleaved, so load changes hit both
+    for (int rep = 0; rep < 7; ++rep) { // interleaved, so load changes hit both
         read.push_back(seconds(read_pass));
         sh.push_back(seconds(project));
     }
@@ -105,6 +106,6 @@ main(int argc, char** argv)
     std::sort(sh.begin(), sh.end());
     std::printf("4096x2048 RGB float, %d threads: read pass median %.1f ms, SH projection "
                 "median %.1f ms, ratio %.2f (target <= 3)\n",
-                OIIO::get_int_attribute("threads"), 1e3 * read[3], 1e3 * sh[3], sh[3] / read[3]);
+        OIIO::get_int_attribute("threads"), 1e3 * read[3], 1e3 * sh[3], sh[3] / read[3]);
     return 0;
 }

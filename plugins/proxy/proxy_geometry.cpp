@@ -21,8 +21,8 @@ namespace dfx {
 
 namespace {
 
-constexpr int k_spindle_steps = 64;       // marching samples along the ray's chord
-constexpr int k_refine_iterations = 48;   // golden-section / bisection steps
+constexpr int k_spindle_steps = 64; // marching samples along the ray's chord
+constexpr int k_refine_iterations = 48; // golden-section / bisection steps
 
 // ---------------------------------------------------------------------------
 // Shape pieces shared by the intersection and the silhouette function
@@ -74,11 +74,11 @@ spindle_march(const ProxyShape& s, const V3d& dir, double* t_root)
     const double t_mid = dir.dot(middle);
     const double miss = (middle - t_mid * dir).length();
     if (miss >= bound)
-        return miss - bound;  // outside the bounding sphere: a miss (>= 0)
+        return miss - bound; // outside the bounding sphere: a miss (>= 0)
     const double half = std::sqrt(bound * bound - miss * miss);
     const double t_lo = t_mid - half, step = 2.0 * half / k_spindle_steps;
     auto g = [&](double t) { return spindle_implicit(s, ax, t * dir); };
-    auto root_between = [&](double a, double b) {  // g(a) > 0 >= g(b)
+    auto root_between = [&](double a, double b) { // g(a) > 0 >= g(b)
         for (int it = 0; it < k_refine_iterations; ++it) {
             const double m = 0.5 * (a + b);
             (g(m) > 0.0 ? a : b) = m;
@@ -89,9 +89,9 @@ spindle_march(const ProxyShape& s, const V3d& dir, double* t_root)
     int best_index = 0;
     for (int i = 1; i <= k_spindle_steps; ++i) {
         const double v = g(t_lo + i * step);
-        if (v < 0.0 && t_root) {  // first negative sample: the first root is before it
+        if (v < 0.0 && t_root) { // first negative sample: the first root is before it
             *t_root = root_between(t_lo + (i - 1) * step, t_lo + i * step);
-            return v;  // negative: a hit (its exact minimum is not needed)
+            return v; // negative: a hit (its exact minimum is not needed)
         }
         if (v < best) {
             best = v;
@@ -118,7 +118,7 @@ spindle_march(const ProxyShape& s, const V3d& dir, double* t_root)
     return best;
 }
 
-}  // namespace
+} // namespace
 
 // ---------------------------------------------------------------------------
 // Geometry
@@ -165,7 +165,7 @@ intersect_proxy(const ProxyShape& s, const V3d& dir, ProxyHit& hit)
         const double facing = s.normal.dot(dir);
         if (!(facing < 0.0))
             return false;
-        hit.t = s.normal.dot(s.point) / facing;  // n·p0 < 0 (camera on the normal's side)
+        hit.t = s.normal.dot(s.point) / facing; // n·p0 < 0 (camera on the normal's side)
         hit.position = hit.t * dir;
         hit.normal = s.normal;
         return hit.t > 0.0;
@@ -184,13 +184,13 @@ intersect_proxy(const ProxyShape& s, const V3d& dir, ProxyHit& hit)
     }
     case ProxyShape::Kind::Cylinder: {
         const Axis ax = shape_axis(s);
-        const V3d w = -ax.start;  // ray origin (0) minus axis start
+        const V3d w = -ax.start; // ray origin (0) minus axis start
         const V3d dp = dir - dir.dot(ax.dir) * ax.dir, wp = w - w.dot(ax.dir) * ax.dir;
         const double qa = dp.dot(dp), qb = 2.0 * dp.dot(wp), qc = wp.dot(wp) - s.radius * s.radius;
         const double disc = qb * qb - 4.0 * qa * qc;
         if (!(qa > 1e-300) || !(disc > 0.0))
             return false;
-        hit.t = (-qb - std::sqrt(disc)) / (2.0 * qa);  // the entering root only
+        hit.t = (-qb - std::sqrt(disc)) / (2.0 * qa); // the entering root only
         if (!(hit.t > 0.0))
             return false;
         hit.position = hit.t * dir;
@@ -218,7 +218,8 @@ double
 proxy_silhouette_function(const ProxyShape& s, const V3d& dir)
 {
     switch (s.kind) {
-    case ProxyShape::Kind::Plane: return s.normal.dot(dir);  // < 0: the ray meets the front
+    case ProxyShape::Kind::Plane:
+        return s.normal.dot(dir); // < 0: the ray meets the front
     case ProxyShape::Kind::Sphere: {
         const double t_mid = dir.dot(s.point);
         return (s.point - t_mid * dir).length() - s.radius;
@@ -229,7 +230,7 @@ proxy_silhouette_function(const ProxyShape& s, const V3d& dir)
         const V3d cross = dir.cross(ax.dir);
         const double sin_angle = cross.length();
         if (sin_angle < 1e-12)
-            return 1.0;  // looking along the axis: the open ends show nothing
+            return 1.0; // looking along the axis: the open ends show nothing
         const double side = std::abs(ax.start.dot(cross)) / sin_angle - s.radius;
         double along;
         if (side < 0.0) {
@@ -252,7 +253,8 @@ proxy_silhouette_function(const ProxyShape& s, const V3d& dir)
         const double g = std::max(side, past_end);
         return g < 0.0 ? g : std::max(g, 0.0);
     }
-    case ProxyShape::Kind::Spindle: return spindle_march(s, dir, nullptr);
+    case ProxyShape::Kind::Spindle:
+        return spindle_march(s, dir, nullptr);
     }
     return 1.0;
 }
@@ -261,8 +263,10 @@ V3d
 proxy_normal_at(const ProxyShape& s, const V3d& p)
 {
     switch (s.kind) {
-    case ProxyShape::Kind::Plane: return s.normal;
-    case ProxyShape::Kind::Sphere: return (p - s.point).normalized();
+    case ProxyShape::Kind::Plane:
+        return s.normal;
+    case ProxyShape::Kind::Sphere:
+        return (p - s.point).normalized();
     case ProxyShape::Kind::Cylinder: {
         const Axis ax = shape_axis(s);
         const V3d rel = p - ax.start;
@@ -275,10 +279,10 @@ proxy_normal_at(const ProxyShape& s, const V3d& p)
         const double along = rel.dot(ax.dir), u = along / ax.length;
         const V3d radial = rel - along * ax.dir;
         if (radial.length() < 1e-300)
-            return u < 0.5 ? -ax.dir : ax.dir;  // a tip
+            return u < 0.5 ? -ax.dir : ax.dir; // a tip
         const double sn = std::max(std::sin(k_pi * u), 1e-12);
-        const double slope = s.radius * s.exponent * k_pi * std::pow(sn, s.exponent - 1.0)
-                             * std::cos(k_pi * u);
+        const double slope
+            = s.radius * s.exponent * k_pi * std::pow(sn, s.exponent - 1.0) * std::cos(k_pi * u);
         return (radial.normalized() - (slope / ax.length) * ax.dir).normalized();
     }
     }
@@ -289,7 +293,7 @@ V3d
 point_at_depth(const Camera& cam, double px, double py, double depth)
 {
     const V3d p_camera((px - 0.5 * cam.width) * depth / cam.focal_pixels,
-                       (0.5 * cam.height - py) * depth / cam.focal_pixels, -depth);
+        (0.5 * cam.height - py) * depth / cam.focal_pixels, -depth);
     return apply(cam.world_from_camera, p_camera);
 }
 
@@ -329,8 +333,8 @@ clipped_square_area(double g00, double g10, double g11, double g01)
 // ---------------------------------------------------------------------------
 
 bool
-proxy_shape_from_params(const Camera& cam, const Params& params, ProxyShape& shape,
-                        std::string* error)
+proxy_shape_from_params(
+    const Camera& cam, const Params& params, ProxyShape& shape, std::string* error)
 {
     auto fail = [&](const std::string& why) {
         if (error)
@@ -349,8 +353,8 @@ proxy_shape_from_params(const Camera& cam, const Params& params, ProxyShape& sha
         }
         if (required)
             return fail(std::string("shape=") + kind + " needs '" + name
-                        + "=x,y' (pixels), which is missing");
-        x = 0.5 * cam.width, y = 0.5 * cam.height;  // default: the image centre
+                + "=x,y' (pixels), which is missing");
+        x = 0.5 * cam.width, y = 0.5 * cam.height; // default: the image centre
         return true;
     };
     if (kind == "plane") {
@@ -361,8 +365,8 @@ proxy_shape_from_params(const Camera& cam, const Params& params, ProxyShape& sha
         const double yaw = params.get_float("yaw") * k_pi / 180.0;
         // Camera space: facing the camera (+Z) at tilt = yaw = 0; tilt turns the
         // normal towards camera +Y (the top of the plane recedes), yaw towards +X.
-        const V3d n_camera(std::sin(yaw) * std::cos(tilt), std::sin(tilt),
-                           std::cos(yaw) * std::cos(tilt));
+        const V3d n_camera(
+            std::sin(yaw) * std::cos(tilt), std::sin(tilt), std::cos(yaw) * std::cos(tilt));
         shape.kind = ProxyShape::Kind::Plane;
         shape.point = point_at_depth(cam, cx, cy, depth);
         shape.normal = apply(cam.world_from_camera, n_camera).normalized();
@@ -374,9 +378,9 @@ proxy_shape_from_params(const Camera& cam, const Params& params, ProxyShape& sha
         return fail("shape=" + kind + " needs 'radius=R' (pixels, > 0)");
     shape.radius = radius_px * metres_per_pixel;
     if (shape.radius >= depth)
-        return fail("radius=" + std::to_string(radius_px) + " pixels is " + std::to_string(shape.radius)
-                    + " m at depth=" + std::to_string(depth)
-                    + " m: the shape would contain the camera; use a smaller radius or a larger depth");
+        return fail("radius=" + std::to_string(radius_px) + " pixels is "
+            + std::to_string(shape.radius) + " m at depth=" + std::to_string(depth)
+            + " m: the shape would contain the camera; use a smaller radius or a larger depth");
     if (kind == "sphere") {
         double cx, cy;
         if (!pixel_point("center", false, cx, cy))
@@ -405,8 +409,7 @@ namespace {
 
 // One tile of the PROXY image. Pure: reads the camera and shape, writes its ROI.
 void
-proxy_geometry_impl(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int samples,
-                    ROI roi)
+proxy_geometry_impl(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int samples, ROI roi)
 {
     const int w = roi.width(), h = roi.height();
     // Hit / miss at the pixel corners of the tile.
@@ -414,8 +417,8 @@ proxy_geometry_impl(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, i
     for (int j = 0; j <= h; ++j)
         for (int i = 0; i <= w; ++i) {
             ProxyHit hit;
-            corner[j * (w + 1) + i] = intersect_proxy(
-                shape, cam.ray_direction(roi.xbegin + i, roi.ybegin + j), hit);
+            corner[j * (w + 1) + i]
+                = intersect_proxy(shape, cam.ray_direction(roi.xbegin + i, roi.ybegin + j), hit);
         }
     std::vector<double> g((samples + 1) * (samples + 1));
     for (int j = 0; j < h; ++j) {
@@ -427,8 +430,7 @@ proxy_geometry_impl(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, i
             ProxyHit hit;
             const bool centre = intersect_proxy(shape, cam.ray_direction(x + 0.5, y + 0.5), hit);
             const int corners = corner[j * (w + 1) + i] + corner[j * (w + 1) + i + 1]
-                                + corner[(j + 1) * (w + 1) + i]
-                                + corner[(j + 1) * (w + 1) + i + 1];
+                + corner[(j + 1) * (w + 1) + i] + corner[(j + 1) * (w + 1) + i + 1];
             double coverage;
             if (corners == 4 && centre) {
                 coverage = 1.0;
@@ -446,29 +448,26 @@ proxy_geometry_impl(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, i
                 for (int b = 0; b < n; ++b)
                     for (int a = 0; a < n; ++a)
                         area += clipped_square_area(g[b * (n + 1) + a], g[b * (n + 1) + a + 1],
-                                                    g[(b + 1) * (n + 1) + a + 1],
-                                                    g[(b + 1) * (n + 1) + a]);
+                            g[(b + 1) * (n + 1) + a + 1], g[(b + 1) * (n + 1) + a]);
                 coverage = area / (double(n) * n);
                 if (!centre && coverage > 0.0) {
                     // N, P from the hitting sub-grid point nearest the centre.
                     double best = 1e300;
                     for (int b = 0; b <= n; ++b)
                         for (int a = 0; a <= n; ++a) {
-                            const double d2 = (a - 0.5 * n) * (a - 0.5 * n)
-                                              + (b - 0.5 * n) * (b - 0.5 * n);
+                            const double d2
+                                = (a - 0.5 * n) * (a - 0.5 * n) + (b - 0.5 * n) * (b - 0.5 * n);
                             if (g[b * (n + 1) + a] >= 0.0 || d2 >= best)
                                 continue;
                             ProxyHit sub;
                             if (intersect_proxy(shape,
-                                                cam.ray_direction(x + double(a) / n,
-                                                                  y + double(b) / n),
-                                                sub)) {
+                                    cam.ray_direction(x + double(a) / n, y + double(b) / n), sub)) {
                                 best = d2;
                                 hit = sub;
                             }
                         }
                     if (best == 1e300)
-                        coverage = 0.0;  // no sub-sample really hits: nothing to shade
+                        coverage = 0.0; // no sub-sample really hits: nothing to shade
                 }
             }
             if (coverage > 0.0) {
@@ -484,15 +483,15 @@ proxy_geometry_impl(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, i
     }
 }
 
-}  // namespace
+} // namespace
 
 bool
 proxy_geometry(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int samples, ROI roi,
-               int nthreads, const ProgressFn& progress)
+    int nthreads, const ProgressFn& progress)
 {
     if (cam.width <= 0 || cam.height <= 0 || !(cam.focal_pixels > 0.0)) {
         dst.errorfmt("ProxyGeometry: invalid camera ({}x{}, focal {} px)", cam.width, cam.height,
-                     cam.focal_pixels);
+            cam.focal_pixels);
         return false;
     }
     if (samples < 1 || samples > 64) {
@@ -502,13 +501,13 @@ proxy_geometry(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int sa
     if (!dst.initialized()) {
         OIIO::ImageSpec spec(cam.width, cam.height, 7, OIIO::TypeFloat);
         spec.channelnames = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
-        spec.alpha_channel = -1;  // data: coverage is not a premultiplying alpha
+        spec.alpha_channel = -1; // data: coverage is not a premultiplying alpha
         dst.reset(spec);
     }
     if (dst.nchannels() != 7 || dst.spec().format != OIIO::TypeFloat
         || dst.spec().width != cam.width || dst.spec().height != cam.height) {
-        dst.errorfmt("ProxyGeometry: dst must be {}x{} with 7 float channels", cam.width,
-                     cam.height);
+        dst.errorfmt(
+            "ProxyGeometry: dst must be {}x{} with 7 float channels", cam.width, cam.height);
         return false;
     }
     if (!roi.defined())
@@ -585,26 +584,27 @@ ProxyGeometryOp::decl() const
         param("shape", ParamType::Enum, "plane", "plane, cylinder, spindle or sphere")->choices
             = { "plane", "cylinder", "spindle", "sphere" };
         param("depth", ParamType::Float, "0.3",
-              "camera-space depth (m) of the placement points (close-up default)", 1e-4, 1e6);
+            "camera-space depth (m) of the placement points (close-up default)", 1e-4, 1e6);
         param("hfov", ParamType::Float, "0",
-              "horizontal field of view (degrees); 0 = photo metadata/EXIF/50 mm", 0, 179);
+            "horizontal field of view (degrees); 0 = photo metadata/EXIF/50 mm", 0, 179);
         param("pitch", ParamType::Float, "0", "camera pitch (degrees, + looks up)", -90, 90);
         param("roll", ParamType::Float, "0", "camera roll (degrees)", -180, 180);
-        param("p0", ParamType::FloatList, "", "cylinder/spindle axis start x,y (pixels)")
-            ->list_size = 2;
-        param("p1", ParamType::FloatList, "", "cylinder/spindle axis end x,y (pixels)")
-            ->list_size = 2;
+        param("p0", ParamType::FloatList, "", "cylinder/spindle axis start x,y (pixels)")->list_size
+            = 2;
+        param("p1", ParamType::FloatList, "", "cylinder/spindle axis end x,y (pixels)")->list_size
+            = 2;
         param("center", ParamType::FloatList, "",
-              "sphere centre / plane point x,y (pixels); default the image centre")
-            ->list_size = 2;
+            "sphere centre / plane point x,y (pixels); default the image centre")
+            ->list_size
+            = 2;
         param("radius", ParamType::Float, "0",
-              "sphere/cylinder radius, spindle largest radius (pixels at depth)", 0);
+            "sphere/cylinder radius, spindle largest radius (pixels at depth)", 0);
         param("tilt", ParamType::Float, "0", "plane: normal turned towards camera +Y (degrees)",
-              -89, 89);
-        param("yaw", ParamType::Float, "0", "plane: normal turned towards camera +X (degrees)",
-              -89, 89);
+            -89, 89);
+        param("yaw", ParamType::Float, "0", "plane: normal turned towards camera +X (degrees)", -89,
+            89);
         param("exponent", ParamType::Float, "1",
-              "spindle profile exponent k in R·sin(πu)^k (1 = pointed ends)", 0.1, 10);
+            "spindle profile exponent k in R·sin(πu)^k (1 = pointed ends)", 0.1, 10);
         param("samples", ParamType::Int, "8", "silhouette sub-grid per axis", 1, 64);
         return d;
     }();
@@ -613,7 +613,7 @@ ProxyGeometryOp::decl() const
 
 bool
 ProxyGeometryOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                     std::vector<Item>& outputs) const
+    std::vector<Item>& outputs) const
 {
     const ImageBuf& photo = *inputs[0].image;
     const OIIO::ImageSpec& spec = photo.spec();
@@ -636,7 +636,7 @@ ProxyGeometryOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     const double hfov_degrees = cam.hfov_radians * 180.0 / k_pi;
     if (source == FovSource::Default50mm)
         ctx.info("no hfov parameter or EXIF FocalLengthIn35mmFilm: assuming a 50 mm lens (hfov "
-                 + std::to_string(hfov_degrees) + "°)");
+            + std::to_string(hfov_degrees) + "°)");
 
     ProxyShape shape;
     std::string why;
@@ -644,8 +644,7 @@ ProxyGeometryOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
         return ctx.fail(why);
 
     ImageBuf dst;
-    if (!proxy_geometry(dst, cam, shape, params.get_int("samples"), {}, ctx.nthreads,
-                        ctx.progress))
+    if (!proxy_geometry(dst, cam, shape, params.get_int("samples"), {}, ctx.nthreads, ctx.progress))
         return ctx.fail(dst.geterror());
     OIIO::ImageSpec& out = dst.specmod();
     copy_dfx_metadata(out, spec);
@@ -658,11 +657,11 @@ ProxyGeometryOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     // PixelStats vectors are indexed by channel number.
     if (stats.max.size() > 6 && stats.max[6] <= 0.0f)
         ctx.warn("the " + params.get_string("shape")
-                 + " covers no pixel of the photo (check its placement): coverage is 0 everywhere");
+            + " covers no pixel of the photo (check its placement): coverage is 0 everywhere");
     else if (stats.avg.size() > 6)
         ctx.info("proxy covers " + std::to_string(100.0 * stats.avg[6]) + "% of the image");
     outputs = { Item::data(std::move(dst), "proxy") };
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

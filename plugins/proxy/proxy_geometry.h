@@ -29,11 +29,11 @@ namespace dfx {
 struct ProxyShape {
     enum class Kind { Plane, Cylinder, Spindle, Sphere };
     Kind kind = Kind::Plane;
-    Imath::V3d point;       ///< plane: a point on it; sphere: centre; cylinder/spindle: axis start
-    Imath::V3d axis_end;    ///< cylinder/spindle: axis end
-    Imath::V3d normal;      ///< plane: unit normal, facing the camera
-    double radius = 0;      ///< sphere/cylinder radius; spindle: the largest radius R
-    double exponent = 1;    ///< spindle profile r(u) = R·sin(πu)^exponent, u ∈ [0,1]
+    Imath::V3d point; ///< plane: a point on it; sphere: centre; cylinder/spindle: axis start
+    Imath::V3d axis_end; ///< cylinder/spindle: axis end
+    Imath::V3d normal; ///< plane: unit normal, facing the camera
+    double radius = 0; ///< sphere/cylinder radius; spindle: the largest radius R
+    double exponent = 1; ///< spindle profile r(u) = R·sin(πu)^exponent, u ∈ [0,1]
 
     /// A one-line description for dfx:proxy and messages.
     std::string describe() const;
@@ -71,8 +71,8 @@ double clipped_square_area(double g00, double g10, double g11, double g01);
 
 /// Build the shape from the operator's parameters (pixel-space placement).
 /// Returns false with a message naming the parameter when it is invalid.
-bool proxy_shape_from_params(const Camera& cam, const Params& params, ProxyShape& shape,
-                             std::string* error);
+bool proxy_shape_from_params(
+    const Camera& cam, const Params& params, ProxyShape& shape, std::string* error);
 
 /// Working form: render the PROXY image of `shape` seen by `cam` into dst
 /// (allocated as cam.width × cam.height × 7 float when uninitialised).
@@ -80,18 +80,17 @@ bool proxy_shape_from_params(const Camera& cam, const Params& params, ProxyShape
 /// O(1/n²) for smooth silhouettes). Pixels whose 4 corners and centre agree are
 /// taken as fully in or out.
 bool proxy_geometry(OIIO::ImageBuf& dst, const Camera& cam, const ProxyShape& shape,
-                    int samples = 8, OIIO::ROI roi = {}, int nthreads = 0,
-                    const ProgressFn& progress = {});
+    int samples = 8, OIIO::ROI roi = {}, int nthreads = 0, const ProgressFn& progress = {});
 /// Returning form.
 OIIO::ImageBuf proxy_geometry(const Camera& cam, const ProxyShape& shape, int samples = 8,
-                              OIIO::ROI roi = {}, int nthreads = 0);
+    OIIO::ROI roi = {}, int nthreads = 0);
 
 /// The registry entry.
 class ProxyGeometryOp final : public Operator {
 public:
     const OpDecl& decl() const override;
     bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-             std::vector<Item>& outputs) const override;
+        std::vector<Item>& outputs) const override;
 };
 
-}  // namespace dfx
+} // namespace dfx

@@ -22,11 +22,11 @@ namespace dfx {
 namespace {
 
 // Basis constants (tech-research §1.1), exact.
-const double k_y00 = 0.5 / std::sqrt(k_pi);                 // 1/(2√π)
-const double k_y1 = std::sqrt(3.0 / (4.0 * k_pi));          // √(3/4π)
-const double k_y2 = 0.5 * std::sqrt(15.0 / k_pi);           // ½√(15/π)
-const double k_y20 = 0.25 * std::sqrt(5.0 / k_pi);          // ¼√(5/π)
-const double k_y22 = 0.25 * std::sqrt(15.0 / k_pi);         // ¼√(15/π)
+const double k_y00 = 0.5 / std::sqrt(k_pi); // 1/(2√π)
+const double k_y1 = std::sqrt(3.0 / (4.0 * k_pi)); // √(3/4π)
+const double k_y2 = 0.5 * std::sqrt(15.0 / k_pi); // ½√(15/π)
+const double k_y20 = 0.25 * std::sqrt(5.0 / k_pi); // ¼√(5/π)
+const double k_y22 = 0.25 * std::sqrt(15.0 / k_pi); // ¼√(15/π)
 // R&H eq. 13 constants from A_0 = π, A_1 = 2π/3, A_2 = π/4 (tech-research §1.3).
 const double k_c1 = (k_pi / 4.0) * k_y22;
 const double k_c2 = (2.0 * k_pi / 3.0) * k_y1 / 2.0;
@@ -43,20 +43,13 @@ as_float_local(const ImageBuf& src, ImageBuf& tmp)
     return tmp;
 }
 
-}  // namespace
+} // namespace
 
 std::array<double, 9>
 sh_basis(const V3d& d)
 {
-    return { k_y00,
-             k_y1 * d.y,
-             k_y1 * d.z,
-             k_y1 * d.x,
-             k_y2 * d.x * d.y,
-             k_y2 * d.y * d.z,
-             k_y20 * (3.0 * d.z * d.z - 1.0),
-             k_y2 * d.x * d.z,
-             k_y22 * (d.x * d.x - d.y * d.y) };
+    return { k_y00, k_y1 * d.y, k_y1 * d.z, k_y1 * d.x, k_y2 * d.x * d.y, k_y2 * d.y * d.z,
+        k_y20 * (3.0 * d.z * d.z - 1.0), k_y2 * d.x * d.z, k_y22 * (d.x * d.x - d.y * d.y) };
 }
 
 V3d
@@ -65,21 +58,21 @@ sh_irradiance(const Sh9& L, const V3d& n)
     const double x = n.x, y = n.y, z = n.z;
     // R&H 2001 eq. 13, per channel.
     return k_c1 * L[8] * (x * x - y * y) + k_c3 * L[6] * z * z + k_c4 * L[0] - k_c5 * L[6]
-           + 2.0 * k_c1 * (L[4] * x * y + L[7] * x * z + L[5] * y * z)
-           + 2.0 * k_c2 * (L[3] * x + L[1] * y + L[2] * z);
+        + 2.0 * k_c1 * (L[4] * x * y + L[7] * x * z + L[5] * y * z)
+        + 2.0 * k_c2 * (L[3] * x + L[1] * y + L[2] * z);
 }
 
 bool
-sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error,
-           const V3d& exclude_dir, double exclude_radius, int nthreads)
+sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, const V3d& exclude_dir,
+    double exclude_radius, int nthreads)
 {
     const OIIO::ImageSpec& spec = panorama.spec();
     const int W = spec.width, H = spec.height;
     if (W <= 0 || H <= 0 || W != 2 * H || spec.nchannels < 3) {
         if (error)
             *error = "panorama is " + std::to_string(W) + "x" + std::to_string(H) + " with "
-                     + std::to_string(spec.nchannels)
-                     + " channels; a lat-long map must be 2:1 with at least 3 channels";
+                + std::to_string(spec.nchannels)
+                + " channels; a lat-long map must be 2:1 with at least 3 channels";
         return false;
     }
     ImageBuf tmp;
@@ -118,103 +111,107 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error,
 
     std::vector<std::array<double, 27>> rows(H);
     std::vector<long> excluded(H, 0);
-    OIIO::parallel_for(int64_t(0), int64_t(H), [&](int64_t i64) {
-        const int i = int(i64);
-        const double y_top = direction_from_latlong(0.5, double(i) / H).y;
-        const double y_bottom = direction_from_latlong(0.5, double(i + 1) / H).y;
-        const double dy = y_top - y_bottom;
-        const double dw = latlong_texel_solid_angle(i, W, H);  // = (2π/W)·dy
-        auto c_integral = [](double u) {  // ∫ √(1−u²) du
-            const double v = std::clamp(u, -1.0, 1.0);
-            return 0.5 * (v * std::sqrt(1.0 - v * v) + std::asin(v));
-        };
-        auto cy_integral = [](double u) {  // ∫ u √(1−u²) du
-            const double v = std::clamp(u, -1.0, 1.0);
-            return -std::pow(1.0 - v * v, 1.5) / 3.0;
-        };
-        const double m_y = 0.5 * (y_top * y_top - y_bottom * y_bottom) / dy;
-        const double m_yy = (y_top * y_top * y_top - y_bottom * y_bottom * y_bottom) / (3.0 * dy);
-        const double m_c = (c_integral(y_top) - c_integral(y_bottom)) / dy;
-        const double m_cy = (cy_integral(y_top) - cy_integral(y_bottom)) / dy;
-        const double m_cc = 1.0 - m_yy;
-        // The row's centre, for the sun-disc test only.
-        const V3d d_row = direction_from_latlong(0.5, (i + 0.5) / H);
-        const double y = d_row.y, c = std::hypot(d_row.x, d_row.z);
-        // Row sums per channel: Σ L, Σ L ex, Σ L ez, Σ L ex², Σ L ex ez.
-        double s1[3] = {}, sx[3] = {}, sz[3] = {}, sxx[3] = {}, sxz[3] = {};
-        const float* row = pixels + size_t(i) * W * nch;
-        // Can the sun disc reach this row? (latitude band test, half a row of slack)
-        const double row_lat = std::asin(std::clamp(y, -1.0, 1.0));
-        const double sun_lat = std::asin(std::clamp(sun.y, -1.0, 1.0));
-        const bool maybe_sun = cos_exclude <= 1.0
-                               && std::abs(row_lat - sun_lat) <= exclude_radius + k_pi / H;
-        if (!maybe_sun && nch >= 3) {
-            // Fast path: one texel's R, G, B (+ one value of the next texel,
-            // ignored) in a 4-lane float register, five multiply-adds per texel,
-            // flushed into double sums every 128 texels (float partial sums of
-            // 128 terms: relative rounding ~1e-6).
-            using OIIO::simd::vfloat4;
-            vfloat4 a1 = 0.0f, ax = 0.0f, az = 0.0f, axx = 0.0f, axz = 0.0f;
-            auto flush = [&]() {
-                float t1[4], tx[4], tz[4], txx[4], txz[4];
-                a1.store(t1), ax.store(tx), az.store(tz), axx.store(txx), axz.store(txz);
-                for (int ch = 0; ch < 3; ++ch)
-                    s1[ch] += t1[ch], sx[ch] += tx[ch], sz[ch] += tz[ch], sxx[ch] += txx[ch],
-                        sxz[ch] += txz[ch];
-                a1 = ax = az = axx = axz = 0.0f;
+    OIIO::parallel_for(
+        int64_t(0), int64_t(H),
+        [&](int64_t i64) {
+            const int i = int(i64);
+            const double y_top = direction_from_latlong(0.5, double(i) / H).y;
+            const double y_bottom = direction_from_latlong(0.5, double(i + 1) / H).y;
+            const double dy = y_top - y_bottom;
+            const double dw = latlong_texel_solid_angle(i, W, H); // = (2π/W)·dy
+            auto c_integral = [](double u) { // ∫ √(1−u²) du
+                const double v = std::clamp(u, -1.0, 1.0);
+                return 0.5 * (v * std::sqrt(1.0 - v * v) + std::asin(v));
             };
-            const int last = (nch == 3) ? W - 1 : W;  // the last RGB texel has no 4th value
-            for (int j = 0; j < last; ++j) {
-                const vfloat4 v(row + size_t(j) * nch);
-                a1 += v;
-                ax += v * vfloat4(exf[j]);
-                az += v * vfloat4(ezf[j]);
-                axx += v * vfloat4(exxf[j]);
-                axz += v * vfloat4(exzf[j]);
-                if ((j & 127) == 127)
-                    flush();
-            }
-            flush();
-            for (int j = last; j < W; ++j) {
-                const float* p = row + size_t(j) * nch;
-                for (int ch = 0; ch < 3; ++ch) {
-                    const double v = p[ch];
-                    s1[ch] += v, sx[ch] += v * ex[j], sz[ch] += v * ez[j], sxx[ch] += v * exx[j],
-                        sxz[ch] += v * exz[j];
+            auto cy_integral = [](double u) { // ∫ u √(1−u²) du
+                const double v = std::clamp(u, -1.0, 1.0);
+                return -std::pow(1.0 - v * v, 1.5) / 3.0;
+            };
+            const double m_y = 0.5 * (y_top * y_top - y_bottom * y_bottom) / dy;
+            const double m_yy
+                = (y_top * y_top * y_top - y_bottom * y_bottom * y_bottom) / (3.0 * dy);
+            const double m_c = (c_integral(y_top) - c_integral(y_bottom)) / dy;
+            const double m_cy = (cy_integral(y_top) - cy_integral(y_bottom)) / dy;
+            const double m_cc = 1.0 - m_yy;
+            // The row's centre, for the sun-disc test only.
+            const V3d d_row = direction_from_latlong(0.5, (i + 0.5) / H);
+            const double y = d_row.y, c = std::hypot(d_row.x, d_row.z);
+            // Row sums per channel: Σ L, Σ L ex, Σ L ez, Σ L ex², Σ L ex ez.
+            double s1[3] = {}, sx[3] = {}, sz[3] = {}, sxx[3] = {}, sxz[3] = {};
+            const float* row = pixels + size_t(i) * W * nch;
+            // Can the sun disc reach this row? (latitude band test, half a row of slack)
+            const double row_lat = std::asin(std::clamp(y, -1.0, 1.0));
+            const double sun_lat = std::asin(std::clamp(sun.y, -1.0, 1.0));
+            const bool maybe_sun
+                = cos_exclude <= 1.0 && std::abs(row_lat - sun_lat) <= exclude_radius + k_pi / H;
+            if (!maybe_sun && nch >= 3) {
+                // Fast path: one texel's R, G, B (+ one value of the next texel,
+                // ignored) in a 4-lane float register, five multiply-adds per texel,
+                // flushed into double sums every 128 texels (float partial sums of
+                // 128 terms: relative rounding ~1e-6).
+                using OIIO::simd::vfloat4;
+                vfloat4 a1 = 0.0f, ax = 0.0f, az = 0.0f, axx = 0.0f, axz = 0.0f;
+                auto flush = [&]() {
+                    float t1[4], tx[4], tz[4], txx[4], txz[4];
+                    a1.store(t1), ax.store(tx), az.store(tz), axx.store(txx), axz.store(txz);
+                    for (int ch = 0; ch < 3; ++ch)
+                        s1[ch] += t1[ch], sx[ch] += tx[ch], sz[ch] += tz[ch], sxx[ch] += txx[ch],
+                            sxz[ch] += txz[ch];
+                    a1 = ax = az = axx = axz = 0.0f;
+                };
+                const int last = (nch == 3) ? W - 1 : W; // the last RGB texel has no 4th value
+                for (int j = 0; j < last; ++j) {
+                    const vfloat4 v(row + size_t(j) * nch);
+                    a1 += v;
+                    ax += v * vfloat4(exf[j]);
+                    az += v * vfloat4(ezf[j]);
+                    axx += v * vfloat4(exxf[j]);
+                    axz += v * vfloat4(exzf[j]);
+                    if ((j & 127) == 127)
+                        flush();
+                }
+                flush();
+                for (int j = last; j < W; ++j) {
+                    const float* p = row + size_t(j) * nch;
+                    for (int ch = 0; ch < 3; ++ch) {
+                        const double v = p[ch];
+                        s1[ch] += v, sx[ch] += v * ex[j], sz[ch] += v * ez[j],
+                            sxx[ch] += v * exx[j], sxz[ch] += v * exz[j];
+                    }
+                }
+            } else {
+                for (int j = 0; j < W; ++j) {
+                    const float* p = row + size_t(j) * nch;
+                    if (c * ex[j] * sun.x + y * sun.y + c * ez[j] * sun.z >= cos_exclude) {
+                        ++excluded[i];
+                        continue;
+                    }
+                    const double a = ex[j], b = ez[j], aa = exx[j], ab = exz[j];
+                    for (int ch = 0; ch < 3; ++ch) {
+                        const double v = p[ch];
+                        s1[ch] += v, sx[ch] += v * a, sz[ch] += v * b, sxx[ch] += v * aa,
+                            sxz[ch] += v * ab;
+                    }
                 }
             }
-        } else {
-            for (int j = 0; j < W; ++j) {
-                const float* p = row + size_t(j) * nch;
-                if (c * ex[j] * sun.x + y * sun.y + c * ez[j] * sun.z >= cos_exclude) {
-                    ++excluded[i];
-                    continue;
-                }
-                const double a = ex[j], b = ez[j], aa = exx[j], ab = exz[j];
-                for (int ch = 0; ch < 3; ++ch) {
-                    const double v = p[ch];
-                    s1[ch] += v, sx[ch] += v * a, sz[ch] += v * b, sxx[ch] += v * aa,
-                        sxz[ch] += v * ab;
-                }
+            std::array<double, 27>& r = rows[i];
+            for (int ch = 0; ch < 3; ++ch) {
+                const double szz = s1[ch] - sxx[ch]; // column means: ex² + ez² = 1
+                r[0 * 3 + ch] = k_y00 * s1[ch] * dw;
+                r[1 * 3 + ch] = k_y1 * m_y * s1[ch] * dw;
+                r[2 * 3 + ch] = k_y1 * m_c * sz[ch] * dw;
+                r[3 * 3 + ch] = k_y1 * m_c * sx[ch] * dw;
+                r[4 * 3 + ch] = k_y2 * m_cy * sx[ch] * dw;
+                r[5 * 3 + ch] = k_y2 * m_cy * sz[ch] * dw;
+                r[6 * 3 + ch] = k_y20 * (3.0 * m_cc * szz - s1[ch]) * dw;
+                r[7 * 3 + ch] = k_y2 * m_cc * sxz[ch] * dw;
+                r[8 * 3 + ch] = k_y22 * (m_cc * sxx[ch] - m_yy * s1[ch]) * dw;
             }
-        }
-        std::array<double, 27>& r = rows[i];
-        for (int ch = 0; ch < 3; ++ch) {
-            const double szz = s1[ch] - sxx[ch];  // column means: ex² + ez² = 1
-            r[0 * 3 + ch] = k_y00 * s1[ch] * dw;
-            r[1 * 3 + ch] = k_y1 * m_y * s1[ch] * dw;
-            r[2 * 3 + ch] = k_y1 * m_c * sz[ch] * dw;
-            r[3 * 3 + ch] = k_y1 * m_c * sx[ch] * dw;
-            r[4 * 3 + ch] = k_y2 * m_cy * sx[ch] * dw;
-            r[5 * 3 + ch] = k_y2 * m_cy * sz[ch] * dw;
-            r[6 * 3 + ch] = k_y20 * (3.0 * m_cc * szz - s1[ch]) * dw;
-            r[7 * 3 + ch] = k_y2 * m_cc * sxz[ch] * dw;
-            r[8 * 3 + ch] = k_y22 * (m_cc * sxx[ch] - m_yy * s1[ch]) * dw;
-        }
-    }, OIIO::paropt(nthreads));
+        },
+        OIIO::paropt(nthreads));
     // Sum the rows in order: deterministic whatever the thread count.
     Sh9 sum;
-    sum.fill(V3d(0.0));  // Imath vectors are not zeroed by value-initialisation
+    sum.fill(V3d(0.0)); // Imath vectors are not zeroed by value-initialisation
     long count = 0;
     for (int i = 0; i < H; ++i) {
         for (int k = 0; k < 9; ++k)
@@ -248,21 +245,24 @@ rotate_latlong(ImageBuf& dst, const ImageBuf& src_in, double yaw, int nthreads)
         j0[j] = int(f) % W;
         frac[j] = float(x - f);
         if (frac[j] < 1e-6f)
-            frac[j] = 0.0f;  // an exact column shift: copy, no interpolation
+            frac[j] = 0.0f; // an exact column shift: copy, no interpolation
     }
     const float* in = static_cast<const float*>(src.localpixels());
     float* out = static_cast<float*>(dst.localpixels());
-    OIIO::parallel_for(int64_t(0), int64_t(H), [&](int64_t i) {
-        const float* row_in = in + size_t(i) * W * nch;
-        float* row_out = out + size_t(i) * W * nch;
-        for (int j = 0; j < W; ++j) {
-            const float* a = row_in + size_t(j0[j]) * nch;
-            const float* b = row_in + size_t((j0[j] + 1) % W) * nch;
-            const float f = frac[j];
-            for (int c = 0; c < nch; ++c)
-                row_out[size_t(j) * nch + c] = f == 0.0f ? a[c] : (1.0f - f) * a[c] + f * b[c];
-        }
-    }, OIIO::paropt(nthreads));
+    OIIO::parallel_for(
+        int64_t(0), int64_t(H),
+        [&](int64_t i) {
+            const float* row_in = in + size_t(i) * W * nch;
+            float* row_out = out + size_t(i) * W * nch;
+            for (int j = 0; j < W; ++j) {
+                const float* a = row_in + size_t(j0[j]) * nch;
+                const float* b = row_in + size_t((j0[j] + 1) % W) * nch;
+                const float f = frac[j];
+                for (int c = 0; c < nch; ++c)
+                    row_out[size_t(j) * nch + c] = f == 0.0f ? a[c] : (1.0f - f) * a[c] + f * b[c];
+            }
+        },
+        OIIO::paropt(nthreads));
     return true;
 }
 
@@ -281,7 +281,7 @@ brightest_direction(const ImageBuf& panorama_in)
     int bj = 0, bi = 0;
     for (int i = 0; i < H; ++i)
         for (int j = 0; j < W; ++j) {
-            double sum = 0;  // 3×3 box: wrap in longitude, clamp in latitude
+            double sum = 0; // 3×3 box: wrap in longitude, clamp in latitude
             for (int di = -1; di <= 1; ++di)
                 for (int dj = -1; dj <= 1; ++dj)
                     sum += lum((j + dj + W) % W, std::clamp(i + di, 0, H - 1));
@@ -293,14 +293,14 @@ brightest_direction(const ImageBuf& panorama_in)
 
 bool
 fit_mu(const Sh9& coeffs, const std::vector<V3d>& normals, const V3d& l_env, SkyModel model,
-       RescaleFit& fit, std::string* error)
+    RescaleFit& fit, std::string* error)
 {
     double num[3] = {}, den[3] = {}, target2 = 0;
     std::vector<V3d> irradiance(normals.size());
     const V3d up(0, 1, 0);
     for (size_t p = 0; p < normals.size(); ++p) {
         V3d e = sh_irradiance(coeffs, normals[p]);
-        e = V3d(std::max(e.x, 0.0), std::max(e.y, 0.0), std::max(e.z, 0.0));  // ringing
+        e = V3d(std::max(e.x, 0.0), std::max(e.y, 0.0), std::max(e.z, 0.0)); // ringing
         irradiance[p] = e;
         const double c_p
             = model == SkyModel::Hemisphere ? k_pi : k_pi * (1.0 + normals[p].dot(up)) / 2.0;
@@ -315,7 +315,7 @@ fit_mu(const Sh9& coeffs, const std::vector<V3d>& normals, const V3d& l_env, Sky
         if (!(den[ch] > 0.0)) {
             if (error)
                 *error = std::string("the panorama gives no irradiance in channel ") + "RGB"[ch]
-                         + " on any stroke normal (it is black there): μ is undefined";
+                    + " on any stroke normal (it is black there): μ is undefined";
             return false;
         }
     fit.mu = V3d(num[0] / den[0], num[1] / den[1], num[2] / den[2]);
@@ -361,8 +361,8 @@ ShRescaleOp::decl() const
               "and negative ones clamped to 0, each with a warning.\n"
               "Stack: proxy solve panorama --shrescale  (pops 3, pushes the rescaled panorama).";
         d.inputs = { { "proxy", PortKind::Data, "PROXY image (N.X N.Y N.Z ... A)" },
-                     { "solve", PortKind::Data, "SOLVE image (stroke.mask, dfx:Lenv)" },
-                     { "panorama", PortKind::Colour, "the new lat-long HDR panorama (2:1)" } };
+            { "solve", PortKind::Data, "SOLVE image (stroke.mask, dfx:Lenv)" },
+            { "panorama", PortKind::Colour, "the new lat-long HDR panorama (2:1)" } };
         d.outputs = { { "panorama", PortKind::Colour, "the panorama × μ" } };
         auto param = [&](std::string name, ParamType type, std::string def, std::string help,
                          double lo = -std::numeric_limits<double>::infinity(),
@@ -374,24 +374,26 @@ ShRescaleOp::decl() const
             return &d.params.back();
         };
         param("yaw", ParamType::Float, "0",
-              "rotate the panorama about +Y (degrees; latlong.h convention)", -360, 360);
+            "rotate the panorama about +Y (degrees; latlong.h convention)", -360, 360);
         param("exclude_sun", ParamType::Bool, "0", "leave the sun disc out of the fit");
         param("sun_radius", ParamType::Float, "3", "radius of the excluded sun disc (degrees)",
-              0.01, 90);
+            0.01, 90);
         param("sun_source", ParamType::Enum, "brightest",
-              "where the panorama's sun is: brightest texel, or the solve's dfx:sundir")
+            "where the panorama's sun is: brightest texel, or the solve's dfx:sundir")
             ->choices
             = { "brightest", "solve" };
         param("sundir", ParamType::FloatList, "",
-              "explicit sun direction x,y,z in the (rotated) panorama's world frame")
-            ->list_size = 3;
+            "explicit sun direction x,y,z in the (rotated) panorama's world frame")
+            ->list_size
+            = 3;
         param("cmodel", ParamType::Enum, "auto",
-              "C_p model: auto (the solve's dfx:Cmodel, else hemisphere), hemisphere, skydome")
+            "C_p model: auto (the solve's dfx:Cmodel, else hemisphere), hemisphere, skydome")
             ->choices
             = { "auto", "hemisphere", "skydome" };
         param("lenv", ParamType::FloatList, "",
-              "override L_env (RGB sky radiance); default the solve's dfx:Lenv")
-            ->list_size = 3;
+            "override L_env (RGB sky radiance); default the solve's dfx:Lenv")
+            ->list_size
+            = 3;
         return d;
     }();
     return d;
@@ -411,11 +413,11 @@ size_text(const ImageBuf& img)
     return std::to_string(img.spec().width) + "x" + std::to_string(img.spec().height);
 }
 
-}  // namespace
+} // namespace
 
 bool
 ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                 std::vector<Item>& outputs) const
+    std::vector<Item>& outputs) const
 {
     const ImageBuf& proxy_in = *inputs[0].image;
     const ImageBuf& solve_in = *inputs[1].image;
@@ -432,14 +434,13 @@ ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& 
     if (proxy_in.spec().width != solve_in.spec().width
         || proxy_in.spec().height != solve_in.spec().height)
         return ctx.fail("size mismatch: proxy is " + size_text(proxy_in) + " but solve is "
-                        + size_text(solve_in));
+            + size_text(solve_in));
     const OIIO::ImageSpec& pspec = pano_in.spec();
     if (pspec.width != 2 * pspec.height)
-        return ctx.fail("input panorama is " + size_text(pano_in)
-                        + ", not a 2:1 lat-long map");
+        return ctx.fail("input panorama is " + size_text(pano_in) + ", not a 2:1 lat-long map");
     if (pspec.nchannels < 3)
-        return ctx.fail("input panorama has " + std::to_string(pspec.nchannels)
-                        + " channel(s); RGB is needed");
+        return ctx.fail(
+            "input panorama has " + std::to_string(pspec.nchannels) + " channel(s); RGB is needed");
 
     std::vector<float> lenv_values;
     if (params.has("lenv"))
@@ -450,8 +451,7 @@ ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& 
     for (int c = 0; c < 3; ++c)
         if (!std::isfinite(l_env[c]) || l_env[c] < 0)
             return ctx.fail("L_env = (" + std::to_string(l_env.x) + ", " + std::to_string(l_env.y)
-                            + ", " + std::to_string(l_env.z)
-                            + ") is not a finite non-negative radiance");
+                + ", " + std::to_string(l_env.z) + ") is not a finite non-negative radiance");
 
     std::string cmodel = params.get_string("cmodel");
     if (cmodel == "auto") {
@@ -461,7 +461,7 @@ ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& 
             ctx.info("solve has no dfx:Cmodel: C_p = π (hemisphere)");
         } else if (cmodel != "hemisphere" && cmodel != "skydome") {
             return ctx.fail("input solve's dfx:Cmodel is '" + cmodel
-                            + "'; expected hemisphere or skydome (or give cmodel=)");
+                + "'; expected hemisphere or skydome (or give cmodel=)");
         }
     }
     const SkyModel model = cmodel == "skydome" ? SkyModel::Skydome : SkyModel::Hemisphere;
@@ -500,16 +500,16 @@ ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& 
         return ctx.fail("input solve has no stroke pixels (stroke.mask is 0 everywhere)");
     if (off_proxy)
         ctx.warn(std::to_string(off_proxy) + " of " + std::to_string(strokes)
-                 + " stroke pixels lie outside the proxy (A = 0) and were ignored");
+            + " stroke pixels lie outside the proxy (A = 0) and were ignored");
     if (bad_normal)
         ctx.warn(std::to_string(bad_normal)
-                 + " stroke pixels have NaN, infinite or zero proxy normals and were ignored");
+            + " stroke pixels have NaN, infinite or zero proxy normals and were ignored");
     if (renormalised)
         ctx.warn(std::to_string(renormalised)
-                 + " stroke pixels have non-unit proxy normals (|N| off by > 1e-3); normalised");
+            + " stroke pixels have non-unit proxy normals (|N| off by > 1e-3); normalised");
     if (normals.empty())
         return ctx.fail("no usable stroke pixel: all " + std::to_string(strokes)
-                        + " lie outside the proxy or have invalid normals");
+            + " lie outside the proxy or have invalid normals");
     ctx.report_progress(0.1);
 
     // 3. The panorama: float, finite, non-negative; rotated by yaw.
@@ -534,11 +534,11 @@ ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& 
             }
         if (nonfinite)
             ctx.warn("input panorama has " + std::to_string(nonfinite)
-                     + " NaN/Inf texel values; set to 0 (in the fit and the output)");
+                + " NaN/Inf texel values; set to 0 (in the fit and the output)");
         if (negative)
             ctx.warn("input panorama has " + std::to_string(negative)
-                     + " negative texel values (down to " + std::to_string(most_negative)
-                     + "); clamped to 0");
+                + " negative texel values (down to " + std::to_string(most_negative)
+                + "); clamped to 0");
     }
     const double yaw = params.get_float("yaw") * k_pi / 180.0;
     if (yaw != 0.0) {
@@ -589,8 +589,8 @@ ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& 
             ctx.warn(std::string("μ = 0 in channel ") + "RGB"[c] + ": L_env is 0 there");
     {
         std::ostringstream s;
-        s << "mu = (" << fit.mu.x << ", " << fit.mu.y << ", " << fit.mu.z << ") over "
-          << fit.pixels << " stroke pixels, relative rms residual " << fit.relative_rms;
+        s << "mu = (" << fit.mu.x << ", " << fit.mu.y << ", " << fit.mu.z << ") over " << fit.pixels
+          << " stroke pixels, relative rms residual " << fit.relative_rms;
         ctx.info(s.str());
     }
 
@@ -621,4 +621,4 @@ ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& 
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -40,9 +40,9 @@ std::array<double, 9> sh_basis(const Imath::V3d& dir);
 Imath::V3d sh_irradiance(const Sh9& coeffs, const Imath::V3d& n);
 
 struct ShProjection {
-    ShProjection() { coeffs.fill(Imath::V3d(0.0)); }  // Imath vectors do not zero themselves
+    ShProjection() { coeffs.fill(Imath::V3d(0.0)); } // Imath vectors do not zero themselves
     Sh9 coeffs;
-    long excluded_texels = 0;  ///< texels inside the sun disc (when excluded)
+    long excluded_texels = 0; ///< texels inside the sun disc (when excluded)
 };
 
 /// Project a lat-long panorama (≥ 3 float channels, W = 2H; first 3 used)
@@ -50,14 +50,14 @@ struct ShProjection {
 /// radians of `exclude_dir` are left out (exclude_radius ≤ 0: none). The
 /// result is deterministic for any thread count (rows are summed in order).
 bool sh_project(const OIIO::ImageBuf& panorama, ShProjection& out, std::string* error,
-                const Imath::V3d& exclude_dir = Imath::V3d(0, 1, 0), double exclude_radius = 0,
-                int nthreads = 0);
+    const Imath::V3d& exclude_dir = Imath::V3d(0, 1, 0), double exclude_radius = 0,
+    int nthreads = 0);
 
 /// Rotate a lat-long panorama about +Y by `yaw_radians` (latlong.h's
 /// convention: what was seen at d is seen at R_y(yaw)·d), linear interpolation
 /// along rows (exact column shift when yaw is a multiple of 2π/W).
-bool rotate_latlong(OIIO::ImageBuf& dst, const OIIO::ImageBuf& src, double yaw_radians,
-                    int nthreads = 0);
+bool rotate_latlong(
+    OIIO::ImageBuf& dst, const OIIO::ImageBuf& src, double yaw_radians, int nthreads = 0);
 
 /// Direction of the brightest texel (Rec.709 luminance of the 3×3 box mean).
 Imath::V3d brightest_direction(const OIIO::ImageBuf& panorama);
@@ -68,20 +68,20 @@ enum class SkyModel { Hemisphere, Skydome };
 /// Inputs of the fit: the stroke pixels' unit normals and C_p·L_env.
 struct RescaleFit {
     Imath::V3d mu;
-    double relative_rms = 0;  ///< ‖μE' − C L‖ / ‖C L‖ over the strokes (all channels)
+    double relative_rms = 0; ///< ‖μE' − C L‖ / ‖C L‖ over the strokes (all channels)
     long pixels = 0;
 };
 
 /// μ per channel (closed form). Fails when a channel has Σ E'² = 0.
 bool fit_mu(const Sh9& coeffs, const std::vector<Imath::V3d>& normals, const Imath::V3d& l_env,
-            SkyModel model, RescaleFit& fit, std::string* error);
+    SkyModel model, RescaleFit& fit, std::string* error);
 
 /// The registry entry.
 class ShRescaleOp final : public Operator {
 public:
     const OpDecl& decl() const override;
     bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-             std::vector<Item>& outputs) const override;
+        std::vector<Item>& outputs) const override;
 };
 
-}  // namespace dfx
+} // namespace dfx

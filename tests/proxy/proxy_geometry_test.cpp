@@ -48,14 +48,14 @@ struct Render {
 
 Render
 render(int w, int h, double hfov, dfx::Params params, int nthreads = 0, double pitch = 0,
-       double roll = 0)
+    double roll = 0)
 {
     Render r;
     r.cam = dfx::make_camera(w, h, hfov, nullptr, pitch, roll);
     std::string why;
     EXPECT_TRUE(dfx::proxy_shape_from_params(r.cam, params, r.shape, &why)) << why;
-    EXPECT_TRUE(dfx::proxy_geometry(r.image, r.cam, r.shape, params.get_int("samples"), {},
-                                    nthreads))
+    EXPECT_TRUE(
+        dfx::proxy_geometry(r.image, r.cam, r.shape, params.get_int("samples"), {}, nthreads))
         << r.image.geterror();
     return r;
 }
@@ -104,8 +104,8 @@ TEST(ProxyGeometry, SphereNormalsPositionsAndCoverage)
 {
     // Sphere on the optical axis: its silhouette is a circle of radius f·tan(asin(R/d)).
     const int w = 96, h = 64;
-    Render r = render(w, h, 40.0, params_of({ { "shape", "sphere" }, { "radius", "20" },
-                                              { "depth", "0.3" } }));
+    Render r = render(
+        w, h, 40.0, params_of({ { "shape", "sphere" }, { "radius", "20" }, { "depth", "0.3" } }));
     const double d = 0.3, R = 20 * d / r.cam.focal_pixels;
     const V3d centre(0, 0, -d);
     const double image_radius = r.cam.focal_pixels * std::tan(std::asin(R / d));
@@ -127,20 +127,20 @@ TEST(ProxyGeometry, SphereNormalsPositionsAndCoverage)
             worst_p = std::max(worst_p, std::abs((p - centre).length() - R));
             worst_n = std::max(worst_n, (n - (p - centre) / R).length());
             EXPECT_NEAR(n.length(), 1.0, 1e-6);
-            if (a == 1) {  // the centre ray's hit: the closed-form ray/sphere root
+            if (a == 1) { // the centre ray's hit: the closed-form ray/sphere root
                 const V3d dir = r.cam.ray_direction(x + 0.5, y + 0.5);
                 const double b = dir.dot(centre);
                 const double t = b - std::sqrt(b * b - (centre.length2() - R * R));
                 EXPECT_LT((p - t * dir).length(), 1e-6 * d);
             }
         }
-    EXPECT_GT(partial, 50);                 // there is a silhouette to test
-    EXPECT_LE(worst_cov, 1.0 / 64.0);       // the bound
-    EXPECT_LE(worst_cov, 2e-3);             // what the linear sub-grid gives (measured 1e-4 order)
+    EXPECT_GT(partial, 50); // there is a silhouette to test
+    EXPECT_LE(worst_cov, 1.0 / 64.0); // the bound
+    EXPECT_LE(worst_cov, 2e-3); // what the linear sub-grid gives (measured 1e-4 order)
     EXPECT_LE(worst_n, 1e-5);
     EXPECT_LE(worst_p, 1e-6 * d);
-    std::printf("sphere: max |coverage - exact| = %.2e, max normal error %.2e\n", worst_cov,
-                worst_n);
+    std::printf(
+        "sphere: max |coverage - exact| = %.2e, max normal error %.2e\n", worst_cov, worst_n);
 }
 
 TEST(ProxyGeometry, CylinderParallelToImagePlane)
@@ -148,17 +148,16 @@ TEST(ProxyGeometry, CylinderParallelToImagePlane)
     // Axis along image x through the centre row, ends far outside the image: the
     // silhouette is the two rows y = H/2 ± f·tan(asin(R/d)).
     const int w = 80, h = 60;
-    Render r = render(w, h, 50.0, params_of({ { "shape", "cylinder" }, { "p0", "-200,30" },
-                                              { "p1", "280,30" }, { "radius", "17.3" },
-                                              { "depth", "0.5" } }));
+    Render r = render(w, h, 50.0,
+        params_of({ { "shape", "cylinder" }, { "p0", "-200,30" }, { "p1", "280,30" },
+            { "radius", "17.3" }, { "depth", "0.5" } }));
     const double d = 0.5, R = 17.3 * d / r.cam.focal_pixels;
     const double half = r.cam.focal_pixels * std::tan(std::asin(R / d));
     double worst_cov = 0, worst_n = 0, worst_p = 0;
     for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x) {
             const double a = coverage(r.image, x, y);
-            worst_cov = std::max(worst_cov,
-                                 std::abs(a - band_pixel_area(30 - half, 30 + half, y)));
+            worst_cov = std::max(worst_cov, std::abs(a - band_pixel_area(30 - half, 30 + half, y)));
             if (a == 0)
                 continue;
             const V3d n = channel3(r.image, x, y, 0), p = channel3(r.image, x, y, 3);
@@ -166,10 +165,10 @@ TEST(ProxyGeometry, CylinderParallelToImagePlane)
             const V3d radial(0, p.y, p.z + d);
             worst_p = std::max(worst_p, std::abs(radial.length() - R));
             worst_n = std::max(worst_n, (n - radial / R).length());
-            EXPECT_GT(n.z, -1e-6);  // faces the camera
+            EXPECT_GT(n.z, -1e-6); // faces the camera
         }
     EXPECT_LE(worst_cov, 1.0 / 64.0);
-    EXPECT_LE(worst_cov, 1e-4);  // straight silhouette: linear interpolation is exact
+    EXPECT_LE(worst_cov, 1e-4); // straight silhouette: linear interpolation is exact
     EXPECT_LE(worst_n, 1e-5);
     EXPECT_LE(worst_p, 1e-6 * d);
 }
@@ -179,12 +178,13 @@ TEST(ProxyGeometry, CylinderEndsAreOpenAndAxisCanTilt)
     // A short diagonal cylinder: inside its ends the pixels are covered, beyond
     // an end (along the axis) nothing is.
     const int w = 64, h = 64;
-    Render r = render(w, h, 45.0, params_of({ { "shape", "cylinder" }, { "p0", "16,48" },
-                                              { "p1", "48,16" }, { "radius", "6" } }));
+    Render r = render(w, h, 45.0,
+        params_of(
+            { { "shape", "cylinder" }, { "p0", "16,48" }, { "p1", "48,16" }, { "radius", "6" } }));
     EXPECT_EQ(coverage(r.image, 32, 32), 1.0f);
-    EXPECT_EQ(coverage(r.image, 4, 60), 0.0f);   // past p0 along the axis
-    EXPECT_EQ(coverage(r.image, 60, 4), 0.0f);   // past p1
-    EXPECT_EQ(coverage(r.image, 8, 8), 0.0f);    // beside the axis, beyond the radius
+    EXPECT_EQ(coverage(r.image, 4, 60), 0.0f); // past p0 along the axis
+    EXPECT_EQ(coverage(r.image, 60, 4), 0.0f); // past p1
+    EXPECT_EQ(coverage(r.image, 8, 8), 0.0f); // beside the axis, beyond the radius
     // The normal at the axis centre pixel faces the camera: (0, 0, 1) up to the
     // pixel's small off-axis angle.
     EXPECT_GT(channel3(r.image, 32, 32, 0).z, 0.99);
@@ -195,8 +195,8 @@ TEST(ProxyGeometry, PlaneNormalAndHorizonCoverage)
     // Plane tilted 75° (normal towards camera +Y): its horizon is the image row
     // y = H/2 − f·cot(75°); pixels below it are covered.
     const int w = 64, h = 48;
-    Render r = render(w, h, 60.0, params_of({ { "shape", "plane" }, { "tilt", "75" },
-                                              { "depth", "1" } }));
+    Render r = render(
+        w, h, 60.0, params_of({ { "shape", "plane" }, { "tilt", "75" }, { "depth", "1" } }));
     const double t = 75.0 * dfx::k_pi / 180.0;
     const double horizon = 0.5 * h - r.cam.focal_pixels / std::tan(t);
     const V3d n_exact(0, std::sin(t), std::cos(t));
@@ -232,16 +232,15 @@ TEST(ProxyGeometry, SpindleMatchesItsParametricSurface)
     const int w = 96, h = 48;
     for (const char* k : { "1", "2" }) {
         Render r = render(w, h, 40.0,
-                          params_of({ { "shape", "spindle" }, { "p0", "8,24" }, { "p1", "88,24" },
-                                      { "radius", "14" }, { "exponent", k } }));
+            params_of({ { "shape", "spindle" }, { "p0", "8,24" }, { "p1", "88,24" },
+                { "radius", "14" }, { "exponent", k } }));
         const double kk = std::atof(k);
         const V3d A = r.shape.point, B = r.shape.axis_end;
         const double L = (B - A).length(), R = r.shape.radius;
         const V3d a = (B - A) / L, b(0, 1, 0), c = a.cross(b);
         auto S = [&](double u, double th) {
             return A + u * L * a
-                   + R * std::pow(std::sin(dfx::k_pi * u), kk)
-                         * (std::cos(th) * b + std::sin(th) * c);
+                + R * std::pow(std::sin(dfx::k_pi * u), kk) * (std::cos(th) * b + std::sin(th) * c);
         };
         double worst_n = 0, worst_p = 0;
         int covered = 0;
@@ -255,19 +254,19 @@ TEST(ProxyGeometry, SpindleMatchesItsParametricSurface)
                 const double u = rel.dot(a) / L;
                 const V3d radial = rel - rel.dot(a) * a;
                 const double th = std::atan2(radial.dot(c), radial.dot(b));
-                worst_p = std::max(worst_p, std::abs(radial.length()
-                                                     - R * std::pow(std::sin(dfx::k_pi * u), kk)));
+                worst_p = std::max(
+                    worst_p, std::abs(radial.length() - R * std::pow(std::sin(dfx::k_pi * u), kk)));
                 if (u < 0.05 || u > 0.95)
-                    continue;  // finite differences are poor near the tips
+                    continue; // finite differences are poor near the tips
                 const double e = 1e-6;
                 V3d nu = (S(u + e, th) - S(u - e, th)).cross(S(u, th + e) - S(u, th - e));
                 nu.normalize();
                 if (nu.dot(radial) < 0)
-                    nu = -nu;  // outward
+                    nu = -nu; // outward
                 worst_n = std::max(worst_n, (n - nu).length());
             }
         EXPECT_GT(covered, 300) << "k=" << k;
-        EXPECT_LE(worst_p, 1e-6 * 0.3) << "k=" << k;  // float positions at depth 0.3 m
+        EXPECT_LE(worst_p, 1e-6 * 0.3) << "k=" << k; // float positions at depth 0.3 m
         EXPECT_LE(worst_n, 1e-5) << "k=" << k;
         // Pointed ends: nothing beyond p0/p1, coverage thins towards the tips.
         EXPECT_EQ(coverage(r.image, 4, 24), 0.0f);
@@ -290,7 +289,7 @@ TEST(ProxyGeometry, PitchRotatesTheWorldNormals)
 TEST(ProxyGeometry, DeterministicForAnyThreadCount)
 {
     auto params = params_of({ { "shape", "spindle" }, { "p0", "5,30" }, { "p1", "70,10" },
-                              { "radius", "12" }, { "exponent", "1.5" } });
+        { "radius", "12" }, { "exponent", "1.5" } });
     Render one = render(80, 40, 50.0, params, 1), many = render(80, 40, 50.0, params, 4);
     const auto cmp = OIIO::ImageBufAlgo::compare(one.image, many.image, 0.0f, 0.0f);
     EXPECT_EQ(cmp.nfail, 0u);
@@ -314,8 +313,7 @@ photo_item(int w, int h, float focal_35mm = 0)
 }
 
 bool
-run_op(const dfx::Item& photo, dfx::Params params, dfx::OpContext& ctx,
-       std::vector<dfx::Item>& out)
+run_op(const dfx::Item& photo, dfx::Params params, dfx::OpContext& ctx, std::vector<dfx::Item>& out)
 {
     dfx::ProxyGeometryOp op;
     return op.run(ctx, { photo }, params, out);
@@ -327,8 +325,7 @@ TEST(ProxyGeometryOp, WritesLayoutAndCameraMetadata)
     std::vector<dfx::Item> out;
     // EXIF 35 mm-equivalent focal length 85 mm → hfov = 2·atan(36/170).
     ASSERT_TRUE(run_op(photo_item(40, 30, 85.0f),
-                       params_of({ { "shape", "sphere" }, { "radius", "8" }, { "pitch", "5" } }),
-                       ctx, out))
+        params_of({ { "shape", "sphere" }, { "radius", "8" }, { "pitch", "5" } }), ctx, out))
         << ctx.error;
     ASSERT_EQ(out.size(), 1u);
     EXPECT_TRUE(out[0].is_data);
@@ -339,12 +336,12 @@ TEST(ProxyGeometryOp, WritesLayoutAndCameraMetadata)
     const char* names[] = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
     for (int c = 0; c < 7; ++c)
         EXPECT_EQ(s.channelnames[c], names[c]);
-    EXPECT_NEAR(s.get_float_attribute("dfx:hfov"), 2.0 * std::atan(36.0 / 170.0) * 180.0 / dfx::k_pi,
-                1e-4);
+    EXPECT_NEAR(
+        s.get_float_attribute("dfx:hfov"), 2.0 * std::atan(36.0 / 170.0) * 180.0 / dfx::k_pi, 1e-4);
     EXPECT_FLOAT_EQ(s.get_float_attribute("dfx:pitch"), 5.0f);
     EXPECT_FLOAT_EQ(s.get_float_attribute("dfx:roll"), 0.0f);
     EXPECT_NE(s.get_string_attribute("dfx:proxy").find("sphere"), std::string::npos);
-    EXPECT_EQ(s.get_string_attribute("dfx:custom"), "kept");  // photo's dfx: metadata flows on
+    EXPECT_EQ(s.get_string_attribute("dfx:custom"), "kept"); // photo's dfx: metadata flows on
     // The photo's dfx:hfov is used when no parameter is given; a parameter overrides it.
     dfx::Item tagged = photo_item(40, 30);
     tagged.image->specmod().attribute("dfx:hfov", 33.0f);
@@ -355,7 +352,7 @@ TEST(ProxyGeometryOp, WritesLayoutAndCameraMetadata)
     // No EXIF, no parameter: a 50 mm lens.
     ASSERT_TRUE(run_op(photo_item(40, 30), params_of({ { "shape", "plane" } }), ctx, out));
     EXPECT_NEAR(out[0].image->spec().get_float_attribute("dfx:hfov"),
-                2.0 * std::atan(36.0 / 100.0) * 180.0 / dfx::k_pi, 1e-4);
+        2.0 * std::atan(36.0 / 100.0) * 180.0 / dfx::k_pi, 1e-4);
 }
 
 TEST(ProxyGeometryOp, BadInputIsAClearError)
@@ -368,7 +365,7 @@ TEST(ProxyGeometryOp, BadInputIsAClearError)
     const Case cases[] = {
         { { { "shape", "cylinder" }, { "p1", "30,5" }, { "radius", "4" } }, "p0" },
         { { { "shape", "cylinder" }, { "p0", "30,5" }, { "p1", "30,5" }, { "radius", "4" } },
-          "same point" },
+            "same point" },
         { { { "shape", "sphere" } }, "radius" },
         { { { "shape", "spindle" }, { "p0", "1,1" }, { "p1", "30,5" } }, "radius" },
         { { { "shape", "sphere" }, { "radius", "1000" } }, "contain the camera" },
@@ -390,9 +387,9 @@ TEST(ProxyGeometryOp, BadInputIsAClearError)
     // A shape entirely outside the photo: a stated warning, coverage 0, no NaN.
     dfx::OpContext ctx;
     std::vector<dfx::Item> out;
-    ASSERT_TRUE(run_op(photo, params_of({ { "shape", "sphere" }, { "center", "-200,-200" },
-                                          { "radius", "5" } }),
-                       ctx, out));
+    ASSERT_TRUE(run_op(photo,
+        params_of({ { "shape", "sphere" }, { "center", "-200,-200" }, { "radius", "5" } }), ctx,
+        out));
     ASSERT_EQ(ctx.warnings.size(), 1u);
     EXPECT_NE(ctx.warnings[0].find("covers no pixel"), std::string::npos);
     const auto stats = OIIO::ImageBufAlgo::computePixelStats(*out[0].image);
@@ -414,4 +411,4 @@ TEST(ProxyGeometry, ClippedSquareArea)
     EXPECT_NEAR(dfx::clipped_square_area(-0.5, 0.5, 1.5, 0.5), 0.125, 1e-15);
 }
 
-}  // namespace
+} // namespace

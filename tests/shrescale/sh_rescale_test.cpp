@@ -33,7 +33,7 @@ using OIIO::ImageBuf;
 namespace {
 
 // A W×H panorama filled from a function of the texel-centre direction.
-template<class F>
+template <class F>
 ImageBuf
 make_panorama(int W, int H, F radiance)
 {
@@ -50,7 +50,7 @@ make_panorama(int W, int H, F radiance)
 
 dfx::Sh9
 project(const ImageBuf& pano, V3d exclude_dir = V3d(0, 1, 0), double exclude_radius = 0,
-        int nthreads = 0)
+    int nthreads = 0)
 {
     dfx::ShProjection p;
     std::string why;
@@ -93,8 +93,8 @@ TEST(ShRescale, UpperHemisphereSky)
         = project(make_panorama(256, 128, [](const V3d& d) { return V3d(d.y > 0 ? 1.0 : 0.0); }));
     double worst = 0;
     for (const V3d& n : fibonacci_sphere(200))
-        worst = std::max(worst, std::abs(dfx::sh_irradiance(c, n).x
-                                         - dfx::k_pi * (1.0 + n.y) / 2.0));
+        worst
+            = std::max(worst, std::abs(dfx::sh_irradiance(c, n).x - dfx::k_pi * (1.0 + n.y) / 2.0));
     EXPECT_LE(worst, 1e-3);
 }
 
@@ -114,20 +114,20 @@ TEST(ShRescale, GraceCathedralGoldenIrradiance)
 {
     // Published coefficients (prefilter.c output, tech-research §1.5) and the
     // golden irradiances derived from them, within 1e-5.
-    const double table[9][3] = { { 0.078908, 0.043710, 0.054161 },   { 0.039499, 0.034989, 0.060488 },
-                                 { -0.033974, -0.018236, -0.026940 }, { -0.029213, -0.005562, 0.000944 },
-                                 { -0.011141, -0.005090, -0.012231 }, { -0.026240, -0.022401, -0.047479 },
-                                 { -0.015570, -0.009471, -0.014733 }, { 0.056014, 0.021444, 0.013915 },
-                                 { 0.021205, -0.005432, -0.030374 } };
+    const double table[9][3] = { { 0.078908, 0.043710, 0.054161 }, { 0.039499, 0.034989, 0.060488 },
+        { -0.033974, -0.018236, -0.026940 }, { -0.029213, -0.005562, 0.000944 },
+        { -0.011141, -0.005090, -0.012231 }, { -0.026240, -0.022401, -0.047479 },
+        { -0.015570, -0.009471, -0.014733 }, { 0.056014, 0.021444, 0.013915 },
+        { 0.021205, -0.005432, -0.030374 } };
     dfx::Sh9 c;
     for (int k = 0; k < 9; ++k)
         c[k] = V3d(table[k][0], table[k][1], table[k][2]);
     const struct {
         V3d n, e;
     } golden[] = { { V3d(0, 1, 0), V3d(0.105110, 0.079219, 0.126579) },
-                   { V3d(0, 0, 1), V3d(0.027450, 0.015383, 0.013132) },
-                   { V3d(1, 0, 0), V3d(0.052991, 0.033061, 0.039583) },
-                   { V3d(0, -1, 0), V3d(0.024269, 0.007608, 0.002781) } };
+        { V3d(0, 0, 1), V3d(0.027450, 0.015383, 0.013132) },
+        { V3d(1, 0, 0), V3d(0.052991, 0.033061, 0.039583) },
+        { V3d(0, -1, 0), V3d(0.024269, 0.007608, 0.002781) } };
     for (const auto& g : golden) {
         const V3d e = dfx::sh_irradiance(c, g.n);
         for (int ch = 0; ch < 3; ++ch)
@@ -164,15 +164,17 @@ TEST(ShRescale, AgreesWithBruteForceOnRealPanoramas)
     // order-2 SH cannot follow a sun's hard terminator (R&H's ~1 % is for
     // low-contrast probes); the measured figures are printed and in the README.
     const std::vector<V3d> normals = fibonacci_sphere(200);
-    for (const char* name : { "city", "courtyard", "forest", "interior", "night", "studio",
-                              "sunrise", "sunset" }) {
+    for (const char* name :
+        { "city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset" }) {
         const ImageBuf full = read_sample(name);
-        ImageBuf pano = OIIO::ImageBufAlgo::resize(full, "box", 0, OIIO::ROI(0, 512, 0, 256, 0, 1, 0, 3));
+        ImageBuf pano
+            = OIIO::ImageBufAlgo::resize(full, "box", 0, OIIO::ROI(0, 512, 0, 256, 0, 1, 0, 3));
         const int W = 512, H = 256;
         const V3d sun = dfx::brightest_direction(pano);
         const double cos_sun = std::cos(5.0 * dfx::k_pi / 180.0);
         for (bool exclude : { false, true }) {
-            const dfx::Sh9 c = exclude ? project(pano, sun, 5.0 * dfx::k_pi / 180.0) : project(pano);
+            const dfx::Sh9 c
+                = exclude ? project(pano, sun, 5.0 * dfx::k_pi / 180.0) : project(pano);
             std::vector<V3d> dirs(W * H);
             std::vector<double> lum(W * H);
             double flux = 0;
@@ -183,9 +185,9 @@ TEST(ShRescale, AgreesWithBruteForceOnRealPanoramas)
                     const V3d d = dfx::direction_from_latlong((j + 0.5) / W, (i + 0.5) / H);
                     dirs[i * W + j] = d;
                     lum[i * W + j] = (exclude && d.dot(sun) >= cos_sun)
-                                         ? 0.0
-                                         : (0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2])
-                                               * dfx::latlong_texel_solid_angle(i, W, H);
+                        ? 0.0
+                        : (0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2])
+                            * dfx::latlong_texel_solid_angle(i, W, H);
                     flux += lum[i * W + j];
                 }
             double sum_rel = 0, max_rel = 0, sum_abs = 0, sum_e = 0, worst_k2 = 0, worst_bound = 0;
@@ -212,8 +214,8 @@ TEST(ShRescale, AgreesWithBruteForceOnRealPanoramas)
             EXPECT_LE(worst_bound, (3.0 / 32.0) * flux * (1.0 + 1e-6)) << name;
             std::printf("SH vs brute force, %-9s%s: mean relative error %5.2f %%, max %6.2f %%, "
                         "mean |dE| / mean E %5.2f %%\n",
-                        name, exclude ? " (sun disc excluded)" : "                    ",
-                        100 * sum_rel / normals.size(), 100 * max_rel, 100 * sum_abs / sum_e);
+                name, exclude ? " (sun disc excluded)" : "                    ",
+                100 * sum_rel / normals.size(), 100 * max_rel, 100 * sum_abs / sum_e);
         }
     }
 }
@@ -244,14 +246,14 @@ TEST(ShRescale, MappingMatchesDesignAndOiioTextureSystem)
     // OpenEXR sample-border convention (texel j at s = j/(W−1)); a plain image uses
     // texel centres at (j + ½)/W, which is DESIGN.md's convention.
     const std::string path = OIIO::Filesystem::temp_directory_path() + "/dfx_shrescale_env_"
-                             + std::to_string(::getpid()) + ".exr";
+        + std::to_string(::getpid()) + ".exr";
     ASSERT_TRUE(pano.write(path));
     OIIO::TextureSystem* ts = OIIO::TextureSystem::create(false);
     OIIO::TextureOpt opt;
     opt.interpmode = OIIO::TextureOpt::InterpClosest;
     opt.mipmode = OIIO::TextureOpt::MipModeNoMIP;
-    std::vector<V3d> dirs = { V3d(1, 0, 0), V3d(0, 0, 1), V3d(-1, 0, 0), V3d(0, 0.999, 0.0447),
-                              V3d(0, -0.5, 0.866) };
+    std::vector<V3d> dirs
+        = { V3d(1, 0, 0), V3d(0, 0, 1), V3d(-1, 0, 0), V3d(0, 0.999, 0.0447), V3d(0, -0.5, 0.866) };
     std::mt19937 rng(7);
     std::normal_distribution<double> g;
     while (dirs.size() < 200)
@@ -265,13 +267,13 @@ TEST(ShRescale, MappingMatchesDesignAndOiioTextureSystem)
         const Imath::V2d st = dfx::latlong_from_direction(d);
         const int j = std::min(int(st.x * W), W - 1), i = std::min(int(st.y * H), H - 1);
         if (j == 0 || j == W - 1 || i == 0 || i == H - 1)
-            continue;  // the seam and the pole rows wrap: values there mix 0 and W−1
+            continue; // the seam and the pole rows wrap: values there mix 0 and W−1
         const double s_probe = 0.5 * (st.x + (j + 0.5) / W), t_probe = 0.5 * (st.y + (i + 0.5) / H);
         d = dfx::direction_from_latlong(s_probe, t_probe);
         float result[3] = { -1, -1, -1 };
         const float R[3] = { float(d.x), float(d.y), float(d.z) }, zero[3] = { 0, 0, 0 };
         ASSERT_TRUE(ts->environment(OIIO::ustring(path), opt, OIIO::V3fParam(R),
-                                    OIIO::V3fParam(zero), OIIO::V3fParam(zero), 3, result))
+            OIIO::V3fParam(zero), OIIO::V3fParam(zero), 3, result))
             << ts->geterror();
         EXPECT_EQ(std::lround(result[0]), j) << "d=" << d << " got " << result[0];
         EXPECT_EQ(std::lround(result[1]), i) << "d=" << d << " got " << result[1];
@@ -296,10 +298,10 @@ TEST(ShRescale, ProjectionIsDeterministicAcrossThreads)
 
 // A PROXY with normal n(x, y) everywhere (A = 1) and a SOLVE with strokes where
 // `stroke(x, y)`, L_env and C model metadata.
-template<class N, class S>
+template <class N, class S>
 std::pair<dfx::Item, dfx::Item>
-proxy_and_solve(int w, int h, N normal, S stroke, const V3d& l_env,
-                const char* cmodel = "hemisphere")
+proxy_and_solve(
+    int w, int h, N normal, S stroke, const V3d& l_env, const char* cmodel = "hemisphere")
 {
     OIIO::ImageSpec ps(w, h, 7, OIIO::TypeFloat);
     ps.channelnames = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
@@ -315,12 +317,13 @@ proxy_and_solve(int w, int h, N normal, S stroke, const V3d& l_env,
             const float s[5] = { 0.3f, 0.3f, 0.3f, 0, stroke(x, y) ? 1.0f : 0.0f };
             solve.setpixel(x, y, s, 5);
         }
-    dfx::set_float_array(solve.specmod(), "dfx:Lenv",
-                         { float(l_env.x), float(l_env.y), float(l_env.z) });
+    dfx::set_float_array(
+        solve.specmod(), "dfx:Lenv", { float(l_env.x), float(l_env.y), float(l_env.z) });
     dfx::set_float_array(solve.specmod(), "dfx:Esun", { 3, 2, 1 });
     dfx::set_float_array(solve.specmod(), "dfx:sundir", { 0, 0.6f, 0.8f });
     solve.specmod().attribute("dfx:Cmodel", cmodel);
-    return { dfx::Item::data(std::move(proxy), "proxy"), dfx::Item::data(std::move(solve), "solve") };
+    return { dfx::Item::data(std::move(proxy), "proxy"),
+        dfx::Item::data(std::move(solve), "solve") };
 }
 
 // Normals spread over the front hemisphere (a sphere seen from +Z).
@@ -333,8 +336,9 @@ sphere_normal(int x, int y, int w, int h)
 }
 
 bool
-run_op(const std::vector<dfx::Item>& inputs, std::initializer_list<std::pair<const char*, const char*>> values,
-       dfx::OpContext& ctx, std::vector<dfx::Item>& out)
+run_op(const std::vector<dfx::Item>& inputs,
+    std::initializer_list<std::pair<const char*, const char*>> values, dfx::OpContext& ctx,
+    std::vector<dfx::Item>& out)
 {
     static dfx::ShRescaleOp op;
     dfx::Params p(&op.decl());
@@ -361,8 +365,9 @@ TEST(ShRescaleOp, ConstantSkyGivesMuExactly)
         [](int x, int y) { return (x + y) % 3 == 0; }, L);
     dfx::OpContext ctx;
     std::vector<dfx::Item> out;
-    ASSERT_TRUE(run_op({ proxy, solve, pano_item(make_panorama(64, 32, [&](const V3d&) { return K; })) },
-                       {}, ctx, out))
+    ASSERT_TRUE(
+        run_op({ proxy, solve, pano_item(make_panorama(64, 32, [&](const V3d&) { return K; })) },
+            {}, ctx, out))
         << ctx.error;
     std::vector<float> mu, sh9, esun;
     ASSERT_TRUE(dfx::get_float_array(out[0].image->spec(), "dfx:mu", mu, 3));
@@ -395,8 +400,9 @@ TEST(ShRescaleOp, SkydomeModelWithUpperHemisphereSky)
     dfx::OpContext ctx;
     std::vector<dfx::Item> out;
     ASSERT_TRUE(run_op({ proxy, solve,
-                         pano_item(make_panorama(256, 128, [&](const V3d& d) { return V3d(d.y > 0 ? K : 0.0); })) },
-                       {}, ctx, out))
+                           pano_item(make_panorama(
+                               256, 128, [&](const V3d& d) { return V3d(d.y > 0 ? K : 0.0); })) },
+        {}, ctx, out))
         << ctx.error;
     std::vector<float> mu;
     ASSERT_TRUE(dfx::get_float_array(out[0].image->spec(), "dfx:mu", mu, 3));
@@ -420,8 +426,8 @@ TEST(ShRescaleOp, ScaledPanoramaScalesMuInversely)
         dfx::OpContext ctx;
         std::vector<dfx::Item> out;
         ASSERT_TRUE(run_op({ proxy, solve, pano_item(*p) }, {}, ctx, out)) << ctx.error;
-        ASSERT_TRUE(dfx::get_float_array(out[0].image->spec(), "dfx:mu",
-                                         p == &sunset ? mu1 : mu2, 3));
+        ASSERT_TRUE(
+            dfx::get_float_array(out[0].image->spec(), "dfx:mu", p == &sunset ? mu1 : mu2, 3));
     }
     for (int c = 0; c < 3; ++c)
         EXPECT_NEAR(mu2[c], mu1[c] / k, 1e-6 * mu1[c] / k);
@@ -438,14 +444,14 @@ TEST(ShRescaleOp, YawRotatesAndZeroYawIsExactScaling)
     const float hot[3] = { 100, 100, 100 };
     pano.setpixel(W / 2, H / 2, hot, 3);
     auto [proxy, solve] = proxy_and_solve(
-        8, 8, [](int x, int y) { return sphere_normal(x, y, 8, 8); },
-        [](int, int) { return true; }, V3d(1, 1, 1));
+        8, 8, [](int x, int y) { return sphere_normal(x, y, 8, 8); }, [](int, int) { return true; },
+        V3d(1, 1, 1));
     dfx::OpContext ctx;
     std::vector<dfx::Item> out;
     ASSERT_TRUE(run_op({ proxy, solve, pano_item(pano) }, { { "yaw", "90" } }, ctx, out))
         << ctx.error;
     float px[3];
-    out[0].image->getpixel(W / 4, H / 2, px, 3);  // +X texel (exact 16-column shift)
+    out[0].image->getpixel(W / 4, H / 2, px, 3); // +X texel (exact 16-column shift)
     float base[3];
     out[0].image->getpixel(0, 0, base, 3);
     EXPECT_NEAR(px[0] / base[0], 200.0, 1e-3);
@@ -475,10 +481,9 @@ TEST(ShRescaleOp, ExcludingTheSunDisc)
     const V3d L(0.5, 0.5, 0.5);
     const V3d sun = V3d(0.3, 0.7, 0.5).normalized();
     const double cos2 = std::cos(2.0 * dfx::k_pi / 180.0);
-    ImageBuf pano = make_panorama(512, 256, [&](const V3d& d) {
-        return V3d(d.dot(sun) > cos2 ? 2e4 * K : K);
-    });
-    EXPECT_GT(dfx::brightest_direction(pano).dot(sun), std::cos(0.02));  // 1.5 texels
+    ImageBuf pano = make_panorama(
+        512, 256, [&](const V3d& d) { return V3d(d.dot(sun) > cos2 ? 2e4 * K : K); });
+    EXPECT_GT(dfx::brightest_direction(pano).dot(sun), std::cos(0.02)); // 1.5 texels
     auto [proxy, solve] = proxy_and_solve(
         16, 16, [](int x, int y) { return sphere_normal(x, y, 16, 16); },
         [](int, int) { return true; }, L);
@@ -487,10 +492,10 @@ TEST(ShRescaleOp, ExcludingTheSunDisc)
         dfx::OpContext ctx;
         std::vector<dfx::Item> out;
         ASSERT_TRUE(run_op({ proxy, solve, pano_item(pano) },
-                           { { "exclude_sun", exclude ? "1" : "0" }, { "sun_radius", "4" } }, ctx,
-                           out))
+            { { "exclude_sun", exclude ? "1" : "0" }, { "sun_radius", "4" } }, ctx, out))
             << ctx.error;
-        ASSERT_TRUE(dfx::get_float_array(out[0].image->spec(), "dfx:mu", exclude ? with : without, 3));
+        ASSERT_TRUE(
+            dfx::get_float_array(out[0].image->spec(), "dfx:mu", exclude ? with : without, 3));
     }
     EXPECT_NEAR(with[0], L.x / K, 0.01 * L.x / K);
     EXPECT_LT(without[0], 0.7 * L.x / K);
@@ -499,8 +504,8 @@ TEST(ShRescaleOp, ExcludingTheSunDisc)
 TEST(ShRescaleOp, BadInput)
 {
     auto [proxy, solve] = proxy_and_solve(
-        8, 8, [](int x, int y) { return sphere_normal(x, y, 8, 8); },
-        [](int, int) { return true; }, V3d(0.2, 0.2, 0.2));
+        8, 8, [](int x, int y) { return sphere_normal(x, y, 8, 8); }, [](int, int) { return true; },
+        V3d(0.2, 0.2, 0.2));
     const dfx::Item good_pano = pano_item(make_panorama(32, 16, [](const V3d&) { return V3d(1); }));
     auto expect_fail = [&](std::vector<dfx::Item> inputs, const char* expected) {
         dfx::OpContext ctx;
@@ -511,7 +516,7 @@ TEST(ShRescaleOp, BadInput)
     };
     // Not 2:1.
     expect_fail({ proxy, solve, pano_item(ImageBuf(OIIO::ImageSpec(30, 16, 3, OIIO::TypeFloat))) },
-                "not a 2:1");
+        "not a 2:1");
     // Mismatched proxy and solve sizes.
     auto [small_proxy, small_solve] = proxy_and_solve(
         4, 4, [](int, int) { return V3d(0, 0, 1); }, [](int, int) { return true; }, V3d(1));
@@ -530,8 +535,9 @@ TEST(ShRescaleOp, BadInput)
     // Not a SOLVE image.
     expect_fail({ proxy, proxy, good_pano }, "stroke.mask");
     // A black panorama: μ undefined.
-    expect_fail({ proxy, solve, pano_item(make_panorama(32, 16, [](const V3d&) { return V3d(0); })) },
-                "no irradiance");
+    expect_fail(
+        { proxy, solve, pano_item(make_panorama(32, 16, [](const V3d&) { return V3d(0); })) },
+        "no irradiance");
 
     // Strokes outside the proxy, NaN and non-unit normals: stated warnings.
     auto [odd_proxy, odd_solve] = proxy_and_solve(
@@ -540,14 +546,14 @@ TEST(ShRescaleOp, BadInput)
             if (x == 0)
                 return V3d(std::nan(""), 0, 1);
             if (x == 1)
-                return V3d(0, 0, 2);  // non-unit
+                return V3d(0, 0, 2); // non-unit
             return sphere_normal(x, y, 8, 8);
         },
         [](int, int) { return true; }, V3d(0.2, 0.2, 0.2));
     {
         float zero_a[7] = { 0, 0, 1, 0, 0, -1, 0 };
         for (int y = 0; y < 8; ++y)
-            odd_proxy.image->setpixel(7, y, zero_a, 7);  // column 7 is off the proxy
+            odd_proxy.image->setpixel(7, y, zero_a, 7); // column 7 is off the proxy
     }
     // ... and NaN/Inf and negative texels in the panorama.
     ImageBuf bad_pano = make_panorama(32, 16, [](const V3d&) { return V3d(1); });
@@ -581,4 +587,4 @@ TEST(ShRescaleOp, BadInput)
     expect_fail({ off_proxy, off_solve, good_pano }, "no usable stroke pixel");
 }
 
-}  // namespace
+} // namespace

@@ -59,8 +59,8 @@ struct StrokeSolveOptions {
     /// gauge's frame. true: S is solved with the lights (exact in any gauge on synthetic
     /// eq. 1 data; on real photos it can over-fit, so it is not the default).
     bool free_specular_colour = false;
-    int fista_max_iterations = 1000;
-    double fista_tolerance = 1e-7;  ///< max |Δx| of an eq. 3 sweep that stops it
+    int fista_max_iterations = 300;
+    double fista_tolerance = 1e-5;  ///< max |Δx| of an eq. 3 sweep that stops it (warm-started each iteration)
 };
 
 /// Everything the solve found (the C++ form's report; the operator turns it into

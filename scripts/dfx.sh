@@ -21,6 +21,8 @@ packages=(
   libgtest-dev libbenchmark-dev nlohmann-json3-dev
   python3-numpy python3-scipy
 )
+# The test suite also checks against an independent renderer (Blender Cycles, headless).
+[ "$what" = "test" ] && packages+=(blender)
 
 missing=()
 for p in "${packages[@]}"; do

@@ -48,6 +48,8 @@ spindle_profile(const ProxyShape& s, double u)
 {
     const double uc = std::clamp(u, -0.5, 1.5);
     const double sn = std::sin(k_pi * uc);
+    if (s.exponent == 1.0)
+        return s.radius * sn;
     return s.radius * std::copysign(std::pow(std::abs(sn), s.exponent), sn);
 }
 
@@ -69,14 +71,44 @@ double
 spindle_march(const ProxyShape& s, const V3d& dir, double* t_root)
 {
     const Axis ax = shape_axis(s);
-    const V3d middle = ax.start + 0.5 * ax.length * ax.dir;
-    const double bound = std::sqrt(0.25 * ax.length * ax.length + s.radius * s.radius);
-    const double t_mid = dir.dot(middle);
-    const double miss = (middle - t_mid * dir).length();
-    if (miss >= bound)
-        return miss - bound; // outside the bounding sphere: a miss (>= 0)
-    const double half = std::sqrt(bound * bound - miss * miss);
-    const double t_lo = t_mid - half, step = 2.0 * half / k_spindle_steps;
+    // The spindle lies inside the cylinder of radius R around its axis and
+    // between the planes u = 0 and u = 1: march only the ray's chord through
+    // that region. A ray farther than R from the axis line misses, and
+    // ρ − r ≥ distance − R there, which continues the minimum continuously.
+    double t_lo, t_hi;
+    const V3d cross = dir.cross(ax.dir);
+    const double sin_angle = cross.length();
+    if (sin_angle > 1e-12) {
+        const double dist = std::abs(ax.start.dot(cross)) / sin_angle;
+        if (dist >= s.radius)
+            return dist - s.radius;
+        const V3d w = -ax.start;
+        const V3d dp = dir - dir.dot(ax.dir) * ax.dir, wp = w - w.dot(ax.dir) * ax.dir;
+        const double qa = dp.dot(dp), qb = 2.0 * dp.dot(wp), qc = wp.dot(wp) - s.radius * s.radius;
+        const double root = std::sqrt(std::max(qb * qb - 4.0 * qa * qc, 0.0));
+        t_lo = (-qb - root) / (2.0 * qa), t_hi = (-qb + root) / (2.0 * qa);
+    } else { // looking along the axis: the bounding sphere's chord
+        const V3d middle = ax.start + 0.5 * ax.length * ax.dir;
+        const double bound = std::sqrt(0.25 * ax.length * ax.length + s.radius * s.radius);
+        const double t_mid = dir.dot(middle), miss = (middle - t_mid * dir).length();
+        if (miss >= bound)
+            return miss - bound;
+        const double half = std::sqrt(bound * bound - miss * miss);
+        t_lo = t_mid - half, t_hi = t_mid + half;
+    }
+    // Clip to the slab 0 ≤ u ≤ 1, u(t) = (t·(dir·a) − A·a)/L.
+    const double da = dir.dot(ax.dir), aa = ax.start.dot(ax.dir);
+    if (std::abs(da) > 1e-15) {
+        const double ta = aa / da, tb = (ax.length + aa) / da;
+        t_lo = std::max(t_lo, std::min(ta, tb));
+        t_hi = std::min(t_hi, std::max(ta, tb));
+    } else if (-aa < 0.0 || -aa > ax.length) {
+        return s.radius; // parallel to the end planes, outside them
+    }
+    t_lo = std::max(t_lo, 0.0);
+    if (!(t_hi > t_lo))
+        return s.radius; // the chord misses the slab: a miss
+    const double step = (t_hi - t_lo) / k_spindle_steps;
     auto g = [&](double t) { return spindle_implicit(s, ax, t * dir); };
     auto root_between = [&](double a, double b) { // g(a) > 0 >= g(b)
         for (int it = 0; it < k_refine_iterations; ++it) {

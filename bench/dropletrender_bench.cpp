@@ -192,6 +192,9 @@ render_scene_main(int argc, char** argv)
     r.M.write(mask_out);
     std::printf("scene %s %dx%d spp %d: %.3f s, traced %.1f %%, %zu rays\n", scene.c_str(), width,
                 height, spp, seconds, 100 * r.stats.traced_fraction, r.stats.total_rays);
+    const double tracing = r.stats.photon_seconds + r.stats.camera_seconds;
+    std::printf("  photon pass %.3f s + camera pass %.3f s: %.2f Mray/s while tracing\n",
+                r.stats.photon_seconds, r.stats.camera_seconds, r.stats.total_rays / tracing / 1e6);
     return 0;
 }
 
@@ -407,6 +410,11 @@ main(int argc, char** argv)
     const unsigned threads = std::max(1u, std::thread::hardware_concurrency());
     if (tracer > 0 && raw_cam > 0 && raw_rand > 0) {
         const double tracer_rate = g_stats.total_rays / tracer;
+        const double tracing_rate
+            = g_stats.total_rays / (g_stats.photon_seconds + g_stats.camera_seconds);
+        std::printf("\ntracer while tracing (photon + camera passes, no scene build): %.2f Mray/s "
+                    "on %u threads = %.2f Mray/s per thread\n",
+                    tracing_rate / 1e6, threads, tracing_rate / threads / 1e6);
         const double cam_rate = g_raw_rays[0] / raw_cam, rand_rate = g_raw_rays[1] / raw_rand;
         std::printf("\ntracer: %zu rays in %.3f s = %.2f Mray/s on %u threads = %.2f Mray/s per "
                     "thread\n",

@@ -20,12 +20,12 @@ scene()
         Shape s;
         s.kind = Shape::Sphere;
         s.centre = V3d(0, 0, -5);
-        s.radius = 1.43;  // ≈ 126 px radius at hfov 40°, 320 px wide: ≈ 50 000 pixels
+        s.radius = 1.43; // ≈ 126 px radius at hfov 40°, 320 px wide: ≈ 50 000 pixels
         Truth t;
         t.k = { 0, 0.04, 0.02 };
         return make_scene(
-            s, t, [](int, int, const V3d&, const V3d& P) { return P.x < 0 ? 1 : 2; }, 0.01, 3,
-            320, 240, 40.0);
+            s, t, [](int, int, const V3d&, const V3d& P) { return P.x < 0 ? 1 : 2; }, 0.01, 3, 320,
+            240, 40.0);
     }();
     return sc;
 }
@@ -63,12 +63,18 @@ BM_StrokeSolve_AutoSun(benchmark::State& state)
     run_solve(state, true);
 }
 
-BENCHMARK(BM_StrokeSolve_GivenSun)->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(3)
+BENCHMARK(BM_StrokeSolve_GivenSun)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->Repetitions(3)
     ->ReportAggregatesOnly(false);
-BENCHMARK(BM_StrokeSolve_AutoSun)->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(3)
+BENCHMARK(BM_StrokeSolve_AutoSun)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->Repetitions(3)
     ->ReportAggregatesOnly(false);
 
-}  // namespace
+} // namespace
 
 int
 main(int argc, char** argv)
@@ -87,9 +93,10 @@ main(int argc, char** argv)
     std::printf("\nMaterialStrokeSolve, %zu stroke pixels, 2 threads:\n", r.albedo.size());
     for (const auto& i : r.infos)
         std::printf("  %s\n", i.c_str());
-    std::printf("  median wall time, sun given: %.3f s (target <= 5 s: %.2fx of it)\n", given,
-                given / 5.0);
-    std::printf("  median wall time, sun=auto : %.3f s (search adds %.3f s)\n", autosun,
-                autosun - given);
+    if (given > 0)
+        std::printf("  median wall time, sun given: %.3f s (target <= 5 s: %.2fx of it)\n", given,
+            given / 5.0);
+    if (autosun > 0)
+        std::printf("  median wall time, sun=auto : %.3f s\n", autosun);
     return 0;
 }

@@ -19,21 +19,21 @@ Mat9
 substitution_matrix()
 {
     Mat9 T = Mat9::Zero();
-    T(0, 0) = T(0, 1) = T(0, 2) = 1;  // E_R = z0 + z1 + z2
-    T(1, 0) = T(1, 1) = 1;            // E_G = z0 + z1
-    T(2, 0) = 1;                      // E_B = z0
-    T(3, 3) = 1;                      // L_R = z3
-    T(4, 3) = T(4, 4) = 1;            // L_G = z3 + z4
-    T(5, 3) = T(5, 4) = T(5, 5) = 1;  // L_B = z3 + z4 + z5
-    T(6, 6) = T(7, 7) = T(8, 8) = 1;  // S_c
+    T(0, 0) = T(0, 1) = T(0, 2) = 1; // E_R = z0 + z1 + z2
+    T(1, 0) = T(1, 1) = 1; // E_G = z0 + z1
+    T(2, 0) = 1; // E_B = z0
+    T(3, 3) = 1; // L_R = z3
+    T(4, 3) = T(4, 4) = 1; // L_G = z3 + z4
+    T(5, 3) = T(5, 4) = T(5, 5) = 1; // L_B = z3 + z4 + z5
+    T(6, 6) = T(7, 7) = T(8, 8) = 1; // S_c
     return T;
 }
 
-}  // namespace
+} // namespace
 
 LightSolution
-solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior& prior,
-                         double margin)
+solve_lights_constrained(
+    const LightNormalEquations& ne, const SunFractionPrior& prior, double margin)
 {
     // Cost(θ) = θᵀHθ − 2gᵀθ + Σ I², per channel over the columns (X, Y, Z).
     Mat9 H = Mat9::Zero();
@@ -148,4 +148,4 @@ solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior&
     return out;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -21,7 +21,7 @@ namespace dfx {
 /// Per-channel sufficient statistics of the linear model over the stroke pixels.
 struct LightNormalEquations {
     std::array<double, 3> xx {}, xy {}, yy {}, xi {}, yi {}, ii {};
-    std::array<double, 3> xz {}, yz {}, zz {}, zi {};  ///< specular column (0: no specular)
+    std::array<double, 3> xz {}, yz {}, zz {}, zi {}; ///< specular column (0: no specular)
     void add(int channel, double x, double y, double value, double z = 0.0)
     {
         xx[channel] += x * x;
@@ -42,29 +42,26 @@ struct LightNormalEquations {
 /// channel, φ the sun fraction of the total irradiance on the mean normal.
 struct SunFractionPrior {
     bool enabled = false;
-    double sun_fraction = 0.6;  ///< φ
-    double mean_cos = 1.0;      ///< max(n̄·l, 0) on the mean stroke normal
-    double mean_C = 3.14159265358979323846;  ///< C(n̄)
-    double weight2 = 0.0;       ///< weight² (relative to the data, chosen by the caller)
+    double sun_fraction = 0.6; ///< φ
+    double mean_cos = 1.0; ///< max(n̄·l, 0) on the mean stroke normal
+    double mean_C = 3.14159265358979323846; ///< C(n̄)
+    double weight2 = 0.0; ///< weight² (relative to the data, chosen by the caller)
 };
 
 struct LightSolution {
     std::array<double, 3> E {}, L {};
-    std::array<double, 3> S {};    ///< specular colour (0 when there is no specular column)
-    double cost = 0;               ///< Σ residual² (data + prior), up to the constant Σ I²
+    std::array<double, 3> S {}; ///< specular colour (0 when there is no specular column)
+    double cost = 0; ///< Σ residual² (data + prior), up to the constant Σ I²
     double unconstrained_cost = 0; ///< same without the colour-order constraints
     /// Which ordering constraints bind at the optimum (multiplier > 0):
     /// [E_B≥0, E_G≥E_B+ε, E_R≥E_G+ε, L_R≥0, L_G≥L_R+ε, L_B≥L_G+ε].
     std::array<bool, 6> active {};
-    bool any_order_active() const
-    {
-        return active[1] || active[2] || active[4] || active[5];
-    }
+    bool any_order_active() const { return active[1] || active[2] || active[4] || active[5]; }
     bool ok = false;
 };
 
 /// Solve the bounded problem exactly. `margin` is ε (≥ 0).
-LightSolution solve_lights_constrained(const LightNormalEquations& ne,
-                                       const SunFractionPrior& prior, double margin);
+LightSolution solve_lights_constrained(
+    const LightNormalEquations& ne, const SunFractionPrior& prior, double margin);
 
-}  // namespace dfx
+} // namespace dfx

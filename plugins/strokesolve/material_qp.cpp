@@ -12,12 +12,12 @@ namespace dfx {
 
 namespace {
 
-constexpr int k_block = 2048;  // fixed pixel blocks: partial sums combined in block order
+constexpr int k_block = 2048; // fixed pixel blocks: partial sums combined in block order
 
 // (L·x)_p for a row-major Laplacian and a strided vector x (stride values per pixel).
 inline double
 laplacian_row(const Eigen::SparseMatrix<double, Eigen::RowMajor>& L, int row, const double* x,
-              int stride, int offset)
+    int stride, int offset)
 {
     double sum = 0;
     const int* outer = L.outerIndexPtr();
@@ -41,16 +41,17 @@ max_row_sum(const Eigen::SparseMatrix<double, Eigen::RowMajor>& L)
     return m;
 }
 
-template<class F>
+template <class F>
 void
 run_blocks(int n, int nthreads, F&& body)
 {
     const int nblocks = (n + k_block - 1) / k_block;
     auto loop = [&] {
-        tbb::parallel_for(tbb::blocked_range<int>(0, nblocks), [&](const tbb::blocked_range<int>& r) {
-            for (int b = r.begin(); b < r.end(); ++b)
-                body(b, b * k_block, std::min(n, (b + 1) * k_block));
-        });
+        tbb::parallel_for(
+            tbb::blocked_range<int>(0, nblocks), [&](const tbb::blocked_range<int>& r) {
+                for (int b = r.begin(); b < r.end(); ++b)
+                    body(b, b * k_block, std::min(n, (b + 1) * k_block));
+            });
     };
     if (nthreads > 0) {
         tbb::task_arena arena(nthreads);
@@ -60,11 +61,11 @@ run_blocks(int n, int nthreads, F&& body)
     }
 }
 
-}  // namespace
+} // namespace
 
 Eigen::SparseMatrix<double, Eigen::RowMajor>
-build_laplacian(int n, const std::vector<std::array<int, 2>>& pairs,
-                const std::vector<double>& weights)
+build_laplacian(
+    int n, const std::vector<std::array<int, 2>>& pairs, const std::vector<double>& weights)
 {
     std::vector<Eigen::Triplet<double>> triplets;
     triplets.reserve(pairs.size() * 4);
@@ -84,8 +85,7 @@ build_laplacian(int n, const std::vector<std::array<int, 2>>& pairs,
 
 double
 material_objective(const MaterialProblem& pb, const std::vector<std::array<double, 3>>& previous,
-                   const std::vector<std::array<double, 3>>& albedo,
-                   const std::vector<double>& specular)
+    const std::vector<std::array<double, 3>>& albedo, const std::vector<double>& specular)
 {
     std::vector<double> x(size_t(pb.n) * 4);
     for (int p = 0; p < pb.n; ++p) {
@@ -99,7 +99,7 @@ material_objective(const MaterialProblem& pb, const std::vector<std::array<doubl
             const double r = pb.A[p][c] * albedo[p][c] + pb.B[p][c] * specular[p] - pb.I[p][c];
             const double d = albedo[p][c] - previous[p][c];
             f += r * r + pb.gamma2 * d * d
-                 + albedo[p][c] * laplacian_row(pb.laplacian_albedo, p, x.data(), 4, c);
+                + albedo[p][c] * laplacian_row(pb.laplacian_albedo, p, x.data(), 4, c);
         }
         f += specular[p] * laplacian_row(pb.laplacian_specular, p, x.data(), 4, 3);
     }
@@ -108,8 +108,8 @@ material_objective(const MaterialProblem& pb, const std::vector<std::array<doubl
 
 MaterialSolveStats
 solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double, 3>>& previous,
-                  std::vector<std::array<double, 3>>& albedo, std::vector<double>& specular,
-                  int max_iterations, double tolerance, int nthreads)
+    std::vector<std::array<double, 3>>& albedo, std::vector<double>& specular, int max_iterations,
+    double tolerance, int nthreads)
 {
     MaterialSolveStats stats;
     const int n = pb.n;
@@ -156,8 +156,8 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
                 for (int c = 0; c < 3; ++c) {
                     gk += 2.0 * r[c] * pb.B[p][c];
                     const double ga = 2.0 * r[c] * pb.A[p][c]
-                                      + 2.0 * laplacian_row(pb.laplacian_albedo, p, y.data(), 4, c)
-                                      + 2.0 * pb.gamma2 * (yp[c] - previous[p][c]);
+                        + 2.0 * laplacian_row(pb.laplacian_albedo, p, y.data(), 4, c)
+                        + 2.0 * pb.gamma2 * (yp[c] - previous[p][c]);
                     x_new[4 * p + c] = std::clamp(yp[c] - step * ga, 0.0, 1.0);
                 }
                 x_new[4 * p + 3] = std::clamp(yp[3] - step * gk, 0.0, 1.0);
@@ -207,4 +207,4 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
     return stats;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -23,8 +23,8 @@
 namespace dfx {
 
 struct MaterialProblem {
-    int n = 0;  ///< stroke pixels
-    std::vector<std::array<double, 3>> A, B, I;  ///< per pixel and channel
+    int n = 0; ///< stroke pixels
+    std::vector<std::array<double, 3>> A, B, I; ///< per pixel and channel
     /// Weighted Laplacians L = D − W over the stroke pixels: Σ_(p,q) w(x_p − x_q)² = xᵀLx.
     Eigen::SparseMatrix<double, Eigen::RowMajor> laplacian_albedo, laplacian_specular;
     double gamma2 = 3.0;
@@ -32,28 +32,25 @@ struct MaterialProblem {
 
 struct MaterialSolveStats {
     int iterations = 0;
-    double last_change = 0;  ///< max |Δx| of the last sweep
+    double last_change = 0; ///< max |Δx| of the last sweep
     bool converged = false;
     double objective = 0;
 };
 
 /// Build the Laplacian of `pairs` with per-pair `weights` (n×n).
-Eigen::SparseMatrix<double, Eigen::RowMajor>
-build_laplacian(int n, const std::vector<std::array<int, 2>>& pairs,
-                const std::vector<double>& weights);
+Eigen::SparseMatrix<double, Eigen::RowMajor> build_laplacian(
+    int n, const std::vector<std::array<int, 2>>& pairs, const std::vector<double>& weights);
 
 /// Solve eq. 3. `albedo` (n) and `specular` (n) are the warm start on entry and the
 /// solution on return; `previous_albedo` is a^(i−1). `nthreads` 0 = all.
 MaterialSolveStats solve_material_qp(const MaterialProblem& problem,
-                                     const std::vector<std::array<double, 3>>& previous_albedo,
-                                     std::vector<std::array<double, 3>>& albedo,
-                                     std::vector<double>& specular, int max_iterations,
-                                     double tolerance, int nthreads = 0);
+    const std::vector<std::array<double, 3>>& previous_albedo,
+    std::vector<std::array<double, 3>>& albedo, std::vector<double>& specular, int max_iterations,
+    double tolerance, int nthreads = 0);
 
 /// The eq. 3 objective at (albedo, specular), for tests.
 double material_objective(const MaterialProblem& problem,
-                          const std::vector<std::array<double, 3>>& previous_albedo,
-                          const std::vector<std::array<double, 3>>& albedo,
-                          const std::vector<double>& specular);
+    const std::vector<std::array<double, 3>>& previous_albedo,
+    const std::vector<std::array<double, 3>>& albedo, const std::vector<double>& specular);
 
-}  // namespace dfx
+} // namespace dfx

@@ -23,8 +23,8 @@
 #include "material_qp.h"
 #include "sun_search.h"
 
-using OIIO::ImageBuf;
 using Imath::V3d;
+using OIIO::ImageBuf;
 
 namespace dfx {
 
@@ -34,8 +34,7 @@ constexpr double k_inv_pi = 1.0 / k_pi;
 // Rec. 709 luminance weights, for the gauge's mean albedo.
 constexpr double k_luma[3] = { 0.2126, 0.7152, 0.0722 };
 
-std::string
-format(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
+std::string format(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
 std::string
 format(const char* fmt, ...)
 {
@@ -74,13 +73,13 @@ sky_factor(SkyModel model, const V3d& n)
 // The stroke pixels and everything per pixel the solve needs.
 struct StrokeSet {
     int n = 0;
-    std::vector<int> x, y, label, material;  // label: the user's material number
+    std::vector<int> x, y, label, material; // label: the user's material number
     std::vector<V3d> normal, view;
-    std::vector<double> sun_visible, sky;  // s_p, C_p
+    std::vector<double> sun_visible, sky; // s_p, C_p
     std::vector<std::array<double, 3>> photo;
-    std::vector<double> smooth_weight;  // m_p
+    std::vector<double> smooth_weight; // m_p
     int nmaterials = 0;
-    std::vector<int> material_label;  // dense index -> label
+    std::vector<int> material_label; // dense index -> label
 };
 
 struct Gauge {
@@ -93,8 +92,8 @@ struct Gauge {
 // over all stroke pixels (or over the gauge region).
 bool
 gauge_scale(const StrokeSolveOptions& o, const Gauge& g, const V3d& sundir,
-            const std::array<double, 3>& E, const std::array<double, 3>& L,
-            const std::array<double, 3>& mean_albedo_c, std::array<double, 3>& alpha)
+    const std::array<double, 3>& E, const std::array<double, 3>& L,
+    const std::array<double, 3>& mean_albedo_c, std::array<double, 3>& alpha)
 {
     alpha = { 1, 1, 1 };
     if (o.gauge == GaugeMode::Region) {
@@ -127,8 +126,8 @@ gauge_scale(const StrokeSolveOptions& o, const Gauge& g, const V3d& sundir,
 std::string
 describe_active(const LightSolution& s)
 {
-    static const char* names[6] = { "E_B >= 0", "E_G >= E_B", "E_R >= E_G",
-                                    "L_R >= 0", "L_G >= L_R", "L_B >= L_G" };
+    static const char* names[6]
+        = { "E_B >= 0", "E_G >= E_B", "E_R >= E_G", "L_R >= 0", "L_G >= L_R", "L_B >= L_G" };
     std::string out;
     for (int i = 0; i < 6; ++i)
         if (s.active[i])
@@ -136,7 +135,7 @@ describe_active(const LightSolution& s)
     return out;
 }
 
-}  // namespace
+} // namespace
 
 void
 decode_stroke_label(float value, int& material, bool& shadow)
@@ -165,8 +164,8 @@ sun_direction_from_angles(double azimuth_degrees, double elevation_degrees)
 
 bool
 stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& strokes,
-             const StrokeSolveOptions& o, StrokeSolveResult& result, std::string& error,
-             const ProgressFn& progress, int nthreads)
+    const StrokeSolveOptions& o, StrokeSolveResult& result, std::string& error,
+    const ProgressFn& progress, int nthreads)
 {
     result = StrokeSolveResult();
     auto fail = [&](std::string why) {
@@ -189,10 +188,9 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     for (int i = 1; i < 3; ++i)
         if (images[i]->spec().width != W || images[i]->spec().height != H)
             return fail(format("size mismatch: photo is %dx%d but %s is %dx%d", W, H, roles[i],
-                               images[i]->spec().width, images[i]->spec().height));
+                images[i]->spec().width, images[i]->spec().height));
     if (photo.spec().nchannels < 3)
-        return fail(format("photo has %d channel(s); R, G, B are needed",
-                           photo.spec().nchannels));
+        return fail(format("photo has %d channel(s); R, G, B are needed", photo.spec().nchannels));
     static const char* proxy_names[7] = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
     int proxy_channel[7];
     for (int k = 0; k < 7; ++k) {
@@ -200,7 +198,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         if (proxy_channel[k] < 0)
             return fail(format("proxy has no channel '%s' (expected the PROXY layout "
                                "N.X,N.Y,N.Z,P.X,P.Y,P.Z,A)",
-                               proxy_names[k]));
+                proxy_names[k]));
     }
     if (o.sun_auto == false) {
         const V3d l = o.sundir;
@@ -242,7 +240,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                 continue;
             ++n_labelled;
             const float coverage = proxy_at(x, y, 6);
-            if (!(coverage >= 0.999f)) {  // silhouette or off the proxy: no usable normal
+            if (!(coverage >= 0.999f)) { // silhouette or off the proxy: no usable normal
                 ++n_off_proxy;
                 continue;
             }
@@ -269,7 +267,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
             V3d P(proxy_at(x, y, 3), proxy_at(x, y, 4), proxy_at(x, y, 5));
             V3d view = -P;
             view = (std::isfinite(view.length()) && view.length() > 1e-12) ? view.normalized()
-                                                                          : V3d(0, 0, 1);
+                                                                           : V3d(0, 0, 1);
             auto it = dense_of_label.find(material);
             if (it == dense_of_label.end()) {
                 it = dense_of_label.emplace(material, int(dense_of_label.size())).first;
@@ -290,33 +288,32 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     if (n_label128)
         result.warnings.push_back(format("strokes: %ld pixel(s) have label 128, which is not a "
                                          "material (shadow labels are 129..255); ignored",
-                                         n_label128));
+            n_label128));
     if (n_labelled == 0)
         return fail("strokes: no stroke pixels (every label is 0; labels are round(value*255), "
                     "see the operator help)");
     if (n_bad_normal)
         return fail(format("proxy: the normal N is NaN, Inf or zero at %ld stroke pixel(s) "
                            "(first at x=%d, y=%d)",
-                           n_bad_normal, first_bad_x, first_bad_y));
+            n_bad_normal, first_bad_x, first_bad_y));
     if (n_off_proxy)
         result.warnings.push_back(format("strokes: %ld of %ld stroke pixel(s) lie outside the "
                                          "proxy or on its silhouette (A < 1) and were ignored",
-                                         n_off_proxy, n_labelled));
+            n_off_proxy, n_labelled));
     if (n_nonunit)
         result.warnings.push_back(format("proxy: %ld stroke pixel normal(s) were not unit length "
                                          "(| |N| - 1 | > 1e-3) and were renormalised",
-                                         n_nonunit));
+            n_nonunit));
     if (n_bad_photo)
         result.warnings.push_back(format("photo: %ld stroke pixel(s) are NaN or Inf and were "
                                          "ignored",
-                                         n_bad_photo));
+            n_bad_photo));
     if (set.n == 0)
         return fail(format("strokes: none of the %ld stroke pixel(s) is usable (on the proxy "
                            "with A = 1 and a finite photo value)",
-                           n_labelled));
+            n_labelled));
     if (o.gauge == GaugeMode::Region && !dense_of_label.count(o.gauge_label))
-        return fail(format("gauge=region: no usable stroke pixel has the label %d",
-                           o.gauge_label));
+        return fail(format("gauge=region: no usable stroke pixel has the label %d", o.gauge_label));
     const int N = set.n;
 
     // m_p = 1 − 1/(1 + e^{−s(|∇I|² − c)}) on the photo's gradient (central differences,
@@ -348,8 +345,8 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         for (int q : { right, down })
             if (q >= 0 && set.material[q] == set.material[p]) {
                 pairs.push_back({ p, q });
-                weight_albedo.push_back(o.gamma1 * 0.5
-                                        * (set.smooth_weight[p] + set.smooth_weight[q]));
+                weight_albedo.push_back(
+                    o.gamma1 * 0.5 * (set.smooth_weight[p] + set.smooth_weight[q]));
                 weight_specular.push_back(o.gamma3);
             }
     }
@@ -385,8 +382,8 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         result.infos.push_back(format("sun=auto: direction (%.5f, %.5f, %.5f), azimuth %.2f deg, "
                                       "elevation %.2f deg, 95%% uncertainty %.2f deg "
                                       "(%d candidates, RMS residual %.4g)",
-                                      l.x, l.y, l.z, sr.azimuth_degrees, sr.elevation_degrees,
-                                      sr.uncertainty_degrees, sr.evaluations, sr.rms));
+            l.x, l.y, l.z, sr.azimuth_degrees, sr.elevation_degrees, sr.uncertainty_degrees,
+            sr.evaluations, sr.rms));
         if (sr.uncertainty_degrees > 10.0)
             result.warnings.push_back(format(
                 "sun=auto: the sun direction is poorly constrained by these strokes "
@@ -401,7 +398,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     if (l.y < 0)
         result.warnings.push_back(format("sun direction (%.3f, %.3f, %.3f) is below the horizon "
                                          "(world +Y up); continuing with it",
-                                         l.x, l.y, l.z));
+            l.x, l.y, l.z));
     report(0.1);
 
     // Per-pixel geometry for this sun: cos_p = max(n·l,0), spec_p = max(n·h,0)^α.
@@ -424,8 +421,8 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
             const double xv = cosine[p] * set.sun_visible[p], yv = set.sky[p];
             sxx += xv * xv, sxy += xv * yv, syy += yv * yv;
         }
-        result.separability = (sxx > 0 && syy > 0) ? std::max(0.0, 1.0 - sxy * sxy / (sxx * syy))
-                                                   : 0.0;
+        result.separability
+            = (sxx > 0 && syy > 0) ? std::max(0.0, 1.0 - sxy * sxy / (sxx * syy)) : 0.0;
         result.separable = result.separability >= o.min_separability;
     }
     SunFractionPrior prior;
@@ -450,9 +447,9 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
             double data = 0;
             for (int c = 0; c < 3; ++c)
                 data += ne.xx[c] + ne.yy[c];
-            const double row = (1 - pr.sun_fraction) * pr.mean_cos * (1 - pr.sun_fraction)
-                                   * pr.mean_cos
-                               + pr.sun_fraction * pr.mean_C * pr.sun_fraction * pr.mean_C;
+            const double row
+                = (1 - pr.sun_fraction) * pr.mean_cos * (1 - pr.sun_fraction) * pr.mean_cos
+                + pr.sun_fraction * pr.mean_C * pr.sun_fraction * pr.mean_C;
             pr.weight2 = 1e-3 * data / 3.0 / std::max(row, 1e-300);
         }
         // Margin ε of the closed colour-order constraints: 1e-6 of the light scale.
@@ -498,7 +495,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         for (int m = 0; m < M; ++m)
             for (int c = 0; c < 3; ++c) {
                 const double r = rho[m][c] * k_inv_pi, kz = with_specular ? k_material[m] : 0.0;
-                if (o.free_specular_colour) {  // X = ρx/π, Z = k z (S solved)
+                if (o.free_specular_colour) { // X = ρx/π, Z = k z (S solved)
                     ne.xx[c] += r * r * ms[m].xx;
                     ne.xy[c] += r * r * ms[m].xy;
                     ne.xz[c] += r * kz * ms[m].xz;
@@ -506,7 +503,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                     ne.zz[c] += kz * kz * ms[m].zz;
                     ne.xi[c] += r * ms[m].xi[c];
                     ne.zi[c] += kz * ms[m].zi[c];
-                } else {  // S = E: X = ρx/π + k z
+                } else { // S = E: X = ρx/π + k z
                     ne.xx[c] += r * r * ms[m].xx + 2 * r * kz * ms[m].xz + kz * kz * ms[m].zz;
                     ne.xy[c] += r * r * ms[m].xy + r * kz * ms[m].yz;
                     ne.xi[c] += r * ms[m].xi[c] + kz * ms[m].zi[c];
@@ -525,7 +522,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
             for (int c = 0; c < 3; ++c) {
                 const double e = E[c], lv = L[c];
                 nm(c, c) = (e * e * ms[m].xx + 2 * e * lv * ms[m].xy + lv * lv * ms[m].yy)
-                           * k_inv_pi * k_inv_pi;
+                    * k_inv_pi * k_inv_pi;
                 rhs(c) = (e * ms[m].xi[c] + lv * ms[m].yi[c]) * k_inv_pi;
                 if (with_specular) {
                     nm(c, 3) = nm(3, c) = S[c] * (e * ms[m].xz + lv * ms[m].yz) * k_inv_pi;
@@ -594,7 +591,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
             double change = 0;
             for (int c = 0; c < 3; ++c)
                 change += (E_new[c] - E[c]) * (E_new[c] - E[c])
-                          + (L_new[c] - L[c]) * (L_new[c] - L[c]);
+                    + (L_new[c] - L[c]) * (L_new[c] - L[c]);
             E = E_new;
             L = L_new;
             normalise_specular(light.S, with_specular);
@@ -606,12 +603,12 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
             result.L_init = L;
             result.infos.push_back("initialisation (paper §4.3: diffuse, one albedo per "
                                    "material, colour-order constraints): E_sun "
-                                   + rgb(E) + ", L_env " + rgb(L));
+                + rgb(E) + ", L_env " + rgb(L));
         }
     }
     LightSolution init_light = light;
     result.infos.push_back("initialisation refined with one specular k per material: E_sun "
-                           + rgb(E) + ", L_env " + rgb(L));
+        + rgb(E) + ", L_env " + rgb(L));
     report(0.15);
 
     // --- 2. Algorithm 1: eq. 3 then eq. 4 until |ΔE|² + |ΔL|² ≤ T --------------------
@@ -638,9 +635,8 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                 qp.B[p][c] = specular_lobe[p] * set.sun_visible[p] * S[c];
             }
         previous = albedo;
-        const MaterialSolveStats st = solve_material_qp(qp, previous, albedo, k,
-                                                        o.fista_max_iterations,
-                                                        o.fista_tolerance, nthreads);
+        const MaterialSolveStats st = solve_material_qp(
+            qp, previous, albedo, k, o.fista_max_iterations, o.fista_tolerance, nthreads);
         fista_total += st.iterations;
         // eq. 4 with a_i, k_i: I ≈ E_c·(a cos s/π + k spec s) + L_c·(a C/π) (S = E), or
         // with specular_colour=free I − S_c·(k spec s) ≈ E_c·(a cos s/π) + L_c·(a C/π),
@@ -706,10 +702,9 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     double sse = 0;
     for (int p = 0; p < N; ++p)
         for (int c = 0; c < 3; ++c) {
-            const double model
-                = albedo[p][c] * (E[c] * cosine[p] * set.sun_visible[p] + set.sky[p] * L[c])
-                      * k_inv_pi
-                  + k[p] * specular_lobe[p] * set.sun_visible[p] * S[c];
+            const double model = albedo[p][c]
+                    * (E[c] * cosine[p] * set.sun_visible[p] + set.sky[p] * L[c]) * k_inv_pi
+                + k[p] * specular_lobe[p] * set.sun_visible[p] * S[c];
             sse += (model - set.photo[p][c]) * (model - set.photo[p][c]);
         }
     result.residual_rms = std::sqrt(sse / (3.0 * N));
@@ -719,21 +714,21 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         result.order_active = true;
         result.order_active_which = describe_active(final_light);
         result.warnings.push_back("a colour-order constraint is active at the optimum ("
-                                  + result.order_active_which
-                                  + "): the photo's colours disagree with the sun-warmer-than-"
-                                    "sky prior, so the light colours are clamped to it");
+            + result.order_active_which
+            + "): the photo's colours disagree with the sun-warmer-than-"
+              "sky prior, so the light colours are clamped to it");
     }
     if (!result.converged && o.max_iterations > 0)
         result.warnings.push_back(format("iteration cap reached: max_iterations=%d with "
                                          "|dE|^2+|dL|^2 = %.3g > threshold %.3g",
-                                         o.max_iterations, result.last_change, o.threshold));
+            o.max_iterations, result.last_change, o.threshold));
     result.infos.push_back(format("iterations %d (%s), eq. 3 FISTA sweeps %ld, last "
                                   "|dE|^2+|dL|^2 %.3g, RMS residual %.6g over %d stroke pixels, "
                                   "%d material(s)",
-                                  result.iterations, result.converged ? "converged" : "cap",
-                                  fista_total, result.last_change, result.residual_rms, N, M));
+        result.iterations, result.converged ? "converged" : "cap", fista_total, result.last_change,
+        result.residual_rms, N, M));
     result.infos.push_back("E_sun " + rgb(E) + ", L_env " + rgb(L) + ", specular colour " + rgb(S)
-                           + format(", sun direction (%.5f, %.5f, %.5f)", l.x, l.y, l.z));
+        + format(", sun direction (%.5f, %.5f, %.5f)", l.x, l.y, l.z));
 
     // --- Outputs ------------------------------------------------------------------------
     result.pixel_x = set.x;
@@ -754,8 +749,8 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     spec.full_y = photo.spec().full_y;
     spec.full_width = photo.spec().full_width;
     spec.full_height = photo.spec().full_height;
-    spec.channelnames = { "albedo.R", "albedo.G",        "albedo.B",        "specular.k",
-                          "stroke.mask", "stroke_albedo.R", "stroke_albedo.G", "stroke_albedo.B" };
+    spec.channelnames = { "albedo.R", "albedo.G", "albedo.B", "specular.k", "stroke.mask",
+        "stroke_albedo.R", "stroke_albedo.G", "stroke_albedo.B" };
     copy_dfx_metadata(spec, proxy.spec());
     std::vector<float> out(size_t(W) * H * 8, 0.0f);
     // Albedo texture a = π·I / (E·max(n·l,0) + C·L) for every proxy pixel, clamped to
@@ -815,10 +810,10 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     if (n_texture_bad)
         result.warnings.push_back(format("albedo texture: %ld proxy pixel(s) with a NaN/Inf photo "
                                          "value or normal were set to 0",
-                                         n_texture_bad));
+            n_texture_bad));
     dst.reset(spec);
-    dst.set_pixels(OIIO::ROI(spec.x, spec.x + W, spec.y, spec.y + H, 0, 1, 0, 8), OIIO::TypeFloat,
-                   out.data());
+    dst.set_pixels(
+        OIIO::ROI(spec.x, spec.x + W, spec.y, spec.y + H, 0, 1, 0, 8), OIIO::TypeFloat, out.data());
     OIIO::ImageSpec& ds = dst.specmod();
     set_float_array(ds, "dfx:Esun", { float(E[0]), float(E[1]), float(E[2]) });
     set_float_array(ds, "dfx:Lenv", { float(L[0]), float(L[1]), float(L[2]) });
@@ -828,12 +823,12 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     ds.attribute("dfx:iterations", result.iterations);
     ds.attribute("dfx:residual", float(result.residual_rms));
     ds.attribute("dfx:sun_uncertainty", float(result.sun_uncertainty_degrees));
-    ds.attribute("dfx:gauge", o.gauge == GaugeMode::Region
-                                  ? format("region label %d albedo %g,%g,%g", o.gauge_label,
-                                           o.known_albedo[0], o.known_albedo[1], o.known_albedo[2])
-                                  : format("mean_albedo %g, white-balanced", o.mean_albedo));
+    ds.attribute("dfx:gauge",
+        o.gauge == GaugeMode::Region ? format("region label %d albedo %g,%g,%g", o.gauge_label,
+            o.known_albedo[0], o.known_albedo[1], o.known_albedo[2])
+                                     : format("mean_albedo %g, white-balanced", o.mean_albedo));
     report(1.0);
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -42,40 +42,41 @@ enum class GaugeMode { MeanAlbedo, Region };
 
 struct StrokeSolveOptions {
     bool sun_auto = false;
-    Imath::V3d sundir { 0, 1, 0 };  ///< world, towards the sun (used when !sun_auto)
-    double alpha = 1.0;             ///< specular exponent
-    double gamma1 = 5.0, gamma2 = 3.0, gamma3 = 5.0;  ///< eq. 3 weights
-    double s = 10.0, c = 0.15;      ///< m_p = 1 − 1/(1 + e^{−s(|∇I|² − c)})
-    double threshold = 1e-6;        ///< T on |ΔE|² + |ΔL|² (light units squared)
-    int max_iterations = 30;        ///< cap of Algorithm 1
+    Imath::V3d sundir { 0, 1, 0 }; ///< world, towards the sun (used when !sun_auto)
+    double alpha = 1.0; ///< specular exponent
+    double gamma1 = 5.0, gamma2 = 3.0, gamma3 = 5.0; ///< eq. 3 weights
+    double s = 10.0, c = 0.15; ///< m_p = 1 − 1/(1 + e^{−s(|∇I|² − c)})
+    double threshold = 1e-6; ///< T on |ΔE|² + |ΔL|² (light units squared)
+    int max_iterations = 30; ///< cap of Algorithm 1
     SkyModel sky_model = SkyModel::Hemisphere;
     GaugeMode gauge = GaugeMode::MeanAlbedo;
-    double mean_albedo = 0.25;      ///< gauge: mean stroke albedo (luminance)
-    int gauge_label = 1;            ///< gauge=region: the material label of known albedo
+    double mean_albedo = 0.25; ///< gauge: mean stroke albedo (luminance)
+    int gauge_label = 1; ///< gauge=region: the material label of known albedo
     std::array<double, 3> known_albedo { 0.5, 0.5, 0.5 };
-    double sun_fraction = 0.6;      ///< prior when sun and sky cannot be separated
+    double sun_fraction = 0.6; ///< prior when sun and sky cannot be separated
     double min_separability = 1e-3; ///< sin² of the angle between the sun and sky columns
     /// false (default, the paper): the highlight has the sun's colour, S = E_sun, in the
     /// gauge's frame. true: S is solved with the lights (exact in any gauge on synthetic
     /// eq. 1 data; on real photos it can over-fit, so it is not the default).
     bool free_specular_colour = false;
     int fista_max_iterations = 300;
-    double fista_tolerance = 1e-5;  ///< max |Δx| of an eq. 3 sweep that stops it (warm-started each iteration)
+    double fista_tolerance
+        = 1e-5; ///< max |Δx| of an eq. 3 sweep that stops it (warm-started each iteration)
 };
 
 /// Everything the solve found (the C++ form's report; the operator turns it into
 /// metadata, infos and warnings).
 struct StrokeSolveResult {
     std::array<double, 3> E_sun {}, L_env {};
-    std::array<double, 3> S_spec {};  ///< specular colour S (lum(S) = lum(E_sun))
-    std::array<double, 3> E_init {}, L_init {};  ///< after the initialisation
+    std::array<double, 3> S_spec {}; ///< specular colour S (lum(S) = lum(E_sun))
+    std::array<double, 3> E_init {}, L_init {}; ///< after the initialisation
     Imath::V3d sundir { 0, 1, 0 };
-    double sun_uncertainty_degrees = 0;  ///< sun=auto: 95 % radius; 0 when given
+    double sun_uncertainty_degrees = 0; ///< sun=auto: 95 % radius; 0 when given
     bool sun_estimated = false;
     int iterations = 0;
-    bool converged = false;         ///< stopped by T (false: the cap)
-    double last_change = 0;         ///< |ΔE|² + |ΔL|² of the last iteration
-    double residual_rms = 0;        ///< RMS of model − photo over stroke pixels, channels
+    bool converged = false; ///< stopped by T (false: the cap)
+    double last_change = 0; ///< |ΔE|² + |ΔL|² of the last iteration
+    double residual_rms = 0; ///< RMS of model − photo over stroke pixels, channels
     bool separable = true;
     double separability = 0;
     bool order_active = false;
@@ -91,9 +92,8 @@ struct StrokeSolveResult {
 /// stroke.mask, stroke_albedo.R/G/B; DESIGN chain layout) with its metadata.
 /// Returns false with `error` set on bad input.
 bool stroke_solve(OIIO::ImageBuf& dst, const OIIO::ImageBuf& photo, const OIIO::ImageBuf& proxy,
-                  const OIIO::ImageBuf& strokes, const StrokeSolveOptions& options,
-                  StrokeSolveResult& result, std::string& error, const ProgressFn& progress = {},
-                  int nthreads = 0);
+    const OIIO::ImageBuf& strokes, const StrokeSolveOptions& options, StrokeSolveResult& result,
+    std::string& error, const ProgressFn& progress = {}, int nthreads = 0);
 
 /// Decode the stroke label of a first-channel value (README: label = round(v·255)).
 /// material 0 = no stroke; shadow = true for labels 129..255.
@@ -108,7 +108,7 @@ class MaterialStrokeSolveOp final : public Operator {
 public:
     const OpDecl& decl() const override;
     bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-             std::vector<Item>& outputs) const override;
+        std::vector<Item>& outputs) const override;
 };
 
-}  // namespace dfx
+} // namespace dfx

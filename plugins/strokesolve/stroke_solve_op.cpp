@@ -45,12 +45,12 @@ MaterialStrokeSolveOp::decl() const
               "specular.k, stroke.mask, stroke_albedo.R,G,B; metadata dfx:Esun, dfx:Lenv,\n"
               "dfx:sundir, dfx:Cmodel, dfx:iterations, dfx:residual, dfx:sun_uncertainty, camera.";
         d.inputs = { { "photo", PortKind::Colour, "the photo (scene-linear; R, G, B used)" },
-                     { "proxy", PortKind::Data,
-                       "PROXY image: N.X,N.Y,N.Z,P.X,P.Y,P.Z,A (world normal, position, coverage)" },
-                     { "strokes", PortKind::Data,
-                       "material strokes, first channel, label = round(value*255)" } };
+            { "proxy", PortKind::Data,
+                "PROXY image: N.X,N.Y,N.Z,P.X,P.Y,P.Z,A (world normal, position, coverage)" },
+            { "strokes", PortKind::Data,
+                "material strokes, first channel, label = round(value*255)" } };
         d.outputs = { { "solve", PortKind::Data,
-                        "albedo texture, specular, stroke mask; E_sun, L_env, sun as metadata" } };
+            "albedo texture, specular, stroke mask; E_sun, L_env, sun as metadata" } };
         const double inf = std::numeric_limits<double>::infinity();
         auto F = [&](const char* name, const char* def, double lo, double hi, const char* help) {
             ParamDesc p;
@@ -123,7 +123,7 @@ MaterialStrokeSolveOp::decl() const
             sun,
             sundir,
             F("sun_azimuth", "0", -360, 360,
-              "sun azimuth in degrees, from -Z (camera forward) towards +X; needs sun_elevation"),
+                "sun azimuth in degrees, from -Z (camera forward) towards +X; needs sun_elevation"),
             F("sun_elevation", "45", -90, 90, "sun elevation above the horizon in degrees"),
             F("alpha", "1", 0, 1e4, "specular exponent (paper: 1)"),
             F("gamma1", "5", 0, 1e6, "eq. 3 weight of the albedo smoothness"),
@@ -131,7 +131,8 @@ MaterialStrokeSolveOp::decl() const
             F("gamma3", "5", 0, 1e6, "eq. 3 weight of the specular smoothness"),
             F("s", "10", 0, 1e4, "m_p = 1 - 1/(1 + exp(-s(|grad I|^2 - c)))"),
             F("c", "0.15", -inf, inf, "m_p offset (see s)"),
-            F("threshold", "1e-6", 0, 1e6, "T: stop when |dE|^2 + |dL|^2 <= T (E, L in linear pixel units)"),
+            F("threshold", "1e-6", 0, 1e6,
+                "T: stop when |dE|^2 + |dL|^2 <= T (E, L in linear pixel units)"),
             iterations,
             cmodel,
             speccol,
@@ -140,10 +141,10 @@ MaterialStrokeSolveOp::decl() const
             gauge_label,
             known,
             F("sun_fraction", "0.6", 0.01, 0.99,
-              "prior sun share of the irradiance on the mean normal, used only when sun and "
-              "sky are not separable (flat strokes, no shadow strokes)"),
+                "prior sun share of the irradiance on the mean normal, used only when sun and "
+                "sky are not separable (flat strokes, no shadow strokes)"),
             F("min_separability", "1e-3", 0, 1,
-              "below this sin^2 angle between the sun and sky columns the prior is used"),
+                "below this sin^2 angle between the sun and sky columns the prior is used"),
         };
         return d;
     }();
@@ -152,7 +153,7 @@ MaterialStrokeSolveOp::decl() const
 
 bool
 MaterialStrokeSolveOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                           std::vector<Item>& outputs) const
+    std::vector<Item>& outputs) const
 {
     const ImageBuf& photo = *inputs[0].image;
     const ImageBuf& proxy = *inputs[1].image;
@@ -167,8 +168,8 @@ MaterialStrokeSolveOp::run(OpContext& ctx, const std::vector<Item>& inputs, cons
     o.c = params.get_float("c");
     o.threshold = params.get_float("threshold");
     o.max_iterations = params.get_int("max_iterations");
-    o.sky_model = params.get_string("Cmodel") == "skydome" ? SkyModel::Skydome
-                                                            : SkyModel::Hemisphere;
+    o.sky_model
+        = params.get_string("Cmodel") == "skydome" ? SkyModel::Skydome : SkyModel::Hemisphere;
     o.gauge = params.get_string("gauge") == "region" ? GaugeMode::Region : GaugeMode::MeanAlbedo;
     o.mean_albedo = params.get_float("mean_albedo");
     o.free_specular_colour = params.get_string("specular_colour") == "free";
@@ -196,8 +197,8 @@ MaterialStrokeSolveOp::run(OpContext& ctx, const std::vector<Item>& inputs, cons
     } else if (has_angles) {
         if (!params.has("sun_elevation") || !params.has("sun_azimuth"))
             return ctx.fail("sun_azimuth= and sun_elevation= must be given together");
-        o.sundir = sun_direction_from_angles(params.get_float("sun_azimuth"),
-                                             params.get_float("sun_elevation"));
+        o.sundir = sun_direction_from_angles(
+            params.get_float("sun_azimuth"), params.get_float("sun_elevation"));
     } else if (!explicit_auto && has_metadata_sun) {
         o.sundir = Imath::V3d(metadata_sun[0], metadata_sun[1], metadata_sun[2]);
         ctx.info("sun direction from the proxy's dfx:sundir metadata");
@@ -221,4 +222,4 @@ MaterialStrokeSolveOp::run(OpContext& ctx, const std::vector<Item>& inputs, cons
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

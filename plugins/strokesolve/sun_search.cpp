@@ -40,7 +40,7 @@ angle_degrees(const V3d& a, const V3d& b)
     return std::acos(std::clamp(a.dot(b), -1.0, 1.0)) * 180.0 / k_pi;
 }
 
-template<class F>
+template <class F>
 void
 parallel_range(int n, int nthreads, F&& body)
 {
@@ -58,7 +58,7 @@ parallel_range(int n, int nthreads, F&& body)
     }
 }
 
-}  // namespace
+} // namespace
 
 double
 sun_residual(const SunSearchInput& in, const V3d& l, int stride)
@@ -114,8 +114,8 @@ sun_residual(const SunSearchInput& in, const V3d& l, int stride)
 }
 
 bool
-estimate_sun_direction(const SunSearchInput& in, SunSearchResult& out, std::string& why,
-                       int nthreads)
+estimate_sun_direction(
+    const SunSearchInput& in, SunSearchResult& out, std::string& why, int nthreads)
 {
     const int N = int(in.normal->size());
     if (N < 8) {
@@ -141,7 +141,7 @@ estimate_sun_direction(const SunSearchInput& in, SunSearchResult& out, std::stri
             if ((*in.sun_visible)[p] > 0) {
                 const Eigen::Vector3d d
                     = Eigen::Vector3d((*in.normal)[p].x, (*in.normal)[p].y, (*in.normal)[p].z)
-                      - mean;
+                    - mean;
                 cov += d * d.transpose();
             }
         cov /= lit;
@@ -162,15 +162,17 @@ estimate_sun_direction(const SunSearchInput& in, SunSearchResult& out, std::stri
         grid[i] = V3d(r * std::cos(golden * i), y, r * std::sin(golden * i));
     }
     std::vector<double> grid_rss(grid_size);
-    parallel_range(grid_size, nthreads, [&](int i) { grid_rss[i] = sun_residual(in, grid[i], stride); });
+    parallel_range(
+        grid_size, nthreads, [&](int i) { grid_rss[i] = sun_residual(in, grid[i], stride); });
     int evaluations = grid_size;
 
     // 2. Pattern search from the best few grid points, on all pixels.
     std::vector<int> order(grid_size);
     for (int i = 0; i < grid_size; ++i)
         order[i] = i;
-    std::sort(order.begin(), order.end(),
-              [&](int a, int b) { return grid_rss[a] < grid_rss[b] || (grid_rss[a] == grid_rss[b] && a < b); });
+    std::sort(order.begin(), order.end(), [&](int a, int b) {
+        return grid_rss[a] < grid_rss[b] || (grid_rss[a] == grid_rss[b] && a < b);
+    });
     const int starts = 4;
     std::vector<V3d> start_best(starts);
     std::vector<double> start_rss(starts);
@@ -184,11 +186,11 @@ estimate_sun_direction(const SunSearchInput& in, SunSearchResult& out, std::stri
             V3d e1, e2;
             tangent_basis(l, e1, e2);
             bool moved = false;
-            static const double dirs[8][2] = { { 1, 0 },  { -1, 0 }, { 0, 1 },  { 0, -1 },
-                                               { 1, 1 },  { 1, -1 }, { -1, 1 }, { -1, -1 } };
+            static const double dirs[8][2] = { { 1, 0 }, { -1, 0 }, { 0, 1 }, { 0, -1 }, { 1, 1 },
+                { 1, -1 }, { -1, 1 }, { -1, -1 } };
             for (const auto& d : dirs) {
                 V3d c = offset_direction(l, e1, e2, step * d[0], step * d[1]);
-                if (c.y < 0) {  // stay in the upper hemisphere
+                if (c.y < 0) { // stay in the upper hemisphere
                     c.y = 0;
                     if (c.length() < 1e-9)
                         continue;
@@ -229,11 +231,12 @@ estimate_sun_direction(const SunSearchInput& in, SunSearchResult& out, std::stri
             mean_square += (*in.photo)[p][c] * (*in.photo)[p][c];
     mean_square /= 3.0 * N;
     const double sigma2 = std::max(rss / std::max(1, dof), 1e-8 * mean_square);
-    const double tolerance = 5.991 * sigma2;  // χ²₂(0.95)
+    const double tolerance = 5.991 * sigma2; // χ²₂(0.95)
     V3d e1, e2;
     tangent_basis(l, e1, e2);
     const double h = 0.2 * k_pi / 180.0;
-    auto f_at = [&](double u, double v) { return sun_residual(in, offset_direction(l, e1, e2, u, v)); };
+    auto f_at
+        = [&](double u, double v) { return sun_residual(in, offset_direction(l, e1, e2, u, v)); };
     const double fuu = (f_at(h, 0) - 2 * rss + f_at(-h, 0)) / (h * h);
     const double fvv = (f_at(0, h) - 2 * rss + f_at(0, -h)) / (h * h);
     const double fuv = (f_at(h, h) - f_at(h, -h) - f_at(-h, h) + f_at(-h, -h)) / (4 * h * h);
@@ -280,4 +283,4 @@ estimate_sun_direction(const SunSearchInput& in, SunSearchResult& out, std::stri
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

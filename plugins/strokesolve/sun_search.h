@@ -34,7 +34,7 @@ struct SunSearchResult {
     Imath::V3d direction { 0, 1, 0 };
     double azimuth_degrees = 0, elevation_degrees = 90;
     double uncertainty_degrees = 0;
-    double rms = 0;  ///< sqrt(R_min / 3N)
+    double rms = 0; ///< sqrt(R_min / 3N)
     int evaluations = 0;
     bool on_horizon = false;
 };
@@ -42,7 +42,7 @@ struct SunSearchResult {
 /// The residual R(l) of eq. 2 (above), for tests.
 double sun_residual(const SunSearchInput& in, const Imath::V3d& l, int stride = 1);
 
-bool estimate_sun_direction(const SunSearchInput& in, SunSearchResult& out, std::string& why,
-                            int nthreads = 0);
+bool estimate_sun_direction(
+    const SunSearchInput& in, SunSearchResult& out, std::string& why, int nthreads = 0);
 
-}  // namespace dfx
+} // namespace dfx

@@ -48,7 +48,7 @@ struct Outcome {
 
 Outcome
 solve(const OIIO::ImageBuf& photo, const OIIO::ImageBuf& proxy, const OIIO::ImageBuf& strokes,
-      dfx::StrokeSolveOptions o = {})
+    dfx::StrokeSolveOptions o = {})
 {
     if (!o.sun_auto && o.sundir == V3d(0, 1, 0))
         o.sundir = Truth().sundir;
@@ -102,7 +102,7 @@ max_rel_error_aE(const Outcome& o, const Truth& t)
     return worst;
 }
 
-}  // namespace
+} // namespace
 
 TEST(StrokeSolveLabels, Decoding)
 {
@@ -119,10 +119,10 @@ TEST(StrokeSolveLabels, Decoding)
     dfx::decode_stroke_label(129.0f / 255, m, shadow);
     EXPECT_EQ(m, 1);
     EXPECT_TRUE(shadow);
-    dfx::decode_stroke_label(130.4f / 255, m, shadow);  // rounding
+    dfx::decode_stroke_label(130.4f / 255, m, shadow); // rounding
     EXPECT_EQ(m, 2);
     EXPECT_TRUE(shadow);
-    dfx::decode_stroke_label(128.0f / 255, m, shadow);  // not a material
+    dfx::decode_stroke_label(128.0f / 255, m, shadow); // not a material
     EXPECT_EQ(m, 0);
     dfx::decode_stroke_label(std::nanf(""), m, shadow);
     EXPECT_EQ(m, 0);
@@ -130,7 +130,8 @@ TEST(StrokeSolveLabels, Decoding)
 
 TEST(StrokeSolveBadInput, NoStrokes)
 {
-    const Scene sc = make_scene(sphere(), Truth(), [](int, int, const V3d&, const V3d&) { return 0; });
+    const Scene sc
+        = make_scene(sphere(), Truth(), [](int, int, const V3d&, const V3d&) { return 0; });
     const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
     EXPECT_FALSE(o.ok);
     EXPECT_NE(o.error.find("strokes: no stroke pixels"), std::string::npos) << o.error;
@@ -147,7 +148,7 @@ TEST(StrokeSolveBadInput, StrokesOutsideTheProxy)
     const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
     expect_finite(o);
     EXPECT_TRUE(warned(o, "outside the proxy")) << o.r.warnings.size();
-    EXPECT_LE(max_rel_error_aE(o, truth), 1e-3);  // the dropped pixels do not bias it
+    EXPECT_LE(max_rel_error_aE(o, truth), 1e-3); // the dropped pixels do not bias it
 
     // Only off-proxy strokes: nothing usable, a clear error.
     OIIO::ImageBuf only_outside(sc.strokes.spec());
@@ -186,9 +187,9 @@ TEST(StrokeSolveBadInput, NaNAndInfPhotoPixels)
 {
     Truth truth;
     Scene sc = make_scene(sphere(), truth, halves);
-    set_pixel(sc.photo, 60, 40, 0, std::nanf(""));                                 // a stroke pixel
-    set_pixel(sc.photo, 70, 50, 2, std::numeric_limits<float>::infinity());      // a stroke pixel
-    set_pixel(sc.photo, 2, 2, 1, std::nanf(""));                                   // background
+    set_pixel(sc.photo, 60, 40, 0, std::nanf("")); // a stroke pixel
+    set_pixel(sc.photo, 70, 50, 2, std::numeric_limits<float>::infinity()); // a stroke pixel
+    set_pixel(sc.photo, 2, 2, 1, std::nanf("")); // background
     const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
     expect_finite(o);
     EXPECT_TRUE(warned(o, "photo: 2 stroke pixel(s) are NaN or Inf"));
@@ -222,14 +223,14 @@ TEST(StrokeSolveBadInput, MissingProxyChannel)
 TEST(StrokeSolveBadInput, SunBelowTheHorizon)
 {
     Truth truth;
-    truth.sundir = V3d(0.3, -0.2, 0.93).normalized();  // lights the sphere's lower front
+    truth.sundir = V3d(0.3, -0.2, 0.93).normalized(); // lights the sphere's lower front
     const Scene sc = make_scene(sphere(), truth, halves);
     dfx::StrokeSolveOptions opt;
     opt.sundir = truth.sundir;
     const Outcome o = solve(sc.photo, sc.proxy, sc.strokes, opt);
     expect_finite(o);
     EXPECT_TRUE(warned(o, "below the horizon"));
-    EXPECT_LE(max_rel_error_aE(o, truth), 1e-3);  // the model still holds
+    EXPECT_LE(max_rel_error_aE(o, truth), 1e-3); // the model still holds
 }
 
 TEST(StrokeSolveBadInput, ZeroSunDirection)
@@ -289,7 +290,7 @@ TEST(StrokeSolveWarnings, ShadowStrokesMakeAPlaneSeparable)
     Truth truth;
     const Scene sc = make_scene(plane(), truth, [](int, int y, const V3d&, const V3d& P) {
         const int material = P.x < 0 ? 1 : 2;
-        return y < 30 ? material + 128 : material;  // top rows in shadow
+        return y < 30 ? material + 128 : material; // top rows in shadow
     });
     dfx::StrokeSolveOptions opt;
     opt.sundir = truth.sundir;

@@ -54,7 +54,7 @@ csv(const V3d& v)
     return csv(std::array<double, 3> { v.x, v.y, v.z });
 }
 
-}  // namespace
+} // namespace
 
 TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
 {
@@ -64,19 +64,19 @@ TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
     const CyclesScene cs;
     dfx_test::TempDir tmp;
     const std::string exr = tmp.file("cycles.exr");
-    const std::string script = std::string(DFX_SOURCE_DIR) + "/scripts/blender/strokesolve_scene.py";
+    const std::string script
+        = std::string(DFX_SOURCE_DIR) + "/scripts/blender/strokesolve_scene.py";
     char sizes[256];
     std::snprintf(sizes, sizeof(sizes),
-                  " --width %d --height %d --hfov %.9g --pitch %.9g --samples 64"
-                  " --sun-strength %.9g --plane-y %.9g --cyl-radius %.9g --cyl-half-length %.9g",
-                  cs.width, cs.height, cs.hfov, cs.pitch, cs.sun_strength, cs.plane_y,
-                  cs.cyl_radius, cs.cyl_half_length);
-    const std::string command = blender + " -b --factory-startup -noaudio --python-exit-code 1 --python "
-                                + script + " -- --out " + exr + sizes + " --sun " + csv(cs.sun)
-                                + " --sun-colour " + csv(cs.sun_colour) + " --world "
-                                + csv(cs.world) + " --plane-albedo " + csv(cs.plane_albedo)
-                                + " --cyl-albedo " + csv(cs.cyl_albedo) + " --cyl-centre "
-                                + csv(cs.cyl_centre);
+        " --width %d --height %d --hfov %.9g --pitch %.9g --samples 64"
+        " --sun-strength %.9g --plane-y %.9g --cyl-radius %.9g --cyl-half-length %.9g",
+        cs.width, cs.height, cs.hfov, cs.pitch, cs.sun_strength, cs.plane_y, cs.cyl_radius,
+        cs.cyl_half_length);
+    const std::string command = blender
+        + " -b --factory-startup -noaudio --python-exit-code 1 --python " + script + " -- --out "
+        + exr + sizes + " --sun " + csv(cs.sun) + " --sun-colour " + csv(cs.sun_colour)
+        + " --world " + csv(cs.world) + " --plane-albedo " + csv(cs.plane_albedo) + " --cyl-albedo "
+        + csv(cs.cyl_albedo) + " --cyl-centre " + csv(cs.cyl_centre);
     const auto result = dfx_test::run_command(command);
     ASSERT_EQ(result.exit_code, 0) << result.output;
     OIIO::ImageBuf render(exr);
@@ -111,14 +111,14 @@ TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
             if (shape_at(x + d, y) != id || shape_at(x, y + d) != id)
                 return 0;
         if (id == 1)
-            return 2;  // cylinder
+            return 2; // cylinder
         // Ground: away from the cylinder, whose body hides part of the sky, and not
         // in its sun shadow.
         const bool near_cylinder = std::abs(P.z - cs.cyl_centre.z) < 4 * cs.cyl_radius
-                                   && std::abs(P.x) < cs.cyl_half_length + 4 * cs.cyl_radius;
+            && std::abs(P.x) < cs.cyl_half_length + 4 * cs.cyl_radius;
         V3d Q, M;
         Shape moved = cyl;
-        moved.centre = cyl.centre - P;  // ray from P: shift the scene
+        moved.centre = cyl.centre - P; // ray from P: shift the scene
         const bool shadowed = hit(moved, cs.sun, Q, M);
         return near_cylinder || shadowed ? 0 : 1;
     };
@@ -132,7 +132,7 @@ TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
 
     dfx::StrokeSolveOptions o;
     o.sundir = cs.sun;
-    o.sky_model = dfx::SkyModel::Skydome;  // the ground is black below the horizon
+    o.sky_model = dfx::SkyModel::Skydome; // the ground is black below the horizon
     o.gauge = dfx::GaugeMode::Region;
     o.gauge_label = 1;
     o.known_albedo = cs.plane_albedo;
@@ -158,10 +158,10 @@ TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
     std::printf("Cycles: E_sun (%.4f %.4f %.4f) vs (%.4f %.4f %.4f), L_env (%.4f %.4f %.4f) vs "
                 "(%.4f %.4f %.4f); max rel. error E %.2f%%, L %.2f%%, cylinder albedo %.2f%% "
                 "(%d plane + %d cylinder stroke pixels, %d iterations)\n",
-                r.E_sun[0], r.E_sun[1], r.E_sun[2], cs.sun_strength * cs.sun_colour[0],
-                cs.sun_strength * cs.sun_colour[1], cs.sun_strength * cs.sun_colour[2],
-                r.L_env[0], r.L_env[1], r.L_env[2], cs.world[0], cs.world[1], cs.world[2],
-                100 * worst_E, 100 * worst_L, 100 * worst_a, n_plane, n_cyl, r.iterations);
+        r.E_sun[0], r.E_sun[1], r.E_sun[2], cs.sun_strength * cs.sun_colour[0],
+        cs.sun_strength * cs.sun_colour[1], cs.sun_strength * cs.sun_colour[2], r.L_env[0],
+        r.L_env[1], r.L_env[2], cs.world[0], cs.world[1], cs.world[2], 100 * worst_E, 100 * worst_L,
+        100 * worst_a, n_plane, n_cyl, r.iterations);
 
     // sun=auto on the same render: plane + cylinder normals span two planes of
     // directions, so the sun is identifiable; report and bound the error (5°, the
@@ -172,6 +172,6 @@ TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
     ASSERT_TRUE(dfx::stroke_solve(dst, photo, sc.proxy, sc.strokes, a, ra, error)) << error;
     const double err = std::acos(std::clamp(ra.sundir.dot(cs.sun), -1.0, 1.0)) * 180.0 / k_pi;
     std::printf("Cycles sun=auto: error %.3f deg, reported 95%% uncertainty %.3f deg\n", err,
-                ra.sun_uncertainty_degrees);
+        ra.sun_uncertainty_degrees);
     EXPECT_LE(err, 5.0);
 }

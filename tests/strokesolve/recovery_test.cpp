@@ -23,8 +23,8 @@ halves(int x, int, const V3d&, const V3d& P)
 }
 
 struct Recovery {
-    double worst_aE = 0, worst_aL = 0;  // max relative error of a·E, a·L (per pixel)
-    double worst_mean_aE = 0, worst_mean_aL = 0;  // max over materials/channels, of means
+    double worst_aE = 0, worst_aL = 0; // max relative error of a·E, a·L (per pixel)
+    double worst_mean_aE = 0, worst_mean_aL = 0; // max over materials/channels, of means
 };
 
 Recovery
@@ -47,10 +47,10 @@ compare(const Scene& sc, const Truth& truth, const dfx::StrokeSolveResult& r)
         for (int c = 0; c < 3; ++c) {
             if (sum_true[m][c] == 0)
                 continue;
-            out.worst_mean_aE = std::max(out.worst_mean_aE,
-                                         std::abs(sum_est[m][c] - sum_true[m][c]) / sum_true[m][c]);
-            out.worst_mean_aL = std::max(out.worst_mean_aL, std::abs(sum_est[m][3 + c] - sum_true[m][3 + c])
-                                                                / sum_true[m][3 + c]);
+            out.worst_mean_aE = std::max(
+                out.worst_mean_aE, std::abs(sum_est[m][c] - sum_true[m][c]) / sum_true[m][c]);
+            out.worst_mean_aL = std::max(out.worst_mean_aL,
+                std::abs(sum_est[m][3 + c] - sum_true[m][3 + c]) / sum_true[m][3 + c]);
         }
     (void)sc;
     return out;
@@ -126,7 +126,7 @@ has_warning(const dfx::StrokeSolveResult& r, const std::string& text)
     return false;
 }
 
-}  // namespace
+} // namespace
 
 // Noise-free eq. 1 images with two materials and specular: the identifiable
 // quantities a·E_sun and a·L_env (per pixel, per channel) come back within 1e-3
@@ -151,7 +151,7 @@ TEST(StrokeSolveRecovery, SphereNoiseFree)
     ASSERT_TRUE(r.ok) << r.error;
     const Recovery rec = compare(sc, truth, r.r);
     std::printf("sphere noise-free: max rel. error a*E %.2e, a*L %.2e, %d iterations\n",
-                rec.worst_aE, rec.worst_aL, r.r.iterations);
+        rec.worst_aE, rec.worst_aL, r.r.iterations);
     EXPECT_LE(rec.worst_aE, 1e-3);
     EXPECT_LE(rec.worst_aL, 1e-3);
     EXPECT_TRUE(r.r.converged);
@@ -167,7 +167,7 @@ TEST(StrokeSolveRecovery, CylinderNoiseFree)
     ASSERT_TRUE(r.ok) << r.error;
     const Recovery rec = compare(sc, truth, r.r);
     std::printf("cylinder noise-free: max rel. error a*E %.2e, a*L %.2e, %d iterations\n",
-                rec.worst_aE, rec.worst_aL, r.r.iterations);
+        rec.worst_aE, rec.worst_aL, r.r.iterations);
     EXPECT_LE(rec.worst_aE, 1e-3);
     EXPECT_LE(rec.worst_aL, 1e-3);
     expect_clean_output(r.dst);
@@ -185,8 +185,8 @@ TEST(StrokeSolveRecovery, OnePercentNoise)
         const Recovery rec = compare(sc, truth, r.r);
         std::printf("%s 1%% noise: rel. error of material means a*E %.2e, a*L %.2e "
                     "(per-pixel max %.2e, %.2e), %d iterations\n",
-                    shape.kind == Shape::Sphere ? "sphere" : "cylinder", rec.worst_mean_aE,
-                    rec.worst_mean_aL, rec.worst_aE, rec.worst_aL, r.r.iterations);
+            shape.kind == Shape::Sphere ? "sphere" : "cylinder", rec.worst_mean_aE,
+            rec.worst_mean_aL, rec.worst_aE, rec.worst_aL, r.r.iterations);
         EXPECT_LE(rec.worst_mean_aE, 0.03);
         EXPECT_LE(rec.worst_mean_aL, 0.03);
         expect_clean_output(r.dst);
@@ -223,7 +223,7 @@ TEST(StrokeSolveRecovery, MeanAlbedoGaugeRecoversLights)
     for (int c = 0; c < 3; ++c)
         truth.E[c] = (total - k_pi * truth.L[c]) / cos_bar;
     const Scene sc = make_scene(sphere(), truth, halves);
-    const SolveRun r = run(sc, given_sun(truth));  // default specular_colour=sun
+    const SolveRun r = run(sc, given_sun(truth)); // default specular_colour=sun
     ASSERT_TRUE(r.ok) << r.error;
     for (int c = 0; c < 3; ++c) {
         EXPECT_NEAR(r.r.E_sun[c], truth.E[c], 1e-3 * truth.E[c]) << c;
@@ -239,7 +239,7 @@ TEST(StrokeSolveRecovery, MeanAlbedoGaugeRecoversLights)
     const Recovery recn = compare(noisy, truth, rn.r);
     std::printf("gauge-frame sphere, specular_colour=sun, 1%% noise: material means a*E %.2e, "
                 "a*L %.2e\n",
-                recn.worst_mean_aE, recn.worst_mean_aL);
+        recn.worst_mean_aE, recn.worst_mean_aL);
     EXPECT_LE(recn.worst_mean_aE, 0.03);
     EXPECT_LE(recn.worst_mean_aL, 0.03);
 }
@@ -275,7 +275,7 @@ TEST(StrokeSolveRecovery, BoundsHold)
     const Scene sc = make_scene(sphere(), truth, halves, 0.01, 3);
     dfx::StrokeSolveOptions o = given_sun(truth);
     o.mean_albedo = 0.95;
-    o.max_iterations = 8;  // the box holds at every iterate; no need to converge
+    o.max_iterations = 8; // the box holds at every iterate; no need to converge
     const SolveRun r = run(sc, o);
     ASSERT_TRUE(r.ok) << r.error;
     for (size_t p = 0; p < r.r.albedo.size(); ++p) {

@@ -52,13 +52,13 @@ solve_auto(const Scene& sc)
     return out;
 }
 
-}  // namespace
+} // namespace
 
 // Several sun directions (front-lit, side-lit, low and high), noise-free: ≤ 2°.
 TEST(StrokeSolveSunAuto, NoiseFreeWithinTwoDegrees)
 {
-    const V3d suns[] = { V3d(0.5, 0.7, 0.5), V3d(-0.6, 0.5, 0.3), V3d(0.2, 0.25, 0.9),
-                         V3d(0.1, 0.95, -0.2) };
+    const V3d suns[]
+        = { V3d(0.5, 0.7, 0.5), V3d(-0.6, 0.5, 0.3), V3d(0.2, 0.25, 0.9), V3d(0.1, 0.95, -0.2) };
     for (const V3d& sun : suns) {
         Truth truth;
         truth.sundir = sun.normalized();
@@ -67,7 +67,7 @@ TEST(StrokeSolveSunAuto, NoiseFreeWithinTwoDegrees)
         ASSERT_TRUE(a.ok) << a.error;
         const double err = angle_degrees(a.r.sundir, truth.sundir);
         std::printf("sun=auto noise-free: error %.4f deg, reported uncertainty %.3f deg\n", err,
-                    a.r.sun_uncertainty_degrees);
+            a.r.sun_uncertainty_degrees);
         EXPECT_TRUE(a.r.sun_estimated);
         EXPECT_LE(err, 2.0);
     }
@@ -86,8 +86,8 @@ TEST(StrokeSolveSunAuto, OnePercentNoiseWithinFiveDegrees)
         const AutoRun a = solve_auto(sc);
         ASSERT_TRUE(a.ok) << a.error;
         const double err = angle_degrees(a.r.sundir, truth.sundir);
-        std::printf("sun=auto 1%% noise: error %.3f deg, reported 95%% uncertainty %.3f deg\n",
-                    err, a.r.sun_uncertainty_degrees);
+        std::printf("sun=auto 1%% noise: error %.3f deg, reported 95%% uncertainty %.3f deg\n", err,
+            a.r.sun_uncertainty_degrees);
         EXPECT_LE(err, 5.0);
         EXPECT_GT(a.r.sun_uncertainty_degrees, 0.0);
         EXPECT_LE(err, a.r.sun_uncertainty_degrees + 1.0);
@@ -126,7 +126,7 @@ TEST(StrokeSolveSunAuto, ResidualMinimalAtTruth)
         for (double v : p)
             sum_ii += v * v;
     const double at_truth = dfx::sun_residual(in, truth.sundir);
-    EXPECT_LE(at_truth, 1e-10 * sum_ii);  // float photo rounding only
+    EXPECT_LE(at_truth, 1e-10 * sum_ii); // float photo rounding only
     const double off = dfx::sun_residual(in, V3d(0.4, 0.75, 0.52).normalized());
     EXPECT_GT(off, 100 * at_truth + 1e-12);
 }

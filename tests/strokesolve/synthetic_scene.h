@@ -26,8 +26,8 @@ constexpr double k_pi = 3.14159265358979323846;
 struct Shape {
     enum Kind { Sphere, Cylinder, Plane } kind = Sphere;
     V3d centre { 0, 0, -5 };
-    double radius = 1.0;       // sphere / cylinder
-    double half_length = 2.0;  // cylinder along world X
+    double radius = 1.0; // sphere / cylinder
+    double half_length = 2.0; // cylinder along world X
     V3d plane_normal { 0, 0, 1 };
 };
 
@@ -38,17 +38,17 @@ struct Truth {
     bool skydome = false;
     // Per material label (index = label): albedo and specular k.
     std::vector<std::array<double, 3>> albedo { { 0, 0, 0 }, { 0.30, 0.50, 0.20 },
-                                                { 0.60, 0.40, 0.30 } };
+        { 0.60, 0.40, 0.30 } };
     std::vector<double> k { 0, 0.0, 0.0 };
 };
 
 struct Scene {
     int width = 128, height = 96;
     OIIO::ImageBuf photo, proxy, strokes;
-    std::vector<int> label;        // per pixel: material label, 0 none
-    std::vector<bool> shadow;      // per pixel
-    std::vector<V3d> normal;       // per pixel (0 off the shape)
-    std::vector<double> coverage;  // per pixel
+    std::vector<int> label; // per pixel: material label, 0 none
+    std::vector<bool> shadow; // per pixel
+    std::vector<V3d> normal; // per pixel (0 off the shape)
+    std::vector<double> coverage; // per pixel
 };
 
 // Ray-shape hit; false on a miss.
@@ -121,8 +121,8 @@ using Labeller = std::function<int(int x, int y, const V3d& N, const V3d& P, int
 /// The photo uses material max(1, label) (shadow labels: s_sun = 0) on every hit.
 inline Scene
 make_scene(const std::vector<Shape>& shapes, const Truth& truth, const Labeller& labeller,
-           double noise_relative = 0.0, unsigned seed = 1, int width = 128, int height = 96,
-           double hfov = 40.0, double pitch = 0.0)
+    double noise_relative = 0.0, unsigned seed = 1, int width = 128, int height = 96,
+    double hfov = 40.0, double pitch = 0.0)
 {
     Scene sc;
     sc.width = width;
@@ -133,8 +133,8 @@ make_scene(const std::vector<Shape>& shapes, const Truth& truth, const Labeller&
     xspec.channelnames = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
     dfx::set_camera_metadata(xspec, hfov, pitch, 0);
     OIIO::ImageSpec sspec(width, height, 1, OIIO::TypeFloat);
-    std::vector<float> photo(size_t(width) * height * 3, 0.0f), proxy(size_t(width) * height * 7, 0.0f),
-        strokes(size_t(width) * height, 0.0f);
+    std::vector<float> photo(size_t(width) * height * 3, 0.0f),
+        proxy(size_t(width) * height * 7, 0.0f), strokes(size_t(width) * height, 0.0f);
     sc.label.assign(size_t(width) * height, 0);
     sc.shadow.assign(size_t(width) * height, false);
     sc.normal.assign(size_t(width) * height, V3d(0, 0, 0));
@@ -175,7 +175,7 @@ make_scene(const std::vector<Shape>& shapes, const Truth& truth, const Labeller&
             const double spec = std::pow(std::max(0.0, N.dot(h)), truth.alpha);
             for (int c = 0; c < 3; ++c) {
                 double v = truth.albedo[m][c] / k_pi * (truth.E[c] * cos_l * s_sun + C * truth.L[c])
-                           + truth.k[m] * spec * s_sun * truth.E[c];
+                    + truth.k[m] * spec * s_sun * truth.E[c];
                 if (noise_relative > 0)
                     v *= 1.0 + noise_relative * gauss(rng);
                 photo[i * 3 + c] = float(v);
@@ -193,15 +193,14 @@ make_scene(const std::vector<Shape>& shapes, const Truth& truth, const Labeller&
 /// One shape; `labeller(x, y, N, P)`.
 inline Scene
 make_scene(const Shape& shape, const Truth& truth,
-           const std::function<int(int, int, const V3d&, const V3d&)>& labeller,
-           double noise_relative = 0.0, unsigned seed = 1, int width = 128, int height = 96,
-           double hfov = 40.0)
+    const std::function<int(int, int, const V3d&, const V3d&)>& labeller,
+    double noise_relative = 0.0, unsigned seed = 1, int width = 128, int height = 96,
+    double hfov = 40.0)
 {
-    return make_scene(std::vector<Shape> { shape }, truth,
-                      [&](int x, int y, const V3d& N, const V3d& P, int) {
-                          return labeller(x, y, N, P);
-                      },
-                      noise_relative, seed, width, height, hfov);
+    return make_scene(
+        std::vector<Shape> { shape }, truth,
+        [&](int x, int y, const V3d& N, const V3d& P, int) { return labeller(x, y, N, P); },
+        noise_relative, seed, width, height, hfov);
 }
 
-}  // namespace strokesolve_test
+} // namespace strokesolve_test

@@ -108,6 +108,19 @@ spindle_march(const ProxyShape& s, const V3d& dir, double* t_root)
     t_lo = std::max(t_lo, 0.0);
     if (!(t_hi > t_lo))
         return s.radius; // the chord misses the slab: a miss
+    if (sin_angle > 1e-12) {
+        // The profile is monotone on each side of u = ½: its largest value over
+        // the chord's u-range bounds r, so a ray farther than that from the axis
+        // misses (ρ − r ≥ distance − r_max > 0) without marching.
+        const double dist = std::abs(ax.start.dot(cross)) / sin_angle;
+        const double ua = (t_lo * da - aa) / ax.length, ub = (t_hi * da - aa) / ax.length;
+        const double u_min = std::min(ua, ub), u_max = std::max(ua, ub);
+        const double r_max = (u_min <= 0.5 && u_max >= 0.5)
+            ? s.radius
+            : std::max(spindle_profile(s, u_min), spindle_profile(s, u_max));
+        if (dist >= r_max)
+            return dist - r_max;
+    }
     const double step = (t_hi - t_lo) / k_spindle_steps;
     auto g = [&](double t) { return spindle_implicit(s, ax, t * dir); };
     auto root_between = [&](double a, double b) { // g(a) > 0 >= g(b)

@@ -52,7 +52,13 @@ cmake --build build -j"$jobs"
 case "$what" in
   build) ;;
   demo)
-    bash samples/run_demo.sh
+    # Up to date when out/final.exr is newer than the samples, the host and the plugins.
+    if [ -f out/final.exr ] && [ -f out/final.png ] &&
+       [ -z "$(find samples build/bin/dfxtool build/lib -type f -newer out/final.exr 2>/dev/null | head -n 1)" ]; then
+      echo "demo: out/final.exr and out/final.png are up to date (remove them to render again)"
+    else
+      bash samples/run_demo.sh
+    fi
     ;;
   test)
     ctest --test-dir build --output-on-failure -j"$jobs"

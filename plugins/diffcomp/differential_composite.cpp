@@ -70,13 +70,10 @@ differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_
         for (int x = roi.xbegin; x < roi.xend;
              ++x, out += nch_dst, i += nch, aug += nch, naug += nch, m += nch_m) {
             const float coverage = m[0];
-            for (int c = chbegin; c < chend; ++c) {
-                const float a = aug[c], n = naug[c], photo = i[c];
-                // Untouched pixel: exactly the photo (no (a + I) − a rounding).
-                out[c] = (coverage == 0.0f && a == n)
-                             ? photo
-                             : coverage * a + (1.0f - coverage) * (a + photo - n);  // §6
-            }
+            // §6 rearranged: M·a + (1−M)(a + I − n) = I + ((a − n) + M·(n − I)).
+            // Branch-free, and exactly I where M = 0 and a = n (both terms are 0).
+            for (int c = chbegin; c < chend; ++c)
+                out[c] = i[c] + ((aug[c] - naug[c]) + coverage * (naug[c] - i[c]));
         }
     }
 }

@@ -8,6 +8,8 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <dfx/parallel.h>
+
 #include <OpenImageIO/strutil.h>
 
 #include <dfx/edt.h>
@@ -564,12 +566,7 @@ build_resting_meshes(const ImageBuf& heightfield, const ProxySurface& proxy,
                 options.progress(double(d) / double(todo.size()));
         });
     };
-    if (nthreads > 0) {
-        tbb::task_arena arena(nthreads);
-        arena.execute(work);
-    } else {
-        work();
-    }
+    run_with_threads(nthreads, work);
     // Gather in label order (deterministic whatever the thread count).
     for (size_t k = 0; k < results.size(); ++k) {
         ComponentResult& r = results[k];

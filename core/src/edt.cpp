@@ -1,30 +1,18 @@
 // SPDX-License-Identifier: Apache-2.0
 #include <dfx/edt.h>
+#include <dfx/parallel.h>
 
 #include <algorithm>
 #include <limits>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 namespace dfx {
 
 namespace {
 
 constexpr double k_inf = std::numeric_limits<double>::infinity();
-
-template <class Fn>
-void
-run_with_threads(int nthreads, Fn&& fn)
-{
-    if (nthreads > 0) {
-        tbb::task_arena arena(nthreads);
-        arena.execute(fn);
-    } else {
-        fn();
-    }
-}
 
 } // namespace
 

@@ -11,24 +11,13 @@
 #include <OpenImageIO/strutil.h>
 
 #include <dfx/edt.h>
+#include <dfx/parallel.h>
 
 using OIIO::ImageBuf;
 
 namespace dfx {
 
 namespace {
-
-template <class Fn>
-void
-with_threads(int nthreads, Fn&& fn)
-{
-    if (nthreads > 0) {
-        tbb::task_arena arena(nthreads);
-        arena.execute(fn);
-    } else {
-        fn();
-    }
-}
 
 } // namespace
 
@@ -45,7 +34,7 @@ gaussian_blur(std::vector<float>& field, int width, int height, float sigma, int
     for (double& w : kernel)
         w /= sum;
     std::vector<float> tmp(field.size());
-    with_threads(nthreads, [&] {
+    run_with_threads(nthreads, [&] {
         // Horizontal pass into tmp, vertical pass back into field; zero outside.
         tbb::parallel_for(
             tbb::blocked_range<int>(0, height, 16), [&](const tbb::blocked_range<int>& r) {

@@ -8,6 +8,8 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <dfx/parallel.h>
+
 namespace dfx {
 
 namespace {
@@ -53,12 +55,7 @@ run_blocks(int n, int nthreads, F&& body)
                     body(b, b * k_block, std::min(n, (b + 1) * k_block));
             });
     };
-    if (nthreads > 0) {
-        tbb::task_arena arena(nthreads);
-        arena.execute(loop);
-    } else {
-        loop();
-    }
+    run_with_threads(nthreads, loop);
 }
 
 } // namespace

@@ -15,6 +15,8 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <dfx/parallel.h>
+
 #include <dfx/camera.h>
 #include <dfx/latlong.h>
 #include <dfx/metadata.h>
@@ -798,12 +800,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                     texture_rows(y, y + 1, bad_rows[y]);
             });
         };
-        if (nthreads > 0) {
-            tbb::task_arena arena(nthreads);
-            arena.execute(body);
-        } else {
-            body();
-        }
+        run_with_threads(nthreads, body);
         for (long b : bad_rows)
             n_texture_bad += b;
     }

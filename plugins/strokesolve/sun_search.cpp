@@ -12,6 +12,8 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <dfx/parallel.h>
+
 #include <dfx/latlong.h>
 
 using Imath::V3d;
@@ -50,12 +52,7 @@ parallel_range(int n, int nthreads, F&& body)
                 body(i);
         });
     };
-    if (nthreads > 0) {
-        tbb::task_arena arena(nthreads);
-        arena.execute(loop);
-    } else {
-        loop();
-    }
+    run_with_threads(nthreads, loop);
 }
 
 } // namespace

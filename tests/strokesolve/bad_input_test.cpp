@@ -13,26 +13,6 @@ using namespace strokesolve_test;
 
 namespace {
 
-Shape
-sphere()
-{
-    Shape s;
-    s.kind = Shape::Sphere;
-    s.centre = V3d(0, 0, -5);
-    s.radius = 1.0;
-    return s;
-}
-
-Shape
-plane()
-{
-    Shape s;
-    s.kind = Shape::Plane;
-    s.centre = V3d(0, 0, -5);
-    s.plane_normal = V3d(0, 0, 1);
-    return s;
-}
-
 int
 halves(int, int, const V3d&, const V3d& P)
 {

@@ -96,27 +96,6 @@ run(const Scene& sc, const dfx::StrokeSolveOptions& o)
     return out;
 }
 
-Shape
-sphere()
-{
-    Shape s;
-    s.kind = Shape::Sphere;
-    s.centre = V3d(0, 0, -5);
-    s.radius = 1.0;
-    return s;
-}
-
-Shape
-cylinder()
-{
-    Shape s;
-    s.kind = Shape::Cylinder;
-    s.centre = V3d(0, 0, -5);
-    s.radius = 0.8;
-    s.half_length = 1.4;
-    return s;
-}
-
 bool
 has_warning(const dfx::StrokeSolveResult& r, const std::string& text)
 {

@@ -13,16 +13,6 @@ using namespace strokesolve_test;
 
 namespace {
 
-Shape
-sphere()
-{
-    Shape s;
-    s.kind = Shape::Sphere;
-    s.centre = V3d(0, 0, -5);
-    s.radius = 1.0;
-    return s;
-}
-
 int
 halves(int, int, const V3d&, const V3d& P)
 {

@@ -203,4 +203,36 @@ make_scene(const Shape& shape, const Truth& truth,
         noise_relative, seed, width, height, hfov);
 }
 
+/// The three test proxies shared by the suites, 5 m in front of the camera.
+inline Shape
+sphere()
+{
+    Shape s;
+    s.kind = Shape::Sphere;
+    s.centre = V3d(0, 0, -5);
+    s.radius = 1.0;
+    return s;
+}
+
+inline Shape
+plane()
+{
+    Shape s;
+    s.kind = Shape::Plane;
+    s.centre = V3d(0, 0, -5);
+    s.plane_normal = V3d(0, 0, 1);
+    return s;
+}
+
+inline Shape
+cylinder()
+{
+    Shape s;
+    s.kind = Shape::Cylinder;
+    s.centre = V3d(0, 0, -5);
+    s.radius = 0.8;
+    s.half_length = 1.4;
+    return s;
+}
+
 } // namespace strokesolve_test

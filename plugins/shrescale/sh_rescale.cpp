@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <sstream>
 #include <vector>
 
@@ -64,7 +65,7 @@ sh_irradiance(const Sh9& L, const V3d& n)
 
 bool
 sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, const V3d& exclude_dir,
-    double exclude_radius, int nthreads)
+    double exclude_radius, int nthreads, const LightExtraction& extraction)
 {
     const OIIO::ImageSpec& spec = panorama.spec();
     const int W = spec.width, H = spec.height;
@@ -88,7 +89,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
     //   column means over φ of ex, ez, ex², ex·ez from the column's edge
     //   directions; row means over y (dΩ = dφ dy) of y, y², c, c·y.
     // A constant map then projects to exactly (2√π L, 0, ..., 0).
-    std::vector<double> ex(W), ez(W), exx(W), exz(W);
+    std::vector<double> ex(W), ez(W), exx(W), exz(W), cx(W), cz(W);
     {
         const double dphi = 2.0 * k_pi / W;
         V3d left = direction_from_latlong(0.0, 0.5);
@@ -102,61 +103,115 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
             exx[j] = 0.5 + 0.5 * (right.x * right.z - left.x * left.z) / dphi;
             exz[j] = -0.5 * (right.x * right.x - left.x * left.x) / dphi;
             left = right;
+            // The column's centre direction on the equator (for the lights).
+            const V3d centre = direction_from_latlong((j + 0.5) / W, 0.5);
+            cx[j] = centre.x, cz[j] = centre.z;
         }
     }
     const std::vector<float> exf(ex.begin(), ex.end()), ezf(ez.begin(), ez.end()),
         exxf(exx.begin(), exx.end()), exzf(exz.begin(), exz.end());
     const double cos_exclude = exclude_radius > 0 ? std::cos(exclude_radius) : 2.0;
     const V3d sun = exclude_radius > 0 ? exclude_dir.normalized() : V3d(0, 1, 0);
+    const double wr = 0.2126, wg = 0.7152, wb = 0.0722; // Rec.709 luminance
 
+    // Per-row geometry: row means and the centre's latitude.
+    struct RowGeom {
+        double dw, m_y, m_yy, m_c, m_cy, m_cc, y, c;
+        bool maybe_sun;
+    };
+    auto row_geom = [&](int i) {
+        RowGeom g;
+        const double y_top = direction_from_latlong(0.5, double(i) / H).y;
+        const double y_bottom = direction_from_latlong(0.5, double(i + 1) / H).y;
+        const double dy = y_top - y_bottom;
+        g.dw = latlong_texel_solid_angle(i, W, H); // = (2π/W)·dy
+        auto c_integral = [](double u) { // ∫ √(1−u²) du
+            const double v = std::clamp(u, -1.0, 1.0);
+            return 0.5 * (v * std::sqrt(1.0 - v * v) + std::asin(v));
+        };
+        auto cy_integral = [](double u) { // ∫ u √(1−u²) du
+            const double v = std::clamp(u, -1.0, 1.0);
+            return -std::pow(1.0 - v * v, 1.5) / 3.0;
+        };
+        g.m_y = 0.5 * (y_top * y_top - y_bottom * y_bottom) / dy;
+        g.m_yy = (y_top * y_top * y_top - y_bottom * y_bottom * y_bottom) / (3.0 * dy);
+        g.m_c = (c_integral(y_top) - c_integral(y_bottom)) / dy;
+        g.m_cy = (cy_integral(y_top) - cy_integral(y_bottom)) / dy;
+        g.m_cc = 1.0 - g.m_yy;
+        // The row's centre, for the sun-disc test and the lights' directions.
+        const V3d d_row = direction_from_latlong(0.5, (i + 0.5) / H);
+        g.y = d_row.y, g.c = std::hypot(d_row.x, d_row.z);
+        // Can the sun disc reach this row? (latitude band test, half a row of slack)
+        const double row_lat = std::asin(std::clamp(g.y, -1.0, 1.0));
+        const double sun_lat = std::asin(std::clamp(sun.y, -1.0, 1.0));
+        g.maybe_sun
+            = cos_exclude <= 1.0 && std::abs(row_lat - sun_lat) <= exclude_radius + k_pi / H;
+        return g;
+    };
+    auto in_disc = [&](const RowGeom& g, int j) {
+        return g.c * ex[j] * sun.x + g.y * sun.y + g.c * ez[j] * sun.z >= cos_exclude;
+    };
+    // Row sums per channel → the row's 27 coefficients.
+    struct Sums {
+        double s1[3] = {}, sx[3] = {}, sz[3] = {}, sxx[3] = {}, sxz[3] = {};
+    };
+    auto finish = [&](const RowGeom& g, const Sums& s, std::array<double, 27>& r) {
+        for (int ch = 0; ch < 3; ++ch) {
+            const double szz = s.s1[ch] - s.sxx[ch]; // column means: ex² + ez² = 1
+            r[0 * 3 + ch] = k_y00 * s.s1[ch] * g.dw;
+            r[1 * 3 + ch] = k_y1 * g.m_y * s.s1[ch] * g.dw;
+            r[2 * 3 + ch] = k_y1 * g.m_c * s.sz[ch] * g.dw;
+            r[3 * 3 + ch] = k_y1 * g.m_c * s.sx[ch] * g.dw;
+            r[4 * 3 + ch] = k_y2 * g.m_cy * s.sx[ch] * g.dw;
+            r[5 * 3 + ch] = k_y2 * g.m_cy * s.sz[ch] * g.dw;
+            r[6 * 3 + ch] = k_y20 * (3.0 * g.m_cc * szz - s.s1[ch]) * g.dw;
+            r[7 * 3 + ch] = k_y2 * g.m_cc * s.sxz[ch] * g.dw;
+            r[8 * 3 + ch] = k_y22 * (g.m_cc * s.sxx[ch] - g.m_yy * s.s1[ch]) * g.dw;
+        }
+    };
+    // The exact (double) row sum over the texels `keep(j)` accepts.
+    auto slow_row = [&](int i, Sums& s, auto keep) {
+        const float* row = pixels + size_t(i) * W * nch;
+        for (int j = 0; j < W; ++j) {
+            if (!keep(j))
+                continue;
+            const float* p = row + size_t(j) * nch;
+            const double a = ex[j], b = ez[j], aa = exx[j], ab = exz[j];
+            for (int ch = 0; ch < 3; ++ch) {
+                const double v = p[ch];
+                s.s1[ch] += v, s.sx[ch] += v * a, s.sz[ch] += v * b, s.sxx[ch] += v * aa,
+                    s.sxz[ch] += v * ab;
+            }
+        }
+    };
+
+    // Pass 1: the projection of every texel (but the sun disc), the row's
+    // luminance integral and an upper bound of its texels' luminance
+    // (Σ_c w_c max_j L_c), so that pass 2 visits only rows that can hold a light.
     std::vector<std::array<double, 27>> rows(H);
     std::vector<long> excluded(H, 0);
+    std::vector<double> row_lum(H, 0.0), row_omega(H, 0.0), row_bound(H, 0.0);
     OIIO::parallel_for(
         int64_t(0), int64_t(H),
         [&](int64_t i64) {
             const int i = int(i64);
-            const double y_top = direction_from_latlong(0.5, double(i) / H).y;
-            const double y_bottom = direction_from_latlong(0.5, double(i + 1) / H).y;
-            const double dy = y_top - y_bottom;
-            const double dw = latlong_texel_solid_angle(i, W, H); // = (2π/W)·dy
-            auto c_integral = [](double u) { // ∫ √(1−u²) du
-                const double v = std::clamp(u, -1.0, 1.0);
-                return 0.5 * (v * std::sqrt(1.0 - v * v) + std::asin(v));
-            };
-            auto cy_integral = [](double u) { // ∫ u √(1−u²) du
-                const double v = std::clamp(u, -1.0, 1.0);
-                return -std::pow(1.0 - v * v, 1.5) / 3.0;
-            };
-            const double m_y = 0.5 * (y_top * y_top - y_bottom * y_bottom) / dy;
-            const double m_yy
-                = (y_top * y_top * y_top - y_bottom * y_bottom * y_bottom) / (3.0 * dy);
-            const double m_c = (c_integral(y_top) - c_integral(y_bottom)) / dy;
-            const double m_cy = (cy_integral(y_top) - cy_integral(y_bottom)) / dy;
-            const double m_cc = 1.0 - m_yy;
-            // The row's centre, for the sun-disc test only.
-            const V3d d_row = direction_from_latlong(0.5, (i + 0.5) / H);
-            const double y = d_row.y, c = std::hypot(d_row.x, d_row.z);
-            // Row sums per channel: Σ L, Σ L ex, Σ L ez, Σ L ex², Σ L ex ez.
-            double s1[3] = {}, sx[3] = {}, sz[3] = {}, sxx[3] = {}, sxz[3] = {};
+            const RowGeom g = row_geom(i);
+            Sums s;
+            float mx[3] = { 0.0f, 0.0f, 0.0f };
             const float* row = pixels + size_t(i) * W * nch;
-            // Can the sun disc reach this row? (latitude band test, half a row of slack)
-            const double row_lat = std::asin(std::clamp(y, -1.0, 1.0));
-            const double sun_lat = std::asin(std::clamp(sun.y, -1.0, 1.0));
-            const bool maybe_sun
-                = cos_exclude <= 1.0 && std::abs(row_lat - sun_lat) <= exclude_radius + k_pi / H;
-            if (!maybe_sun && nch >= 3) {
+            if (!g.maybe_sun) {
                 // Fast path: one texel's R, G, B (+ one value of the next texel,
-                // ignored) in a 4-lane float register, five multiply-adds per texel,
-                // flushed into double sums every 128 texels (float partial sums of
-                // 128 terms: relative rounding ~1e-6).
+                // ignored) in a 4-lane float register, five multiply-adds and one
+                // max per texel, flushed into double sums every 128 texels (float
+                // partial sums of 128 terms: relative rounding ~1e-6).
                 using OIIO::simd::vfloat4;
-                vfloat4 a1 = 0.0f, ax = 0.0f, az = 0.0f, axx = 0.0f, axz = 0.0f;
+                vfloat4 a1 = 0.0f, ax = 0.0f, az = 0.0f, axx = 0.0f, axz = 0.0f, amax = 0.0f;
                 auto flush = [&]() {
                     float t1[4], tx[4], tz[4], txx[4], txz[4];
                     a1.store(t1), ax.store(tx), az.store(tz), axx.store(txx), axz.store(txz);
                     for (int ch = 0; ch < 3; ++ch)
-                        s1[ch] += t1[ch], sx[ch] += tx[ch], sz[ch] += tz[ch], sxx[ch] += txx[ch],
-                            sxz[ch] += txz[ch];
+                        s.s1[ch] += t1[ch], s.sx[ch] += tx[ch], s.sz[ch] += tz[ch],
+                            s.sxx[ch] += txx[ch], s.sxz[ch] += txz[ch];
                     a1 = ax = az = axx = axz = 0.0f;
                 };
                 const int last = (nch == 3) ? W - 1 : W; // the last RGB texel has no 4th value
@@ -167,60 +222,202 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
                     az += v * vfloat4(ezf[j]);
                     axx += v * vfloat4(exxf[j]);
                     axz += v * vfloat4(exzf[j]);
+                    amax = OIIO::simd::max(amax, v);
                     if ((j & 127) == 127)
                         flush();
                 }
                 flush();
+                float tm[4];
+                amax.store(tm);
+                std::copy(tm, tm + 3, mx);
                 for (int j = last; j < W; ++j) {
                     const float* p = row + size_t(j) * nch;
                     for (int ch = 0; ch < 3; ++ch) {
                         const double v = p[ch];
-                        s1[ch] += v, sx[ch] += v * ex[j], sz[ch] += v * ez[j],
-                            sxx[ch] += v * exx[j], sxz[ch] += v * exz[j];
+                        mx[ch] = std::max(mx[ch], p[ch]);
+                        s.s1[ch] += v, s.sx[ch] += v * ex[j], s.sz[ch] += v * ez[j],
+                            s.sxx[ch] += v * exx[j], s.sxz[ch] += v * exz[j];
                     }
                 }
             } else {
-                for (int j = 0; j < W; ++j) {
-                    const float* p = row + size_t(j) * nch;
-                    if (c * ex[j] * sun.x + y * sun.y + c * ez[j] * sun.z >= cos_exclude) {
+                slow_row(i, s, [&](int j) {
+                    if (in_disc(g, j)) {
                         ++excluded[i];
-                        continue;
+                        return false;
                     }
-                    const double a = ex[j], b = ez[j], aa = exx[j], ab = exz[j];
-                    for (int ch = 0; ch < 3; ++ch) {
-                        const double v = p[ch];
-                        s1[ch] += v, sx[ch] += v * a, sz[ch] += v * b, sxx[ch] += v * aa,
-                            sxz[ch] += v * ab;
-                    }
-                }
+                    const float* p = row + size_t(j) * nch;
+                    for (int ch = 0; ch < 3; ++ch)
+                        mx[ch] = std::max(mx[ch], p[ch]);
+                    return true;
+                });
             }
-            std::array<double, 27>& r = rows[i];
-            for (int ch = 0; ch < 3; ++ch) {
-                const double szz = s1[ch] - sxx[ch]; // column means: ex² + ez² = 1
-                r[0 * 3 + ch] = k_y00 * s1[ch] * dw;
-                r[1 * 3 + ch] = k_y1 * m_y * s1[ch] * dw;
-                r[2 * 3 + ch] = k_y1 * m_c * sz[ch] * dw;
-                r[3 * 3 + ch] = k_y1 * m_c * sx[ch] * dw;
-                r[4 * 3 + ch] = k_y2 * m_cy * sx[ch] * dw;
-                r[5 * 3 + ch] = k_y2 * m_cy * sz[ch] * dw;
-                r[6 * 3 + ch] = k_y20 * (3.0 * m_cc * szz - s1[ch]) * dw;
-                r[7 * 3 + ch] = k_y2 * m_cc * sxz[ch] * dw;
-                r[8 * 3 + ch] = k_y22 * (m_cc * sxx[ch] - m_yy * s1[ch]) * dw;
-            }
+            finish(g, s, rows[i]);
+            row_lum[i] = (wr * s.s1[0] + wg * s.s1[1] + wb * s.s1[2]) * g.dw;
+            row_omega[i] = double(W - excluded[i]) * g.dw;
+            row_bound[i] = wr * mx[0] + wg * mx[1] + wb * mx[2];
         },
         OIIO::paropt(nthreads));
     // Sum the rows in order: deterministic whatever the thread count.
     Sh9 sum;
     sum.fill(V3d(0.0)); // Imath vectors are not zeroed by value-initialisation
     long count = 0;
+    double lum_total = 0, omega_total = 0;
     for (int i = 0; i < H; ++i) {
         for (int k = 0; k < 9; ++k)
             sum[k] += V3d(rows[i][k * 3], rows[i][k * 3 + 1], rows[i][k * 3 + 2]);
         count += excluded[i];
+        lum_total += row_lum[i];
+        omega_total += row_omega[i];
     }
     out.coeffs = sum;
+    out.residual = sum;
+    out.lights.clear();
     out.excluded_texels = count;
+    out.light_texels = 0;
+    out.dropped_cells = 0;
+    out.mean_luminance = omega_total > 0 ? lum_total / omega_total : 0.0;
+    out.luminance_threshold = 0;
+    if (!(extraction.threshold > 0))
+        return true;
+
+    // Pass 2: the rows that can hold a texel above the threshold; their bright
+    // texels are accumulated per grid cell (B×B texels, B ≈ cluster_degrees).
+    const double thr = extraction.threshold * out.mean_luminance;
+    out.luminance_threshold = thr;
+    if (!(thr > 0) || !std::isfinite(thr))
+        return true; // a black map: nothing is bright
+    const int B = std::max(1, int(std::lround(extraction.cluster_degrees / (180.0 / H))));
+    const long cell_cols = (W + B - 1) / B;
+    struct Cell {
+        long key = 0;
+        V3d lum_dir = V3d(0.0); // Σ lum ΔΩ ω
+        V3d flux[3] = { V3d(0.0), V3d(0.0), V3d(0.0) }; // Σ L_c ΔΩ ω per channel
+        double lum_power = 0; // Σ lum ΔΩ (ranking)
+        long texels = 0;
+    };
+    std::vector<int> candidates;
+    for (int i = 0; i < H; ++i)
+        if (row_bound[i] > thr)
+            candidates.push_back(i);
+    std::vector<std::vector<Cell>> row_cells(candidates.size());
+    std::vector<RowGeom> geoms(candidates.size());
+    OIIO::parallel_for(
+        int64_t(0), int64_t(candidates.size()),
+        [&](int64_t r) {
+            const int i = candidates[r];
+            const RowGeom g = geoms[r] = row_geom(i);
+            const float* row = pixels + size_t(i) * W * nch;
+            std::vector<Cell>& cells = row_cells[r];
+            for (int j = 0; j < W; ++j) {
+                const float* p = row + size_t(j) * nch;
+                const double lum = wr * p[0] + wg * p[1] + wb * p[2];
+                if (!(lum > thr) || (g.maybe_sun && in_disc(g, j)))
+                    continue;
+                const long key = long(i / B) * cell_cols + j / B;
+                if (cells.empty() || cells.back().key != key) {
+                    cells.emplace_back();
+                    cells.back().key = key;
+                }
+                Cell& cell = cells.back();
+                const V3d w(g.c * cx[j], g.y, g.c * cz[j]); // the texel's centre
+                cell.lum_dir += (lum * g.dw) * w;
+                for (int ch = 0; ch < 3; ++ch)
+                    cell.flux[ch] += (double(p[ch]) * g.dw) * w;
+                cell.lum_power += lum * g.dw;
+                ++cell.texels;
+            }
+        },
+        OIIO::paropt(nthreads));
+    // Merge the rows' cells in order (deterministic), keep the most powerful.
+    std::map<long, Cell> merged;
+    for (const std::vector<Cell>& cells : row_cells)
+        for (const Cell& c : cells) {
+            Cell& m = merged[c.key];
+            m.key = c.key;
+            m.lum_dir += c.lum_dir;
+            for (int ch = 0; ch < 3; ++ch)
+                m.flux[ch] += c.flux[ch];
+            m.lum_power += c.lum_power;
+            m.texels += c.texels;
+        }
+    std::vector<Cell> cells;
+    for (const auto& kv : merged)
+        cells.push_back(kv.second);
+    const size_t cap = size_t(std::max(1, extraction.max_lights));
+    if (cells.size() > cap) {
+        std::sort(cells.begin(), cells.end(), [](const Cell& a, const Cell& b) {
+            return a.lum_power != b.lum_power ? a.lum_power > b.lum_power : a.key < b.key;
+        });
+        out.dropped_cells = long(cells.size() - cap);
+        cells.resize(cap);
+        std::sort(
+            cells.begin(), cells.end(), [](const Cell& a, const Cell& b) { return a.key < b.key; });
+    }
+    if (cells.empty())
+        return true;
+    std::vector<long> kept;
+    for (const Cell& c : cells) {
+        kept.push_back(c.key);
+        DirectionalLight light;
+        light.dir = c.lum_dir.normalized();
+        light.power = V3d(light.dir.dot(c.flux[0]), light.dir.dot(c.flux[1]),
+            light.dir.dot(c.flux[2]));
+        light.texels = c.texels;
+        out.lights.push_back(light);
+    }
+    auto is_kept = [&](long key) { return std::binary_search(kept.begin(), kept.end(), key); };
+
+    // Pass 3: the residual of the rows that gave a light, recomputed without
+    // the light texels (and the sun disc) by the exact per-texel sums.
+    std::vector<long> taken(candidates.size(), 0);
+    OIIO::parallel_for(
+        int64_t(0), int64_t(candidates.size()),
+        [&](int64_t r) {
+            bool any = false;
+            for (const Cell& c : row_cells[r])
+                any = any || is_kept(c.key);
+            if (!any)
+                return;
+            const int i = candidates[r];
+            const RowGeom& g = geoms[r];
+            const float* row = pixels + size_t(i) * W * nch;
+            Sums s;
+            slow_row(i, s, [&](int j) {
+                if (g.maybe_sun && in_disc(g, j))
+                    return false;
+                const float* p = row + size_t(j) * nch;
+                const double lum = wr * p[0] + wg * p[1] + wb * p[2];
+                if (lum > thr && is_kept(long(i / B) * cell_cols + j / B)) {
+                    ++taken[r];
+                    return false;
+                }
+                return true;
+            });
+            finish(g, s, rows[i]);
+        },
+        OIIO::paropt(nthreads));
+    Sh9 residual;
+    residual.fill(V3d(0.0));
+    for (int i = 0; i < H; ++i)
+        for (int k = 0; k < 9; ++k)
+            residual[k] += V3d(rows[i][k * 3], rows[i][k * 3 + 1], rows[i][k * 3 + 2]);
+    out.residual = residual;
+    for (long t : taken)
+        out.light_texels += t;
     return true;
+}
+
+V3d
+split_irradiance(const Sh9& residual, const std::vector<DirectionalLight>& lights, const V3d& n)
+{
+    V3d e = sh_irradiance(residual, n);
+    e = V3d(std::max(e.x, 0.0), std::max(e.y, 0.0), std::max(e.z, 0.0)); // ringing
+    for (const DirectionalLight& l : lights) {
+        const double c = n.dot(l.dir);
+        if (c > 0.0)
+            e += c * l.power;
+    }
+    return e;
 }
 
 bool
@@ -295,12 +492,19 @@ bool
 fit_mu(const Sh9& coeffs, const std::vector<V3d>& normals, const V3d& l_env, SkyModel model,
     RescaleFit& fit, std::string* error)
 {
+    return fit_mu(coeffs, {}, normals, l_env, model, fit, error);
+}
+
+bool
+fit_mu(const Sh9& coeffs, const std::vector<DirectionalLight>& lights,
+    const std::vector<V3d>& normals, const V3d& l_env, SkyModel model, RescaleFit& fit,
+    std::string* error)
+{
     double num[3] = {}, den[3] = {}, target2 = 0;
     std::vector<V3d> irradiance(normals.size());
     const V3d up(0, 1, 0);
     for (size_t p = 0; p < normals.size(); ++p) {
-        V3d e = sh_irradiance(coeffs, normals[p]);
-        e = V3d(std::max(e.x, 0.0), std::max(e.y, 0.0), std::max(e.z, 0.0)); // ringing
+        const V3d e = split_irradiance(coeffs, lights, normals[p]);
         irradiance[p] = e;
         const double c_p
             = model == SkyModel::Hemisphere ? k_pi : k_pi * (1.0 + normals[p].dot(up)) / 2.0;
@@ -359,6 +563,15 @@ ShRescaleOp::decl() const
               "(the sun is modelled by E_sun); the sun is the brightest texel, or the solve's\n"
               "dfx:sundir (sun_source=solve), or sundir=x,y,z. NaN/Inf texels are set to 0\n"
               "and negative ones clamped to 0, each with a warning.\n"
+              "Sun + sky split (lights=1, default): texels with luminance > light_threshold x\n"
+              "the mean luminance (of the texels not excluded) are taken out of the SH\n"
+              "projection and grouped per grid cell of light_cluster degrees into directional\n"
+              "lights j (direction ω_j = luminance-weighted mean of the texel centres, power\n"
+              "Φ_j = ω_j·Σ L ΔΩ ω per channel); E'(n) = max(0, E_SH9(rest)) + Σ Φ_j max(0, n·ω_j).\n"
+              "Excluded sun-disc texels are in neither part. No texel above the threshold:\n"
+              "exactly the 9-coefficient result. Metadata: dfx:sh9_residual (27 floats, the\n"
+              "SH part x μ), dfx:bright_lights (count), dfx:bright_light_dirs and\n"
+              "dfx:bright_light_power (3 floats per light, power x μ), dfx:bright_texels.\n"
               "Stack: proxy solve panorama --shrescale  (pops 3, pushes the rescaled panorama).";
         d.inputs = { { "proxy", PortKind::Data, "PROXY image (N.X N.Y N.Z ... A)" },
             { "solve", PortKind::Data, "SOLVE image (stroke.mask, dfx:Lenv)" },
@@ -386,6 +599,22 @@ ShRescaleOp::decl() const
             "explicit sun direction x,y,z in the (rotated) panorama's world frame")
             ->list_size
             = 3;
+        param("lights", ParamType::Bool, "1",
+            "sun + sky split: texels brighter than light_threshold x the map's mean luminance "
+            "become directional lights added exactly to E' (0 = pure 9-coefficient SH, the "
+            "paper)");
+        param("light_threshold", ParamType::Float, "5",
+            "k: a texel is a light when its Rec.709 luminance exceeds k x the map's "
+            "solid-angle mean luminance (scale invariant; a sky of 2x contrast has none at 5)",
+            1, 1e9);
+        param("light_cluster", ParamType::Float, "6",
+            "bright texels in the same grid cell of about this size (degrees) merge into one "
+            "light (0 = one light per texel)",
+            0, 45);
+        param("max_lights", ParamType::Int, "256",
+            "at most this many lights (the most powerful cells); the other bright texels stay "
+            "in the SH part",
+            1, 65536);
         param("cmodel", ParamType::Enum, "auto",
             "C_p model: auto (the solve's dfx:Cmodel, else hemisphere), hemisphere, skydome")
             ->choices
@@ -576,13 +805,30 @@ ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& 
     // 5. Project, fit, scale.
     ShProjection projection;
     std::string why;
-    if (!sh_project(pano, projection, &why, sun, exclude_radius, ctx.nthreads))
+    LightExtraction extraction;
+    const bool split = params.get_bool("lights");
+    if (split) {
+        extraction.threshold = params.get_float("light_threshold");
+        extraction.cluster_degrees = params.get_float("light_cluster");
+        extraction.max_lights = params.get_int("max_lights");
+    }
+    if (!sh_project(pano, projection, &why, sun, exclude_radius, ctx.nthreads, extraction))
         return ctx.fail("input panorama: " + why);
     if (exclude_radius > 0 && projection.excluded_texels == 0)
         ctx.warn("exclude_sun: no texel lies within sun_radius of the sun direction");
+    if (split) {
+        std::ostringstream s;
+        s << projection.lights.size() << " directional light(s) from " << projection.light_texels
+          << " texel(s) with luminance > " << extraction.threshold << " x mean "
+          << projection.mean_luminance;
+        if (projection.dropped_cells)
+            s << "; " << projection.dropped_cells
+              << " weaker bright cell(s) left in the SH part (max_lights)";
+        ctx.info(s.str());
+    }
     ctx.report_progress(0.7);
     RescaleFit fit;
-    if (!fit_mu(projection.coeffs, normals, l_env, model, fit, &why))
+    if (!fit_mu(projection.residual, projection.lights, normals, l_env, model, fit, &why))
         return ctx.fail(why);
     for (int c = 0; c < 3; ++c)
         if (fit.mu[c] == 0.0)
@@ -607,6 +853,24 @@ ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& 
         for (int c = 0; c < 3; ++c)
             sh9.push_back(float(projection.coeffs[k][c] * fit.mu[c]));
     set_float_array(out, "dfx:sh9", sh9);
+    std::vector<float> sh9_residual;
+    for (int k = 0; k < 9; ++k)
+        for (int c = 0; c < 3; ++c)
+            sh9_residual.push_back(float(projection.residual[k][c] * fit.mu[c]));
+    set_float_array(out, "dfx:sh9_residual", sh9_residual);
+    out.attribute("dfx:bright_lights", int(projection.lights.size()));
+    out.attribute("dfx:bright_texels", int(projection.light_texels));
+    out.attribute("dfx:light_threshold", split ? float(extraction.threshold) : 0.0f);
+    if (!projection.lights.empty()) {
+        std::vector<float> dirs, power;
+        for (const DirectionalLight& l : projection.lights)
+            for (int c = 0; c < 3; ++c) {
+                dirs.push_back(float(l.dir[c]));
+                power.push_back(float(l.power[c] * fit.mu[c]));
+            }
+        set_float_array(out, "dfx:bright_light_dirs", dirs);
+        set_float_array(out, "dfx:bright_light_power", power);
+    }
     out.attribute("dfx:yaw", params.get_float("yaw"));
     out.attribute("dfx:sh9_sun_excluded", exclude_radius > 0 ? 1 : 0);
     set_float_array(out, "dfx:Lenv", { float(l_env.x), float(l_env.y), float(l_env.z) });

@@ -15,12 +15,24 @@
 //   4. Output: the (optionally yaw-rotated) panorama × μ, with dfx:mu and
 //      dfx:sh9 (the rescaled map's coefficients, coefficient-major RGB).
 //
+// Sun + sky split (beyond 9 coefficients, the paper's own decomposition of a
+// sun modelled exactly and a sky by low-order SH): texels whose Rec.709
+// luminance exceeds k × the map's mean luminance (solid-angle weighted) are
+// taken out of the projection and grouped by a fixed grid of cells of about
+// `cluster_degrees`; each cell is one directional light j with unit direction
+// ω_j (the luminance-weighted mean of its texel centres) and per-channel power
+// Φ_j = ω_j · Σ_t L_t ΔΩ_t ω_t (so it is exact for every normal that sees the
+// whole cell). Then
+//   E'(n) = max(0, E_SH9(residual map; eq. 13)) + Σ_j Φ_j max(0, n·ω_j).
+// No texel above the threshold → no light → exactly the 9-coefficient result.
+//
 // The basis is evaluated on world (x, y, z) directly (+Y up), the storage order
 // is [L00, L1−1, L10, L11, L2−2, L2−1, L20, L21, L22] (prefilter.c, Blender).
 #pragma once
 
 #include <array>
 #include <string>
+#include <vector>
 
 #include <Imath/ImathVec.h>
 #include <OpenImageIO/imagebuf.h>
@@ -39,19 +51,51 @@ std::array<double, 9> sh_basis(const Imath::V3d& dir);
 /// (R&H 2001 eq. 13), not clamped.
 Imath::V3d sh_irradiance(const Sh9& coeffs, const Imath::V3d& n);
 
+/// A directional light of the sun + sky split: irradiance power·max(0, n·dir).
+struct DirectionalLight {
+    Imath::V3d dir; ///< unit, world, towards the light
+    Imath::V3d power; ///< per channel, Σ L·ΔΩ projected on dir (irradiance at normal incidence)
+    long texels = 0; ///< texels merged into this light
+};
+
+/// Which texels become directional lights (see the header comment).
+struct LightExtraction {
+    double threshold = 0; ///< k: luminance > k × mean luminance; ≤ 0: no extraction (pure SH9)
+    double cluster_degrees = 2; ///< grid cell size (degrees); texels of a cell merge; 0: one per texel
+    int max_lights = 256; ///< at most this many cells (the most powerful); the rest stay in SH
+};
+
 struct ShProjection {
-    ShProjection() { coeffs.fill(Imath::V3d(0.0)); } // Imath vectors do not zero themselves
-    Sh9 coeffs;
+    ShProjection()
+    {
+        coeffs.fill(Imath::V3d(0.0)); // Imath vectors do not zero themselves
+        residual.fill(Imath::V3d(0.0));
+    }
+    Sh9 coeffs; ///< every texel except the excluded sun disc (the pure-SH9 projection)
+    Sh9 residual; ///< coeffs without the extracted light texels (= coeffs when none)
+    std::vector<DirectionalLight> lights; ///< the extracted lights (empty: pure SH9)
     long excluded_texels = 0; ///< texels inside the sun disc (when excluded)
+    long light_texels = 0; ///< texels taken out of `residual` into `lights`
+    long dropped_cells = 0; ///< bright cells left in the SH part because of max_lights
+    double mean_luminance = 0; ///< solid-angle mean over the non-excluded texels
+    double luminance_threshold = 0; ///< k × mean_luminance (0 when no extraction)
 };
 
 /// Project a lat-long panorama (≥ 3 float channels, W = 2H; first 3 used)
 /// onto the SH basis. Texels whose direction lies within `exclude_radius`
-/// radians of `exclude_dir` are left out (exclude_radius ≤ 0: none). The
-/// result is deterministic for any thread count (rows are summed in order).
+/// radians of `exclude_dir` are left out (exclude_radius ≤ 0: none): they are
+/// neither in the SH nor in the lights. With `extraction.threshold` > 0 the
+/// bright texels are split out as directional lights (ShProjection::residual,
+/// ::lights). The result is deterministic for any thread count (rows are
+/// summed in order).
 bool sh_project(const OIIO::ImageBuf& panorama, ShProjection& out, std::string* error,
     const Imath::V3d& exclude_dir = Imath::V3d(0, 1, 0), double exclude_radius = 0,
-    int nthreads = 0);
+    int nthreads = 0, const LightExtraction& extraction = LightExtraction());
+
+/// E'(n) of the split model: max(0, E_SH9(residual)) + Σ_j Φ_j max(0, n·ω_j),
+/// per channel. With no lights: sh_irradiance clamped at 0.
+Imath::V3d split_irradiance(
+    const Sh9& residual, const std::vector<DirectionalLight>& lights, const Imath::V3d& n);
 
 /// Rotate a lat-long panorama about +Y by `yaw_radians` (latlong.h's
 /// convention: what was seen at d is seen at R_y(yaw)·d), linear interpolation
@@ -72,7 +116,13 @@ struct RescaleFit {
     long pixels = 0;
 };
 
-/// μ per channel (closed form). Fails when a channel has Σ E'² = 0.
+/// μ per channel (closed form) with E' = split_irradiance(coeffs, lights, n).
+/// Fails when a channel has Σ E'² = 0.
+bool fit_mu(const Sh9& coeffs, const std::vector<DirectionalLight>& lights,
+    const std::vector<Imath::V3d>& normals, const Imath::V3d& l_env, SkyModel model,
+    RescaleFit& fit, std::string* error);
+
+/// μ per channel with the pure 9-coefficient E' (no lights).
 bool fit_mu(const Sh9& coeffs, const std::vector<Imath::V3d>& normals, const Imath::V3d& l_env,
     SkyModel model, RescaleFit& fit, std::string* error);
 

@@ -360,8 +360,8 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
         kept.push_back(c.key);
         DirectionalLight light;
         light.dir = c.lum_dir.normalized();
-        light.power = V3d(light.dir.dot(c.flux[0]), light.dir.dot(c.flux[1]),
-            light.dir.dot(c.flux[2]));
+        light.power
+            = V3d(light.dir.dot(c.flux[0]), light.dir.dot(c.flux[1]), light.dir.dot(c.flux[2]));
         light.texels = c.texels;
         out.lights.push_back(light);
     }
@@ -567,7 +567,8 @@ ShRescaleOp::decl() const
               "the mean luminance (of the texels not excluded) are taken out of the SH\n"
               "projection and grouped per grid cell of light_cluster degrees into directional\n"
               "lights j (direction ω_j = luminance-weighted mean of the texel centres, power\n"
-              "Φ_j = ω_j·Σ L ΔΩ ω per channel); E'(n) = max(0, E_SH9(rest)) + Σ Φ_j max(0, n·ω_j).\n"
+              "Φ_j = ω_j·Σ L ΔΩ ω per channel); E'(n) = max(0, E_SH9(rest)) + Σ Φ_j max(0, "
+              "n·ω_j).\n"
               "Excluded sun-disc texels are in neither part. No texel above the threshold:\n"
               "exactly the 9-coefficient result. Metadata: dfx:sh9_residual (27 floats, the\n"
               "SH part x μ), dfx:bright_lights (count), dfx:bright_light_dirs and\n"

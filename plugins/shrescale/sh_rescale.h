@@ -61,7 +61,8 @@ struct DirectionalLight {
 /// Which texels become directional lights (see the header comment).
 struct LightExtraction {
     double threshold = 0; ///< k: luminance > k × mean luminance; ≤ 0: no extraction (pure SH9)
-    double cluster_degrees = 2; ///< grid cell size (degrees); texels of a cell merge; 0: one per texel
+    double cluster_degrees
+        = 2; ///< grid cell size (degrees); texels of a cell merge; 0: one per texel
     int max_lights = 256; ///< at most this many cells (the most powerful); the rest stay in SH
 };
 

@@ -5,8 +5,9 @@
 //    a panorama equal to one basis function projects to that unit coefficient;
 //  - published data: Ramamoorthi–Hanrahan's Grace Cathedral coefficients and
 //    the golden irradiances derived from them (tech-research §1.5);
-//  - brute force: cosine-weighted sums over every texel of the real sample
-//    panoramas for a Fibonacci sphere of normals;
+//  - brute force: cosine-weighted sums over every texel (exact solid angle) of
+//    the real sample panoramas and of synthetic skies with a bright source, for
+//    a Fibonacci sphere of normals (pure SH9 and the sun + sky split);
 //  - an independent tool: OIIO's TextureSystem environment() lookup;
 //  - exact algebra for μ (constant sky, scaled panoramas).
 #include <cmath>
@@ -145,25 +146,46 @@ read_sample(const std::string& name)
     return clamped;
 }
 
+// The operator's default split parameters, read from its OpDecl (so the test
+// follows the defaults a user gets).
+dfx::LightExtraction
+default_extraction()
+{
+    static dfx::ShRescaleOp op;
+    dfx::LightExtraction e;
+    for (const dfx::ParamDesc& p : op.decl().params) {
+        if (p.name == "light_threshold")
+            e.threshold = std::stod(p.default_value);
+        else if (p.name == "light_cluster")
+            e.cluster_degrees = std::stod(p.default_value);
+        else if (p.name == "max_lights")
+            e.max_lights = std::stoi(p.default_value);
+    }
+    return e;
+}
+
 TEST(ShRescale, AgreesWithBruteForceOnRealPanoramas)
 {
-    // Brute force over every texel of each sample panorama (512×256, a box
-    // average of the 1024×512 file, to keep the test fast) for 200 Fibonacci
-    // normals, Rec.709 luminance:
-    //  (a) with the order-2 kernel K2(x) = 1/4 + x/2 + (5/32)(3x² − 1) (the
-    //      clamped cosine truncated to l ≤ 2: Σ A_l (2l+1)/(4π) P_l), the SH
-    //      closed form must agree exactly: 1e-4 of the mean irradiance
-    //      (texel quadrature only) — this checks projection + eq. 13 on real maps;
-    //  (b) with the true clamped cosine max(x, 0) we report the SH error, and
-    //      assert the rigorous bound |E2 − E| ≤ max|K2 − max(x,0)|·Φ = (3/32)·Φ,
-    //      Φ = ∫L dω (= 4·mean E), on the SH value before clamping at 0;
-    //  (c) the same with the sun disc (5° around the brightest texel) left out of
-    //      map and brute force alike, which is what SHRescale fits with
-    //      exclude_sun: printed, see the README for the figures.
-    // The issue's target (mean relative error ≤ 3 %) holds for some maps only:
-    // order-2 SH cannot follow a sun's hard terminator (R&H's ~1 % is for
-    // low-contrast probes); the measured figures are printed and in the README.
+    // Oracle: brute force over every texel of each sample panorama (512×256, a
+    // box average of the 1024×512 file, to keep the test fast) for 200 Fibonacci
+    // normals, Rec.709 luminance, E(n) = Σ_t L_t ΔΩ_t max(0, n·ω_t) with the
+    // exact texel solid angle and the texel-centre direction.
+    //  (a) pure SH9 with the order-2 kernel K2(x) = 1/4 + x/2 + (5/32)(3x² − 1)
+    //      (the clamped cosine truncated to l ≤ 2: Σ A_l (2l+1)/(4π) P_l): the SH
+    //      closed form must agree exactly, 1e-4 of the mean irradiance (texel
+    //      quadrature only) — this checks projection + eq. 13 on real maps;
+    //  (b) pure SH9 with the true clamped cosine: the rigorous bound
+    //      |E2 − E| ≤ max|K2 − max(x,0)|·Φ = (3/32)·Φ, Φ = ∫L dω, on the SH value
+    //      before clamping at 0 (9 coefficients alone miss the issue's 3 % on
+    //      7 of the 8 maps: order 2 cannot follow a small source's terminator);
+    //  (c) the default model, the sun + sky split (bright texels as exact
+    //      directional lights, SH9 of the rest): mean relative error over the
+    //      sphere of normals ≤ 3 % on EVERY map (issue #3's target);
+    //  each also with a 5° disc around the brightest texel left out of map,
+    //  model and brute force alike (what SHRescale fits with exclude_sun).
     const std::vector<V3d> normals = fibonacci_sphere(200);
+    const dfx::LightExtraction extraction = default_extraction();
+    ASSERT_GT(extraction.threshold, 0.0);
     for (const char* name :
         { "city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset" }) {
         const ImageBuf full = read_sample(name);
@@ -171,10 +193,12 @@ TEST(ShRescale, AgreesWithBruteForceOnRealPanoramas)
             = OIIO::ImageBufAlgo::resize(full, "box", 0, OIIO::ROI(0, 512, 0, 256, 0, 1, 0, 3));
         const int W = 512, H = 256;
         const V3d sun = dfx::brightest_direction(pano);
-        const double cos_sun = std::cos(5.0 * dfx::k_pi / 180.0);
+        const double radius = 5.0 * dfx::k_pi / 180.0, cos_sun = std::cos(radius);
         for (bool exclude : { false, true }) {
-            const dfx::Sh9 c
-                = exclude ? project(pano, sun, 5.0 * dfx::k_pi / 180.0) : project(pano);
+            dfx::ShProjection p;
+            std::string why;
+            ASSERT_TRUE(dfx::sh_project(pano, p, &why, sun, exclude ? radius : 0.0, 0, extraction))
+                << why;
             std::vector<V3d> dirs(W * H);
             std::vector<double> lum(W * H);
             double flux = 0;
@@ -190,7 +214,10 @@ TEST(ShRescale, AgreesWithBruteForceOnRealPanoramas)
                             * dfx::latlong_texel_solid_angle(i, W, H);
                     flux += lum[i * W + j];
                 }
-            double sum_rel = 0, max_rel = 0, sum_abs = 0, sum_e = 0, worst_k2 = 0, worst_bound = 0;
+            double sum_rel = 0, max_rel = 0, sum_split = 0, max_split = 0, sum_e = 0, worst_k2 = 0,
+                   worst_bound = 0;
+            auto luminance
+                = [](const V3d& e) { return 0.2126 * e.x + 0.7152 * e.y + 0.0722 * e.z; };
             for (const V3d& n : normals) {
                 double brute = 0, brute_k2 = 0;
                 for (size_t t = 0; t < dirs.size(); ++t) {
@@ -198,26 +225,159 @@ TEST(ShRescale, AgreesWithBruteForceOnRealPanoramas)
                     brute += lum[t] * std::max(0.0, x);
                     brute_k2 += lum[t] * (0.25 + 0.5 * x + (5.0 / 32.0) * (3.0 * x * x - 1.0));
                 }
-                const V3d e = dfx::sh_irradiance(c, n);
-                const double sh_raw = 0.2126 * e.x + 0.7152 * e.y + 0.0722 * e.z;
+                const double sh_raw = luminance(dfx::sh_irradiance(p.coeffs, n));
                 const double sh = std::max(0.0, sh_raw);
                 worst_k2 = std::max(worst_k2, std::abs(sh_raw - brute_k2));
                 worst_bound = std::max(worst_bound, std::abs(sh_raw - brute));
                 const double rel = std::abs(sh - brute) / brute;
                 sum_rel += rel;
                 max_rel = std::max(max_rel, rel);
-                sum_abs += std::abs(sh - brute);
+                const double split = luminance(dfx::split_irradiance(p.residual, p.lights, n));
+                const double rel_split = std::abs(split - brute) / brute;
+                sum_split += rel_split;
+                max_split = std::max(max_split, rel_split);
                 sum_e += brute;
             }
             const double mean_e = sum_e / normals.size();
             EXPECT_LE(worst_k2, 1e-4 * mean_e) << name;
             EXPECT_LE(worst_bound, (3.0 / 32.0) * flux * (1.0 + 1e-6)) << name;
-            std::printf("SH vs brute force, %-9s%s: mean relative error %5.2f %%, max %6.2f %%, "
-                        "mean |dE| / mean E %5.2f %%\n",
-                name, exclude ? " (sun disc excluded)" : "                    ",
-                100 * sum_rel / normals.size(), 100 * max_rel, 100 * sum_abs / sum_e);
+            const double mean_split = sum_split / normals.size();
+            EXPECT_LE(mean_split, 0.03) << name << (exclude ? " (sun disc excluded)" : "");
+            std::printf("%-9s%s pure SH9: mean %5.2f %%, max %6.2f %% | split: mean %4.2f %%, "
+                        "max %5.2f %%, %3zu lights from %4ld texels\n",
+                name, exclude ? " (5° sun disc excluded)" : "                       ",
+                100 * sum_rel / normals.size(), 100 * max_rel, 100 * mean_split, 100 * max_split,
+                p.lights.size(), p.light_texels);
         }
     }
+}
+
+// The projection's fast path multiplies float texels by float column weights
+// and sums 128 of them in float: on a constant map its E'(n) is off by at most
+// 1.9e-6 relative at 512×256 (2.0e-6 at 1024×512, measured), hence 2.5e-6.
+const double k_float_allowance = 2.5e-6;
+
+// Oracle for a constant sky K plus bright texels, per channel:
+//   E(n) = πK + Σ_t (L_t − K) ΔΩ_t max(0, n·ω_t)   over every texel,
+// i.e. brute force of the map's deviation from the sky, plus the constant's
+// exact integral (the texel-centre rule applied to the constant itself is off
+// by ~1e-5 along the terminator at 512×256, more than what is measured here).
+V3d
+brute_irradiance(const ImageBuf& pano, const V3d& K, const V3d& n)
+{
+    const int W = pano.spec().width, H = pano.spec().height;
+    V3d e(0.0);
+    for (int i = 0; i < H; ++i) {
+        const double dw = dfx::latlong_texel_solid_angle(i, W, H);
+        for (int j = 0; j < W; ++j) {
+            const double x = n.dot(dfx::direction_from_latlong((j + 0.5) / W, (i + 0.5) / H));
+            if (x <= 0)
+                continue;
+            float px[3];
+            pano.getpixel(j, i, px, 3);
+            e += (V3d(px[0], px[1], px[2]) - K) * (dw * x);
+        }
+    }
+    return e + dfx::k_pi * K;
+}
+
+TEST(ShRescale, SplitModelIsExactForConstantSkyPlusBrightTexel)
+{
+    // Oracle: brute_irradiance (every texel). A constant sky K plus one texel of
+    // power P = 20πK (radiance P/ΔΩ): the texel becomes one light at its centre
+    // with power L·ΔΩ exactly, and the rest is the constant sky with a one-texel
+    // hole, whose only SH9 error is the hole's: ≤ (3/32)·K·ΔΩ (the order-2
+    // kernel's largest deviation from max(x,0)), i.e. (3/32)ΔΩ/π relative to
+    // E ≥ πK (≈ 1.1e-6 here, the texel sits at 76° latitude where ΔΩ = 3.7e-5),
+    // plus k_float_allowance for the projection's float fast path. Pure SH9 must
+    // fail by far (the point source's terminator).
+    const int W = 512, H = 256, jb = 300, ib = 20;
+    const V3d K(1.0, 0.8, 0.6);
+    const double dw = dfx::latlong_texel_solid_angle(ib, W, H);
+    const V3d Lb = K * (20.0 * dfx::k_pi / dw);
+    ImageBuf pano = make_panorama(W, H, [&](const V3d&) { return K; });
+    const float hot[3] = { float(Lb.x), float(Lb.y), float(Lb.z) };
+    pano.setpixel(jb, ib, hot, 3);
+    float stored[3];
+    pano.getpixel(jb, ib, stored, 3);
+    const V3d power = V3d(stored[0], stored[1], stored[2]) * dw;
+    const V3d centre = dfx::direction_from_latlong((jb + 0.5) / W, (ib + 0.5) / H);
+
+    dfx::ShProjection p;
+    std::string why;
+    ASSERT_TRUE(dfx::sh_project(pano, p, &why, V3d(0, 1, 0), 0, 0, default_extraction())) << why;
+    ASSERT_EQ(p.lights.size(), 1u);
+    EXPECT_EQ(p.light_texels, 1);
+    EXPECT_NEAR(p.lights[0].dir.dot(centre), 1.0, 1e-12);
+    for (int c = 0; c < 3; ++c)
+        EXPECT_NEAR(p.lights[0].power[c], power[c], 1e-9 * power[c]);
+
+    const double tol = (3.0 / 32.0) * dw / dfx::k_pi + k_float_allowance;
+    double worst_split = 0, worst_pure = 0;
+    for (const V3d& n : fibonacci_sphere(60)) {
+        const V3d brute = brute_irradiance(pano, K, n);
+        const V3d split = dfx::split_irradiance(p.residual, p.lights, n);
+        const V3d pure = dfx::split_irradiance(p.coeffs, {}, n);
+        for (int c = 0; c < 3; ++c) {
+            worst_split = std::max(worst_split, std::abs(split[c] - brute[c]) / brute[c]);
+            worst_pure = std::max(worst_pure, std::abs(pure[c] - brute[c]) / brute[c]);
+        }
+    }
+    std::printf("constant sky + one texel of 20πK: split max relative error %.2e (tolerance "
+                "%.2e), pure SH9 %.2e\n",
+        worst_split, tol, worst_pure);
+    EXPECT_LE(worst_split, tol);
+    EXPECT_GT(worst_pure, 0.05); // the test can fail: 9 coefficients alone are far off
+}
+
+TEST(ShRescale, MergedLightIsExactForNormalsSeeingTheWholeDisc)
+{
+    // Oracle: brute_irradiance (every texel). A constant sky K plus a disc of
+    // radius 1.5° and radiance 400K: its texels merge into one light per grid
+    // cell (a few at most), with power ω_j·Σ L ΔΩ ω. For every normal that sees
+    // the whole disc (n·ω > 0 on all its texels) or none of it, the light part
+    // is then exact (the clamped cosine is linear there) and only the hole's
+    // SH9 error remains: ≤ (3/32)·K·ΔΩ_disc, relative to E ≥ K(π − ΔΩ_disc);
+    // + k_float_allowance.
+    const int W = 512, H = 256;
+    const V3d K(0.7, 0.8, 1.0), sun = V3d(0.3, 0.7, 0.5).normalized();
+    const double cos_r = std::cos(1.5 * dfx::k_pi / 180.0);
+    ImageBuf pano
+        = make_panorama(W, H, [&](const V3d& d) { return d.dot(sun) > cos_r ? 400.0 * K : K; });
+    std::vector<V3d> disc;
+    double disc_omega = 0;
+    for (int i = 0; i < H; ++i)
+        for (int j = 0; j < W; ++j) {
+            const V3d d = dfx::direction_from_latlong((j + 0.5) / W, (i + 0.5) / H);
+            if (d.dot(sun) > cos_r)
+                disc.push_back(d), disc_omega += dfx::latlong_texel_solid_angle(i, W, H);
+        }
+    dfx::ShProjection p;
+    std::string why;
+    ASSERT_TRUE(dfx::sh_project(pano, p, &why, V3d(0, 1, 0), 0, 0, default_extraction())) << why;
+    EXPECT_EQ(p.light_texels, long(disc.size()));
+    EXPECT_GE(p.lights.size(), 1u);
+    EXPECT_LE(p.lights.size(), 4u); // a disc narrower than a cell spans at most 2×2 cells
+    const double tol = (3.0 / 32.0) * disc_omega / (dfx::k_pi - disc_omega) + k_float_allowance;
+    double worst = 0;
+    int used = 0;
+    for (const V3d& n : fibonacci_sphere(100)) {
+        int front = 0;
+        for (const V3d& d : disc)
+            front += n.dot(d) > 0;
+        if (front != 0 && front != int(disc.size()))
+            continue; // the disc's terminator crosses it: not exact by construction
+        ++used;
+        const V3d brute = brute_irradiance(pano, K, n);
+        const V3d split = dfx::split_irradiance(p.residual, p.lights, n);
+        for (int c = 0; c < 3; ++c)
+            worst = std::max(worst, std::abs(split[c] - brute[c]) / brute[c]);
+    }
+    std::printf("1.5° disc of 400K: %zu light(s), max relative error %.2e over %d normals "
+                "(tolerance %.2e)\n",
+        p.lights.size(), worst, used, tol);
+    EXPECT_GE(used, 90);
+    EXPECT_LE(worst, tol);
 }
 
 TEST(ShRescale, MappingMatchesDesignAndOiioTextureSystem)
@@ -290,6 +450,19 @@ TEST(ShRescale, ProjectionIsDeterministicAcrossThreads)
     const dfx::Sh9 a = project(pano, V3d(0, 1, 0), 0, 1), b = project(pano, V3d(0, 1, 0), 0, 2);
     for (int k = 0; k < 9; ++k)
         EXPECT_EQ(a[k], b[k]);
+    // The sun + sky split too: rows are merged in order.
+    dfx::ShProjection p1, p2;
+    std::string why;
+    ASSERT_TRUE(dfx::sh_project(pano, p1, &why, V3d(0, 1, 0), 0, 1, default_extraction()));
+    ASSERT_TRUE(dfx::sh_project(pano, p2, &why, V3d(0, 1, 0), 0, 2, default_extraction()));
+    ASSERT_GT(p1.lights.size(), 0u);
+    ASSERT_EQ(p1.lights.size(), p2.lights.size());
+    for (int k = 0; k < 9; ++k)
+        EXPECT_EQ(p1.residual[k], p2.residual[k]);
+    for (size_t j = 0; j < p1.lights.size(); ++j) {
+        EXPECT_EQ(p1.lights[j].dir, p2.lights[j].dir);
+        EXPECT_EQ(p1.lights[j].power, p2.lights[j].power);
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -496,9 +669,111 @@ TEST(ShRescaleOp, ExcludingTheSunDisc)
             << ctx.error;
         ASSERT_TRUE(
             dfx::get_float_array(out[0].image->spec(), "dfx:mu", exclude ? with : without, 3));
+        // Excluded texels are in neither part: with the disc out, the constant
+        // sky has no light; without it, the sun is split out as light(s).
+        const int lights = out[0].image->spec().get_int_attribute("dfx:bright_lights", -1);
+        if (exclude)
+            EXPECT_EQ(lights, 0);
+        else
+            EXPECT_GT(lights, 0);
     }
     EXPECT_NEAR(with[0], L.x / K, 0.01 * L.x / K);
     EXPECT_LT(without[0], 0.7 * L.x / K);
+}
+
+TEST(ShRescaleOp, NoBrightSourceReproducesPureSh9Exactly)
+{
+    // A map without a texel above light_threshold × mean luminance (a constant
+    // sky; an upper-hemisphere sky, contrast 2 < 5) extracts no light, so the
+    // default split model gives bit for bit the pure 9-coefficient μ (lights=0).
+    auto [proxy, solve] = proxy_and_solve(
+        16, 16, [](int x, int y) { return sphere_normal(x, y, 16, 16); },
+        [](int, int) { return true; }, V3d(0.2, 0.3, 0.5));
+    const ImageBuf skies[] = { make_panorama(64, 32, [](const V3d&) { return V3d(2, 1, 0.5); }),
+        make_panorama(256, 128, [](const V3d& d) { return V3d(d.y > 0 ? 3.0 : 0.0); }) };
+    for (const ImageBuf& sky : skies) {
+        std::vector<float> mu[2], sh9, residual;
+        for (int lights = 0; lights < 2; ++lights) {
+            dfx::OpContext ctx;
+            std::vector<dfx::Item> out;
+            ASSERT_TRUE(run_op(
+                { proxy, solve, pano_item(sky) }, { { "lights", lights ? "1" : "0" } }, ctx, out))
+                << ctx.error;
+            const OIIO::ImageSpec& spec = out[0].image->spec();
+            ASSERT_TRUE(dfx::get_float_array(spec, "dfx:mu", mu[lights], 3));
+            EXPECT_EQ(spec.get_int_attribute("dfx:bright_lights", -1), 0);
+            EXPECT_EQ(spec.get_int_attribute("dfx:bright_texels", -1), 0);
+            EXPECT_EQ(spec.find_attribute("dfx:bright_light_dirs"), nullptr);
+            ASSERT_TRUE(dfx::get_float_array(spec, "dfx:sh9", sh9, 27));
+            ASSERT_TRUE(dfx::get_float_array(spec, "dfx:sh9_residual", residual, 27));
+            EXPECT_EQ(sh9, residual);
+        }
+        EXPECT_EQ(mu[0], mu[1]);
+    }
+}
+
+TEST(ShRescaleOp, SplitMetadataReproducesTheFit)
+{
+    // sunrise.exr (a real sun): the default split extracts lights. Oracles:
+    //  - dfx:sh9 keeps its meaning (μ × the pure projection of the whole map) and
+    //    dfx:sh9_residual / dfx:bright_light_* are μ × the split of sh_project,
+    //    within float storage (1e-6 relative);
+    //  - μ is the least-squares fit of C_p·L_env by the output's E': E' rebuilt
+    //    from the metadata satisfies the normal equation Σ_p (E'_p − C_p L) E'_p
+    //    = 0 per channel, to 1e-5 of Σ E'_p² (float metadata).
+    const ImageBuf sunrise = read_sample("sunrise");
+    const V3d L(0.3, 0.35, 0.5);
+    const int w = 20, h = 20;
+    auto [proxy, solve] = proxy_and_solve(
+        w, h, [&](int x, int y) { return sphere_normal(x, y, w, h); },
+        [](int x, int y) { return (x + y) % 2 == 0; }, L);
+    dfx::OpContext ctx;
+    std::vector<dfx::Item> out;
+    ASSERT_TRUE(run_op({ proxy, solve, pano_item(sunrise) }, {}, ctx, out)) << ctx.error;
+    const OIIO::ImageSpec& spec = out[0].image->spec();
+    std::vector<float> mu, sh9, residual, dirs, power;
+    ASSERT_TRUE(dfx::get_float_array(spec, "dfx:mu", mu, 3));
+    ASSERT_TRUE(dfx::get_float_array(spec, "dfx:sh9", sh9, 27));
+    ASSERT_TRUE(dfx::get_float_array(spec, "dfx:sh9_residual", residual, 27));
+    const int n = spec.get_int_attribute("dfx:bright_lights", 0);
+    ASSERT_GT(n, 0);
+    ASSERT_TRUE(dfx::get_float_array(spec, "dfx:bright_light_dirs", dirs, 3 * n));
+    ASSERT_TRUE(dfx::get_float_array(spec, "dfx:bright_light_power", power, 3 * n));
+
+    dfx::ShProjection p;
+    std::string why;
+    ASSERT_TRUE(dfx::sh_project(sunrise, p, &why, V3d(0, 1, 0), 0, 0, default_extraction())) << why;
+    ASSERT_EQ(size_t(n), p.lights.size());
+    EXPECT_EQ(spec.get_int_attribute("dfx:bright_texels", 0), int(p.light_texels));
+    dfx::Sh9 meta_residual;
+    std::vector<dfx::DirectionalLight> meta_lights(n);
+    for (int k = 0; k < 9; ++k)
+        for (int c = 0; c < 3; ++c) {
+            EXPECT_NEAR(
+                sh9[k * 3 + c], mu[c] * p.coeffs[k][c], 1e-6 * std::abs(mu[c] * p.coeffs[0][c]));
+            EXPECT_NEAR(residual[k * 3 + c], mu[c] * p.residual[k][c],
+                1e-6 * std::abs(mu[c] * p.residual[0][c]));
+            meta_residual[k][c] = residual[k * 3 + c];
+        }
+    for (int j = 0; j < n; ++j)
+        for (int c = 0; c < 3; ++c) {
+            meta_lights[j].dir[c] = dirs[j * 3 + c];
+            meta_lights[j].power[c] = power[j * 3 + c];
+            EXPECT_NEAR(power[j * 3 + c], mu[c] * p.lights[j].power[c],
+                1e-6 * mu[c] * p.lights[j].power[c]);
+        }
+    double num[3] = {}, den[3] = {};
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            if ((x + y) % 2)
+                continue;
+            const V3d e
+                = dfx::split_irradiance(meta_residual, meta_lights, sphere_normal(x, y, w, h));
+            for (int c = 0; c < 3; ++c)
+                num[c] += (e[c] - dfx::k_pi * L[c]) * e[c], den[c] += e[c] * e[c];
+        }
+    for (int c = 0; c < 3; ++c)
+        EXPECT_NEAR(num[c], 0.0, 1e-5 * den[c]) << "channel " << c;
 }
 
 TEST(ShRescaleOp, BadInput)
@@ -531,6 +806,16 @@ TEST(ShRescaleOp, BadInput)
         s.image = std::make_shared<ImageBuf>(*solve.image);
         s.image->specmod().erase_attribute("dfx:Lenv");
         expect_fail({ proxy, s, good_pano }, "dfx:Lenv");
+    }
+    // The split's parameters are range-checked (declared ranges in the OpDecl).
+    {
+        static dfx::ShRescaleOp op;
+        dfx::Params p(&op.decl());
+        std::string why;
+        EXPECT_FALSE(p.set("light_threshold", "0.5", &why));
+        EXPECT_NE(why.find("light_threshold"), std::string::npos) << why;
+        EXPECT_FALSE(p.set("max_lights", "0", &why));
+        EXPECT_FALSE(p.set("light_cluster", "-1", &why));
     }
     // Not a SOLVE image.
     expect_fail({ proxy, proxy, good_pano }, "stroke.mask");

@@ -2,8 +2,11 @@
 // SHRescale benchmark (figures, never pass/fail): SH projection of a 4096×2048
 // float RGB panorama against one plain read pass over the same pixels (a
 // parallel sum of every value, same threads), in the same run. The issue's
-// target is projection ≤ 3× the read pass. Printed: Google Benchmark rows, then
-// medians of 7 interleaved repetitions and their ratio.
+// target is projection ≤ 3× the read pass, with the sun + sky split on (the
+// operator's default: mean luminance and a per-row luminance bound folded into
+// the projection pass, then only the rows that can hold a light are revisited).
+// Printed: Google Benchmark rows, then medians of 7 interleaved repetitions of
+// read pass, pure SH9 projection and split projection, and their ratios.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -60,6 +63,31 @@ project(const ImageBuf& pano)
     return out.coeffs[0].x;
 }
 
+// The operator's defaults (light_threshold 5, light_cluster 6°, max_lights 256).
+dfx::LightExtraction
+defaults()
+{
+    dfx::LightExtraction e;
+    e.threshold = 5;
+    e.cluster_degrees = 6;
+    e.max_lights = 256;
+    return e;
+}
+
+size_t g_lights = 0;
+long g_light_texels = 0;
+
+double
+project_split(const ImageBuf& pano)
+{
+    dfx::ShProjection out;
+    std::string why;
+    dfx::sh_project(pano, out, &why, Imath::V3d(0, 1, 0), 0, 0, defaults());
+    g_lights = out.lights.size();
+    g_light_texels = out.light_texels;
+    return out.residual[0].x;
+}
+
 void
 BM_ReadPass(benchmark::State& state)
 {
@@ -82,6 +110,17 @@ BM_ShProject(benchmark::State& state)
 }
 BENCHMARK(BM_ShProject)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+void
+BM_ShProjectSplit(benchmark::State& state)
+{
+    const ImageBuf& pano = panorama();
+    for (auto _ : state)
+        benchmark::DoNotOptimize(project_split(pano));
+    state.counters["Mtexel/s"] = benchmark::Counter(
+        4096.0 * 2048.0 * state.iterations() / 1e6, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_ShProjectSplit)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 double
 seconds(double (*f)(const ImageBuf&))
 {
@@ -97,15 +136,19 @@ main(int argc, char** argv)
 {
     benchmark::Initialize(&argc, argv);
     benchmark::RunSpecifiedBenchmarks();
-    std::vector<double> read, sh;
-    for (int rep = 0; rep < 7; ++rep) { // interleaved, so load changes hit both
+    std::vector<double> read, sh, split;
+    for (int rep = 0; rep < 7; ++rep) { // interleaved, so load changes hit all three
         read.push_back(seconds(read_pass));
         sh.push_back(seconds(project));
+        split.push_back(seconds(project_split));
     }
     std::sort(read.begin(), read.end());
     std::sort(sh.begin(), sh.end());
+    std::sort(split.begin(), split.end());
     std::printf("4096x2048 RGB float, %d threads: read pass median %.1f ms, SH projection "
-                "median %.1f ms, ratio %.2f (target <= 3)\n",
-        OIIO::get_int_attribute("threads"), 1e3 * read[3], 1e3 * sh[3], sh[3] / read[3]);
+                "median %.1f ms (ratio %.2f), with the sun + sky split median %.1f ms (ratio "
+                "%.2f; %zu lights from %ld texels) (target <= 3)\n",
+        OIIO::get_int_attribute("threads"), 1e3 * read[3], 1e3 * sh[3], sh[3] / read[3],
+        1e3 * split[3], split[3] / read[3], g_lights, g_light_texels);
     return 0;
 }

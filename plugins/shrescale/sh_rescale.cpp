@@ -63,6 +63,34 @@ sh_irradiance(const Sh9& L, const V3d& n)
         + 2.0 * k_c2 * (L[3] * x + L[1] * y + L[2] * z);
 }
 
+namespace {
+
+// One block of the projection's fast path: texels [j0, j1) of `row` (nch
+// floats each; every texel is read as 4 floats, the 4th ignored), in float,
+// into acc[5] (Σ L, Σ L ex, Σ L ez, Σ L ex², Σ L ex ez; lanes R, G, B) and the
+// per-channel maximum. One out-of-line copy, so that pass 1 and the light
+// extraction's re-evaluation of a block give bit-identical sums.
+__attribute__((noinline)) void
+block_kernel(const float* row, int nch, int j0, int j1, const float* exf, const float* ezf,
+    const float* exxf, const float* exzf, OIIO::simd::vfloat4 acc[5], OIIO::simd::vfloat4& amax)
+{
+    using OIIO::simd::vfloat4;
+    vfloat4 a1 = 0.0f, ax = 0.0f, az = 0.0f, axx = 0.0f, axz = 0.0f, am = 0.0f;
+    for (int j = j0; j < j1; ++j) {
+        const vfloat4 v(row + size_t(j) * nch);
+        a1 += v;
+        ax += v * vfloat4(exf[j]);
+        az += v * vfloat4(ezf[j]);
+        axx += v * vfloat4(exxf[j]);
+        axz += v * vfloat4(exzf[j]);
+        am = OIIO::simd::max(am, v);
+    }
+    acc[0] = a1, acc[1] = ax, acc[2] = az, acc[3] = axx, acc[4] = axz;
+    amax = am;
+}
+
+} // namespace
+
 bool
 sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, const V3d& exclude_dir,
     double exclude_radius, int nthreads, const LightExtraction& extraction)
@@ -113,6 +141,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
     const double cos_exclude = exclude_radius > 0 ? std::cos(exclude_radius) : 2.0;
     const V3d sun = exclude_radius > 0 ? exclude_dir.normalized() : V3d(0, 1, 0);
     const double wr = 0.2126, wg = 0.7152, wb = 0.0722; // Rec.709 luminance
+    auto luminance = [&](const float* p) { return wr * p[0] + wg * p[1] + wb * p[2]; };
 
     // Per-row geometry: row means and the centre's latitude.
     struct RowGeom {
@@ -151,93 +180,90 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
     auto in_disc = [&](const RowGeom& g, int j) {
         return g.c * ex[j] * sun.x + g.y * sun.y + g.c * ez[j] * sun.z >= cos_exclude;
     };
-    // Row sums per channel → the row's 27 coefficients.
+    // Row sums per channel: Σ L, Σ L ex, Σ L ez, Σ L ex², Σ L ex ez.
     struct Sums {
-        double s1[3] = {}, sx[3] = {}, sz[3] = {}, sxx[3] = {}, sxz[3] = {};
+        double s[5][3] = {};
     };
-    auto finish = [&](const RowGeom& g, const Sums& s, std::array<double, 27>& r) {
+    auto finish = [&](const RowGeom& g, const Sums& sums, std::array<double, 27>& r) {
+        const auto& [s1, sx, sz, sxx, sxz] = sums.s;
         for (int ch = 0; ch < 3; ++ch) {
-            const double szz = s.s1[ch] - s.sxx[ch]; // column means: ex² + ez² = 1
-            r[0 * 3 + ch] = k_y00 * s.s1[ch] * g.dw;
-            r[1 * 3 + ch] = k_y1 * g.m_y * s.s1[ch] * g.dw;
-            r[2 * 3 + ch] = k_y1 * g.m_c * s.sz[ch] * g.dw;
-            r[3 * 3 + ch] = k_y1 * g.m_c * s.sx[ch] * g.dw;
-            r[4 * 3 + ch] = k_y2 * g.m_cy * s.sx[ch] * g.dw;
-            r[5 * 3 + ch] = k_y2 * g.m_cy * s.sz[ch] * g.dw;
-            r[6 * 3 + ch] = k_y20 * (3.0 * g.m_cc * szz - s.s1[ch]) * g.dw;
-            r[7 * 3 + ch] = k_y2 * g.m_cc * s.sxz[ch] * g.dw;
-            r[8 * 3 + ch] = k_y22 * (g.m_cc * s.sxx[ch] - g.m_yy * s.s1[ch]) * g.dw;
+            const double szz = s1[ch] - sxx[ch]; // column means: ex² + ez² = 1
+            r[0 * 3 + ch] = k_y00 * s1[ch] * g.dw;
+            r[1 * 3 + ch] = k_y1 * g.m_y * s1[ch] * g.dw;
+            r[2 * 3 + ch] = k_y1 * g.m_c * sz[ch] * g.dw;
+            r[3 * 3 + ch] = k_y1 * g.m_c * sx[ch] * g.dw;
+            r[4 * 3 + ch] = k_y2 * g.m_cy * sx[ch] * g.dw;
+            r[5 * 3 + ch] = k_y2 * g.m_cy * sz[ch] * g.dw;
+            r[6 * 3 + ch] = k_y20 * (3.0 * g.m_cc * szz - s1[ch]) * g.dw;
+            r[7 * 3 + ch] = k_y2 * g.m_cc * sxz[ch] * g.dw;
+            r[8 * 3 + ch] = k_y22 * (g.m_cc * sxx[ch] - g.m_yy * s1[ch]) * g.dw;
         }
     };
-    // The exact (double) row sum over the texels `keep(j)` accepts.
+    // Adds (sign +1) or removes (−1) one texel in double.
+    auto texel_double = [&](Sums& sums, const float* p, int j, double sign) {
+        const double w[5] = { 1.0, ex[j], ez[j], exx[j], exz[j] };
+        for (int ch = 0; ch < 3; ++ch)
+            for (int m = 0; m < 5; ++m)
+                sums.s[m][ch] += sign * double(p[ch]) * w[m];
+    };
+    // The exact (double) row sum over the texels `keep(j)` accepts (rows the
+    // sun disc can reach).
     auto slow_row = [&](int i, Sums& s, auto keep) {
         const float* row = pixels + size_t(i) * W * nch;
-        for (int j = 0; j < W; ++j) {
-            if (!keep(j))
-                continue;
-            const float* p = row + size_t(j) * nch;
-            const double a = ex[j], b = ez[j], aa = exx[j], ab = exz[j];
-            for (int ch = 0; ch < 3; ++ch) {
-                const double v = p[ch];
-                s.s1[ch] += v, s.sx[ch] += v * a, s.sz[ch] += v * b, s.sxx[ch] += v * aa,
-                    s.sxz[ch] += v * ab;
-            }
+        for (int j = 0; j < W; ++j)
+            if (keep(j))
+                texel_double(s, row + size_t(j) * nch, j, 1.0);
+    };
+    // Fast path: blocks of 128 texels in float (one texel's R, G, B, + one
+    // value of the next texel, ignored, in a 4-lane register: five
+    // multiply-adds and one max per texel), flushed into double sums after each
+    // block (float partial sums of 128 terms: relative rounding ~1e-6). With 3
+    // channels the last texel has no 4th value and is added in double.
+    constexpr int k_block = 128;
+    const int last = (nch == 3) ? W - 1 : W;
+    const int nblocks = (last + k_block - 1) / k_block;
+    auto add_block = [&](Sums& sums, const OIIO::simd::vfloat4 acc[5], double sign) {
+        for (int m = 0; m < 5; ++m) {
+            float t[4];
+            acc[m].store(t);
+            for (int ch = 0; ch < 3; ++ch)
+                sums.s[m][ch] += sign * double(t[ch]);
         }
     };
+    // Luminance bound of a block: Σ_c w_c max L_c ≥ every texel's luminance.
+    auto bound_of = [&](const float mx[3]) { return wr * mx[0] + wg * mx[1] + wb * mx[2]; };
 
     // Pass 1: the projection of every texel (but the sun disc), the row's
-    // luminance integral and an upper bound of its texels' luminance
-    // (Σ_c w_c max_j L_c), so that pass 2 visits only rows that can hold a light.
+    // luminance integral and a luminance bound per block of 128 texels, so that
+    // the light extraction visits only blocks that can hold a light.
     std::vector<std::array<double, 27>> rows(H);
+    std::vector<Sums> row_sums(H);
     std::vector<long> excluded(H, 0);
     std::vector<double> row_lum(H, 0.0), row_omega(H, 0.0), row_bound(H, 0.0);
+    std::vector<float> block_bound(size_t(H) * nblocks, 0.0f);
     OIIO::parallel_for(
         int64_t(0), int64_t(H),
         [&](int64_t i64) {
             const int i = int(i64);
             const RowGeom g = row_geom(i);
-            Sums s;
-            float mx[3] = { 0.0f, 0.0f, 0.0f };
+            Sums& s = row_sums[i];
             const float* row = pixels + size_t(i) * W * nch;
+            float* bb = block_bound.data() + size_t(i) * nblocks;
             if (!g.maybe_sun) {
-                // Fast path: one texel's R, G, B (+ one value of the next texel,
-                // ignored) in a 4-lane float register, five multiply-adds and one
-                // max per texel, flushed into double sums every 128 texels (float
-                // partial sums of 128 terms: relative rounding ~1e-6).
-                using OIIO::simd::vfloat4;
-                vfloat4 a1 = 0.0f, ax = 0.0f, az = 0.0f, axx = 0.0f, axz = 0.0f, amax = 0.0f;
-                auto flush = [&]() {
-                    float t1[4], tx[4], tz[4], txx[4], txz[4];
-                    a1.store(t1), ax.store(tx), az.store(tz), axx.store(txx), axz.store(txz);
-                    for (int ch = 0; ch < 3; ++ch)
-                        s.s1[ch] += t1[ch], s.sx[ch] += tx[ch], s.sz[ch] += tz[ch],
-                            s.sxx[ch] += txx[ch], s.sxz[ch] += txz[ch];
-                    a1 = ax = az = axx = axz = 0.0f;
-                };
-                const int last = (nch == 3) ? W - 1 : W; // the last RGB texel has no 4th value
-                for (int j = 0; j < last; ++j) {
-                    const vfloat4 v(row + size_t(j) * nch);
-                    a1 += v;
-                    ax += v * vfloat4(exf[j]);
-                    az += v * vfloat4(ezf[j]);
-                    axx += v * vfloat4(exxf[j]);
-                    axz += v * vfloat4(exzf[j]);
-                    amax = OIIO::simd::max(amax, v);
-                    if ((j & 127) == 127)
-                        flush();
+                for (int b = 0; b < nblocks; ++b) {
+                    OIIO::simd::vfloat4 acc[5], amax;
+                    block_kernel(row, nch, b * k_block, std::min(last, (b + 1) * k_block),
+                        exf.data(), ezf.data(), exxf.data(), exzf.data(), acc, amax);
+                    add_block(s, acc, 1.0);
+                    float mx[4];
+                    amax.store(mx);
+                    bb[b] = float(bound_of(mx));
                 }
-                flush();
-                float tm[4];
-                amax.store(tm);
-                std::copy(tm, tm + 3, mx);
                 for (int j = last; j < W; ++j) {
                     const float* p = row + size_t(j) * nch;
-                    for (int ch = 0; ch < 3; ++ch) {
-                        const double v = p[ch];
-                        mx[ch] = std::max(mx[ch], p[ch]);
-                        s.s1[ch] += v, s.sx[ch] += v * ex[j], s.sz[ch] += v * ez[j],
-                            s.sxx[ch] += v * exx[j], s.sxz[ch] += v * exz[j];
-                    }
+                    texel_double(s, p, j, 1.0);
+                    const float mx[3] = { p[0], p[1], p[2] };
+                    bb[nblocks - 1] = std::max(bb[nblocks - 1], float(bound_of(mx)));
                 }
             } else {
                 slow_row(i, s, [&](int j) {
@@ -245,16 +271,15 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
                         ++excluded[i];
                         return false;
                     }
-                    const float* p = row + size_t(j) * nch;
-                    for (int ch = 0; ch < 3; ++ch)
-                        mx[ch] = std::max(mx[ch], p[ch]);
+                    const int b = std::min(j / k_block, nblocks - 1);
+                    bb[b] = std::max(bb[b], float(luminance(row + size_t(j) * nch)));
                     return true;
                 });
             }
             finish(g, s, rows[i]);
-            row_lum[i] = (wr * s.s1[0] + wg * s.s1[1] + wb * s.s1[2]) * g.dw;
+            row_lum[i] = (wr * s.s[0][0] + wg * s.s[0][1] + wb * s.s[0][2]) * g.dw;
             row_omega[i] = double(W - excluded[i]) * g.dw;
-            row_bound[i] = wr * mx[0] + wg * mx[1] + wb * mx[2];
+            row_bound[i] = *std::max_element(bb, bb + nblocks);
         },
         OIIO::paropt(nthreads));
     // Sum the rows in order: deterministic whatever the thread count.
@@ -280,8 +305,9 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
     if (!(extraction.threshold > 0))
         return true;
 
-    // Pass 2: the rows that can hold a texel above the threshold; their bright
-    // texels are accumulated per grid cell (B×B texels, B ≈ cluster_degrees).
+    // Pass 2: in the blocks that can hold a texel above the threshold, the
+    // bright texels (outside the sun disc) are accumulated per grid cell (B×B
+    // texels, B ≈ cluster_degrees).
     const double thr = extraction.threshold * out.mean_luminance;
     out.luminance_threshold = thr;
     if (!(thr > 0) || !std::isfinite(thr))
@@ -300,31 +326,38 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
         if (row_bound[i] > thr)
             candidates.push_back(i);
     std::vector<std::vector<Cell>> row_cells(candidates.size());
-    std::vector<RowGeom> geoms(candidates.size());
+    std::vector<std::vector<int>> row_bright(candidates.size()); // columns, increasing
     OIIO::parallel_for(
         int64_t(0), int64_t(candidates.size()),
         [&](int64_t r) {
             const int i = candidates[r];
-            const RowGeom g = geoms[r] = row_geom(i);
+            const RowGeom g = row_geom(i);
             const float* row = pixels + size_t(i) * W * nch;
+            const float* bb = block_bound.data() + size_t(i) * nblocks;
             std::vector<Cell>& cells = row_cells[r];
-            for (int j = 0; j < W; ++j) {
-                const float* p = row + size_t(j) * nch;
-                const double lum = wr * p[0] + wg * p[1] + wb * p[2];
-                if (!(lum > thr) || (g.maybe_sun && in_disc(g, j)))
+            for (int b = 0; b < nblocks; ++b) {
+                if (!(bb[b] > thr))
                     continue;
-                const long key = long(i / B) * cell_cols + j / B;
-                if (cells.empty() || cells.back().key != key) {
-                    cells.emplace_back();
-                    cells.back().key = key;
+                const int j1 = b == nblocks - 1 ? W : (b + 1) * k_block;
+                for (int j = b * k_block; j < j1; ++j) {
+                    const float* p = row + size_t(j) * nch;
+                    const double lum = luminance(p);
+                    if (!(lum > thr) || (g.maybe_sun && in_disc(g, j)))
+                        continue;
+                    row_bright[r].push_back(j);
+                    const long key = long(i / B) * cell_cols + j / B;
+                    if (cells.empty() || cells.back().key != key) {
+                        cells.emplace_back();
+                        cells.back().key = key;
+                    }
+                    Cell& cell = cells.back();
+                    const V3d w(g.c * cx[j], g.y, g.c * cz[j]); // the texel's centre
+                    cell.lum_dir += (lum * g.dw) * w;
+                    for (int ch = 0; ch < 3; ++ch)
+                        cell.flux[ch] += (double(p[ch]) * g.dw) * w;
+                    cell.lum_power += lum * g.dw;
+                    ++cell.texels;
                 }
-                Cell& cell = cells.back();
-                const V3d w(g.c * cx[j], g.y, g.c * cz[j]); // the texel's centre
-                cell.lum_dir += (lum * g.dw) * w;
-                for (int ch = 0; ch < 3; ++ch)
-                    cell.flux[ch] += (double(p[ch]) * g.dw) * w;
-                cell.lum_power += lum * g.dw;
-                ++cell.texels;
             }
         },
         OIIO::paropt(nthreads));
@@ -358,6 +391,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
     std::vector<long> kept;
     for (const Cell& c : cells) {
         kept.push_back(c.key);
+        out.light_texels += c.texels;
         DirectionalLight light;
         light.dir = c.lum_dir.normalized();
         light.power
@@ -367,32 +401,56 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
     }
     auto is_kept = [&](long key) { return std::binary_search(kept.begin(), kept.end(), key); };
 
-    // Pass 3: the residual of the rows that gave a light, recomputed without
-    // the light texels (and the sun disc) by the exact per-texel sums.
-    std::vector<long> taken(candidates.size(), 0);
+    // Pass 3: the residual rows, without the texels of the kept cells. A row
+    // the sun disc can reach is re-summed in double; any other row keeps its
+    // pass-1 sums minus, for each block holding a light texel, that block's
+    // float sums (recomputed bit for bit by block_kernel) plus the same block's
+    // sums with the light texels zeroed; so the rest keeps its exact rounding.
     OIIO::parallel_for(
         int64_t(0), int64_t(candidates.size()),
         [&](int64_t r) {
-            bool any = false;
-            for (const Cell& c : row_cells[r])
-                any = any || is_kept(c.key);
-            if (!any)
-                return;
             const int i = candidates[r];
-            const RowGeom& g = geoms[r];
+            std::vector<int> taken;
+            for (int j : row_bright[r])
+                if (is_kept(long(i / B) * cell_cols + j / B))
+                    taken.push_back(j);
+            if (taken.empty())
+                return;
+            const RowGeom g = row_geom(i);
             const float* row = pixels + size_t(i) * W * nch;
             Sums s;
-            slow_row(i, s, [&](int j) {
-                if (g.maybe_sun && in_disc(g, j))
-                    return false;
-                const float* p = row + size_t(j) * nch;
-                const double lum = wr * p[0] + wg * p[1] + wb * p[2];
-                if (lum > thr && is_kept(long(i / B) * cell_cols + j / B)) {
-                    ++taken[r];
-                    return false;
+            if (g.maybe_sun) {
+                slow_row(i, s, [&](int j) {
+                    return !in_disc(g, j) && !std::binary_search(taken.begin(), taken.end(), j);
+                });
+            } else {
+                s = row_sums[i];
+                std::vector<float> copy(size_t(k_block + 1) * nch);
+                for (size_t t = 0; t < taken.size();) {
+                    const int j = taken[t];
+                    if (j >= last) { // the double-summed last texel
+                        texel_double(s, row + size_t(j) * nch, j, -1.0);
+                        ++t;
+                        continue;
+                    }
+                    const int b = j / k_block, j0 = b * k_block;
+                    const int j1 = std::min(last, j0 + k_block);
+                    OIIO::simd::vfloat4 acc[5], amax;
+                    block_kernel(row, nch, j0, j1, exf.data(), ezf.data(), exxf.data(), exzf.data(),
+                        acc, amax);
+                    add_block(s, acc, -1.0);
+                    // The block's texels (and the next texel's first value, read
+                    // as the ignored 4th lane) with the light texels zeroed; the
+                    // copy is indexed from j0, so the weights are offset to match.
+                    const size_t n = size_t(std::min(W, j1 + 1) - j0) * nch;
+                    std::copy(row + size_t(j0) * nch, row + size_t(j0) * nch + n, copy.begin());
+                    for (; t < taken.size() && taken[t] < j1; ++t)
+                        std::fill_n(copy.data() + size_t(taken[t] - j0) * nch, 3, 0.0f);
+                    block_kernel(copy.data() - size_t(j0) * nch, nch, j0, j1, exf.data(),
+                        ezf.data(), exxf.data(), exzf.data(), acc, amax);
+                    add_block(s, acc, 1.0);
                 }
-                return true;
-            });
+            }
             finish(g, s, rows[i]);
         },
         OIIO::paropt(nthreads));
@@ -402,8 +460,6 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
         for (int k = 0; k < 9; ++k)
             residual[k] += V3d(rows[i][k * 3], rows[i][k * 3 + 1], rows[i][k * 3 + 2]);
     out.residual = residual;
-    for (long t : taken)
-        out.light_texels += t;
     return true;
 }
 

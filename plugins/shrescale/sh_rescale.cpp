@@ -327,6 +327,9 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
             candidates.push_back(i);
     std::vector<std::vector<Cell>> row_cells(candidates.size());
     std::vector<std::vector<int>> row_bright(candidates.size()); // columns, increasing
+    std::vector<long> col_cell(W);
+    for (int j = 0; j < W; ++j)
+        col_cell[j] = j / B;
     OIIO::parallel_for(
         int64_t(0), int64_t(candidates.size()),
         [&](int64_t r) {
@@ -335,6 +338,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
             const float* row = pixels + size_t(i) * W * nch;
             const float* bb = block_bound.data() + size_t(i) * nblocks;
             std::vector<Cell>& cells = row_cells[r];
+            const long cell_row = long(i / B) * cell_cols;
             for (int b = 0; b < nblocks; ++b) {
                 if (!(bb[b] > thr))
                     continue;
@@ -345,7 +349,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
                     if (!(lum > thr) || (g.maybe_sun && in_disc(g, j)))
                         continue;
                     row_bright[r].push_back(j);
-                    const long key = long(i / B) * cell_cols + j / B;
+                    const long key = cell_row + col_cell[j];
                     if (cells.empty() || cells.back().key != key) {
                         cells.emplace_back();
                         cells.back().key = key;
@@ -410,10 +414,16 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
         int64_t(0), int64_t(candidates.size()),
         [&](int64_t r) {
             const int i = candidates[r];
+            // The row's bright texels come cell after cell (row_cells[r] in
+            // column order, row_bright[r] likewise): one lookup per cell.
             std::vector<int> taken;
-            for (int j : row_bright[r])
-                if (is_kept(long(i / B) * cell_cols + j / B))
-                    taken.push_back(j);
+            size_t t0 = 0;
+            for (const Cell& c : row_cells[r]) {
+                if (is_kept(c.key))
+                    taken.insert(taken.end(), row_bright[r].begin() + t0,
+                        row_bright[r].begin() + t0 + c.texels);
+                t0 += size_t(c.texels);
+            }
             if (taken.empty())
                 return;
             const RowGeom g = row_geom(i);

@@ -108,6 +108,10 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
     const ImageBuf& pano = as_float_local(panorama, tmp);
     const float* pixels = static_cast<const float*>(pano.localpixels());
     const int nch = spec.nchannels;
+    // Rows are tasks however few there are (OIIO's default keeps a range of
+    // fewer than 1024 items on one thread: a 1024×512 map, the light rows).
+    OIIO::paropt par(nthreads);
+    par.minitems(1);
 
     // Separable directions (latlong.h): the texel (j, i) looks along
     // (c·ex, y, c·ez), c = cos(latitude) and y = sin(latitude) varying with the
@@ -281,7 +285,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
             row_omega[i] = double(W - excluded[i]) * g.dw;
             row_bound[i] = *std::max_element(bb, bb + nblocks);
         },
-        OIIO::paropt(nthreads));
+        par);
     // Sum the rows in order: deterministic whatever the thread count.
     Sh9 sum;
     sum.fill(V3d(0.0)); // Imath vectors are not zeroed by value-initialisation
@@ -364,7 +368,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
                 }
             }
         },
-        OIIO::paropt(nthreads));
+        par);
     // Merge the rows' cells in order (deterministic), keep the most powerful.
     std::map<long, Cell> merged;
     for (const std::vector<Cell>& cells : row_cells)
@@ -463,7 +467,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
             }
             finish(g, s, rows[i]);
         },
-        OIIO::paropt(nthreads));
+        par);
     Sh9 residual;
     residual.fill(V3d(0.0));
     for (int i = 0; i < H; ++i)

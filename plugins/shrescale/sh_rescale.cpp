@@ -455,13 +455,13 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
                     add_block(s, acc, -1.0);
                     // The block's texels (and the next texel's first value, read
                     // as the ignored 4th lane) with the light texels zeroed; the
-                    // copy is indexed from j0, so the weights are offset to match.
+                    // copy starts at texel j0, so do the weights passed.
                     const size_t n = size_t(std::min(W, j1 + 1) - j0) * nch;
                     std::copy(row + size_t(j0) * nch, row + size_t(j0) * nch + n, copy.begin());
                     for (; t < taken.size() && taken[t] < j1; ++t)
                         std::fill_n(copy.data() + size_t(taken[t] - j0) * nch, 3, 0.0f);
-                    block_kernel(copy.data() - size_t(j0) * nch, nch, j0, j1, exf.data(),
-                        ezf.data(), exxf.data(), exzf.data(), acc, amax);
+                    block_kernel(copy.data(), nch, 0, j1 - j0, exf.data() + j0, ezf.data() + j0,
+                        exxf.data() + j0, exzf.data() + j0, acc, amax);
                     add_block(s, acc, 1.0);
                 }
             }

@@ -380,6 +380,62 @@ TEST(ShRescale, MergedLightIsExactForNormalsSeeingTheWholeDisc)
     EXPECT_LE(worst, tol);
 }
 
+TEST(ShRescale, SplitResidualIsTheProjectionWithoutTheLightTexels)
+{
+    // Independent route: zero the light texels in a copy of the map (the rule
+    // recomputed here: luminance > k × the solid-angle mean luminance) and
+    // project it with the pure SH9 path; the split's residual must equal it to
+    // double rounding (1e-12 of L00: the residual is re-summed block by block,
+    // so only the double sums of the rows differ), and the lights must carry
+    // exactly those texels. sunrise.exr at 1024×512, no cell dropped.
+    const ImageBuf pano = read_sample("sunrise");
+    const int W = pano.spec().width, H = pano.spec().height;
+    const dfx::LightExtraction extraction = default_extraction();
+    dfx::ShProjection p;
+    std::string why;
+    ASSERT_TRUE(dfx::sh_project(pano, p, &why, V3d(0, 1, 0), 0, 0, extraction)) << why;
+    ASSERT_EQ(p.dropped_cells, 0);
+    double lum = 0, omega = 0;
+    for (int i = 0; i < H; ++i)
+        for (int j = 0; j < W; ++j) {
+            float px[3];
+            pano.getpixel(j, i, px, 3);
+            const double dw = dfx::latlong_texel_solid_angle(i, W, H);
+            lum += (0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2]) * dw, omega += dw;
+        }
+    EXPECT_NEAR(p.mean_luminance, lum / omega, 1e-6 * lum / omega); // float partial sums
+    ImageBuf zeroed = pano;
+    long bright = 0;
+    V3d power(0.0);
+    for (int i = 0; i < H; ++i)
+        for (int j = 0; j < W; ++j) {
+            float px[3];
+            zeroed.getpixel(j, i, px, 3);
+            if (0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2] > p.luminance_threshold) {
+                ++bright;
+                power += V3d(px[0], px[1], px[2]) * dfx::latlong_texel_solid_angle(i, W, H);
+                const float zero[3] = { 0, 0, 0 };
+                zeroed.setpixel(j, i, zero, 3);
+            }
+        }
+    EXPECT_EQ(p.light_texels, bright);
+    ASSERT_GT(bright, 0);
+    const dfx::Sh9 reference = project(zeroed);
+    for (int k = 0; k < 9; ++k)
+        for (int c = 0; c < 3; ++c)
+            EXPECT_NEAR(p.residual[k][c], reference[k][c], 1e-12 * p.coeffs[0][c])
+                << "k=" << k << " c=" << c;
+    // The lights' powers are projections of their texels' Σ L ΔΩ on ω_j: their
+    // sum is at most Σ L ΔΩ and, for cells of ≤ 6°, within cos(6°) of it.
+    V3d total(0.0);
+    for (const dfx::DirectionalLight& l : p.lights)
+        total += l.power;
+    for (int c = 0; c < 3; ++c) {
+        EXPECT_LE(total[c], power[c] * (1 + 1e-9));
+        EXPECT_GE(total[c], power[c] * std::cos(6.0 * dfx::k_pi / 180.0));
+    }
+}
+
 TEST(ShRescale, MappingMatchesDesignAndOiioTextureSystem)
 {
     // DESIGN.md §2: +X at s = 0.25, +Z at the centre, +Y on row 0.

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <vector>
 
@@ -53,76 +54,162 @@ spindle_profile(const ProxyShape& s, double u)
     return s.radius * std::copysign(std::pow(std::abs(sn), s.exponent), sn);
 }
 
-// Implicit function of the spindle at a point: ρ − r(u) (metres).
-double
-spindle_implicit(const ProxyShape& s, const Axis& ax, const V3d& p)
+// g(t) = ρ(t) − r(u(t)) along one ray, and its derivative, in closed form:
+// ρ(t)² = q2·t² + q1·t + q0 (the squared distance of t·dir from the axis line) and
+// u(t) = (t·(dir·a) − A·a)/L, linear in t.
+struct SpindleRay {
+    double q2, q1, q0, du_dt, u0, radius, exponent;
+
+    double u_at(double t) const { return u0 + du_dt * t; }
+    double rho(double t) const { return std::sqrt(std::max(q2 * t * t + q1 * t + q0, 0.0)); }
+    double profile(double u) const
+    {
+        const double uc = std::clamp(u, -0.5, 1.5);
+        const double sn = std::sin(k_pi * uc);
+        if (exponent == 1.0)
+            return radius * sn;
+        return radius * std::copysign(std::pow(std::abs(sn), exponent), sn);
+    }
+    double g(double t) const { return rho(t) - profile(u_at(t)); }
+    // g and dg/dt. r'(u) = R·k·π·sin^(k−1)(πu)·cos(πu) (infinite at the tips for k < 1:
+    // capped, which only slows Newton there).
+    void g_and_slope(double t, double& value, double& slope) const
+    {
+        const double rho2 = std::max(q2 * t * t + q1 * t + q0, 0.0), rh = std::sqrt(rho2);
+        const double u = std::clamp(u_at(t), 0.0, 1.0);
+        const double sn = std::sin(k_pi * u), cs = std::cos(k_pi * u);
+        double r, dr;
+        if (exponent == 1.0) {
+            r = radius * sn;
+            dr = radius * k_pi * cs;
+        } else {
+            const double p = sn > 0 ? std::pow(sn, exponent - 1.0) : (exponent > 1 ? 0.0 : 1e300);
+            r = radius * p * sn;
+            dr = std::clamp(radius * exponent * k_pi * p * cs, -1e300, 1e300);
+        }
+        value = rh - r;
+        const double drho = rh > 1e-300 ? (2.0 * q2 * t + q1) / (2.0 * rh) : 0.0;
+        slope = drho - dr * du_dt;
+    }
+};
+
+// On a piece of the chord where the profile is concave (all of [0,1] for k ≤ 1;
+// tan²(πu) ≥ k − 1 for k > 1), g is convex in t (ρ is convex, −r(u(t)) is convex).
+//
+// First root: Newton from the left end. For a convex g the tangent lies below the
+// curve, so from a point with g > 0 the tangent's zero never passes the first
+// root (no root is skipped), the iterates increase monotonically, and a point with
+// g > 0 and g' ≥ 0, or a tangent zero past the piece's end, proves there is no
+// root. Quadratic convergence for all but grazing rays (capped, then bisection on
+// the sign of g' as below).
+//
+// `hint` (a neighbouring ray's root) may start it later: a point with g > 0 and
+// g' < 0 certifies that no root lies before it (the convex g is above its
+// tangent there, which is positive to the left), so Newton starts there.
+enum class RootSearch { Hit, Miss, Undecided };
+
+RootSearch
+convex_first_root(
+    const SpindleRay& ray, double a, double b, double hint, double& t_root, double& g_last)
 {
-    const V3d rel = p - ax.start;
-    const double along = rel.dot(ax.dir);
-    const double rho = (rel - along * ax.dir).length();
-    return rho - spindle_profile(s, along / ax.length);
+    double t = a, g, slope;
+    if (hint > a && hint < b) {
+        ray.g_and_slope(hint, g, slope);
+        if (g > 0.0 && slope < 0.0)
+            t = hint;
+    }
+    if (t == a)
+        ray.g_and_slope(t, g, slope);
+    g_last = g;
+    if (g <= 0.0) {
+        t_root = t;
+        return RootSearch::Hit;
+    }
+    // Stop when a step is below 1e-11 of the distance: far below the float output.
+    const double tolerance = 1e-11 * std::abs(b);
+    for (int it = 0; it < 60; ++it) {
+        if (!(slope < 0.0))
+            return RootSearch::Miss; // g increasing from a positive value: no root ahead
+        const double next = t - g / slope;
+        if (next > b)
+            return RootSearch::Miss; // the tangent stays positive over the piece: so does g
+        if (next - t <= tolerance) {
+            t_root = next;
+            return RootSearch::Hit;
+        }
+        t = next;
+        ray.g_and_slope(t, g, slope);
+        g_last = g;
+        if (g <= 0.0) { // only by rounding (the tangent is below g): t is the root
+            t_root = t;
+            return RootSearch::Hit;
+        }
+    }
+    return RootSearch::Undecided; // slow (grazing): the caller decides by the minimum
 }
 
-// March the spindle's implicit function along the ray's chord through the
-// bounding sphere. Returns the minimum of ρ − r(u) along the chord (positive
-// when the ray misses); when `t_root` is given and the ray hits, the first
-// root along the ray.
+// Minimum of the convex g over [a, b] (the silhouette function of the piece): the
+// zero of the increasing g' by regula falsi with the Illinois modification (a
+// bracket is kept, superlinear), bisection when the bracket shrinks slowly.
 double
-spindle_march(const ProxyShape& s, const V3d& dir, double* t_root)
+convex_minimum(const SpindleRay& ray, double a, double b, double* t_min = nullptr)
 {
-    const Axis ax = shape_axis(s);
-    // The spindle lies inside the cylinder of radius R around its axis and
-    // between the planes u = 0 and u = 1: march only the ray's chord through
-    // that region. A ray farther than R from the axis line misses, and
-    // ρ − r ≥ distance − R there, which continues the minimum continuously.
-    double t_lo, t_hi;
-    const V3d cross = dir.cross(ax.dir);
-    const double sin_angle = cross.length();
-    if (sin_angle > 1e-12) {
-        const double dist = std::abs(ax.start.dot(cross)) / sin_angle;
-        if (dist >= s.radius)
-            return dist - s.radius;
-        const V3d w = -ax.start;
-        const V3d dp = dir - dir.dot(ax.dir) * ax.dir, wp = w - w.dot(ax.dir) * ax.dir;
-        const double qa = dp.dot(dp), qb = 2.0 * dp.dot(wp), qc = wp.dot(wp) - s.radius * s.radius;
-        const double root = std::sqrt(std::max(qb * qb - 4.0 * qa * qc, 0.0));
-        t_lo = (-qb - root) / (2.0 * qa), t_hi = (-qb + root) / (2.0 * qa);
-    } else { // looking along the axis: the bounding sphere's chord
-        const V3d middle = ax.start + 0.5 * ax.length * ax.dir;
-        const double bound = std::sqrt(0.25 * ax.length * ax.length + s.radius * s.radius);
-        const double t_mid = dir.dot(middle), miss = (middle - t_mid * dir).length();
-        if (miss >= bound)
-            return miss - bound;
-        const double half = std::sqrt(bound * bound - miss * miss);
-        t_lo = t_mid - half, t_hi = t_mid + half;
+    double ga, sa, gb, sb;
+    ray.g_and_slope(a, ga, sa);
+    ray.g_and_slope(b, gb, sb);
+    auto done = [&](double t, double v) {
+        if (t_min)
+            *t_min = t;
+        return v;
+    };
+    if (sa >= 0.0)
+        return done(a, ga);
+    if (sb <= 0.0)
+        return done(b, gb);
+    double best = std::min(ga, gb), t_best = ga < gb ? a : b;
+    int side = 0;
+    const double tolerance = 1e-13 * std::max(1.0, std::abs(b));
+    for (int it = 0; it < 100 && b - a > tolerance; ++it) {
+        const double width = b - a;
+        double t = a - sa * (b - a) / (sb - sa);
+        if (!(t > a && t < b))
+            t = 0.5 * (a + b);
+        double g, slope;
+        ray.g_and_slope(t, g, slope);
+        if (g < best)
+            best = g, t_best = t;
+        if (slope < 0.0) {
+            a = t, sa = slope;
+            if (side == -1)
+                sb *= 0.5;
+            side = -1;
+        } else {
+            b = t, sb = slope;
+            if (side == 1)
+                sa *= 0.5;
+            side = 1;
+        }
+        if (b - a > 0.5 * width && it % 2 == 1) { // slow: one bisection step
+            const double m = 0.5 * (a + b);
+            ray.g_and_slope(m, g, slope);
+            if (g < best)
+                best = g, t_best = m;
+            (slope < 0.0 ? a : b) = m;
+            (slope < 0.0 ? sa : sb) = slope;
+            side = 0;
+        }
     }
-    // Clip to the slab 0 ≤ u ≤ 1, u(t) = (t·(dir·a) − A·a)/L.
-    const double da = dir.dot(ax.dir), aa = ax.start.dot(ax.dir);
-    if (std::abs(da) > 1e-15) {
-        const double ta = aa / da, tb = (ax.length + aa) / da;
-        t_lo = std::max(t_lo, std::min(ta, tb));
-        t_hi = std::min(t_hi, std::max(ta, tb));
-    } else if (-aa < 0.0 || -aa > ax.length) {
-        return s.radius; // parallel to the end planes, outside them
-    }
-    t_lo = std::max(t_lo, 0.0);
-    if (!(t_hi > t_lo))
-        return s.radius; // the chord misses the slab: a miss
-    if (sin_angle > 1e-12) {
-        // The profile is monotone on each side of u = ½: its largest value over
-        // the chord's u-range bounds r, so a ray farther than that from the axis
-        // misses (ρ − r ≥ distance − r_max > 0) without marching.
-        const double dist = std::abs(ax.start.dot(cross)) / sin_angle;
-        const double ua = (t_lo * da - aa) / ax.length, ub = (t_hi * da - aa) / ax.length;
-        const double u_min = std::min(ua, ub), u_max = std::max(ua, ub);
-        const double r_max = (u_min <= 0.5 && u_max >= 0.5)
-            ? s.radius
-            : std::max(spindle_profile(s, u_min), spindle_profile(s, u_max));
-        if (dist >= r_max)
-            return dist - r_max;
-    }
+    return done(t_best, best);
+}
+
+// A piece where the profile is convex (the needle tips of k > 1): g is a difference
+// of convex functions, so it is marched (k_spindle_steps samples, then bisection of
+// the first sign change, or golden section around the smallest sample).
+double
+marched_piece(const SpindleRay& ray, double t_lo, double t_hi, double* t_root)
+{
     const double step = (t_hi - t_lo) / k_spindle_steps;
-    auto g = [&](double t) { return spindle_implicit(s, ax, t * dir); };
+    auto g = [&](double t) { return ray.g(t); };
     auto root_between = [&](double a, double b) { // g(a) > 0 >= g(b)
         for (int it = 0; it < k_refine_iterations; ++it) {
             const double m = 0.5 * (a + b);
@@ -132,19 +219,21 @@ spindle_march(const ProxyShape& s, const V3d& dir, double* t_root)
     };
     double best = g(t_lo);
     int best_index = 0;
+    if (best < 0.0 && t_root) {
+        *t_root = t_lo;
+        return best;
+    }
     for (int i = 1; i <= k_spindle_steps; ++i) {
         const double v = g(t_lo + i * step);
         if (v < 0.0 && t_root) { // first negative sample: the first root is before it
             *t_root = root_between(t_lo + (i - 1) * step, t_lo + i * step);
-            return v; // negative: a hit (its exact minimum is not needed)
+            return v;
         }
         if (v < best) {
             best = v;
             best_index = i;
         }
     }
-    // No negative sample: refine the minimum between the neighbouring samples
-    // (golden section), so that grazing rays are judged consistently.
     double a = t_lo + std::max(best_index - 1, 0) * step;
     double b = t_lo + std::min(best_index + 1, k_spindle_steps) * step;
     const double r = 0.5 * (std::sqrt(5.0) - 1.0);
@@ -161,6 +250,183 @@ spindle_march(const ProxyShape& s, const V3d& dir, double* t_root)
     if (best < 0.0 && t_root)
         *t_root = root_between(t_lo + std::max(best_index - 1, 0) * step, t_min);
     return best;
+}
+
+// The spindle along the ray's chord [t_lo, t_hi] (inside the radius-R cylinder and
+// the end slab). With `t_root`: a negative value and the first root when the ray
+// hits (with !root_needed, some point inside), else a positive value. Without: the
+// minimum of g over the chord (negative exactly when the ray hits), the continuous
+// silhouette function.
+double
+spindle_chord(const ProxyShape& s, const Axis& ax, const V3d& dir, double t_lo, double t_hi,
+    double* t_root, double t_hint, bool root_needed)
+{
+    const V3d w = -ax.start;
+    const V3d dp = dir - dir.dot(ax.dir) * ax.dir, wp = w - w.dot(ax.dir) * ax.dir;
+    SpindleRay ray;
+    ray.q2 = dp.dot(dp), ray.q1 = 2.0 * dp.dot(wp), ray.q0 = wp.dot(wp);
+    ray.du_dt = dir.dot(ax.dir) / ax.length;
+    ray.u0 = -ax.start.dot(ax.dir) / ax.length;
+    ray.radius = s.radius, ray.exponent = s.exponent;
+
+    // Split the chord where the profile changes from convex to concave (k > 1):
+    // u_c = atan(√(k−1))/π and 1 − u_c. Pieces in the order of t.
+    // The silhouette function's chord also reaches past the tips (u < 0, u > 1):
+    // cut there too. Pieces in the order of t.
+    double cuts[4];
+    int ncuts = 0;
+    if (std::abs(ray.du_dt) > 0) {
+        double us[4];
+        int nu = 0;
+        us[nu++] = 0.0, us[nu++] = 1.0;
+        if (s.exponent > 1.0) {
+            const double uc = std::atan(std::sqrt(s.exponent - 1.0)) / k_pi;
+            us[nu++] = uc, us[nu++] = 1.0 - uc;
+        }
+        for (int i = 0; i < nu; ++i) {
+            const double t = (us[i] - ray.u0) / ray.du_dt;
+            if (t > t_lo && t < t_hi)
+                cuts[ncuts++] = t;
+        }
+        for (int i = 1; i < ncuts; ++i) // insertion sort of ≤ 4 values
+            for (int j = i; j > 0 && cuts[j] < cuts[j - 1]; --j)
+                std::swap(cuts[j], cuts[j - 1]);
+    }
+    double bounds[6] = { t_lo, 0, 0, 0, 0, 0 };
+    for (int i = 0; i < ncuts; ++i)
+        bounds[1 + i] = cuts[i];
+    bounds[1 + ncuts] = t_hi;
+    auto concave = [&](double a, double b) {
+        const double u = ray.u_at(0.5 * (a + b)); // a piece lies on one side of the cuts
+        if (u < 0.0 || u > 1.0)
+            return false; // past a tip: the negative continuation of r is not concave
+        if (s.exponent <= 1.0)
+            return true;
+        const double tn = std::tan(k_pi * u);
+        return tn * tn >= s.exponent - 1.0 || !std::isfinite(tn);
+    };
+    double best = std::numeric_limits<double>::infinity();
+    for (int i = 0; i <= ncuts; ++i) {
+        const double a = bounds[i], b = bounds[i + 1];
+        if (!(b > a))
+            continue;
+        if (concave(a, b)) {
+            if (t_root && !root_needed) {
+                // Hit or miss only: most rays that hit pass inside the spindle where
+                // they come closest to its axis, t* = −q1/(2 q2): one evaluation.
+                const double t_axis
+                    = ray.q2 > 0 ? std::clamp(-ray.q1 / (2.0 * ray.q2), a, b) : 0.5 * (a + b);
+                if (ray.g(t_axis) < 0.0) {
+                    *t_root = t_axis; // a point inside, not the first root
+                    return -1.0;
+                }
+            }
+            if (t_root) {
+                double t, g_last;
+                const RootSearch found = convex_first_root(ray, a, b, t_hint, t, g_last);
+                if (found == RootSearch::Hit) {
+                    *t_root = t;
+                    return -1.0; // any negative value: a hit
+                }
+                if (found == RootSearch::Miss) { // certified: g > 0 on [a, b]
+                    best = std::min(best, g_last);
+                    continue;
+                }
+            }
+            double t_min;
+            const double v = convex_minimum(ray, a, b, &t_min);
+            if (v < 0.0 && t_root) { // grazing root Newton gave up on: bisect to it
+                double lo = a, hi = t_min;
+                for (int it = 0; it < k_refine_iterations; ++it) {
+                    const double m = 0.5 * (lo + hi);
+                    (ray.g(m) > 0.0 ? lo : hi) = m;
+                }
+                *t_root = hi;
+                return v;
+            }
+            best = std::min(best, v);
+        } else {
+            const double v = marched_piece(ray, a, b, t_root);
+            if (v < 0.0 && t_root)
+                return v;
+            best = std::min(best, v);
+        }
+    }
+    return best;
+}
+
+// The spindle's implicit function ρ − r(u) along one ray: the chord through the
+// radius-R cylinder and the end slab (closed form), early misses, then
+// spindle_chord(). Returns the minimum of ρ − r(u) along the chord (positive when
+// the ray misses); when `t_root` is given and the ray hits, a negative value and
+// the first root along the ray.
+double
+spindle_march(const ProxyShape& s, const V3d& dir, double* t_root, double t_hint = -1.0,
+    bool root_needed = true)
+{
+    const Axis ax = shape_axis(s);
+    // The spindle lies inside the cylinder of radius R around its axis and
+    // between the planes u = 0 and u = 1: only the ray's chord through that region
+    // is searched for a root; a ray farther than R from the axis line misses.
+    //
+    // As the silhouette function (no t_root) the value must be continuous where it
+    // crosses 0, because coverage interpolates it linearly on a sub-grid: the
+    // shortcuts below return lower bounds of min ρ − r, not the minimum, so they are
+    // taken only when that bound exceeds R/4 (then the whole sub-square is positive),
+    // and the chord is searched in the wider region ρ ≤ 5R/4, −½ ≤ u ≤ 3/2 where
+    // r(u) is continued negatively past the tips (ρ − r > R/4 outside it).
+    const bool silhouette = t_root == nullptr;
+    const double margin = silhouette ? 0.25 * s.radius : 0.0;
+    const double radius = s.radius + margin;
+    const double u_begin = silhouette ? -0.5 : 0.0, u_end = silhouette ? 1.5 : 1.0;
+    double t_lo, t_hi;
+    const V3d cross = dir.cross(ax.dir);
+    const double sin_angle = cross.length();
+    if (sin_angle > 1e-12) {
+        const double dist = std::abs(ax.start.dot(cross)) / sin_angle;
+        if (dist >= radius)
+            return dist - s.radius;
+        const V3d w = -ax.start;
+        const V3d dp = dir - dir.dot(ax.dir) * ax.dir, wp = w - w.dot(ax.dir) * ax.dir;
+        const double qa = dp.dot(dp), qb = 2.0 * dp.dot(wp), qc = wp.dot(wp) - radius * radius;
+        const double root = std::sqrt(std::max(qb * qb - 4.0 * qa * qc, 0.0));
+        t_lo = (-qb - root) / (2.0 * qa), t_hi = (-qb + root) / (2.0 * qa);
+    } else { // looking along the axis: the bounding sphere's chord
+        const V3d middle = ax.start + 0.5 * ax.length * ax.dir;
+        const double half_length = 0.5 * (u_end - u_begin) * ax.length;
+        const double bound = std::sqrt(half_length * half_length + radius * radius);
+        const double t_mid = dir.dot(middle), miss = (middle - t_mid * dir).length();
+        if (miss >= bound)
+            return miss - bound + margin;
+        const double half = std::sqrt(bound * bound - miss * miss);
+        t_lo = t_mid - half, t_hi = t_mid + half;
+    }
+    // Clip to the slab u_begin ≤ u ≤ u_end, u(t) = (t·(dir·a) − A·a)/L.
+    const double da = dir.dot(ax.dir), aa = ax.start.dot(ax.dir);
+    if (std::abs(da) > 1e-15) {
+        const double ta = (u_begin * ax.length + aa) / da, tb = (u_end * ax.length + aa) / da;
+        t_lo = std::max(t_lo, std::min(ta, tb));
+        t_hi = std::min(t_hi, std::max(ta, tb));
+    } else if (-aa < u_begin * ax.length || -aa > u_end * ax.length) {
+        return s.radius; // parallel to the end planes, outside them
+    }
+    t_lo = std::max(t_lo, 0.0);
+    if (!(t_hi > t_lo))
+        return s.radius; // the chord misses the slab: a miss
+    if (sin_angle > 1e-12) {
+        // The profile is monotone on each side of u = ½: its largest value over
+        // the chord's u-range bounds r, so a ray farther than that from the axis
+        // misses (ρ − r ≥ distance − r_max > 0) without a search.
+        const double dist = std::abs(ax.start.dot(cross)) / sin_angle;
+        const double ua = (t_lo * da - aa) / ax.length, ub = (t_hi * da - aa) / ax.length;
+        const double u_min = std::min(ua, ub), u_max = std::max(ua, ub);
+        const double r_max = (u_min <= 0.5 && u_max >= 0.5)
+            ? s.radius
+            : spindle_profile(s, u_max < 0.5 ? u_max : u_min); // the end nearer ½
+        if (dist - r_max > margin)
+            return dist - r_max;
+    }
+    return spindle_chord(s, ax, dir, t_lo, t_hi, t_root, t_hint, root_needed);
 }
 
 } // namespace
@@ -326,8 +592,8 @@ proxy_normal_at(const ProxyShape& s, const V3d& p)
         if (radial.length() < 1e-300)
             return u < 0.5 ? -ax.dir : ax.dir; // a tip
         const double sn = std::max(std::sin(k_pi * u), 1e-12);
-        const double slope
-            = s.radius * s.exponent * k_pi * std::pow(sn, s.exponent - 1.0) * std::cos(k_pi * u);
+        const double slope = s.radius * s.exponent * k_pi
+            * (s.exponent == 1.0 ? 1.0 : std::pow(sn, s.exponent - 1.0)) * std::cos(k_pi * u);
         return (radial.normalized() - (slope / ax.length) * ax.dir).normalized();
     }
     }
@@ -452,6 +718,46 @@ proxy_shape_from_params(
 
 namespace {
 
+// intersect_proxy() for rays taken in scan order: the spindle's Newton search
+// starts just before the previous ray's root when that point certifies it
+// (convex_first_root), and `hit` = nullptr skips the normal.
+struct ScanHint {
+    double previous = -1.0, before = -1.0; ///< the last two roots of the scan (-1: none)
+    double next() const
+    {
+        if (previous < 0.0)
+            return -1.0;
+        // Linear prediction, less half the last step and a relative 1e-6 margin, so
+        // that it usually falls just before the root.
+        const double delta = before < 0.0 ? 0.0 : previous - before;
+        return previous + delta - (0.5 * std::abs(delta) + 1e-6 * previous);
+    }
+};
+
+bool
+intersect_in_scan(const ProxyShape& shape, const V3d& dir, ScanHint& scan, ProxyHit* hit)
+{
+    if (shape.kind != ProxyShape::Kind::Spindle) {
+        ProxyHit local;
+        return intersect_proxy(shape, dir, hit ? *hit : local);
+    }
+    double t = 0;
+    if (!hit) // hit or miss only (the corner grid)
+        return spindle_march(shape, dir, &t, -1.0, false) < 0.0;
+    if (!(spindle_march(shape, dir, &t, scan.next()) < 0.0)) {
+        scan = ScanHint();
+        return false;
+    }
+    scan.before = scan.previous;
+    scan.previous = t;
+    if (hit) {
+        hit->t = t;
+        hit->position = t * dir;
+        hit->normal = proxy_normal_at(shape, hit->position);
+    }
+    return true;
+}
+
 // One tile of the PROXY image. Pure: reads the camera and shape, writes its ROI.
 void
 proxy_geometry_impl(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int samples, ROI roi)
@@ -459,21 +765,23 @@ proxy_geometry_impl(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, i
     const int w = roi.width(), h = roi.height();
     // Hit / miss at the pixel corners of the tile.
     std::vector<unsigned char> corner((w + 1) * (h + 1));
-    for (int j = 0; j <= h; ++j)
-        for (int i = 0; i <= w; ++i) {
-            ProxyHit hit;
-            corner[j * (w + 1) + i]
-                = intersect_proxy(shape, cam.ray_direction(roi.xbegin + i, roi.ybegin + j), hit);
-        }
+    for (int j = 0; j <= h; ++j) {
+        ScanHint scan;
+        for (int i = 0; i <= w; ++i)
+            corner[j * (w + 1) + i] = intersect_in_scan(
+                shape, cam.ray_direction(roi.xbegin + i, roi.ybegin + j), scan, nullptr);
+    }
     std::vector<double> g((samples + 1) * (samples + 1));
     for (int j = 0; j < h; ++j) {
         const int y = roi.ybegin + j;
         float* row = static_cast<float*>(dst.pixeladdr(roi.xbegin, y));
+        ScanHint scan;
         for (int i = 0; i < w; ++i) {
             const int x = roi.xbegin + i;
             float* px = row + 7 * i;
             ProxyHit hit;
-            const bool centre = intersect_proxy(shape, cam.ray_direction(x + 0.5, y + 0.5), hit);
+            const bool centre
+                = intersect_in_scan(shape, cam.ray_direction(x + 0.5, y + 0.5), scan, &hit);
             const int corners = corner[j * (w + 1) + i] + corner[j * (w + 1) + i + 1]
                 + corner[(j + 1) * (w + 1) + i] + corner[(j + 1) * (w + 1) + i + 1];
             double coverage;

@@ -12,6 +12,7 @@
 //    < 1e-6, far below the 1/64 the issue allows).
 // Float storage of the outputs bounds the agreement at ~1e-7 relative, so the
 // 1e-5 the issue asks for is a real check.
+#include <array>
 #include <cmath>
 #include <string>
 
@@ -230,7 +231,9 @@ TEST(ProxyGeometry, SpindleMatchesItsParametricSurface)
     // S(u, θ) = A + uL·a + r(u)(cos θ·b + sin θ·c); its normal is ∂S/∂u × ∂S/∂θ
     // (central differences, step 1e-6), the hit's (u, θ) from its position.
     const int w = 96, h = 48;
-    for (const char* k : { "1", "2" }) {
+    // k = 0.5 (round, infinite r' at the tips), 1 and 2, 3 (needle tips: convex
+    // profile pieces near the ends, marched there).
+    for (const char* k : { "0.5", "1", "2", "3" }) {
         Render r = render(w, h, 40.0,
             params_of({ { "shape", "spindle" }, { "p0", "8,24" }, { "p1", "88,24" },
                 { "radius", "14" }, { "exponent", k } }));
@@ -271,6 +274,110 @@ TEST(ProxyGeometry, SpindleMatchesItsParametricSurface)
         // Pointed ends: nothing beyond p0/p1, coverage thins towards the tips.
         EXPECT_EQ(coverage(r.image, 4, 24), 0.0f);
         EXPECT_EQ(coverage(r.image, 48, 24), 1.0f);
+    }
+}
+
+// Clip a polygon to the pixel square [x, x+1]×[y, y+1] (Sutherland–Hodgman) and
+// return the area inside (shoelace).
+double
+polygon_pixel_area(const std::vector<std::array<double, 2>>& polygon, int x, int y)
+{
+    std::vector<std::array<double, 2>> poly = polygon, next;
+    auto clip = [&](int axis, double bound, bool keep_below) {
+        next.clear();
+        const size_t n = poly.size();
+        for (size_t i = 0; i < n; ++i) {
+            const auto& p = poly[i];
+            const auto& q = poly[(i + 1) % n];
+            const bool pin = keep_below ? p[axis] <= bound : p[axis] >= bound;
+            const bool qin = keep_below ? q[axis] <= bound : q[axis] >= bound;
+            if (pin)
+                next.push_back(p);
+            if (pin != qin) {
+                const double f = (bound - p[axis]) / (q[axis] - p[axis]);
+                next.push_back({ p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1]) });
+            }
+        }
+        poly.swap(next);
+    };
+    clip(0, x, false);
+    clip(0, x + 1, true);
+    clip(1, y, false);
+    clip(1, y + 1, true);
+    double area = 0;
+    for (size_t i = 0; i < poly.size(); ++i) {
+        const auto& p = poly[i];
+        const auto& q = poly[(i + 1) % poly.size()];
+        area += p[0] * q[1] - q[0] * p[1];
+    }
+    return 0.5 * std::abs(area);
+}
+
+TEST(ProxyGeometry, SpindleCoverageMatchesItsContourPolygon)
+{
+    // Oracle: for a convex spindle (k ≤ 1) the outline seen from the camera is the
+    // projection of its contour generator, the points of S(u, θ) where the normal is
+    // perpendicular to the view ray: with C(u) = A + uL·a and e(θ) = cos θ·b + sin θ·c,
+    // n·S = 0 ⇔ (b·C) cos θ + (c·C) sin θ = (r'(u)/L)(a·C) − r(u), solved for the two
+    // θ of each of 4000 values of u and projected (camera.h project). Coverage of
+    // each pixel = area of that polygon inside the pixel (exact clipping). Bound:
+    // 1/64 per pixel (issue 3), on a tilted axis so the silhouette takes every slope.
+    const int w = 96, h = 64;
+    for (const char* k : { "1", "0.5" }) {
+        Render r = render(w, h, 40.0,
+            params_of({ { "shape", "spindle" }, { "p0", "9,52" }, { "p1", "86,11" },
+                { "radius", "13" }, { "exponent", k } }));
+        const double kk = std::atof(k);
+        const V3d A = r.shape.point, B = r.shape.axis_end;
+        const double L = (B - A).length(), R = r.shape.radius;
+        const V3d a = (B - A) / L;
+        const V3d b = (std::abs(a.y) < 0.9 ? V3d(0, 1, 0) : V3d(1, 0, 0)).cross(a).normalized();
+        const V3d c = a.cross(b);
+        std::vector<std::array<double, 2>> plus, minus;
+        const int steps = 4000;
+        for (int i = 1; i < steps; ++i) {
+            const double u = double(i) / steps;
+            const double sn = std::sin(dfx::k_pi * u);
+            const double ru = R * std::pow(sn, kk);
+            const double dr = R * kk * dfx::k_pi * std::pow(sn, kk - 1.0) * std::cos(dfx::k_pi * u);
+            const V3d C = A + u * L * a;
+            const double beta = b.dot(C), gamma = c.dot(C), rhs = (dr / L) * a.dot(C) - ru;
+            const double m = std::hypot(beta, gamma);
+            if (!(std::abs(rhs) < m))
+                continue; // no contour point on this circle (near a rounded tip)
+            const double phi = std::atan2(gamma, beta), half = std::acos(rhs / m);
+            for (int side : { 1, -1 }) {
+                const double th = phi + side * half;
+                const V3d S = C + ru * (std::cos(th) * b + std::sin(th) * c);
+                double px, py;
+                ASSERT_TRUE(r.cam.project(S, px, py));
+                (side > 0 ? plus : minus).push_back({ px, py });
+            }
+        }
+        // The two branches meet where the contour closes: at the tip for a pointed
+        // end (k = 1, up to a sliver of u < 1/4000), before it on a rounded cap
+        // (k = 0.5), so the polygon is one branch then the other reversed.
+        std::vector<std::array<double, 2>> polygon(plus.begin(), plus.end());
+        polygon.insert(polygon.end(), minus.rbegin(), minus.rend());
+        double worst = 0, total = 0, total_truth = 0, worst_truth = 0, worst_got = 0;
+        int worst_x = -1, worst_y = -1;
+        int partial = 0;
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                const double truth = polygon_pixel_area(polygon, x, y);
+                const double got = coverage(r.image, x, y);
+                if (std::abs(got - truth) > worst) {
+                    worst = std::abs(got - truth);
+                    worst_x = x, worst_y = y, worst_truth = truth, worst_got = got;
+                }
+                total += got, total_truth += truth;
+                partial += truth > 0 && truth < 1;
+            }
+        std::printf("spindle k=%s: %d silhouette pixels, max coverage error %.2e (pixel %d,%d: "
+                    "%.4f vs %.4f), area %.2f vs %.2f px\n",
+            k, partial, worst, worst_x, worst_y, worst_got, worst_truth, total, total_truth);
+        EXPECT_GT(partial, 150) << "k=" << k;
+        EXPECT_LE(worst, 1.0 / 64.0) << "k=" << k;
     }
 }
 

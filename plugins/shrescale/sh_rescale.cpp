@@ -324,6 +324,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
         V3d flux[3] = { V3d(0.0), V3d(0.0), V3d(0.0) }; // Σ L_c ΔΩ ω per channel
         double lum_power = 0; // Σ lum ΔΩ (ranking)
         long texels = 0;
+        double raw[3][3] = {}; // within one row: Σ L_c cx, Σ L_c, Σ L_c cz per channel c
     };
     std::vector<int> candidates;
     for (int i = 0; i < H; ++i)
@@ -359,12 +360,23 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
                         cells.back().key = key;
                     }
                     Cell& cell = cells.back();
-                    const V3d w(g.c * cx[j], g.y, g.c * cz[j]); // the texel's centre
-                    cell.lum_dir += (lum * g.dw) * w;
-                    for (int ch = 0; ch < 3; ++ch)
-                        cell.flux[ch] += (double(p[ch]) * g.dw) * w;
-                    cell.lum_power += lum * g.dw;
+                    for (int ch = 0; ch < 3; ++ch) {
+                        const double v = p[ch];
+                        cell.raw[ch][0] += v * cx[j], cell.raw[ch][1] += v,
+                            cell.raw[ch][2] += v * cz[j];
+                    }
                     ++cell.texels;
+                }
+            }
+            // The texel centres are (c·cx_j, y, c·cz_j) on this row, ΔΩ the
+            // row's: the cell's sums from the raw ones; luminance is linear.
+            const double wl[3] = { wr, wg, wb };
+            for (Cell& cell : cells) {
+                for (int ch = 0; ch < 3; ++ch) {
+                    cell.flux[ch] = g.dw
+                        * V3d(g.c * cell.raw[ch][0], g.y * cell.raw[ch][1], g.c * cell.raw[ch][2]);
+                    cell.lum_dir += wl[ch] * cell.flux[ch];
+                    cell.lum_power += wl[ch] * g.dw * cell.raw[ch][1];
                 }
             }
         },

@@ -3,6 +3,8 @@
 // a sphere filling a 320×240 photo made with eq. 1 (two materials, specular, 1 %
 // noise), sun given, and the same with sun=auto. Prints the median wall time of
 // 3 repetitions, the stroke pixel count, Algorithm 1 iterations and FISTA sweeps.
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "../tests/strokesolve/synthetic_scene.h"
@@ -82,21 +84,37 @@ main(int argc, char** argv)
     dfx_bench::MedianReporter reporter;
     dfx_bench::run_with_medians(argc, argv, reporter);
     const Scene& sc = scene();
-    dfx::StrokeSolveOptions o;
-    o.sundir = Truth().sundir;
-    dfx::StrokeSolveResult r;
-    OIIO::ImageBuf dst;
-    std::string error;
-    dfx::stroke_solve(dst, sc.photo, sc.proxy, sc.strokes, o, r, error, {}, 2);
     const double given = reporter.seconds("BM_StrokeSolve_GivenSun"),
                  autosun = reporter.seconds("BM_StrokeSolve_AutoSun");
-    std::printf("\nMaterialStrokeSolve, %zu stroke pixels, 2 threads:\n", r.albedo.size());
-    for (const auto& i : r.infos)
-        std::printf("  %s\n", i.c_str());
+    for (bool sun_auto : { false, true }) {
+        dfx::StrokeSolveOptions o;
+        o.sun_auto = sun_auto;
+        o.sundir = Truth().sundir;
+        dfx::StrokeSolveResult r;
+        OIIO::ImageBuf dst;
+        std::string error;
+        if (!dfx::stroke_solve(dst, sc.photo, sc.proxy, sc.strokes, o, r, error, {}, 2)) {
+            std::printf("failed: %s\n", error.c_str());
+            continue;
+        }
+        std::printf("\nMaterialStrokeSolve, %zu stroke pixels, 2 threads, %s:\n", r.albedo.size(),
+            sun_auto ? "sun=auto" : "sun given");
+        for (const auto& i : r.infos)
+            std::printf("  %s\n", i.c_str());
+        for (const auto& w : r.warnings)
+            std::printf("  WARNING %s\n", w.c_str());
+        if (sun_auto) {
+            const double err
+                = std::acos(std::min(1.0, r.sundir.dot(Truth().sundir))) * 180.0 / k_pi;
+            std::printf("  sun=auto error vs the truth: %.4f deg (reported 95%% radius %.4f deg)\n",
+                err, r.sun_uncertainty_degrees);
+        }
+    }
     if (given > 0)
         std::printf("  median wall time, sun given: %.3f s (target <= 5 s: %.2fx of it)\n", given,
             given / 5.0);
     if (autosun > 0)
-        std::printf("  median wall time, sun=auto : %.3f s\n", autosun);
+        std::printf("  median wall time, sun=auto : %.3f s (target <= 5 s: %.2fx of it)\n", autosun,
+            autosun / 5.0);
     return 0;
 }

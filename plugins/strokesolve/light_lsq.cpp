@@ -32,8 +32,8 @@ substitution_matrix()
 } // namespace
 
 LightSolution
-solve_lights_constrained(
-    const LightNormalEquations& ne, const SunFractionPrior& prior, double margin)
+solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior& prior,
+    double margin, const WhiteBalanceConstraint& white_balance)
 {
     // Cost(θ) = θᵀHθ − 2gᵀθ + Σ I², per channel over the columns (X, Y, Z).
     Mat9 H = Mat9::Zero();
@@ -61,23 +61,48 @@ solve_lights_constrained(
         total_ii += ne.ii[c];
         with_specular = with_specular || ne.zz[c] > 0;
     }
-    const int nvar = with_specular ? 9 : 6;
+    const int nfull = with_specular ? 9 : 6;
     LightSolution out;
 
-    // Unconstrained optimum (minimum-norm when H is singular), for the report.
-    {
-        const Eigen::MatrixXd Hn = H.topLeftCorner(nvar, nvar);
-        const Eigen::VectorXd gn = g.head(nvar);
-        Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(Hn);
-        const Eigen::VectorXd theta = cod.solve(gn);
-        out.unconstrained_cost = theta.dot(Hn * theta) - 2.0 * gn.dot(theta);
+    // θ = T·z over the free variables z. Without white balance z is the full
+    // substitution (z0..z5 [, S]); with it, z4 = κ·z2 and z5 = κ·z1 are eliminated
+    // and z = (z0, z1, z2, z3 [, S]).
+    const bool wb
+        = white_balance.enabled && white_balance.mean_cos >= 0 && white_balance.mean_C > 0;
+    const double kappa = wb ? white_balance.mean_cos / white_balance.mean_C : 0.0;
+    Mat9 reduce = Mat9::Identity(); // z_full = reduce·z
+    int nvar = nfull;
+    int full_of[9];
+    for (int i = 0; i < 9; ++i)
+        full_of[i] = i;
+    if (wb) {
+        reduce = Mat9::Zero();
+        const int keep[7] = { 0, 1, 2, 3, 6, 7, 8 };
+        nvar = with_specular ? 7 : 4;
+        for (int r = 0; r < nvar; ++r) {
+            reduce(keep[r], r) = 1;
+            full_of[r] = keep[r];
+        }
+        reduce(4, 2) = kappa; // z4 = κ z2: L_G − L_R = κ (E_R − E_G)
+        reduce(5, 1) = kappa; // z5 = κ z1: L_B − L_G = κ (E_G − E_B)
     }
-
-    const Mat9 T = substitution_matrix();
+    const Mat9 T = substitution_matrix() * reduce;
     const Mat9 Hz = T.transpose() * H * T;
     const Vec9 gz = T.transpose() * g;
-    Vec9 lower;
-    lower << 0, margin, margin, 0, margin, margin, 0, 0, 0;
+    Vec9 lower = Vec9::Zero();
+    for (int r = 0; r < nvar; ++r) {
+        const int f = full_of[r];
+        lower(r) = (f == 1 || f == 2 || f == 4 || f == 5) ? margin : 0.0;
+    }
+
+    // Optimum without the order bounds (minimum-norm when singular), for the report.
+    {
+        const Eigen::MatrixXd Hn = Hz.topLeftCorner(nvar, nvar);
+        const Eigen::VectorXd gn = gz.head(nvar);
+        Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(Hn);
+        const Eigen::VectorXd zu = cod.solve(gn);
+        out.unconstrained_cost = zu.dot(Hn * zu) - 2.0 * gn.dot(zu);
+    }
 
     // Exact solution: enumerate the active sets of the lower bounds; each gives a
     // reduced linear system; keep the feasible candidate of lowest cost (a convex QP,
@@ -141,9 +166,16 @@ solve_lights_constrained(
     const double noticeable = 1e-10 * std::max(total_ii, 1e-300);
     if (excess > noticeable) {
         const Vec9 gradient = 2.0 * (Hz * best_z - gz);
-        for (int i = 0; i < 6; ++i)
-            if ((best_mask & (1 << i)) && gradient(i) > 1e-9 * scale)
-                out.active[i] = true;
+        for (int r = 0; r < nvar; ++r)
+            if ((best_mask & (1 << r)) && gradient(r) > 1e-9 * scale && full_of[r] < 6) {
+                out.active[full_of[r]] = true;
+                // With white balance, a sun step at its bound holds the tied sky step
+                // at its bound too (z5 = κ z1, z4 = κ z2).
+                if (wb && full_of[r] == 1)
+                    out.active[5] = true;
+                if (wb && full_of[r] == 2)
+                    out.active[4] = true;
+            }
     }
     return out;
 }

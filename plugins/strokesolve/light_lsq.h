@@ -60,8 +60,21 @@ struct LightSolution {
     bool ok = false;
 };
 
-/// Solve the bounded problem exactly. `margin` is ε (≥ 0).
-LightSolution solve_lights_constrained(
-    const LightNormalEquations& ne, const SunFractionPrior& prior, double margin);
+/// The white-balance half of the gauge (DESIGN.md §3 step 3) as an equality on the
+/// lights: the total irradiance T_c = E_c·cos̄ + C̄·L_c on the mean stroke normal is
+/// neutral, T_R = T_G = T_B. In the substituted variables it ties the sky's steps to
+/// the sun's, L_G − L_R = κ·(E_R − E_G) and L_B − L_G = κ·(E_G − E_B) with κ = cos̄/C̄,
+/// so the problem keeps 4 free variables (7 with S) and is solved as exactly.
+struct WhiteBalanceConstraint {
+    bool enabled = false;
+    double mean_cos = 1.0; ///< max(n̄·l, 0) on the mean stroke normal (≥ 0)
+    double mean_C = 3.14159265358979323846; ///< C(n̄)
+};
+
+/// Solve the bounded problem exactly. `margin` is ε (≥ 0). With `white_balance`
+/// enabled, the lights also satisfy T_R = T_G = T_B exactly (the sky's order margins
+/// become κ·ε).
+LightSolution solve_lights_constrained(const LightNormalEquations& ne,
+    const SunFractionPrior& prior, double margin, const WhiteBalanceConstraint& white_balance = {});
 
 } // namespace dfx

@@ -2,7 +2,9 @@
 #include "material_qp.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -28,6 +30,46 @@ laplacian_row(const Eigen::SparseMatrix<double, Eigen::RowMajor>& L, int row, co
     for (int j = outer[row]; j < outer[row + 1]; ++j)
         sum += value[j] * x[inner[j] * stride + offset];
     return sum;
+}
+
+// (L_a·x)_p for the three albedo channels and (L_k·x)_p for k in one pass over the
+// row when both Laplacians share their sparsity pattern (they come from the same
+// pixel pairs), else four passes.
+inline void
+laplacian_rows(const Eigen::SparseMatrix<double, Eigen::RowMajor>& La,
+    const Eigen::SparseMatrix<double, Eigen::RowMajor>& Lk, bool same_pattern, int row,
+    const double* x, double out[4])
+{
+    if (!same_pattern) {
+        for (int c = 0; c < 3; ++c)
+            out[c] = laplacian_row(La, row, x, 4, c);
+        out[3] = laplacian_row(Lk, row, x, 4, 3);
+        return;
+    }
+    const int* outer = La.outerIndexPtr();
+    const int* inner = La.innerIndexPtr();
+    const double* va = La.valuePtr();
+    const double* vk = Lk.valuePtr();
+    double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+    for (int j = outer[row]; j < outer[row + 1]; ++j) {
+        const double* xq = x + size_t(4) * inner[j];
+        s0 += va[j] * xq[0];
+        s1 += va[j] * xq[1];
+        s2 += va[j] * xq[2];
+        s3 += vk[j] * xq[3];
+    }
+    out[0] = s0, out[1] = s1, out[2] = s2, out[3] = s3;
+}
+
+bool
+same_sparsity(const Eigen::SparseMatrix<double, Eigen::RowMajor>& a,
+    const Eigen::SparseMatrix<double, Eigen::RowMajor>& b)
+{
+    if (a.rows() != b.rows() || a.nonZeros() != b.nonZeros() || !a.isCompressed()
+        || !b.isCompressed())
+        return false;
+    return std::equal(a.outerIndexPtr(), a.outerIndexPtr() + a.rows() + 1, b.outerIndexPtr())
+        && std::equal(a.innerIndexPtr(), a.innerIndexPtr() + a.nonZeros(), b.innerIndexPtr());
 }
 
 double
@@ -58,6 +100,69 @@ run_blocks(int n, int nthreads, F&& body)
     run_with_threads(nthreads, loop);
 }
 
+// Euclidean projection of v (4 values per pixel, the albedos at 0..2) onto
+// {0 ≤ a ≤ 1, Σ_{p∈P} Σ_c w_c a_pc = target}: a = clamp(v − λ·w, 0, 1) with the λ
+// that meets the sum (KKT of a separable quadratic). The sum is piecewise linear
+// and non-increasing in λ: safeguarded Newton from the previous sweep's λ.
+void
+project_albedo_sum(const AlbedoSumConstraint& con, int n, const std::vector<double>& v,
+    double& lambda, std::vector<double>& shift, std::array<double, 3>& global_shift)
+{
+    const int count = con.pixels.empty() ? n : int(con.pixels.size());
+    auto pixel = [&](int i) { return con.pixels.empty() ? i : con.pixels[i]; };
+    auto evaluate = [&](double lam, double& slope) {
+        double sum = 0;
+        slope = 0;
+        for (int i = 0; i < count; ++i) {
+            const double* vp = &v[size_t(4) * pixel(i)];
+            for (int c = 0; c < 3; ++c) {
+                const double w = con.weight[c];
+                if (w == 0)
+                    continue;
+                const double a = vp[c] - lam * w;
+                if (a <= 0)
+                    continue;
+                if (a >= 1) {
+                    sum += w;
+                    continue;
+                }
+                sum += w * a;
+                slope -= w * w;
+            }
+        }
+        return sum - con.target;
+    };
+    double lo = -std::numeric_limits<double>::infinity(),
+           hi = std::numeric_limits<double>::infinity();
+    double lam = std::isfinite(lambda) ? lambda : 0.0;
+    const double tolerance = 1e-13 * (std::abs(con.target) + 1.0);
+    for (int it = 0; it < 100; ++it) {
+        double slope;
+        const double f = evaluate(lam, slope);
+        if (std::abs(f) <= tolerance)
+            break;
+        (f > 0 ? lo : hi) = lam; // f > 0: the sum is too large, λ must grow
+        double next
+            = slope < 0 ? lam - f / slope : lam + (f > 0 ? 1.0 : -1.0) * (1.0 + std::abs(lam));
+        if (std::isfinite(lo) && std::isfinite(hi) && !(next > lo && next < hi))
+            next = 0.5 * (lo + hi);
+        if (next == lam)
+            break;
+        lam = next;
+    }
+    lambda = lam;
+    if (con.pixels.empty()) { // every pixel: one shift per channel
+        for (int c = 0; c < 3; ++c)
+            if (con.weight[c] != 0)
+                global_shift[c] = lam * con.weight[c];
+        return;
+    }
+    for (int i = 0; i < count; ++i)
+        for (int c = 0; c < 3; ++c)
+            if (con.weight[c] != 0) // channels of other constraints keep their shift
+                shift[size_t(3) * pixel(i) + c] = lam * con.weight[c];
+}
+
 } // namespace
 
 Eigen::SparseMatrix<double, Eigen::RowMajor>
@@ -79,6 +184,25 @@ build_laplacian(
     L.makeCompressed();
     return L;
 }
+
+namespace {
+
+// The eq. 3 objective at x (4 values per pixel).
+double
+objective_of(const MaterialProblem& pb, const std::vector<std::array<double, 3>>& previous,
+    const std::vector<double>& x)
+{
+    std::vector<std::array<double, 3>> albedo(pb.n);
+    std::vector<double> specular(pb.n);
+    for (int p = 0; p < pb.n; ++p) {
+        for (int c = 0; c < 3; ++c)
+            albedo[p][c] = x[4 * p + c];
+        specular[p] = x[4 * p + 3];
+    }
+    return material_objective(pb, previous, albedo, specular);
+}
+
+} // namespace
 
 double
 material_objective(const MaterialProblem& pb, const std::vector<std::array<double, 3>>& previous,
@@ -136,24 +260,87 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
             x[4 * p + c] = std::clamp(albedo[p][c], 0.0, 1.0);
         x[4 * p + 3] = std::clamp(specular[p], 0.0, 1.0);
     }
+    const bool constrained = !pb.albedo_constraints.empty();
+    const bool fused = same_sparsity(pb.laplacian_albedo, pb.laplacian_specular);
+    // Start feasible for the albedo sums: the projection of the warm start.
+    // Shift of each albedo variable by its constraint: λ·w_c, per channel for a
+    // constraint over every pixel, per pixel (3n values) for pixel lists.
+    std::vector<double> lambda(pb.albedo_constraints.size(), 0.0), shift;
+    std::array<double, 3> global_shift { 0, 0, 0 };
+    bool per_pixel_shift = false;
+    for (const AlbedoSumConstraint& con : pb.albedo_constraints)
+        per_pixel_shift = per_pixel_shift || !con.pixels.empty();
+    if (per_pixel_shift)
+        shift.assign(size_t(n) * 3, 0.0);
+    auto shift_of = [&](int p, int c) {
+        return global_shift[c] + (per_pixel_shift ? shift[size_t(3) * p + c] : 0.0);
+    };
+    if (constrained) {
+        for (size_t j = 0; j < pb.albedo_constraints.size(); ++j)
+            project_albedo_sum(pb.albedo_constraints[j], n, x, lambda[j], shift, global_shift);
+        for (int p = 0; p < n; ++p)
+            for (int c = 0; c < 3; ++c)
+                x[4 * p + c] = std::clamp(x[4 * p + c] - shift_of(p, c), 0.0, 1.0);
+    }
     y = x;
+    const std::vector<double> x_start = x; // feasible: FISTA must not end above it
     const int nblocks = (n + k_block - 1) / k_block;
     std::vector<double> block_dot(nblocks), block_change(nblocks);
     double t = 1.0;
     for (int it = 0; it < max_iterations; ++it) {
+        // Gradient step from y (unprojected into x_new when the sums are constrained).
+        if (constrained) {
+            run_blocks(n, nthreads, [&](int, int begin, int end) {
+                for (int p = begin; p < end; ++p) {
+                    const double* yp = &y[4 * p];
+                    double r[3], lap[4];
+                    for (int c = 0; c < 3; ++c)
+                        r[c] = pb.A[p][c] * yp[c] + pb.B[p][c] * yp[3] - pb.I[p][c];
+                    laplacian_rows(
+                        pb.laplacian_albedo, pb.laplacian_specular, fused, p, y.data(), lap);
+                    double gk = 2.0 * lap[3];
+                    for (int c = 0; c < 3; ++c) {
+                        gk += 2.0 * r[c] * pb.B[p][c];
+                        const double ga = 2.0 * r[c] * pb.A[p][c] + 2.0 * lap[c]
+                            + 2.0 * pb.gamma2 * (yp[c] - previous[p][c]);
+                        x_new[4 * p + c] = yp[c] - step * ga;
+                    }
+                    x_new[4 * p + 3] = yp[3] - step * gk;
+                }
+            });
+            for (size_t j = 0; j < pb.albedo_constraints.size(); ++j)
+                project_albedo_sum(
+                    pb.albedo_constraints[j], n, x_new, lambda[j], shift, global_shift);
+        }
         // Projected gradient step from y.
         run_blocks(n, nthreads, [&](int b, int begin, int end) {
             double dot = 0, change = 0;
+            if (constrained) {
+                for (int p = begin; p < end; ++p) {
+                    for (int c = 0; c < 3; ++c)
+                        x_new[4 * p + c] = std::clamp(x_new[4 * p + c] - shift_of(p, c), 0.0, 1.0);
+                    x_new[4 * p + 3] = std::clamp(x_new[4 * p + 3], 0.0, 1.0);
+                    for (int j = 0; j < 4; ++j) {
+                        const size_t i = size_t(4) * p + j;
+                        const double dx = x_new[i] - x[i];
+                        dot += (y[i] - x_new[i]) * dx;
+                        change = std::max(change, std::abs(dx));
+                    }
+                }
+                block_dot[b] = dot;
+                block_change[b] = change;
+                return;
+            }
             for (int p = begin; p < end; ++p) {
                 const double* yp = &y[4 * p];
-                double r[3];
+                double r[3], lap[4];
                 for (int c = 0; c < 3; ++c)
                     r[c] = pb.A[p][c] * yp[c] + pb.B[p][c] * yp[3] - pb.I[p][c];
-                double gk = 2.0 * laplacian_row(pb.laplacian_specular, p, y.data(), 4, 3);
+                laplacian_rows(pb.laplacian_albedo, pb.laplacian_specular, fused, p, y.data(), lap);
+                double gk = 2.0 * lap[3];
                 for (int c = 0; c < 3; ++c) {
                     gk += 2.0 * r[c] * pb.B[p][c];
-                    const double ga = 2.0 * r[c] * pb.A[p][c]
-                        + 2.0 * laplacian_row(pb.laplacian_albedo, p, y.data(), 4, c)
+                    const double ga = 2.0 * r[c] * pb.A[p][c] + 2.0 * lap[c]
                         + 2.0 * pb.gamma2 * (yp[c] - previous[p][c]);
                     x_new[4 * p + c] = std::clamp(yp[c] - step * ga, 0.0, 1.0);
                 }
@@ -196,6 +383,13 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
             break;
         }
     }
+    // FISTA is not monotone: keep the start if the last iterate is worse (so that
+    // Algorithm 1 remains a descent method; rare, after few sweeps).
+    const double f_end = objective_of(pb, previous, x),
+                 f_start = objective_of(pb, previous, x_start);
+    if (f_end > f_start)
+        x = x_start;
+    stats.objective = std::min(f_end, f_start);
     for (int p = 0; p < n; ++p) {
         for (int c = 0; c < 3; ++c)
             albedo[p][c] = x[4 * p + c];

@@ -8,7 +8,8 @@
 //   subject to 0 ≤ a_pc ≤ 1, 0 ≤ k_p ≤ 1,
 //
 // with A_pc = (E_c·max(n·l,0)·s_p + C_p·L_c)/π and B_pc = max(n·h,0)^α·s_p·E_c; (p,q) the
-// 4-neighbour pairs of pixels of the same material. A box-constrained sparse convex QP,
+// 4-neighbour pairs of pixels of the same material; optionally linear equalities on
+// the albedo sums (the gauge, AlbedoSumConstraint). A box-constrained sparse convex QP,
 // solved by projected accelerated gradient (FISTA, Beck–Teboulle 2009) with the
 // gradient restart of O'Donoghue–Candès (2015). The smoothness terms are weighted
 // graph Laplacians held as Eigen::SparseMatrix (row-major); the gradient sweep runs
@@ -22,12 +23,23 @@
 
 namespace dfx {
 
+/// A linear equality on the albedos, Σ_{p ∈ pixels} Σ_c weight_c·a_pc = target: the
+/// albedo half of the gauge (DESIGN.md §3 step 3) held exactly inside eq. 3, so that
+/// Algorithm 1 is a block-coordinate descent on one objective (no rescaling between
+/// the blocks). Constraints of one problem must not share an (pixel, channel) variable.
+struct AlbedoSumConstraint {
+    std::vector<int> pixels; ///< empty: every pixel
+    std::array<double, 3> weight { 0, 0, 0 }; ///< ≥ 0
+    double target = 0;
+};
+
 struct MaterialProblem {
     int n = 0; ///< stroke pixels
     std::vector<std::array<double, 3>> A, B, I; ///< per pixel and channel
     /// Weighted Laplacians L = D − W over the stroke pixels: Σ_(p,q) w(x_p − x_q)² = xᵀLx.
     Eigen::SparseMatrix<double, Eigen::RowMajor> laplacian_albedo, laplacian_specular;
     double gamma2 = 3.0;
+    std::vector<AlbedoSumConstraint> albedo_constraints; ///< projected onto every sweep
 };
 
 struct MaterialSolveStats {

@@ -443,24 +443,25 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         if (n_lit == 0 || prior.mean_cos <= 0)
             prior.mean_cos = std::max(prior.mean_cos, 1e-3);
     }
-    auto solve_lights = [&](const LightNormalEquations& ne) {
-        SunFractionPrior pr = prior;
-        if (pr.enabled) {
-            double data = 0;
-            for (int c = 0; c < 3; ++c)
-                data += ne.xx[c] + ne.yy[c];
-            const double row
-                = (1 - pr.sun_fraction) * pr.mean_cos * (1 - pr.sun_fraction) * pr.mean_cos
-                + pr.sun_fraction * pr.mean_C * pr.sun_fraction * pr.mean_C;
-            pr.weight2 = 1e-3 * data / 3.0 / std::max(row, 1e-300);
-        }
-        // Margin ε of the closed colour-order constraints: 1e-6 of the light scale.
-        double photo_mean = 0;
-        for (int c = 0; c < 3; ++c)
-            photo_mean += std::sqrt(std::max(0.0, ne.ii[c]) / N);
-        const double margin = 1e-6 * k_pi * photo_mean / 3.0 / o.mean_albedo;
-        return solve_lights_constrained(ne, pr, margin);
-    };
+    auto solve_lights
+        = [&](const LightNormalEquations& ne, const WhiteBalanceConstraint& white_balance = {}) {
+              SunFractionPrior pr = prior;
+              if (pr.enabled) {
+                  double data = 0;
+                  for (int c = 0; c < 3; ++c)
+                      data += ne.xx[c] + ne.yy[c];
+                  const double row
+                      = (1 - pr.sun_fraction) * pr.mean_cos * (1 - pr.sun_fraction) * pr.mean_cos
+                      + pr.sun_fraction * pr.mean_C * pr.sun_fraction * pr.mean_C;
+                  pr.weight2 = 1e-3 * data / 3.0 / std::max(row, 1e-300);
+              }
+              // Margin ε of the closed colour-order constraints: 1e-6 of the light scale.
+              double photo_mean = 0;
+              for (int c = 0; c < 3; ++c)
+                  photo_mean += std::sqrt(std::max(0.0, ne.ii[c]) / N);
+              const double margin = 1e-6 * k_pi * photo_mean / 3.0 / o.mean_albedo;
+              return solve_lights_constrained(ne, pr, margin, white_balance);
+          };
 
     // --- 1. Initialisation: diffuse model, one albedo per material (paper §4.3) ---------
     const int M = set.nmaterials;
@@ -628,6 +629,54 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     qp.gamma2 = o.gamma2;
     qp.laplacian_albedo = build_laplacian(N, pairs, weight_albedo);
     qp.laplacian_specular = build_laplacian(N, pairs, weight_specular);
+    // The gauge as equalities inside the blocks (DESIGN.md §3 step 3): with
+    // gauge=mean_albedo, Σ_p Σ_c w_c a_pc = N·mean_albedo in eq. 3 and a neutral
+    // T_c = E_c·max(n̄·l,0) + C̄·L_c in eq. 4; with gauge=region, the region's mean
+    // albedo per channel in eq. 3 (the lights are then free). Each block is then an
+    // exact (eq. 4) or proximal (eq. 3, γ2) minimisation of the same objective over a
+    // fixed feasible set, so the objective never increases.
+    WhiteBalanceConstraint white_balance;
+    if (gauge_material < 0) {
+        white_balance.enabled = true;
+        white_balance.mean_cos = std::max(0.0, gauge.mean_normal.dot(l));
+        white_balance.mean_C = gauge.mean_C;
+        AlbedoSumConstraint mean;
+        mean.weight = { k_luma[0], k_luma[1], k_luma[2] };
+        mean.target = double(N) * o.mean_albedo;
+        qp.albedo_constraints.push_back(mean);
+    } else {
+        std::vector<int> region;
+        for (int p = 0; p < N; ++p)
+            if (set.material[p] == gauge_material)
+                region.push_back(p);
+        for (int c = 0; c < 3; ++c) {
+            AlbedoSumConstraint known;
+            known.pixels = region;
+            known.weight[c] = 1.0;
+            known.target = double(region.size()) * o.known_albedo[c];
+            qp.albedo_constraints.push_back(known);
+        }
+    }
+    // The objective Algorithm 1 descends (eq. 3 without its proximal term):
+    // J = Σ_p Σ_c (model − I)² + Σ_(p,q) γ1·m_pq·|a_p − a_q|² + Σ_(p,q) γ3·(k_p − k_q)².
+    auto objective = [&]() {
+        double f = 0;
+        for (int p = 0; p < N; ++p)
+            for (int c = 0; c < 3; ++c) {
+                const double model = albedo[p][c]
+                        * (E[c] * cosine[p] * set.sun_visible[p] + set.sky[p] * L[c]) * k_inv_pi
+                    + k[p] * specular_lobe[p] * set.sun_visible[p] * S[c];
+                f += (model - set.photo[p][c]) * (model - set.photo[p][c]);
+            }
+        for (size_t i = 0; i < pairs.size(); ++i) {
+            const int p = pairs[i][0], q = pairs[i][1];
+            for (int c = 0; c < 3; ++c)
+                f += weight_albedo[i] * (albedo[p][c] - albedo[q][c])
+                    * (albedo[p][c] - albedo[q][c]);
+            f += weight_specular[i] * (k[p] - k[q]) * (k[p] - k[q]);
+        }
+        return f;
+    };
     long fista_total = 0;
     for (int it = 1; it <= o.max_iterations; ++it) {
         // eq. 3 with E_{i−1}, L_{i−1} and a_{i−1}.
@@ -640,6 +689,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         const MaterialSolveStats st = solve_material_qp(
             qp, previous, albedo, k, o.fista_max_iterations, o.fista_tolerance, nthreads);
         fista_total += st.iterations;
+        result.objective.push_back(objective());
         // eq. 4 with a_i, k_i: I ≈ E_c·(a cos s/π + k spec s) + L_c·(a C/π) (S = E), or
         // with specular_colour=free I − S_c·(k spec s) ≈ E_c·(a cos s/π) + L_c·(a C/π),
         // S as the initialisation found it (per material, where it is best determined;
@@ -655,37 +705,20 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                 else
                     ne.add(c, xv + zv, yv, set.photo[p][c]);
             }
-        light = solve_lights(ne);
+        // The white-balance half of the gauge is an equality of this solve and the
+        // mean-albedo half one of eq. 3, so no rescaling happens between the blocks.
+        light = solve_lights(ne, white_balance);
         if (!light.ok)
             return fail(format("the light solve of iteration %d failed", it));
-        // Gauge.
-        std::array<double, 3> mean {};
-        long count = 0;
-        for (int p = 0; p < N; ++p)
-            if (gauge_material < 0 || set.material[p] == gauge_material) {
-                for (int c = 0; c < 3; ++c)
-                    mean[c] += albedo[p][c];
-                ++count;
-            }
-        for (int c = 0; c < 3; ++c)
-            mean[c] /= std::max(1L, count);
-        std::array<double, 3> alpha, E_new = light.E, L_new = light.L;
-        if (gauge_scale(o, gauge, l, light.E, light.L, mean, alpha)) {
-            for (int c = 0; c < 3; ++c) {
-                E_new[c] *= alpha[c];
-                L_new[c] *= alpha[c];
-            }
-            for (int p = 0; p < N; ++p)
-                for (int c = 0; c < 3; ++c)
-                    albedo[p][c] = std::clamp(albedo[p][c] / alpha[c], 0.0, 1.0);
-        }
         double change = 0;
         for (int c = 0; c < 3; ++c)
-            change += (E_new[c] - E[c]) * (E_new[c] - E[c]) + (L_new[c] - L[c]) * (L_new[c] - L[c]);
-        E = E_new;
-        L = L_new;
+            change += (light.E[c] - E[c]) * (light.E[c] - E[c])
+                + (light.L[c] - L[c]) * (light.L[c] - L[c]);
+        E = light.E;
+        L = light.L;
         if (!o.free_specular_colour)
             S = E;
+        result.objective.push_back(objective());
         result.iterations = it;
         result.last_change = change;
         report(0.15 + 0.8 * double(it) / o.max_iterations);

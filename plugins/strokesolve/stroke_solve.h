@@ -77,6 +77,10 @@ struct StrokeSolveResult {
     bool converged = false; ///< stopped by T (false: the cap)
     double last_change = 0; ///< |ΔE|² + |ΔL|² of the last iteration
     double residual_rms = 0; ///< RMS of model − photo over stroke pixels, channels
+    /// Algorithm 1's objective J (data + albedo and specular smoothness, eq. 3 without
+    /// the proximal term) after each eq. 3 and each eq. 4 step: 2 values per
+    /// iteration. Block-coordinate descent over a fixed feasible set: non-increasing.
+    std::vector<double> objective;
     bool separable = true;
     double separability = 0;
     bool order_active = false;

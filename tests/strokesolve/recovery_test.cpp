@@ -293,3 +293,40 @@ TEST(StrokeSolveRecovery, StopsByThresholdOrCap)
     EXPECT_TRUE(has_warning(by_cap.r, "iteration cap reached"));
     expect_clean_output(by_cap.dst);
 }
+
+// The paper's alternation is block-coordinate descent on one objective: eq. 3 (a
+// proximal step, γ2) and eq. 4 (exact) each minimise J = data + γ1/γ3 smoothness over
+// a fixed feasible set (the gauge is an equality inside the blocks), so J never
+// increases. Oracle: that property, on a scene where Algorithm 1 must travel (1 %
+// noise, specular, the sun given 3° off the truth, so the initialisation is not the
+// answer), in both gauges. Tolerance 1e-12 relative: double rounding of the sums.
+TEST(StrokeSolveRecovery, ObjectiveNeverIncreases)
+{
+    Truth truth;
+    truth.k = { 0, 0.05, 0.03 };
+    const Scene sc = make_scene(sphere(), truth, halves, 0.01, 17);
+    for (bool region : { false, true }) {
+        dfx::StrokeSolveOptions o = given_sun(truth);
+        const V3d e1 = o.sundir.cross(V3d(0, 1, 0)).normalized();
+        o.sundir = (o.sundir + std::tan(3.0 * k_pi / 180.0) * e1).normalized();
+        o.threshold = 0.0;
+        o.max_iterations = 12;
+        if (region) {
+            o.gauge = dfx::GaugeMode::Region;
+            o.gauge_label = 1;
+            o.known_albedo = truth.albedo[1];
+        }
+        const SolveRun r = run(sc, o);
+        ASSERT_TRUE(r.ok) << r.error;
+        ASSERT_EQ(r.r.objective.size(), size_t(2 * o.max_iterations));
+        int increases = 0;
+        for (size_t i = 1; i < r.r.objective.size(); ++i)
+            if (r.r.objective[i] > r.r.objective[i - 1] * (1.0 + 1e-12))
+                ++increases;
+        std::printf("gauge=%s: J %.6g -> %.6g over %d iterations, %d increase(s)\n",
+            region ? "region" : "mean_albedo", r.r.objective.front(), r.r.objective.back(),
+            r.r.iterations, increases);
+        EXPECT_EQ(increases, 0);
+        EXPECT_LT(r.r.objective.back(), r.r.objective.front()); // it did travel
+    }
+}

@@ -68,21 +68,23 @@ namespace {
 // One block of the projection's fast path: texels [j0, j1) of `row` (nch
 // floats each; every texel is read as 4 floats, the 4th ignored), in float,
 // into acc[5] (Σ L, Σ L ex, Σ L ez, Σ L ex², Σ L ex ez; lanes R, G, B) and the
-// per-channel maximum. One out-of-line copy, so that pass 1 and the light
-// extraction's re-evaluation of a block give bit-identical sums.
+// per-channel maximum; `wts` holds the 4 float column weights of each column. One out-of-line copy,
+// so that pass 1 and the light extraction's re-evaluation of a block give bit-identical sums.
 __attribute__((noinline)) void
-block_kernel(const float* row, int nch, int j0, int j1, const float* exf, const float* ezf,
-    const float* exxf, const float* exzf, OIIO::simd::vfloat4 acc[5], OIIO::simd::vfloat4& amax)
+block_kernel(const float* row, int nch, int j0, int j1, const float* wts,
+    OIIO::simd::vfloat4 acc[5], OIIO::simd::vfloat4& amax)
 {
+    using OIIO::simd::shuffle;
     using OIIO::simd::vfloat4;
     vfloat4 a1 = 0.0f, ax = 0.0f, az = 0.0f, axx = 0.0f, axz = 0.0f, am = 0.0f;
     for (int j = j0; j < j1; ++j) {
         const vfloat4 v(row + size_t(j) * nch);
+        const vfloat4 w(wts + size_t(j) * 4); // ex, ez, ex², ex·ez of column j
         a1 += v;
-        ax += v * vfloat4(exf[j]);
-        az += v * vfloat4(ezf[j]);
-        axx += v * vfloat4(exxf[j]);
-        axz += v * vfloat4(exzf[j]);
+        ax += v * shuffle<0>(w);
+        az += v * shuffle<1>(w);
+        axx += v * shuffle<2>(w);
+        axz += v * shuffle<3>(w);
         am = OIIO::simd::max(am, v);
     }
     acc[0] = a1, acc[1] = ax, acc[2] = az, acc[3] = axx, acc[4] = axz;
@@ -140,8 +142,11 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
             cx[j] = centre.x, cz[j] = centre.z;
         }
     }
-    const std::vector<float> exf(ex.begin(), ex.end()), ezf(ez.begin(), ez.end()),
-        exxf(exx.begin(), exx.end()), exzf(exz.begin(), exz.end());
+    std::vector<float> wts(size_t(W) * 4); // interleaved float weights: one load per texel
+    for (int j = 0; j < W; ++j) {
+        wts[size_t(j) * 4 + 0] = float(ex[j]), wts[size_t(j) * 4 + 1] = float(ez[j]);
+        wts[size_t(j) * 4 + 2] = float(exx[j]), wts[size_t(j) * 4 + 3] = float(exz[j]);
+    }
     const double cos_exclude = exclude_radius > 0 ? std::cos(exclude_radius) : 2.0;
     const V3d sun = exclude_radius > 0 ? exclude_dir.normalized() : V3d(0, 1, 0);
     const double wr = 0.2126, wg = 0.7152, wb = 0.0722; // Rec.709 luminance
@@ -257,7 +262,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
                 for (int b = 0; b < nblocks; ++b) {
                     OIIO::simd::vfloat4 acc[5], amax;
                     block_kernel(row, nch, b * k_block, std::min(last, (b + 1) * k_block),
-                        exf.data(), ezf.data(), exxf.data(), exzf.data(), acc, amax);
+                        wts.data(), acc, amax);
                     add_block(s, acc, 1.0);
                     float mx[4];
                     amax.store(mx);
@@ -462,8 +467,7 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
                     const int b = j / k_block, j0 = b * k_block;
                     const int j1 = std::min(last, j0 + k_block);
                     OIIO::simd::vfloat4 acc[5], amax;
-                    block_kernel(row, nch, j0, j1, exf.data(), ezf.data(), exxf.data(), exzf.data(),
-                        acc, amax);
+                    block_kernel(row, nch, j0, j1, wts.data(), acc, amax);
                     add_block(s, acc, -1.0);
                     // The block's texels (and the next texel's first value, read
                     // as the ignored 4th lane) with the light texels zeroed; the
@@ -472,8 +476,8 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
                     std::copy(row + size_t(j0) * nch, row + size_t(j0) * nch + n, copy.begin());
                     for (; t < taken.size() && taken[t] < j1; ++t)
                         std::fill_n(copy.data() + size_t(taken[t] - j0) * nch, 3, 0.0f);
-                    block_kernel(copy.data(), nch, 0, j1 - j0, exf.data() + j0, ezf.data() + j0,
-                        exxf.data() + j0, exzf.data() + j0, acc, amax);
+                    block_kernel(
+                        copy.data(), nch, 0, j1 - j0, wts.data() + size_t(j0) * 4, acc, amax);
                     add_block(s, acc, 1.0);
                 }
             }

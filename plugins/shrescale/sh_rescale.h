@@ -59,11 +59,15 @@ struct DirectionalLight {
 };
 
 /// Which texels become directional lights (see the header comment).
+/// Default-constructed: no extraction (threshold 0), as the pure-SH9 callers
+/// expect; the operator's defaults (lights=1) are threshold 5, 6°, 256.
 struct LightExtraction {
-    double threshold = 0; ///< k: luminance > k × mean luminance; ≤ 0: no extraction (pure SH9)
-    double cluster_degrees
-        = 2; ///< grid cell size (degrees); texels of a cell merge; 0: one per texel
-    int max_lights = 256; ///< at most this many cells (the most powerful); the rest stay in SH
+    /// k: a texel is bright when its luminance > k × mean luminance; ≤ 0: no extraction
+    double threshold = 0;
+    /// grid cell size (degrees): the bright texels of a cell merge; 0: one light per texel
+    double cluster_degrees = 6;
+    /// at most this many cells (the most powerful); the others' texels stay in the SH part
+    int max_lights = 256;
 };
 
 struct ShProjection {

@@ -104,32 +104,43 @@ run_blocks(int n, int nthreads, F&& body)
 // {0 ≤ a ≤ 1, Σ_{p∈P} Σ_c w_c a_pc = target}: a = clamp(v − λ·w, 0, 1) with the λ
 // that meets the sum (KKT of a separable quadratic). The sum is piecewise linear
 // and non-increasing in λ: safeguarded Newton from the previous sweep's λ.
+
 void
 project_albedo_sum(const AlbedoSumConstraint& con, int n, const std::vector<double>& v,
-    double& lambda, std::vector<double>& shift, std::array<double, 3>& global_shift)
+    double& lambda, std::vector<double>& shift, std::array<double, 3>& global_shift, int nthreads)
 {
     const int count = con.pixels.empty() ? n : int(con.pixels.size());
     auto pixel = [&](int i) { return con.pixels.empty() ? i : con.pixels[i]; };
+    const int nblocks = (count + k_block - 1) / k_block;
+    std::vector<double> block_sum(nblocks), block_slope(nblocks);
+    // Σ w·clamp(v − λw, 0, 1) − target and its slope, in parallel over fixed blocks
+    // summed in block order (deterministic for any thread count).
     auto evaluate = [&](double lam, double& slope) {
+        run_blocks(count, nthreads, [&](int b, int begin, int end) {
+            double sum = 0, sl = 0;
+            for (int i = begin; i < end; ++i) {
+                const double* vp = &v[size_t(4) * pixel(i)];
+                for (int c = 0; c < 3; ++c) {
+                    const double w = con.weight[c];
+                    if (w == 0)
+                        continue;
+                    const double a = vp[c] - lam * w;
+                    if (a <= 0)
+                        continue;
+                    if (a >= 1) {
+                        sum += w;
+                        continue;
+                    }
+                    sum += w * a;
+                    sl -= w * w;
+                }
+            }
+            block_sum[b] = sum, block_slope[b] = sl;
+        });
         double sum = 0;
         slope = 0;
-        for (int i = 0; i < count; ++i) {
-            const double* vp = &v[size_t(4) * pixel(i)];
-            for (int c = 0; c < 3; ++c) {
-                const double w = con.weight[c];
-                if (w == 0)
-                    continue;
-                const double a = vp[c] - lam * w;
-                if (a <= 0)
-                    continue;
-                if (a >= 1) {
-                    sum += w;
-                    continue;
-                }
-                sum += w * a;
-                slope -= w * w;
-            }
-        }
+        for (int b = 0; b < nblocks; ++b)
+            sum += block_sum[b], slope += block_slope[b];
         return sum - con.target;
     };
     double lo = -std::numeric_limits<double>::infinity(),
@@ -277,7 +288,8 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
     };
     if (constrained) {
         for (size_t j = 0; j < pb.albedo_constraints.size(); ++j)
-            project_albedo_sum(pb.albedo_constraints[j], n, x, lambda[j], shift, global_shift);
+            project_albedo_sum(
+                pb.albedo_constraints[j], n, x, lambda[j], shift, global_shift, nthreads);
         for (int p = 0; p < n; ++p)
             for (int c = 0; c < 3; ++c)
                 x[4 * p + c] = std::clamp(x[4 * p + c] - shift_of(p, c), 0.0, 1.0);
@@ -310,7 +322,7 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
             });
             for (size_t j = 0; j < pb.albedo_constraints.size(); ++j)
                 project_albedo_sum(
-                    pb.albedo_constraints[j], n, x_new, lambda[j], shift, global_shift);
+                    pb.albedo_constraints[j], n, x_new, lambda[j], shift, global_shift, nthreads);
         }
         // Projected gradient step from y.
         run_blocks(n, nthreads, [&](int b, int begin, int end) {

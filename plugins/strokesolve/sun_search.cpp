@@ -174,12 +174,21 @@ estimate_sun_direction(
     std::vector<V3d> start_best(starts);
     std::vector<double> start_rss(starts);
     std::vector<int> start_evals(starts, 0);
+    // Coarse to fine: on the grid's pixel subsample while the step is above 0.1°
+    // (where the subsample's optimum is as good as the full one's), then on all
+    // pixels down to 1e-5°.
     parallel_range(starts, nthreads, [&](int s) {
         V3d l = grid[order[s]];
-        double f = sun_residual(in, l);
+        int current_stride = stride;
+        double f = sun_residual(in, l, current_stride);
         int evals = 1;
         double step = 4.0 * k_pi / 180.0;
         while (step > 1e-5 * k_pi / 180.0) {
+            if (current_stride > 1 && step < 0.1 * k_pi / 180.0) {
+                current_stride = 1;
+                f = sun_residual(in, l);
+                ++evals;
+            }
             V3d e1, e2;
             tangent_basis(l, e1, e2);
             bool moved = false;
@@ -193,7 +202,7 @@ estimate_sun_direction(
                         continue;
                     c.normalize();
                 }
-                const double fc = sun_residual(in, c);
+                const double fc = sun_residual(in, c, current_stride);
                 ++evals;
                 if (fc < f) {
                     f = fc;

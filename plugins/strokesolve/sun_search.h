@@ -6,7 +6,8 @@
 //
 // (u = a·E/π and w = a·L/π per material m and channel c, solved in closed form).
 // Search: a Fibonacci grid over the hemisphere on a subsample of the strokes, then a
-// shrinking pattern search on all stroke pixels from the best grid points.
+// shrinking pattern search from the best grid points, on the subsample down to 0.1°
+// steps and on all stroke pixels below.
 // Uncertainty: the 95 % confidence radius of the 2-parameter fit,
 //   ΔR ≤ χ²₂(0.95)·σ̂² = 5.991·R_min/(3N − dof),
 // from the Hessian of R at the optimum (largest semi-axis of the ellipse), or the

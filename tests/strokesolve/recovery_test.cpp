@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <gtest/gtest.h>
+#include <OpenImageIO/imagebufalgo.h>
 
 #include <dfx/metadata.h>
 
@@ -329,4 +330,35 @@ TEST(StrokeSolveRecovery, ObjectiveNeverIncreases)
         EXPECT_EQ(increases, 0);
         EXPECT_LT(r.r.objective.back(), r.r.objective.front()); // it did travel
     }
+}
+
+// DESIGN.md §2 determinism: the FISTA sweep, the gauge projection's sums and the sun
+// search run on TBB over fixed blocks combined in block order, so 1 and 3 threads give
+// bit-identical lights, albedos and output pixels. Oracle: the 1-thread run.
+TEST(StrokeSolveRecovery, DeterministicForAnyThreadCount)
+{
+    Truth truth;
+    truth.k = { 0, 0.05, 0.03 };
+    const Scene sc = make_scene(sphere(), truth, halves, 0.01, 23);
+    dfx::StrokeSolveOptions o;
+    o.sun_auto = true;
+    o.max_iterations = 6;
+    dfx::StrokeSolveResult r1, r3;
+    OIIO::ImageBuf d1, d3;
+    std::string e1, e3;
+    ASSERT_TRUE(dfx::stroke_solve(d1, sc.photo, sc.proxy, sc.strokes, o, r1, e1, {}, 1)) << e1;
+    ASSERT_TRUE(dfx::stroke_solve(d3, sc.photo, sc.proxy, sc.strokes, o, r3, e3, {}, 3)) << e3;
+    EXPECT_EQ(r1.iterations, r3.iterations);
+    for (int c = 0; c < 3; ++c) {
+        EXPECT_EQ(r1.E_sun[c], r3.E_sun[c]);
+        EXPECT_EQ(r1.L_env[c], r3.L_env[c]);
+    }
+    EXPECT_EQ(r1.sundir, r3.sundir);
+    ASSERT_EQ(r1.albedo.size(), r3.albedo.size());
+    size_t differing = 0;
+    for (size_t p = 0; p < r1.albedo.size(); ++p)
+        differing += r1.albedo[p] != r3.albedo[p] || r1.specular[p] != r3.specular[p];
+    EXPECT_EQ(differing, 0u);
+    const auto compare = OIIO::ImageBufAlgo::compare(d1, d3, 0.0f, 0.0f);
+    EXPECT_EQ(compare.maxerror, 0.0);
 }

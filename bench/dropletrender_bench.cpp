@@ -138,12 +138,14 @@ write_blender_mesh(const TriangleMesh& m, const std::string& path)
     return true;
 }
 
+ComparisonScene scene_many(int width, int height, int resting, int hanging);
+
 int
 render_scene_main(int argc, char** argv)
 {
     std::string scene = "a", out = "scene.exr", mesh_out;
-    int spp = 16, width = 160, height = 120;
-    bool caustics = true, glints = true, env_occlusion = true;
+    int spp = 16, width = 160, height = 120, resting = 300, hanging = 20, env_rays = -1, env_step = -1;
+    bool caustics = true, glints = true, env_occlusion = true, shadows = true;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto value = [&](const char* key) -> const char* {
@@ -166,8 +168,21 @@ render_scene_main(int argc, char** argv)
             env_occlusion = std::atoi(v) != 0;
         else if (const char* v = value("--res="))
             std::sscanf(v, "%dx%d", &width, &height);
+        else if (const char* v = value("--resting="))
+            resting = std::atoi(v);
+        else if (const char* v = value("--hanging="))
+            hanging = std::atoi(v);
+        else if (const char* v = value("--shadows="))
+            shadows = std::atoi(v) != 0;
+        else if (const char* v = value("--env-rays="))
+            env_rays = std::atoi(v);
+        else if (const char* v = value("--env-step="))
+            env_step = std::atoi(v);
     }
-    ComparisonScene s = scene == "b" ? scene_b(width, height) : scene_a(width, height);
+    // many: the 1080p benchmark scene (scaled droplet count) with default settings
+    ComparisonScene s = scene == "many" ? scene_many(width, height, resting, hanging)
+                        : scene == "b"  ? scene_b(width, height)
+                                        : scene_a(width, height);
     if (!mesh_out.empty() && !write_blender_mesh(s.drops[0], mesh_out)) {
         std::fprintf(stderr, "cannot write %s\n", mesh_out.c_str());
         return 1;
@@ -175,8 +190,13 @@ render_scene_main(int argc, char** argv)
     DropletRenderSettings settings;
     settings.spp = spp;
     settings.caustics = caustics;
-    settings.sun_in_env = glints && scene == "b";
+    settings.sun_in_env = glints && scene != "a";
     settings.env_occlusion = env_occlusion;
+    settings.shadows = shadows;
+    if (env_rays > 0)
+        settings.env_rays = env_rays;
+    if (env_step > 0)
+        settings.env_step = env_step;
     DropletRenderResult r;
     std::string error;
     const auto t0 = std::chrono::steady_clock::now();
@@ -195,6 +215,14 @@ render_scene_main(int argc, char** argv)
     const double tracing = r.stats.photon_seconds + r.stats.camera_seconds;
     std::printf("  photon pass %.3f s + camera pass %.3f s: %.2f Mray/s while tracing\n",
                 r.stats.photon_seconds, r.stats.camera_seconds, r.stats.total_rays / tracing / 1e6);
+    std::printf("  setup %.3f s; photons %zu rays; sky grid %.3f s %zu rays; camera rays %zu; "
+                "rest %zu rays\n",
+                r.stats.setup_seconds, r.stats.photon_rays, r.stats.sky_grid_seconds,
+                r.stats.sky_grid_rays, r.stats.camera_rays,
+                r.stats.total_rays - r.stats.photon_rays - r.stats.sky_grid_rays);
+    std::printf("  pixels: camera region %.1f %%, shadow rays %.1f %%\n",
+                100.0 * r.stats.camera_region_pixels / (width * height),
+                100.0 * r.stats.shadow_region_pixels / (width * height));
     return 0;
 }
 
@@ -334,10 +362,11 @@ DropletRenderStats g_stats;
 void
 BM_TracerRaysPerSecond(benchmark::State& state)
 {
-    static ComparisonScene s = scene_b(320, 240);
+    static ComparisonScene s = scene_b(640, 480);
     DropletRenderSettings settings;
     settings.trace_all = true;  // the whole image, like the raw loops below
     settings.spp = 4;
+    settings.nthreads = 1;      // per thread, like the raw loops
     for (auto _ : state) {
         DropletRenderResult r;
         std::string error;
@@ -353,7 +382,7 @@ size_t g_raw_rays[2] = { 0, 0 };
 void
 BM_RawEmbreeCameraRays(benchmark::State& state)
 {
-    static ComparisonScene s = scene_b(320, 240);
+    static ComparisonScene s = scene_b(640, 480);
     for (auto _ : state) {
         const Timing t = raw_embree(s, false);
         g_raw_rays[0] = t.rays;
@@ -366,7 +395,7 @@ BENCHMARK(BM_RawEmbreeCameraRays)->UseManualTime()->Unit(benchmark::kMillisecond
 void
 BM_RawEmbreeRandomRays(benchmark::State& state)
 {
-    static ComparisonScene s = scene_b(320, 240);
+    static ComparisonScene s = scene_b(640, 480);
     for (auto _ : state) {
         const Timing t = raw_embree(s, true);
         g_raw_rays[1] = t.rays;
@@ -402,29 +431,27 @@ main(int argc, char** argv)
             return render_scene_main(argc, argv);
     dfx_bench::MedianReporter reporter;
     dfx_bench::run_with_medians(argc, argv, reporter);
-    // Single-thread-equivalent comparison: the raw loops run on one thread,
-    // the tracer on all threads; report both per-thread and total.
+    // One thread each: the tracer (every Embree query of a render: camera,
+    // Fresnel branches, shadow, sky-light and photon rays, with their shading)
+    // against bare rtcIntersect1 loops on the same scene.
     const double tracer = reporter.seconds("BM_TracerRaysPerSecond");
     const double raw_cam = reporter.seconds("BM_RawEmbreeCameraRays");
     const double raw_rand = reporter.seconds("BM_RawEmbreeRandomRays");
-    const unsigned threads = std::max(1u, std::thread::hardware_concurrency());
     if (tracer > 0 && raw_cam > 0 && raw_rand > 0) {
-        const double tracer_rate = g_stats.total_rays / tracer;
         const double tracing_rate
             = g_stats.total_rays / (g_stats.photon_seconds + g_stats.camera_seconds);
-        std::printf("\ntracer while tracing (photon + camera passes, no scene build): %.2f Mray/s "
-                    "on %u threads = %.2f Mray/s per thread\n",
-                    tracing_rate / 1e6, threads, tracing_rate / threads / 1e6);
+        const double whole_rate = g_stats.total_rays / tracer;
         const double cam_rate = g_raw_rays[0] / raw_cam, rand_rate = g_raw_rays[1] / raw_rand;
-        std::printf("\ntracer: %zu rays in %.3f s = %.2f Mray/s on %u threads = %.2f Mray/s per "
-                    "thread\n",
-                    g_stats.total_rays, tracer, tracer_rate / 1e6, threads,
-                    tracer_rate / threads / 1e6);
-        std::printf("raw rtcIntersect1 (1 thread): camera rays %.2f Mray/s, random rays %.2f "
+        std::printf("\ntracer, 1 thread: %zu rays; %.2f Mray/s while tracing (photon + camera "
+                    "passes), %.2f Mray/s including the scene build\n",
+                    g_stats.total_rays, tracing_rate / 1e6, whole_rate / 1e6);
+        std::printf("raw rtcIntersect1, 1 thread: camera rays %.2f Mray/s, random rays %.2f "
                     "Mray/s\n",
                     cam_rate / 1e6, rand_rate / 1e6);
-        std::printf("ratio tracer per thread / raw camera = %.0f %%, / raw random = %.0f %%\n",
-                    100 * tracer_rate / threads / cam_rate, 100 * tracer_rate / threads / rand_rate);
+        std::printf("ratio tracer (while tracing) / raw camera = %.0f %%, / raw random = %.0f %%; "
+                    "including the build: %.0f %% / %.0f %%\n",
+                    100 * tracing_rate / cam_rate, 100 * tracing_rate / rand_rate,
+                    100 * whole_rate / cam_rate, 100 * whole_rate / rand_rate);
     }
     const double many = reporter.seconds("BM_EndToEnd1080p_300Resting20Hanging");
     if (many > 0) {

@@ -2,6 +2,7 @@
 #include "droplet_render.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -133,18 +134,32 @@ private:
         const float c_p = m_skydome ? 0.5f * k_pi_f * (1.0f + n.y) : k_pi_f;
         return c_p * m_lenv;
     }
+    /// The sky radiance behind E_sky: what a droplet takes away from the sky
+    /// light. sky=solve: the solve's uniform L_env (above the horizon only for
+    /// the skydome model), so that ΔE_env is a change of the very E_sky that
+    /// I_naug uses; sky=sh: the panorama.
+    V3f sky_radiance(const V3f& dir) const
+    {
+        if (!m_use_solve_sky)
+            return m_env.lookup(dir);
+        return m_skydome && dir.y <= 0.0f ? V3f(0) : m_lenv;
+    }
     V3f trace(const V3f& org, const V3f& dir, float ior, int depth, float weight, int inside,
               bool with_sun, bool nested, Sampler& rng) const;
     V3f trace_dispersive(const V3f& org, const V3f& dir, bool with_sun, bool nested,
                          Sampler& rng) const;
     V3f proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
                               Sampler& rng) const;
-    float sun_visibility(const V3f& p, const V3f& n, Sampler& rng) const;
+    float sun_visibility(const V3f& p, const V3f& n, Sampler& rng) const
+    {
+        return sun_visibility_sampled(p, n, rng, true);
+    }
+    float sun_visibility_sampled(const V3f& p, const V3f& n, Sampler& rng, bool trace_it) const;
     V3f env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) const;
     void build_tiles();
     V3f caustic_at(const V3f& p) const;
     float specular_pow(float k, const V3f& n, const V3f& to_viewer) const;
-    void footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& tiles) const;
+    void footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& tiles);
 
     const DropletRenderSettings& m_settings;
     Camera m_camera;
@@ -172,10 +187,31 @@ private:
     static constexpr int k_tile = 32;
     int m_tiles_x = 0, m_tiles_y = 0;
     std::vector<std::vector<int>> m_tile_droplets;
+    std::vector<std::array<int, 4>> m_env_box;  // per droplet: sky-light box x0, y0, x1, y1 (inclusive)
+    static constexpr uint8_t k_fp_camera = 1, k_fp_shadow = 2, k_fp_env = 4, k_fp_caustic = 8;
     std::vector<V3f> m_sphere_centre;
     std::vector<float> m_sphere_radius;
     size_t m_stats_proxy_triangles = 0;
+    float m_plane_tolerance = 0;  // |q − P| / |P| allowed on a pixel's tangent plane (4 pixels)
     mutable tbb::enumerable_thread_specific<size_t> m_ray_count { 0 };
+    /// This thread's ray counter, found in m_ray_count once per thread and
+    /// renderer (a hash lookup per ray costs a few % of the ray rate).
+    size_t& ray_counter() const
+    {
+        thread_local uint64_t owner = 0;
+        thread_local size_t* slot = nullptr;
+        if (owner != m_id) {
+            slot = &m_ray_count.local();
+            owner = m_id;
+        }
+        return *slot;
+    }
+    const uint64_t m_id = next_renderer_id();
+    static uint64_t next_renderer_id()
+    {
+        static std::atomic<uint64_t> counter { 0 };
+        return ++counter;
+    }
 
 public:
     size_t rays_cast() const
@@ -305,6 +341,7 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     if (!get_camera_metadata(xs, hfov, pitch, roll) && !get_camera_metadata(ss, hfov, pitch, roll))
         return fail("proxy has no camera metadata (dfx:hfov, dfx:pitch, dfx:roll)");
     m_camera = make_camera(m_width, m_height, hfov, nullptr, pitch, roll);
+    m_plane_tolerance = float(4.0 / std::max(1e-9, m_camera.focal_pixels));
 
     // Environment: sanitised panorama, SH from dfx:sh9 or projected here.
     std::string why;
@@ -708,7 +745,7 @@ Renderer::intersect(RTCScene scene, const V3f& org, const V3f& dir, float tfar) 
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(scene, &context, &rh);
-    ++m_ray_count.local();
+    ++ray_counter();
     Hit h;
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID)
         return h;
@@ -736,7 +773,7 @@ Renderer::occluded(RTCScene scene, const V3f& org, const V3f& dir) const
     ray.id = 0;
     ray.flags = 0;
     rtcOccluded1(scene, &context, &ray);
-    ++m_ray_count.local();
+    ++ray_counter();
     return ray.tfar < 0.0f;
 }
 
@@ -816,11 +853,13 @@ Renderer::caustic_at(const V3f& p) const
 }
 
 float
-Renderer::sun_visibility(const V3f& p, const V3f& n, Sampler& rng) const
+Renderer::sun_visibility_sampled(const V3f& p, const V3f& n, Sampler& rng, bool trace_it) const
 {
     const float u1 = rng.next(), u2 = rng.next();
     if (!m_settings.shadows)
         return 1.0f;
+    if (!trace_it)
+        return 0.0f;
     const V3f dir = sample_cone(m_sundir, m_sun_half_angle, u1, u2);
     return occluded(m_scene_drops, offset_ray_origin(p, n), dir) ? 0.0f : 1.0f;
 }
@@ -840,6 +879,9 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
     const V3f org = offset_ray_origin(p, n);
     const int count = std::max(1, m_settings.env_rays);
     for (int j : m_tile_droplets[size_t(ty) * m_tiles_x + tx]) {
+        const std::array<int, 4>& box = m_env_box[j];
+        if (px < box[0] || px > box[2] || py < box[1] || py > box[3])
+            continue;  // outside this droplet's sky-light footprint
         const V3f to_centre = m_sphere_centre[j] - p;
         const float d = to_centre.length(), R = m_sphere_radius[j];
         if (d <= R * 1.0001f)
@@ -867,7 +909,7 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
                                     : trace(org, dir, m_settings.ior, 0,
                                             std::min(1.0f, m_settings.cutoff / 0.05f), 0, false,
                                             true, rng);
-            delta += (solid_angle * cos_n / count) * (through - m_env.lookup(dir));
+            delta += (solid_angle * cos_n / count) * (through - sky_radiance(dir));
         }
     }
     return delta;
@@ -893,7 +935,10 @@ Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
         k += bw[c] * m_proxy_k[tri[c]];
     }
     const V3f e_env = sky_irradiance(n);
-    const float vis = sun_visibility(p, n, rng);
+    // Under water the direct sun is always blocked by the droplet itself (its
+    // light through the water is the caustic E_c); the samples are still drawn
+    // so that the random stream does not depend on it.
+    float vis = sun_visibility_sampled(p, n, rng, !under_water);
     // Sky light under a droplet: it comes through the water surface, which
     // reflects ≈ 6.6 % of diffuse light (hemispherical Fresnel average of
     // water); with caustics=0 the droplet blocks it. Elsewhere (seen in a
@@ -912,7 +957,9 @@ Renderer::trace(const V3f& org, const V3f& dir, float ior, int depth, float weig
 {
     V3f o = org;
     for (;;) {
-        const Hit h = intersect(m_scene_all, o, dir);
+        // In water the next surface is a droplet's (its base lies on the
+        // proxy and is handled below), so the small droplet scene suffices.
+        const Hit h = intersect(inside > 0 ? m_scene_drops : m_scene_all, o, dir);
         if (!h.valid)
             return escape_radiance(dir, with_sun);
         if (h.geom == k_proxy_geom)
@@ -946,23 +993,40 @@ Renderer::trace(const V3f& org, const V3f& dir, float ior, int depth, float weig
         const float cos_i = std::max(0.0f, -dir.dot(n));
         const float R = fresnel_dielectric(cos_i, eta_i, eta_t);
         V3f result(0);
+        // A branch whose throughput falls under `cutoff` goes on with
+        // probability throughput/cutoff and its weight divided by that
+        // (Russian roulette: unbiased, and few rays are spent on faint light).
+        // Sky-light rays (nested) simply stop there.
+        auto keep = [&](float& branch, float w) {
+            if (w > m_settings.cutoff)
+                return true;
+            if (nested || w <= 0.0f)
+                return false;
+            const float q = w / m_settings.cutoff;
+            if (rng.next() >= q)
+                return false;
+            branch /= q;
+            return true;
+        };
+        float Rw = R;
         // Reflected branch.
-        if (weight * R > m_settings.cutoff) {
+        if (keep(Rw, weight * R)) {
             V3f r = reflect(dir, n);
             if (r.dot(ng_in) <= 0.0f)
                 r = reflect(dir, ng_in);  // shading normal bent it through the surface
-            result += R * trace(offset_ray_origin(p, ng_in), r, ior, depth + 1, weight * R, inside,
-                                with_sun, nested, rng);
+            result += Rw * trace(offset_ray_origin(p, ng_in), r, ior, depth + 1, weight * Rw,
+                                 inside, with_sun, nested, rng);
         }
         // Transmitted branch (T = 1 − R; radiance factors (η_i/η_t)² cancel in and out).
         const float T = 1.0f - R;
-        if (T > 0.0f && weight * T > m_settings.cutoff) {
+        float Tw = T;
+        if (T > 0.0f && keep(Tw, weight * T)) {
             V3f t;
             if (!refract(dir, n, eta_i / eta_t, t) || t.dot(ng_in) >= 0.0f)
                 refract(dir, ng_in, eta_i / eta_t, t);
             if (t.dot(ng_in) < 0.0f)
-                result += T * trace(offset_ray_origin(p, -ng_in), t, ior, depth + 1, weight * T,
-                                    entering ? inside + 1 : inside - 1, with_sun, nested, rng);
+                result += Tw * trace(offset_ray_origin(p, -ng_in), t, ior, depth + 1, weight * Tw,
+                                     entering ? inside + 1 : inside - 1, with_sun, nested, rng);
         }
         return result;
     }
@@ -1025,9 +1089,8 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                          float(m_camera.world_from_camera[2][2]))
                      * -1.0f;  // camera −Z in world
     for (size_t j = 0; j < m_droplets.size(); ++j) {
-        const DropletGeometry& d = m_droplets[j];
-        centre[j] = 0.5f * (d.box_min + d.box_max);
-        radius[j] = 0.5f * (d.box_max - d.box_min).length() * 1.01f + 1e-6f;
+        centre[j] = m_sphere_centre[j];
+        radius[j] = m_sphere_radius[j] * 1.01f + 1e-6f;
         const float depth = std::max(1e-4f, centre[j].dot(axis));
         const double side_pixels = 2.0 * radius[j] / m_camera.pixel_footprint(depth);
         double wanted = m_settings.photons_per_pixel * side_pixels * side_pixels;
@@ -1074,10 +1137,16 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                     int inside = 0;
                     bool first = true, finished = false;
                     for (int depth = 0; depth <= m_settings.max_depth; ++depth) {
-                        const Hit h = intersect(m_scene_all, o, dir);
+                        // First segment: the droplets alone, then the proxy only
+                        // up to the hit (it may shade a droplet hanging below it);
+                        // in water only droplets can be next (bases lie on the proxy).
+                        const Hit h = intersect(first || inside > 0 ? m_scene_drops : m_scene_all,
+                                                o, dir);
                         if (first) {
                             if (!h.valid || h.geom != unsigned(1 + j))
                                 break;  // direct sun, or another emitter's photon
+                            if (intersect(m_scene_proxy, o, dir, h.t).valid)
+                                break;  // the proxy shades this droplet
                             add3(res.entering, power);
                             first = false;
                         }
@@ -1224,30 +1293,40 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
 // --- Footprint and camera pass ---------------------------------------------------
 
 void
-Renderer::footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& tiles) const
+Renderer::footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& tiles)
 {
+    // Per-pixel flags of what can change there (k_fp_*): a camera ray may meet a
+    // droplet (its screen box), a shadow ray may meet one (the box of its shadow
+    // on the proxy), the sky light changes (the screen box grown by `margin` ×
+    // its size), a caustic photon arrived. Each droplet's sky-light box is kept
+    // so that ΔE_env only counts the droplets whose box holds the pixel.
     mask.assign(size_t(m_width) * m_height, 0);
     tiles.assign(size_t(m_tiles_x) * m_tiles_y, {});
+    m_env_box.assign(m_droplets.size(), { 0, 0, -1, -1 });
     if (m_settings.trace_all)
-        std::fill(mask.begin(), mask.end(), 1);
-    auto fill = [&](double x0, double y0, double x1, double y1) {
+        std::fill(mask.begin(), mask.end(), uint8_t(k_fp_camera | k_fp_shadow | k_fp_env));
+    auto pixel_box = [&](double x0, double y0, double x1, double y1) {
         x0 = std::clamp(x0, -2.0, m_width + 2.0), x1 = std::clamp(x1, -2.0, m_width + 2.0);
         y0 = std::clamp(y0, -2.0, m_height + 2.0), y1 = std::clamp(y1, -2.0, m_height + 2.0);
-        const int ix0 = std::max(0, int(std::floor(x0))),
-                  iy0 = std::max(0, int(std::floor(y0))),
-                  ix1 = std::min(m_width - 1, int(std::ceil(x1))),
-                  iy1 = std::min(m_height - 1, int(std::ceil(y1)));
-        for (int y = iy0; y <= iy1; ++y)
-            for (int x = ix0; x <= ix1; ++x)
-                mask[size_t(y) * m_width + x] = 1;
+        return std::array<int, 4> { std::max(0, int(std::floor(x0))),
+                                    std::max(0, int(std::floor(y0))),
+                                    std::min(m_width - 1, int(std::ceil(x1))),
+                                    std::min(m_height - 1, int(std::ceil(y1))) };
+    };
+    auto fill = [&](const std::array<int, 4>& b, uint8_t flag) {
+        for (int y = b[1]; y <= b[3]; ++y)
+            for (int x = b[0]; x <= b[2]; ++x)
+                mask[size_t(y) * m_width + x] |= flag;
     };
     for (const DropletGeometry& d : m_droplets) {
-        // Screen box of the droplet (and the ΔE_env margin around it).
+        const int j = int(&d - m_droplets.data());
+        // Screen box of the droplet from every vertex; the shadow box from a
+        // subsample (one proxy ray per vertex away from the sun).
         double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
         double sx0 = 1e30, sy0 = 1e30, sx1 = -1e30, sy1 = -1e30;
         bool behind = false;
         const size_t step = std::max<size_t>(1, d.vertex_count / 2048);
-        for (size_t i = 0; i < d.vertex_count; i += step) {
+        for (size_t i = 0; i < d.vertex_count; ++i) {
             const V3f p = load3(&d.positions[3 * i]);
             double sx, sy;
             if (!m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy)) {
@@ -1256,46 +1335,45 @@ Renderer::footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& t
             }
             x0 = std::min(x0, sx), y0 = std::min(y0, sy), x1 = std::max(x1, sx),
             y1 = std::max(y1, sy);
-            // Shadow: where the ray from this vertex away from the sun meets the proxy.
-            if (m_settings.shadows || m_settings.caustics) {
-                const Hit h = intersect(m_scene_proxy, p, -m_sundir);
-                if (h.valid) {
-                    const V3f q = p - h.t * m_sundir;
-                    if (m_camera.project(Imath::V3d(q.x, q.y, q.z), sx, sy)) {
-                        sx0 = std::min(sx0, sx), sy0 = std::min(sy0, sy),
-                        sx1 = std::max(sx1, sx), sy1 = std::max(sy1, sy);
-                    }
+            if (i % step != 0 || !(m_settings.shadows || m_settings.caustics))
+                continue;
+            const Hit h = intersect(m_scene_proxy, p, -m_sundir);
+            if (h.valid) {
+                const V3f q = p - h.t * m_sundir;
+                if (m_camera.project(Imath::V3d(q.x, q.y, q.z), sx, sy)) {
+                    sx0 = std::min(sx0, sx), sy0 = std::min(sy0, sy), sx1 = std::max(sx1, sx),
+                    sy1 = std::max(sy1, sy);
                 }
             }
         }
         if (behind) {
-            fill(0, 0, m_width, m_height);
+            // Around the camera: anything may change anywhere.
+            m_env_box[j] = { 0, 0, m_width - 1, m_height - 1 };
+            fill(m_env_box[j], k_fp_camera | k_fp_shadow | k_fp_env);
             for (auto& t : tiles)
-                t.push_back(int(&d - m_droplets.data()));
+                t.push_back(j);
             continue;
         }
         if (x1 >= x0) {
+            // 3 px: the pixel footprint of a jittered sample plus rounding.
+            fill(pixel_box(x0 - 3, y0 - 3, x1 + 3, y1 + 3), k_fp_camera | k_fp_shadow);
             const double grow = m_settings.footprint_margin * std::max(x1 - x0, y1 - y0) + 2.0;
-            fill(x0 - grow, y0 - grow, x1 + grow, y1 + grow);
-            const int j = int(&d - m_droplets.data());
-            auto tile = [](double v, int n) {
-                return std::clamp(int(std::floor(std::clamp(v / k_tile, -1.0, double(n)))), 0, n - 1);
-            };
-            const int tx0 = tile(x0 - grow, m_tiles_x), tx1 = tile(x1 + grow, m_tiles_x),
-                      ty0 = tile(y0 - grow, m_tiles_y), ty1 = tile(y1 + grow, m_tiles_y);
-            for (int ty = ty0; ty <= ty1; ++ty)
-                for (int tx = tx0; tx <= tx1; ++tx)
+            m_env_box[j] = pixel_box(x0 - grow, y0 - grow, x1 + grow, y1 + grow);
+            fill(m_env_box[j], k_fp_env);
+            const std::array<int, 4>& b = m_env_box[j];
+            for (int ty = b[1] / k_tile; ty <= b[3] / k_tile; ++ty)
+                for (int tx = b[0] / k_tile; tx <= b[2] / k_tile; ++tx)
                     tiles[size_t(ty) * m_tiles_x + tx].push_back(j);
         }
         if (sx1 >= sx0) {
             const double grow = 0.25 * std::max(sx1 - sx0, sy1 - sy0) + 3.0;
-            fill(sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow);
+            fill(pixel_box(sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow), k_fp_shadow);
         }
     }
     // Every pixel a caustic photon reached.
     for (size_t i = 0; i < mask.size(); ++i)
         if (m_pix_caustic[i] != V3f(0))
-            mask[i] = 1;
+            mask[i] |= k_fp_caustic;
 }
 
 void
@@ -1342,8 +1420,11 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
     std::vector<uint8_t> mask;
     footprint(mask, m_tile_droplets);
     size_t traced = 0;
-    for (uint8_t m : mask)
-        traced += m;
+    for (uint8_t m : mask) {
+        traced += m != 0;
+        out.stats.camera_region_pixels += (m & k_fp_camera) != 0;
+        out.stats.shadow_region_pixels += (m & (k_fp_camera | k_fp_shadow)) != 0;
+    }
     out.stats.traced_pixels = traced;
     out.stats.traced_fraction = double(traced) / double(n);
 
@@ -1354,55 +1435,145 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
     const int spp = sx * sy;
     std::atomic<size_t> rows_done { 0 }, rays { 0 };
 
+    // ΔE_env is smooth away from the droplets: it is sampled on a grid of
+    // nodes every `env_step` pixels and interpolated bilinearly, except where
+    // a node is missing (off the proxy) or the pixel is within 1.25 bounding
+    // radii of a droplet (steep there), which are computed at the pixel.
+    const int g = std::max(1, m_settings.env_step);
+    constexpr float k_near = 1.25f;  // bounding radii
+    const int gnx = (W - 1) / g + 1, gny = (H - 1) / g + 1;
+    std::vector<V3f> node_delta(size_t(gnx) * gny, V3f(0));
+    std::vector<uint8_t> node_ok(size_t(gnx) * gny, 0);
+    auto near_droplet = [&](const V3f& p, int px, int py) {
+        const int tx = std::clamp(px / k_tile, 0, m_tiles_x - 1),
+                  ty = std::clamp(py / k_tile, 0, m_tiles_y - 1);
+        for (int j : m_tile_droplets[size_t(ty) * m_tiles_x + tx])
+            if ((m_sphere_centre[j] - p).length2()
+                < k_near * k_near * m_sphere_radius[j] * m_sphere_radius[j])
+                return true;
+        return false;
+    };
+    auto pixel_delta = [&](size_t i, int x, int y) {
+        Sampler env_rng { m_settings.seed, uint64_t(i), 0x656e76ULL << 32 };
+        return env_delta(m_pix_p[i], m_pix_n[i], x, y, env_rng);
+    };
+    const bool use_grid = g > 1 && m_settings.env_occlusion;
+    const auto grid_t0 = std::chrono::steady_clock::now();
+    const size_t grid_r0 = rays_cast();
+    if (use_grid) {
+        tbb::parallel_for(tbb::blocked_range<int>(0, gny, 1), [&](const tbb::blocked_range<int>& r) {
+            for (int gy = r.begin(); gy != r.end(); ++gy)
+                for (int gx = 0; gx < gnx; ++gx) {
+                    const int x = gx * g, y = gy * g;
+                    const size_t i = size_t(y) * W + x;
+                    const size_t k = size_t(gy) * gnx + gx;
+                    if (m_pix_a[i] <= 0.0f || near_droplet(m_pix_p[i], x, y))
+                        continue;
+                    node_ok[k] = 1;
+                    if (mask[i] & k_fp_env)
+                        node_delta[k] = pixel_delta(i, x, y);
+                }
+        });
+    }
+    out.stats.sky_grid_seconds
+        = std::chrono::duration<double>(std::chrono::steady_clock::now() - grid_t0).count();
+    out.stats.sky_grid_rays = rays_cast() - grid_r0;
+    auto sky_delta = [&](size_t i, int x, int y) -> V3f {
+        if (!(mask[i] & k_fp_env) || !m_settings.env_occlusion)
+            return V3f(0);
+        if (!use_grid)
+            return pixel_delta(i, x, y);
+        const int gx = x / g, gy = y / g;
+        if (x % g == 0 && y % g == 0 && node_ok[size_t(gy) * gnx + gx])
+            return node_delta[size_t(gy) * gnx + gx];
+        if (gx + 1 < gnx && gy + 1 < gny && !near_droplet(m_pix_p[i], x, y)) {
+            const size_t k00 = size_t(gy) * gnx + gx, k10 = k00 + 1, k01 = k00 + gnx,
+                         k11 = k01 + 1;
+            if (node_ok[k00] && node_ok[k10] && node_ok[k01] && node_ok[k11]) {
+                const float fx = float(x - gx * g) / g, fy = float(y - gy * g) / g;
+                return (1 - fy) * ((1 - fx) * node_delta[k00] + fx * node_delta[k10])
+                       + fy * ((1 - fx) * node_delta[k01] + fx * node_delta[k11]);
+            }
+        }
+        return pixel_delta(i, x, y);
+    };
+
     tbb::parallel_for(tbb::blocked_range<int>(0, H, 1), [&](const tbb::blocked_range<int>& range) {
         for (int y = range.begin(); y != range.end(); ++y) {
             size_t row_rays = 0;
             for (int x = 0; x < W; ++x) {
                 const size_t i = size_t(y) * W + x;
-                if (!mask[i])
-                    continue;
+                const uint8_t flags = mask[i];
                 const bool on_proxy = m_pix_a[i] > 0.0f;
+                if (!flags || (!on_proxy && !(flags & k_fp_camera)))
+                    continue;
                 const V3f base(load3(&naug[i * nch]));
                 double diff[3] = { 0, 0, 0 }, drop[3] = { 0, 0, 0 };
                 int hits = 0;
                 double blocked = 0;
-                // ΔE_env once per pixel (it is smooth): env_rays cone samples per
-                // nearby droplet from the pixel's proxy point, shared by all samples.
-                V3f delta(0);
-                if (on_proxy) {
-                    Sampler env_rng { m_settings.seed, uint64_t(i), 0x656e76ULL << 32 };
-                    delta = env_delta(m_pix_p[i], m_pix_n[i], x, y, env_rng);
+                // ΔE_env once per pixel (it is smooth), shared by all samples.
+                const V3f delta = on_proxy ? sky_delta(i, x, y) : V3f(0);
+                const V3f nn = m_pix_n[i], pp = m_pix_p[i];
+                const bool camera_rays = flags & k_fp_camera;
+                const bool shadow_rays = flags & (k_fp_camera | k_fp_shadow);
+                if (!camera_rays && !shadow_rays) {
+                    // No ray can change here but the sky or a caustic: every
+                    // sample would give the same value.
+                    const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i],
+                                              m_esun, 1.0f, m_pix_caustic[i], e_env[i], delta);
+                    for (int c = 0; c < 3; ++c)
+                        diff[c] = spp * (double(L[c]) - double(base[c]));
                 }
-                for (int s = 0; s < spp; ++s) {
+                for (int s = 0; s < spp && (camera_rays || shadow_rays); ++s) {
                     Sampler rng { m_settings.seed, uint64_t(i), uint64_t(s) };
                     const float jx = (float(s % sx) + rng.next()) / float(sx);
                     const float jy = (float(s / sx) + rng.next()) / float(sy);
                     const Imath::V3d dd = m_camera.ray_direction(x + jx, y + jy);
                     const V3f dir(float(dd.x), float(dd.y), float(dd.z));
-                    const Hit h = intersect(m_scene_all, V3f(0), dir);
-                    ++row_rays;
-                    if (h.valid && h.geom != k_proxy_geom) {
-                        const V3f L = m_settings.dispersion
-                                          ? trace_dispersive(V3f(0), dir, true, false, rng)
-                                          : trace(V3f(0), dir, m_settings.ior, 0, 1.0f, 0, true,
-                                                  false, rng);
-                        ++hits;
-                        for (int c = 0; c < 3; ++c) {
-                            diff[c] += double(L[c]) - double(base[c]);
-                            drop[c] += L[c];
+                    // Where this sample meets the proxy: on the pixel's tangent
+                    // plane (the proxy image is the first proxy hit of the
+                    // camera), so the camera ray only has to be tested against
+                    // the droplets in front of it.
+                    V3f q = pp;
+                    float t_proxy = k_inf;
+                    if (on_proxy) {
+                        const float dn = dir.dot(nn);
+                        const float t = dn != 0.0f ? pp.dot(nn) / dn : -1.0f;
+                        const V3f qt = t * dir;
+                        if (t > 0.0f && (qt - pp).length() < m_plane_tolerance * pp.length())
+                            q = qt, t_proxy = t;
+                        else
+                            t_proxy = pp.length2() / std::max(1e-20f, dir.dot(pp));
+                    }
+                    if (camera_rays) {
+                        // Partly covered pixels: some samples miss the proxy and
+                        // may see a droplet behind its silhouette.
+                        const bool edge = m_pix_a[i] < 1.0f;
+                        Hit h = edge ? intersect(m_scene_all, V3f(0), dir)
+                                     : intersect(m_scene_drops, V3f(0), dir, t_proxy * 1.001f);
+                        ++row_rays;
+                        if (edge && h.valid && h.geom == k_proxy_geom) {
+                            V3f ng, ns;
+                            surface(h, q, ng, ns);
+                            h.valid = false;
                         }
-                        continue;
+                        if (h.valid) {
+                            const V3f L = m_settings.dispersion
+                                              ? trace_dispersive(V3f(0), dir, true, false, rng)
+                                              : trace(V3f(0), dir, m_settings.ior, 0, 1.0f, 0, true,
+                                                      false, rng);
+                            ++hits;
+                            for (int c = 0; c < 3; ++c) {
+                                diff[c] += double(L[c]) - double(base[c]);
+                                drop[c] += L[c];
+                            }
+                            continue;
+                        }
                     }
                     if (!on_proxy)
                         continue;  // not our surface: the photo stays
                     // The proxy seen directly: the pixel's own albedo and normal,
-                    // visibility and ΔE_env from where this sample meets the proxy.
-                    V3f q = m_pix_p[i];
-                    if (h.valid) {
-                        V3f ng, ns;
-                        surface(h, q, ng, ns);
-                    }
-                    const V3f nn = m_pix_n[i];
+                    // visibility from where this sample meets the proxy.
                     const float vis = sun_visibility(q, nn, rng);
                     const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i],
                                               m_esun, vis, m_pix_caustic[i], e_env[i], delta);
@@ -1494,6 +1665,7 @@ droplet_render(DropletRenderResult& out, const ImageBuf& photo, const ImageBuf& 
 
     auto run = [&]() -> bool {
         render::Renderer renderer(settings);
+        const auto ts = std::chrono::steady_clock::now();
         if (!renderer.setup(photo, proxy, solve, env, drops, out.warnings, error))
             return false;
         if (!renderer.has_droplets()) {
@@ -1510,7 +1682,10 @@ droplet_render(DropletRenderResult& out, const ImageBuf& photo, const ImageBuf& 
         }
         renderer.scene_stats(out.stats);
         const auto t0 = std::chrono::steady_clock::now();
+        out.stats.setup_seconds = std::chrono::duration<double>(t0 - ts).count();
+        const size_t r0 = renderer.rays_cast();
         renderer.photon_pass(out.stats, progress);
+        out.stats.photon_rays = renderer.rays_cast() - r0;
         const auto t1 = std::chrono::steady_clock::now();
         renderer.camera_pass(out, photo, progress);
         const auto t2 = std::chrono::steady_clock::now();

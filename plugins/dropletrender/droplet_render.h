@@ -36,7 +36,7 @@ struct DropletRenderSettings {
     int spp = 16;                  ///< camera samples per pixel (stratified; rounded up to sx·sy)
     unsigned seed = 0;             ///< random stream
     int max_depth = 12;            ///< interactions per path (≥ 8 per issue 5)
-    float cutoff = 1e-3f;          ///< drop a Fresnel branch whose throughput falls below this
+    float cutoff = 1e-2f;          ///< under this throughput a Fresnel branch goes on by Russian roulette
     float ior = 1.333f;            ///< water
     bool dispersion = false;       ///< per-channel IOR (R 1.3315, G 1.3354, B 1.3396)
     float sun_diameter_degrees = 0.53f;  ///< angular diameter (soft shadows, glints)
@@ -47,6 +47,7 @@ struct DropletRenderSettings {
     bool shadows = true;           ///< sun visibility through the droplets
     bool env_occlusion = true;     ///< ΔE_env from cosine rays near droplets
     int env_rays = 4;              ///< cone rays per pixel and nearby droplet for ΔE_env
+    int env_step = 2;              ///< ΔE_env on a grid every env_step pixels, interpolated (1: every pixel)
     std::string sky = "solve";     ///< unoccluded sky: "solve" (C_p·L_env) or "sh" (panorama SH)
     bool specular = false;         ///< add the solve's k·(n·h)^α term (its albedo texture holds it already)
     bool sun_in_env = true;        ///< escaping rays see the sun disc (glints)
@@ -59,6 +60,8 @@ struct DropletRenderSettings {
 
 struct DropletRenderStats {
     size_t traced_pixels = 0;
+    size_t camera_region_pixels = 0;  ///< where camera rays may meet a droplet
+    size_t shadow_region_pixels = 0;  ///< where shadow rays are cast
     double traced_fraction = 0;
     size_t droplets = 0, droplet_triangles = 0, proxy_triangles = 0;
     size_t photons_emitted = 0;
@@ -71,7 +74,9 @@ struct DropletRenderStats {
     size_t camera_rays = 0;                          ///< rays cast for camera samples
     size_t total_rays = 0;                           ///< every Embree query (camera, paths, shadow, sky, photons)
     size_t bad_env_texels = 0;
-    double photon_seconds = 0, camera_seconds = 0;
+    double setup_seconds = 0, photon_seconds = 0, camera_seconds = 0;
+    double sky_grid_seconds = 0;                     ///< part of camera_seconds: ΔE_env grid nodes
+    size_t photon_rays = 0, sky_grid_rays = 0;       ///< Embree queries of those phases
 };
 
 /// Everything the renderer produces. I_aug / I_naug have the photo's channels

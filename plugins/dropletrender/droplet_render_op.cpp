@@ -78,7 +78,7 @@ DropletRenderOp::decl() const
             param("spp", T::Int, "16", "camera samples per pixel (stratified sx*sy, sx = round(sqrt(spp)))", 1, 65536),
             param("seed", T::Int, "0", "random seed (results are bit-identical for any thread count)", 0, 2147483647),
             param("depth", T::Int, "12", "maximum interactions per path (>= 8 recommended)", 1, 64),
-            param("cutoff", T::Float, "0.001", "drop Fresnel branches whose throughput is below this", 0, 1),
+            param("cutoff", T::Float, "0.01", "Fresnel branches whose throughput falls below this go on by Russian roulette", 0, 1),
             param("ior", T::Float, "1.333", "refractive index of water", 1, 3),
             param("dispersion", T::Bool, "0", "per-channel IOR R 1.3315, G 1.3354, B 1.3396"),
             param("sun_diameter", T::Float, "0.53", "angular diameter of the sun, degrees (soft shadows, glints)", 0, 30),
@@ -90,6 +90,7 @@ DropletRenderOp::decl() const
             param("shadows", T::Bool, "1", "sun visibility through the droplets (0 = droplets cast no shadow)"),
             param("env_occlusion", T::Bool, "1", "change of sky light near droplets (cosine rays)"),
             param("env_rays", T::Int, "4", "cone rays per pixel and nearby droplet for the sky-light change", 1, 256),
+            param("env_step", T::Int, "2", "sky-light change sampled every env_step pixels and interpolated, except within two radii of a droplet (1: every pixel)", 1, 16),
             param("sun_glints", T::Bool, "1", "rays leaving the droplets towards the sun see its disc"),
             param("trace_all", T::Bool, "0", "trace every pixel, not only the footprint (for checks)"),
             param("margin", T::Float, "1", "sky-light footprint: droplet screen box grown by margin x its size", 0, 20),
@@ -123,6 +124,7 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     s.shadows = params.get_bool("shadows");
     s.env_occlusion = params.get_bool("env_occlusion");
     s.env_rays = params.get_int("env_rays");
+    s.env_step = params.get_int("env_step");
     s.sky = params.get_string("sky");
     s.specular = params.get_bool("specular");
     s.sun_in_env = params.get_bool("sun_glints");

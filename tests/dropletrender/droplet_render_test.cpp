@@ -402,6 +402,63 @@ TEST(DropletRender, EnergyIsConservedWithinTwoPercent)
     }
 }
 
+TEST(DropletRender, SkyBlockedBySphereMatchesFormFactor)
+{
+    // Oracle (closed form): a sphere of radius R whose centre is at distance d
+    // from a surface point, seen at angle β from its normal and entirely above
+    // its horizon, blocks the irradiance π·L·(R/d)²·cos β of a uniform sky L
+    // (the sphere's form factor). With caustics=0 the droplet blocks the sky
+    // and, with no sun, I_aug/I_naug = 1 − (R/d)²·cos β on the plane around it.
+    // Checked with ΔE_env at every pixel (env_step=1) and on the interpolated
+    // grid (env_step=2, the default).
+    PlaneScene sc(160, 120);
+    const V3f c = sc.plane_point(80, 60) + V3f(0, 0.025f, 0);
+    const float radius = 0.01f;
+    MeshList drops = { make_sphere(c, radius, 96, 192) };
+    for (int step : { 1, 2 }) {
+        DropletRenderSettings s;
+        s.spp = 1;
+        s.caustics = false;
+        s.esun = { 0.0f, 0.0f, 0.0f };
+        s.env_rays = 64;
+        s.env_step = step;
+        s.footprint_margin = 3;
+        DropletRenderResult r;
+        std::string error;
+        ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error))
+            << error;
+        double sum_rel = 0, sum_blocked = 0;
+        int count = 0;
+        for (int y = 0; y < sc.tc.height; ++y)
+            for (int x = 0; x < sc.tc.width; ++x) {
+                float m = 0, aug[3], naug[3];
+                r.M.getpixel(x, y, &m, 1);
+                if (m > 0)
+                    continue;
+                const V3f p = sc.plane_point(x + 0.5, y + 0.5);
+                const V3f to_c = c - p;
+                const float d = to_c.length();
+                const float cos_beta = to_c.y / d;  // plane normal +Y
+                const float blocked = radius * radius / (d * d) * cos_beta;
+                if (blocked < 0.03f)
+                    continue;  // faint: well inside the box, but noise dominates
+                r.I_aug.getpixel(x, y, aug, 3);
+                r.I_naug.getpixel(x, y, naug, 3);
+                const float ours = 1.0f - aug[1] / naug[1];
+                sum_rel += std::abs(ours - blocked) / blocked;
+                sum_blocked += blocked;
+                ++count;
+            }
+        ASSERT_GT(count, 200);
+        const double mean_rel = sum_rel / count;
+        std::printf("sky blocked by a sphere, env_step %d: %d pixels (mean blocked %.3f), mean "
+                    "relative error %.2f %%\n",
+                    step, count, sum_blocked / count, 100 * mean_rel);
+        // 64 uniform cone rays per pixel: a few % per pixel, ≤ 3 % on the mean.
+        EXPECT_LT(mean_rel, 0.03) << "env_step " << step;
+    }
+}
+
 TEST(DropletRender, BitIdenticalForOneAndTwoThreads)
 {
     PlaneScene sc(64, 48);

@@ -187,6 +187,7 @@ private:
     static constexpr int k_tile = 32;
     int m_tiles_x = 0, m_tiles_y = 0;
     std::vector<std::vector<int>> m_tile_droplets;
+    std::vector<std::vector<int>> m_tile_casters;  // droplets whose screen or shadow box meets the tile
     std::vector<std::array<int, 4>> m_env_box;  // per droplet: sky-light box x0, y0, x1, y1 (inclusive)
     static constexpr uint8_t k_fp_camera = 1, k_fp_shadow = 2, k_fp_env = 4, k_fp_caustic = 8;
     std::vector<V3f> m_sphere_centre;
@@ -635,6 +636,10 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
 void
 Renderer::commit_scenes()
 {
+    // Two scenes of geometry (the proxy, the droplets) and a top-level scene
+    // that instances both with identity transforms, so that the proxy's BVH
+    // (4 M triangles at 1080p) is built once. A hit in the top-level scene
+    // reports the geometry id inside its instanced scene: k_proxy_geom or 1 + j.
     m_scene_all = rtcNewScene(m_device);
     m_scene_drops = rtcNewScene(m_device);
     m_scene_proxy = rtcNewScene(m_device);
@@ -646,20 +651,27 @@ Renderer::commit_scenes()
         RTCGeometry g = make_triangle_geometry(m_device, m_proxy_positions,
                                                m_proxy_positions.size() / 3 - 1, m_proxy_indices,
                                                RTC_BUILD_QUALITY_MEDIUM);
-        rtcAttachGeometryByID(m_scene_all, g, k_proxy_geom);
         rtcAttachGeometryByID(m_scene_proxy, g, k_proxy_geom);
         rtcReleaseGeometry(g);
     }
     for (size_t j = 0; j < m_droplets.size(); ++j) {
         const DropletGeometry& d = m_droplets[j];
         RTCGeometry g = make_triangle_geometry(m_device, d.positions, d.vertex_count, d.indices);
-        rtcAttachGeometryByID(m_scene_all, g, unsigned(1 + j));
         rtcAttachGeometryByID(m_scene_drops, g, unsigned(1 + j));
         rtcReleaseGeometry(g);
     }
-    rtcCommitScene(m_scene_all);
     rtcCommitScene(m_scene_drops);
     rtcCommitScene(m_scene_proxy);
+    static const float identity[12] = { 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0 };
+    for (RTCScene child : { m_scene_proxy, m_scene_drops }) {
+        RTCGeometry inst = rtcNewGeometry(m_device, RTC_GEOMETRY_TYPE_INSTANCE);
+        rtcSetGeometryInstancedScene(inst, child);
+        rtcSetGeometryTransform(inst, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, identity);
+        rtcCommitGeometry(inst);
+        rtcAttachGeometry(m_scene_all, inst);
+        rtcReleaseGeometry(inst);
+    }
+    rtcCommitScene(m_scene_all);
 }
 
 void
@@ -1302,9 +1314,14 @@ Renderer::footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& t
     // so that ΔE_env only counts the droplets whose box holds the pixel.
     mask.assign(size_t(m_width) * m_height, 0);
     tiles.assign(size_t(m_tiles_x) * m_tiles_y, {});
+    m_tile_casters.assign(size_t(m_tiles_x) * m_tiles_y, {});
     m_env_box.assign(m_droplets.size(), { 0, 0, -1, -1 });
     if (m_settings.trace_all)
         std::fill(mask.begin(), mask.end(), uint8_t(k_fp_camera | k_fp_shadow | k_fp_env));
+    if (m_settings.trace_all)
+        for (auto& t : m_tile_casters)
+            for (size_t j = 0; j < m_droplets.size(); ++j)
+                t.push_back(int(j));
     auto pixel_box = [&](double x0, double y0, double x1, double y1) {
         x0 = std::clamp(x0, -2.0, m_width + 2.0), x1 = std::clamp(x1, -2.0, m_width + 2.0);
         y0 = std::clamp(y0, -2.0, m_height + 2.0), y1 = std::clamp(y1, -2.0, m_height + 2.0);
@@ -1346,28 +1363,38 @@ Renderer::footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& t
                 }
             }
         }
+        auto add_to_tiles = [&](std::vector<std::vector<int>>& list, const std::array<int, 4>& b) {
+            if (b[0] > b[2] || b[1] > b[3])
+                return;
+            for (int ty = b[1] / k_tile; ty <= b[3] / k_tile; ++ty)
+                for (int tx = b[0] / k_tile; tx <= b[2] / k_tile; ++tx)
+                    list[size_t(ty) * m_tiles_x + tx].push_back(j);
+        };
         if (behind) {
             // Around the camera: anything may change anywhere.
             m_env_box[j] = { 0, 0, m_width - 1, m_height - 1 };
             fill(m_env_box[j], k_fp_camera | k_fp_shadow | k_fp_env);
             for (auto& t : tiles)
                 t.push_back(j);
+            add_to_tiles(m_tile_casters, m_env_box[j]);
             continue;
         }
         if (x1 >= x0) {
             // 3 px: the pixel footprint of a jittered sample plus rounding.
-            fill(pixel_box(x0 - 3, y0 - 3, x1 + 3, y1 + 3), k_fp_camera | k_fp_shadow);
+            const std::array<int, 4> screen = pixel_box(x0 - 3, y0 - 3, x1 + 3, y1 + 3);
+            fill(screen, k_fp_camera | k_fp_shadow);
+            add_to_tiles(m_tile_casters, screen);
             const double grow = m_settings.footprint_margin * std::max(x1 - x0, y1 - y0) + 2.0;
             m_env_box[j] = pixel_box(x0 - grow, y0 - grow, x1 + grow, y1 + grow);
             fill(m_env_box[j], k_fp_env);
-            const std::array<int, 4>& b = m_env_box[j];
-            for (int ty = b[1] / k_tile; ty <= b[3] / k_tile; ++ty)
-                for (int tx = b[0] / k_tile; tx <= b[2] / k_tile; ++tx)
-                    tiles[size_t(ty) * m_tiles_x + tx].push_back(j);
+            add_to_tiles(tiles, m_env_box[j]);
         }
         if (sx1 >= sx0) {
             const double grow = 0.25 * std::max(sx1 - sx0, sy1 - sy0) + 3.0;
-            fill(pixel_box(sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow), k_fp_shadow);
+            const std::array<int, 4> shadow_box
+                = pixel_box(sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow);
+            fill(shadow_box, k_fp_shadow);
+            add_to_tiles(m_tile_casters, shadow_box);
         }
     }
     // Every pixel a caustic photon reached.
@@ -1498,6 +1525,31 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
         return pixel_delta(i, x, y);
     };
 
+    // Conservative per-pixel test before any shadow ray: can a ray towards the
+    // sun disc from anywhere in this pixel's footprint pass within a droplet's
+    // bounding sphere? If not, every sample is lit and no ray is needed.
+    const float pixel_angle = float(1.5 / std::max(1e-9, m_camera.focal_pixels));
+    const float sin_half = std::sin(m_sun_half_angle);
+    auto may_be_shadowed = [&](const V3f& p, int x, int y) {
+        if (!m_settings.shadows)
+            return false;
+        const int tx = std::clamp(x / k_tile, 0, m_tiles_x - 1),
+                  ty = std::clamp(y / k_tile, 0, m_tiles_y - 1);
+        const float slack = pixel_angle * p.length() * 4.0f;  // footprint of q, generous
+        for (int j : m_tile_casters[size_t(ty) * m_tiles_x + tx]) {
+            const V3f to_c = m_sphere_centre[j] - p;
+            const float R = m_sphere_radius[j];
+            const float t = to_c.dot(m_sundir);
+            if (t < -(R + slack))
+                continue;  // behind the point, away from the sun
+            const float dist2 = std::max(0.0f, to_c.length2() - t * t);
+            const float reach = R + slack + std::max(0.0f, t) * sin_half * 1.01f;
+            if (dist2 <= reach * reach)
+                return true;
+        }
+        return false;
+    };
+
     tbb::parallel_for(tbb::blocked_range<int>(0, H, 1), [&](const tbb::blocked_range<int>& range) {
         for (int y = range.begin(); y != range.end(); ++y) {
             size_t row_rays = 0;
@@ -1515,7 +1567,8 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                 const V3f delta = on_proxy ? sky_delta(i, x, y) : V3f(0);
                 const V3f nn = m_pix_n[i], pp = m_pix_p[i];
                 const bool camera_rays = flags & k_fp_camera;
-                const bool shadow_rays = flags & (k_fp_camera | k_fp_shadow);
+                const bool shadow_rays
+                    = (flags & (k_fp_camera | k_fp_shadow)) && may_be_shadowed(pp, x, y);
                 if (!camera_rays && !shadow_rays) {
                     // No ray can change here but the sky or a caustic: every
                     // sample would give the same value.
@@ -1574,7 +1627,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                         continue;  // not our surface: the photo stays
                     // The proxy seen directly: the pixel's own albedo and normal,
                     // visibility from where this sample meets the proxy.
-                    const float vis = sun_visibility(q, nn, rng);
+                    const float vis = shadow_rays ? sun_visibility(q, nn, rng) : 1.0f;
                     const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i],
                                               m_esun, vis, m_pix_caustic[i], e_env[i], delta);
                     blocked += 1.0 - vis;

@@ -415,7 +415,7 @@ TEST(DropletRender, SkyBlockedBySphereMatchesFormFactor)
     const V3f c = sc.plane_point(80, 60) + V3f(0, 0.025f, 0);
     const float radius = 0.01f;
     MeshList drops = { make_sphere(c, radius, 96, 192) };
-    for (int step : { 1, 2 }) {
+    for (int step : { 1, 2, 3 }) {
         DropletRenderSettings s;
         s.spp = 1;
         s.caustics = false;

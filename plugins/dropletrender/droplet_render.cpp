@@ -879,8 +879,8 @@ Renderer::sun_visibility_sampled(const V3f& p, const V3f& n, Sampler& rng, bool 
 V3f
 Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) const
 {
-    // ΔE_env = Σ_j ∫_{cone of droplet j} (L_through − L_pano)(n·ω) dω over the
-    // droplets near this pixel, one direction per droplet sampled uniformly in
+    // ΔE_env = Σ_j ∫_{cone of droplet j} (L_through − L_sky)(n·ω) dω over the
+    // droplets whose sky-light box holds this pixel, env_rays directions per droplet sampled uniformly in
     // the cone of its bounding sphere (pdf 1/Ω_j). A ray that meets another
     // droplet first belongs to that droplet's cone, so nothing counts twice.
     V3f delta(0);

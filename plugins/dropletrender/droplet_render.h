@@ -10,12 +10,13 @@
 //
 // Proxy shading (DESIGN.md §2 units, the solve's model):
 //   L_p = (a/π)·(E_sun·max(n·l,0)·s_sun + E_c + E_env(n) + ΔE_env) + k·(n·h)^α·s_sun·E_sun
-// E_env(n): SH irradiance of the panorama (dfx:sh9); s_sun: sun visibility
-// traced through the droplets; E_c: caustic irradiance from sun photons
-// traced through the droplets (density estimate in pixel space); ΔE_env: the
-// change of environment irradiance by droplets, estimated with cosine rays
-// (π·(L_through − L_pano) for rays that hit a droplet). Without droplets
-// s_sun = 1, E_c = ΔE_env = 0: that is I_naug.
+// E_env(n): the solve's sky C_p·L_env (sky=solve, default) or the SH
+// irradiance of the panorama (dfx:sh9, sky=sh); s_sun: sun visibility traced
+// through the droplets; E_c: caustic irradiance from sun photons traced
+// through the droplets (density estimate in pixel space); ΔE_env: the change
+// of sky irradiance by droplets, ∫ over each droplet's cone of
+// (L_through − L_sky)(n·ω) dω, on a grid of nodes away from the droplets.
+// Without droplets s_sun = 1, E_c = ΔE_env = 0: that is I_naug.
 //
 // Water: exact unpolarised Fresnel with deterministic splitting into the
 // reflected and refracted branches, total internal reflection, depth cap and

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
+#include <map>
 
 #include <Eigen/Dense>
 #include <tbb/blocked_range.h>
@@ -55,25 +56,10 @@ parallel_range(int n, int nthreads, F&& body)
     run_with_threads(nthreads, loop);
 }
 
-} // namespace
-
+// R(l) from the per-material sums (xx, xy, yy and per channel xI, yI, II; 12 each).
 double
-sun_residual(const SunSearchInput& in, const V3d& l, int stride)
+residual_from_sums(const std::vector<double>& sums, int M)
 {
-    const int N = int(in.normal->size());
-    const int M = std::max(1, in.nmaterials);
-    // Per material: xx, xy, yy and per channel xi, yi, ii.
-    std::vector<double> sums(size_t(M) * 12, 0.0);
-    for (int p = 0; p < N; p += stride) {
-        const double x = std::max(0.0, (*in.normal)[p].dot(l)) * (*in.sun_visible)[p];
-        const double y = (*in.sky)[p];
-        double* s = &sums[size_t((*in.material)[p]) * 12];
-        s[0] += x * x, s[1] += x * y, s[2] += y * y;
-        for (int c = 0; c < 3; ++c) {
-            const double I = (*in.photo)[p][c];
-            s[3 + c] += x * I, s[6 + c] += y * I, s[9 + c] += I * I;
-        }
-    }
     // Per channel, the sun-to-sky ratio f_c = E_c/L_c is shared by every material
     // (u = ρE/π, w = ρL/π): R_c(f) = Σ_m [Σ I² − (f·Σ xI + Σ yI)² / Σ (f x + y)²], each
     // material's ρ ≥ 0 in closed form; f by golden-section search on t = f/(1+f).
@@ -108,6 +94,149 @@ sun_residual(const SunSearchInput& in, const V3d& l, int stride)
         rss += std::min({ f1, f2, cost(0.0) });
     }
     return rss;
+}
+
+// The stroke pixels grouped by material and quantised normal (≈ 4° cells of a
+// lat-long grid on the sphere), with the sums that make the eq. 2 sums of a cell a
+// function of l in closed form when the cell lies wholly on one side of the
+// terminator: x = n·l for every pixel of a wholly lit cell (Σ x² = lᵀ(Σ n nᵀ) l,
+// Σ x·y = l·Σ n y, Σ x·I = l·Σ n I), x = 0 for a wholly unlit one. Cells that straddle
+// it (and shadow pixels, x = 0, folded into constants) are summed pixel by pixel.
+struct NormalCell {
+    int material = 0;
+    V3d axis { 0, 0, 1 }; ///< mean normal (unit)
+    double cos_radius = 1, sin_radius = 0; ///< the cone around `axis` holding every normal
+    double nn[6] {}; ///< Σ n nᵀ (xx, xy, xz, yy, yz, zz)
+    V3d ny { 0, 0, 0 }; ///< Σ n·y
+    V3d nI[3]; ///< Σ n·I_c
+    std::vector<int> pixels;
+};
+
+struct NormalBins {
+    std::vector<NormalCell> cells;
+    std::vector<double> constant; ///< per material: the l-independent sums (yy, yI, II)
+};
+
+NormalBins
+build_normal_bins(const SunSearchInput& in)
+{
+    const int N = int(in.normal->size());
+    const int M = std::max(1, in.nmaterials);
+    NormalBins bins;
+    bins.constant.assign(size_t(M) * 12, 0.0);
+    const int rows = 45, cols = 90; // 4° cells
+    std::map<long, int> cell_of;
+    for (int p = 0; p < N; ++p) {
+        const int m = (*in.material)[p];
+        const double y = (*in.sky)[p];
+        double* c = &bins.constant[size_t(m) * 12];
+        c[2] += y * y;
+        for (int ch = 0; ch < 3; ++ch) {
+            const double I = (*in.photo)[p][ch];
+            c[6 + ch] += y * I, c[9 + ch] += I * I;
+        }
+        if (!((*in.sun_visible)[p] > 0))
+            continue; // x = 0 for any l
+        const V3d& n = (*in.normal)[p];
+        const int r
+            = std::clamp(int((std::acos(std::clamp(n.y, -1.0, 1.0)) / k_pi) * rows), 0, rows - 1);
+        const int q
+            = std::clamp(int((std::atan2(n.z, n.x) / k_pi + 1.0) * 0.5 * cols), 0, cols - 1);
+        const long key = (long(m) * rows + r) * cols + q;
+        auto it = cell_of.find(key);
+        if (it == cell_of.end()) {
+            it = cell_of.emplace(key, int(bins.cells.size())).first;
+            bins.cells.emplace_back();
+            bins.cells.back().material = m;
+        }
+        NormalCell& cell = bins.cells[it->second];
+        cell.pixels.push_back(p);
+        cell.nn[0] += n.x * n.x, cell.nn[1] += n.x * n.y, cell.nn[2] += n.x * n.z;
+        cell.nn[3] += n.y * n.y, cell.nn[4] += n.y * n.z, cell.nn[5] += n.z * n.z;
+        cell.ny += n * y;
+        for (int ch = 0; ch < 3; ++ch)
+            cell.nI[ch] += n * (*in.photo)[p][ch];
+    }
+    for (NormalCell& cell : bins.cells) {
+        V3d sum(0, 0, 0);
+        for (int p : cell.pixels)
+            sum += (*in.normal)[p];
+        cell.axis = sum.length() > 1e-12 ? sum.normalized() : V3d(0, 0, 1);
+        double min_cos = 1.0;
+        for (int p : cell.pixels)
+            min_cos = std::min(min_cos, cell.axis.dot((*in.normal)[p]));
+        // A little wider than the farthest normal, for rounding.
+        const double radius = std::acos(std::clamp(min_cos, -1.0, 1.0)) + 1e-9;
+        cell.cos_radius = std::cos(radius), cell.sin_radius = std::sin(radius);
+    }
+    return bins;
+}
+
+// R(l) over all stroke pixels from the bins (equal to sun_residual(in, l) up to
+// rounding).
+double
+binned_residual(const SunSearchInput& in, const NormalBins& bins, const V3d& l)
+{
+    const int M = std::max(1, in.nmaterials);
+    std::vector<double> sums = bins.constant;
+    for (const NormalCell& cell : bins.cells) {
+        double* s = &sums[size_t(cell.material) * 12];
+        // Angle between l and the axis vs the cone radius: wholly lit when
+        // cos(angle + radius) > 0, wholly unlit when cos(angle − radius) ≤ 0.
+        const double ca = std::clamp(cell.axis.dot(l), -1.0, 1.0), sa = std::sqrt(1.0 - ca * ca);
+        const double cos_plus = ca * cell.cos_radius - sa * cell.sin_radius;
+        const double cos_minus = ca * cell.cos_radius + sa * cell.sin_radius;
+        if (cos_plus > 0 && ca > 0) {
+            const double* q = cell.nn;
+            s[0] += l.x * (q[0] * l.x + q[1] * l.y + q[2] * l.z)
+                + l.y * (q[1] * l.x + q[3] * l.y + q[4] * l.z)
+                + l.z * (q[2] * l.x + q[4] * l.y + q[5] * l.z);
+            s[1] += l.dot(cell.ny);
+            for (int c = 0; c < 3; ++c)
+                s[3 + c] += l.dot(cell.nI[c]);
+        } else if (cos_minus <= 0 && ca <= 0) {
+            continue; // x = 0 on every pixel
+        } else {
+            for (int p : cell.pixels) {
+                const double x = std::max(0.0, (*in.normal)[p].dot(l));
+                if (x == 0)
+                    continue;
+                const double y = (*in.sky)[p];
+                s[0] += x * x, s[1] += x * y;
+                for (int c = 0; c < 3; ++c)
+                    s[3 + c] += x * (*in.photo)[p][c];
+            }
+        }
+    }
+    return residual_from_sums(sums, M);
+}
+
+} // namespace
+
+double
+sun_residual(const SunSearchInput& in, const V3d& l, int stride)
+{
+    const int N = int(in.normal->size());
+    const int M = std::max(1, in.nmaterials);
+    // Per material: xx, xy, yy and per channel xi, yi, ii.
+    std::vector<double> sums(size_t(M) * 12, 0.0);
+    for (int p = 0; p < N; p += stride) {
+        const double x = std::max(0.0, (*in.normal)[p].dot(l)) * (*in.sun_visible)[p];
+        const double y = (*in.sky)[p];
+        double* s = &sums[size_t((*in.material)[p]) * 12];
+        s[0] += x * x, s[1] += x * y, s[2] += y * y;
+        for (int c = 0; c < 3; ++c) {
+            const double I = (*in.photo)[p][c];
+            s[3 + c] += x * I, s[6 + c] += y * I, s[9 + c] += I * I;
+        }
+    }
+    return residual_from_sums(sums, M);
+}
+
+double
+sun_residual_binned(const SunSearchInput& in, const V3d& l)
+{
+    return binned_residual(in, build_normal_bins(in), l);
 }
 
 bool
@@ -149,6 +278,11 @@ estimate_sun_direction(
         }
     }
 
+    // Full-pixel residuals come from the normal-binned sums (O(cells) + the pixels of
+    // the cells on the terminator, instead of O(pixels)).
+    const NormalBins bins = build_normal_bins(in);
+    auto full_residual = [&](const V3d& d) { return binned_residual(in, bins, d); };
+
     // 1. Fibonacci grid over the upper hemisphere (uniform in y = area-uniform).
     const int grid_size = 1500;
     const int stride = std::max(1, N / 3000);
@@ -180,13 +314,13 @@ estimate_sun_direction(
     parallel_range(starts, nthreads, [&](int s) {
         V3d l = grid[order[s]];
         int current_stride = stride;
-        double f = sun_residual(in, l, current_stride);
+        double f = current_stride > 1 ? sun_residual(in, l, current_stride) : full_residual(l);
         int evals = 1;
         double step = 4.0 * k_pi / 180.0;
         while (step > 1e-5 * k_pi / 180.0) {
             if (current_stride > 1 && step < 0.1 * k_pi / 180.0) {
                 current_stride = 1;
-                f = sun_residual(in, l);
+                f = full_residual(l);
                 ++evals;
             }
             V3d e1, e2;
@@ -202,7 +336,8 @@ estimate_sun_direction(
                         continue;
                     c.normalize();
                 }
-                const double fc = sun_residual(in, c, current_stride);
+                const double fc
+                    = current_stride > 1 ? sun_residual(in, c, current_stride) : full_residual(c);
                 ++evals;
                 if (fc < f) {
                     f = fc;
@@ -242,7 +377,7 @@ estimate_sun_direction(
     tangent_basis(l, e1, e2);
     const double h = 0.2 * k_pi / 180.0;
     auto f_at
-        = [&](double u, double v) { return sun_residual(in, offset_direction(l, e1, e2, u, v)); };
+        = [&](double u, double v) { return full_residual(offset_direction(l, e1, e2, u, v)); };
     const double fuu = (f_at(h, 0) - 2 * rss + f_at(-h, 0)) / (h * h);
     const double fvv = (f_at(0, h) - 2 * rss + f_at(0, -h)) / (h * h);
     const double fuv = (f_at(h, h) - f_at(h, -h) - f_at(-h, h) + f_at(-h, -h)) / (4 * h * h);

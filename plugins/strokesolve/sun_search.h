@@ -43,6 +43,10 @@ struct SunSearchResult {
 /// The residual R(l) of eq. 2 (above), for tests.
 double sun_residual(const SunSearchInput& in, const Imath::V3d& l, int stride = 1);
 
+/// The same R(l) over all pixels from normal-binned sums (what the search uses for
+/// its full-pixel evaluations), for tests.
+double sun_residual_binned(const SunSearchInput& in, const Imath::V3d& l);
+
 bool estimate_sun_direction(
     const SunSearchInput& in, SunSearchResult& out, std::string& why, int nthreads = 0);
 

@@ -119,6 +119,17 @@ TEST(StrokeSolveSunAuto, ResidualMinimalAtTruth)
     EXPECT_LE(at_truth, 1e-10 * sum_ii); // float photo rounding only
     const double off = dfx::sun_residual(in, V3d(0.4, 0.75, 0.52).normalized());
     EXPECT_GT(off, 100 * at_truth + 1e-12);
+    // The search's normal-binned sums give the same R(l) as the pixel-by-pixel sum
+    // (oracle) for directions all over the hemisphere, terminator cells included;
+    // 1e-9 relative: only the order of the double sums differs.
+    double worst = 0;
+    for (int i = 0; i < 200; ++i) {
+        const double y = (i + 0.5) / 200, r = std::sqrt(1 - y * y), phi = 2.39996323 * i;
+        const V3d l(r * std::cos(phi), y, r * std::sin(phi));
+        const double direct = dfx::sun_residual(in, l), binned = dfx::sun_residual_binned(in, l);
+        worst = std::max(worst, std::abs(binned - direct) / std::max(direct, 1e-300));
+    }
+    EXPECT_LE(worst, 1e-9);
 }
 
 // A cylinder's normals span one plane: the sun's component along the axis is not

@@ -1525,6 +1525,15 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
         return pixel_delta(i, x, y);
     };
 
+    // Adaptive sampling: the first pass takes stratum (0, 0) of every 2×2 block
+    // of strata; the rest follow only where the first pass disagrees.
+    std::vector<int> first_pass, rest_pass;
+    const bool adaptive = m_settings.adaptive > 0 && sx >= 2 && sy >= 2;
+    for (int s = 0; s < spp; ++s)
+        ((s % sx) % 2 == 0 && (s / sx) % 2 == 0 ? first_pass : rest_pass).push_back(s);
+    if (first_pass.size() > 64)
+        first_pass.resize(0);  // beyond 64 first-pass samples: plain sampling
+
     // Conservative per-pixel test before any shadow ray: can a ray towards the
     // sun disc from anywhere in this pixel's footprint pass within a droplet's
     // bounding sphere? If not, every sample is lit and no ray is needed.
@@ -1577,72 +1586,156 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     for (int c = 0; c < 3; ++c)
                         diff[c] = spp * (double(L[c]) - double(base[c]));
                 }
-                for (int s = 0; s < spp && (camera_rays || shadow_rays); ++s) {
+                // One camera sample: where it meets the proxy is on the pixel's
+                // tangent plane (the PROXY image is the camera's first proxy
+                // hit), so the camera ray is tested against the droplets alone.
+                struct SampleResult {
+                    bool hit = false;
+                    V3f L { 0 };
+                    float vis = 1;
+                };
+                const bool edge = m_pix_a[i] < 1.0f;
+                auto proxy_point = [&](const V3f& dir, V3f& q, float& t_proxy) {
+                    q = pp;
+                    t_proxy = k_inf;
+                    if (!on_proxy)
+                        return;
+                    const float dn = dir.dot(nn);
+                    const float t = dn != 0.0f ? pp.dot(nn) / dn : -1.0f;
+                    const V3f qt = t * dir;
+                    if (t > 0.0f && (qt - pp).length() < m_plane_tolerance * pp.length())
+                        q = qt, t_proxy = t;
+                    else
+                        t_proxy = pp.length2() / std::max(1e-20f, dir.dot(pp));
+                };
+                auto camera_hit = [&](const V3f& dir, V3f& q, float t_proxy) {
+                    // Partly covered pixels: some samples miss the proxy and
+                    // may see a droplet behind its silhouette.
+                    Hit h = edge ? intersect(m_scene_all, V3f(0), dir)
+                                 : intersect(m_scene_drops, V3f(0), dir, t_proxy * 1.001f);
+                    ++row_rays;
+                    if (edge && h.valid && h.geom == k_proxy_geom) {
+                        V3f ng, ns;
+                        surface(h, q, ng, ns);
+                        h.valid = false;
+                    }
+                    return h.valid;
+                };
+                auto run_sample = [&](int s) {
+                    SampleResult r;
                     Sampler rng { m_settings.seed, uint64_t(i), uint64_t(s) };
                     const float jx = (float(s % sx) + rng.next()) / float(sx);
                     const float jy = (float(s / sx) + rng.next()) / float(sy);
                     const Imath::V3d dd = m_camera.ray_direction(x + jx, y + jy);
                     const V3f dir(float(dd.x), float(dd.y), float(dd.z));
-                    // Where this sample meets the proxy: on the pixel's tangent
-                    // plane (the proxy image is the first proxy hit of the
-                    // camera), so the camera ray only has to be tested against
-                    // the droplets in front of it.
-                    V3f q = pp;
-                    float t_proxy = k_inf;
-                    if (on_proxy) {
-                        const float dn = dir.dot(nn);
-                        const float t = dn != 0.0f ? pp.dot(nn) / dn : -1.0f;
-                        const V3f qt = t * dir;
-                        if (t > 0.0f && (qt - pp).length() < m_plane_tolerance * pp.length())
-                            q = qt, t_proxy = t;
-                        else
-                            t_proxy = pp.length2() / std::max(1e-20f, dir.dot(pp));
-                    }
-                    if (camera_rays) {
-                        // Partly covered pixels: some samples miss the proxy and
-                        // may see a droplet behind its silhouette.
-                        const bool edge = m_pix_a[i] < 1.0f;
-                        Hit h = edge ? intersect(m_scene_all, V3f(0), dir)
-                                     : intersect(m_scene_drops, V3f(0), dir, t_proxy * 1.001f);
-                        ++row_rays;
-                        if (edge && h.valid && h.geom == k_proxy_geom) {
-                            V3f ng, ns;
-                            surface(h, q, ng, ns);
-                            h.valid = false;
-                        }
-                        if (h.valid) {
-                            const V3f L = m_settings.dispersion
-                                              ? trace_dispersive(V3f(0), dir, true, false, rng)
-                                              : trace(V3f(0), dir, m_settings.ior, 0, 1.0f, 0, true,
-                                                      false, rng);
-                            ++hits;
-                            for (int c = 0; c < 3; ++c) {
-                                diff[c] += double(L[c]) - double(base[c]);
-                                drop[c] += L[c];
-                            }
-                            continue;
-                        }
+                    V3f q;
+                    float t_proxy;
+                    proxy_point(dir, q, t_proxy);
+                    if (camera_rays && camera_hit(dir, q, t_proxy)) {
+                        r.hit = true;
+                        r.L = m_settings.dispersion
+                                  ? trace_dispersive(V3f(0), dir, true, false, rng)
+                                  : trace(V3f(0), dir, m_settings.ior, 0, 1.0f, 0, true, false, rng);
+                        return r;
                     }
                     if (!on_proxy)
-                        continue;  // not our surface: the photo stays
+                        return r;  // not our surface: the photo stays (L unused)
                     // The proxy seen directly: the pixel's own albedo and normal,
                     // visibility from where this sample meets the proxy.
-                    const float vis = shadow_rays ? sun_visibility(q, nn, rng) : 1.0f;
-                    const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i],
-                                              m_esun, vis, m_pix_caustic[i], e_env[i], delta);
-                    blocked += 1.0 - vis;
-                    for (int c = 0; c < 3; ++c)
-                        diff[c] += double(L[c]) - double(base[c]);
+                    r.vis = shadow_rays ? sun_visibility(q, nn, rng) : 1.0f;
+                    r.L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i], m_esun,
+                                      r.vis, m_pix_caustic[i], e_env[i], delta);
+                    return r;
+                };
+                int used = spp;
+                auto accumulate = [&](const SampleResult& r) {
+                    if (r.hit) {
+                        ++hits;
+                        for (int c = 0; c < 3; ++c) {
+                            diff[c] += double(r.L[c]) - double(base[c]);
+                            drop[c] += r.L[c];
+                        }
+                    } else if (on_proxy) {
+                        blocked += 1.0 - r.vis;
+                        for (int c = 0; c < 3; ++c)
+                            diff[c] += double(r.L[c]) - double(base[c]);
+                    }
+                };
+                if (camera_rays || shadow_rays) {
+                    // Adaptive: a first pass of one sample per 2×2 strata block;
+                    // if they agree — all on droplets with radiance within
+                    // `adaptive` of each other, or all on the proxy with the same
+                    // sun visibility — and the pixel's four corners agree too
+                    // (no silhouette or shadow edge crosses the pixel), the
+                    // first pass is the pixel. Otherwise every sample is taken.
+                    const int n_first = adaptive ? int(first_pass.size()) : 0;
+                    bool accepted = false;
+                    if (n_first > 0 && !edge) {
+                        std::array<SampleResult, 64> first;
+                        int nh = 0, nlit = 0;
+                        V3f lo(k_inf), hi(-k_inf), sum(0);
+                        for (int k = 0; k < n_first; ++k) {
+                            first[k] = run_sample(first_pass[k]);
+                            nh += first[k].hit;
+                            nlit += first[k].vis > 0.5f;
+                            for (int c = 0; c < 3; ++c) {
+                                lo[c] = std::min(lo[c], first[k].L[c]);
+                                hi[c] = std::max(hi[c], first[k].L[c]);
+                            }
+                            sum += first[k].L;
+                        }
+                        bool agree = false;
+                        if (nh == n_first) {
+                            const V3f mean = sum / float(n_first);
+                            const float scale = std::max(
+                                { mean.x, mean.y, mean.z, base.x, base.y, base.z, 1e-6f });
+                            agree = std::max({ hi.x - lo.x, hi.y - lo.y, hi.z - lo.z })
+                                    <= m_settings.adaptive * scale;
+                        } else if (nh == 0) {
+                            agree = !on_proxy || nlit == 0 || nlit == n_first;
+                        }
+                        // The corners: a droplet silhouette or a shadow edge
+                        // inside the pixel shows as a disagreement there.
+                        for (int k = 0; agree && k < 4; ++k) {
+                            const Imath::V3d dd = m_camera.ray_direction(x + (k & 1), y + (k >> 1));
+                            const V3f dir(float(dd.x), float(dd.y), float(dd.z));
+                            V3f q;
+                            float t_proxy;
+                            proxy_point(dir, q, t_proxy);
+                            const bool hit = camera_rays && camera_hit(dir, q, t_proxy);
+                            if (hit != (nh == n_first)) {
+                                agree = false;
+                                break;
+                            }
+                            if (!hit && on_proxy && shadow_rays) {
+                                Sampler crng { m_settings.seed, uint64_t(i), uint64_t(spp + k) };
+                                const float v = sun_visibility(q, nn, crng);
+                                agree = (v > 0.5f) == (nlit == n_first);
+                            }
+                        }
+                        for (int k = 0; k < n_first; ++k)
+                            accumulate(first[k]);
+                        if (agree) {
+                            accepted = true;
+                            used = n_first;
+                        } else {
+                            for (int s : rest_pass)
+                                accumulate(run_sample(s));
+                        }
+                    }
+                    if (!accepted && !(n_first > 0 && !edge))
+                        for (int s = 0; s < spp; ++s)
+                            accumulate(run_sample(s));
                 }
                 for (int c = 0; c < 3; ++c) {
-                    float v = float(double(base[c]) + diff[c] / spp);
+                    float v = float(double(base[c]) + diff[c] / used);
                     if (!std::isfinite(v))
                         v = base[c];
                     aug[i * nch + c] = diff[c] == 0.0 ? base[c] : v;
-                    droplet_rgb[i][c] = float(drop[c] / spp);
+                    droplet_rgb[i][c] = float(drop[c] / used);
                 }
-                coverage[i] = float(hits) / float(spp);
-                shadow[i] = float(blocked / spp);
+                coverage[i] = float(hits) / float(used);
+                shadow[i] = float(blocked / used);
                 if (on_proxy)
                     caustic_rad[i] = cw_mul(m_pix_albedo[i], m_pix_caustic[i]) * (1.0f / k_pi_f);
             }

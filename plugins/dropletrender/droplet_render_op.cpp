@@ -76,6 +76,7 @@ DropletRenderOp::decl() const
         using T = ParamType;
         d.params = {
             param("spp", T::Int, "16", "camera samples per pixel (stratified sx*sy, sx = round(sqrt(spp)))", 1, 65536),
+            param("adaptive", T::Float, "0.05", "adaptive sampling: a pixel whose first spp/4 samples (one per 2x2 strata) and four corners agree within this relative spread keeps them (0: every pixel takes spp)", 0, 1),
             param("seed", T::Int, "0", "random seed (results are bit-identical for any thread count)", 0, 2147483647),
             param("depth", T::Int, "12", "maximum interactions per path (>= 8 recommended)", 1, 64),
             param("cutoff", T::Float, "0.01", "Fresnel branches whose throughput falls below this go on by Russian roulette", 0, 1),
@@ -124,6 +125,7 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     s.shadows = params.get_bool("shadows");
     s.env_occlusion = params.get_bool("env_occlusion");
     s.env_rays = params.get_int("env_rays");
+    s.adaptive = params.get_float("adaptive");
     s.env_step = params.get_int("env_step");
     s.sky = params.get_string("sky");
     s.specular = params.get_bool("specular");

@@ -298,11 +298,19 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
     const std::vector<double> x_start = x; // feasible: FISTA must not end above it
     const int nblocks = (n + k_block - 1) / k_block;
     std::vector<double> block_dot(nblocks), block_change(nblocks);
+    std::vector<char> block_crossed(nblocks, 0);
+    // The default gauge (one sum over every pixel) takes one Newton step per sweep
+    // from the previous λ, its sums fused into the gradient pass.
+    const bool single_global
+        = pb.albedo_constraints.size() == 1 && pb.albedo_constraints[0].pixels.empty();
+    double lambda_previous = constrained ? lambda[0] : 0.0;
+    std::vector<double> x_clamped(constrained ? size_t(n) * 4 : 0);
     double t = 1.0;
     for (int it = 0; it < max_iterations; ++it) {
         // Gradient step from y (unprojected into x_new when the sums are constrained).
         if (constrained) {
-            run_blocks(n, nthreads, [&](int, int begin, int end) {
+            run_blocks(n, nthreads, [&](int b, int begin, int end) {
+                double sum = 0, slope = 0;
                 for (int p = begin; p < end; ++p) {
                     const double* yp = &y[4 * p];
                     double r[3], lap[4];
@@ -316,31 +324,69 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
                         const double ga = 2.0 * r[c] * pb.A[p][c] + 2.0 * lap[c]
                             + 2.0 * pb.gamma2 * (yp[c] - previous[p][c]);
                         x_new[4 * p + c] = yp[c] - step * ga;
+                        if (single_global) { // the sum at the previous sweep's λ
+                            const double w = pb.albedo_constraints[0].weight[c];
+                            const double a = x_new[4 * p + c] - lambda[0] * w;
+                            sum += a >= 1 ? w : (a > 0 ? w * a : 0.0);
+                            slope -= (a > 0 && a < 1) ? w * w : 0.0;
+                        }
                     }
                     x_new[4 * p + 3] = yp[3] - step * gk;
                 }
+                block_dot[b] = sum, block_change[b] = slope;
             });
-            for (size_t j = 0; j < pb.albedo_constraints.size(); ++j)
-                project_albedo_sum(
-                    pb.albedo_constraints[j], n, x_new, lambda[j], shift, global_shift, nthreads);
+            bool projected = false;
+            if (single_global) {
+                // One Newton step from the previous λ: exact when no albedo crosses a
+                // bound of the box between the two λ (checked in the next pass).
+                double sum = 0, slope = 0;
+                for (int b = 0; b < nblocks; ++b)
+                    sum += block_dot[b], slope += block_change[b];
+                const double f = sum - pb.albedo_constraints[0].target;
+                lambda_previous = lambda[0];
+                if (slope < 0) {
+                    lambda[0] -= f / slope;
+                    for (int c = 0; c < 3; ++c)
+                        global_shift[c] = lambda[0] * pb.albedo_constraints[0].weight[c];
+                    projected = true;
+                }
+            }
+            if (!projected)
+                for (size_t j = 0; j < pb.albedo_constraints.size(); ++j)
+                    project_albedo_sum(pb.albedo_constraints[j], n, x_new, lambda[j], shift,
+                        global_shift, nthreads);
+            if (single_global && !projected)
+                lambda_previous = lambda[0];
         }
-        // Projected gradient step from y.
-        run_blocks(n, nthreads, [&](int b, int begin, int end) {
+        // Projected gradient step from y (constrained: clamp after the shift, into
+        // x_clamped, keeping x_new for a full projection if the Newton step crossed a
+        // bound).
+        auto clamp_pass = [&](int b, int begin, int end) {
             double dot = 0, change = 0;
             if (constrained) {
+                bool crossed = false;
                 for (int p = begin; p < end; ++p) {
-                    for (int c = 0; c < 3; ++c)
-                        x_new[4 * p + c] = std::clamp(x_new[4 * p + c] - shift_of(p, c), 0.0, 1.0);
-                    x_new[4 * p + 3] = std::clamp(x_new[4 * p + 3], 0.0, 1.0);
+                    for (int c = 0; c < 3; ++c) {
+                        const double v = x_new[4 * p + c];
+                        const double a = v - shift_of(p, c);
+                        if (single_global) {
+                            const double a0
+                                = v - lambda_previous * pb.albedo_constraints[0].weight[c];
+                            crossed = crossed || (a0 <= 0) != (a <= 0) || (a0 >= 1) != (a >= 1);
+                        }
+                        x_clamped[4 * p + c] = std::clamp(a, 0.0, 1.0);
+                    }
+                    x_clamped[4 * p + 3] = std::clamp(x_new[4 * p + 3], 0.0, 1.0);
                     for (int j = 0; j < 4; ++j) {
                         const size_t i = size_t(4) * p + j;
-                        const double dx = x_new[i] - x[i];
-                        dot += (y[i] - x_new[i]) * dx;
+                        const double dx = x_clamped[i] - x[i];
+                        dot += (y[i] - x_clamped[i]) * dx;
                         change = std::max(change, std::abs(dx));
                     }
                 }
                 block_dot[b] = dot;
                 block_change[b] = change;
+                block_crossed[b] = crossed;
                 return;
             }
             for (int p = begin; p < end; ++p) {
@@ -366,7 +412,16 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
             }
             block_dot[b] = dot;
             block_change[b] = change;
-        });
+        };
+        std::fill(block_crossed.begin(), block_crossed.end(), 0);
+        run_blocks(n, nthreads, clamp_pass);
+        if (single_global
+            && std::any_of(block_crossed.begin(), block_crossed.end(), [](char c) { return c; })) {
+            project_albedo_sum(
+                pb.albedo_constraints[0], n, x_new, lambda[0], shift, global_shift, nthreads);
+            lambda_previous = lambda[0]; // the exact λ: no crossing test needed
+            run_blocks(n, nthreads, clamp_pass);
+        }
         double dot = 0, change = 0;
         for (int b = 0; b < nblocks; ++b) {
             dot += block_dot[b];
@@ -384,10 +439,11 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
             beta = (t - 1.0) / t_next;
             t = t_next;
         }
+        const std::vector<double>& x_next = constrained ? x_clamped : x_new;
         run_blocks(n, nthreads, [&](int, int begin, int end) {
             for (size_t i = size_t(begin) * 4; i < size_t(end) * 4; ++i) {
-                y[i] = x_new[i] + beta * (x_new[i] - x[i]);
-                x[i] = x_new[i];
+                y[i] = x_next[i] + beta * (x_next[i] - x[i]);
+                x[i] = x_next[i];
             }
         });
         if (change <= tolerance) {

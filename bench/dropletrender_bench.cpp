@@ -220,6 +220,7 @@ render_scene_main(int argc, char** argv)
     const double tracing = r.stats.photon_seconds + r.stats.camera_seconds;
     std::printf("  photon pass %.3f s + camera pass %.3f s: %.2f Mray/s while tracing\n",
                 r.stats.photon_seconds, r.stats.camera_seconds, r.stats.total_rays / tracing / 1e6);
+    std::printf("  %zu photons emitted\n", r.stats.photons_emitted);
     std::printf("  setup %.3f s; photons %zu rays; sky grid %.3f s %zu rays; camera rays %zu; "
                 "rest %zu rays\n",
                 r.stats.setup_seconds, r.stats.photon_rays, r.stats.sky_grid_seconds,

@@ -144,10 +144,11 @@ private:
             return m_env.lookup(dir);
         return m_skydome && dir.y <= 0.0f ? V3f(0) : m_lenv;
     }
+    /// `known`: the ray's first hit when the caller has already found it.
     V3f trace(const V3f& org, const V3f& dir, float ior, int depth, float weight, int inside,
-              bool with_sun, bool nested, Sampler& rng) const;
+              bool with_sun, bool nested, Sampler& rng, const Hit* known = nullptr) const;
     V3f trace_dispersive(const V3f& org, const V3f& dir, bool with_sun, bool nested,
-                         Sampler& rng) const;
+                         Sampler& rng, const Hit* known = nullptr) const;
     V3f proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
                               Sampler& rng) const;
     float sun_visibility(const V3f& p, const V3f& n, Sampler& rng) const
@@ -917,10 +918,10 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
             // caustics), so the sky seen through a droplet is lost too.
             const V3f through = !m_settings.caustics ? V3f(0)
                                 : m_settings.dispersion
-                                    ? trace_dispersive(org, dir, false, true, rng)
+                                    ? trace_dispersive(org, dir, false, true, rng, &h)
                                     : trace(org, dir, m_settings.ior, 0,
                                             std::min(1.0f, m_settings.cutoff / 0.05f), 0, false,
-                                            true, rng);
+                                            true, rng, &h);
             delta += (solid_angle * cos_n / count) * (through - sky_radiance(dir));
         }
     }
@@ -965,13 +966,14 @@ Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
 
 V3f
 Renderer::trace(const V3f& org, const V3f& dir, float ior, int depth, float weight, int inside,
-                bool with_sun, bool nested, Sampler& rng) const
+                bool with_sun, bool nested, Sampler& rng, const Hit* known) const
 {
     V3f o = org;
     for (;;) {
         // In water the next surface is a droplet's (its base lies on the
         // proxy and is handled below), so the small droplet scene suffices.
-        const Hit h = intersect(inside > 0 ? m_scene_drops : m_scene_all, o, dir);
+        const Hit h = known ? *known : intersect(inside > 0 ? m_scene_drops : m_scene_all, o, dir);
+        known = nullptr;
         if (!h.valid)
             return escape_radiance(dir, with_sun);
         if (h.geom == k_proxy_geom)
@@ -1046,12 +1048,12 @@ Renderer::trace(const V3f& org, const V3f& dir, float ior, int depth, float weig
 
 V3f
 Renderer::trace_dispersive(const V3f& org, const V3f& dir, bool with_sun, bool nested,
-                           Sampler& rng) const
+                           Sampler& rng, const Hit* known) const
 {
     static const float ior_rgb[3] = { 1.3315f, 1.3354f, 1.3396f };  // tech-research §5
     V3f out;
     for (int c = 0; c < 3; ++c)
-        out[c] = trace(org, dir, ior_rgb[c], 0, 1.0f, 0, with_sun, nested, rng)[c];
+        out[c] = trace(org, dir, ior_rgb[c], 0, 1.0f, 0, with_sun, nested, rng, known)[c];
     return out;
 }
 
@@ -1619,7 +1621,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                         surface(h, q, ng, ns);
                         h.valid = false;
                     }
-                    return h.valid;
+                    return h;
                 };
                 auto run_sample = [&](int s) {
                     SampleResult r;
@@ -1631,11 +1633,13 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     V3f q;
                     float t_proxy;
                     proxy_point(dir, q, t_proxy);
-                    if (camera_rays && camera_hit(dir, q, t_proxy)) {
+                    const Hit h = camera_rays ? camera_hit(dir, q, t_proxy) : Hit();
+                    if (h.valid) {
                         r.hit = true;
                         r.L = m_settings.dispersion
-                                  ? trace_dispersive(V3f(0), dir, true, false, rng)
-                                  : trace(V3f(0), dir, m_settings.ior, 0, 1.0f, 0, true, false, rng);
+                                  ? trace_dispersive(V3f(0), dir, true, false, rng, &h)
+                                  : trace(V3f(0), dir, m_settings.ior, 0, 1.0f, 0, true, false, rng,
+                                          &h);
                         return r;
                     }
                     if (!on_proxy)
@@ -1702,7 +1706,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                             V3f q;
                             float t_proxy;
                             proxy_point(dir, q, t_proxy);
-                            const bool hit = camera_rays && camera_hit(dir, q, t_proxy);
+                            const bool hit = camera_rays && camera_hit(dir, q, t_proxy).valid;
                             if (hit != (nh == n_first)) {
                                 agree = false;
                                 break;

@@ -459,6 +459,54 @@ TEST(DropletRender, SkyBlockedBySphereMatchesFormFactor)
     }
 }
 
+TEST(DropletRender, AdaptiveSamplingKeepsTheErrorOfFullSampling)
+{
+    // Oracle: the same scene at 256 spp without adaptivity (the converged
+    // estimator). Adaptive 16 spp keeps first-pass pixels only where their
+    // samples and corners agree, so its error against the reference must stay
+    // that of full 16 spp (within 25 %), coverage M included, with fewer rays.
+    PlaneScene sc(96, 72);
+    const V3f c = sc.plane_point(48, 36);
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.012f, 80.0f, 32, 96) };
+    auto render = [&](int spp, float adaptive, DropletRenderResult& r) {
+        DropletRenderSettings s;
+        s.spp = spp;
+        s.adaptive = adaptive;
+        s.sun_in_env = false;  // glints: sub-pixel sparkles dominate any RMSE
+        std::string error;
+        ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error))
+            << error;
+    };
+    DropletRenderResult ref, full, adapt;
+    render(256, 0.0f, ref);
+    render(16, 0.0f, full);
+    render(16, 0.05f, adapt);
+    auto rmse = [&](const DropletRenderResult& r, bool coverage) {
+        double sum = 0;
+        int n = 0;
+        for (int y = 0; y < sc.tc.height; ++y)
+            for (int x = 0; x < sc.tc.width; ++x) {
+                float a[3], b[3];
+                const ImageBuf& A = coverage ? r.M : r.I_aug;
+                const ImageBuf& B = coverage ? ref.M : ref.I_aug;
+                const int nc = coverage ? 1 : 3;
+                A.getpixel(x, y, a, nc);
+                B.getpixel(x, y, b, nc);
+                for (int ch = 0; ch < nc; ++ch, ++n)
+                    sum += double(a[ch] - b[ch]) * (a[ch] - b[ch]);
+            }
+        return std::sqrt(sum / n);
+    };
+    const double e_full = rmse(full, false), e_adapt = rmse(adapt, false);
+    const double m_full = rmse(full, true), m_adapt = rmse(adapt, true);
+    std::printf("adaptive vs full 16 spp against 256 spp: RMSE I_aug %.5f vs %.5f, M %.5f vs %.5f; "
+                "rays %zu vs %zu\n",
+                e_adapt, e_full, m_adapt, m_full, adapt.stats.total_rays, full.stats.total_rays);
+    EXPECT_LE(e_adapt, 1.25 * e_full);
+    EXPECT_LE(m_adapt, 1.25 * m_full);
+    EXPECT_LT(adapt.stats.total_rays, full.stats.total_rays);
+}
+
 TEST(DropletRender, BitIdenticalForOneAndTwoThreads)
 {
     PlaneScene sc(64, 48);

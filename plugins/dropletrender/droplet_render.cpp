@@ -257,11 +257,13 @@ read_channels(const ImageBuf& buf, const std::vector<int>& channels, std::vector
     std::vector<float> all(n * spec.nchannels);
     if (!buf.get_pixels(buf.roi(), OIIO::TypeFloat, all.data()))
         return false;
-    out.assign(n * channels.size(), 0.0f);
-    for (size_t i = 0; i < n; ++i)
-        for (size_t c = 0; c < channels.size(); ++c)
-            out[i * channels.size() + c]
-                = channels[c] >= 0 ? all[i * spec.nchannels + channels[c]] : 0.0f;
+    out.resize(n * channels.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const auto& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i)
+            for (size_t c = 0; c < channels.size(); ++c)
+                out[i * channels.size() + c]
+                    = channels[c] >= 0 ? all[i * spec.nchannels + channels[c]] : 0.0f;
+    });
     return true;
 }
 
@@ -371,8 +373,10 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     m_pix_albedo.resize(n);
     m_pix_a.resize(n);
     m_pix_k.resize(n);
+    std::atomic<size_t> bad_count { 0 };
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const auto& range) {
     size_t bad = 0;
-    for (size_t i = 0; i < n; ++i) {
+    for (size_t i = range.begin(); i != range.end(); ++i) {
         const float* q = &px[7 * i];
         V3f nn(q[0], q[1], q[2]), pp(q[3], q[4], q[5]);
         float a = q[6];
@@ -400,6 +404,9 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
         m_pix_albedo[i] = alb;
         m_pix_k[i] = m_settings.specular ? std::max(0.0f, k) : 0.0f;
     }
+    bad_count += bad;
+    });
+    const size_t bad = bad_count;
     if (bad)
         warnings.push_back("solve: " + std::to_string(bad)
                            + " pixel(s) with non-finite albedo/specular were set to 0");
@@ -514,29 +521,49 @@ Renderer::build_proxy(std::string* error)
     m_proxy_normals.assign(3 * (count + 1), 0.0f);
     m_proxy_albedo.assign(3 * (count + 1), 0.0f);
     m_proxy_k.assign(count + 1, 0.0f);
-    for (size_t i = 0; i < vertex_of.size(); ++i) {
-        const int v = vertex_of[i];
-        if (v < 0)
-            continue;
-        for (int c = 0; c < 3; ++c) {
-            m_proxy_positions[3 * v + c] = m_pix_p[i][c];
-            m_proxy_normals[3 * v + c] = m_pix_n[i][c];
-            m_proxy_albedo[3 * v + c] = m_pix_albedo[i][c];
-        }
-        m_proxy_k[v] = m_pix_k[i];
-    }
-    for (int y = 0; y + 1 < m_height; ++y)
-        for (int x = 0; x + 1 < m_width; ++x) {
-            const int a = vertex_of[size_t(y) * m_width + x],
-                      b = vertex_of[size_t(y) * m_width + x + 1],
-                      c = vertex_of[size_t(y + 1) * m_width + x],
-                      d = vertex_of[size_t(y + 1) * m_width + x + 1];
-            if (a < 0 || b < 0 || c < 0 || d < 0)
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, vertex_of.size(), 16384), [&](const auto& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            const int v = vertex_of[i];
+            if (v < 0)
                 continue;
-            m_proxy_indices.insert(m_proxy_indices.end(),
-                                   { uint32_t(a), uint32_t(c), uint32_t(b), uint32_t(b),
-                                     uint32_t(c), uint32_t(d) });
+            for (int c = 0; c < 3; ++c) {
+                m_proxy_positions[3 * v + c] = m_pix_p[i][c];
+                m_proxy_normals[3 * v + c] = m_pix_n[i][c];
+                m_proxy_albedo[3 * v + c] = m_pix_albedo[i][c];
+            }
+            m_proxy_k[v] = m_pix_k[i];
         }
+    });
+    // Two triangles per covered quad, rows in order (a count pass, then a fill).
+    auto quad = [&](int x, int y, uint32_t* t) {
+        const int a = vertex_of[size_t(y) * m_width + x], b = vertex_of[size_t(y) * m_width + x + 1],
+                  c = vertex_of[size_t(y + 1) * m_width + x],
+                  d = vertex_of[size_t(y + 1) * m_width + x + 1];
+        if (a < 0 || b < 0 || c < 0 || d < 0)
+            return false;
+        if (t) {
+            t[0] = uint32_t(a), t[1] = uint32_t(c), t[2] = uint32_t(b);
+            t[3] = uint32_t(b), t[4] = uint32_t(c), t[5] = uint32_t(d);
+        }
+        return true;
+    };
+    const int rows = std::max(0, m_height - 1);
+    std::vector<size_t> row_start(size_t(rows) + 1, 0);
+    tbb::parallel_for(0, rows, [&](int y) {
+        size_t quads = 0;
+        for (int x = 0; x + 1 < m_width; ++x)
+            quads += quad(x, y, nullptr);
+        row_start[size_t(y) + 1] = quads;
+    });
+    for (int y = 0; y < rows; ++y)
+        row_start[size_t(y) + 1] += row_start[size_t(y)];
+    m_proxy_indices.resize(6 * row_start[size_t(rows)]);
+    tbb::parallel_for(0, rows, [&](int y) {
+        uint32_t* t = m_proxy_indices.data() + 6 * row_start[size_t(y)];
+        for (int x = 0; x + 1 < m_width; ++x)
+            if (quad(x, y, t))
+                t += 6;
+    });
     return true;
 }
 
@@ -1419,8 +1446,9 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
     std::vector<float> naug(photo_px), aug;
     std::vector<V3f> e_env(n, V3f(0));
     std::vector<float> n_dot_l(n, 0), n_dot_h(n, 0);
-    double rel_num = 0, rel_den = 0;
-    for (int y = 0; y < H; ++y)
+    // Rows in parallel; the relative-error sums per row, added in row order.
+    std::vector<double> row_num(size_t(H), 0.0), row_den(size_t(H), 0.0);
+    tbb::parallel_for(0, H, [&](int y) {
         for (int x = 0; x < W; ++x) {
             const size_t i = size_t(y) * W + x;
             if (m_pix_a[i] <= 0.0f)
@@ -1436,11 +1464,15 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
             for (int c = 0; c < 3; ++c) {
                 naug[i * nch + c] = L[c];
                 if (m_pix_a[i] >= 0.999f) {
-                    rel_num += std::fabs(double(L[c]) - photo_px[i * nch + c]);
-                    rel_den += std::fabs(double(photo_px[i * nch + c]));
+                    row_num[size_t(y)] += std::fabs(double(L[c]) - photo_px[i * nch + c]);
+                    row_den[size_t(y)] += std::fabs(double(photo_px[i * nch + c]));
                 }
             }
         }
+    });
+    double rel_num = 0, rel_den = 0;
+    for (int y = 0; y < H; ++y)
+        rel_num += row_num[size_t(y)], rel_den += row_den[size_t(y)];
     out.stats.naug_mean_relative_error = rel_den > 0 ? rel_num / rel_den : 0.0;
     aug = naug;
 
@@ -1575,7 +1607,17 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                 int hits = 0;
                 double blocked = 0;
                 // ΔE_env once per pixel (it is smooth), shared by all samples.
-                const V3f delta = on_proxy ? sky_delta(i, x, y) : V3f(0);
+                // Evaluated when a sample first sees the proxy directly (never
+                // for pixels whose samples all meet a droplet); its own random
+                // stream, so the value does not depend on when.
+                bool delta_done = false;
+                V3f delta_value(0);
+                auto delta = [&]() -> const V3f& {
+                    if (!delta_done && on_proxy)
+                        delta_value = sky_delta(i, x, y);
+                    delta_done = true;
+                    return delta_value;
+                };
                 const V3f nn = m_pix_n[i], pp = m_pix_p[i];
                 const bool camera_rays = flags & k_fp_camera;
                 const bool shadow_rays
@@ -1584,7 +1626,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     // No ray can change here but the sky or a caustic: every
                     // sample would give the same value.
                     const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i],
-                                              m_esun, 1.0f, m_pix_caustic[i], e_env[i], delta);
+                                              m_esun, 1.0f, m_pix_caustic[i], e_env[i], delta());
                     for (int c = 0; c < 3; ++c)
                         diff[c] = spp * (double(L[c]) - double(base[c]));
                 }
@@ -1648,7 +1690,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     // visibility from where this sample meets the proxy.
                     r.vis = shadow_rays ? sun_visibility(q, nn, rng) : 1.0f;
                     r.L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i], m_esun,
-                                      r.vis, m_pix_caustic[i], e_env[i], delta);
+                                      r.vis, m_pix_caustic[i], e_env[i], delta());
                     return r;
                 };
                 int used = spp;
@@ -1772,13 +1814,15 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
     pspec.channelnames = { "droplets.R", "droplets.G", "droplets.B", "droplets.A",
                            "shadow.Y",   "caustic.R",  "caustic.G",  "caustic.B" };
     std::vector<float> passes(n * 8);
-    for (size_t i = 0; i < n; ++i) {
-        float* p = &passes[8 * i];
-        p[0] = droplet_rgb[i].x, p[1] = droplet_rgb[i].y, p[2] = droplet_rgb[i].z;
-        p[3] = coverage[i];
-        p[4] = shadow[i];
-        p[5] = caustic_rad[i].x, p[6] = caustic_rad[i].y, p[7] = caustic_rad[i].z;
-    }
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const auto& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            float* p = &passes[8 * i];
+            p[0] = droplet_rgb[i].x, p[1] = droplet_rgb[i].y, p[2] = droplet_rgb[i].z;
+            p[3] = coverage[i];
+            p[4] = shadow[i];
+            p[5] = caustic_rad[i].x, p[6] = caustic_rad[i].y, p[7] = caustic_rad[i].z;
+        }
+    });
     out.passes.reset(pspec);
     out.passes.set_pixels(out.passes.roi(), OIIO::TypeFloat, passes.data());
 }

@@ -35,7 +35,7 @@ namespace dfx {
 
 struct DropletRenderSettings {
     int spp = 16;                  ///< camera samples per pixel (stratified; rounded up to sx·sy)
-    float adaptive = 0.05f;        ///< first-pass agreement tolerance (relative); 0: every pixel takes spp
+    float adaptive = 0.1f;         ///< first-pass agreement tolerance (relative); 0: every pixel takes spp
     unsigned seed = 0;             ///< random stream
     int max_depth = 12;            ///< interactions per path (≥ 8 per issue 5)
     float cutoff = 1e-2f;          ///< under this throughput a Fresnel branch goes on by Russian roulette
@@ -43,9 +43,9 @@ struct DropletRenderSettings {
     bool dispersion = false;       ///< per-channel IOR (R 1.3315, G 1.3354, B 1.3396)
     float sun_diameter_degrees = 0.53f;  ///< angular diameter (soft shadows, glints)
     bool caustics = true;          ///< light through the droplets onto the proxy (0: blocked)
-    float photons_per_pixel = 16;  ///< photons per pixel of each droplet's sun cross-section
+    float photons_per_pixel = 12;  ///< photons per pixel of each droplet's sun cross-section
     int max_photons_per_droplet = 2000000;
-    float caustic_radius = 1.5f;   ///< Gaussian σ of the density estimate, pixels
+    float caustic_radius = 1.7f;   ///< Gaussian σ of the density estimate, pixels
     bool shadows = true;           ///< sun visibility through the droplets
     bool env_occlusion = true;     ///< ΔE_env from cosine rays near droplets
     int env_rays = 4;              ///< cone rays per pixel and nearby droplet for ΔE_env

@@ -76,7 +76,7 @@ DropletRenderOp::decl() const
         using T = ParamType;
         d.params = {
             param("spp", T::Int, "16", "camera samples per pixel (stratified sx*sy, sx = round(sqrt(spp)))", 1, 65536),
-            param("adaptive", T::Float, "0.05", "adaptive sampling: a pixel whose first spp/4 samples (one per 2x2 strata) and four corners agree within this relative spread keeps them (0: every pixel takes spp)", 0, 1),
+            param("adaptive", T::Float, "0.1", "adaptive sampling: a pixel whose first spp/4 samples (one per 2x2 strata) and four corners agree within this relative spread keeps them (0: every pixel takes spp)", 0, 1),
             param("seed", T::Int, "0", "random seed (results are bit-identical for any thread count)", 0, 2147483647),
             param("depth", T::Int, "12", "maximum interactions per path (>= 8 recommended)", 1, 64),
             param("cutoff", T::Float, "0.01", "Fresnel branches whose throughput falls below this go on by Russian roulette", 0, 1),
@@ -84,8 +84,8 @@ DropletRenderOp::decl() const
             param("dispersion", T::Bool, "0", "per-channel IOR R 1.3315, G 1.3354, B 1.3396"),
             param("sun_diameter", T::Float, "0.53", "angular diameter of the sun, degrees (soft shadows, glints)", 0, 30),
             param("caustics", T::Bool, "1", "light through the droplets onto the proxy (sun photons; sky via cosine rays); 0 = droplets block it"),
-            param("photons", T::Float, "16", "photons per pixel of each droplet's sun cross-section", 0, 1e6),
-            param("caustic_radius", T::Float, "1.5", "Gaussian sigma of the caustic density estimate, pixels", 0, 50),
+            param("photons", T::Float, "12", "photons per pixel of each droplet's sun cross-section", 0, 1e6),
+            param("caustic_radius", T::Float, "1.7", "Gaussian sigma of the caustic density estimate, pixels", 0, 50),
             param("sky", T::Enum, "solve", "unoccluded sky irradiance: solve = C_p*L_env of the solve (I_naug = photo), sh = the panorama's SH"),
             param("specular", T::Bool, "0", "add the solve's k (n.h)^alpha sun term (the albedo texture already holds it)"),
             param("shadows", T::Bool, "1", "sun visibility through the droplets (0 = droplets cast no shadow)"),

@@ -363,7 +363,7 @@ TEST(DropletRender, OutsideTheFootprintAugEqualsNaugAndCompositeIsThePhoto)
     }
     std::printf("off-droplet I_aug/I_naug (G): min %.3f max %.3f\n", min_ratio, max_ratio);
     EXPECT_LT(min_ratio, 0.6);  // shadow: most of the sunlight is gone somewhere
-    EXPECT_GT(max_ratio, 1.5);  // caustic core
+    EXPECT_GT(max_ratio, 1.5);  // caustic core (1.54 with the default 12 photons/px², σ 1.7 px)
 }
 
 TEST(DropletRender, EnergyIsConservedWithinTwoPercent)

@@ -480,7 +480,7 @@ TEST(DropletRender, AdaptiveSamplingKeepsTheErrorOfFullSampling)
     DropletRenderResult ref, full, adapt;
     render(256, 0.0f, ref);
     render(16, 0.0f, full);
-    render(16, 0.05f, adapt);
+    render(16, DropletRenderSettings().adaptive, adapt);
     auto rmse = [&](const DropletRenderResult& r, bool coverage) {
         double sum = 0;
         int n = 0;

@@ -571,13 +571,19 @@ bool
 Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings,
                        std::string* error)
 {
-    for (size_t j = 0; j < drops.size(); ++j) {
+    // Each droplet on its own (in parallel); warnings and geometry are kept in
+    // input order.
+    std::vector<std::vector<std::string>> notes(drops.size());
+    std::vector<DropletGeometry> built(drops.size());
+    std::vector<uint8_t> usable(drops.size(), 0);
+    tbb::parallel_for(size_t(0), drops.size(), [&](size_t j) {
+        std::vector<std::string>& warnings = notes[j];
         const TriangleMesh& mesh = drops[j];
         const std::string label = "droplet " + std::to_string(j)
                                   + (mesh.name.empty() ? "" : " '" + mesh.name + "'");
         if (mesh.positions.empty() || mesh.triangles.empty()) {
             warnings.push_back(label + " is empty; skipped");
-            continue;
+            return;
         }
         bool ok = true;
         for (const auto& p : mesh.positions)
@@ -588,7 +594,7 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
         if (!ok) {
             warnings.push_back(label
                                + " has non-finite positions or out-of-range indices; skipped");
-            continue;
+            return;
         }
         std::string why;
         if (!is_watertight(mesh, &why))
@@ -621,10 +627,16 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
                 g.box_max[c] = std::max(g.box_max[c], p[c]);
             }
         }
-        std::set<int> contact(src->contact_vertices.begin(), src->contact_vertices.end());
+        std::vector<uint8_t> contact(g.vertex_count, 0);
+        for (int v : src->contact_vertices)
+            if (v >= 0 && size_t(v) < g.vertex_count)
+                contact[size_t(v)] = 1;
+        const bool has_contact = !src->contact_vertices.empty();
+        g.indices.reserve(3 * src->triangles.size());
+        g.is_base.reserve(src->triangles.size());
         for (const auto& t : src->triangles) {
             g.indices.insert(g.indices.end(), { uint32_t(t.x), uint32_t(t.y), uint32_t(t.z) });
-            g.is_base.push_back(contact.count(t.x) && contact.count(t.y) && contact.count(t.z));
+            g.is_base.push_back(contact[size_t(t.x)] && contact[size_t(t.y)] && contact[size_t(t.z)]);
         }
         // Where is it on screen, and what lies under it?
         double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
@@ -639,7 +651,7 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
             }
             x0 = std::min(x0, sx), y0 = std::min(y0, sy), x1 = std::max(x1, sx),
             y1 = std::max(y1, sy);
-            if (!contact.empty() && !contact.count(int(i)))
+            if (has_contact && !contact[i])
                 continue;
             ++tested;
             const int ix = int(std::floor(sx)), iy = int(std::floor(sy));
@@ -656,7 +668,13 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
             warnings.push_back(label
                                + " is off the proxy (no proxy surface under its contact line); "
                                  "it is rendered floating, with no shadow on the photo");
-        m_droplets.push_back(std::move(g));
+        built[j] = std::move(g);
+        usable[j] = 1;
+    });
+    for (size_t j = 0; j < drops.size(); ++j) {
+        warnings.insert(warnings.end(), notes[j].begin(), notes[j].end());
+        if (usable[j])
+            m_droplets.push_back(std::move(built[j]));
     }
     return true;
 }

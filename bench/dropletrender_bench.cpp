@@ -145,7 +145,7 @@ render_scene_main(int argc, char** argv)
 {
     std::string scene = "a", out = "scene.exr", mesh_out;
     int spp = 16, width = 160, height = 120, resting = 300, hanging = 20, env_rays = -1, env_step = -1;
-    float adaptive = -1;
+    float adaptive = -1, margin = -1;
     bool caustics = true, glints = true, env_occlusion = true, shadows = true;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -181,6 +181,8 @@ render_scene_main(int argc, char** argv)
             env_step = std::atoi(v);
         else if (const char* v = value("--adaptive="))
             adaptive = float(std::atof(v));
+        else if (const char* v = value("--margin="))
+            margin = float(std::atof(v));
     }
     // many: the 1080p benchmark scene (scaled droplet count) with default settings
     ComparisonScene s = scene == "many" ? scene_many(width, height, resting, hanging)
@@ -202,6 +204,8 @@ render_scene_main(int argc, char** argv)
         settings.env_step = env_step;
     if (adaptive >= 0)
         settings.adaptive = adaptive;
+    if (margin >= 0)
+        settings.footprint_margin = margin;
     DropletRenderResult r;
     std::string error;
     const auto t0 = std::chrono::steady_clock::now();

@@ -949,7 +949,10 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
         if (axis.dot(n) < -sin_max)
             continue;  // the droplet is entirely below this point's horizon
         const float solid_angle = 2.0f * k_pi_f * (1.0f - cos_max);
-        for (int k = 0; k < count; ++k) {
+        // Rays in proportion to what the droplet can change: env_rays from
+        // (R/d)² ≥ 0.1 (d ≤ 3.2 R) down to one ray for distant droplets.
+        const int rays = std::clamp(int(std::ceil(count * sin_max * sin_max / 0.1f)), 1, count);
+        for (int k = 0; k < rays; ++k) {
             const float u1 = rng.next(), u2 = rng.next();
             const V3f dir = sample_cone(axis, std::asin(std::min(1.0f, sin_max)), u1, u2);
             const float cos_n = dir.dot(n);
@@ -967,7 +970,7 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
                                     : trace(org, dir, m_settings.ior, 0,
                                             std::min(1.0f, m_settings.cutoff / 0.05f), 0, false,
                                             true, rng, &h);
-            delta += (solid_angle * cos_n / count) * (through - sky_radiance(dir));
+            delta += (solid_angle * cos_n / rays) * (through - sky_radiance(dir));
         }
     }
     return delta;

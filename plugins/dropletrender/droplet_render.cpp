@@ -9,7 +9,6 @@
 #include <limits>
 #include <memory>
 #include <numeric>
-#include <set>
 
 #include <embree3/rtcore.h>
 #include <tbb/blocked_range.h>
@@ -71,6 +70,8 @@ struct DropletGeometry {
     std::vector<uint32_t> indices;
     std::vector<uint8_t> is_base;  // per triangle: all three vertices on the contact surface
     V3f box_min, box_max;
+    double screen_x0 = 1e30, screen_y0 = 1e30, screen_x1 = -1e30, screen_y1 = -1e30;  // pixels
+    bool behind = false;           // some vertex is behind the camera (no screen box)
     size_t vertex_count = 0;
     int source_index = 0;          // index in the input MeshList
 };
@@ -151,16 +152,14 @@ private:
                          Sampler& rng, const Hit* known = nullptr) const;
     V3f proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
                               Sampler& rng) const;
-    float sun_visibility(const V3f& p, const V3f& n, Sampler& rng) const
-    {
-        return sun_visibility_sampled(p, n, rng, true);
-    }
-    float sun_visibility_sampled(const V3f& p, const V3f& n, Sampler& rng, bool trace_it) const;
+    /// Under water the direct sun is blocked by the droplet itself (its light
+    /// through the water is the caustic E_c): 0 without a ray, the samples
+    /// still drawn so that the random stream does not depend on it.
+    float sun_visibility(const V3f& p, const V3f& n, Sampler& rng, bool under_water = false) const;
     V3f env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) const;
-    void build_tiles();
     V3f caustic_at(const V3f& p) const;
     float specular_pow(float k, const V3f& n, const V3f& to_viewer) const;
-    void footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& tiles);
+    void footprint(std::vector<uint8_t>& mask);
 
     const DropletRenderSettings& m_settings;
     Camera m_camera;
@@ -473,20 +472,9 @@ Renderer::build_proxy(std::string* error)
                       region.begin() + size_t(y) * m_width + ix1 + 1, 1);
     };
     for (const DropletGeometry& d : m_droplets) {
-        double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30, sx0 = 1e30, sy0 = 1e30,
-               sx1 = -1e30, sy1 = -1e30;
-        bool behind = false;
-        for (size_t i = 0; i < d.vertex_count; ++i) {
-            double sx, sy;
-            const V3f p = load3(&d.positions[3 * i]);
-            if (!m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy)) {
-                behind = true;
-                continue;
-            }
-            x0 = std::min(x0, sx), y0 = std::min(y0, sy), x1 = std::max(x1, sx),
-            y1 = std::max(y1, sy);
-        }
-        if (behind) {
+        const double x0 = d.screen_x0, y0 = d.screen_y0, x1 = d.screen_x1, y1 = d.screen_y1;
+        double sx0 = 1e30, sy0 = 1e30, sx1 = -1e30, sy1 = -1e30;
+        if (d.behind) {
             std::fill(region.begin(), region.end(), 1);
             break;
         }
@@ -638,9 +626,10 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
             g.indices.insert(g.indices.end(), { uint32_t(t.x), uint32_t(t.y), uint32_t(t.z) });
             g.is_base.push_back(contact[size_t(t.x)] && contact[size_t(t.y)] && contact[size_t(t.z)]);
         }
-        // Where is it on screen, and what lies under it?
-        double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
-        bool behind = false;
+        // Where is it on screen (kept for the proxy region and the footprint),
+        // and what lies under it?
+        double &x0 = g.screen_x0, &y0 = g.screen_y0, &x1 = g.screen_x1, &y1 = g.screen_y1;
+        bool& behind = g.behind;
         int on_proxy = 0, tested = 0;
         for (size_t i = 0; i < g.vertex_count; ++i) {
             double sx, sy;
@@ -911,12 +900,12 @@ Renderer::caustic_at(const V3f& p) const
 }
 
 float
-Renderer::sun_visibility_sampled(const V3f& p, const V3f& n, Sampler& rng, bool trace_it) const
+Renderer::sun_visibility(const V3f& p, const V3f& n, Sampler& rng, bool under_water) const
 {
     const float u1 = rng.next(), u2 = rng.next();
     if (!m_settings.shadows)
         return 1.0f;
-    if (!trace_it)
+    if (under_water)
         return 0.0f;
     const V3f dir = sample_cone(m_sundir, m_sun_half_angle, u1, u2);
     return occluded(m_scene_drops, offset_ray_origin(p, n), dir) ? 0.0f : 1.0f;
@@ -996,10 +985,7 @@ Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
         k += bw[c] * m_proxy_k[tri[c]];
     }
     const V3f e_env = sky_irradiance(n);
-    // Under water the direct sun is always blocked by the droplet itself (its
-    // light through the water is the caustic E_c); the samples are still drawn
-    // so that the random stream does not depend on it.
-    float vis = sun_visibility_sampled(p, n, rng, !under_water);
+    const float vis = sun_visibility(p, n, rng, under_water);
     // Sky light under a droplet: it comes through the water surface, which
     // reflects ≈ 6.6 % of diffuse light (hemispherical Fresnel average of
     // water); with caustics=0 the droplet blocks it. Elsewhere (seen in a
@@ -1355,23 +1341,26 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
 // --- Footprint and camera pass ---------------------------------------------------
 
 void
-Renderer::footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& tiles)
+Renderer::footprint(std::vector<uint8_t>& mask)
 {
     // Per-pixel flags of what can change there (k_fp_*): a camera ray may meet a
     // droplet (its screen box), a shadow ray may meet one (the box of its shadow
     // on the proxy), the sky light changes (the screen box grown by `margin` ×
     // its size), a caustic photon arrived. Each droplet's sky-light box is kept
-    // so that ΔE_env only counts the droplets whose box holds the pixel.
+    // so that ΔE_env only counts the droplets whose box holds the pixel
+    // (m_tile_droplets lists them per tile; m_tile_casters lists the droplets
+    // that may shade a tile).
     mask.assign(size_t(m_width) * m_height, 0);
+    auto& tiles = m_tile_droplets;
     tiles.assign(size_t(m_tiles_x) * m_tiles_y, {});
     m_tile_casters.assign(size_t(m_tiles_x) * m_tiles_y, {});
     m_env_box.assign(m_droplets.size(), { 0, 0, -1, -1 });
-    if (m_settings.trace_all)
+    if (m_settings.trace_all) {
         std::fill(mask.begin(), mask.end(), uint8_t(k_fp_camera | k_fp_shadow | k_fp_env));
-    if (m_settings.trace_all)
         for (auto& t : m_tile_casters)
             for (size_t j = 0; j < m_droplets.size(); ++j)
                 t.push_back(int(j));
+    }
     auto pixel_box = [&](double x0, double y0, double x1, double y1) {
         x0 = std::clamp(x0, -2.0, m_width + 2.0), x1 = std::clamp(x1, -2.0, m_width + 2.0);
         y0 = std::clamp(y0, -2.0, m_height + 2.0), y1 = std::clamp(y1, -2.0, m_height + 2.0);
@@ -1387,22 +1376,18 @@ Renderer::footprint(std::vector<uint8_t>& mask, std::vector<std::vector<int>>& t
     };
     for (const DropletGeometry& d : m_droplets) {
         const int j = int(&d - m_droplets.data());
-        // Screen box of the droplet from every vertex; the shadow box from a
-        // subsample (one proxy ray per vertex away from the sun).
-        double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
+        // The droplet's screen box (from add_droplets); the box of its shadow
+        // from a subsample of its vertices (one proxy ray each, away from the sun).
+        const double x0 = d.screen_x0, y0 = d.screen_y0, x1 = d.screen_x1, y1 = d.screen_y1;
+        const bool behind = d.behind;
         double sx0 = 1e30, sy0 = 1e30, sx1 = -1e30, sy1 = -1e30;
-        bool behind = false;
         const size_t step = std::max<size_t>(1, d.vertex_count / 2048);
-        for (size_t i = 0; i < d.vertex_count; ++i) {
+        for (size_t i = 0; i < d.vertex_count && !behind; i += step) {
+            if (!(m_settings.shadows || m_settings.caustics))
+                break;
             const V3f p = load3(&d.positions[3 * i]);
             double sx, sy;
-            if (!m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy)) {
-                behind = true;
-                continue;
-            }
-            x0 = std::min(x0, sx), y0 = std::min(y0, sy), x1 = std::max(x1, sx),
-            y1 = std::max(y1, sy);
-            if (i % step != 0 || !(m_settings.shadows || m_settings.caustics))
+            if (!m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy))
                 continue;
             const Hit h = intersect(m_scene_proxy, p, -m_sundir);
             if (h.valid) {
@@ -1500,7 +1485,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
     m_tiles_x = (W + k_tile - 1) / k_tile;
     m_tiles_y = (H + k_tile - 1) / k_tile;
     std::vector<uint8_t> mask;
-    footprint(mask, m_tile_droplets);
+    footprint(mask);
     size_t traced = 0;
     for (uint8_t m : mask) {
         traced += m != 0;
@@ -1736,8 +1721,10 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     // (no silhouette or shadow edge crosses the pixel), the
                     // first pass is the pixel. Otherwise every sample is taken.
                     const int n_first = adaptive ? int(first_pass.size()) : 0;
-                    bool accepted = false;
-                    if (n_first > 0 && !edge) {
+                    if (n_first == 0 || edge) {
+                        for (int s = 0; s < spp; ++s)
+                            accumulate(run_sample(s));
+                    } else {
                         std::array<SampleResult, 64> first;
                         int nh = 0, nlit = 0;
                         V3f lo(k_inf), hi(-k_inf), sum(0);
@@ -1782,17 +1769,12 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                         }
                         for (int k = 0; k < n_first; ++k)
                             accumulate(first[k]);
-                        if (agree) {
-                            accepted = true;
+                        if (agree)
                             used = n_first;
-                        } else {
+                        else
                             for (int s : rest_pass)
                                 accumulate(run_sample(s));
-                        }
                     }
-                    if (!accepted && !(n_first > 0 && !edge))
-                        for (int s = 0; s < spp; ++s)
-                            accumulate(run_sample(s));
                 }
                 for (int c = 0; c < 3; ++c) {
                     float v = float(double(base[c]) + diff[c] / used);

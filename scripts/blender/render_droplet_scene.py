@@ -23,19 +23,19 @@ linear float EXR. Cycles' glass blocks shadow rays; `--caustics 0` also turns
 refractive/reflective caustics off, matching DropletRender's caustics=0.
 """
 import math
+import os
 import sys
 
 import bpy
 from mathutils import Matrix, Vector
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from dfx_cycles import reference_scene, script_options, water_material  # noqa: E402
+
 
 def args():
-    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
-    opts = {"scene": "a", "mesh": "", "pano": "", "out": "/tmp/cycles.exr", "spp": "256",
-            "res": "160x120", "caustics": "1", "threads": "2"}
-    for i in range(0, len(argv) - 1, 2):
-        opts[argv[i].lstrip("-")] = argv[i + 1]
-    return opts
+    return script_options({"scene": "a", "mesh": "", "pano": "", "out": "/tmp/cycles.exr",
+                           "spp": "256", "res": "160x120", "caustics": "1", "threads": "2"})
 
 
 def ours_to_blender(v):
@@ -45,39 +45,8 @@ def ours_to_blender(v):
 def main():
     o = args()
     width, height = (int(x) for x in o["res"].split("x"))
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    cy = scene.cycles
-    cy.device = "CPU"
-    cy.samples = int(o["spp"])
-    cy.use_adaptive_sampling = False
-    cy.use_denoising = False
-    cy.max_bounces = 16
-    cy.diffuse_bounces = 2
-    cy.glossy_bounces = 16
-    cy.transmission_bounces = 16
-    cy.transparent_max_bounces = 16
-    cy.sample_clamp_direct = 0.0
-    cy.sample_clamp_indirect = 0.0
-    cy.blur_glossy = 0.0
-    cy.caustics_reflective = o["caustics"] == "1"
-    cy.caustics_refractive = o["caustics"] == "1"
-    cy.pixel_filter_type = "BOX"
-    cy.filter_width = 1.0
-    cy.seed = 1
-    scene.render.threads_mode = "FIXED"
-    scene.render.threads = int(o["threads"])
-    scene.render.resolution_x, scene.render.resolution_y = width, height
-    scene.render.resolution_percentage = 100
-    scene.render.film_transparent = False
-    scene.view_settings.view_transform = "Standard"
-    scene.view_settings.look = "None"
-    scene.view_settings.exposure = 0.0
-    scene.view_settings.gamma = 1.0
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
-    scene.render.image_settings.exr_codec = "ZIP"
+    scene = reference_scene(width, height, o["spp"], threads=o["threads"], max_bounces=16,
+                            diffuse_bounces=2, caustics=o["caustics"] == "1")
 
     # World: the panorama, equirectangular, strength 1.
     world = bpy.data.worlds.new("pano")
@@ -108,17 +77,7 @@ def main():
                                (bx.z, by.z, bz.z, 0), (0, 0, 0, 1)))
     scene.camera = cam
 
-    # Water.
-    water = bpy.data.materials.new("water")
-    water.use_nodes = True
-    wn = water.node_tree.nodes
-    wn.clear()
-    glass = wn.new("ShaderNodeBsdfGlass")
-    glass.distribution = "SHARP"
-    glass.inputs["IOR"].default_value = 1.333
-    glass.inputs["Color"].default_value = (1, 1, 1, 1)
-    out = wn.new("ShaderNodeOutputMaterial")
-    water.node_tree.links.new(glass.outputs["BSDF"], out.inputs["Surface"])
+    water = water_material(1.333)
 
     verts, faces = [], []
     if o["mesh"]:

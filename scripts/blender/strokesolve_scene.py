@@ -20,10 +20,14 @@ The DropletFX world (x, y, z) is Blender's (x, -z, y): a proper rotation (Blende
 """
 import argparse
 import math
+import os
 import sys
 
 import bpy
 from mathutils import Vector
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from dfx_cycles import reference_scene  # noqa: E402
 
 
 def triple(text):
@@ -75,28 +79,8 @@ def diffuse_material(name, albedo):
 
 def main():
     a = parse()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = a.samples
-    scene.cycles.use_adaptive_sampling = False
-    scene.cycles.use_denoising = False
-    scene.cycles.max_bounces = 0
-    scene.cycles.seed = 1
-    scene.cycles.pixel_filter_type = "BOX"
-    scene.cycles.filter_width = 1.0
-    scene.render.resolution_x = a.width
-    scene.render.resolution_y = a.height
-    scene.render.resolution_percentage = 100
-    scene.render.film_transparent = False
-    scene.view_settings.view_transform = "Standard"
-    scene.view_settings.look = "None"
-    scene.view_settings.exposure = 0.0
-    scene.view_settings.gamma = 1.0
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
-    scene.render.image_settings.exr_codec = "ZIP"
+    # Direct light only (max_bounces = 0).
+    scene = reference_scene(a.width, a.height, a.samples, max_bounces=0, diffuse_bounces=0)
 
     # World: uniform radiance.
     world = bpy.data.worlds.new("world")

@@ -15,21 +15,23 @@ the frame; a uniform world of radiance --room. No glass pane object: its faces a
 and GlassTemplate treats it as ideal. Film: box filter 1 px, no denoising, linear EXR.
 """
 import math
+import os
 import sys
 
 import bmesh
 import bpy
 from mathutils import Vector
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scripts",
+                                "blender"))
+from dfx_cycles import reference_scene, script_options, water_material  # noqa: E402
+
 
 def options():
-    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
-    o = {"out": "/tmp/pane.exr", "background": "", "res": "80x60", "hfov": "40", "glass": "0.5",
-         "behind": "1.0", "cap-centre": "50,26", "cap-radius": "18", "cap-height": "7",
-         "room": "0.02", "spp": "128", "threads": "2", "ior": "1.333"}
-    for i in range(0, len(argv) - 1, 2):
-        o[argv[i].lstrip("-")] = argv[i + 1]
-    return o
+    return script_options({"out": "/tmp/pane.exr", "background": "", "res": "80x60", "hfov": "40",
+                           "glass": "0.5", "behind": "1.0", "cap-centre": "50,26",
+                           "cap-radius": "18", "cap-height": "7", "room": "0.02", "spp": "128",
+                           "threads": "2", "ior": "1.333"})
 
 
 def main():
@@ -39,34 +41,8 @@ def main():
     glass, behind = float(o["glass"]), float(o["behind"])
     f = 0.5 * width / math.tan(0.5 * hfov)
     metres_per_pixel = glass / f
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    cy = scene.cycles
-    cy.device = "CPU"
-    cy.samples = int(o["spp"])
-    cy.use_adaptive_sampling = False
-    cy.use_denoising = False
-    cy.max_bounces = 16
-    cy.glossy_bounces = 16
-    cy.transmission_bounces = 16
-    cy.diffuse_bounces = 0
-    cy.sample_clamp_direct = 0.0
-    cy.sample_clamp_indirect = 0.0
-    cy.blur_glossy = 0.0
-    cy.caustics_reflective = True
-    cy.caustics_refractive = True
-    cy.pixel_filter_type = "BOX"
-    cy.filter_width = 1.0
-    cy.seed = 1
-    scene.render.threads_mode = "FIXED"
-    scene.render.threads = int(o["threads"])
-    scene.render.resolution_x, scene.render.resolution_y = width, height
-    scene.render.resolution_percentage = 100
-    scene.view_settings.view_transform = "Standard"
-    scene.view_settings.look = "None"
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
+    scene = reference_scene(width, height, o["spp"], threads=o["threads"], max_bounces=16,
+                            diffuse_bounces=0, caustics=True)
 
     # Camera at the origin, identity rotation: looks down -Z, +Y up.
     cam_data = bpy.data.cameras.new("cam")
@@ -137,16 +113,7 @@ def main():
     bm.free()
     drop = bpy.data.objects.new("drop", drop_mesh)
     scene.collection.objects.link(drop)
-    water = bpy.data.materials.new("water")
-    water.use_nodes = True
-    wn, wl = water.node_tree.nodes, water.node_tree.links
-    wn.clear()
-    wout = wn.new("ShaderNodeOutputMaterial")
-    glass_bsdf = wn.new("ShaderNodeBsdfGlass")
-    glass_bsdf.distribution = "SHARP"
-    glass_bsdf.inputs["IOR"].default_value = float(o["ior"])
-    glass_bsdf.inputs["Color"].default_value = (1, 1, 1, 1)
-    wl.new(glass_bsdf.outputs["BSDF"], wout.inputs["Surface"])
+    water = water_material(o["ior"])
     drop.data.materials.append(water)
 
     scene.render.filepath = o["out"]

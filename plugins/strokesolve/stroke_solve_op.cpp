@@ -52,76 +52,20 @@ MaterialStrokeSolveOp::decl() const
         d.outputs = { { "solve", PortKind::Data,
             "albedo texture, specular, stroke mask; E_sun, L_env, sun as metadata" } };
         const double inf = std::numeric_limits<double>::infinity();
-        auto F = [&](const char* name, const char* def, double lo, double hi, const char* help) {
-            ParamDesc p;
-            p.name = name;
-            p.type = ParamType::Float;
-            p.default_value = def;
-            p.min_value = lo;
-            p.max_value = hi;
-            p.help = help;
-            return p;
+        using T = ParamType;
+        // { name, type, default, help, min, max, choices, list_size }
+        auto F = [](const char* name, const char* def, double lo, double hi, const char* help) {
+            return ParamDesc { name, T::Float, def, help, lo, hi };
         };
-        ParamDesc sun;
-        sun.name = "sun";
-        sun.type = ParamType::Enum;
-        sun.choices = { "auto", "fixed" };
-        sun.default_value = "auto";
-        sun.help = "auto: estimate the sun direction from the strokes (used when no sundir=, "
-                   "sun_azimuth=/sun_elevation= or dfx:sundir metadata is given); fixed: "
-                   "require one of those";
-        ParamDesc sundir;
-        sundir.name = "sundir";
-        sundir.type = ParamType::FloatList;
-        sundir.list_size = 3;
-        sundir.default_value = "";
-        sundir.help = "sun direction x,y,z (world, unit or not, towards the sun; +Y up)";
-        ParamDesc iterations;
-        iterations.name = "max_iterations";
-        iterations.type = ParamType::Int;
-        iterations.default_value = "30";
-        iterations.min_value = 0;
-        iterations.max_value = 100000;
-        iterations.help = "cap of Algorithm 1 (0: initialisation only)";
-        ParamDesc cmodel;
-        cmodel.name = "Cmodel";
-        cmodel.type = ParamType::Enum;
-        cmodel.choices = { "hemisphere", "skydome" };
-        cmodel.default_value = "hemisphere";
-        cmodel.help = "C_p: hemisphere = pi (unoccluded), skydome = pi(1 + n.up)/2";
-        ParamDesc speccol;
-        speccol.name = "specular_colour";
-        speccol.type = ParamType::Enum;
-        speccol.choices = { "sun", "free" };
-        speccol.default_value = "sun";
-        speccol.help = "sun: highlights have the sun's colour, S = E_sun (paper); free: solve "
-                       "the highlight colour S with the lights (dfx:specular_colour)";
-        ParamDesc gauge;
-        gauge.name = "gauge";
-        gauge.type = ParamType::Enum;
-        gauge.choices = { "mean_albedo", "region" };
-        gauge.default_value = "mean_albedo";
-        gauge.help = "mean_albedo: white-balanced light on the mean stroke normal and mean "
-                     "stroke albedo = mean_albedo; region: stroke label gauge_label has "
-                     "albedo known_albedo";
-        ParamDesc gauge_label;
-        gauge_label.name = "gauge_label";
-        gauge_label.type = ParamType::Int;
-        gauge_label.default_value = "1";
-        gauge_label.min_value = 1;
-        gauge_label.max_value = 127;
-        gauge_label.help = "gauge=region: the material label whose albedo is known";
-        ParamDesc known;
-        known.name = "known_albedo";
-        known.type = ParamType::FloatList;
-        known.list_size = 3;
-        known.default_value = "0.5,0.5,0.5";
-        known.min_value = 1e-6;
-        known.max_value = 1;
-        known.help = "gauge=region: albedo r,g,b of gauge_label";
         d.params = {
-            sun,
-            sundir,
+            { "sun", T::Enum, "auto",
+                "auto: estimate the sun direction from the strokes (used when no sundir=, "
+                "sun_azimuth=/sun_elevation= or dfx:sundir metadata is given); fixed: "
+                "require one of those",
+                -inf, inf, { "auto", "fixed" } },
+            { "sundir", T::FloatList, "",
+                "sun direction x,y,z (world, unit or not, towards the sun; +Y up)", -inf, inf,
+                {}, 3 },
             F("sun_azimuth", "0", -360, 360,
                 "sun azimuth in degrees, from -Z (camera forward) towards +X; needs sun_elevation"),
             F("sun_elevation", "45", -90, 90, "sun elevation above the horizon in degrees"),
@@ -133,13 +77,25 @@ MaterialStrokeSolveOp::decl() const
             F("c", "0.15", -inf, inf, "m_p offset (see s)"),
             F("threshold", "1e-6", 0, 1e6,
                 "T: stop when |dE|^2 + |dL|^2 <= T (E, L in linear pixel units)"),
-            iterations,
-            cmodel,
-            speccol,
-            gauge,
+            { "max_iterations", T::Int, "30", "cap of Algorithm 1 (0: initialisation only)", 0,
+                100000 },
+            { "Cmodel", T::Enum, "hemisphere",
+                "C_p: hemisphere = pi (unoccluded), skydome = pi(1 + n.up)/2", -inf, inf,
+                { "hemisphere", "skydome" } },
+            { "specular_colour", T::Enum, "sun",
+                "sun: highlights have the sun's colour, S = E_sun (paper); free: solve "
+                "the highlight colour S with the lights (dfx:specular_colour)",
+                -inf, inf, { "sun", "free" } },
+            { "gauge", T::Enum, "mean_albedo",
+                "mean_albedo: white-balanced light on the mean stroke normal and mean "
+                "stroke albedo = mean_albedo; region: stroke label gauge_label has "
+                "albedo known_albedo",
+                -inf, inf, { "mean_albedo", "region" } },
             F("mean_albedo", "0.25", 1e-6, 1, "gauge=mean_albedo: mean stroke albedo (luminance)"),
-            gauge_label,
-            known,
+            { "gauge_label", T::Int, "1", "gauge=region: the material label whose albedo is known",
+                1, 127 },
+            { "known_albedo", T::FloatList, "0.5,0.5,0.5", "gauge=region: albedo r,g,b of gauge_label",
+                1e-6, 1, {}, 3 },
             F("sun_fraction", "0.6", 0.01, 0.99,
                 "prior sun share of the irradiance on the mean normal, used only when sun and "
                 "sky are not separable (flat strokes, no shadow strokes)"),

@@ -122,16 +122,46 @@ scene_b(int width, int height)
     return s;
 }
 
+/// (c) A water hemisphere (base radius 3 cm, contact angle 90°) at
+/// (0, −0.25, −0.357) on the diffuse plane y = −0.25 (albedo 0.5), camera
+/// pitch −35°, sun E = 3 from (−0.6, 0.7, 0.3), angular diameter 0.53°, under
+/// a uniform sky of radiance L = (0.30, 0.35, 0.45): the solve carries
+/// dfx:Lenv = L, so the renderer's sky is exact (sky=solve) and the scene
+/// isolates the light under and around the water.
+ComparisonScene
+scene_c(int width, int height, float sun_scale = 1, float sky_scale = 1)
+{
+    ComparisonScene s;
+    s.tc.width = width, s.tc.height = height, s.tc.hfov = 40, s.tc.pitch = -35;
+    const V3f L = sky_scale * V3f(0.30f, 0.35f, 0.45f);
+    s.env = make_panorama(512, 256, [L](const V3f&) { return L; });
+    s.proxy = make_plane_proxy(s.tc, V3f(0, -0.25f, 0), V3f(0, 1, 0));
+    s.solve = make_solve(s.tc, [](int, int) { return V3f(0.5f); }, V3f(3.0f * sun_scale),
+                         V3f(-0.6f, 0.7f, 0.3f), L);
+    s.photo.reset(OIIO::ImageSpec(width, height, 3, OIIO::TypeFloat), OIIO::InitializePixels::Yes);
+    s.drops.push_back(make_cap(0.0f, -0.357f, -0.25f, 0.03f, 90.0f, 48, 144));
+    return s;
+}
+
 /// Write a mesh in Blender's frame: our (x, y, z) is Blender's (z, x, y)
-/// (tech-research §1.7: the same lat-long texel), one "v x y z" / "f a b c" per line.
+/// (the same lat-long texel, docs/design.md), one "v x y z" / "f a b c" per
+/// line. The base (contact vertices) is lowered by `base_drop` metres so that
+/// in Cycles the plane cuts the water just above it: the leaf under the
+/// droplet is then inside the water (wet contact), not under an air gap.
 bool
-write_blender_mesh(const TriangleMesh& m, const std::string& path)
+write_blender_mesh(const TriangleMesh& m, const std::string& path, float base_drop = 1e-4f)
 {
     FILE* f = std::fopen(path.c_str(), "w");
     if (!f)
         return false;
-    for (const auto& p : m.positions)
+    std::vector<uint8_t> contact(m.positions.size(), 0);
+    for (int v : m.contact_vertices)
+        if (v >= 0 && size_t(v) < contact.size())
+            contact[size_t(v)] = 1;
+    for (size_t i = 0; i < m.positions.size(); ++i) {
+        const V3f p = m.positions[i] - V3f(0, contact[i] ? base_drop : 0.0f, 0);
         std::fprintf(f, "v %.9g %.9g %.9g\n", p.z, p.x, p.y);
+    }
     for (const auto& t : m.triangles)
         std::fprintf(f, "f %d %d %d\n", t.x, t.y, t.z);
     std::fclose(f);
@@ -146,6 +176,10 @@ render_scene_main(int argc, char** argv)
     std::string scene = "a", out = "scene.exr", mesh_out;
     int spp = 16, width = 160, height = 120, resting = 300, hanging = 20, env_rays = -1, env_step = -1;
     float adaptive = -1, margin = -1;
+    unsigned seed = 0;
+    int depth = -1;
+    float sun_scale = 1, sky_scale = 1;  // scene c: scale the sun / the sky
+    float sun_diameter = -1, photons = -1, caustic_radius = -1;
     bool caustics = true, glints = true, env_occlusion = true, shadows = true;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -183,10 +217,25 @@ render_scene_main(int argc, char** argv)
             adaptive = float(std::atof(v));
         else if (const char* v = value("--margin="))
             margin = float(std::atof(v));
+        else if (const char* v = value("--photons="))
+            photons = float(std::atof(v));
+        else if (const char* v = value("--caustic-radius="))
+            caustic_radius = float(std::atof(v));
+        else if (const char* v = value("--sun-diameter="))
+            sun_diameter = float(std::atof(v));
+        else if (const char* v = value("--sun="))
+            sun_scale = float(std::atof(v));
+        else if (const char* v = value("--sky="))
+            sky_scale = float(std::atof(v));
+        else if (const char* v = value("--seed="))
+            seed = unsigned(std::atoi(v));
+        else if (const char* v = value("--depth="))
+            depth = std::atoi(v);
     }
     // many: the 1080p benchmark scene (scaled droplet count) with default settings
     ComparisonScene s = scene == "many" ? scene_many(width, height, resting, hanging)
                         : scene == "b"  ? scene_b(width, height)
+                        : scene == "c"  ? scene_c(width, height, sun_scale, sky_scale)
                                         : scene_a(width, height);
     if (!mesh_out.empty() && !write_blender_mesh(s.drops[0], mesh_out)) {
         std::fprintf(stderr, "cannot write %s\n", mesh_out.c_str());
@@ -206,6 +255,15 @@ render_scene_main(int argc, char** argv)
         settings.adaptive = adaptive;
     if (margin >= 0)
         settings.footprint_margin = margin;
+    settings.seed = seed;
+    if (sun_diameter >= 0)
+        settings.sun_diameter_degrees = sun_diameter;
+    if (photons > 0)
+        settings.photons_per_pixel = photons;
+    if (caustic_radius >= 0)
+        settings.caustic_radius = caustic_radius;
+    if (depth > 0)
+        settings.max_depth = depth;
     DropletRenderResult r;
     std::string error;
     const auto t0 = std::chrono::steady_clock::now();

@@ -76,6 +76,16 @@ struct DropletGeometry {
     int source_index = 0;          // index in the input MeshList
 };
 
+/// A step coprime with n: s -> (s·step + shift) mod n permutes 0 … n−1.
+inline uint64_t
+coprime_step(uint64_t n)
+{
+    for (uint64_t candidate : { 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53 })
+        if (std::gcd(candidate, n) == 1)
+            return candidate;
+    return 1;
+}
+
 struct Hit {
     bool valid = false;
     unsigned geom = 0, prim = 0;
@@ -87,7 +97,68 @@ struct Hit {
 struct Sampler {
     uint64_t seed, stream, index;
     uint32_t dimension = 0;
+    /// Stratum of this sample's first sky-under-water direction in a
+    /// strata_x × strata_y grid over [0,1)² (−1: none), so that the spp
+    /// samples of a pixel cover the hemisphere evenly.
+    int stratum = -1, strata_x = 1, strata_y = 1;
+    /// Set when a camera path of this sample escaped within `near_sun_scale`
+    /// footprints of the sun disc (adaptive sampling: a glint may be near),
+    /// and when it did so with a footprint wider than k_reliable_footprint.
+    bool near_sun = false, sun_unreliable = false;
+    float near_sun_scale = 2.0f;
     float next() { return random01(seed, stream, index, dimension++); }
+    /// Two numbers for a direction: in the sample's stratum the first time,
+    /// independent after that.
+    void next2(float& u1, float& u2)
+    {
+        u1 = next(), u2 = next();
+        if (stratum >= 0) {
+            u1 = (float(stratum % strata_x) + u1) / float(strata_x);
+            u2 = (float(stratum / strata_x) + u2) / float(strata_y);
+            stratum = -1;
+        }
+    }
+};
+
+/// A ray's first-order footprint (ray differentials, pbrt-v3 §10.1): how its
+/// origin and direction change from one camera sample's stratum to the next
+/// across the pixel, carried through every reflection and refraction so an
+/// escaping ray knows the cone of directions it stands for.
+struct Footprint {
+    bool valid = false;
+    V3f dodx { 0 }, dody { 0 }, dddx { 0 }, dddy { 0 };
+    /// Where the centre of the sample's stratum lies, in units of the
+    /// differentials: the stratum's directions are dir + (centre_x + α)·dddx
+    /// + (centre_y + β)·dddy, α, β ∈ [−½, ½] (to first order), so the strata
+    /// of a pixel tile its footprint without gaps or overlaps.
+    float centre_x = 0, centre_y = 0;
+    /// Angular radius of the cone of directions one sample stands for
+    /// (radians): half the larger side of the parallelogram the two direction
+    /// differentials span, at most 0.25.
+    float cone_radius() const
+    {
+        if (!valid)
+            return 0.0f;
+        const float r = 0.5f * std::sqrt(std::max(dddx.length2(), dddy.length2()));
+        return std::isfinite(r) ? std::min(r, 0.25f) : 0.25f;
+    }
+};
+
+struct PathRay {
+    V3f org, dir;
+    Footprint fp;
+};
+
+/// What a path carries, which decides what its end sees.
+enum class PathKind {
+    /// Radiance towards the camera: an escaping ray sees the panorama and the
+    /// sun disc; a leaf point under water its full light (caustic + sky).
+    Camera,
+    /// Light arriving at the proxy (sky-light cones, sky under water): an
+    /// escaping ray sees the sky behind E_sky and no sun; a leaf point under
+    /// water its sky light only — the sun through water, bounces under water
+    /// included, is the photons' part (E_c), so nothing is counted twice.
+    Lighting,
 };
 
 class Renderer {
@@ -117,6 +188,9 @@ private:
                       std::string* error);
     void check_overlaps(std::vector<std::string>& warnings);
     void commit_scenes();
+    /// m_pix_wet: the pixels whose proxy point lies under water (a ray up its
+    /// normal leaves a droplet through its surface).
+    void mark_wet_pixels();
 
     // Queries
     Hit intersect(RTCScene scene, const V3f& org, const V3f& dir,
@@ -125,7 +199,10 @@ private:
     void surface(const Hit& h, V3f& p, V3f& ng, V3f& ns) const;
 
     // Shading
-    V3f escape_radiance(const V3f& dir, bool with_sun) const;
+    V3f escape_radiance(const PathRay& ray, PathKind kind, Sampler& rng) const;
+    /// The mean of the sun disc's indicator over the directions a camera
+    /// sample's stratum stands for (a point test without a footprint).
+    float sun_fraction(const PathRay& ray, Sampler& rng) const;
     /// Unoccluded sky irradiance on normal n: the solve's model C_p·L_env
     /// (sky=solve) or the panorama's SH irradiance (sky=sh).
     V3f sky_irradiance(const V3f& n) const
@@ -146,22 +223,36 @@ private:
         return m_skydome && dir.y <= 0.0f ? V3f(0) : m_lenv;
     }
     /// `known`: the ray's first hit when the caller has already found it.
-    V3f trace(const V3f& org, const V3f& dir, float ior, int depth, float weight, int inside,
-              bool with_sun, bool nested, Sampler& rng, const Hit* known = nullptr) const;
-    V3f trace_dispersive(const V3f& org, const V3f& dir, bool with_sun, bool nested,
-                         Sampler& rng, const Hit* known = nullptr) const;
-    V3f proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
-                              Sampler& rng) const;
+    /// `weight`: the path's throughput so far (for Russian roulette).
+    V3f trace(PathRay ray, float ior, int depth, float weight, int inside, PathKind kind,
+              Sampler& rng, const Hit* known = nullptr) const;
+    V3f trace_dispersive(const PathRay& ray, PathKind kind, Sampler& rng,
+                         const Hit* known = nullptr) const;
+    V3f proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water, PathKind kind,
+                              int depth, float weight, Sampler& rng) const;
+    /// Sky irradiance on a leaf point under water (normal n into the water):
+    /// one cosine-distributed lighting path through the water surface.
+    V3f sky_under_water(const V3f& p, const V3f& n, int depth, float weight, float ior,
+                        Sampler& rng) const;
+    /// The footprint of `ray` after it meets droplet hit `h` at p: position
+    /// and shading-normal differentials on the tangent plane.
+    void surface_differentials(const Hit& h, const PathRay& ray, const V3f& p, const V3f& ng,
+                               const V3f& ns, V3f dp[2], V3f dn[2]) const;
     /// Under water the direct sun is blocked by the droplet itself (its light
     /// through the water is the caustic E_c): 0 without a ray, the samples
     /// still drawn so that the random stream does not depend on it.
     float sun_visibility(const V3f& p, const V3f& n, Sampler& rng, bool under_water = false) const;
     V3f env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) const;
-    V3f caustic_at(const V3f& p) const;
+    /// E_c at a proxy point, from the pixels of its own region (wet or dry).
+    V3f caustic_at(const V3f& p, bool wet) const;
     float specular_pow(float k, const V3f& n, const V3f& to_viewer) const;
     void footprint(std::vector<uint8_t>& mask);
 
     const DropletRenderSettings& m_settings;
+    /// Samples per pixel as taken (sx·sy ≥ spp) over 16: photons and sky-light
+    /// cone rays grow with it, so every estimate's noise falls with spp.
+    double m_sample_scale = 1.0;
+    int m_cone_rays = 4;  ///< ΔE_env cone rays per pixel and droplet: env_rays × m_sample_scale
     Camera m_camera;
     int m_width = 0, m_height = 0;
     V3f m_esun, m_sundir;
@@ -176,6 +267,7 @@ private:
     std::vector<V3f> m_pix_n, m_pix_p, m_pix_albedo;
     std::vector<float> m_pix_a, m_pix_k;
     std::vector<V3f> m_pix_caustic;  // caustic irradiance E_c (W/m² in the solve's units)
+    std::vector<uint8_t> m_pix_wet;  // the proxy point is under water (inside a droplet's base)
 
     // Proxy mesh
     std::vector<float> m_proxy_positions, m_proxy_normals, m_proxy_albedo, m_proxy_k;
@@ -334,6 +426,12 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
                                "panorama's SH (sky=sh)");
         }
     }
+    {
+        const int spp = std::max(1, m_settings.spp);
+        const int sx = std::max(1, int(std::lround(std::sqrt(double(spp)))));
+        m_sample_scale = double(sx * ((spp + sx - 1) / sx)) / 16.0;
+        m_cone_rays = std::max(1, int(std::lround(std::max(1, m_settings.env_rays) * m_sample_scale)));
+    }
     m_sun_half_angle = 0.5f * m_settings.sun_diameter_degrees * k_pi_f / 180.0f;
     m_sun_cos_half = std::cos(m_sun_half_angle);
     const float sun_solid_angle = 2.0f * k_pi_f * (1.0f - m_sun_cos_half);
@@ -427,6 +525,7 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
         m_sphere_radius.push_back(r * 1.001f + 1e-7f);
     }
     commit_scenes();
+    mark_wet_pixels();
     m_stats_proxy_triangles = m_proxy_indices.size() / 3;
     if (m_droplets.size() > 1)
         check_overlaps(warnings);
@@ -710,6 +809,49 @@ Renderer::commit_scenes()
 }
 
 void
+Renderer::mark_wet_pixels()
+{
+    const size_t n = size_t(m_width) * m_height;
+    m_pix_wet.assign(n, 0);
+    std::vector<uint8_t> candidate(n, 0);
+    for (const DropletGeometry& d : m_droplets) {
+        if (d.behind) {
+            std::fill(candidate.begin(), candidate.end(), 1);
+            break;
+        }
+        const int x0 = std::max(0, int(std::floor(d.screen_x0)) - 1),
+                  x1 = std::min(m_width - 1, int(std::ceil(d.screen_x1)) + 1),
+                  y0 = std::max(0, int(std::floor(d.screen_y0)) - 1),
+                  y1 = std::min(m_height - 1, int(std::ceil(d.screen_y1)) + 1);
+        for (int y = y0; y <= y1; ++y)
+            for (int x = x0; x <= x1; ++x)
+                candidate[size_t(y) * m_width + x] = 1;
+    }
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const auto& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            if (!candidate[i] || m_pix_a[i] <= 0.0f)
+                continue;
+            const V3f nn = m_pix_n[i];
+            V3f o = offset_ray_origin(m_pix_p[i], nn);
+            for (int guard = 0; guard < 4; ++guard) {
+                const Hit h = intersect(m_scene_drops, o, nn);
+                if (!h.valid)
+                    break;
+                V3f p, ng, ns;
+                surface(h, p, ng, ns);
+                const bool entering = nn.dot(ng) < 0.0f;
+                if (entering && m_droplets[h.geom - 1].is_base[h.prim]) {
+                    o = offset_ray_origin(p, -ng);  // the base from below: look on
+                    continue;
+                }
+                m_pix_wet[i] = !entering;
+                break;
+            }
+        }
+    });
+}
+
+void
 Renderer::check_overlaps(std::vector<std::string>& warnings)
 {
     // Candidate pairs by box overlap (sorted sweep on x), then a parity test of
@@ -855,12 +997,79 @@ Renderer::surface(const Hit& h, V3f& p, V3f& ng, V3f& ns) const
 
 // --- Shading -------------------------------------------------------------------
 
-V3f
-Renderer::escape_radiance(const V3f& dir, bool with_sun) const
+float
+Renderer::sun_fraction(const PathRay& ray, Sampler& rng) const
 {
-    V3f L = m_env.lookup(dir);
-    if (with_sun && m_settings.sun_in_env && dir.dot(m_sundir) >= m_sun_cos_half)
-        L += m_sun_radiance;
+    const V3f& l = m_sundir;
+    if (!ray.fp.valid)
+        return ray.dir.dot(l) >= m_sun_cos_half ? 1.0f : 0.0f;
+    // In the plane perpendicular to the sun (small angles), the stratum is
+    // the parallelogram c + α·a + β·b (α, β ∈ [−½, ½]) and the sun a disc of
+    // radius ρ at the origin. The mean of the disc's indicator over the
+    // parallelogram is |disc ∩ parallelogram| / |parallelogram|, estimated
+    // deterministically with 8×8 points of the smaller shape. The strata of a
+    // pixel tile its footprint, so a glint — the disc's image, often far
+    // smaller than a pixel — gets its whole energy, spread over the pixels
+    // its footprint covers, whatever the jitter: no lottery of which sample
+    // hit the disc.
+    const Footprint& fp = ray.fp;
+    const V3f centre = ray.dir + fp.centre_x * fp.dddx + fp.centre_y * fp.dddy;
+    if (centre.dot(l) <= 0.0f)
+        return 0.0f;
+    V3f e1, e2;
+    make_basis(l, e1, e2);
+    const float cx = centre.dot(e1), cy = centre.dot(e2);
+    const float ax = fp.dddx.dot(e1), ay = fp.dddx.dot(e2), bx = fp.dddy.dot(e1),
+                by = fp.dddy.dot(e2);
+    const float reach = 0.5f * (std::sqrt(ax * ax + ay * ay) + std::sqrt(bx * bx + by * by));
+    const float dist = std::sqrt(cx * cx + cy * cy), rho = m_sun_half_angle;
+    if (dist <= rho + rng.near_sun_scale * reach)
+        rng.near_sun = true;
+    if (dist > rho + reach)
+        return 0.0f;
+    // Beyond ~6° per stratum the mapping from the stratum to directions is far
+    // from linear (a grazing view of a rim): the caller refines the pixel.
+    constexpr float k_reliable_footprint = 0.1f;  // radians
+    if (std::max(ax * ax + ay * ay, bx * bx + by * by) > k_reliable_footprint * k_reliable_footprint)
+        rng.sun_unreliable = true;
+    const float det = ax * by - ay * bx;  // signed area of the parallelogram
+    const float area = std::fabs(det), disc = k_pi_f * rho * rho;
+    if (!(area > 1e-14f))
+        return dist <= rho ? 1.0f : 0.0f;
+    constexpr int k_n = 8;
+    int inside = 0;
+    if (area >= disc) {
+        // Points of the disc (equal-area rings × sectors) inside the parallelogram.
+        for (int i = 0; i < k_n; ++i)
+            for (int j = 0; j < k_n; ++j) {
+                const float r = rho * std::sqrt((i + 0.5f) / k_n);
+                const float phi = 2 * k_pi_f * (j + 0.5f) / k_n;
+                const float qx = r * std::cos(phi) - cx, qy = r * std::sin(phi) - cy;
+                const float alpha = (qx * by - qy * bx) / det, beta = (ax * qy - ay * qx) / det;
+                inside += std::fabs(alpha) <= 0.5f && std::fabs(beta) <= 0.5f;
+            }
+        return float(inside) / (k_n * k_n) * disc / area;
+    }
+    // Points of the parallelogram inside the disc.
+    for (int i = 0; i < k_n; ++i)
+        for (int j = 0; j < k_n; ++j) {
+            const float alpha = (i + 0.5f) / k_n - 0.5f, beta = (j + 0.5f) / k_n - 0.5f;
+            const float px = cx + alpha * ax + beta * bx, py = cy + alpha * ay + beta * by;
+            inside += px * px + py * py <= rho * rho;
+        }
+    return float(inside) / (k_n * k_n);
+}
+
+V3f
+Renderer::escape_radiance(const PathRay& ray, PathKind kind, Sampler& rng) const
+{
+    if (kind == PathKind::Lighting)
+        return sky_radiance(ray.dir);
+    const float radius = m_settings.env_filter ? ray.fp.cone_radius() : 0.0f;
+    V3f L = m_env.lookup(ray.dir, radius);
+    if (m_settings.sun_in_env && m_sun_half_angle > 0.0f)
+        L += m_sun_radiance
+             * sun_fraction(m_settings.env_filter ? ray : PathRay { ray.org, ray.dir, {} }, rng);
     return L;
 }
 
@@ -874,7 +1083,7 @@ Renderer::specular_pow(float k, const V3f& n, const V3f& to_viewer) const
 }
 
 V3f
-Renderer::caustic_at(const V3f& p) const
+Renderer::caustic_at(const V3f& p, bool wet) const
 {
     double sx, sy;
     if (!m_settings.caustics || !m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy))
@@ -890,7 +1099,7 @@ Renderer::caustic_at(const V3f& p) const
             if (x < 0 || y < 0 || x >= m_width || y >= m_height)
                 continue;
             const size_t i = size_t(y) * m_width + x;
-            if (m_pix_a[i] <= 0.0f)
+            if (m_pix_a[i] <= 0.0f || bool(m_pix_wet[i]) != wet)
                 continue;
             const float w = (dx ? wx : 1 - wx) * (dy ? wy : 1 - wy);
             sum += w * m_pix_caustic[i];
@@ -915,16 +1124,21 @@ V3f
 Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) const
 {
     // ΔE_env = Σ_j ∫_{cone of droplet j} (L_through − L_sky)(n·ω) dω over the
-    // droplets whose sky-light box holds this pixel, env_rays directions per droplet sampled uniformly in
-    // the cone of its bounding sphere (pdf 1/Ω_j). A ray that meets another
-    // droplet first belongs to that droplet's cone, so nothing counts twice.
+    // droplets whose sky-light box holds this pixel, with directions of a
+    // Hammersley set over the cone of its bounding sphere (pdf 1/Ω_j),
+    // randomly rotated per pixel and droplet (Cranley–Patterson): stratified
+    // for any count, and the count grows with spp so the error falls with it.
+    // A ray that meets another droplet first belongs to that droplet's cone,
+    // so nothing counts twice. L_through is a lighting path (it sees the same
+    // sky as L_sky), so a droplet only changes E_sky by what it blocks,
+    // reflects and refracts.
     V3f delta(0);
     if (!m_settings.env_occlusion || m_tile_droplets.empty())
         return delta;
     const int tx = std::clamp(px / k_tile, 0, m_tiles_x - 1),
               ty = std::clamp(py / k_tile, 0, m_tiles_y - 1);
     const V3f org = offset_ray_origin(p, n);
-    const int count = std::max(1, m_settings.env_rays);
+    const int count = m_cone_rays;
     for (int j : m_tile_droplets[size_t(ty) * m_tiles_x + tx]) {
         const std::array<int, 4>& box = m_env_box[j];
         if (px < box[0] || px > box[2] || py < box[1] || py > box[3])
@@ -938,12 +1152,17 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
         if (axis.dot(n) < -sin_max)
             continue;  // the droplet is entirely below this point's horizon
         const float solid_angle = 2.0f * k_pi_f * (1.0f - cos_max);
-        // Rays in proportion to what the droplet can change: env_rays from
-        // (R/d)² ≥ 0.1 (d ≤ 3.2 R) down to one ray for distant droplets.
+        // Rays in proportion to what the droplet can change: the full count
+        // from (R/d)² ≥ 0.1 (d ≤ 3.2 R) down to one ray for distant droplets.
         const int rays = std::clamp(int(std::ceil(count * sin_max * sin_max / 0.1f)), 1, count);
+        const float rot1 = rng.next(), rot2 = rng.next();
+        const float half_angle = std::asin(std::min(1.0f, sin_max));
         for (int k = 0; k < rays; ++k) {
-            const float u1 = rng.next(), u2 = rng.next();
-            const V3f dir = sample_cone(axis, std::asin(std::min(1.0f, sin_max)), u1, u2);
+            float u1 = (float(k) + 0.5f) / float(rays) + rot1;
+            float u2 = radical_inverse2(uint32_t(k)) + rot2;
+            u1 -= std::floor(u1);
+            u2 -= std::floor(u2);
+            const V3f dir = sample_cone(axis, half_angle, u1, u2);
             const float cos_n = dir.dot(n);
             if (cos_n <= 0.0f)
                 continue;
@@ -953,12 +1172,13 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
             // caustics=0: no light reaches the proxy through the droplets at all
             // (as a renderer whose glass blocks shadow rays, e.g. Cycles without
             // caustics), so the sky seen through a droplet is lost too.
+            const PathRay ray { org, dir, {} };
             const V3f through = !m_settings.caustics ? V3f(0)
                                 : m_settings.dispersion
-                                    ? trace_dispersive(org, dir, false, true, rng, &h)
-                                    : trace(org, dir, m_settings.ior, 0,
-                                            std::min(1.0f, m_settings.cutoff / 0.05f), 0, false,
-                                            true, rng, &h);
+                                    ? trace_dispersive(ray, PathKind::Lighting, rng, &h)
+                                    : trace(ray, m_settings.ior, 0,
+                                            std::min(1.0f, m_settings.cutoff / 0.05f), 0,
+                                            PathKind::Lighting, rng, &h);
             delta += (solid_angle * cos_n / rays) * (through - sky_radiance(dir));
         }
     }
@@ -966,8 +1186,25 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
 }
 
 V3f
-Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
-                                Sampler& rng) const
+Renderer::sky_under_water(const V3f& p, const V3f& n, int depth, float weight, float ior,
+                          Sampler& rng) const
+{
+    // E_w = ∫ L_in(ω)(n·ω) dω over the hemisphere in the water, L_in the
+    // radiance arriving from ω: sky through the water surface (Fresnel; its
+    // radiance ×n² in water, on a cone narrowed to the critical angle) or,
+    // after an internal reflection (total past 48.6°), the leaf's own light
+    // coming back — the trapping that makes wet surfaces dark and saturated
+    // (Lekner & Dorf 1988). One direction with pdf cos θ/π: E_w ≈ π·L_in.
+    float u1, u2;
+    rng.next2(u1, u2);
+    const V3f dir = sample_cosine(n, u1, u2);
+    const PathRay ray { offset_ray_origin(p, n), dir, {} };
+    return k_pi_f * trace(ray, ior, depth + 1, weight, 1, PathKind::Lighting, rng);
+}
+
+V3f
+Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water, PathKind kind,
+                                int depth, float weight, Sampler& rng) const
 {
     // A point of the proxy seen through (or reflected by) a droplet: the same
     // shading with interpolated albedo/normal and traced visibility.
@@ -984,71 +1221,146 @@ Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water,
         albedo += bw[c] * load3(&m_proxy_albedo[3 * tri[c]]);
         k += bw[c] * m_proxy_k[tri[c]];
     }
-    const V3f e_env = sky_irradiance(n);
     const float vis = sun_visibility(p, n, rng, under_water);
-    // Sky light under a droplet: it comes through the water surface, which
-    // reflects ≈ 6.6 % of diffuse light (hemispherical Fresnel average of
-    // water); with caustics=0 the droplet blocks it. Elsewhere (seen in a
-    // reflection) the unchanged sky. Deterministic: no noise under droplets.
-    V3f delta(0);
-    if (under_water && m_settings.env_occlusion)
-        delta = e_env * (m_settings.caustics ? -0.066f : -1.0f);
     const float n_dot_l = std::max(0.0f, n.dot(m_sundir));
-    return shade_proxy(albedo, k, n_dot_l, specular_pow(k, n, -dir), m_esun, vis, caustic_at(p),
-                       e_env, delta);
+    const float spec = specular_pow(k, n, -dir);
+    if (!under_water) {
+        // In air (seen in a reflection, or reached by a lighting path after it
+        // left the water): sun, caustic and the unoccluded sky.
+        return shade_proxy(albedo, k, n_dot_l, spec, m_esun, vis, caustic_at(p, false),
+                           sky_irradiance(n), V3f(0));
+    }
+    // Under water the direct sun is the caustic E_c (photons through the
+    // water, their bounces on the leaf included); the camera sees it, a
+    // lighting path does not (see PathKind). The sky light: traced through
+    // the water surface (sky_under_water); with env_occlusion=0 the
+    // unoccluded E_sky as in I_naug; with caustics=0 the droplet blocks it.
+    const V3f e_caustic = kind == PathKind::Camera ? caustic_at(p, true) : V3f(0);
+    V3f e_sky(0);
+    if (!m_settings.env_occlusion) {
+        e_sky = sky_irradiance(n);
+    } else if (m_settings.caustics && depth < m_settings.max_depth) {
+        // The path goes on with the leaf's albedo (Russian roulette under `cutoff`).
+        float next = weight * std::max({ albedo.x, albedo.y, albedo.z });
+        float scale = 1.0f;
+        if (next < m_settings.cutoff) {
+            const float q = next / m_settings.cutoff;
+            if (q > 0.0f && rng.next() < q) {
+                scale = 1.0f / q;
+                next = m_settings.cutoff;
+            } else {
+                next = 0.0f;
+            }
+        }
+        if (next > 0.0f)
+            e_sky = scale * sky_under_water(p, n, depth, next, m_settings.ior, rng);
+    }
+    return shade_proxy(albedo, k, n_dot_l, spec, m_esun, vis, e_caustic, e_sky, V3f(0));
+}
+
+void
+Renderer::surface_differentials(const Hit& h, const PathRay& ray, const V3f& p, const V3f& ng,
+                                const V3f& ns, V3f dp[2], V3f dn[2]) const
+{
+    // The offset rays o + do + t(d + dd) meet the tangent plane n_g·(x − p) = 0
+    // at p + dp; barycentric changes (du, dv) from dp = du·e1 + dv·e2 (least
+    // squares in the triangle's plane); the interpolated vertex normal changes
+    // by du(n1 − n0) + dv(n2 − n0), normalised to first order.
+    const DropletGeometry& d = m_droplets[h.geom - 1];
+    const uint32_t* tri = &d.indices[3 * size_t(h.prim)];
+    const V3f p0 = load3(&d.positions[3 * tri[0]]), p1 = load3(&d.positions[3 * tri[1]]),
+              p2 = load3(&d.positions[3 * tri[2]]);
+    const V3f n0 = load3(&d.normals[3 * tri[0]]), n1 = load3(&d.normals[3 * tri[1]]),
+              n2 = load3(&d.normals[3 * tri[2]]);
+    const V3f e1 = p1 - p0, e2 = p2 - p0;
+    const float a11 = e1.dot(e1), a12 = e1.dot(e2), a22 = e2.dot(e2);
+    const float det = a11 * a22 - a12 * a12;
+    const V3f raw = (1.0f - h.u - h.v) * n0 + h.u * n1 + h.v * n2;
+    const float raw_len = raw.length();
+    const V3f offsets_o[2] = { ray.fp.dodx, ray.fp.dody }, offsets_d[2] = { ray.fp.dddx, ray.fp.dddy };
+    for (int k = 0; k < 2; ++k) {
+        const V3f o = ray.org + offsets_o[k], dir = ray.dir + offsets_d[k];
+        const float denom = ng.dot(dir);
+        dp[k] = std::fabs(denom) > 1e-12f ? o + (ng.dot(p - o) / denom) * dir - p : V3f(0);
+        dn[k] = V3f(0);
+        if (std::fabs(det) > 0.0f && raw_len > 1e-12f) {
+            const float b1 = e1.dot(dp[k]), b2 = e2.dot(dp[k]);
+            const float du = (a22 * b1 - a12 * b2) / det, dv = (a11 * b2 - a12 * b1) / det;
+            const V3f draw = du * (n1 - n0) + dv * (n2 - n0);
+            dn[k] = (draw - draw.dot(ns) * ns) / raw_len;
+        }
+        if (!finite3(dp[k]) || !finite3(dn[k]))
+            dp[k] = dn[k] = V3f(0);
+    }
 }
 
 V3f
-Renderer::trace(const V3f& org, const V3f& dir, float ior, int depth, float weight, int inside,
-                bool with_sun, bool nested, Sampler& rng, const Hit* known) const
+Renderer::trace(PathRay ray, float ior, int depth, float weight, int inside, PathKind kind,
+                Sampler& rng, const Hit* known) const
 {
-    V3f o = org;
     for (;;) {
         // In water the next surface is a droplet's (its base lies on the
         // proxy and is handled below), so the small droplet scene suffices.
-        const Hit h = known ? *known : intersect(inside > 0 ? m_scene_drops : m_scene_all, o, dir);
+        const Hit h = known ? *known
+                            : intersect(inside > 0 ? m_scene_drops : m_scene_all, ray.org, ray.dir);
         known = nullptr;
         if (!h.valid)
-            return escape_radiance(dir, with_sun);
+            return escape_radiance(ray, kind, rng);
         if (h.geom == k_proxy_geom)
-            return proxy_radiance_at_hit(h, dir, inside > 0, rng);
+            return proxy_radiance_at_hit(h, ray.dir, inside > 0, kind, depth, weight, rng);
         const DropletGeometry& d = m_droplets[h.geom - 1];
         V3f p, ng, ns;
         surface(h, p, ng, ns);
-        const bool entering = dir.dot(ng) < 0.0f;
+        const bool entering = ray.dir.dot(ng) < 0.0f;
+        if (d.is_base[h.prim] && entering) {
+            // A base met from below: the ray starts on the leaf under this
+            // droplet (sky light under water, a photon's bounce). The leaf,
+            // not the base, is the boundary of the water there.
+            ray.org = offset_ray_origin(p, -ng);
+            ray.fp.dodx += ray.fp.dddx * h.t;  // a straight segment: origins move with t
+            ray.fp.dody += ray.fp.dddy * h.t;
+            continue;
+        }
         if (!entering && inside == 0)
             inside = 1;  // the ray started in water (e.g. a proxy point under a droplet)
         if (inside > 0 && d.is_base[h.prim]) {
             // The droplet's base lies on the proxy: under water we see the leaf.
-            const Hit proxy_hit = intersect(m_scene_proxy, o - dir * 1e-4f, dir, h.t + 2e-4f);
+            const Hit proxy_hit
+                = intersect(m_scene_proxy, ray.org - ray.dir * 1e-4f, ray.dir, h.t + 2e-4f);
             if (proxy_hit.valid)
-                return proxy_radiance_at_hit(proxy_hit, dir, true, rng);
+                return proxy_radiance_at_hit(proxy_hit, ray.dir, true, kind, depth, weight, rng);
             // no proxy below: the base behaves as a water–air interface
         }
+        V3f dp[2] = { V3f(0), V3f(0) }, dn[2] = { V3f(0), V3f(0) };
+        if (ray.fp.valid)
+            surface_differentials(h, ray, p, ng, ns, dp, dn);
         // Overlapping droplets: water to water, no interface.
         if ((entering && inside > 0) || (!entering && inside > 1)) {
             inside += entering ? 1 : -1;
-            o = offset_ray_origin(p, entering ? -ng : ng);
+            ray.org = offset_ray_origin(p, entering ? -ng : ng);
+            ray.fp.dodx = dp[0], ray.fp.dody = dp[1];
             continue;
         }
         if (depth >= m_settings.max_depth)
-            return escape_radiance(dir, with_sun);
+            return escape_radiance(ray, kind, rng);
         const float eta_i = entering ? 1.0f : ior, eta_t = entering ? ior : 1.0f;
         const V3f ng_in = entering ? ng : -ng;  // geometric normal on the incident side
         V3f n = ns;
-        if (n.dot(ng_in) < 0.0f)
+        if (n.dot(ng_in) < 0.0f) {
             n = -n;
+            dn[0] = -dn[0], dn[1] = -dn[1];
+        }
+        const V3f& dir = ray.dir;
         const float cos_i = std::max(0.0f, -dir.dot(n));
         const float R = fresnel_dielectric(cos_i, eta_i, eta_t);
         V3f result(0);
         // A branch whose throughput falls under `cutoff` goes on with
         // probability throughput/cutoff and its weight divided by that
         // (Russian roulette: unbiased, and few rays are spent on faint light).
-        // Sky-light rays (nested) simply stop there.
         auto keep = [&](float& branch, float w) {
             if (w > m_settings.cutoff)
                 return true;
-            if (nested || w <= 0.0f)
+            if (w <= 0.0f)
                 return false;
             const float q = w / m_settings.cutoff;
             if (rng.next() >= q)
@@ -1056,38 +1368,79 @@ Renderer::trace(const V3f& org, const V3f& dir, float ior, int depth, float weig
             branch /= q;
             return true;
         };
+        // Direction differentials of the two branches (pbrt-v3 §10.1.3):
+        // reflection r = d − 2(d·n)n, refraction t = ηd + μn with
+        // μ = η cos_i − cos_t, each differentiated along the footprint.
+        auto next_footprint = [&](const V3f ddir[2]) {
+            Footprint f = ray.fp;
+            f.dodx = dp[0], f.dody = dp[1], f.dddx = ddir[0], f.dddy = ddir[1];
+            return f;
+        };
         float Rw = R;
         // Reflected branch.
         if (keep(Rw, weight * R)) {
             V3f r = reflect(dir, n);
-            if (r.dot(ng_in) <= 0.0f)
+            V3f dr[2] = { V3f(0), V3f(0) };
+            const bool bent = r.dot(ng_in) <= 0.0f;
+            if (bent)
                 r = reflect(dir, ng_in);  // shading normal bent it through the surface
-            result += Rw * trace(offset_ray_origin(p, ng_in), r, ior, depth + 1, weight * Rw,
-                                 inside, with_sun, nested, rng);
+            const V3f& rn = bent ? ng_in : n;
+            const V3f offsets_d[2] = { ray.fp.dddx, ray.fp.dddy };
+            for (int k = 0; k < 2 && ray.fp.valid; ++k) {
+                const V3f dnk = bent ? V3f(0) : dn[k];
+                dr[k] = offsets_d[k]
+                        - 2.0f * ((offsets_d[k].dot(rn) + dir.dot(dnk)) * rn + dir.dot(rn) * dnk);
+            }
+            result += Rw
+                      * trace({ offset_ray_origin(p, ng_in), r, next_footprint(dr) }, ior,
+                              depth + 1, weight * Rw, inside, kind, rng);
         }
-        // Transmitted branch (T = 1 − R; radiance factors (η_i/η_t)² cancel in and out).
+        // Transmitted branch, T = 1 − R. Radiance crossing into a medium of
+        // index η_t is scaled by (η_t/η_i)² (L/η² is invariant along a ray),
+        // so what this ray sees is (η_i/η_t)² times what the new ray sees:
+        // the factors cancel on a path that goes in and out, and a leaf seen
+        // under water keeps its 1/n² (DESIGN note in the README).
         const float T = 1.0f - R;
         float Tw = T;
         if (T > 0.0f && keep(Tw, weight * T)) {
-            V3f t;
-            if (!refract(dir, n, eta_i / eta_t, t) || t.dot(ng_in) >= 0.0f)
-                refract(dir, ng_in, eta_i / eta_t, t);
-            if (t.dot(ng_in) < 0.0f)
-                result += Tw * trace(offset_ray_origin(p, -ng_in), t, ior, depth + 1, weight * Tw,
-                                     entering ? inside + 1 : inside - 1, with_sun, nested, rng);
+            const float eta = eta_i / eta_t;
+            V3f t(0.0f);
+            V3f tn = n;
+            V3f tdn[2] = { dn[0], dn[1] };
+            if (!refract(dir, n, eta, t) || t.dot(ng_in) >= 0.0f) {
+                refract(dir, ng_in, eta, t);
+                tn = ng_in;
+                tdn[0] = tdn[1] = V3f(0);
+            }
+            if (t.dot(ng_in) < 0.0f) {
+                V3f dt[2] = { V3f(0), V3f(0) };
+                const float ci = std::max(0.0f, -dir.dot(tn)), ct = std::max(1e-6f, -t.dot(tn));
+                const float mu = eta * ci - ct;
+                const V3f offsets_d[2] = { ray.fp.dddx, ray.fp.dddy };
+                for (int k = 0; k < 2 && ray.fp.valid; ++k) {
+                    const float dci = -(offsets_d[k].dot(tn) + dir.dot(tdn[k]));
+                    const float dct = eta * eta * ci * dci / ct;
+                    const float dmu = eta * dci - dct;
+                    dt[k] = eta * offsets_d[k] + mu * tdn[k] + dmu * tn;
+                }
+                const float radiance_scale = eta * eta;
+                result += (Tw * radiance_scale)
+                          * trace({ offset_ray_origin(p, -ng_in), t, next_footprint(dt) }, ior,
+                                  depth + 1, weight * Tw, entering ? inside + 1 : inside - 1,
+                                  kind, rng);
+            }
         }
         return result;
     }
 }
 
 V3f
-Renderer::trace_dispersive(const V3f& org, const V3f& dir, bool with_sun, bool nested,
-                           Sampler& rng, const Hit* known) const
+Renderer::trace_dispersive(const PathRay& ray, PathKind kind, Sampler& rng, const Hit* known) const
 {
-    static const float ior_rgb[3] = { 1.3315f, 1.3354f, 1.3396f };  // tech-research §5
+    static const float ior_rgb[3] = { 1.3315f, 1.3354f, 1.3396f };  // Daimon–Masumura
     V3f out;
     for (int c = 0; c < 3; ++c)
-        out[c] = trace(org, dir, ior_rgb[c], 0, 1.0f, 0, with_sun, nested, rng, known)[c];
+        out[c] = trace(ray, ior_rgb[c], 0, 1.0f, 0, kind, rng, known)[c];
     return out;
 }
 
@@ -1102,12 +1455,13 @@ struct PhotonTask {
 struct Deposit {
     float x, y;
     V3f power;
+    bool wet;  // on the leaf under water
 };
 
 struct TaskResult {
     std::vector<Deposit> deposits;
-    double entering[3] = { 0, 0, 0 }, deposited[3] = { 0, 0, 0 }, escaped[3] = { 0, 0, 0 },
-           lost[3] = { 0, 0, 0 };
+    double entering[3] = { 0, 0, 0 }, deposited[3] = { 0, 0, 0 }, first_deposit[3] = { 0, 0, 0 },
+           absorbed[3] = { 0, 0, 0 }, escaped[3] = { 0, 0, 0 }, lost[3] = { 0, 0, 0 };
 };
 
 void
@@ -1141,8 +1495,9 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
         radius[j] = m_sphere_radius[j] * 1.01f + 1e-6f;
         const float depth = std::max(1e-4f, centre[j].dot(axis));
         const double side_pixels = 2.0 * radius[j] / m_camera.pixel_footprint(depth);
-        double wanted = m_settings.photons_per_pixel * side_pixels * side_pixels;
-        wanted = std::clamp(wanted, 256.0, double(m_settings.max_photons_per_droplet));
+        double wanted = m_settings.photons_per_pixel * m_sample_scale * side_pixels * side_pixels;
+        wanted = std::clamp(wanted, 256.0,
+                            std::max(256.0, m_settings.max_photons_per_droplet * m_sample_scale));
         const int k = int(std::ceil(std::sqrt(wanted)));
         strata[j] = k;
         const int total = k * k;
@@ -1150,7 +1505,9 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
             tasks.push_back({ int(j), k, first, std::min(4096, total - first) });
         stats.photons_emitted += size_t(total);
     }
-    std::vector<float> power_grid(size_t(m_width) * m_height * 3, 0.0f);
+    std::vector<float> power_grid[2];  // deposits on the leaf in air [0], under water [1]
+    for (auto& g : power_grid)
+        g.assign(size_t(m_width) * m_height * 3, 0.0f);
     const size_t chunk = 256;
     std::vector<TaskResult> results;
     for (size_t start = 0; start < tasks.size(); start += chunk) {
@@ -1183,7 +1540,7 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                             + ((2.0f * u2 - 1.0f) * R) * e2;
                     V3f dir = -to_sun;
                     int inside = 0;
-                    bool first = true, finished = false;
+                    bool first = true, finished = false, bounced = false;
                     for (int depth = 0; depth <= m_settings.max_depth; ++depth) {
                         // First segment: the droplets alone, then the proxy only
                         // up to the hit (it may shade a droplet hanging below it);
@@ -1207,13 +1564,48 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                         surface(h, p, ng, ns);
                         const bool is_proxy = h.geom == k_proxy_geom;
                         const bool entering = dir.dot(ng) < 0.0f;
+                        const bool is_base = !is_proxy && m_droplets[h.geom - 1].is_base[h.prim];
+                        if (is_base && entering) {
+                            o = offset_ray_origin(p, -ng);  // a bounce leaving the leaf: not an interface
+                            continue;
+                        }
                         if (!is_proxy && !entering && inside == 0)
                             inside = 1;
-                        if (is_proxy || (inside > 0 && m_droplets[h.geom - 1].is_base[h.prim])) {
+                        if (is_proxy || (inside > 0 && is_base)) {
                             double sx, sy;
                             add3(res.deposited, power);
-                            if (m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy))
-                                res.deposits.push_back({ float(sx), float(sy), power });
+                            if (!bounced)
+                                add3(res.first_deposit, power);
+                            const bool on_image = m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy);
+                            if (on_image)
+                                res.deposits.push_back({ float(sx), float(sy), power, inside > 0 });
+                            // Under water the leaf sends its share back into the
+                            // water (Lambert, the albedo and normal of its pixel),
+                            // where the surface traps most of it (total internal
+                            // reflection past 48.6°): the photon goes on with
+                            // power × a/q, q = max(a) (Russian roulette).
+                            const int ix = on_image ? int(std::floor(sx)) : -1,
+                                      iy = on_image ? int(std::floor(sy)) : -1;
+                            if (inside > 0 && ix >= 0 && iy >= 0 && ix < m_width && iy < m_height
+                                && m_pix_a[size_t(iy) * m_width + ix] > 0.0f) {
+                                const size_t pi = size_t(iy) * m_width + ix;
+                                const V3f a = m_pix_albedo[pi];
+                                const float q = std::max({ a.x, a.y, a.z });
+                                if (q > 0.0f && rng.next() < q) {
+                                    const V3f next = cw_mul(power, a) / q;
+                                    add3(res.absorbed, power - next);
+                                    power = next;
+                                    V3f up = m_pix_n[pi];
+                                    if (up.dot(dir) > 0.0f)
+                                        up = -up;
+                                    const float u1 = rng.next(), u2 = rng.next();
+                                    dir = sample_cosine(up, u1, u2);
+                                    o = offset_ray_origin(p, up);
+                                    bounced = true;
+                                    continue;
+                                }
+                            }
+                            add3(res.absorbed, power);
                             finished = true;
                             break;
                         }
@@ -1229,7 +1621,7 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                             n = -n;
                         const float Rf = fresnel_dielectric(std::max(0.0f, -dir.dot(n)), eta_i,
                                                             eta_t);
-                        V3f t;
+                        V3f t(0.0f);
                         // Russian roulette on Fresnel: power is kept, the choice is random.
                         const bool can_refract = refract(dir, n, eta_i / eta_t, t)
                                                  && t.dot(ng_in) < 0.0f;
@@ -1255,6 +1647,8 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
             for (int c = 0; c < 3; ++c) {
                 stats.photon_power_entering[c] += res.entering[c];
                 stats.photon_power_deposited[c] += res.deposited[c];
+                stats.photon_power_first_deposit[c] += res.first_deposit[c];
+                stats.photon_power_absorbed[c] += res.absorbed[c];
                 stats.photon_power_escaped[c] += res.escaped[c];
                 stats.photon_power_lost[c] += res.lost[c];
             }
@@ -1268,7 +1662,7 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                         const int x = std::clamp(x0 + dx, 0, m_width - 1),
                                   y = std::clamp(y0 + dy, 0, m_height - 1);
                         const float w = (dx ? wx : 1 - wx) * (dy ? wy : 1 - wy);
-                        float* g = &power_grid[3 * (size_t(y) * m_width + x)];
+                        float* g = &power_grid[dep.wet][3 * (size_t(y) * m_width + x)];
                         for (int c = 0; c < 3; ++c)
                             g[c] += w * dep.power[c];
                     }
@@ -1278,48 +1672,89 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
             progress(0.3 * double(end) / double(tasks.size()));
     }
 
-    // Density estimate: Gaussian (σ = caustic_radius px) on the power grid,
-    // separable, then divide by the proxy area each pixel sees.
+    // Density estimate, one per region — the leaf under water (wet) and in
+    // air (dry) — so that the Gaussian (σ = caustic_radius px) never carries
+    // power across a contact line: the bright focus under a droplet stays
+    // under it and the direct sun outside gets none of it. Each deposit's
+    // kernel is normalised over the covered pixels of its region,
+    // E = mask ⊙ G∗(P ⊘ G∗mask), which keeps every photon's power (also at the
+    // image border and the proxy's silhouette); then divide by the proxy area
+    // each pixel sees.
+    const size_t npix = size_t(m_width) * m_height;
     const float sigma = std::max(0.0f, m_settings.caustic_radius);
+    const int radius_px = sigma > 0.0f ? std::max(1, int(std::ceil(3.0f * sigma))) : 0;
+    std::vector<float> kernel(2 * radius_px + 1, 1.0f);
     if (sigma > 0.0f) {
-        const int radius_px = std::max(1, int(std::ceil(3.0f * sigma)));
-        std::vector<float> kernel(2 * radius_px + 1);
         float ksum = 0;
         for (int i = -radius_px; i <= radius_px; ++i)
             ksum += kernel[i + radius_px] = std::exp(-0.5f * i * i / (sigma * sigma));
         for (float& v : kernel)
             v /= ksum;
-        std::vector<float> tmp(power_grid.size(), 0.0f);
-        auto pass = [&](const std::vector<float>& src, std::vector<float>& dst, bool horizontal) {
+    }
+    // Separable Gaussian of a C-channel grid, zero outside the image.
+    auto blur = [&](std::vector<float>& grid, int C) {
+        if (radius_px == 0)
+            return;
+        std::vector<float> tmp(grid.size(), 0.0f);
+        for (int horizontal = 1; horizontal >= 0; --horizontal) {
+            const std::vector<float>& src = horizontal ? grid : tmp;
+            std::vector<float>& dst = horizontal ? tmp : grid;
             tbb::parallel_for(0, m_height, [&](int y) {
                 for (int x = 0; x < m_width; ++x) {
                     float acc[3] = { 0, 0, 0 };
                     for (int i = -radius_px; i <= radius_px; ++i) {
-                        // Mirror at the border so no power leaves the image.
-                        int sx = horizontal ? x + i : x, sy = horizontal ? y : y + i;
-                        if (sx < 0) sx = -sx - 1;
-                        if (sy < 0) sy = -sy - 1;
-                        if (sx >= m_width) sx = 2 * m_width - sx - 1;
-                        if (sy >= m_height) sy = 2 * m_height - sy - 1;
-                        sx = std::clamp(sx, 0, m_width - 1);
-                        sy = std::clamp(sy, 0, m_height - 1);
-                        const float* s = &src[3 * (size_t(sy) * m_width + sx)];
+                        const int sx = horizontal ? x + i : x, sy = horizontal ? y : y + i;
+                        if (sx < 0 || sy < 0 || sx >= m_width || sy >= m_height)
+                            continue;
+                        const float* s = &src[C * (size_t(sy) * m_width + sx)];
                         const float w = kernel[i + radius_px];
-                        acc[0] += w * s[0], acc[1] += w * s[1], acc[2] += w * s[2];
+                        for (int c = 0; c < C; ++c)
+                            acc[c] += w * s[c];
                     }
-                    float* o = &dst[3 * (size_t(y) * m_width + x)];
-                    o[0] = acc[0], o[1] = acc[1], o[2] = acc[2];
+                    float* o = &dst[C * (size_t(y) * m_width + x)];
+                    for (int c = 0; c < C; ++c)
+                        o[c] = acc[c];
                 }
             });
-        };
-        pass(power_grid, tmp, true);
-        pass(tmp, power_grid, false);
+        }
+    };
+    std::vector<float> estimate[2];
+    for (int wet = 1; wet >= 0; --wet) {  // wet first: what it cannot place goes dry
+        std::vector<float> weight(npix, 0.0f);  // G∗mask
+        for (size_t i = 0; i < npix; ++i)
+            weight[i] = m_pix_a[i] > 0.0f && bool(m_pix_wet[i]) == bool(wet) ? 1.0f : 0.0f;
+        const std::vector<float> region = weight;
+        blur(weight, 1);
+        std::vector<float>& grid = power_grid[wet];
+        for (size_t i = 0; i < npix; ++i) {
+            float* g = &grid[3 * i];
+            if (g[0] == 0.0f && g[1] == 0.0f && g[2] == 0.0f)
+                continue;
+            if (weight[i] > 1e-6f) {
+                for (int c = 0; c < 3; ++c)
+                    g[c] /= weight[i];
+            } else if (wet) {
+                // A wet deposit with no wet pixel within reach (the wet mask
+                // missed it): it joins the dry estimate rather than vanish.
+                float* d = &power_grid[0][3 * i];
+                for (int c = 0; c < 3; ++c)
+                    d[c] += g[c], g[c] = 0.0f;
+            } else {
+                for (int c = 0; c < 3; ++c)
+                    g[c] = 0.0f;  // nowhere to go: off the proxy, far from it
+            }
+        }
+        blur(grid, 3);
+        for (size_t i = 0; i < npix; ++i)
+            for (int c = 0; c < 3; ++c)
+                grid[3 * i + c] *= region[i];
+        estimate[wet] = std::move(grid);
     }
     const V3f axis_c = axis;
     for (int y = 0; y < m_height; ++y)
         for (int x = 0; x < m_width; ++x) {
             const size_t i = size_t(y) * m_width + x;
-            const float* g = &power_grid[3 * i];
+            const float* g = &estimate[m_pix_wet[i] ? 1 : 0][3 * i];
             if (m_pix_a[i] <= 0.0f || (g[0] == 0.0f && g[1] == 0.0f && g[2] == 0.0f))
                 continue;
             // Proxy area seen by the pixel: A = r²·cos³α / (f²·|n·v|).
@@ -1500,7 +1935,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
     const int sx = std::max(1, int(std::lround(std::sqrt(double(std::max(1, m_settings.spp))))));
     const int sy = (std::max(1, m_settings.spp) + sx - 1) / sx;
     const int spp = sx * sy;
-    std::atomic<size_t> rows_done { 0 }, rays { 0 };
+    std::atomic<size_t> rows_done { 0 }, rays { 0 }, refined_pixels { 0 };
 
     // ΔE_env is smooth away from the droplets: it is sampled on a grid of
     // nodes every `env_step` pixels and interpolated bilinearly, except where
@@ -1625,6 +2060,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     return delta_value;
                 };
                 const V3f nn = m_pix_n[i], pp = m_pix_p[i];
+                const uint64_t pixel_shift = mix64(uint64_t(i) ^ (uint64_t(m_settings.seed) << 40));
                 const bool camera_rays = flags & k_fp_camera;
                 const bool shadow_rays
                     = (flags & (k_fp_camera | k_fp_shadow)) && may_be_shadowed(pp, x, y);
@@ -1641,6 +2077,8 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                 // hit), so the camera ray is tested against the droplets alone.
                 struct SampleResult {
                     bool hit = false;
+                    bool near_sun = false;        // a path escaped near the sun disc
+                    bool sun_unreliable = false;  // ... with a footprint too wide to trust
                     V3f L { 0 };
                     float vis = 1;
                 };
@@ -1671,11 +2109,18 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     }
                     return h;
                 };
-                auto run_sample = [&](int s) {
+                // One camera sample s of a gsx × gsy grid of strata.
+                auto run_sample = [&](int s, int gsx, int gsy) {
                     SampleResult r;
                     Sampler rng { m_settings.seed, uint64_t(i), uint64_t(s) };
-                    const float jx = (float(s % sx) + rng.next()) / float(sx);
-                    const float jy = (float(s / sx) + rng.next()) / float(sy);
+                    // The sample's sky-under-water direction stratum: another
+                    // permutation of the strata than its image position's.
+                    const uint64_t n_strata = uint64_t(gsx) * gsy;
+                    rng.stratum = int((uint64_t(s) * coprime_step(n_strata) + pixel_shift) % n_strata);
+                    rng.strata_x = gsx, rng.strata_y = gsy;
+                    const float ux = rng.next(), uy = rng.next();
+                    const float jx = (float(s % gsx) + ux) / float(gsx);
+                    const float jy = (float(s / gsx) + uy) / float(gsy);
                     const Imath::V3d dd = m_camera.ray_direction(x + jx, y + jy);
                     const V3f dir(float(dd.x), float(dd.y), float(dd.z));
                     V3f q;
@@ -1684,10 +2129,21 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     const Hit h = camera_rays ? camera_hit(dir, q, t_proxy) : Hit();
                     if (h.valid) {
                         r.hit = true;
+                        // The footprint of one stratum: the ray to the next
+                        // stratum across (1/gsx) and down (1/gsy).
+                        PathRay ray { V3f(0), dir, {} };
+                        const Imath::V3d ddx = m_camera.ray_direction(x + jx + 1.0 / gsx, y + jy);
+                        const Imath::V3d ddy = m_camera.ray_direction(x + jx, y + jy + 1.0 / gsy);
+                        ray.fp.valid = true;
+                        ray.fp.dddx = V3f(float(ddx.x), float(ddx.y), float(ddx.z)) - dir;
+                        ray.fp.dddy = V3f(float(ddy.x), float(ddy.y), float(ddy.z)) - dir;
+                        ray.fp.centre_x = 0.5f - ux, ray.fp.centre_y = 0.5f - uy;
                         r.L = m_settings.dispersion
-                                  ? trace_dispersive(V3f(0), dir, true, false, rng, &h)
-                                  : trace(V3f(0), dir, m_settings.ior, 0, 1.0f, 0, true, false, rng,
+                                  ? trace_dispersive(ray, PathKind::Camera, rng, &h)
+                                  : trace(ray, m_settings.ior, 0, 1.0f, 0, PathKind::Camera, rng,
                                           &h);
+                        r.near_sun = rng.near_sun;
+                        r.sun_unreliable = rng.sun_unreliable;
                         return r;
                     }
                     if (!on_proxy)
@@ -1700,7 +2156,9 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     return r;
                 };
                 int used = spp;
+                bool sun_unreliable = false;
                 auto accumulate = [&](const SampleResult& r) {
+                    sun_unreliable = sun_unreliable || r.sun_unreliable;
                     if (r.hit) {
                         ++hits;
                         for (int c = 0; c < 3; ++c) {
@@ -1723,23 +2181,30 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     const int n_first = adaptive ? int(first_pass.size()) : 0;
                     if (n_first == 0 || edge) {
                         for (int s = 0; s < spp; ++s)
-                            accumulate(run_sample(s));
+                            accumulate(run_sample(s, sx, sy));
                     } else {
                         std::array<SampleResult, 64> first;
                         int nh = 0, nlit = 0;
+                        bool near_sun = false;
                         V3f lo(k_inf), hi(-k_inf), sum(0);
                         for (int k = 0; k < n_first; ++k) {
-                            first[k] = run_sample(first_pass[k]);
+                            first[k] = run_sample(first_pass[k], sx, sy);
                             nh += first[k].hit;
                             nlit += first[k].vis > 0.5f;
+                            near_sun = near_sun || first[k].near_sun;
                             for (int c = 0; c < 3; ++c) {
                                 lo[c] = std::min(lo[c], first[k].L[c]);
                                 hi[c] = std::max(hi[c], first[k].L[c]);
                             }
                             sum += first[k].L;
                         }
+                        // A first-pass sample stands for a 2×2 block of strata:
+                        // if its doubled footprint came near the sun disc, a glint
+                        // may lie in the strata it did not take.
                         bool agree = false;
-                        if (nh == n_first) {
+                        if (near_sun) {
+                            agree = false;
+                        } else if (nh == n_first) {
                             const V3f mean = sum / float(n_first);
                             const float scale = std::max(
                                 { mean.x, mean.y, mean.z, base.x, base.y, base.z, 1e-6f });
@@ -1773,7 +2238,22 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                             used = n_first;
                         else
                             for (int s : rest_pass)
-                                accumulate(run_sample(s));
+                                accumulate(run_sample(s, sx, sy));
+                    }
+                    // Glint pixels whose strata stand for directions too wide
+                    // for the footprint's first-order picture (a grazing view
+                    // of a droplet's rim near the sun): the pixel again on a
+                    // grid twice as fine each way, at most twice (16× spp).
+                    for (int level = 1; sun_unreliable && level <= 2; ++level) {
+                        const int fx = sx << level, fy = sy << level;
+                        diff[0] = diff[1] = diff[2] = drop[0] = drop[1] = drop[2] = 0;
+                        hits = 0;
+                        blocked = 0;
+                        sun_unreliable = false;
+                        used = fx * fy;
+                        for (int s = 0; s < used; ++s)
+                            accumulate(run_sample(s, fx, fy));
+                        ++refined_pixels;
                     }
                 }
                 for (int c = 0; c < 3; ++c) {
@@ -1795,6 +2275,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
         }
     });
     out.stats.camera_rays = rays;
+    out.stats.glint_refined_pixels = refined_pixels;
 
     // Images: I_aug / I_naug with the photo's channels, M, and the passes.
     ImageSpec spec(W, H, nch, OIIO::TypeFloat);

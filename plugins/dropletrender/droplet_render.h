@@ -43,16 +43,17 @@ struct DropletRenderSettings {
     bool dispersion = false;       ///< per-channel IOR (R 1.3315, G 1.3354, B 1.3396)
     float sun_diameter_degrees = 0.53f;  ///< angular diameter (soft shadows, glints)
     bool caustics = true;          ///< light through the droplets onto the proxy (0: blocked)
-    float photons_per_pixel = 12;  ///< photons per pixel of each droplet's sun cross-section
-    int max_photons_per_droplet = 2000000;
+    float photons_per_pixel = 12;  ///< photons per pixel² of each droplet's sun cross-section at 16 spp (× spp/16)
+    int max_photons_per_droplet = 2000000;  ///< at 16 spp (× spp/16)
     float caustic_radius = 1.7f;   ///< Gaussian σ of the density estimate, pixels
     bool shadows = true;           ///< sun visibility through the droplets
     bool env_occlusion = true;     ///< ΔE_env from cosine rays near droplets
-    int env_rays = 4;              ///< cone rays per pixel and nearby droplet for ΔE_env
+    int env_rays = 4;              ///< cone rays per pixel and nearby droplet for ΔE_env at 16 spp (× spp/16)
     int env_step = 2;              ///< ΔE_env on a grid every env_step pixels, interpolated (1: every pixel)
     std::string sky = "solve";     ///< unoccluded sky: "solve" (C_p·L_env) or "sh" (panorama SH)
     bool specular = false;         ///< add the solve's k·(n·h)^α term (its albedo texture holds it already)
     bool sun_in_env = true;        ///< escaping rays see the sun disc (glints)
+    bool env_filter = true;        ///< camera paths see the panorama and the sun disc averaged over their footprint
     bool trace_all = false;        ///< trace every pixel instead of the footprint (checks)
     float footprint_margin = 1.0f; ///< ΔE_env region: droplet screen box grown by this × its size
     std::vector<float> esun;       ///< override dfx:Esun (3 values) when not empty
@@ -68,7 +69,9 @@ struct DropletRenderStats {
     size_t droplets = 0, droplet_triangles = 0, proxy_triangles = 0;
     size_t photons_emitted = 0;
     double photon_power_entering[3] = { 0, 0, 0 };   ///< sun power that hit a droplet first (W-ish units)
-    double photon_power_deposited[3] = { 0, 0, 0 };  ///< reached the proxy
+    double photon_power_deposited[3] = { 0, 0, 0 };  ///< reached the proxy (every arrival, bounces included)
+    double photon_power_first_deposit[3] = { 0, 0, 0 };  ///< reached the proxy the first time
+    double photon_power_absorbed[3] = { 0, 0, 0 };   ///< absorbed by the leaf (deposit × (1 − albedo), bounces)
     double photon_power_escaped[3] = { 0, 0, 0 };    ///< left to the environment
     double photon_power_lost[3] = { 0, 0, 0 };       ///< depth cap
     double caustic_power_in_grid[3] = { 0, 0, 0 };   ///< Σ E_c·area over the image (after the estimate)
@@ -79,6 +82,7 @@ struct DropletRenderStats {
     double setup_seconds = 0, photon_seconds = 0, camera_seconds = 0;
     double sky_grid_seconds = 0;                     ///< part of camera_seconds: ΔE_env grid nodes
     size_t photon_rays = 0, sky_grid_rays = 0;       ///< Embree queries of those phases
+    size_t glint_refined_pixels = 0;  ///< pixel passes on finer grids (sun glints at grazing rims)
 };
 
 /// Everything the renderer produces. I_aug / I_naug have the photo's channels

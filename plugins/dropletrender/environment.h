@@ -24,21 +24,31 @@ public:
     int width() const { return m_width; }
     int height() const { return m_height; }
 
-    /// Bilinearly filtered radiance seen along unit world direction `d`.
-    V3f lookup(const V3f& d) const;
+    /// Radiance seen along unit world direction `d`, averaged over a cone of
+    /// angular radius `radius` (radians): bilinear on the full map for a
+    /// point (radius 0), trilinear between the levels of a solid-angle
+    /// weighted 2×2 box pyramid whose texels match the cone's diameter.
+    V3f lookup(const V3f& d, float radius = 0.0f) const;
 
     /// Project onto the 9 real SH basis functions with the exact per-row solid
     /// angle (tech-research §1.4); coefficient-major, 27 floats (L00.RGB, ...).
     std::vector<float> project_sh9() const;
 
 private:
-    V3f texel(int x, int y) const
-    {
-        const float* p = &m_texels[3 * (size_t(y) * m_width + x)];
-        return V3f(p[0], p[1], p[2]);
-    }
+    struct Level {
+        int width = 0, height = 0;
+        std::vector<float> texels;  // RGB, row 0 = +Y
+        V3f texel(int x, int y) const
+        {
+            const float* p = &texels[3 * (size_t(y) * width + x)];
+            return V3f(p[0], p[1], p[2]);
+        }
+        V3f bilinear(double s, double t) const;
+    };
+    V3f texel(int x, int y) const { return m_levels[0].texel(x, y); }
+    void build_pyramid();
     int m_width = 0, m_height = 0;
-    std::vector<float> m_texels;
+    std::vector<Level> m_levels;  // [0] is the map itself
     size_t m_bad_texels = 0;
 };
 

@@ -142,6 +142,37 @@ sample_cone(const V3f& d, float half_angle, float u1, float u2)
     return ((sin_t * std::cos(phi)) * t + (sin_t * std::sin(phi)) * b + cos_t * d).normalized();
 }
 
+/// Van der Corput radical inverse in base 2 of `i`: the second coordinate of
+/// the Hammersley point set {((k + ½)/n, φ₂(k))}, which is stratified for any
+/// n (each of n equal slices of either axis holds one point).
+inline float
+radical_inverse2(uint32_t i)
+{
+    i = (i << 16) | (i >> 16);
+    i = ((i & 0x00ff00ffu) << 8) | ((i & 0xff00ff00u) >> 8);
+    i = ((i & 0x0f0f0f0fu) << 4) | ((i & 0xf0f0f0f0u) >> 4);
+    i = ((i & 0x33333333u) << 2) | ((i & 0xccccccccu) >> 2);
+    i = ((i & 0x55555555u) << 1) | ((i & 0xaaaaaaaau) >> 1);
+    return float(i >> 8) * (1.0f / 16777216.0f);
+}
+
+/// Area of the intersection of two discs of radii r1, r2 whose centres are d
+/// apart (plane geometry; for small angular discs on the sphere it is their
+/// overlap solid angle to second order).
+inline float
+disc_overlap_area(float r1, float r2, float d)
+{
+    if (d >= r1 + r2)
+        return 0.0f;
+    const float rmin = std::min(r1, r2);
+    if (d <= std::fabs(r1 - r2))
+        return k_pi_f * rmin * rmin;
+    const float a1 = std::clamp((d * d + r1 * r1 - r2 * r2) / (2.0f * d * r1), -1.0f, 1.0f);
+    const float a2 = std::clamp((d * d + r2 * r2 - r1 * r1) / (2.0f * d * r2), -1.0f, 1.0f);
+    const float k = (-d + r1 + r2) * (d + r1 - r2) * (d - r1 + r2) * (d + r1 + r2);
+    return r1 * r1 * std::acos(a1) + r2 * r2 * std::acos(a2) - 0.5f * std::sqrt(std::max(0.0f, k));
+}
+
 // --- Spherical-harmonic irradiance (Ramamoorthi & Hanrahan 2001) --------------
 // Real SH, l ≤ 2, evaluated on the world coordinates (x, y, z) of a unit
 // direction; order [L00, L1-1, L10, L11, L2-2, L2-1, L20, L21, L22]

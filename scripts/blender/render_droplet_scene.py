@@ -18,9 +18,17 @@ needs no rotation. The droplet mesh comes from the bench already in that frame.
 (b) the same camera pitched -35°, a diffuse plane y = -0.25 (albedo 0.5), a
     resting cap (mesh file), a sun of irradiance 3 (Blender's sun strength is
     irradiance in W/m², our E_sun) towards (-0.6, 0.7, 0.3), angle 0.53°.
-Water: Glass BSDF, sharp, IOR 1.333. Film: box filter 1 px, Standard view,
-linear float EXR. Cycles' glass blocks shadow rays; `--caustics 0` also turns
-refractive/reflective caustics off, matching DropletRender's caustics=0.
+(c) scene (b) with a water hemisphere (mesh file) under a uniform sky of
+    radiance (0.30, 0.35, 0.45) instead of the panorama.
+Water: Glass BSDF, sharp, IOR 1.333. The mesh file's base lies 0.1 mm below
+the plane, so the plane under the droplet is inside the water (wet contact).
+Film: box filter 1 px, Standard view, linear float EXR.
+Caustics (`--caustics 1`, the default): Cycles' glass blocks shadow rays, so
+sunlight through the water reaches the plane by manifold next-event
+estimation (the droplet casts, the plane receives and the sun makes shadow
+caustics) plus refractive/reflective caustic paths; light the plane sends back
+into the water and that the surface traps needs diffuse bounces (8).
+`--caustics 0` turns all of it off, matching DropletRender's caustics=0.
 """
 import math
 import os
@@ -35,7 +43,9 @@ from dfx_cycles import reference_scene, script_options, water_material  # noqa: 
 
 def args():
     return script_options({"scene": "a", "mesh": "", "pano": "", "out": "/tmp/cycles.exr",
-                           "spp": "256", "res": "160x120", "caustics": "1", "threads": "2"})
+                           "spp": "256", "res": "160x120", "caustics": "1", "threads": "2",
+                           "seed": "1", "sun": "1", "sky": "1", "sun_angle": "0.53",
+                           "mnee": "1", "border": ""})
 
 
 def ours_to_blender(v):
@@ -45,24 +55,31 @@ def ours_to_blender(v):
 def main():
     o = args()
     width, height = (int(x) for x in o["res"].split("x"))
-    scene = reference_scene(width, height, o["spp"], threads=o["threads"], max_bounces=16,
-                            diffuse_bounces=2, caustics=o["caustics"] == "1")
+    caustics = o["caustics"] == "1"
+    scene = reference_scene(width, height, o["spp"], threads=o["threads"], max_bounces=32,
+                            diffuse_bounces=8 if caustics else 2, caustics=caustics)
+    scene.cycles.seed = int(o.get("seed", "1"))
 
-    # World: the panorama, equirectangular, strength 1.
-    world = bpy.data.worlds.new("pano")
+    world = bpy.data.worlds.new("sky")
     scene.world = world
     world.use_nodes = True
     nodes = world.node_tree.nodes
-    env = nodes.new("ShaderNodeTexEnvironment")
-    env.image = bpy.data.images.load(o["pano"])
-    env.image.colorspace_settings.name = "Linear"
-    env.interpolation = "Linear"
-    env.projection = "EQUIRECTANGULAR"
-    world.node_tree.links.new(env.outputs["Color"], nodes["Background"].inputs["Color"])
+    if o["scene"] == "c":
+        # World: a uniform sky of radiance L.
+        k = float(o["sky"])
+        nodes["Background"].inputs["Color"].default_value = (0.30 * k, 0.35 * k, 0.45 * k, 1.0)
+    else:
+        # World: the panorama, equirectangular, strength 1.
+        env = nodes.new("ShaderNodeTexEnvironment")
+        env.image = bpy.data.images.load(o["pano"])
+        env.image.colorspace_settings.name = "Linear"
+        env.interpolation = "Linear"
+        env.projection = "EQUIRECTANGULAR"
+        world.node_tree.links.new(env.outputs["Color"], nodes["Background"].inputs["Color"])
     nodes["Background"].inputs["Strength"].default_value = 1.0
 
     # Camera at the origin: our camera looks down -Z with +Y up, pitched about +X.
-    pitch = math.radians(-35.0 if o["scene"] == "b" else 0.0)
+    pitch = math.radians(-35.0 if o["scene"] in ("b", "c") else 0.0)
     forward = (0.0, math.sin(pitch), -math.cos(pitch))
     up = (0.0, math.cos(pitch), math.sin(pitch))
     right = (1.0, 0.0, 0.0)
@@ -106,9 +123,10 @@ def main():
     if not verts:
         drop.location = ours_to_blender((0.0, 0.0, -0.5))
     drop.data.materials.append(water)
+    drop.cycles.is_caustics_caster = caustics and o["mnee"] == "1"
     scene.collection.objects.link(drop)
 
-    if o["scene"] == "b":
+    if o["scene"] in ("b", "c"):
         # Diffuse plane y = -0.25 (ours) = Blender z = -0.25, albedo 0.5.
         bpy.ops.mesh.primitive_plane_add(size=20.0, location=(0, 0, -0.25))
         plane = bpy.context.active_object
@@ -122,17 +140,27 @@ def main():
         mout = mn.new("ShaderNodeOutputMaterial")
         mat.node_tree.links.new(diffuse.outputs["BSDF"], mout.inputs["Surface"])
         plane.data.materials.append(mat)
+        plane.cycles.is_caustics_receiver = caustics and o["mnee"] == "1"
         # The sun: light travels along -l; a Blender sun shines along its local -Z.
         l = Vector((-0.6, 0.7, 0.3)).normalized()
         lb = ours_to_blender(l)
         sun_data = bpy.data.lights.new("sun", type="SUN")
-        sun_data.energy = 3.0
-        sun_data.angle = math.radians(0.53)
+        sun_data.energy = 3.0 * float(o["sun"])
+        sun_data.angle = math.radians(float(o["sun_angle"]))
+        sun_data.cycles.is_caustics_light = caustics and o["mnee"] == "1"
         sun = bpy.data.objects.new("sun", sun_data)
         sun.rotation_mode = "QUATERNION"
         sun.rotation_quaternion = Vector((0, 0, 1)).rotation_difference(lb)
         scene.collection.objects.link(sun)
 
+    if o["border"]:
+        # Render only this part (fractions x0,x1,y0,y1 of the frame, y up as
+        # Blender counts); the rest of the image stays black.
+        x0, x1, y0, y1 = (float(v) for v in o["border"].split(","))
+        scene.render.use_border = True
+        scene.render.use_crop_to_border = False
+        scene.render.border_min_x, scene.render.border_max_x = x0, x1
+        scene.render.border_min_y, scene.render.border_max_y = y0, y1
     scene.render.filepath = o["out"]
     bpy.ops.render.render(write_still=True)
 

@@ -321,8 +321,7 @@ TEST(DropletRender, OutsideTheFootprintAugEqualsNaugAndCompositeIsThePhoto)
     std::string why;
     ASSERT_TRUE(is_watertight(drops[0], &why)) << why;
     ASSERT_GT(signed_volume(drops[0]), 0.0);
-    DropletRenderSettings s;
-    s.spp = 4;
+    DropletRenderSettings s;  // 16 spp: the default photon density (it scales with spp)
     DropletRenderResult r;
     std::string error;
     ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
@@ -402,6 +401,243 @@ TEST(DropletRender, EnergyIsConservedWithinTwoPercent)
     }
 }
 
+TEST(DropletRender, EnergyUnderAWaterCapBalancesWithBounces)
+{
+    // Oracle: a resting hemisphere (contact angle 90°) of radius r under a sun
+    // at the zenith intercepts E_sun·πr² (its shadow is the base disc; closed
+    // form). Under water the leaf reflects a·E back into the water, where the
+    // surface returns part of it: photons bounce, so the leaf receives more
+    // than enters (deposited > entering), and the balance is
+    // entering = absorbed by the leaf + escaped + lost, each photon exactly.
+    PlaneScene sc(128, 96);
+    const V3f c = sc.plane_point(64, 48);
+    const float radius = 0.01f;
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, radius, 90.0f, 48, 144) };
+    DropletRenderSettings s;
+    s.spp = 1;
+    s.photons_per_pixel = 1024;  // 64 photons per pixel² at this spp
+    s.sun_diameter_degrees = 0;
+    s.sundir = { 0.0f, 1.0f, 0.0f };
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    const auto& st = r.stats;
+    for (int ch = 0; ch < 3; ++ch) {
+        const double analytic = sc.esun[ch] * k_pi * radius * radius;
+        const double out = st.photon_power_absorbed[ch] + st.photon_power_escaped[ch]
+                           + st.photon_power_lost[ch];
+        std::printf("cap, channel %d: analytic %.6g entering %.6g first deposit %.6g deposited "
+                    "%.6g absorbed %.6g escaped %.6g lost %.3g grid %.6g\n",
+                    ch, analytic, st.photon_power_entering[ch], st.photon_power_first_deposit[ch],
+                    st.photon_power_deposited[ch], st.photon_power_absorbed[ch],
+                    st.photon_power_escaped[ch], st.photon_power_lost[ch],
+                    st.caustic_power_in_grid[ch]);
+        EXPECT_NEAR(st.photon_power_entering[ch], analytic, 0.01 * analytic);
+        EXPECT_NEAR(out, st.photon_power_entering[ch], 1e-6 * analytic);
+        EXPECT_GT(st.photon_power_deposited[ch], 1.02 * st.photon_power_first_deposit[ch]);
+        EXPECT_NEAR(st.caustic_power_in_grid[ch], st.photon_power_deposited[ch],
+                    0.02 * st.photon_power_deposited[ch]);
+    }
+}
+
+namespace {
+
+/// Cosine-weighted hemispherical average of the Fresnel reflectance met from
+/// the side of index eta_i: R̄ = ∫₀^{π/2} R(θ)·2 sinθ cosθ dθ (midpoint rule,
+/// 20 000 steps; total internal reflection included).
+double
+hemispherical_reflectance(float eta_i, float eta_t)
+{
+    const int steps = 20000;
+    double sum = 0;
+    for (int k = 0; k < steps; ++k) {
+        const double theta = (k + 0.5) / steps * 0.5 * k_pi;
+        sum += render::fresnel_dielectric(float(std::cos(theta)), eta_i, eta_t) * 2
+               * std::sin(theta) * std::cos(theta);
+    }
+    return sum * 0.5 * k_pi / steps;
+}
+
+/// A flat water layer 2 mm deep over a diffuse floor y = −1 (albedo a per
+/// channel), seen from 60° above the horizon: far wider than the view, so its
+/// closed form is the infinite layer's. Light entering through the surface
+/// gives the floor E_0; the floor sends a·E_f back up, of which the fraction
+/// R̄_int (Fresnel + total internal reflection, cosine-averaged) returns, so
+/// E_f = E_0 / (1 − a·R̄_int). The camera sees through the surface
+/// L = R(θ_v)·L_reflected + (1 − R(θ_v))·a·E_f / (π n²): the floor's radiance
+/// in water, divided by n² on the way out (L/n² is invariant along a ray).
+struct WaterLayerScene {
+    TestCamera tc;
+    float plane_y = -1.0f, depth = 0.002f, n = 1.333f;
+    V3f albedo { 0.5f, 0.3f, 0.7f };
+    ImageBuf photo, proxy;
+    MeshList drops;
+    WaterLayerScene()
+    {
+        tc.width = 64, tc.height = 48, tc.hfov = 30, tc.pitch = -60;
+        proxy = make_plane_proxy(tc, V3f(0, plane_y, 0), V3f(0, 1, 0));
+        photo = constant_photo(tc, 0.1f);
+        drops.push_back(make_slab(-2.0f, 2.0f, -3.0f, 0.0f, plane_y, depth));
+    }
+    ImageBuf solve(const V3f& esun, const V3f& sundir, const V3f& lenv) const
+    {
+        const V3f a = albedo;
+        return make_solve(tc, [a](int, int) { return a; }, esun, sundir, lenv);
+    }
+    /// Mean over the central half of the image of rendered / closed-form, per
+    /// channel; `floor_irradiance` E_f and the radiance reflected by the surface.
+    V3f mean_ratio(const ImageBuf& aug, const V3f& floor_irradiance, const V3f& reflected) const
+    {
+        const Camera cam = tc.camera();
+        double sum[3] = { 0, 0, 0 };
+        int count = 0;
+        for (int y = tc.height / 4; y < 3 * tc.height / 4; ++y)
+            for (int x = tc.width / 4; x < 3 * tc.width / 4; ++x) {
+                const Imath::V3d d = cam.ray_direction(x + 0.5, y + 0.5);
+                const float R = render::fresnel_dielectric(float(-d.y), 1.0f, n);
+                float px[3];
+                aug.getpixel(x, y, px, 3);
+                for (int c = 0; c < 3; ++c) {
+                    const double closed = R * reflected[c]
+                                          + (1 - R) * albedo[c] * floor_irradiance[c]
+                                                / (k_pi * n * n);
+                    sum[c] += px[c] / closed;
+                }
+                ++count;
+            }
+        return V3f(float(sum[0] / count), float(sum[1] / count), float(sum[2] / count));
+    }
+};
+
+}  // namespace
+
+TEST(DropletRender, WaterLayerUnderUniformSkyMatchesClosedForm)
+{
+    // Oracle: the closed form of WaterLayerScene with E_0 = π·L·(1 − R̄_ext)
+    // (a uniform sky L seen through the surface) and R̄_int = 1 − (1 − R̄_ext)/n²
+    // (reciprocity; checked against the direct integral here).
+    WaterLayerScene sc;
+    const V3f L(0.2f, 0.25f, 0.35f);
+    const ImageBuf env = make_panorama(256, 128, [L](const V3f&) { return L; });
+    const double r_ext = hemispherical_reflectance(1.0f, sc.n),
+                 r_int = hemispherical_reflectance(sc.n, 1.0f);
+    EXPECT_NEAR(r_int, 1 - (1 - r_ext) / (sc.n * sc.n), 1e-4);
+    V3f e_floor, e_no_trap;
+    for (int c = 0; c < 3; ++c) {
+        e_no_trap[c] = float(k_pi * L[c] * (1 - r_ext));
+        e_floor[c] = float(e_no_trap[c] / (1 - sc.albedo[c] * r_int));
+    }
+    DropletRenderSettings s;
+    s.spp = 64;
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve(V3f(0), V3f(0, 1, 0), L), env,
+                               sc.drops, s, &error))
+        << error;
+    dump(r.I_aug, "layer_sky_aug");
+    const V3f ratio = sc.mean_ratio(r.I_aug, e_floor, L);
+    // What the closed form would be without the trapping, and without 1/n²
+    // (the two effects this test exists for), relative to the full one.
+    const V3f no_trap = sc.mean_ratio(r.I_aug, e_no_trap, L);
+    std::printf("water layer, uniform sky: R_ext %.4f R_int %.4f; rendered / closed form %.4f "
+                "%.4f %.4f (vs the form without trapping %.3f %.3f %.3f)\n",
+                r_ext, r_int, ratio.x, ratio.y, ratio.z, no_trap.x, no_trap.y, no_trap.z);
+    for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(ratio[c], 1.0f, 0.01f) << "channel " << c;
+        EXPECT_GT(no_trap[c], 1.05f) << "channel " << c;  // the test can tell trapping apart
+    }
+}
+
+TEST(DropletRender, WaterLayerUnderTheSunMatchesClosedForm)
+{
+    // Oracle: the closed form of WaterLayerScene with E_0 = E_sun·cos θ_s·
+    // (1 − R(θ_s)) — a parallel beam refracted through a flat surface keeps
+    // its power per unit floor area, less Fresnel — carried by photons that
+    // bounce on the floor under water (black sky, sun behind the camera so no
+    // glint is in view).
+    WaterLayerScene sc;
+    const V3f esun(3.0f, 2.5f, 2.0f), sundir = V3f(0.0f, 0.8f, 0.6f).normalized();
+    const ImageBuf env = make_panorama(256, 128, [](const V3f&) { return V3f(0); });
+    const double r_int = hemispherical_reflectance(sc.n, 1.0f);
+    const float R_sun = render::fresnel_dielectric(sundir.y, 1.0f, sc.n);
+    V3f e_floor, e_no_trap;
+    for (int c = 0; c < 3; ++c) {
+        e_no_trap[c] = esun[c] * sundir.y * (1 - R_sun);
+        e_floor[c] = float(e_no_trap[c] / (1 - sc.albedo[c] * r_int));
+    }
+    DropletRenderSettings s;  // default 16 spp and photon density
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve(esun, sundir, V3f(0)), env,
+                               sc.drops, s, &error))
+        << error;
+    dump(r.I_aug, "layer_sun_aug");
+    const V3f ratio = sc.mean_ratio(r.I_aug, e_floor, V3f(0));
+    const V3f no_trap = sc.mean_ratio(r.I_aug, e_no_trap, V3f(0));
+    std::printf("water layer, sun: R(θ_s) %.4f; rendered / closed form %.4f %.4f %.4f (vs the "
+                "form without trapping %.3f %.3f %.3f)\n",
+                R_sun, ratio.x, ratio.y, ratio.z, no_trap.x, no_trap.y, no_trap.z);
+    for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(ratio[c], 1.0f, 0.01f) << "channel " << c;
+        EXPECT_GT(no_trap[c], 1.05f) << "channel " << c;
+    }
+}
+
+TEST(DropletRender, WhiteFurnaceWithADropletIsUniform)
+{
+    // Oracle (conservation): a white Lambertian floor (albedo 1) under a
+    // uniform sky L with no sun has radiance L everywhere, and a drop of clear
+    // water on it changes nothing — no surface absorbs, so the radiance in air
+    // stays L in every direction (n²L in the water). The camera must see L on
+    // the droplet (its floor through the water: n²L in water × T/n², plus R·L
+    // reflected), on its shadowed surround and everywhere else, within 1 %
+    // on the mean of the droplet pixels.
+    PlaneScene sc(96, 72);
+    const V3f L(0.2f, 0.25f, 0.35f);
+    sc.albedo = [](int, int) { return V3f(1.0f); };
+    sc.solve = make_solve(sc.tc, sc.albedo, V3f(0), sc.sundir, L);
+    sc.env = make_panorama(256, 128, [L](const V3f&) { return L; });
+    sc.photo.reset(OIIO::ImageSpec(sc.tc.width, sc.tc.height, 3, OIIO::TypeFloat));
+    const float lv[3] = { L.x, L.y, L.z };
+    OIIO::ImageBufAlgo::fill(sc.photo, lv);
+    const V3f c = sc.plane_point(48, 36);
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.03f, 80.0f, 48, 144) };
+    DropletRenderSettings s;
+    s.spp = 64;
+    // With albedo 1 nothing decays a path trapped by total internal reflection
+    // near the contact line, so it needs more interactions than the default
+    // 12 (which loses 0.9 % of the droplet's mean here, 19 % at its front
+    // contact line; with a leaf's albedo the trapped light decays as a^k).
+    s.max_depth = 48;
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    dump(r.I_aug, "furnace_aug");
+    double drop_sum[3] = { 0, 0, 0 }, max_dev = 0;
+    int drop_count = 0;
+    for (int y = 0; y < sc.tc.height; ++y)
+        for (int x = 0; x < sc.tc.width; ++x) {
+            float px[3], m;
+            r.I_aug.getpixel(x, y, px, 3);
+            r.M.getpixel(x, y, &m, 1);
+            for (int ch = 0; ch < 3; ++ch)
+                max_dev = std::max(max_dev, std::fabs(px[ch] / L[ch] - 1.0));
+            if (m < 1.0f)
+                continue;
+            for (int ch = 0; ch < 3; ++ch)
+                drop_sum[ch] += px[ch] / L[ch];
+            ++drop_count;
+        }
+    ASSERT_GT(drop_count, 100);
+    std::printf("white furnace: %d droplet pixels, mean / L %.4f %.4f %.4f; largest pixel "
+                "deviation %.3f\n",
+                drop_count, drop_sum[0] / drop_count, drop_sum[1] / drop_count,
+                drop_sum[2] / drop_count, max_dev);
+    for (int ch = 0; ch < 3; ++ch)
+        EXPECT_NEAR(drop_sum[ch] / drop_count, 1.0, 0.01) << "channel " << ch;
+    EXPECT_LT(max_dev, 0.1);  // single pixels: Monte Carlo noise only
+}
+
 TEST(DropletRender, SkyBlockedBySphereMatchesFormFactor)
 {
     // Oracle (closed form): a sphere of radius R whose centre is at distance d
@@ -420,7 +656,7 @@ TEST(DropletRender, SkyBlockedBySphereMatchesFormFactor)
         s.spp = 1;
         s.caustics = false;
         s.esun = { 0.0f, 0.0f, 0.0f };
-        s.env_rays = 64;
+        s.env_rays = 1024;  // at 16 spp: 64 cone rays per pixel at this spp = 1
         s.env_step = step;
         s.footprint_margin = 3;
         DropletRenderResult r;
@@ -505,6 +741,92 @@ TEST(DropletRender, AdaptiveSamplingKeepsTheErrorOfFullSampling)
     EXPECT_LE(e_adapt, 1.25 * e_full);
     EXPECT_LE(m_adapt, 1.25 * m_full);
     EXPECT_LT(adapt.stats.total_rays, full.stats.total_rays);
+}
+
+TEST(DropletRender, SunGlintEnergyIsStableAcrossSeedsWithoutFireflies)
+{
+    // A sun glint is a tiny, very bright image of the sun disc (E_sun/Ω_sun)
+    // in the droplet. Its energy (Σ over the image of what the sun disc adds,
+    // glints on − off with the same random numbers) must not be a lottery of
+    // which sample hit the disc: across seeds it varies < 10 % (relative
+    // standard deviation) and its mean is that of a 256-spp render (the
+    // converged estimator) within 10 %; and no pixel exceeds 4× the median of
+    // its 3×3 neighbourhood unless the 256-spp render's does too.
+    PlaneScene sc(160, 120);
+    const V3f c = sc.plane_point(80, 60);
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.008f, 75.0f, 32, 96),
+                       make_cap(c.x + 0.03f, c.z + 0.01f, sc.plane_y, 0.004f, 85.0f, 32, 96) };
+    auto render = [&](unsigned seed, int spp, bool glints) {
+        DropletRenderSettings s;
+        s.seed = seed;
+        s.spp = spp;
+        s.sun_in_env = glints;
+        if (const char* f = std::getenv("DFX_GLINT_FILTER"))
+            s.env_filter = std::atoi(f) != 0;
+        if (const char* f = std::getenv("DFX_GLINT_CUTOFF"))
+            s.cutoff = std::atof(f);
+        if (const char* f = std::getenv("DFX_GLINT_ADAPT"))
+            s.adaptive = std::atof(f);
+        if (std::getenv("DFX_GLINT_DUMP")) {
+            DropletRenderResult q;
+            std::string e;
+            droplet_render(q, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &e);
+            dump(q.I_aug, "glint_" + std::to_string(seed) + "_" + std::to_string(spp) + "_" + std::to_string(glints));
+        }
+        DropletRenderResult r;
+        std::string error;
+        EXPECT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error))
+            << error;
+        return pixels(r.I_aug);
+    };
+    auto glint_energy = [&](unsigned seed, int spp) {
+        const auto on = render(seed, spp, true), off = render(seed, spp, false);
+        double sum = 0;
+        for (size_t i = 0; i < on.size(); ++i)
+            sum += double(on[i]) - off[i];
+        return sum;
+    };
+    const int W = sc.tc.width, H = sc.tc.height;
+    auto fireflies = [&](const std::vector<float>& img) {
+        std::vector<uint8_t> out(size_t(W) * H, 0);
+        for (int y = 1; y + 1 < H; ++y)
+            for (int x = 1; x + 1 < W; ++x) {
+                float v[9];
+                int k = 0;
+                for (int dy = -1; dy <= 1; ++dy)
+                    for (int dx = -1; dx <= 1; ++dx)
+                        v[k++] = img[3 * (size_t(y + dy) * W + x + dx) + 1];
+                std::nth_element(v, v + 4, v + 9);
+                out[size_t(y) * W + x] = img[3 * (size_t(y) * W + x) + 1] > 4.0f * v[4];
+            }
+        return out;
+    };
+    std::vector<double> energy;
+    for (unsigned seed : { 1u, 2u, 3u, 4u, 5u, 6u })
+        energy.push_back(glint_energy(seed, 16));
+    double mean = 0, var = 0;
+    for (double e : energy)
+        mean += e / energy.size();
+    for (double e : energy)
+        var += (e - mean) * (e - mean) / (energy.size() - 1);
+    const double reference = glint_energy(9, 256);
+    const auto ref_flags = fireflies(render(9, 256, true));
+    size_t unmatched = 0, flagged = 0;
+    for (unsigned seed : { 1u, 2u, 3u }) {
+        const auto flags = fireflies(render(seed, 16, true));
+        for (size_t i = 0; i < flags.size(); ++i) {
+            flagged += flags[i];
+            unmatched += flags[i] && !ref_flags[i];
+        }
+    }
+    std::printf("sun glint energy at 16 spp over 6 seeds: mean %.5g, relative sd %.2f %%; 256 spp "
+                "%.5g (ratio %.3f); pixels > 4x their 3x3 median in 3 renders: %zu, of which not in "
+                "the 256-spp render: %zu\n",
+                mean, 100 * std::sqrt(var) / mean, reference, mean / reference, flagged, unmatched);
+    EXPECT_GT(reference, 0.0);
+    EXPECT_LT(std::sqrt(var), 0.1 * mean);
+    EXPECT_NEAR(mean / reference, 1.0, 0.1);
+    EXPECT_EQ(unmatched, 0u);
 }
 
 TEST(DropletRender, BitIdenticalForOneAndTwoThreads)

@@ -198,4 +198,35 @@ make_cap(float cx, float cz, float plane_y, float base_radius, float contact_deg
     return m;
 }
 
+/// A flat water layer: the closed box [x0, x1] × [plane_y, plane_y + depth] ×
+/// [z0, z1] with outward counter-clockwise faces and flat normals (four
+/// vertices per face); its bottom face lies on the plane y = plane_y and is the
+/// droplet's base (contact vertices), the rest is the water–air surface.
+inline TriangleMesh
+make_slab(float x0, float x1, float z0, float z1, float plane_y, float depth)
+{
+    TriangleMesh m;
+    m.name = "slab";
+    const float y0 = plane_y, y1 = plane_y + depth;
+    auto face = [&](V3f a, V3f b, V3f c, V3f d, V3f n, bool base) {
+        // a, b, c, d counter-clockwise seen from outside (along −n)
+        const int first = int(m.positions.size());
+        for (const V3f& p : { a, b, c, d }) {
+            m.positions.push_back(p);
+            m.normals.push_back(n);
+            if (base)
+                m.contact_vertices.push_back(int(m.positions.size()) - 1);
+        }
+        m.triangles.push_back(Imath::V3i(first, first + 1, first + 2));
+        m.triangles.push_back(Imath::V3i(first, first + 2, first + 3));
+    };
+    face(V3f(x0, y1, z0), V3f(x0, y1, z1), V3f(x1, y1, z1), V3f(x1, y1, z0), V3f(0, 1, 0), false);
+    face(V3f(x0, y0, z0), V3f(x1, y0, z0), V3f(x1, y0, z1), V3f(x0, y0, z1), V3f(0, -1, 0), true);
+    face(V3f(x0, y0, z1), V3f(x1, y0, z1), V3f(x1, y1, z1), V3f(x0, y1, z1), V3f(0, 0, 1), false);
+    face(V3f(x0, y0, z0), V3f(x0, y1, z0), V3f(x1, y1, z0), V3f(x1, y0, z0), V3f(0, 0, -1), false);
+    face(V3f(x1, y0, z0), V3f(x1, y1, z0), V3f(x1, y1, z1), V3f(x1, y0, z1), V3f(1, 0, 0), false);
+    face(V3f(x0, y0, z0), V3f(x0, y0, z1), V3f(x0, y1, z1), V3f(x0, y1, z0), V3f(-1, 0, 0), false);
+    return m;
+}
+
 }  // namespace dfx::testing

@@ -26,6 +26,7 @@
 
 #include "bench_util.h"
 #include "droplet_render.h"
+#include "sh_rescale.h"
 #include "../tests/dropletrender/render_scenes.h"
 
 using namespace dfx;
@@ -53,6 +54,43 @@ load_panorama(const std::string& name)
     ImageBuf out;
     out.copy(in, OIIO::TypeFloat);
     return out;
+}
+
+/// The metadata SHRescale gives a panorama (μ = 1): its 9 SH coefficients and
+/// the sun + sky split with the operator's defaults (texels over 5× the mean
+/// luminance, 6° cells, at most 256 lights), for sky=sh.
+void
+add_split_metadata(ImageBuf& pano)
+{
+    // SHRescale clamps a panorama's negative texels (courtyard.exr has some) first.
+    OIIO::ImageBufAlgo::max(pano, pano, 0.0f);
+    ShProjection projection;
+    LightExtraction extraction;
+    extraction.threshold = 5;
+    std::string error;
+    if (!sh_project(pano, projection, &error, Imath::V3d(0, 1, 0), 0, 0, extraction)) {
+        std::fprintf(stderr, "SH projection failed: %s\n", error.c_str());
+        return;
+    }
+    std::vector<float> sh9, residual, dirs, power;
+    for (int k = 0; k < 9; ++k)
+        for (int c = 0; c < 3; ++c) {
+            sh9.push_back(float(projection.coeffs[k][c]));
+            residual.push_back(float(projection.residual[k][c]));
+        }
+    for (const DirectionalLight& l : projection.lights)
+        for (int c = 0; c < 3; ++c) {
+            dirs.push_back(float(l.dir[c]));
+            power.push_back(float(l.power[c]));
+        }
+    OIIO::ImageSpec& spec = pano.specmod();
+    set_float_array(spec, "dfx:sh9", sh9);
+    set_float_array(spec, "dfx:sh9_residual", residual);
+    spec.attribute("dfx:bright_lights", int(projection.lights.size()));
+    if (!projection.lights.empty()) {
+        set_float_array(spec, "dfx:bright_light_dirs", dirs);
+        set_float_array(spec, "dfx:bright_light_power", power);
+    }
 }
 
 // --- The comparison scenes (the Blender scripts rebuild exactly these) -------------
@@ -114,6 +152,7 @@ scene_b(int width, int height)
     ComparisonScene s;
     s.tc.width = width, s.tc.height = height, s.tc.hfov = 40, s.tc.pitch = -35;
     s.env = load_panorama("courtyard.exr");
+    add_split_metadata(s.env);
     s.proxy = make_plane_proxy(s.tc, V3f(0, -0.25f, 0), V3f(0, 1, 0));
     s.solve = make_solve(s.tc, [](int, int) { return V3f(0.5f); }, V3f(3.0f),
                          V3f(-0.6f, 0.7f, 0.3f));
@@ -180,6 +219,7 @@ render_scene_main(int argc, char** argv)
     int depth = -1;
     float sun_scale = 1, sky_scale = 1;  // scene c: scale the sun / the sky
     float sun_diameter = -1, photons = -1, caustic_radius = -1;
+    int env_filter = -1, water_rays = -1, threads = 0;
     bool caustics = true, glints = true, env_occlusion = true, shadows = true;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -217,6 +257,12 @@ render_scene_main(int argc, char** argv)
             adaptive = float(std::atof(v));
         else if (const char* v = value("--margin="))
             margin = float(std::atof(v));
+        else if (const char* v = value("--env-filter="))
+            env_filter = std::atoi(v);
+        else if (const char* v = value("--water-rays="))
+            water_rays = std::atoi(v);
+        else if (const char* v = value("--threads="))
+            threads = std::atoi(v);
         else if (const char* v = value("--photons="))
             photons = float(std::atof(v));
         else if (const char* v = value("--caustic-radius="))
@@ -260,6 +306,11 @@ render_scene_main(int argc, char** argv)
         settings.sun_diameter_degrees = sun_diameter;
     if (photons > 0)
         settings.photons_per_pixel = photons;
+    if (env_filter >= 0)
+        settings.env_filter = env_filter != 0;
+    if (water_rays > 0)
+        settings.water_rays = water_rays;
+    settings.nthreads = threads;
     if (caustic_radius >= 0)
         settings.caustic_radius = caustic_radius;
     if (depth > 0)
@@ -288,6 +339,9 @@ render_scene_main(int argc, char** argv)
                 r.stats.setup_seconds, r.stats.photon_rays, r.stats.sky_grid_seconds,
                 r.stats.sky_grid_rays, r.stats.camera_rays,
                 r.stats.total_rays - r.stats.photon_rays - r.stats.sky_grid_rays);
+    std::printf("  sky under water: %zu wet pixels x %d paths, %.3f s, %zu rays\n",
+                r.stats.wet_pixels, r.stats.water_rays, r.stats.water_seconds,
+                r.stats.water_rays_cast);
     std::printf("  pixels: camera region %.1f %%, shadow rays %.1f %%\n",
                 100.0 * r.stats.camera_region_pixels / (width * height),
                 100.0 * r.stats.shadow_region_pixels / (width * height));

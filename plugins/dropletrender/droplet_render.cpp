@@ -71,6 +71,7 @@ struct DropletGeometry {
     std::vector<uint8_t> is_base;  // per triangle: all three vertices on the contact surface
     V3f box_min, box_max;
     double screen_x0 = 1e30, screen_y0 = 1e30, screen_x1 = -1e30, screen_y1 = -1e30;  // pixels
+    double base_x0 = 1e30, base_y0 = 1e30, base_x1 = -1e30, base_y1 = -1e30;  // its base's box
     bool behind = false;           // some vertex is behind the camera (no screen box)
     size_t vertex_count = 0;
     int source_index = 0;          // index in the input MeshList
@@ -102,10 +103,13 @@ struct Sampler {
     /// samples of a pixel cover the hemisphere evenly.
     int stratum = -1, strata_x = 1, strata_y = 1;
     /// Set when a camera path of this sample escaped within `near_sun_scale`
-    /// footprints of the sun disc (adaptive sampling: a glint may be near),
-    /// and when it did so with a footprint wider than k_reliable_footprint.
-    bool near_sun = false, sun_unreliable = false;
+    /// footprints of the sun disc (adaptive sampling: a glint may be near).
+    bool near_sun = false;
     float near_sun_scale = 2.0f;
+    /// While the sky-under-water map is gathered: lighting paths that come
+    /// back to the leaf under water end there and are listed (pixel,
+    /// throughput) instead of being followed (the map solves them).
+    std::vector<std::pair<uint32_t, float>>* water_returns = nullptr;
     float next() { return random01(seed, stream, index, dimension++); }
     /// Two numbers for a direction: in the sample's stratum the first time,
     /// independent after that.
@@ -207,8 +211,15 @@ private:
     /// (sky=solve) or the panorama's SH irradiance (sky=sh).
     V3f sky_irradiance(const V3f& n) const
     {
-        if (!m_use_solve_sky)
-            return sh9_irradiance_rgb(m_sh9, n);
+        if (!m_use_solve_sky) {
+            // The panorama: SH9 of its sky plus its bright texels as
+            // directional lights when SHRescale split them (dfx:sh9_residual,
+            // dfx:bright_light_*), else the pure 9 coefficients.
+            V3f e = sh9_irradiance_rgb(m_sh9, n);
+            for (size_t j = 0; j < m_bright_dirs.size(); ++j)
+                e += m_bright_power[j] * std::max(0.0f, n.dot(m_bright_dirs[j]));
+            return e;
+        }
         const float c_p = m_skydome ? 0.5f * k_pi_f * (1.0f + n.y) : k_pi_f;
         return c_p * m_lenv;
     }
@@ -228,8 +239,23 @@ private:
               Sampler& rng, const Hit* known = nullptr) const;
     V3f trace_dispersive(const PathRay& ray, PathKind kind, Sampler& rng,
                          const Hit* known = nullptr) const;
+    /// A point of the proxy with its shading data.
+    struct ProxyPoint {
+        V3f p, n, albedo;
+        float k = 0;
+    };
+    /// From a hit on the proxy mesh (barycentric).
+    ProxyPoint proxy_point_at_hit(const Hit& h) const;
+    /// The leaf under a droplet's base point p (its pixel's data, bilinear
+    /// over covered pixels; the base lies on the proxy): false off the image.
+    bool proxy_point_under(const V3f& p, ProxyPoint& out) const;
+    V3f proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKind kind, int depth,
+                       float weight, Sampler& rng) const;
     V3f proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water, PathKind kind,
-                              int depth, float weight, Sampler& rng) const;
+                              int depth, float weight, Sampler& rng) const
+    {
+        return proxy_radiance(proxy_point_at_hit(h), dir, under_water, kind, depth, weight, rng);
+    }
     /// Sky irradiance on a leaf point under water (normal n into the water):
     /// one cosine-distributed lighting path through the water surface.
     V3f sky_under_water(const V3f& p, const V3f& n, int depth, float weight, float ior,
@@ -245,6 +271,17 @@ private:
     V3f env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) const;
     /// E_c at a proxy point, from the pixels of its own region (wet or dry).
     V3f caustic_at(const V3f& p, bool wet) const;
+    /// The sky-under-water map at a proxy point under water (bilinear over
+    /// the wet pixels); false where the map has no value.
+    bool sky_wet_at(const V3f& p, V3f& e_sky) const;
+
+public:
+    /// The sky irradiance of the leaf under water, once per wet pixel:
+    /// water_rays lighting paths each (× spp/16) through the water surface,
+    /// the light the surface returns to the leaf solved on the map.
+    void sky_under_water_pass(DropletRenderStats& stats);
+
+private:
     float specular_pow(float k, const V3f& n, const V3f& to_viewer) const;
     void footprint(std::vector<uint8_t>& mask);
 
@@ -261,13 +298,19 @@ private:
     V3f m_lenv { 0, 0, 0 };
     V3f m_sun_radiance;
     EnvironmentMap m_env;
-    std::vector<float> m_sh9;
+    std::vector<float> m_sh9;  // sky=sh: the SH part (the residual of the split when given)
+    std::vector<V3f> m_bright_dirs, m_bright_power;  // sky=sh: the split's directional lights
 
     // Per-pixel proxy data (row-major, W×H)
     std::vector<V3f> m_pix_n, m_pix_p, m_pix_albedo;
     std::vector<float> m_pix_a, m_pix_k;
     std::vector<V3f> m_pix_caustic;  // caustic irradiance E_c (W/m² in the solve's units)
     std::vector<uint8_t> m_pix_wet;  // the proxy point is under water (inside a droplet's base)
+    /// The sky-under-water map: nodes every k_water_step pixels (empty: none).
+    static constexpr int k_water_step = 2;
+    int m_water_nx = 0, m_water_ny = 0;
+    std::vector<V3f> m_sky_wet;
+    std::vector<uint8_t> m_sky_wet_ok;
 
     // Proxy mesh
     std::vector<float> m_proxy_positions, m_proxy_normals, m_proxy_albedo, m_proxy_k;
@@ -451,7 +494,21 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     if (m_env.bad_texels())
         warnings.push_back("env: " + std::to_string(m_env.bad_texels())
                            + " texel(s) were NaN, infinite or negative and were set to 0");
-    if (!get_float_array(env.spec(), "dfx:sh9", m_sh9, 27) || m_env.bad_texels()) {
+    std::vector<float> dirs, power;
+    const int lights = env.spec().get_int_attribute("dfx:bright_lights", 0);
+    if (!m_env.bad_texels() && get_float_array(env.spec(), "dfx:sh9_residual", m_sh9, 27)
+        && (lights == 0
+            || (get_float_array(env.spec(), "dfx:bright_light_dirs", dirs, 3 * lights)
+                && get_float_array(env.spec(), "dfx:bright_light_power", power, 3 * lights)))) {
+        for (int j = 0; j < lights; ++j) {
+            const V3f d(dirs[3 * j], dirs[3 * j + 1], dirs[3 * j + 2]);
+            const V3f w(power[3 * j], power[3 * j + 1], power[3 * j + 2]);
+            if (finite3(d) && finite3(w) && d.length() > 0.5f) {
+                m_bright_dirs.push_back(d.normalized());
+                m_bright_power.push_back(w);
+            }
+        }
+    } else if (!get_float_array(env.spec(), "dfx:sh9", m_sh9, 27) || m_env.bad_texels()) {
         m_sh9 = m_env.project_sh9();
     }
     for (float& v : m_sh9)
@@ -741,6 +798,9 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
             y1 = std::max(y1, sy);
             if (has_contact && !contact[i])
                 continue;
+            if (has_contact)
+                g.base_x0 = std::min(g.base_x0, sx), g.base_y0 = std::min(g.base_y0, sy),
+                g.base_x1 = std::max(g.base_x1, sx), g.base_y1 = std::max(g.base_y1, sy);
             ++tested;
             const int ix = int(std::floor(sx)), iy = int(std::floor(sy));
             if (ix >= 0 && iy >= 0 && ix < m_width && iy < m_height
@@ -819,10 +879,12 @@ Renderer::mark_wet_pixels()
             std::fill(candidate.begin(), candidate.end(), 1);
             break;
         }
-        const int x0 = std::max(0, int(std::floor(d.screen_x0)) - 1),
-                  x1 = std::min(m_width - 1, int(std::ceil(d.screen_x1)) + 1),
-                  y0 = std::max(0, int(std::floor(d.screen_y0)) - 1),
-                  y1 = std::min(m_height - 1, int(std::ceil(d.screen_y1)) + 1);
+        if (d.base_x1 < d.base_x0)
+            continue;  // no base (a hanging droplet, or one off the proxy)
+        const int x0 = std::max(0, int(std::floor(d.base_x0)) - 1),
+                  x1 = std::min(m_width - 1, int(std::ceil(d.base_x1)) + 1),
+                  y0 = std::max(0, int(std::floor(d.base_y0)) - 1),
+                  y1 = std::min(m_height - 1, int(std::ceil(d.base_y1)) + 1);
         for (int y = y0; y <= y1; ++y)
             for (int x = x0; x <= x1; ++x)
                 candidate[size_t(y) * m_width + x] = 1;
@@ -1000,6 +1062,8 @@ Renderer::surface(const Hit& h, V3f& p, V3f& ng, V3f& ns) const
 float
 Renderer::sun_fraction(const PathRay& ray, Sampler& rng) const
 {
+    // |centre offset| ≤ (|a| + |b|)/2, reach ≤ (|a| + |b|)/2, doubled for near_sun
+    const float rho_reach_scale = 0.5f + 0.5f * rng.near_sun_scale;
     const V3f& l = m_sundir;
     if (!ray.fp.valid)
         return ray.dir.dot(l) >= m_sun_cos_half ? 1.0f : 0.0f;
@@ -1013,6 +1077,13 @@ Renderer::sun_fraction(const PathRay& ray, Sampler& rng) const
     // its footprint covers, whatever the jitter: no lottery of which sample
     // hit the disc.
     const Footprint& fp = ray.fp;
+    // Cheap rejection first: the stratum's directions lie within
+    // |c·a| + |c·b| + (|a| + |b|)/2 ≤ 2(|a| + |b|) of the ray's; the adaptive
+    // test looks twice as far (near_sun_scale).
+    const float la = fp.dddx.length(), lb = fp.dddy.length();
+    const float wide = std::min(3.0f, rho_reach_scale * (la + lb) + m_sun_half_angle);
+    if (ray.dir.dot(l) < std::cos(wide))
+        return 0.0f;
     const V3f centre = ray.dir + fp.centre_x * fp.dddx + fp.centre_y * fp.dddy;
     if (centre.dot(l) <= 0.0f)
         return 0.0f;
@@ -1021,17 +1092,21 @@ Renderer::sun_fraction(const PathRay& ray, Sampler& rng) const
     const float cx = centre.dot(e1), cy = centre.dot(e2);
     const float ax = fp.dddx.dot(e1), ay = fp.dddx.dot(e2), bx = fp.dddy.dot(e1),
                 by = fp.dddy.dot(e2);
+    // A stratum whose directions span more than k_reliable_footprint: the
+    // first-order picture has broken down (a grazing view of a rim, a
+    // refraction at the critical angle) and the true directions curve far
+    // from the parallelogram. The sun's image through such a path is
+    // stretched thin and faint; it is left out rather than guessed (0.04 % of
+    // the glint energy of the test scene).
+    constexpr float k_reliable_footprint = 0.5f;  // radians
+    if (std::max(ax * ax + ay * ay, bx * bx + by * by) > k_reliable_footprint * k_reliable_footprint)
+        return 0.0f;
     const float reach = 0.5f * (std::sqrt(ax * ax + ay * ay) + std::sqrt(bx * bx + by * by));
     const float dist = std::sqrt(cx * cx + cy * cy), rho = m_sun_half_angle;
     if (dist <= rho + rng.near_sun_scale * reach)
         rng.near_sun = true;
     if (dist > rho + reach)
         return 0.0f;
-    // Beyond ~6° per stratum the mapping from the stratum to directions is far
-    // from linear (a grazing view of a rim): the caller refines the pixel.
-    constexpr float k_reliable_footprint = 0.1f;  // radians
-    if (std::max(ax * ax + ay * ay, bx * bx + by * by) > k_reliable_footprint * k_reliable_footprint)
-        rng.sun_unreliable = true;
     const float det = ax * by - ay * bx;  // signed area of the parallelogram
     const float area = std::fabs(det), disc = k_pi_f * rho * rho;
     if (!(area > 1e-14f))
@@ -1106,6 +1181,134 @@ Renderer::caustic_at(const V3f& p, bool wet) const
             wsum += w;
         }
     return wsum > 0 ? sum / wsum : V3f(0);
+}
+
+bool
+Renderer::sky_wet_at(const V3f& p, V3f& e_sky) const
+{
+    // Bilinear between the map's nodes (every k_water_step pixels) around
+    // the point, over those that are under water.
+    double sx, sy;
+    if (m_sky_wet.empty() || !m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy))
+        return false;
+    const double fx = (sx - 0.5) / k_water_step, fy = (sy - 0.5) / k_water_step;
+    const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+    const float wx = float(fx - x0), wy = float(fy - y0);
+    V3f sum(0);
+    float wsum = 0;
+    for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx) {
+            const int gx = x0 + dx, gy = y0 + dy;
+            if (gx < 0 || gy < 0 || gx >= m_water_nx || gy >= m_water_ny)
+                continue;
+            const size_t k = size_t(gy) * m_water_nx + gx;
+            if (!m_sky_wet_ok[k])
+                continue;
+            const float w = (dx ? wx : 1 - wx) * (dy ? wy : 1 - wy);
+            sum += w * m_sky_wet[k];
+            wsum += w;
+        }
+    if (!(wsum > 1e-3f))
+        return false;
+    e_sky = sum / wsum;
+    return true;
+}
+
+void
+Renderer::sky_under_water_pass(DropletRenderStats& stats)
+{
+    // E(q) = D(q) + Σ_r (w_r / N)·a(q_r)·E(q_r) on nodes every k_water_step
+    // pixels whose proxy point is under water: N cosine-distributed lighting
+    // paths from each node q (a Hammersley set rotated per node) give the sky
+    // through the water surface D(q) = (π/N)·Σ L, and the paths the surface
+    // sends back to the leaf at q_r (nearest node) with throughput w_r; the
+    // leaf there reflects (a/π)·E(q_r). Solved by fixed-point iteration (the
+    // return operator has norm ≤ a·R̄_int < 1). The field is smooth (no sun in
+    // it), so the nodes' bilinear interpolation is the map.
+    if (!m_settings.caustics || !m_settings.env_occlusion || m_droplets.empty())
+        return;
+    m_water_nx = (m_width + k_water_step - 1) / k_water_step;
+    m_water_ny = (m_height + k_water_step - 1) / k_water_step;
+    const size_t nodes = size_t(m_water_nx) * m_water_ny;
+    std::vector<uint32_t> wet;  // node index
+    std::vector<size_t> pixel_of(nodes, 0);
+    for (int gy = 0; gy < m_water_ny; ++gy)
+        for (int gx = 0; gx < m_water_nx; ++gx) {
+            const size_t i = size_t(gy * k_water_step) * m_width + size_t(gx * k_water_step);
+            const size_t k = size_t(gy) * m_water_nx + gx;
+            pixel_of[k] = i;
+            if (m_pix_wet[i] && m_pix_a[i] > 0.0f)
+                wet.push_back(uint32_t(k));
+        }
+    if (wet.empty())
+        return;
+    const int rays = std::max(1, int(std::lround(m_settings.water_rays * m_sample_scale)));
+    m_sky_wet.assign(nodes, V3f(0));
+    m_sky_wet_ok.assign(nodes, 0);
+    std::vector<V3f> direct(nodes, V3f(0));
+    std::vector<std::vector<std::pair<uint32_t, float>>> returns(wet.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, wet.size(), 16), [&](const auto& r) {
+        for (size_t j = r.begin(); j != r.end(); ++j) {
+            const size_t i = pixel_of[wet[j]];
+            const V3f nn = m_pix_n[i];
+            Sampler rng { m_settings.seed, uint64_t(i), 0x7761746572ULL << 24 };
+            rng.water_returns = &returns[j];
+            const float rot1 = rng.next(), rot2 = rng.next();
+            V3f sum(0);
+            for (int k = 0; k < rays; ++k) {
+                float u1 = (float(k) + 0.5f) / float(rays) + rot1;
+                float u2 = radical_inverse2(uint32_t(k)) + rot2;
+                u1 -= std::floor(u1);
+                u2 -= std::floor(u2);
+                const PathRay ray { offset_ray_origin(m_pix_p[i], nn), sample_cosine(nn, u1, u2),
+                                    {} };
+                sum += trace(ray, m_settings.ior, 1, 1.0f, 1, PathKind::Lighting, rng);
+            }
+            direct[wet[j]] = sum * (k_pi_f / float(rays));
+        }
+    });
+    for (uint32_t k : wet)
+        m_sky_wet_ok[k] = 1, m_sky_wet[k] = direct[k];
+    // The node a return lands on: the nearest one under water, else the node
+    // the path left (outside the image, or a sliver between nodes).
+    auto node_of = [&](uint32_t pixel, uint32_t from) -> uint32_t {
+        if (pixel == uint32_t(-1))
+            return from;
+        const int x = int(pixel % uint32_t(m_width)), y = int(pixel / uint32_t(m_width));
+        const int gx = std::min(m_water_nx - 1, (x + k_water_step / 2) / k_water_step),
+                  gy = std::min(m_water_ny - 1, (y + k_water_step / 2) / k_water_step);
+        const uint32_t k = uint32_t(gy * m_water_nx + gx);
+        return m_sky_wet_ok[k] ? k : from;
+    };
+    for (size_t j = 0; j < wet.size(); ++j)
+        for (auto& ret : returns[j])
+            ret.first = node_of(ret.first, wet[j]);
+    std::vector<V3f> next(nodes, V3f(0));
+    for (int iteration = 0; iteration < 32; ++iteration) {
+        std::atomic<bool> moved { false };
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, wet.size(), 256), [&](const auto& r) {
+            bool local_moved = false;
+            for (size_t j = r.begin(); j != r.end(); ++j) {
+                const uint32_t k = wet[j];
+                V3f e = direct[k];
+                for (const auto& [target, w] : returns[j])
+                    e += (w / float(rays)) * cw_mul(m_pix_albedo[pixel_of[target]], m_sky_wet[target]);
+                const V3f change = e - m_sky_wet[k];
+                if (std::max({ std::fabs(change.x), std::fabs(change.y), std::fabs(change.z) })
+                    > 1e-6f * std::max({ e.x, e.y, e.z, 1e-12f }))
+                    local_moved = true;
+                next[k] = e;
+            }
+            if (local_moved)
+                moved = true;
+        });
+        for (uint32_t k : wet)
+            m_sky_wet[k] = next[k];
+        if (!moved)
+            break;
+    }
+    stats.wet_pixels = wet.size();
+    stats.water_rays = rays;
 }
 
 float
@@ -1202,25 +1405,67 @@ Renderer::sky_under_water(const V3f& p, const V3f& n, int depth, float weight, f
     return k_pi_f * trace(ray, ior, depth + 1, weight, 1, PathKind::Lighting, rng);
 }
 
+Renderer::ProxyPoint
+Renderer::proxy_point_at_hit(const Hit& h) const
+{
+    const uint32_t* tri = &m_proxy_indices[3 * size_t(h.prim)];
+    const float w = 1.0f - h.u - h.v;
+    ProxyPoint pt;
+    V3f ng;
+    surface(h, pt.p, ng, pt.n);
+    pt.albedo = V3f(0);
+    const float bw[3] = { w, h.u, h.v };
+    for (int c = 0; c < 3; ++c) {
+        pt.albedo += bw[c] * load3(&m_proxy_albedo[3 * tri[c]]);
+        pt.k += bw[c] * m_proxy_k[tri[c]];
+    }
+    return pt;
+}
+
+bool
+Renderer::proxy_point_under(const V3f& p, ProxyPoint& out) const
+{
+    double sx, sy;
+    if (!m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy))
+        return false;
+    const double fx = sx - 0.5, fy = sy - 0.5;
+    const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+    const float wx = float(fx - x0), wy = float(fy - y0);
+    V3f n(0), albedo(0);
+    float k = 0, wsum = 0;
+    for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx) {
+            const int x = x0 + dx, y = y0 + dy;
+            if (x < 0 || y < 0 || x >= m_width || y >= m_height)
+                continue;
+            const size_t i = size_t(y) * m_width + x;
+            if (m_pix_a[i] <= 0.0f)
+                continue;
+            const float w = (dx ? wx : 1 - wx) * (dy ? wy : 1 - wy);
+            n += w * m_pix_n[i];
+            albedo += w * m_pix_albedo[i];
+            k += w * m_pix_k[i];
+            wsum += w;
+        }
+    if (!(wsum > 0) || n.length() < 1e-6f)
+        return false;
+    out.p = p;
+    out.n = n.normalized();
+    out.albedo = albedo / wsum;
+    out.k = k / wsum;
+    return true;
+}
+
 V3f
-Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water, PathKind kind,
-                                int depth, float weight, Sampler& rng) const
+Renderer::proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKind kind, int depth,
+                         float weight, Sampler& rng) const
 {
     // A point of the proxy seen through (or reflected by) a droplet: the same
     // shading with interpolated albedo/normal and traced visibility.
-    const uint32_t* tri = &m_proxy_indices[3 * size_t(h.prim)];
-    const float w = 1.0f - h.u - h.v;
-    V3f p, ng, n;
-    surface(h, p, ng, n);
-    if (n.dot(dir) > 0.0f)
-        n = -n;  // seen from behind: shade the side facing the ray
-    V3f albedo(0);
-    float k = 0;
-    const float bw[3] = { w, h.u, h.v };
-    for (int c = 0; c < 3; ++c) {
-        albedo += bw[c] * load3(&m_proxy_albedo[3 * tri[c]]);
-        k += bw[c] * m_proxy_k[tri[c]];
-    }
+    if (pt.n.dot(dir) > 0.0f)
+        pt.n = -pt.n;  // seen from behind: shade the side facing the ray
+    const V3f &p = pt.p, &n = pt.n, &albedo = pt.albedo;
+    const float k = pt.k;
     const float vis = sun_visibility(p, n, rng, under_water);
     const float n_dot_l = std::max(0.0f, n.dot(m_sundir));
     const float spec = specular_pow(k, n, -dir);
@@ -1237,8 +1482,22 @@ Renderer::proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water, 
     // unoccluded E_sky as in I_naug; with caustics=0 the droplet blocks it.
     const V3f e_caustic = kind == PathKind::Camera ? caustic_at(p, true) : V3f(0);
     V3f e_sky(0);
+    if (rng.water_returns && kind == PathKind::Lighting) {
+        // Gathering the map: this path came back to the leaf under water.
+        double sx, sy;
+        if (m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy)) {
+            const int ix = std::clamp(int(std::floor(sx)), 0, m_width - 1),
+                      iy = std::clamp(int(std::floor(sy)), 0, m_height - 1);
+            rng.water_returns->push_back({ uint32_t(size_t(iy) * m_width + ix), weight });
+        } else {
+            rng.water_returns->push_back({ uint32_t(-1), weight });
+        }
+        return V3f(0);
+    }
     if (!m_settings.env_occlusion) {
         e_sky = sky_irradiance(n);
+    } else if (m_settings.caustics && sky_wet_at(p, e_sky)) {
+        // the map (sky_under_water_pass)
     } else if (m_settings.caustics && depth < m_settings.max_depth) {
         // The path goes on with the leaf's albedo (Russian roulette under `cutoff`).
         float next = weight * std::max({ albedo.x, albedo.y, albedo.z });
@@ -1325,6 +1584,11 @@ Renderer::trace(PathRay ray, float ior, int depth, float weight, int inside, Pat
             inside = 1;  // the ray started in water (e.g. a proxy point under a droplet)
         if (inside > 0 && d.is_base[h.prim]) {
             // The droplet's base lies on the proxy: under water we see the leaf.
+            // Its pixel's data where the base point is in the image, else the
+            // proxy mesh below.
+            ProxyPoint leaf;
+            if (proxy_point_under(p, leaf))
+                return proxy_radiance(leaf, ray.dir, true, kind, depth, weight, rng);
             const Hit proxy_hit
                 = intersect(m_scene_proxy, ray.org - ray.dir * 1e-4f, ray.dir, h.t + 2e-4f);
             if (proxy_hit.valid)
@@ -1935,7 +2199,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
     const int sx = std::max(1, int(std::lround(std::sqrt(double(std::max(1, m_settings.spp))))));
     const int sy = (std::max(1, m_settings.spp) + sx - 1) / sx;
     const int spp = sx * sy;
-    std::atomic<size_t> rows_done { 0 }, rays { 0 }, refined_pixels { 0 };
+    std::atomic<size_t> rows_done { 0 }, rays { 0 };
 
     // ΔE_env is smooth away from the droplets: it is sampled on a grid of
     // nodes every `env_step` pixels and interpolated bilinearly, except where
@@ -2045,8 +2309,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     continue;
                 const V3f base(load3(&naug[i * nch]));
                 double diff[3] = { 0, 0, 0 }, drop[3] = { 0, 0, 0 };
-                int hits = 0;
-                double blocked = 0;
+                double hits = 0, blocked = 0;
                 // ΔE_env once per pixel (it is smooth), shared by all samples.
                 // Evaluated when a sample first sees the proxy directly (never
                 // for pixels whose samples all meet a droplet); its own random
@@ -2060,6 +2323,12 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     return delta_value;
                 };
                 const V3f nn = m_pix_n[i], pp = m_pix_p[i];
+                // E_c where the camera sees the proxy directly: this pixel's,
+                // but at a pixel whose centre lies under a droplet's contact
+                // line the sample sees the leaf just outside it, in air.
+                auto direct_caustic = [&](const V3f& q) {
+                    return m_pix_wet[i] ? caustic_at(q, false) : m_pix_caustic[i];
+                };
                 const uint64_t pixel_shift = mix64(uint64_t(i) ^ (uint64_t(m_settings.seed) << 40));
                 const bool camera_rays = flags & k_fp_camera;
                 const bool shadow_rays
@@ -2068,7 +2337,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     // No ray can change here but the sky or a caustic: every
                     // sample would give the same value.
                     const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i],
-                                              m_esun, 1.0f, m_pix_caustic[i], e_env[i], delta());
+                                              m_esun, 1.0f, direct_caustic(pp), e_env[i], delta());
                     for (int c = 0; c < 3; ++c)
                         diff[c] = spp * (double(L[c]) - double(base[c]));
                 }
@@ -2076,11 +2345,12 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                 // tangent plane (the PROXY image is the camera's first proxy
                 // hit), so the camera ray is tested against the droplets alone.
                 struct SampleResult {
-                    bool hit = false;
-                    bool near_sun = false;        // a path escaped near the sun disc
-                    bool sun_unreliable = false;  // ... with a footprint too wide to trust
-                    V3f L { 0 };
-                    float vis = 1;
+                    float hit = 0;          // 1: the sample met a droplet
+                    bool near_sun = false;  // a path escaped near the sun disc
+                    V3f L { 0 };            // its radiance (the I_naug value where nothing changes)
+                    V3f L_drop { 0 };       // the droplet part: L × hit
+                    float blocked = 0;      // sun blocked on the proxy part
+                    float vis = 1;          // sun visibility of a proxy sample
                 };
                 const bool edge = m_pix_a[i] < 1.0f;
                 auto proxy_point = [&](const V3f& dir, V3f& q, float& t_proxy) {
@@ -2112,6 +2382,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                 // One camera sample s of a gsx × gsy grid of strata.
                 auto run_sample = [&](int s, int gsx, int gsy) {
                     SampleResult r;
+                    r.L = base;
                     Sampler rng { m_settings.seed, uint64_t(i), uint64_t(s) };
                     // The sample's sky-under-water direction stratum: another
                     // permutation of the strata than its image position's.
@@ -2128,7 +2399,6 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     proxy_point(dir, q, t_proxy);
                     const Hit h = camera_rays ? camera_hit(dir, q, t_proxy) : Hit();
                     if (h.valid) {
-                        r.hit = true;
                         // The footprint of one stratum: the ray to the next
                         // stratum across (1/gsx) and down (1/gsy).
                         PathRay ray { V3f(0), dir, {} };
@@ -2142,33 +2412,28 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                                   ? trace_dispersive(ray, PathKind::Camera, rng, &h)
                                   : trace(ray, m_settings.ior, 0, 1.0f, 0, PathKind::Camera, rng,
                                           &h);
+                        r.hit = 1;
+                        r.L_drop = r.L;
                         r.near_sun = rng.near_sun;
-                        r.sun_unreliable = rng.sun_unreliable;
                         return r;
                     }
                     if (!on_proxy)
-                        return r;  // not our surface: the photo stays (L unused)
+                        return r;  // not our surface: the photo stays (I_naug)
                     // The proxy seen directly: the pixel's own albedo and normal,
                     // visibility from where this sample meets the proxy.
                     r.vis = shadow_rays ? sun_visibility(q, nn, rng) : 1.0f;
+                    r.blocked = 1.0f - r.vis;
                     r.L = shade_proxy(m_pix_albedo[i], m_pix_k[i], n_dot_l[i], n_dot_h[i], m_esun,
-                                      r.vis, m_pix_caustic[i], e_env[i], delta());
+                                      r.vis, direct_caustic(q), e_env[i], delta());
                     return r;
                 };
                 int used = spp;
-                bool sun_unreliable = false;
                 auto accumulate = [&](const SampleResult& r) {
-                    sun_unreliable = sun_unreliable || r.sun_unreliable;
-                    if (r.hit) {
-                        ++hits;
-                        for (int c = 0; c < 3; ++c) {
-                            diff[c] += double(r.L[c]) - double(base[c]);
-                            drop[c] += r.L[c];
-                        }
-                    } else if (on_proxy) {
-                        blocked += 1.0 - r.vis;
-                        for (int c = 0; c < 3; ++c)
-                            diff[c] += double(r.L[c]) - double(base[c]);
+                    hits += r.hit;
+                    blocked += r.blocked;
+                    for (int c = 0; c < 3; ++c) {
+                        diff[c] += double(r.L[c]) - double(base[c]);
+                        drop[c] += r.L_drop[c];
                     }
                 };
                 if (camera_rays || shadow_rays) {
@@ -2189,7 +2454,7 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                         V3f lo(k_inf), hi(-k_inf), sum(0);
                         for (int k = 0; k < n_first; ++k) {
                             first[k] = run_sample(first_pass[k], sx, sy);
-                            nh += first[k].hit;
+                            nh += first[k].hit > 0.5f;
                             nlit += first[k].vis > 0.5f;
                             near_sun = near_sun || first[k].near_sun;
                             for (int c = 0; c < 3; ++c) {
@@ -2240,21 +2505,6 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                             for (int s : rest_pass)
                                 accumulate(run_sample(s, sx, sy));
                     }
-                    // Glint pixels whose strata stand for directions too wide
-                    // for the footprint's first-order picture (a grazing view
-                    // of a droplet's rim near the sun): the pixel again on a
-                    // grid twice as fine each way, at most twice (16× spp).
-                    for (int level = 1; sun_unreliable && level <= 2; ++level) {
-                        const int fx = sx << level, fy = sy << level;
-                        diff[0] = diff[1] = diff[2] = drop[0] = drop[1] = drop[2] = 0;
-                        hits = 0;
-                        blocked = 0;
-                        sun_unreliable = false;
-                        used = fx * fy;
-                        for (int s = 0; s < used; ++s)
-                            accumulate(run_sample(s, fx, fy));
-                        ++refined_pixels;
-                    }
                 }
                 for (int c = 0; c < 3; ++c) {
                     float v = float(double(base[c]) + diff[c] / used);
@@ -2263,10 +2513,10 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
                     aug[i * nch + c] = diff[c] == 0.0 ? base[c] : v;
                     droplet_rgb[i][c] = float(drop[c] / used);
                 }
-                coverage[i] = float(hits) / float(used);
+                coverage[i] = float(hits / used);
                 shadow[i] = float(blocked / used);
                 if (on_proxy)
-                    caustic_rad[i] = cw_mul(m_pix_albedo[i], m_pix_caustic[i]) * (1.0f / k_pi_f);
+                    caustic_rad[i] = cw_mul(m_pix_albedo[i], direct_caustic(pp)) * (1.0f / k_pi_f);
             }
             rays += row_rays;
             const size_t done = ++rows_done;
@@ -2275,7 +2525,6 @@ Renderer::camera_pass(DropletRenderResult& out, const ImageBuf& photo, const Pro
         }
     });
     out.stats.camera_rays = rays;
-    out.stats.glint_refined_pixels = refined_pixels;
 
     // Images: I_aug / I_naug with the photo's channels, M, and the passes.
     ImageSpec spec(W, H, nch, OIIO::TypeFloat);
@@ -2364,10 +2613,15 @@ droplet_render(DropletRenderResult& out, const ImageBuf& photo, const ImageBuf& 
         const size_t r0 = renderer.rays_cast();
         renderer.photon_pass(out.stats, progress);
         out.stats.photon_rays = renderer.rays_cast() - r0;
+        const auto tw = std::chrono::steady_clock::now();
+        renderer.sky_under_water_pass(out.stats);
+        out.stats.water_seconds
+            = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
+        out.stats.water_rays_cast = renderer.rays_cast() - r0 - out.stats.photon_rays;
         const auto t1 = std::chrono::steady_clock::now();
         renderer.camera_pass(out, photo, progress);
         const auto t2 = std::chrono::steady_clock::now();
-        out.stats.photon_seconds = std::chrono::duration<double>(t1 - t0).count();
+        out.stats.photon_seconds = std::chrono::duration<double>(tw - t0).count();
         out.stats.camera_seconds = std::chrono::duration<double>(t2 - t1).count();
         out.stats.total_rays = renderer.rays_cast();
         return true;

@@ -50,6 +50,7 @@ struct DropletRenderSettings {
     bool env_occlusion = true;     ///< ΔE_env from cosine rays near droplets
     int env_rays = 4;              ///< cone rays per pixel and nearby droplet for ΔE_env at 16 spp (× spp/16)
     int env_step = 2;              ///< ΔE_env on a grid every env_step pixels, interpolated (1: every pixel)
+    int water_rays = 8;            ///< sky-under-water paths per map node (every 2nd pixel) at 16 spp (× spp/16)
     std::string sky = "solve";     ///< unoccluded sky: "solve" (C_p·L_env) or "sh" (panorama SH)
     bool specular = false;         ///< add the solve's k·(n·h)^α term (its albedo texture holds it already)
     bool sun_in_env = true;        ///< escaping rays see the sun disc (glints)
@@ -82,7 +83,10 @@ struct DropletRenderStats {
     double setup_seconds = 0, photon_seconds = 0, camera_seconds = 0;
     double sky_grid_seconds = 0;                     ///< part of camera_seconds: ΔE_env grid nodes
     size_t photon_rays = 0, sky_grid_rays = 0;       ///< Embree queries of those phases
-    size_t glint_refined_pixels = 0;  ///< pixel passes on finer grids (sun glints at grazing rims)
+    size_t wet_pixels = 0;            ///< sky-under-water map nodes (every 2nd pixel) under water
+    double water_seconds = 0;         ///< the sky-under-water map
+    size_t water_rays_cast = 0;       ///< its Embree queries
+    int water_rays = 0;               ///< sky-under-water paths per wet pixel (after spp scaling)
 };
 
 /// Everything the renderer produces. I_aug / I_naug have the photo's channels

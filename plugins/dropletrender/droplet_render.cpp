@@ -102,10 +102,10 @@ struct Sampler {
     /// strata_x × strata_y grid over [0,1)² (−1: none), so that the spp
     /// samples of a pixel cover the hemisphere evenly.
     int stratum = -1, strata_x = 1, strata_y = 1;
-    /// Set when a camera path of this sample escaped within `near_sun_scale`
-    /// footprints of the sun disc (adaptive sampling: a glint may be near).
+    /// Set when a camera path of this sample escaped with the sun disc inside
+    /// the 2×2 block of strata its stratum starts (adaptive sampling: a glint
+    /// may lie in the strata a first pass did not take).
     bool near_sun = false;
-    float near_sun_scale = 2.0f;
     /// While the sky-under-water map is gathered: lighting paths that come
     /// back to the leaf under water end there and are listed (pixel,
     /// throughput) instead of being followed (the map solves them).
@@ -1062,8 +1062,7 @@ Renderer::surface(const Hit& h, V3f& p, V3f& ng, V3f& ns) const
 float
 Renderer::sun_fraction(const PathRay& ray, Sampler& rng) const
 {
-    // |centre offset| ≤ (|a| + |b|)/2, reach ≤ (|a| + |b|)/2, doubled for near_sun
-    const float rho_reach_scale = 0.5f + 0.5f * rng.near_sun_scale;
+    constexpr float rho_reach_scale = 2.0f;
     const V3f& l = m_sundir;
     if (!ray.fp.valid)
         return ray.dir.dot(l) >= m_sun_cos_half ? 1.0f : 0.0f;
@@ -1077,9 +1076,9 @@ Renderer::sun_fraction(const PathRay& ray, Sampler& rng) const
     // its footprint covers, whatever the jitter: no lottery of which sample
     // hit the disc.
     const Footprint& fp = ray.fp;
-    // Cheap rejection first: the stratum's directions lie within
-    // |c·a| + |c·b| + (|a| + |b|)/2 ≤ 2(|a| + |b|) of the ray's; the adaptive
-    // test looks twice as far (near_sun_scale).
+    // Cheap rejection first: the stratum's centre lies within (|a| + |b|)/2
+    // of the ray's direction and the far corner of its 2×2 block (the
+    // adaptive test below) within 2(|a| + |b|).
     const float la = fp.dddx.length(), lb = fp.dddy.length();
     const float wide = std::min(3.0f, rho_reach_scale * (la + lb) + m_sun_half_angle);
     if (ray.dir.dot(l) < std::cos(wide))
@@ -1103,12 +1102,25 @@ Renderer::sun_fraction(const PathRay& ray, Sampler& rng) const
         return 0.0f;
     const float reach = 0.5f * (std::sqrt(ax * ax + ay * ay) + std::sqrt(bx * bx + by * by));
     const float dist = std::sqrt(cx * cx + cy * cy), rho = m_sun_half_angle;
-    if (dist <= rho + rng.near_sun_scale * reach)
-        rng.near_sun = true;
-    if (dist > rho + reach)
-        return 0.0f;
     const float det = ax * by - ay * bx;  // signed area of the parallelogram
     const float area = std::fabs(det), disc = k_pi_f * rho * rho;
+    // Adaptive sampling: does the sun disc meet the 2×2 block of strata this
+    // sample's stratum starts (a first-pass sample stands for it)? The block
+    // is c_b + α·2a + β·2b, c_b = c + (a + b)/2; the disc meets it when its
+    // centre lies within the block grown by ρ across each side.
+    if (!rng.near_sun && area > 1e-14f) {
+        const float bcx = cx + 0.5f * (ax + bx), bcy = cy + 0.5f * (ay + by);
+        const float alpha = (-bcx * by + bcy * bx) / (2.0f * det),
+                    beta = (-ax * bcy + ay * bcx) / (2.0f * det);
+        const float grow_a = rho * std::sqrt(bx * bx + by * by) / (2.0f * area),
+                    grow_b = rho * std::sqrt(ax * ax + ay * ay) / (2.0f * area);
+        if (std::fabs(alpha) <= 0.5f + grow_a && std::fabs(beta) <= 0.5f + grow_b)
+            rng.near_sun = true;
+    } else if (dist <= rho + 2.0f * reach) {
+        rng.near_sun = true;
+    }
+    if (dist > rho + reach)
+        return 0.0f;
     if (!(area > 1e-14f))
         return dist <= rho ? 1.0f : 0.0f;
     constexpr int k_n = 8;

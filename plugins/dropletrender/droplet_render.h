@@ -45,7 +45,7 @@ struct DropletRenderSettings {
     bool caustics = true;          ///< light through the droplets onto the proxy (0: blocked)
     float photons_per_pixel = 12;  ///< photons per pixel² of each droplet's sun cross-section at 16 spp (× spp/16)
     int max_photons_per_droplet = 2000000;  ///< at 16 spp (× spp/16)
-    float caustic_radius = 1.7f;   ///< Gaussian σ of the density estimate, pixels
+    float caustic_radius = 0.8f;   ///< Gaussian σ of the density estimate, pixels
     bool shadows = true;           ///< sun visibility through the droplets
     bool env_occlusion = true;     ///< ΔE_env from cosine rays near droplets
     int env_rays = 4;              ///< cone rays per pixel and nearby droplet for ΔE_env at 16 spp (× spp/16)

@@ -83,16 +83,18 @@ DropletRenderOp::decl() const
             param("ior", T::Float, "1.333", "refractive index of water", 1, 3),
             param("dispersion", T::Bool, "0", "per-channel IOR R 1.3315, G 1.3354, B 1.3396"),
             param("sun_diameter", T::Float, "0.53", "angular diameter of the sun, degrees (soft shadows, glints)", 0, 30),
-            param("caustics", T::Bool, "1", "light through the droplets onto the proxy (sun photons; sky via cosine rays); 0 = droplets block it"),
-            param("photons", T::Float, "12", "photons per pixel of each droplet's sun cross-section", 0, 1e6),
-            param("caustic_radius", T::Float, "1.7", "Gaussian sigma of the caustic density estimate, pixels", 0, 50),
+            param("caustics", T::Bool, "1", "light through the water onto the proxy: sun photons (bouncing on the leaf under water), the sky traced through the water surface; 0 = the droplets block sun and sky like opaque glass (matches a renderer whose glass blocks shadow rays)"),
+            param("photons", T::Float, "12", "photons per pixel^2 of each droplet's sun cross-section at 16 spp (scales with spp/16)", 0, 1e6),
+            param("caustic_radius", T::Float, "0.8", "Gaussian sigma of the caustic density estimate, pixels (its resolution: a wider kernel blurs a droplet's focus)", 0, 50),
             param("sky", T::Enum, "solve", "unoccluded sky irradiance: solve = C_p*L_env of the solve (I_naug = photo), sh = the panorama's SH"),
             param("specular", T::Bool, "0", "add the solve's k (n.h)^alpha sun term (the albedo texture already holds it)"),
             param("shadows", T::Bool, "1", "sun visibility through the droplets (0 = droplets cast no shadow)"),
             param("env_occlusion", T::Bool, "1", "change of sky light near droplets (cosine rays)"),
-            param("env_rays", T::Int, "4", "cone rays per pixel and nearby droplet for the sky-light change", 1, 256),
+            param("env_rays", T::Int, "4", "cone rays per pixel and nearby droplet for the sky-light change at 16 spp (scales with spp/16; stratified)", 1, 4096),
+            param("water_rays", T::Int, "8", "sky-under-water paths per map node (every 2nd pixel under a droplet) at 16 spp (scales with spp/16)", 1, 4096),
             param("env_step", T::Int, "2", "sky-light change sampled every env_step pixels and interpolated, except within two radii of a droplet (1: every pixel)", 1, 16),
             param("sun_glints", T::Bool, "1", "rays leaving the droplets towards the sun see its disc"),
+            param("env_filter", T::Bool, "1", "camera paths see the panorama and the sun disc averaged over the directions their sample's stratum stands for (ray differentials): glints keep their energy without fireflies; 0 = point lookups"),
             param("trace_all", T::Bool, "0", "trace every pixel, not only the footprint (for checks)"),
             param("margin", T::Float, "1", "sky-light footprint: droplet screen box grown by margin x its size", 0, 20),
             param("esun", T::FloatList, "", "override dfx:Esun of the solve (R,G,B)", 0, 1e9, 3),
@@ -125,6 +127,8 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     s.shadows = params.get_bool("shadows");
     s.env_occlusion = params.get_bool("env_occlusion");
     s.env_rays = params.get_int("env_rays");
+    s.water_rays = params.get_int("water_rays");
+    s.env_filter = params.get_bool("env_filter");
     s.adaptive = params.get_float("adaptive");
     s.env_step = params.get_int("env_step");
     s.sky = params.get_string("sky");
@@ -165,9 +169,12 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
              + " triangles), proxy " + std::to_string(st.proxy_triangles) + " triangles, "
              + std::to_string(st.camera_rays) + " camera rays");
     ctx.info("photons " + std::to_string(st.photons_emitted) + ": power entering "
-             + fmt3(st.photon_power_entering) + ", deposited " + fmt3(st.photon_power_deposited)
+             + fmt3(st.photon_power_entering) + ", reaching the leaf " + fmt3(st.photon_power_deposited)
+             + " (bounces under water included), absorbed " + fmt3(st.photon_power_absorbed)
              + ", escaped " + fmt3(st.photon_power_escaped) + ", lost at the depth cap "
              + fmt3(st.photon_power_lost));
+    ctx.info("sky under water: " + std::to_string(st.wet_pixels) + " map nodes x "
+             + std::to_string(st.water_rays) + " paths");
     ctx.info("photon pass " + std::to_string(st.photon_seconds) + " s, camera pass "
              + std::to_string(st.camera_seconds) + " s, " + std::to_string(st.total_rays)
              + " rays in all");

@@ -199,7 +199,7 @@ private:
     // Queries
     Hit intersect(RTCScene scene, const V3f& org, const V3f& dir,
                   float tfar = k_inf) const;
-    bool occluded(RTCScene scene, const V3f& org, const V3f& dir) const;
+    bool occluded(RTCScene scene, const V3f& org, const V3f& dir, float tfar = k_inf) const;
     void surface(const Hit& h, V3f& p, V3f& ng, V3f& ns) const;
 
     // Shading
@@ -1010,7 +1010,7 @@ Renderer::intersect(RTCScene scene, const V3f& org, const V3f& dir, float tfar) 
 }
 
 bool
-Renderer::occluded(RTCScene scene, const V3f& org, const V3f& dir) const
+Renderer::occluded(RTCScene scene, const V3f& org, const V3f& dir, float tfar) const
 {
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
@@ -1018,7 +1018,7 @@ Renderer::occluded(RTCScene scene, const V3f& org, const V3f& dir) const
     ray.org_x = org.x, ray.org_y = org.y, ray.org_z = org.z;
     ray.dir_x = dir.x, ray.dir_y = dir.y, ray.dir_z = dir.z;
     ray.tnear = 0.0f;
-    ray.tfar = k_inf;
+    ray.tfar = tfar;
     ray.time = 0.0f;
     ray.mask = unsigned(-1);
     ray.id = 0;
@@ -1752,10 +1752,10 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
 {
     if (!m_settings.caustics || m_esun == V3f(0))
         return;
-    // Emitters: a square of side 2R perpendicular to the sun around each
-    // droplet's bounding sphere, photons on a stratified k×k grid. Each photon
-    // carries E_sun·(2R)²/k² and counts only if its first hit is that droplet,
-    // so every sun ray through a droplet is counted once.
+    // Emitters: the disc of radius R perpendicular to the sun that shadows
+    // each droplet's bounding sphere, photons on a stratified k×k grid mapped
+    // onto it. Each photon carries E_sun·πR²/k² and counts only if its first
+    // hit is that droplet, so every sun ray through a droplet is counted once.
     V3f e1, e2;
     make_basis(m_sundir, e1, e2);
     std::vector<PhotonTask> tasks;
@@ -1771,7 +1771,8 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
         radius[j] = m_sphere_radius[j] * 1.01f + 1e-6f;
         const float depth = std::max(1e-4f, centre[j].dot(axis));
         const double side_pixels = 2.0 * radius[j] / m_camera.pixel_footprint(depth);
-        double wanted = m_settings.photons_per_pixel * m_sample_scale * side_pixels * side_pixels;
+        double wanted = m_settings.photons_per_pixel * m_sample_scale * 0.25 * k_pi_f * side_pixels
+                        * side_pixels;  // photons_per_pixel on the disc's area
         wanted = std::clamp(wanted, 256.0,
                             std::max(256.0, m_settings.max_photons_per_droplet * m_sample_scale));
         const int k = int(std::ceil(std::sqrt(wanted)));
@@ -1795,7 +1796,7 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                 TaskResult& res = results[ti - start];
                 const int j = task.droplet, k = task.stratum_count;
                 const float R = radius[j];
-                const V3f photon_power = m_esun * (4.0f * R * R / float(k * k));
+                const V3f photon_power = m_esun * (k_pi_f * R * R / float(k * k));
                 for (int i = task.first; i < task.first + task.count; ++i) {
                     Sampler rng { m_settings.seed, 0x70686f746f6e0000ULL + uint64_t(j),
                                   uint64_t(i) };
@@ -1812,8 +1813,15 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                         power = V3f(0);
                         power[c] = 3.0f * photon_power[c];
                     }
-                    V3f o = centre[j] + m_sundir * (2.0f * R) + ((2.0f * u1 - 1.0f) * R) * e1
-                            + ((2.0f * u2 - 1.0f) * R) * e2;
+                    // The k×k strata mapped onto the disc of radius R (Shirley–
+                    // Chiu concentric map: area-preserving, strata stay compact).
+                    float dx = 2.0f * u1 - 1.0f, dy = 2.0f * u2 - 1.0f, r = 0, phi = 0;
+                    if (std::fabs(dx) > std::fabs(dy))
+                        r = dx, phi = 0.25f * k_pi_f * (dy / dx);
+                    else if (dy != 0.0f)
+                        r = dy, phi = 0.5f * k_pi_f - 0.25f * k_pi_f * (dx / dy);
+                    V3f o = centre[j] + m_sundir * (2.0f * R) + (r * R * std::cos(phi)) * e1
+                            + (r * R * std::sin(phi)) * e2;
                     V3f dir = -to_sun;
                     int inside = 0;
                     bool first = true, finished = false, bounced = false;
@@ -1826,7 +1834,7 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                         if (first) {
                             if (!h.valid || h.geom != unsigned(1 + j))
                                 break;  // direct sun, or another emitter's photon
-                            if (intersect(m_scene_proxy, o, dir, h.t).valid)
+                            if (occluded(m_scene_proxy, o, dir, h.t))
                                 break;  // the proxy shades this droplet
                             add3(res.entering, power);
                             first = false;

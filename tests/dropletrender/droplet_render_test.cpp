@@ -1,11 +1,19 @@
 // SPDX-License-Identifier: Apache-2.0
-// DropletRender oracles (issue 5 §6) on scenes built in code:
+// DropletRender oracles (issues 5 and 10) on scenes built in code:
 //  - a water sphere in front of a panorama vs an analytic per-pixel reference
 //    (exact ray–sphere refraction/reflection, Fresnel, internal bounces);
 //  - no droplets ⇒ outputs and composite == photo, bit for bit;
-//  - I_naug reproduces a photo made with the DESIGN.md §2 model (< 1 %);
+//  - I_naug reproduces a photo made with the shading model of docs (< 1 %);
 //  - outside the traced footprint I_aug == I_naug bit for bit;
-//  - energy: sun power into a droplet = deposited on the proxy + escaped (2 %);
+//  - energy: sun power into a droplet = deposited on the proxy + escaped (2 %),
+//    and under a cap with bounces = absorbed + escaped + lost, per photon;
+//  - a flat water layer on a diffuse floor under a uniform sky and under the
+//    sun vs its closed form (Fresnel, total internal reflection trapping the
+//    floor's light, radiance / n²), within 1 %;
+//  - a white furnace (albedo 1, uniform sky) with a droplet stays uniform;
+//  - the sky blocked by a sphere vs its form factor;
+//  - sun glints: energy stable across seeds, no firefly a converged render
+//    does not have;
 //  - bit-identical results for 1 and 2 threads;
 //  - bad input: NaN/Inf/negative panorama, droplets outside the image or off
 //    the proxy, overlapping droplets, zero samples, an empty scene.
@@ -362,7 +370,7 @@ TEST(DropletRender, OutsideTheFootprintAugEqualsNaugAndCompositeIsThePhoto)
     }
     std::printf("off-droplet I_aug/I_naug (G): min %.3f max %.3f\n", min_ratio, max_ratio);
     EXPECT_LT(min_ratio, 0.6);  // shadow: most of the sunlight is gone somewhere
-    EXPECT_GT(max_ratio, 1.5);  // caustic core (1.54 with the default 12 photons/px², σ 1.7 px)
+    EXPECT_GT(max_ratio, 1.5);  // caustic core (3.45 with the default 12 photons/px², σ 0.8 px)
 }
 
 TEST(DropletRender, EnergyIsConservedWithinTwoPercent)
@@ -565,7 +573,11 @@ TEST(DropletRender, WaterLayerUnderTheSunMatchesClosedForm)
         e_no_trap[c] = esun[c] * sundir.y * (1 - R_sun);
         e_floor[c] = float(e_no_trap[c] / (1 - sc.albedo[c] * r_int));
     }
-    DropletRenderSettings s;  // default 16 spp and photon density
+    DropletRenderSettings s;
+    // The layer is far wider than the view, so few of a droplet's photons land
+    // in it: 16× the default density, no cap, for a mean within ±0.3 %.
+    s.photons_per_pixel = 192;
+    s.max_photons_per_droplet = 100000000;
     DropletRenderResult r;
     std::string error;
     ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve(esun, sundir, V3f(0)), env,

@@ -136,6 +136,9 @@ struct Footprint {
     /// + (centre_y + β)·dddy, α, β ∈ [−½, ½] (to first order), so the strata
     /// of a pixel tile its footprint without gaps or overlaps.
     float centre_x = 0, centre_y = 0;
+    /// Lighting paths (no differentials): the cone of directions one sample
+    /// of its integral stands for at its start (radians).
+    float lighting_radius = 0;
     /// Angular radius of the cone of directions one sample stands for
     /// (radians): half the larger side of the parallelogram the two direction
     /// differentials span, at most 0.25.
@@ -227,10 +230,14 @@ private:
     /// light. sky=solve: the solve's uniform L_env (above the horizon only for
     /// the skydome model), so that ΔE_env is a change of the very E_sky that
     /// I_naug uses; sky=sh: the panorama.
-    V3f sky_radiance(const V3f& dir) const
+    /// `radius`: the cone (radians) one lighting sample stands for; the
+    /// panorama is averaged over it so that a small bright feature is not a
+    /// lottery of which sample saw it (the integrals they estimate keep their
+    /// value; the estimate's noise falls as the sample count grows).
+    V3f sky_radiance(const V3f& dir, float radius = 0.0f) const
     {
         if (!m_use_solve_sky)
-            return m_env.lookup(dir);
+            return m_env.lookup(dir, m_settings.env_filter ? radius : 0.0f);
         return m_skydome && dir.y <= 0.0f ? V3f(0) : m_lenv;
     }
     /// `known`: the ray's first hit when the caller has already found it.
@@ -1151,7 +1158,7 @@ V3f
 Renderer::escape_radiance(const PathRay& ray, PathKind kind, Sampler& rng) const
 {
     if (kind == PathKind::Lighting)
-        return sky_radiance(ray.dir);
+        return sky_radiance(ray.dir, ray.fp.lighting_radius);
     const float radius = m_settings.env_filter ? ray.fp.cone_radius() : 0.0f;
     V3f L = m_env.lookup(ray.dir, radius);
     if (m_settings.sun_in_env && m_sun_half_angle > 0.0f)
@@ -1372,6 +1379,7 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
         const int rays = std::clamp(int(std::ceil(count * sin_max * sin_max / 0.1f)), 1, count);
         const float rot1 = rng.next(), rot2 = rng.next();
         const float half_angle = std::asin(std::min(1.0f, sin_max));
+        const float sample_radius = std::sqrt(solid_angle / (k_pi_f * float(rays)));
         for (int k = 0; k < rays; ++k) {
             float u1 = (float(k) + 0.5f) / float(rays) + rot1;
             float u2 = radical_inverse2(uint32_t(k)) + rot2;
@@ -1387,14 +1395,15 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
             // caustics=0: no light reaches the proxy through the droplets at all
             // (as a renderer whose glass blocks shadow rays, e.g. Cycles without
             // caustics), so the sky seen through a droplet is lost too.
-            const PathRay ray { org, dir, {} };
+            PathRay ray { org, dir, {} };
+            ray.fp.lighting_radius = sample_radius;
             const V3f through = !m_settings.caustics ? V3f(0)
                                 : m_settings.dispersion
                                     ? trace_dispersive(ray, PathKind::Lighting, rng, &h)
                                     : trace(ray, m_settings.ior, 0,
                                             std::min(1.0f, m_settings.cutoff / 0.05f), 0,
                                             PathKind::Lighting, rng, &h);
-            delta += (solid_angle * cos_n / rays) * (through - sky_radiance(dir));
+            delta += (solid_angle * cos_n / rays) * (through - sky_radiance(dir, sample_radius));
         }
     }
     return delta;

@@ -283,10 +283,10 @@ private:
     bool sky_wet_at(const V3f& p, V3f& e_sky) const;
 
 public:
-    /// The sky irradiance of the leaf under water, once per wet pixel:
-    /// water_rays lighting paths each (× spp/16) through the water surface,
-    /// the light the surface returns to the leaf solved on the map.
-    void sky_under_water_pass(DropletRenderStats& stats);
+    /// The light under water: the sky irradiance map of the leaf under the
+    /// droplets and the sun's light the water surface traps (added to E_c),
+    /// from water_rays lighting paths per node (× spp/16).
+    void water_pass(DropletRenderStats& stats);
 
 private:
     float specular_pow(float k, const V3f& n, const V3f& to_viewer) const;
@@ -1234,17 +1234,21 @@ Renderer::sky_wet_at(const V3f& p, V3f& e_sky) const
 }
 
 void
-Renderer::sky_under_water_pass(DropletRenderStats& stats)
+Renderer::water_pass(DropletRenderStats& stats)
 {
-    // E(q) = D(q) + Σ_r (w_r / N)·a(q_r)·E(q_r) on nodes every k_water_step
-    // pixels whose proxy point is under water: N cosine-distributed lighting
-    // paths from each node q (a Hammersley set rotated per node) give the sky
-    // through the water surface D(q) = (π/N)·Σ L, and the paths the surface
-    // sends back to the leaf at q_r (nearest node) with throughput w_r; the
-    // leaf there reflects (a/π)·E(q_r). Solved by fixed-point iteration (the
-    // return operator has norm ≤ a·R̄_int < 1). The field is smooth (no sun in
-    // it), so the nodes' bilinear interpolation is the map.
-    if (!m_settings.caustics || !m_settings.env_occlusion || m_droplets.empty())
+    // The light the water surface traps on the leaf under a droplet, on nodes
+    // every k_water_step pixels whose proxy point is under water. From each
+    // node q, N cosine-distributed lighting paths (a Hammersley set rotated
+    // per node) give the sky through the water surface D_sky(q) = (π/N)·Σ L,
+    // and list the paths the surface sends back to the leaf at q_r with
+    // throughput w_r: the leaf there reflects (a/π)·E(q_r), so
+    //   E(q) = D(q) + Σ_r (w_r/N)·a(q_r)·E(q_r),
+    // a fixed point found by iteration (the operator's norm is ≤ a·R̄_int < 1).
+    // It is solved for the sky (the map the camera reads) and for the sun,
+    // whose first arrival D_sun is the photons' caustic under water: what the
+    // trapping adds to it, E_sun − D_sun, is smooth (diffuse light), so it is
+    // added to the caustic of the wet pixels from the nodes bilinearly.
+    if (!m_settings.caustics || m_droplets.empty())
         return;
     m_water_nx = (m_width + k_water_step - 1) / k_water_step;
     m_water_ny = (m_height + k_water_step - 1) / k_water_step;
@@ -1257,19 +1261,30 @@ Renderer::sky_under_water_pass(DropletRenderStats& stats)
             const size_t k = size_t(gy) * m_water_nx + gx;
             pixel_of[k] = i;
             if (m_pix_wet[i] && m_pix_a[i] > 0.0f)
-                wet.push_back(uint32_t(k));
+                wet.push_back(uint32_t(k));  // (a block whose corner pixel is dry is left out)
         }
     if (wet.empty())
         return;
     const int rays = std::max(1, int(std::lround(m_settings.water_rays * m_sample_scale)));
-    m_sky_wet.assign(nodes, V3f(0));
-    m_sky_wet_ok.assign(nodes, 0);
     std::vector<V3f> direct(nodes, V3f(0));
     std::vector<std::vector<std::pair<uint32_t, float>>> returns(wet.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, wet.size(), 16), [&](const auto& r) {
         for (size_t j = r.begin(); j != r.end(); ++j) {
+            // The node stands for the wet pixels of its k_water_step² block:
+            // its paths start from them in turn, so a block on a contact line
+            // weighs its rim pixels (where the surface traps most) by area.
             const size_t i = pixel_of[wet[j]];
-            const V3f nn = m_pix_n[i];
+            size_t starts[k_water_step * k_water_step];
+            int count = 0;
+            for (int dy = 0; dy < k_water_step; ++dy)
+                for (int dx = 0; dx < k_water_step; ++dx) {
+                    const size_t x = i % m_width + dx, y = i / m_width + dy;
+                    if (x < size_t(m_width) && y < size_t(m_height)) {
+                        const size_t q = y * m_width + x;
+                        if (m_pix_wet[q] && m_pix_a[q] > 0.0f)
+                            starts[count++] = q;
+                    }
+                }
             Sampler rng { m_settings.seed, uint64_t(i), 0x7761746572ULL << 24 };
             rng.water_returns = &returns[j];
             const float rot1 = rng.next(), rot2 = rng.next();
@@ -1279,15 +1294,17 @@ Renderer::sky_under_water_pass(DropletRenderStats& stats)
                 float u2 = radical_inverse2(uint32_t(k)) + rot2;
                 u1 -= std::floor(u1);
                 u2 -= std::floor(u2);
-                const PathRay ray { offset_ray_origin(m_pix_p[i], nn), sample_cosine(nn, u1, u2),
-                                    {} };
+                const size_t q = starts[k % count];
+                const PathRay ray { offset_ray_origin(m_pix_p[q], m_pix_n[q]),
+                                    sample_cosine(m_pix_n[q], u1, u2), {} };
                 sum += trace(ray, m_settings.ior, 1, 1.0f, 1, PathKind::Lighting, rng);
             }
             direct[wet[j]] = sum * (k_pi_f / float(rays));
         }
     });
+    m_sky_wet_ok.assign(nodes, 0);
     for (uint32_t k : wet)
-        m_sky_wet_ok[k] = 1, m_sky_wet[k] = direct[k];
+        m_sky_wet_ok[k] = 1;
     // The node a return lands on: the nearest one under water, else the node
     // the path left (outside the image, or a sliver between nodes).
     auto node_of = [&](uint32_t pixel, uint32_t from) -> uint32_t {
@@ -1302,30 +1319,89 @@ Renderer::sky_under_water_pass(DropletRenderStats& stats)
     for (size_t j = 0; j < wet.size(); ++j)
         for (auto& ret : returns[j])
             ret.first = node_of(ret.first, wet[j]);
-    std::vector<V3f> next(nodes, V3f(0));
-    for (int iteration = 0; iteration < 32; ++iteration) {
-        std::atomic<bool> moved { false };
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, wet.size(), 256), [&](const auto& r) {
-            bool local_moved = false;
-            for (size_t j = r.begin(); j != r.end(); ++j) {
-                const uint32_t k = wet[j];
-                V3f e = direct[k];
-                for (const auto& [target, w] : returns[j])
-                    e += (w / float(rays)) * cw_mul(m_pix_albedo[pixel_of[target]], m_sky_wet[target]);
-                const V3f change = e - m_sky_wet[k];
-                if (std::max({ std::fabs(change.x), std::fabs(change.y), std::fabs(change.z) })
-                    > 1e-6f * std::max({ e.x, e.y, e.z, 1e-12f }))
-                    local_moved = true;
-                next[k] = e;
+    // E = D + T·(a ⊙ E) on the wet nodes, by iteration.
+    auto solve = [&](const std::vector<V3f>& d) {
+        std::vector<V3f> e = d, next(nodes, V3f(0));
+        for (int iteration = 0; iteration < 32; ++iteration) {
+            std::atomic<bool> moved { false };
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, wet.size(), 256), [&](const auto& r) {
+                bool local_moved = false;
+                for (size_t j = r.begin(); j != r.end(); ++j) {
+                    const uint32_t k = wet[j];
+                    V3f v = d[k];
+                    for (const auto& [target, w] : returns[j])
+                        v += (w / float(rays)) * cw_mul(m_pix_albedo[pixel_of[target]], e[target]);
+                    const V3f change = v - e[k];
+                    if (std::max({ std::fabs(change.x), std::fabs(change.y), std::fabs(change.z) })
+                        > 1e-6f * std::max({ v.x, v.y, v.z, 1e-12f }))
+                        local_moved = true;
+                    next[k] = v;
+                }
+                if (local_moved)
+                    moved = true;
+            });
+            for (uint32_t k : wet)
+                e[k] = next[k];
+            if (!moved)
+                break;
+        }
+        return e;
+    };
+    if (m_settings.env_occlusion)
+        m_sky_wet = solve(direct);
+    // The sun: the caustic under water at the nodes (mean of the node's wet
+    // pixels), its trapped part added to every wet pixel.
+    std::vector<V3f> sun(nodes, V3f(0));
+    for (uint32_t k : wet) {
+        const int gx = int(k % uint32_t(m_water_nx)), gy = int(k / uint32_t(m_water_nx));
+        V3f sum(0);
+        int count = 0;
+        for (int dy = 0; dy < k_water_step; ++dy)
+            for (int dx = 0; dx < k_water_step; ++dx) {
+                const int x = gx * k_water_step + dx, y = gy * k_water_step + dy;
+                if (x >= m_width || y >= m_height)
+                    continue;
+                const size_t i = size_t(y) * m_width + x;
+                if (m_pix_wet[i] && m_pix_a[i] > 0.0f)
+                    sum += m_pix_caustic[i], ++count;
             }
-            if (local_moved)
-                moved = true;
-        });
-        for (uint32_t k : wet)
-            m_sky_wet[k] = next[k];
-        if (!moved)
-            break;
+        sun[k] = count ? sum / float(count) : V3f(0);
     }
+    std::vector<V3f> trapped = solve(sun);
+    for (uint32_t k : wet)
+        trapped[k] -= sun[k];
+    double gain[3] = { 0, 0, 0 }, first[3] = { 0, 0, 0 };
+    for (int y = 0; y < m_height; ++y)
+        for (int x = 0; x < m_width; ++x) {
+            const size_t i = size_t(y) * m_width + x;
+            if (!m_pix_wet[i] || m_pix_a[i] <= 0.0f)
+                continue;
+            const float fx = float(x) / k_water_step, fy = float(y) / k_water_step;
+            const int x0 = int(fx), y0 = int(fy);
+            const float wx = fx - x0, wy = fy - y0;
+            V3f sum(0);
+            float wsum = 0;
+            for (int dy = 0; dy < 2; ++dy)
+                for (int dx = 0; dx < 2; ++dx) {
+                    const int gx = x0 + dx, gy = y0 + dy;
+                    if (gx >= m_water_nx || gy >= m_water_ny)
+                        continue;
+                    const size_t k = size_t(gy) * m_water_nx + gx;
+                    if (!m_sky_wet_ok[k])
+                        continue;
+                    const float w = (dx ? wx : 1 - wx) * (dy ? wy : 1 - wy);
+                    sum += w * trapped[k];
+                    wsum += w;
+                }
+            if (wsum > 1e-3f) {
+                const V3f add = sum / wsum;
+                for (int c = 0; c < 3; ++c)
+                    gain[c] += add[c], first[c] += m_pix_caustic[i][c];
+                m_pix_caustic[i] += add;
+            }
+        }
+    for (int c = 0; c < 3; ++c)
+        stats.sun_trapped_fraction[c] = first[c] > 0 ? gain[c] / first[c] : 0.0;
     stats.wet_pixels = wet.size();
     stats.water_rays = rays;
 }
@@ -1518,7 +1594,7 @@ Renderer::proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKi
     if (!m_settings.env_occlusion) {
         e_sky = sky_irradiance(n);
     } else if (m_settings.caustics && sky_wet_at(p, e_sky)) {
-        // the map (sky_under_water_pass)
+        // the map (water_pass)
     } else if (m_settings.caustics && depth < m_settings.max_depth) {
         // The path goes on with the leaf's albedo (Russian roulette under `cutoff`).
         float next = weight * std::max({ albedo.x, albedo.y, albedo.z });
@@ -1745,8 +1821,8 @@ struct Deposit {
 
 struct TaskResult {
     std::vector<Deposit> deposits;
-    double entering[3] = { 0, 0, 0 }, deposited[3] = { 0, 0, 0 }, first_deposit[3] = { 0, 0, 0 },
-           absorbed[3] = { 0, 0, 0 }, escaped[3] = { 0, 0, 0 }, lost[3] = { 0, 0, 0 };
+    double entering[3] = { 0, 0, 0 }, deposited[3] = { 0, 0, 0 }, escaped[3] = { 0, 0, 0 },
+           lost[3] = { 0, 0, 0 };
 };
 
 void
@@ -1833,7 +1909,7 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                             + (r * R * std::sin(phi)) * e2;
                     V3f dir = -to_sun;
                     int inside = 0;
-                    bool first = true, finished = false, bounced = false;
+                    bool first = true, finished = false;
                     for (int depth = 0; depth <= m_settings.max_depth; ++depth) {
                         // First segment: the droplets alone, then the proxy only
                         // up to the hit (it may shade a droplet hanging below it);
@@ -1858,47 +1934,14 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                         const bool is_proxy = h.geom == k_proxy_geom;
                         const bool entering = dir.dot(ng) < 0.0f;
                         const bool is_base = !is_proxy && m_droplets[h.geom - 1].is_base[h.prim];
-                        if (is_base && entering) {
-                            o = offset_ray_origin(p, -ng);  // a bounce leaving the leaf: not an interface
-                            continue;
-                        }
                         if (!is_proxy && !entering && inside == 0)
                             inside = 1;
                         if (is_proxy || (inside > 0 && is_base)) {
                             double sx, sy;
                             add3(res.deposited, power);
-                            if (!bounced)
-                                add3(res.first_deposit, power);
                             const bool on_image = m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy);
                             if (on_image)
                                 res.deposits.push_back({ float(sx), float(sy), power, inside > 0 });
-                            // Under water the leaf sends its share back into the
-                            // water (Lambert, the albedo and normal of its pixel),
-                            // where the surface traps most of it (total internal
-                            // reflection past 48.6°): the photon goes on with
-                            // power × a/q, q = max(a) (Russian roulette).
-                            const int ix = on_image ? int(std::floor(sx)) : -1,
-                                      iy = on_image ? int(std::floor(sy)) : -1;
-                            if (inside > 0 && ix >= 0 && iy >= 0 && ix < m_width && iy < m_height
-                                && m_pix_a[size_t(iy) * m_width + ix] > 0.0f) {
-                                const size_t pi = size_t(iy) * m_width + ix;
-                                const V3f a = m_pix_albedo[pi];
-                                const float q = std::max({ a.x, a.y, a.z });
-                                if (q > 0.0f && rng.next() < q) {
-                                    const V3f next = cw_mul(power, a) / q;
-                                    add3(res.absorbed, power - next);
-                                    power = next;
-                                    V3f up = m_pix_n[pi];
-                                    if (up.dot(dir) > 0.0f)
-                                        up = -up;
-                                    const float u1 = rng.next(), u2 = rng.next();
-                                    dir = sample_cosine(up, u1, u2);
-                                    o = offset_ray_origin(p, up);
-                                    bounced = true;
-                                    continue;
-                                }
-                            }
-                            add3(res.absorbed, power);
                             finished = true;
                             break;
                         }
@@ -1940,8 +1983,6 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
             for (int c = 0; c < 3; ++c) {
                 stats.photon_power_entering[c] += res.entering[c];
                 stats.photon_power_deposited[c] += res.deposited[c];
-                stats.photon_power_first_deposit[c] += res.first_deposit[c];
-                stats.photon_power_absorbed[c] += res.absorbed[c];
                 stats.photon_power_escaped[c] += res.escaped[c];
                 stats.photon_power_lost[c] += res.lost[c];
             }
@@ -2643,7 +2684,7 @@ droplet_render(DropletRenderResult& out, const ImageBuf& photo, const ImageBuf& 
         renderer.photon_pass(out.stats, progress);
         out.stats.photon_rays = renderer.rays_cast() - r0;
         const auto tw = std::chrono::steady_clock::now();
-        renderer.sky_under_water_pass(out.stats);
+        renderer.water_pass(out.stats);
         out.stats.water_seconds
             = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
         out.stats.water_rays_cast = renderer.rays_cast() - r0 - out.stats.photon_rays;

@@ -70,9 +70,8 @@ struct DropletRenderStats {
     size_t droplets = 0, droplet_triangles = 0, proxy_triangles = 0;
     size_t photons_emitted = 0;
     double photon_power_entering[3] = { 0, 0, 0 };   ///< sun power that hit a droplet first (W-ish units)
-    double photon_power_deposited[3] = { 0, 0, 0 };  ///< reached the proxy (every arrival, bounces included)
-    double photon_power_first_deposit[3] = { 0, 0, 0 };  ///< reached the proxy the first time
-    double photon_power_absorbed[3] = { 0, 0, 0 };   ///< absorbed by the leaf (deposit × (1 − albedo), bounces)
+    double photon_power_deposited[3] = { 0, 0, 0 };  ///< reached the proxy
+    double sun_trapped_fraction[3] = { 0, 0, 0 };    ///< sun light the water traps on the leaf under droplets / its first arrival
     double photon_power_escaped[3] = { 0, 0, 0 };    ///< left to the environment
     double photon_power_lost[3] = { 0, 0, 0 };       ///< depth cap
     double caustic_power_in_grid[3] = { 0, 0, 0 };   ///< Σ E_c·area over the image (after the estimate)

@@ -170,11 +170,11 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
              + std::to_string(st.camera_rays) + " camera rays");
     ctx.info("photons " + std::to_string(st.photons_emitted) + ": power entering "
              + fmt3(st.photon_power_entering) + ", reaching the leaf " + fmt3(st.photon_power_deposited)
-             + " (bounces under water included), absorbed " + fmt3(st.photon_power_absorbed)
              + ", escaped " + fmt3(st.photon_power_escaped) + ", lost at the depth cap "
              + fmt3(st.photon_power_lost));
-    ctx.info("sky under water: " + std::to_string(st.wet_pixels) + " map nodes x "
-             + std::to_string(st.water_rays) + " paths");
+    ctx.info("under water: " + std::to_string(st.wet_pixels) + " map nodes x "
+             + std::to_string(st.water_rays) + " paths; the surface traps "
+             + fmt3(st.sun_trapped_fraction) + " more sun light on the leaf under the droplets");
     ctx.info("photon pass " + std::to_string(st.photon_seconds) + " s, camera pass "
              + std::to_string(st.camera_seconds) + " s, " + std::to_string(st.total_rays)
              + " rays in all");

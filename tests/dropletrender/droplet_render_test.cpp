@@ -409,45 +409,6 @@ TEST(DropletRender, EnergyIsConservedWithinTwoPercent)
     }
 }
 
-TEST(DropletRender, EnergyUnderAWaterCapBalancesWithBounces)
-{
-    // Oracle: a resting hemisphere (contact angle 90°) of radius r under a sun
-    // at the zenith intercepts E_sun·πr² (its shadow is the base disc; closed
-    // form). Under water the leaf reflects a·E back into the water, where the
-    // surface returns part of it: photons bounce, so the leaf receives more
-    // than enters (deposited > entering), and the balance is
-    // entering = absorbed by the leaf + escaped + lost, each photon exactly.
-    PlaneScene sc(128, 96);
-    const V3f c = sc.plane_point(64, 48);
-    const float radius = 0.01f;
-    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, radius, 90.0f, 48, 144) };
-    DropletRenderSettings s;
-    s.spp = 1;
-    s.photons_per_pixel = 1024;  // 64 photons per pixel² at this spp
-    s.sun_diameter_degrees = 0;
-    s.sundir = { 0.0f, 1.0f, 0.0f };
-    DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
-    const auto& st = r.stats;
-    for (int ch = 0; ch < 3; ++ch) {
-        const double analytic = sc.esun[ch] * k_pi * radius * radius;
-        const double out = st.photon_power_absorbed[ch] + st.photon_power_escaped[ch]
-                           + st.photon_power_lost[ch];
-        std::printf("cap, channel %d: analytic %.6g entering %.6g first deposit %.6g deposited "
-                    "%.6g absorbed %.6g escaped %.6g lost %.3g grid %.6g\n",
-                    ch, analytic, st.photon_power_entering[ch], st.photon_power_first_deposit[ch],
-                    st.photon_power_deposited[ch], st.photon_power_absorbed[ch],
-                    st.photon_power_escaped[ch], st.photon_power_lost[ch],
-                    st.caustic_power_in_grid[ch]);
-        EXPECT_NEAR(st.photon_power_entering[ch], analytic, 0.01 * analytic);
-        EXPECT_NEAR(out, st.photon_power_entering[ch], 1e-6 * analytic);
-        EXPECT_GT(st.photon_power_deposited[ch], 1.02 * st.photon_power_first_deposit[ch]);
-        EXPECT_NEAR(st.caustic_power_in_grid[ch], st.photon_power_deposited[ch],
-                    0.02 * st.photon_power_deposited[ch]);
-    }
-}
-
 namespace {
 
 /// Cosine-weighted hemispherical average of the Fresnel reflectance met from
@@ -518,6 +479,52 @@ struct WaterLayerScene {
 };
 
 }  // namespace
+
+TEST(DropletRender, EnergyUnderAWaterCapBalancesAndTheSurfaceTraps)
+{
+    // Oracle: a resting hemisphere (contact angle 90°) of radius r under a sun
+    // at the zenith intercepts E_sun·πr² (its shadow is the base disc; closed
+    // form): entering = deposited on the leaf + escaped + lost, and the
+    // density estimate keeps the deposited power. The leaf under the water
+    // reflects a·E back into the water, where the surface returns part of it
+    // (the flat-layer tests check how much): the water pass adds that light,
+    // more than nothing and, for a hemisphere whose surface meets the leaf's
+    // light nearly head-on, far less than a flat layer's a·R̄_int/(1 − a·R̄_int).
+    PlaneScene sc(128, 96);
+    const V3f c = sc.plane_point(64, 48);
+    const float radius = 0.01f;
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, radius, 90.0f, 48, 144) };
+    DropletRenderSettings s;
+    s.spp = 1;
+    s.photons_per_pixel = 1024;  // 64 photons per pixel² at this spp
+    s.water_rays = 1024;         // 64 paths per node at this spp
+    s.sun_diameter_degrees = 0;
+    s.sundir = { 0.0f, 1.0f, 0.0f };
+    DropletRenderResult r;
+    std::string error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    const auto& st = r.stats;
+    const double r_int = hemispherical_reflectance(1.333f, 1.0f);
+    for (int ch = 0; ch < 3; ++ch) {
+        const double analytic = sc.esun[ch] * k_pi * radius * radius;
+        const double out = st.photon_power_deposited[ch] + st.photon_power_escaped[ch]
+                           + st.photon_power_lost[ch];
+        std::printf("cap, channel %d: analytic %.6g entering %.6g deposited %.6g escaped %.6g "
+                    "lost %.3g grid %.6g; trapped +%.2f %%\n",
+                    ch, analytic, st.photon_power_entering[ch], st.photon_power_deposited[ch],
+                    st.photon_power_escaped[ch], st.photon_power_lost[ch],
+                    st.caustic_power_in_grid[ch], 100 * st.sun_trapped_fraction[ch]);
+        EXPECT_NEAR(st.photon_power_entering[ch], analytic, 0.01 * analytic);
+        EXPECT_NEAR(out, st.photon_power_entering[ch], 1e-6 * analytic);
+        EXPECT_NEAR(st.caustic_power_in_grid[ch], st.photon_power_deposited[ch],
+                    0.02 * st.photon_power_deposited[ch]);
+        const double a = ch == 1 ? 0.45 : 0.0;  // PlaneScene's green albedo (the others vary)
+        if (a > 0) {
+            EXPECT_GT(st.sun_trapped_fraction[ch], 0.005);
+            EXPECT_LT(st.sun_trapped_fraction[ch], a * r_int / (1 - a * r_int));
+        }
+    }
+}
 
 TEST(DropletRender, WaterLayerUnderUniformSkyMatchesClosedForm)
 {
@@ -773,18 +780,6 @@ TEST(DropletRender, SunGlintEnergyIsStableAcrossSeedsWithoutFireflies)
         s.seed = seed;
         s.spp = spp;
         s.sun_in_env = glints;
-        if (const char* f = std::getenv("DFX_GLINT_FILTER"))
-            s.env_filter = std::atoi(f) != 0;
-        if (const char* f = std::getenv("DFX_GLINT_CUTOFF"))
-            s.cutoff = std::atof(f);
-        if (const char* f = std::getenv("DFX_GLINT_ADAPT"))
-            s.adaptive = std::atof(f);
-        if (std::getenv("DFX_GLINT_DUMP")) {
-            DropletRenderResult q;
-            std::string e;
-            droplet_render(q, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &e);
-            dump(q.I_aug, "glint_" + std::to_string(seed) + "_" + std::to_string(spp) + "_" + std::to_string(glints));
-        }
         DropletRenderResult r;
         std::string error;
         EXPECT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error))

@@ -163,8 +163,8 @@ enum class PathKind {
     Camera,
     /// Light arriving at the proxy (sky-light cones, sky under water): an
     /// escaping ray sees the sky behind E_sky and no sun; a leaf point under
-    /// water its sky light only — the sun through water, bounces under water
-    /// included, is the photons' part (E_c), so nothing is counted twice.
+    /// water its sky light only — the sun through water, and what the surface
+    /// traps of it, is the caustic's part (E_c), so nothing is counted twice.
     Lighting,
 };
 
@@ -1573,7 +1573,7 @@ Renderer::proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKi
                            sky_irradiance(n), V3f(0));
     }
     // Under water the direct sun is the caustic E_c (photons through the
-    // water, their bounces on the leaf included); the camera sees it, a
+    // water, with what the surface traps of it); the camera sees it, a
     // lighting path does not (see PathKind). The sky light: traced through
     // the water surface (sky_under_water); with env_occlusion=0 the
     // unoccluded E_sky as in I_naug; with caustics=0 the droplet blocks it.
@@ -1670,7 +1670,7 @@ Renderer::trace(PathRay ray, float ior, int depth, float weight, int inside, Pat
         const bool entering = ray.dir.dot(ng) < 0.0f;
         if (d.is_base[h.prim] && entering) {
             // A base met from below: the ray starts on the leaf under this
-            // droplet (sky light under water, a photon's bounce). The leaf,
+            // droplet (the water map's paths). The leaf,
             // not the base, is the boundary of the water there.
             ray.org = offset_ray_origin(p, -ng);
             ray.fp.dodx += ray.fp.dddx * h.t;  // a straight segment: origins move with t

@@ -83,7 +83,7 @@ DropletRenderOp::decl() const
             param("ior", T::Float, "1.333", "refractive index of water", 1, 3),
             param("dispersion", T::Bool, "0", "per-channel IOR R 1.3315, G 1.3354, B 1.3396"),
             param("sun_diameter", T::Float, "0.53", "angular diameter of the sun, degrees (soft shadows, glints)", 0, 30),
-            param("caustics", T::Bool, "1", "light through the water onto the proxy: sun photons (bouncing on the leaf under water), the sky traced through the water surface; 0 = the droplets block sun and sky like opaque glass (matches a renderer whose glass blocks shadow rays)"),
+            param("caustics", T::Bool, "1", "light through the water onto the proxy: sun photons, the sky traced through the water surface, the light the surface traps on the leaf under it; 0 = the droplets block sun and sky like opaque glass (matches a renderer whose glass blocks shadow rays)"),
             param("photons", T::Float, "12", "photons per pixel^2 of each droplet's sun cross-section at 16 spp (scales with spp/16)", 0, 1e6),
             param("caustic_radius", T::Float, "0.8", "Gaussian sigma of the caustic density estimate, pixels (its resolution: a wider kernel blurs a droplet's focus)", 0, 50),
             param("sky", T::Enum, "solve", "unoccluded sky irradiance: solve = C_p*L_env of the solve (I_naug = photo), sh = the panorama's SH"),

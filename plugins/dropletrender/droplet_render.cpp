@@ -1929,10 +1929,13 @@ Renderer::photon_pass(DropletRenderStats& stats, const ProgressFn& progress)
                             finished = true;
                             break;
                         }
-                        V3f p, ng, ns;
-                        surface(h, p, ng, ns);
                         const bool is_proxy = h.geom == k_proxy_geom;
-                        const bool entering = dir.dot(ng) < 0.0f;
+                        // On the proxy only the point matters (it is projected to a
+                        // pixel): o + t·d, without the proxy mesh's memory.
+                        V3f p = o + h.t * dir, ng(0, 1, 0), ns(0, 1, 0);
+                        if (!is_proxy)
+                            surface(h, p, ng, ns);
+                        const bool entering = !is_proxy && dir.dot(ng) < 0.0f;
                         const bool is_base = !is_proxy && m_droplets[h.geom - 1].is_base[h.prim];
                         if (!is_proxy && !entering && inside == 0)
                             inside = 1;

@@ -2146,17 +2146,17 @@ Renderer::footprint(std::vector<uint8_t>& mask)
             for (int x = b[0]; x <= b[2]; ++x)
                 mask[size_t(y) * m_width + x] |= flag;
     };
-    for (const DropletGeometry& d : m_droplets) {
-        const int j = int(&d - m_droplets.data());
-        // The droplet's screen box (from add_droplets); the box of its shadow
-        // from a subsample of its vertices (one proxy ray each, away from the sun).
-        const double x0 = d.screen_x0, y0 = d.screen_y0, x1 = d.screen_x1, y1 = d.screen_y1;
-        const bool behind = d.behind;
-        double sx0 = 1e30, sy0 = 1e30, sx1 = -1e30, sy1 = -1e30;
+    // The box of each droplet's shadow on the proxy, from a subsample of its
+    // vertices (one proxy ray each, away from the sun), droplets in parallel.
+    std::vector<std::array<double, 4>> shadow_boxes(m_droplets.size(),
+                                                    { 1e30, 1e30, -1e30, -1e30 });
+    tbb::parallel_for(size_t(0), m_droplets.size(), [&](size_t j) {
+        const DropletGeometry& d = m_droplets[j];
+        if (d.behind || !(m_settings.shadows || m_settings.caustics))
+            return;
+        std::array<double, 4>& b = shadow_boxes[j];
         const size_t step = std::max<size_t>(1, d.vertex_count / 2048);
-        for (size_t i = 0; i < d.vertex_count && !behind; i += step) {
-            if (!(m_settings.shadows || m_settings.caustics))
-                break;
+        for (size_t i = 0; i < d.vertex_count; i += step) {
             const V3f p = load3(&d.positions[3 * i]);
             double sx, sy;
             if (!m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy))
@@ -2164,12 +2164,19 @@ Renderer::footprint(std::vector<uint8_t>& mask)
             const Hit h = intersect(m_scene_proxy, p, -m_sundir);
             if (h.valid) {
                 const V3f q = p - h.t * m_sundir;
-                if (m_camera.project(Imath::V3d(q.x, q.y, q.z), sx, sy)) {
-                    sx0 = std::min(sx0, sx), sy0 = std::min(sy0, sy), sx1 = std::max(sx1, sx),
-                    sy1 = std::max(sy1, sy);
-                }
+                if (m_camera.project(Imath::V3d(q.x, q.y, q.z), sx, sy))
+                    b = { std::min(b[0], sx), std::min(b[1], sy), std::max(b[2], sx),
+                          std::max(b[3], sy) };
             }
         }
+    });
+    for (const DropletGeometry& d : m_droplets) {
+        const int j = int(&d - m_droplets.data());
+        // The droplet's screen box (from add_droplets) and its shadow's.
+        const double x0 = d.screen_x0, y0 = d.screen_y0, x1 = d.screen_x1, y1 = d.screen_y1;
+        const bool behind = d.behind;
+        const double sx0 = shadow_boxes[j][0], sy0 = shadow_boxes[j][1], sx1 = shadow_boxes[j][2],
+                     sy1 = shadow_boxes[j][3];
         auto add_to_tiles = [&](std::vector<std::vector<int>>& list, const std::array<int, 4>& b) {
             if (b[0] > b[2] || b[1] > b[3])
                 return;

@@ -342,6 +342,7 @@ render_scene_main(int argc, char** argv)
     std::printf("  sky under water: %zu wet pixels x %d paths, %.3f s, %zu rays\n",
                 r.stats.wet_pixels, r.stats.water_rays, r.stats.water_seconds,
                 r.stats.water_rays_cast);
+    std::printf("  leaf points under water off the map: %zu\n", r.stats.water_fallbacks);
     std::printf("  pixels: camera region %.1f %%, shadow rays %.1f %%\n",
                 100.0 * r.stats.camera_region_pixels / (width * height),
                 100.0 * r.stats.shadow_region_pixels / (width * height));

@@ -318,6 +318,12 @@ private:
     int m_water_nx = 0, m_water_ny = 0;
     std::vector<V3f> m_sky_wet;
     std::vector<uint8_t> m_sky_wet_ok;
+    mutable std::atomic<size_t> m_water_fallbacks { 0 };  // leaf points under water off the map
+
+public:
+    size_t water_fallbacks() const { return m_water_fallbacks; }
+
+private:
 
     // Proxy mesh
     std::vector<float> m_proxy_positions, m_proxy_normals, m_proxy_albedo, m_proxy_k;
@@ -1253,15 +1259,26 @@ Renderer::water_pass(DropletRenderStats& stats)
     m_water_nx = (m_width + k_water_step - 1) / k_water_step;
     m_water_ny = (m_height + k_water_step - 1) / k_water_step;
     const size_t nodes = size_t(m_water_nx) * m_water_ny;
+    // A node stands for the k_water_step² block of pixels at its corner; it is
+    // under water when one of them is (so every wet pixel has a node).
     std::vector<uint32_t> wet;  // node index
-    std::vector<size_t> pixel_of(nodes, 0);
+    std::vector<size_t> pixel_of(nodes, 0), first_wet(nodes, 0);
     for (int gy = 0; gy < m_water_ny; ++gy)
         for (int gx = 0; gx < m_water_nx; ++gx) {
-            const size_t i = size_t(gy * k_water_step) * m_width + size_t(gx * k_water_step);
             const size_t k = size_t(gy) * m_water_nx + gx;
-            pixel_of[k] = i;
-            if (m_pix_wet[i] && m_pix_a[i] > 0.0f)
-                wet.push_back(uint32_t(k));  // (a block whose corner pixel is dry is left out)
+            pixel_of[k] = size_t(gy * k_water_step) * m_width + size_t(gx * k_water_step);
+            bool any = false;
+            for (int dy = 0; dy < k_water_step && !any; ++dy)
+                for (int dx = 0; dx < k_water_step && !any; ++dx) {
+                    const int x = gx * k_water_step + dx, y = gy * k_water_step + dy;
+                    if (x >= m_width || y >= m_height)
+                        continue;
+                    const size_t i = size_t(y) * m_width + x;
+                    if (m_pix_wet[i] && m_pix_a[i] > 0.0f)
+                        any = true, first_wet[k] = i;
+                }
+            if (any)
+                wet.push_back(uint32_t(k));
         }
     if (wet.empty())
         return;
@@ -1311,8 +1328,7 @@ Renderer::water_pass(DropletRenderStats& stats)
         if (pixel == uint32_t(-1))
             return from;
         const int x = int(pixel % uint32_t(m_width)), y = int(pixel / uint32_t(m_width));
-        const int gx = std::min(m_water_nx - 1, (x + k_water_step / 2) / k_water_step),
-                  gy = std::min(m_water_ny - 1, (y + k_water_step / 2) / k_water_step);
+        const int gx = x / k_water_step, gy = y / k_water_step;  // the block it lies in
         const uint32_t k = uint32_t(gy * m_water_nx + gx);
         return m_sky_wet_ok[k] ? k : from;
     };
@@ -1330,7 +1346,7 @@ Renderer::water_pass(DropletRenderStats& stats)
                     const uint32_t k = wet[j];
                     V3f v = d[k];
                     for (const auto& [target, w] : returns[j])
-                        v += (w / float(rays)) * cw_mul(m_pix_albedo[pixel_of[target]], e[target]);
+                        v += (w / float(rays)) * cw_mul(m_pix_albedo[first_wet[target]], e[target]);
                     const V3f change = v - e[k];
                     if (std::max({ std::fabs(change.x), std::fabs(change.y), std::fabs(change.z) })
                         > 1e-6f * std::max({ v.x, v.y, v.z, 1e-12f }))
@@ -1596,7 +1612,9 @@ Renderer::proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKi
     } else if (m_settings.caustics && sky_wet_at(p, e_sky)) {
         // the map (water_pass)
     } else if (m_settings.caustics && depth < m_settings.max_depth) {
-        // The path goes on with the leaf's albedo (Russian roulette under `cutoff`).
+        // No map here (outside the image): the path goes on with the leaf's
+        // albedo (Russian roulette under `cutoff`).
+        ++m_water_fallbacks;
         float next = weight * std::max({ albedo.x, albedo.y, albedo.z });
         float scale = 1.0f;
         if (next < m_settings.cutoff) {
@@ -2704,6 +2722,7 @@ droplet_render(DropletRenderResult& out, const ImageBuf& photo, const ImageBuf& 
         out.stats.photon_seconds = std::chrono::duration<double>(tw - t0).count();
         out.stats.camera_seconds = std::chrono::duration<double>(t2 - t1).count();
         out.stats.total_rays = renderer.rays_cast();
+        out.stats.water_fallbacks = renderer.water_fallbacks();
         return true;
     };
     bool ok;

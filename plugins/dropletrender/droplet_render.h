@@ -85,6 +85,7 @@ struct DropletRenderStats {
     size_t wet_pixels = 0;            ///< sky-under-water map nodes (every 2nd pixel) under water
     double water_seconds = 0;         ///< the sky-under-water map
     size_t water_rays_cast = 0;       ///< its Embree queries
+    size_t water_fallbacks = 0;       ///< leaf points under water off the map (traced on the spot)
     int water_rays = 0;               ///< sky-under-water paths per wet pixel (after spp scaling)
 };
 

@@ -1,7 +1,21 @@
 # SPDX-License-Identifier: Apache-2.0
-# Benchmarks: figures and ratios, never pass/fail. One program per *_bench.cpp.
+# Benchmarks: figures and ratios, never pass/fail. One program per *_bench.cpp,
+# bench_<folder> linking dfx_op_<folder>.
 find_package(benchmark REQUIRED)
 get_property(_op_folders GLOBAL PROPERTY DFX_OPERATOR_FOLDERS)
+
+# In a <folder>_libs.cmake: the other operators a benchmark times. A benchmark
+# whose operators are not all built (DFX_PLUGINS) is skipped.
+macro(dfx_bench_uses)
+    foreach(_op ${ARGN})
+        if(TARGET dfx_op_${_op})
+            target_link_libraries(bench_${folder} PRIVATE dfx_op_${_op})
+        else()
+            list(APPEND _dfx_bench_missing ${_op})
+        endif()
+    endforeach()
+endmacro()
+
 file(GLOB _benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
 foreach(src ${_benches})
     get_filename_component(name ${src} NAME_WE)
@@ -14,7 +28,13 @@ foreach(src ${_benches})
     if(TARGET dfx_op_${folder})
         target_link_libraries(bench_${folder} PRIVATE dfx_op_${folder})
     endif()
+    set(_dfx_bench_missing)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}_libs.cmake)
         include(${CMAKE_CURRENT_SOURCE_DIR}/${folder}_libs.cmake)
     endif()
+    if(_dfx_bench_missing)
+        message(STATUS "bench_${folder} skipped: it uses ${_dfx_bench_missing}, left out by DFX_PLUGINS")
+        set_target_properties(bench_${folder} PROPERTIES EXCLUDE_FROM_ALL TRUE)
+    endif()
+    target_include_directories(bench_${folder} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endforeach()

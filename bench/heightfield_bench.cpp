@@ -21,11 +21,13 @@
 
 #include <tbb/parallel_for.h>
 
-#include <dfx/droplet_mesh.h>
-#include <dfx/edt.h>
-#include <dfx/subdivision.h>
+#include <dfx/proxy_surface.h>
 
+#include "edt.h"
+#include "hanging_mesh.h"
+#include "resting_mesh.h"
 #include "stroke_to_heightfield.h"
+#include "subdivision.h"
 
 namespace {
 

@@ -1,7 +1,4 @@
-# The geometry benchmark also times meshing and smoothing (core) and the
-# smoothing operator's parallel loop when its plugin is built.
-if(TARGET dfx_op_smooth)
-    target_link_libraries(bench_heightfield PRIVATE dfx_op_smooth)
-    target_compile_definitions(bench_heightfield PRIVATE DFX_HAVE_SMOOTH_OP=1)
-endif()
+# SPDX-License-Identifier: Apache-2.0
+# The geometry benchmark also times meshing (resting, hanging) and smoothing.
+dfx_bench_uses(resting hanging smooth)
 target_compile_definitions(bench_heightfield PRIVATE DFX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,11 +1,12 @@
 # SPDX-License-Identifier: Apache-2.0
-# dfx_core: what every plugin, the host and the tests link.
+# dfx_core: what every plugin, the host and the tests link — only what several
+# operators share (docs/design.md, "Layout"). Code one operator uses lives in
+# its folder under plugins/, with its own libraries (dfx_add_operator LIBS).
 file(GLOB DFX_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(dfx_core SHARED ${DFX_CORE_SOURCES})
 target_include_directories(dfx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(dfx_core PUBLIC OpenImageIO::OpenImageIO PkgConfig::OCIO Imath::Imath
-                                      Eigen3::Eigen TBB::tbb Threads::Threads dfx_opensubdiv
-                                      ${CMAKE_DL_LIBS})
+                                      TBB::tbb Threads::Threads ${CMAKE_DL_LIBS})
 target_compile_definitions(dfx_core PRIVATE
     DFX_SOURCE_OCIO_CONFIG="${PROJECT_SOURCE_DIR}/ocio_configs/dfx/config.ocio")
 target_compile_definitions(dfx_core PUBLIC DFX_VERSION_STRING="${PROJECT_VERSION}")

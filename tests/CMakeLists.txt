@@ -2,9 +2,23 @@
 # One GoogleTest binary per folder under tests/ (tests/core -> dfx_core_tests,
 # tests/<operator folder> -> dfx_<folder>_tests linking dfx_op_<folder>), and
 # shell-driven CLI cases in tests/cli/*.sh. Folders are found by glob, so an
-# operator's tests need no edit here.
+# operator's tests need no edit here. Tests link operator libraries, never an
+# operator's sources.
 find_package(GTest REQUIRED)
 include(GoogleTest)
+
+# In a folder's test_libs.cmake: the other operators whose C++ forms its tests
+# call (e.g. fixtures that build real height fields). A folder whose operators
+# are not all built (DFX_PLUGINS) is skipped with a message.
+macro(dfx_test_uses)
+    foreach(_op ${ARGN})
+        if(TARGET dfx_op_${_op})
+            target_link_libraries(${target} PRIVATE dfx_op_${_op})
+        else()
+            list(APPEND _dfx_test_missing ${_op})
+        endif()
+    endforeach()
+endmacro()
 
 set(DFX_TEST_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 set(DFX_TEST_ENV
@@ -32,8 +46,15 @@ foreach(child ${_children})
         target_link_libraries(${target} PRIVATE dfx_op_${child})
     endif()
     # Extra libraries a test folder needs (e.g. another operator's library).
+    set(_dfx_test_missing)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${child}/test_libs.cmake)
         include(${CMAKE_CURRENT_SOURCE_DIR}/${child}/test_libs.cmake)
+    endif()
+    if(_dfx_test_missing)
+        message(STATUS "tests/${child} skipped: they use the operators ${_dfx_test_missing}, "
+                       "which DFX_PLUGINS leaves out")
+        set_target_properties(${target} PROPERTIES EXCLUDE_FROM_ALL TRUE)
+        continue()
     endif()
     target_compile_definitions(${target} PRIVATE
         DFX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -60,17 +60,25 @@ signed_volume(const TriangleMesh& mesh)
     return volume / 6.0;
 }
 
-void
-compute_vertex_normals(TriangleMesh& mesh)
+std::vector<Imath::V3d>
+area_weighted_normal_sums(const TriangleMesh& mesh, size_t first, size_t last)
 {
     std::vector<Imath::V3d> sum(mesh.positions.size(), Imath::V3d(0));
-    for (const Imath::V3i& t : mesh.triangles) {
+    for (size_t f = first; f < last && f < mesh.triangles.size(); ++f) {
+        const Imath::V3i& t = mesh.triangles[f];
         const Imath::V3d p0(mesh.positions[t[0]]), p1(mesh.positions[t[1]]),
             p2(mesh.positions[t[2]]);
         const Imath::V3d area_normal = (p1 - p0).cross(p2 - p0);  // 2·area·n
         for (int k = 0; k < 3; ++k)
             sum[t[k]] += area_normal;
     }
+    return sum;
+}
+
+void
+compute_vertex_normals(TriangleMesh& mesh)
+{
+    const std::vector<Imath::V3d> sum = area_weighted_normal_sums(mesh, 0, mesh.triangles.size());
     mesh.normals.resize(mesh.positions.size());
     for (size_t i = 0; i < sum.size(); ++i) {
         const double len = sum[i].length();

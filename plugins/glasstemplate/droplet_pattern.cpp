@@ -7,16 +7,15 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imagebufalgo_util.h>
 
+#include <dfx/blur.h>
+#include <dfx/constants.h>
+
 using OIIO::ImageBuf;
 using OIIO::ImageSpec;
 using OIIO::ROI;
 
 namespace dfx {
 namespace glass {
-
-namespace {
-constexpr double k_pi = 3.14159265358979323846;
-}
 
 RegionMap
 classify_template(const ImageBuf& templ, float black_below, float white_above)
@@ -33,7 +32,9 @@ classify_template(const ImageBuf& templ, float black_below, float white_above)
         OIIO::TypeFloat, pixels.data());
     for (size_t p = 0; p < map.region.size(); ++p) {
         const float* px = &pixels[p * nch];
-        const float v = nch >= 3 ? 0.2126f * px[0] + 0.7152f * px[1] + 0.0722f * px[2] : px[0];
+        const float v = nch >= 3 ? float(k_rec709_luminance[0]) * px[0]
+                + float(k_rec709_luminance[1]) * px[1] + float(k_rec709_luminance[2]) * px[2]
+                             : px[0];
         uint8_t r = k_white;
         if (!std::isfinite(v))
             r = k_white;
@@ -224,10 +225,7 @@ gloss_map(const ImageBuf& dots, const RegionMap& regions, const FogSettings& s, 
     ImageBuf local;
     if (s.window > 1.0f) {
         // Separable normalised Gaussian (OIIO kernel: σ = width/4).
-        ImageBuf kx = IBA::make_kernel("gaussian", s.window, 1.0f);
-        ImageBuf ky = IBA::make_kernel("gaussian", 1.0f, s.window);
-        ImageBuf tmp = IBA::convolve(dots, kx, true, {}, nthreads);
-        local = IBA::convolve(tmp, ky, true, {}, nthreads);
+        gaussian_blur_image(local, dots, s.window, {}, nthreads);
     } else {
         local.copy(dots);
     }

@@ -9,8 +9,11 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/strutil.h>
 
+#include <dfx/blur.h>
 #include <dfx/camera.h>
+#include <dfx/constants.h>
 #include <dfx/image_io.h>
+#include <dfx/layouts.h>
 #include <dfx/metadata.h>
 
 using OIIO::ImageBuf;
@@ -32,28 +35,6 @@ std::string
 size_text(const ImageSpec& s)
 {
     return std::to_string(s.width) + "x" + std::to_string(s.height);
-}
-
-/// Gaussian blur of width `width` pixels (OIIO's kernel, as `oiiotool --blur
-/// WxW`) of the pixels in `roi`, applied separably: the normalised 2-D kernel
-/// is the product of the two normalised 1-D kernels. `dst` is full size; the
-/// horizontal pass covers `roi` grown by the kernel's half height, so the
-/// vertical pass reads exactly what a full-frame blur would.
-void
-gaussian_blur(ImageBuf& dst, const ImageBuf& src, float width, ROI roi, int nthreads)
-{
-    dst.reset(ImageSpec(src.spec().width, src.spec().height, src.nchannels(), OIIO::TypeFloat));
-    IBA::zero(dst);
-    ImageBuf kx = IBA::make_kernel("gaussian", width, 1.0f);
-    ImageBuf ky = IBA::make_kernel("gaussian", 1.0f, width);
-    const int half = ky.spec().height / 2 + 1;
-    ROI grown = roi;
-    grown.ybegin = std::max(src.roi().ybegin, roi.ybegin - half);
-    grown.yend = std::min(src.roi().yend, roi.yend + half);
-    ImageBuf tmp(dst.spec());
-    IBA::zero(tmp);
-    IBA::convolve(tmp, src, kx, true, grown, nthreads);
-    IBA::convolve(dst, tmp, ky, true, roi, nthreads);
 }
 
 /// The view through the pane before droplets: the background where the gloss
@@ -83,7 +64,7 @@ fogged_base(const ImageBuf& background, const ImageBuf& gloss, const GlassTempla
         return base;
     std::vector<ImageBuf> levels(k_fog_levels + 1);
     for (int k = 1; k <= k_fog_levels; ++k)
-        gaussian_blur(levels[k], background, s.fog_blur * k / k_fog_levels, box, nthreads);
+        gaussian_blur_image(levels[k], background, s.fog_blur * k / k_fog_levels, box, nthreads);
     const int nch = background.spec().nchannels;
     float* out = static_cast<float*>(base.localpixels());
     std::vector<const float*> level_px(k_fog_levels + 1);
@@ -194,7 +175,7 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
     report.black_pixels = regions.count[k_black];
 
     ImageSpec pspec(w, h, 5, OIIO::TypeFloat);
-    pspec.channelnames = { "droplet.A", "gloss.Y", "fog.dots", "height", "region" };
+    pspec.channelnames = k_glass_passes_layout.channel_names();
     pspec.attribute("dfx:height_units", "pixels");
     pspec.attribute("dfx:region_codes", "0 = white (clear), 1 = grey (droplets), 2 = black (fog)");
     pspec.attribute("dfx:seed", int(s.seed));
@@ -313,9 +294,9 @@ glass_template(ImageBuf& final_image, ImageBuf& passes, const ImageBuf& templ_in
     ps.attribute("dfx:glass_distance", float(scene.glass_distance));
     ps.attribute("dfx:background_distance", float(scene.background_distance));
     set_camera_metadata(
-        ps, 2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / 3.14159265358979323846, 0, 0);
+        ps, 2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / k_pi, 0, 0);
     set_camera_metadata(final_image.specmod(),
-        2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / 3.14159265358979323846, 0, 0);
+        2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / k_pi, 0, 0);
     stage(1.0);
     return true;
 }

@@ -8,7 +8,9 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imagebufalgo_util.h>
 
+#include <dfx/constants.h>
 #include <dfx/latlong.h>
+#include <dfx/optics.h>
 
 #include "droplet_pattern.h"
 
@@ -22,8 +24,6 @@ namespace dfx {
 namespace glass {
 
 namespace {
-
-constexpr double k_pi = 3.14159265358979323846;
 
 /// A float image in memory, sampled with pixel centres at (i + ½, j + ½) and
 /// clamped to its edge.
@@ -58,21 +58,6 @@ float_pixels(const ImageBuf& src)
     src.get_pixels(ROI(s.x, s.x + s.width, s.y, s.y + s.height, 0, 1, 0, s.nchannels),
         OIIO::TypeFloat, px.data());
     return px;
-}
-
-/// Snell's law for unit `d` arriving at a surface with unit normal `n` facing
-/// the incoming side (d·n < 0), relative index eta = η_i/η_t. False on TIR.
-bool
-refract(const V3d& d, const V3d& n, double eta, V3d& t)
-{
-    const double cos_i = -d.dot(n);
-    const double sin2_t = eta * eta * std::max(0.0, 1.0 - cos_i * cos_i);
-    if (sin2_t >= 1.0)
-        return false;
-    const double cos_t = std::sqrt(1.0 - sin2_t);
-    t = eta * d + (eta * cos_i - cos_t) * n;
-    t.normalize();
-    return true;
 }
 
 double
@@ -186,7 +171,7 @@ struct Tracer {
     {
         const int nch = background.nchannels;
         const V3d d = V3d(px - cx, -(py - cy), -scene.focal_pixels).normalized();
-        const V3d r = d - 2.0 * d.dot(s.normal) * s.normal;
+        const V3d r = reflect(d, s.normal);
         double weight[2];
         for (int k = 0; k < 2; ++k)
             weight[k]
@@ -257,19 +242,6 @@ gradients(
 }
 
 } // namespace
-
-double
-fresnel_dielectric(double cos_i, double eta_i, double eta_t)
-{
-    cos_i = std::clamp(cos_i, 0.0, 1.0);
-    const double sin_t = eta_i / eta_t * std::sqrt(std::max(0.0, 1.0 - cos_i * cos_i));
-    if (sin_t >= 1.0)
-        return 1.0;
-    const double cos_t = std::sqrt(std::max(0.0, 1.0 - sin_t * sin_t));
-    const double r_par = (eta_t * cos_i - eta_i * cos_t) / (eta_t * cos_i + eta_i * cos_t);
-    const double r_perp = (eta_i * cos_i - eta_t * cos_t) / (eta_i * cos_i + eta_t * cos_t);
-    return 0.5 * (r_par * r_par + r_perp * r_perp);
-}
 
 PaneSample
 trace_pane_sample(

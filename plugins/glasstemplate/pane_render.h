@@ -63,11 +63,6 @@ struct PaneScene {
     uint64_t seed = 1;
 };
 
-/// Exact unpolarised dielectric Fresnel reflectance for a ray arriving with
-/// cos θ_i = `cos_incident` (> 0) from medium `eta_i` into `eta_t`; 1 past the
-/// critical angle (pbrt's FrDielectric).
-double fresnel_dielectric(double cos_incident, double eta_i, double eta_t);
-
 /// What one camera sample sees; for tests.
 struct PaneSample {
     bool hit = false;

@@ -1,14 +1,16 @@
 // SPDX-License-Identifier: Apache-2.0
 // HangingDropletGen (`--hanging FILE`, paper §5.1): droplets hanging under the
 // proxy at listed pixels. The model is dfx::build_hanging_mesh
-// (core/droplet_mesh.h); this file reads placements and places them.
+// (hanging_mesh.h); this file reads placements and places them.
 #pragma once
 
 #include <string>
 #include <vector>
 
-#include <dfx/droplet_mesh.h>
 #include <dfx/operator.h>
+#include <dfx/proxy_surface.h>
+
+#include "hanging_mesh.h"
 
 namespace dfx {
 

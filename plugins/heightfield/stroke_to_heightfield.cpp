@@ -4,67 +4,16 @@
 #include <algorithm>
 #include <cmath>
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
-
 #include <OpenImageIO/strutil.h>
 
-#include <dfx/edt.h>
-#include <dfx/parallel.h>
+#include <dfx/blur.h>
+#include <dfx/layouts.h>
+
+#include "edt.h"
 
 using OIIO::ImageBuf;
 
 namespace dfx {
-
-namespace {
-
-} // namespace
-
-void
-gaussian_blur(std::vector<float>& field, int width, int height, float sigma, int nthreads)
-{
-    if (sigma <= 0.0f || width <= 0 || height <= 0)
-        return;
-    const int radius = int(std::ceil(3.0 * sigma));
-    std::vector<double> kernel(size_t(2 * radius + 1));
-    double sum = 0.0;
-    for (int k = -radius; k <= radius; ++k)
-        sum += kernel[size_t(k + radius)] = std::exp(-0.5 * k * k / (double(sigma) * sigma));
-    for (double& w : kernel)
-        w /= sum;
-    std::vector<float> tmp(field.size());
-    run_with_threads(nthreads, [&] {
-        // Horizontal pass into tmp, vertical pass back into field; zero outside.
-        tbb::parallel_for(
-            tbb::blocked_range<int>(0, height, 16), [&](const tbb::blocked_range<int>& r) {
-                for (int y = r.begin(); y < r.end(); ++y) {
-                    const float* src = field.data() + size_t(y) * width;
-                    float* out = tmp.data() + size_t(y) * width;
-                    for (int x = 0; x < width; ++x) {
-                        double acc = 0.0;
-                        const int k0 = std::max(-radius, -x), k1 = std::min(radius, width - 1 - x);
-                        for (int k = k0; k <= k1; ++k)
-                            acc += kernel[size_t(k + radius)] * src[x + k];
-                        out[x] = float(acc);
-                    }
-                }
-            });
-        tbb::parallel_for(
-            tbb::blocked_range<int>(0, height, 16), [&](const tbb::blocked_range<int>& r) {
-                for (int y = r.begin(); y < r.end(); ++y) {
-                    float* out = field.data() + size_t(y) * width;
-                    const int k0 = std::max(-radius, -y), k1 = std::min(radius, height - 1 - y);
-                    for (int x = 0; x < width; ++x) {
-                        double acc = 0.0;
-                        for (int k = k0; k <= k1; ++k)
-                            acc += kernel[size_t(k + radius)] * tmp[size_t(y + k) * width + x];
-                        out[x] = float(acc);
-                    }
-                }
-            });
-    });
-}
 
 bool
 stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldOptions& options,
@@ -184,7 +133,7 @@ stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldO
     spec.full_y = in_spec.full_y;
     spec.full_width = in_spec.full_width;
     spec.full_height = in_spec.full_height;
-    spec.channelnames = { "height", "label" };
+    spec.channelnames = k_heightfield_layout.channel_names();
     spec.attribute("dfx:height_units", "pixels");
     spec.attribute("dfx:heightfield_profile", options.literal ? "literal" : "root");
     spec.attribute("dfx:heightfield_n", options.n);

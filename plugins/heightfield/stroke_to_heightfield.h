@@ -54,10 +54,6 @@ bool stroke_to_heightfield(OIIO::ImageBuf& dst, const OIIO::ImageBuf& strokes,
 OIIO::ImageBuf stroke_to_heightfield(const OIIO::ImageBuf& strokes,
     const HeightfieldOptions& options, HeightfieldReport* report = nullptr, int nthreads = 0);
 
-/// Separable Gaussian of σ pixels on a width×height float field, in place;
-/// outside the image counts as 0. Kernel radius ceil(3σ), normalised.
-void gaussian_blur(std::vector<float>& field, int width, int height, float sigma, int nthreads = 0);
-
 class StrokeToHeightfieldOp final : public Operator {
 public:
     const OpDecl& decl() const override;

@@ -11,7 +11,8 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imagebufalgo_util.h>
 
-#include <dfx/latlong.h>
+#include <dfx/constants.h>
+#include <dfx/layouts.h>
 #include <dfx/metadata.h>
 
 using Imath::V3d;
@@ -853,7 +854,7 @@ proxy_geometry(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int sa
     }
     if (!dst.initialized()) {
         OIIO::ImageSpec spec(cam.width, cam.height, 7, OIIO::TypeFloat);
-        spec.channelnames = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
+        spec.channelnames = k_proxy_layout.channel_names();
         spec.alpha_channel = -1; // data: coverage is not a premultiplying alpha
         dst.reset(spec);
     }

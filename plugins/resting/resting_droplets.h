@@ -2,10 +2,10 @@
 // RestingDroplets (`--resting`): height field (from --heightfield) + proxy →
 // one closed, outward triangle mesh per droplet, placed on the proxy surface
 // (paper §5.2 "we convert the height map to mesh models"). The meshing itself
-// is dfx::build_resting_meshes (core/droplet_mesh.h).
+// is dfx::build_resting_meshes (resting_mesh.h).
 #pragma once
 
-#include <dfx/droplet_mesh.h>
+#include "resting_mesh.h"
 #include <dfx/operator.h>
 
 namespace dfx {

@@ -11,8 +11,11 @@
 #include <OpenImageIO/parallel.h>
 #include <OpenImageIO/simd.h>
 
+#include <dfx/constants.h>
 #include <dfx/latlong.h>
 #include <dfx/metadata.h>
+#include <dfx/sh9.h>
+#include <dfx/shading.h>
 
 using Imath::V3d;
 using OIIO::ImageBuf;
@@ -21,19 +24,6 @@ using OIIO::ROI;
 namespace dfx {
 
 namespace {
-
-// Basis constants (tech-research §1.1), exact.
-const double k_y00 = 0.5 / std::sqrt(k_pi); // 1/(2√π)
-const double k_y1 = std::sqrt(3.0 / (4.0 * k_pi)); // √(3/4π)
-const double k_y2 = 0.5 * std::sqrt(15.0 / k_pi); // ½√(15/π)
-const double k_y20 = 0.25 * std::sqrt(5.0 / k_pi); // ¼√(5/π)
-const double k_y22 = 0.25 * std::sqrt(15.0 / k_pi); // ¼√(15/π)
-// R&H eq. 13 constants from A_0 = π, A_1 = 2π/3, A_2 = π/4 (tech-research §1.3).
-const double k_c1 = (k_pi / 4.0) * k_y22;
-const double k_c2 = (2.0 * k_pi / 3.0) * k_y1 / 2.0;
-const double k_c3 = 3.0 * (k_pi / 4.0) * k_y20;
-const double k_c4 = k_pi * k_y00;
-const double k_c5 = (k_pi / 4.0) * k_y20;
 
 const ImageBuf&
 as_float_local(const ImageBuf& src, ImageBuf& tmp)
@@ -44,51 +34,288 @@ as_float_local(const ImageBuf& src, ImageBuf& tmp)
     return tmp;
 }
 
-} // namespace
-
-std::array<double, 9>
-sh_basis(const V3d& d)
+double
+luminance(const float* p)
 {
-    return { k_y00, k_y1 * d.y, k_y1 * d.z, k_y1 * d.x, k_y2 * d.x * d.y, k_y2 * d.y * d.z,
-        k_y20 * (3.0 * d.z * d.z - 1.0), k_y2 * d.x * d.z, k_y22 * (d.x * d.x - d.y * d.y) };
+    return k_rec709_luminance[0] * p[0] + k_rec709_luminance[1] * p[1]
+        + k_rec709_luminance[2] * p[2];
 }
 
-V3d
-sh_irradiance(const Sh9& L, const V3d& n)
-{
-    const double x = n.x, y = n.y, z = n.z;
-    // R&H 2001 eq. 13, per channel.
-    return k_c1 * L[8] * (x * x - y * y) + k_c3 * L[6] * z * z + k_c4 * L[0] - k_c5 * L[6]
-        + 2.0 * k_c1 * (L[4] * x * y + L[7] * x * z + L[5] * y * z)
-        + 2.0 * k_c2 * (L[3] * x + L[1] * y + L[2] * z);
-}
+// The panorama as the three passes of sh_project read it, and the sun disc
+// they leave out (docs/shrescale.md, "Projection").
+struct PanoramaView {
+    const float* pixels = nullptr;
+    int W = 0, H = 0, nch = 0;
+    Sh9Columns columns;
+    int last = 0, nblocks = 0; ///< texels [0, last) go by blocks; blocks per row
+    double cos_exclude = 2.0, exclude_radius = 0; ///< no disc: cos 2 (nothing inside)
+    V3d sun { 0, 1, 0 };
 
-namespace {
-
-// One block of the projection's fast path: texels [j0, j1) of `row` (nch
-// floats each; every texel is read as 4 floats, the 4th ignored), in float,
-// into acc[5] (Σ L, Σ L ex, Σ L ez, Σ L ex², Σ L ex ez; lanes R, G, B) and the
-// per-channel maximum; `wts` holds the 4 float column weights of each column. One out-of-line copy,
-// so that pass 1 and the light extraction's re-evaluation of a block give bit-identical sums.
-__attribute__((noinline)) void
-block_kernel(const float* row, int nch, int j0, int j1, const float* wts,
-    OIIO::simd::vfloat4 acc[5], OIIO::simd::vfloat4& amax)
-{
-    using OIIO::simd::shuffle;
-    using OIIO::simd::vfloat4;
-    vfloat4 a1 = 0.0f, ax = 0.0f, az = 0.0f, axx = 0.0f, axz = 0.0f, am = 0.0f;
-    for (int j = j0; j < j1; ++j) {
-        const vfloat4 v(row + size_t(j) * nch);
-        const vfloat4 w(wts + size_t(j) * 4); // ex, ez, ex², ex·ez of column j
-        a1 += v;
-        ax += v * shuffle<0>(w);
-        az += v * shuffle<1>(w);
-        axx += v * shuffle<2>(w);
-        axz += v * shuffle<3>(w);
-        am = OIIO::simd::max(am, v);
+    const float* row(int i) const { return pixels + size_t(i) * W * nch; }
+    // Can the sun disc reach this row? (latitude band test, half a row of slack)
+    bool maybe_sun(const Sh9Row& g) const
+    {
+        const double row_lat = std::asin(std::clamp(g.y, -1.0, 1.0));
+        const double sun_lat = std::asin(std::clamp(sun.y, -1.0, 1.0));
+        return cos_exclude <= 1.0 && std::abs(row_lat - sun_lat) <= exclude_radius + k_pi / H;
     }
-    acc[0] = a1, acc[1] = ax, acc[2] = az, acc[3] = axx, acc[4] = axz;
-    amax = am;
+    bool in_disc(const Sh9Row& g, int j) const
+    {
+        return g.c * columns.ex[j] * sun.x + g.y * sun.y + g.c * columns.ez[j] * sun.z
+            >= cos_exclude;
+    }
+    // The exact (double) row sum over the texels `keep(j)` accepts (rows the
+    // sun disc can reach).
+    template<class Keep> void slow_row(int i, Sh9RowSums& s, Keep keep) const
+    {
+        const float* r = row(i);
+        for (int j = 0; j < W; ++j)
+            if (keep(j))
+                sh9_add_texel(s, r + size_t(j) * nch, columns, j, 1.0);
+    }
+};
+
+// Pass 1: every texel (but the sun disc) per row, with the row's luminance
+// integral and a luminance bound per block of k_sh9_block texels, so that the
+// light extraction visits only blocks that can hold a light.
+struct RowProjection {
+    std::vector<std::array<double, 27>> coeffs;
+    std::vector<Sh9RowSums> sums;
+    std::vector<long> excluded;
+    std::vector<double> lum, omega, bound;
+    std::vector<float> block_bound; ///< H × nblocks
+};
+
+void
+project_rows(const PanoramaView& view, const OIIO::paropt& par, RowProjection& rp)
+{
+    const int H = view.H, W = view.W, nblocks = view.nblocks;
+    rp.coeffs.resize(H);
+    rp.sums.assign(H, Sh9RowSums());
+    rp.excluded.assign(H, 0);
+    rp.lum.assign(H, 0.0), rp.omega.assign(H, 0.0), rp.bound.assign(H, 0.0);
+    rp.block_bound.assign(size_t(H) * nblocks, 0.0f);
+    OIIO::parallel_for(
+        int64_t(0), int64_t(H),
+        [&](int64_t i64) {
+            const int i = int(i64);
+            const Sh9Row g = sh9_row(i, W, H);
+            Sh9RowSums& s = rp.sums[i];
+            const float* row = view.row(i);
+            float* bb = rp.block_bound.data() + size_t(i) * nblocks;
+            if (!view.maybe_sun(g)) {
+                sh9_row_sums(row, W, view.nch, view.columns, s, bb);
+            } else {
+                view.slow_row(i, s, [&](int j) {
+                    if (view.in_disc(g, j)) {
+                        ++rp.excluded[i];
+                        return false;
+                    }
+                    const int b = std::min(j / k_sh9_block, nblocks - 1);
+                    bb[b] = std::max(bb[b], float(luminance(row + size_t(j) * view.nch)));
+                    return true;
+                });
+            }
+            sh9_row_coefficients(g, s, rp.coeffs[i]);
+            rp.lum[i] = (k_rec709_luminance[0] * s.s[0][0] + k_rec709_luminance[1] * s.s[0][1]
+                            + k_rec709_luminance[2] * s.s[0][2])
+                * g.dw;
+            rp.omega[i] = double(W - rp.excluded[i]) * g.dw;
+            rp.bound[i] = *std::max_element(bb, bb + nblocks);
+        },
+        par);
+}
+
+// Σ of the rows' coefficients, in row order: deterministic whatever the
+// thread count.
+Sh9
+sum_rows(const std::vector<std::array<double, 27>>& rows)
+{
+    Sh9 sum = sh9_zero();
+    for (const auto& r : rows)
+        for (int k = 0; k < 9; ++k)
+            sum[k] += V3d(r[k * 3], r[k * 3 + 1], r[k * 3 + 2]);
+    return sum;
+}
+
+// Pass 2: the bright texels (outside the sun disc) of the candidate rows,
+// accumulated per grid cell of B×B texels.
+struct Cell {
+    long key = 0;
+    V3d lum_dir = V3d(0.0); // Σ lum ΔΩ ω
+    V3d flux[3] = { V3d(0.0), V3d(0.0), V3d(0.0) }; // Σ L_c ΔΩ ω per channel
+    double lum_power = 0; // Σ lum ΔΩ (ranking)
+    long texels = 0;
+    double raw[3][3] = {}; // within one row: Σ L_c cx, Σ L_c, Σ L_c cz per channel c
+};
+
+struct BrightRows {
+    std::vector<int> rows; ///< candidate rows: their block bound exceeds the threshold
+    std::vector<std::vector<Cell>> cells; ///< per candidate row, in column order
+    std::vector<std::vector<int>> columns; ///< per candidate row, bright columns, increasing
+};
+
+BrightRows
+find_bright_texels(const PanoramaView& view, const RowProjection& rp, double thr, int B,
+    const OIIO::paropt& par)
+{
+    const int W = view.W, H = view.H, nblocks = view.nblocks;
+    const long cell_cols = (W + B - 1) / B;
+    BrightRows bright;
+    for (int i = 0; i < H; ++i)
+        if (rp.bound[i] > thr)
+            bright.rows.push_back(i);
+    bright.cells.resize(bright.rows.size());
+    bright.columns.resize(bright.rows.size());
+    std::vector<long> col_cell(W);
+    for (int j = 0; j < W; ++j)
+        col_cell[j] = j / B;
+    OIIO::parallel_for(
+        int64_t(0), int64_t(bright.rows.size()),
+        [&](int64_t r) {
+            const int i = bright.rows[r];
+            const Sh9Row g = sh9_row(i, W, H);
+            const bool maybe_sun = view.maybe_sun(g);
+            const float* row = view.row(i);
+            const float* bb = rp.block_bound.data() + size_t(i) * nblocks;
+            std::vector<Cell>& cells = bright.cells[r];
+            const long cell_row = long(i / B) * cell_cols;
+            for (int b = 0; b < nblocks; ++b) {
+                if (!(bb[b] > thr))
+                    continue;
+                const int j1 = b == nblocks - 1 ? W : (b + 1) * k_sh9_block;
+                for (int j = b * k_sh9_block; j < j1; ++j) {
+                    const float* p = row + size_t(j) * view.nch;
+                    const double lum = luminance(p);
+                    if (!(lum > thr) || (maybe_sun && view.in_disc(g, j)))
+                        continue;
+                    bright.columns[r].push_back(j);
+                    const long key = cell_row + col_cell[j];
+                    if (cells.empty() || cells.back().key != key) {
+                        cells.emplace_back();
+                        cells.back().key = key;
+                    }
+                    Cell& cell = cells.back();
+                    for (int ch = 0; ch < 3; ++ch) {
+                        const double v = p[ch];
+                        cell.raw[ch][0] += v * view.columns.cx[j], cell.raw[ch][1] += v,
+                            cell.raw[ch][2] += v * view.columns.cz[j];
+                    }
+                    ++cell.texels;
+                }
+            }
+            // The texel centres are (c·cx_j, y, c·cz_j) on this row, ΔΩ the
+            // row's: the cell's sums from the raw ones; luminance is linear.
+            for (Cell& cell : cells) {
+                for (int ch = 0; ch < 3; ++ch) {
+                    cell.flux[ch] = g.dw
+                        * V3d(g.c * cell.raw[ch][0], g.y * cell.raw[ch][1], g.c * cell.raw[ch][2]);
+                    cell.lum_dir += k_rec709_luminance[ch] * cell.flux[ch];
+                    cell.lum_power += k_rec709_luminance[ch] * g.dw * cell.raw[ch][1];
+                }
+            }
+        },
+        par);
+    return bright;
+}
+
+// Merge the rows' cells in order (deterministic) and keep the `max_lights`
+// most powerful, in key order; `dropped` counts the others.
+std::vector<Cell>
+strongest_cells(const BrightRows& bright, int max_lights, long& dropped)
+{
+    std::map<long, Cell> merged;
+    for (const std::vector<Cell>& cells : bright.cells)
+        for (const Cell& c : cells) {
+            Cell& m = merged[c.key];
+            m.key = c.key;
+            m.lum_dir += c.lum_dir;
+            for (int ch = 0; ch < 3; ++ch)
+                m.flux[ch] += c.flux[ch];
+            m.lum_power += c.lum_power;
+            m.texels += c.texels;
+        }
+    std::vector<Cell> cells;
+    for (const auto& kv : merged)
+        cells.push_back(kv.second);
+    dropped = 0;
+    const size_t cap = size_t(std::max(1, max_lights));
+    if (cells.size() > cap) {
+        std::sort(cells.begin(), cells.end(), [](const Cell& a, const Cell& b) {
+            return a.lum_power != b.lum_power ? a.lum_power > b.lum_power : a.key < b.key;
+        });
+        dropped = long(cells.size() - cap);
+        cells.resize(cap);
+        std::sort(
+            cells.begin(), cells.end(), [](const Cell& a, const Cell& b) { return a.key < b.key; });
+    }
+    return cells;
+}
+
+// Pass 3: the residual rows, without the texels of the kept cells. A row the
+// sun disc can reach is re-summed in double; any other row keeps its pass-1
+// sums minus, for each block holding a light texel, that block's float sums
+// (recomputed bit for bit by sh9_block_sums) plus the same block's sums with
+// the light texels zeroed; so the rest keeps its exact rounding.
+void
+residual_rows(const PanoramaView& view, RowProjection& rp, const BrightRows& bright,
+    const std::vector<long>& kept, const OIIO::paropt& par)
+{
+    const int W = view.W, H = view.H, nch = view.nch, last = view.last;
+    auto is_kept = [&](long key) { return std::binary_search(kept.begin(), kept.end(), key); };
+    OIIO::parallel_for(
+        int64_t(0), int64_t(bright.rows.size()),
+        [&](int64_t r) {
+            const int i = bright.rows[r];
+            // The row's bright texels come cell after cell (cells in column
+            // order, columns likewise): one lookup per cell.
+            std::vector<int> taken;
+            size_t t0 = 0;
+            for (const Cell& c : bright.cells[r]) {
+                if (is_kept(c.key))
+                    taken.insert(taken.end(), bright.columns[r].begin() + t0,
+                        bright.columns[r].begin() + t0 + c.texels);
+                t0 += size_t(c.texels);
+            }
+            if (taken.empty())
+                return;
+            const Sh9Row g = sh9_row(i, W, H);
+            const float* row = view.row(i);
+            Sh9RowSums s;
+            if (view.maybe_sun(g)) {
+                view.slow_row(i, s, [&](int j) {
+                    return !view.in_disc(g, j) && !std::binary_search(taken.begin(), taken.end(), j);
+                });
+            } else {
+                s = rp.sums[i];
+                std::vector<float> copy(size_t(k_sh9_block + 1) * nch);
+                const float* wts = view.columns.weights.data();
+                for (size_t t = 0; t < taken.size();) {
+                    const int j = taken[t];
+                    if (j >= last) { // the double-summed last texel
+                        sh9_add_texel(s, row + size_t(j) * nch, view.columns, j, -1.0);
+                        ++t;
+                        continue;
+                    }
+                    const int b = j / k_sh9_block, j0 = b * k_sh9_block;
+                    const int j1 = std::min(last, j0 + k_sh9_block);
+                    OIIO::simd::vfloat4 acc[5], amax;
+                    sh9_block_sums(row, nch, j0, j1, wts, acc, amax);
+                    sh9_add_block(s, acc, -1.0);
+                    // The block's texels (and the next texel's first value, read
+                    // as the ignored 4th lane) with the light texels zeroed; the
+                    // copy starts at texel j0, so do the weights passed.
+                    const size_t n = size_t(std::min(W, j1 + 1) - j0) * nch;
+                    std::copy(row + size_t(j0) * nch, row + size_t(j0) * nch + n, copy.begin());
+                    for (; t < taken.size() && taken[t] < j1; ++t)
+                        std::fill_n(copy.data() + size_t(taken[t] - j0) * nch, 3, 0.0f);
+                    sh9_block_sums(copy.data(), nch, 0, j1 - j0, wts + size_t(j0) * 4, acc, amax);
+                    sh9_add_block(s, acc, 1.0);
+                }
+            }
+            sh9_row_coefficients(g, s, rp.coeffs[i]);
+        },
+        par);
 }
 
 } // namespace
@@ -108,203 +335,32 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
     }
     ImageBuf tmp;
     const ImageBuf& pano = as_float_local(panorama, tmp);
-    const float* pixels = static_cast<const float*>(pano.localpixels());
-    const int nch = spec.nchannels;
+    PanoramaView view;
+    view.pixels = static_cast<const float*>(pano.localpixels());
+    view.W = W, view.H = H, view.nch = spec.nchannels;
+    view.columns = sh9_columns(W);
+    view.last = view.nch == 3 ? W - 1 : W;
+    view.nblocks = sh9_block_count(W, view.nch);
+    view.cos_exclude = exclude_radius > 0 ? std::cos(exclude_radius) : 2.0;
+    view.sun = exclude_radius > 0 ? exclude_dir.normalized() : V3d(0, 1, 0);
+    view.exclude_radius = exclude_radius;
     // Rows are tasks however few there are (OIIO's default keeps a range of
     // fewer than 1024 items on one thread: a 1024×512 map, the light rows).
     OIIO::paropt par(nthreads);
     par.minitems(1);
 
-    // Separable directions (latlong.h): the texel (j, i) looks along
-    // (c·ex, y, c·ez), c = cos(latitude) and y = sin(latitude) varying with the
-    // row, (ex, 0, ez) the column's direction on the equator. Every basis
-    // function is a product of a row factor and a column factor, so each is
-    // integrated EXACTLY over the texel (the map is taken as constant per texel):
-    //   column means over φ of ex, ez, ex², ex·ez from the column's edge
-    //   directions; row means over y (dΩ = dφ dy) of y, y², c, c·y.
-    // A constant map then projects to exactly (2√π L, 0, ..., 0).
-    std::vector<double> ex(W), ez(W), exx(W), exz(W), cx(W), cz(W);
-    {
-        const double dphi = 2.0 * k_pi / W;
-        V3d left = direction_from_latlong(0.0, 0.5);
-        for (int j = 0; j < W; ++j) {
-            const V3d right = direction_from_latlong(double(j + 1) / W, 0.5);
-            // ex = −sin φ, ez = cos φ along the column (φ increasing with s):
-            // ∫ex dφ = Δez, ∫ez dφ = −Δex, ∫ex² dφ = Δφ/2 + Δ(ex·ez)/2,
-            // ∫ex·ez dφ = −Δ(ex²)/2.
-            ex[j] = (right.z - left.z) / dphi;
-            ez[j] = -(right.x - left.x) / dphi;
-            exx[j] = 0.5 + 0.5 * (right.x * right.z - left.x * left.z) / dphi;
-            exz[j] = -0.5 * (right.x * right.x - left.x * left.x) / dphi;
-            left = right;
-            // The column's centre direction on the equator (for the lights).
-            const V3d centre = direction_from_latlong((j + 0.5) / W, 0.5);
-            cx[j] = centre.x, cz[j] = centre.z;
-        }
-    }
-    std::vector<float> wts(size_t(W) * 4); // interleaved float weights: one load per texel
-    for (int j = 0; j < W; ++j) {
-        wts[size_t(j) * 4 + 0] = float(ex[j]), wts[size_t(j) * 4 + 1] = float(ez[j]);
-        wts[size_t(j) * 4 + 2] = float(exx[j]), wts[size_t(j) * 4 + 3] = float(exz[j]);
-    }
-    const double cos_exclude = exclude_radius > 0 ? std::cos(exclude_radius) : 2.0;
-    const V3d sun = exclude_radius > 0 ? exclude_dir.normalized() : V3d(0, 1, 0);
-    const double wr = 0.2126, wg = 0.7152, wb = 0.0722; // Rec.709 luminance
-    auto luminance = [&](const float* p) { return wr * p[0] + wg * p[1] + wb * p[2]; };
-
-    // Per-row geometry: row means and the centre's latitude.
-    struct RowGeom {
-        double dw, m_y, m_yy, m_c, m_cy, m_cc, y, c;
-        bool maybe_sun;
-    };
-    auto row_geom = [&](int i) {
-        RowGeom g;
-        const double y_top = direction_from_latlong(0.5, double(i) / H).y;
-        const double y_bottom = direction_from_latlong(0.5, double(i + 1) / H).y;
-        const double dy = y_top - y_bottom;
-        g.dw = latlong_texel_solid_angle(i, W, H); // = (2π/W)·dy
-        auto c_integral = [](double u) { // ∫ √(1−u²) du
-            const double v = std::clamp(u, -1.0, 1.0);
-            return 0.5 * (v * std::sqrt(1.0 - v * v) + std::asin(v));
-        };
-        auto cy_integral = [](double u) { // ∫ u √(1−u²) du
-            const double v = std::clamp(u, -1.0, 1.0);
-            return -std::pow(1.0 - v * v, 1.5) / 3.0;
-        };
-        g.m_y = 0.5 * (y_top * y_top - y_bottom * y_bottom) / dy;
-        g.m_yy = (y_top * y_top * y_top - y_bottom * y_bottom * y_bottom) / (3.0 * dy);
-        g.m_c = (c_integral(y_top) - c_integral(y_bottom)) / dy;
-        g.m_cy = (cy_integral(y_top) - cy_integral(y_bottom)) / dy;
-        g.m_cc = 1.0 - g.m_yy;
-        // The row's centre, for the sun-disc test and the lights' directions.
-        const V3d d_row = direction_from_latlong(0.5, (i + 0.5) / H);
-        g.y = d_row.y, g.c = std::hypot(d_row.x, d_row.z);
-        // Can the sun disc reach this row? (latitude band test, half a row of slack)
-        const double row_lat = std::asin(std::clamp(g.y, -1.0, 1.0));
-        const double sun_lat = std::asin(std::clamp(sun.y, -1.0, 1.0));
-        g.maybe_sun
-            = cos_exclude <= 1.0 && std::abs(row_lat - sun_lat) <= exclude_radius + k_pi / H;
-        return g;
-    };
-    auto in_disc = [&](const RowGeom& g, int j) {
-        return g.c * ex[j] * sun.x + g.y * sun.y + g.c * ez[j] * sun.z >= cos_exclude;
-    };
-    // Row sums per channel: Σ L, Σ L ex, Σ L ez, Σ L ex², Σ L ex ez.
-    struct Sums {
-        double s[5][3] = {};
-    };
-    auto finish = [&](const RowGeom& g, const Sums& sums, std::array<double, 27>& r) {
-        const auto& [s1, sx, sz, sxx, sxz] = sums.s;
-        for (int ch = 0; ch < 3; ++ch) {
-            const double szz = s1[ch] - sxx[ch]; // column means: ex² + ez² = 1
-            r[0 * 3 + ch] = k_y00 * s1[ch] * g.dw;
-            r[1 * 3 + ch] = k_y1 * g.m_y * s1[ch] * g.dw;
-            r[2 * 3 + ch] = k_y1 * g.m_c * sz[ch] * g.dw;
-            r[3 * 3 + ch] = k_y1 * g.m_c * sx[ch] * g.dw;
-            r[4 * 3 + ch] = k_y2 * g.m_cy * sx[ch] * g.dw;
-            r[5 * 3 + ch] = k_y2 * g.m_cy * sz[ch] * g.dw;
-            r[6 * 3 + ch] = k_y20 * (3.0 * g.m_cc * szz - s1[ch]) * g.dw;
-            r[7 * 3 + ch] = k_y2 * g.m_cc * sxz[ch] * g.dw;
-            r[8 * 3 + ch] = k_y22 * (g.m_cc * sxx[ch] - g.m_yy * s1[ch]) * g.dw;
-        }
-    };
-    // Adds (sign +1) or removes (−1) one texel in double.
-    auto texel_double = [&](Sums& sums, const float* p, int j, double sign) {
-        const double w[5] = { 1.0, ex[j], ez[j], exx[j], exz[j] };
-        for (int ch = 0; ch < 3; ++ch)
-            for (int m = 0; m < 5; ++m)
-                sums.s[m][ch] += sign * double(p[ch]) * w[m];
-    };
-    // The exact (double) row sum over the texels `keep(j)` accepts (rows the
-    // sun disc can reach).
-    auto slow_row = [&](int i, Sums& s, auto keep) {
-        const float* row = pixels + size_t(i) * W * nch;
-        for (int j = 0; j < W; ++j)
-            if (keep(j))
-                texel_double(s, row + size_t(j) * nch, j, 1.0);
-    };
-    // Fast path: blocks of 128 texels in float (one texel's R, G, B, + one
-    // value of the next texel, ignored, in a 4-lane register: five
-    // multiply-adds and one max per texel), flushed into double sums after each
-    // block (float partial sums of 128 terms: relative rounding ~1e-6). With 3
-    // channels the last texel has no 4th value and is added in double.
-    constexpr int k_block = 128;
-    const int last = (nch == 3) ? W - 1 : W;
-    const int nblocks = (last + k_block - 1) / k_block;
-    auto add_block = [&](Sums& sums, const OIIO::simd::vfloat4 acc[5], double sign) {
-        for (int m = 0; m < 5; ++m) {
-            float t[4];
-            acc[m].store(t);
-            for (int ch = 0; ch < 3; ++ch)
-                sums.s[m][ch] += sign * double(t[ch]);
-        }
-    };
-    // Luminance bound of a block: Σ_c w_c max L_c ≥ every texel's luminance.
-    auto bound_of = [&](const float mx[3]) { return wr * mx[0] + wg * mx[1] + wb * mx[2]; };
-
-    // Pass 1: the projection of every texel (but the sun disc), the row's
-    // luminance integral and a luminance bound per block of 128 texels, so that
-    // the light extraction visits only blocks that can hold a light.
-    std::vector<std::array<double, 27>> rows(H);
-    std::vector<Sums> row_sums(H);
-    std::vector<long> excluded(H, 0);
-    std::vector<double> row_lum(H, 0.0), row_omega(H, 0.0), row_bound(H, 0.0);
-    std::vector<float> block_bound(size_t(H) * nblocks, 0.0f);
-    OIIO::parallel_for(
-        int64_t(0), int64_t(H),
-        [&](int64_t i64) {
-            const int i = int(i64);
-            const RowGeom g = row_geom(i);
-            Sums& s = row_sums[i];
-            const float* row = pixels + size_t(i) * W * nch;
-            float* bb = block_bound.data() + size_t(i) * nblocks;
-            if (!g.maybe_sun) {
-                for (int b = 0; b < nblocks; ++b) {
-                    OIIO::simd::vfloat4 acc[5], amax;
-                    block_kernel(row, nch, b * k_block, std::min(last, (b + 1) * k_block),
-                        wts.data(), acc, amax);
-                    add_block(s, acc, 1.0);
-                    float mx[4];
-                    amax.store(mx);
-                    bb[b] = float(bound_of(mx));
-                }
-                for (int j = last; j < W; ++j) {
-                    const float* p = row + size_t(j) * nch;
-                    texel_double(s, p, j, 1.0);
-                    const float mx[3] = { p[0], p[1], p[2] };
-                    bb[nblocks - 1] = std::max(bb[nblocks - 1], float(bound_of(mx)));
-                }
-            } else {
-                slow_row(i, s, [&](int j) {
-                    if (in_disc(g, j)) {
-                        ++excluded[i];
-                        return false;
-                    }
-                    const int b = std::min(j / k_block, nblocks - 1);
-                    bb[b] = std::max(bb[b], float(luminance(row + size_t(j) * nch)));
-                    return true;
-                });
-            }
-            finish(g, s, rows[i]);
-            row_lum[i] = (wr * s.s[0][0] + wg * s.s[0][1] + wb * s.s[0][2]) * g.dw;
-            row_omega[i] = double(W - excluded[i]) * g.dw;
-            row_bound[i] = *std::max_element(bb, bb + nblocks);
-        },
-        par);
-    // Sum the rows in order: deterministic whatever the thread count.
-    Sh9 sum;
-    sum.fill(V3d(0.0)); // Imath vectors are not zeroed by value-initialisation
+    // 1. The projection of every texel but the sun disc.
+    RowProjection rp;
+    project_rows(view, par, rp);
     long count = 0;
     double lum_total = 0, omega_total = 0;
     for (int i = 0; i < H; ++i) {
-        for (int k = 0; k < 9; ++k)
-            sum[k] += V3d(rows[i][k * 3], rows[i][k * 3 + 1], rows[i][k * 3 + 2]);
-        count += excluded[i];
-        lum_total += row_lum[i];
-        omega_total += row_omega[i];
+        count += rp.excluded[i];
+        lum_total += rp.lum[i];
+        omega_total += rp.omega[i];
     }
-    out.coeffs = sum;
-    out.residual = sum;
+    out.coeffs = sum_rows(rp.coeffs);
+    out.residual = out.coeffs;
     out.lights.clear();
     out.excluded_texels = count;
     out.light_texels = 0;
@@ -314,103 +370,14 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
     if (!(extraction.threshold > 0))
         return true;
 
-    // Pass 2: in the blocks that can hold a texel above the threshold, the
-    // bright texels (outside the sun disc) are accumulated per grid cell (B×B
-    // texels, B ≈ cluster_degrees).
+    // 2. The bright texels, grouped per grid cell (B×B texels, B ≈ cluster_degrees).
     const double thr = extraction.threshold * out.mean_luminance;
     out.luminance_threshold = thr;
     if (!(thr > 0) || !std::isfinite(thr))
         return true; // a black map: nothing is bright
     const int B = std::max(1, int(std::lround(extraction.cluster_degrees / (180.0 / H))));
-    const long cell_cols = (W + B - 1) / B;
-    struct Cell {
-        long key = 0;
-        V3d lum_dir = V3d(0.0); // Σ lum ΔΩ ω
-        V3d flux[3] = { V3d(0.0), V3d(0.0), V3d(0.0) }; // Σ L_c ΔΩ ω per channel
-        double lum_power = 0; // Σ lum ΔΩ (ranking)
-        long texels = 0;
-        double raw[3][3] = {}; // within one row: Σ L_c cx, Σ L_c, Σ L_c cz per channel c
-    };
-    std::vector<int> candidates;
-    for (int i = 0; i < H; ++i)
-        if (row_bound[i] > thr)
-            candidates.push_back(i);
-    std::vector<std::vector<Cell>> row_cells(candidates.size());
-    std::vector<std::vector<int>> row_bright(candidates.size()); // columns, increasing
-    std::vector<long> col_cell(W);
-    for (int j = 0; j < W; ++j)
-        col_cell[j] = j / B;
-    OIIO::parallel_for(
-        int64_t(0), int64_t(candidates.size()),
-        [&](int64_t r) {
-            const int i = candidates[r];
-            const RowGeom g = row_geom(i);
-            const float* row = pixels + size_t(i) * W * nch;
-            const float* bb = block_bound.data() + size_t(i) * nblocks;
-            std::vector<Cell>& cells = row_cells[r];
-            const long cell_row = long(i / B) * cell_cols;
-            for (int b = 0; b < nblocks; ++b) {
-                if (!(bb[b] > thr))
-                    continue;
-                const int j1 = b == nblocks - 1 ? W : (b + 1) * k_block;
-                for (int j = b * k_block; j < j1; ++j) {
-                    const float* p = row + size_t(j) * nch;
-                    const double lum = luminance(p);
-                    if (!(lum > thr) || (g.maybe_sun && in_disc(g, j)))
-                        continue;
-                    row_bright[r].push_back(j);
-                    const long key = cell_row + col_cell[j];
-                    if (cells.empty() || cells.back().key != key) {
-                        cells.emplace_back();
-                        cells.back().key = key;
-                    }
-                    Cell& cell = cells.back();
-                    for (int ch = 0; ch < 3; ++ch) {
-                        const double v = p[ch];
-                        cell.raw[ch][0] += v * cx[j], cell.raw[ch][1] += v,
-                            cell.raw[ch][2] += v * cz[j];
-                    }
-                    ++cell.texels;
-                }
-            }
-            // The texel centres are (c·cx_j, y, c·cz_j) on this row, ΔΩ the
-            // row's: the cell's sums from the raw ones; luminance is linear.
-            const double wl[3] = { wr, wg, wb };
-            for (Cell& cell : cells) {
-                for (int ch = 0; ch < 3; ++ch) {
-                    cell.flux[ch] = g.dw
-                        * V3d(g.c * cell.raw[ch][0], g.y * cell.raw[ch][1], g.c * cell.raw[ch][2]);
-                    cell.lum_dir += wl[ch] * cell.flux[ch];
-                    cell.lum_power += wl[ch] * g.dw * cell.raw[ch][1];
-                }
-            }
-        },
-        par);
-    // Merge the rows' cells in order (deterministic), keep the most powerful.
-    std::map<long, Cell> merged;
-    for (const std::vector<Cell>& cells : row_cells)
-        for (const Cell& c : cells) {
-            Cell& m = merged[c.key];
-            m.key = c.key;
-            m.lum_dir += c.lum_dir;
-            for (int ch = 0; ch < 3; ++ch)
-                m.flux[ch] += c.flux[ch];
-            m.lum_power += c.lum_power;
-            m.texels += c.texels;
-        }
-    std::vector<Cell> cells;
-    for (const auto& kv : merged)
-        cells.push_back(kv.second);
-    const size_t cap = size_t(std::max(1, extraction.max_lights));
-    if (cells.size() > cap) {
-        std::sort(cells.begin(), cells.end(), [](const Cell& a, const Cell& b) {
-            return a.lum_power != b.lum_power ? a.lum_power > b.lum_power : a.key < b.key;
-        });
-        out.dropped_cells = long(cells.size() - cap);
-        cells.resize(cap);
-        std::sort(
-            cells.begin(), cells.end(), [](const Cell& a, const Cell& b) { return a.key < b.key; });
-    }
+    const BrightRows bright = find_bright_texels(view, rp, thr, B, par);
+    const std::vector<Cell> cells = strongest_cells(bright, extraction.max_lights, out.dropped_cells);
     if (cells.empty())
         return true;
     std::vector<long> kept;
@@ -424,79 +391,17 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
         light.texels = c.texels;
         out.lights.push_back(light);
     }
-    auto is_kept = [&](long key) { return std::binary_search(kept.begin(), kept.end(), key); };
 
-    // Pass 3: the residual rows, without the texels of the kept cells. A row
-    // the sun disc can reach is re-summed in double; any other row keeps its
-    // pass-1 sums minus, for each block holding a light texel, that block's
-    // float sums (recomputed bit for bit by block_kernel) plus the same block's
-    // sums with the light texels zeroed; so the rest keeps its exact rounding.
-    OIIO::parallel_for(
-        int64_t(0), int64_t(candidates.size()),
-        [&](int64_t r) {
-            const int i = candidates[r];
-            // The row's bright texels come cell after cell (row_cells[r] in
-            // column order, row_bright[r] likewise): one lookup per cell.
-            std::vector<int> taken;
-            size_t t0 = 0;
-            for (const Cell& c : row_cells[r]) {
-                if (is_kept(c.key))
-                    taken.insert(taken.end(), row_bright[r].begin() + t0,
-                        row_bright[r].begin() + t0 + c.texels);
-                t0 += size_t(c.texels);
-            }
-            if (taken.empty())
-                return;
-            const RowGeom g = row_geom(i);
-            const float* row = pixels + size_t(i) * W * nch;
-            Sums s;
-            if (g.maybe_sun) {
-                slow_row(i, s, [&](int j) {
-                    return !in_disc(g, j) && !std::binary_search(taken.begin(), taken.end(), j);
-                });
-            } else {
-                s = row_sums[i];
-                std::vector<float> copy(size_t(k_block + 1) * nch);
-                for (size_t t = 0; t < taken.size();) {
-                    const int j = taken[t];
-                    if (j >= last) { // the double-summed last texel
-                        texel_double(s, row + size_t(j) * nch, j, -1.0);
-                        ++t;
-                        continue;
-                    }
-                    const int b = j / k_block, j0 = b * k_block;
-                    const int j1 = std::min(last, j0 + k_block);
-                    OIIO::simd::vfloat4 acc[5], amax;
-                    block_kernel(row, nch, j0, j1, wts.data(), acc, amax);
-                    add_block(s, acc, -1.0);
-                    // The block's texels (and the next texel's first value, read
-                    // as the ignored 4th lane) with the light texels zeroed; the
-                    // copy starts at texel j0, so do the weights passed.
-                    const size_t n = size_t(std::min(W, j1 + 1) - j0) * nch;
-                    std::copy(row + size_t(j0) * nch, row + size_t(j0) * nch + n, copy.begin());
-                    for (; t < taken.size() && taken[t] < j1; ++t)
-                        std::fill_n(copy.data() + size_t(taken[t] - j0) * nch, 3, 0.0f);
-                    block_kernel(
-                        copy.data(), nch, 0, j1 - j0, wts.data() + size_t(j0) * 4, acc, amax);
-                    add_block(s, acc, 1.0);
-                }
-            }
-            finish(g, s, rows[i]);
-        },
-        par);
-    Sh9 residual;
-    residual.fill(V3d(0.0));
-    for (int i = 0; i < H; ++i)
-        for (int k = 0; k < 9; ++k)
-            residual[k] += V3d(rows[i][k * 3], rows[i][k * 3 + 1], rows[i][k * 3 + 2]);
-    out.residual = residual;
+    // 3. The SH part without the lights' texels.
+    residual_rows(view, rp, bright, kept, par);
+    out.residual = sum_rows(rp.coeffs);
     return true;
 }
 
 V3d
 split_irradiance(const Sh9& residual, const std::vector<DirectionalLight>& lights, const V3d& n)
 {
-    V3d e = sh_irradiance(residual, n);
+    V3d e = sh9_irradiance(residual, n);
     e = V3d(std::max(e.x, 0.0), std::max(e.y, 0.0), std::max(e.z, 0.0)); // ringing
     for (const DirectionalLight& l : lights) {
         const double c = n.dot(l.dir);
@@ -558,7 +463,7 @@ brightest_direction(const ImageBuf& panorama_in)
     const float* p = static_cast<const float*>(pano.localpixels());
     auto lum = [&](int j, int i) {
         const float* t = p + (size_t(i) * W + size_t(j)) * nch;
-        return 0.2126 * t[0] + 0.7152 * t[1] + 0.0722 * t[2];
+        return luminance(t);
     };
     double best = -1e300;
     int bj = 0, bi = 0;
@@ -588,12 +493,10 @@ fit_mu(const Sh9& coeffs, const std::vector<DirectionalLight>& lights,
 {
     double num[3] = {}, den[3] = {}, target2 = 0;
     std::vector<V3d> irradiance(normals.size());
-    const V3d up(0, 1, 0);
     for (size_t p = 0; p < normals.size(); ++p) {
         const V3d e = split_irradiance(coeffs, lights, normals[p]);
         irradiance[p] = e;
-        const double c_p
-            = model == SkyModel::Hemisphere ? k_pi : k_pi * (1.0 + normals[p].dot(up)) / 2.0;
+        const double c_p = sky_factor(model, normals[p]);
         const V3d target = c_p * l_env;
         for (int ch = 0; ch < 3; ++ch) {
             num[ch] += e[ch] * target[ch];
@@ -611,8 +514,7 @@ fit_mu(const Sh9& coeffs, const std::vector<DirectionalLight>& lights,
     fit.mu = V3d(num[0] / den[0], num[1] / den[1], num[2] / den[2]);
     double resid2 = 0;
     for (size_t p = 0; p < normals.size(); ++p) {
-        const double c_p
-            = model == SkyModel::Hemisphere ? k_pi : k_pi * (1.0 + normals[p].dot(up)) / 2.0;
+        const double c_p = sky_factor(model, normals[p]);
         for (int ch = 0; ch < 3; ++ch) {
             const double r = fit.mu[ch] * irradiance[p][ch] - c_p * l_env[ch];
             resid2 += r * r;

@@ -38,18 +38,10 @@
 #include <OpenImageIO/imagebuf.h>
 
 #include <dfx/operator.h>
+#include <dfx/sh9.h>
+#include <dfx/shading.h>
 
 namespace dfx {
-
-/// 9 SH coefficients × RGB, coefficient-major.
-using Sh9 = std::array<Imath::V3d, 9>;
-
-/// The 9 real SH basis functions at a unit direction (no Condon–Shortley phase).
-std::array<double, 9> sh_basis(const Imath::V3d& dir);
-
-/// Irradiance E'(n) (RGB) of the SH-projected radiance at unit normal n
-/// (R&H 2001 eq. 13), not clamped.
-Imath::V3d sh_irradiance(const Sh9& coeffs, const Imath::V3d& n);
 
 /// A directional light of the sun + sky split: irradiance power·max(0, n·dir).
 struct DirectionalLight {
@@ -98,7 +90,7 @@ bool sh_project(const OIIO::ImageBuf& panorama, ShProjection& out, std::string* 
     int nthreads = 0, const LightExtraction& extraction = LightExtraction());
 
 /// E'(n) of the split model: max(0, E_SH9(residual)) + Σ_j Φ_j max(0, n·ω_j),
-/// per channel. With no lights: sh_irradiance clamped at 0.
+/// per channel. With no lights: sh9_irradiance clamped at 0.
 Imath::V3d split_irradiance(
     const Sh9& residual, const std::vector<DirectionalLight>& lights, const Imath::V3d& n);
 
@@ -110,9 +102,6 @@ bool rotate_latlong(
 
 /// Direction of the brightest texel (Rec.709 luminance of the 3×3 box mean).
 Imath::V3d brightest_direction(const OIIO::ImageBuf& panorama);
-
-/// C_p models of DESIGN.md §2.
-enum class SkyModel { Hemisphere, Skydome };
 
 /// Inputs of the fit: the stroke pixels' unit normals and C_p·L_env.
 struct RescaleFit {

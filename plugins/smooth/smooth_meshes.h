@@ -1,12 +1,13 @@
 // SPDX-License-Identifier: Apache-2.0
 // SmoothMeshes (`--smooth`): OpenSubdiv refinement of every mesh of a mesh
 // list (Loop for triangles, Catmull–Clark on request), the contact line
-// creased, limit positions and normals (dfx::subdivide_mesh, core/subdivision.h).
+// creased, limit positions and normals (dfx::subdivide_mesh, subdivision.h).
 #pragma once
 
 #include <dfx/mesh.h>
 #include <dfx/operator.h>
-#include <dfx/subdivision.h>
+
+#include "subdivision.h"
 
 namespace dfx {
 

@@ -18,8 +18,10 @@
 #include <dfx/parallel.h>
 
 #include <dfx/camera.h>
-#include <dfx/latlong.h>
+#include <dfx/constants.h>
+#include <dfx/layouts.h>
 #include <dfx/metadata.h>
+#include <dfx/shading.h>
 
 #include "light_lsq.h"
 #include "material_qp.h"
@@ -32,9 +34,8 @@ namespace dfx {
 
 namespace {
 
-constexpr double k_inv_pi = 1.0 / k_pi;
 // Rec. 709 luminance weights, for the gauge's mean albedo.
-constexpr double k_luma[3] = { 0.2126, 0.7152, 0.0722 };
+constexpr const double (&k_luma)[3] = k_rec709_luminance;
 
 std::string format(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
 std::string
@@ -62,14 +63,6 @@ read_all(const ImageBuf& buf)
     std::vector<float> out(size_t(s.width) * s.height * s.nchannels);
     buf.get_pixels(buf.roi(), OIIO::TypeFloat, out.data());
     return out;
-}
-
-double
-sky_factor(SkyModel model, const V3d& n)
-{
-    // C_p = ∫_Ω (n·ω) dω: π for an unoccluded hemisphere; the sky-dome visibility
-    // π(1 + n·up)/2 when the ground below the horizon is black.
-    return model == SkyModel::Hemisphere ? k_pi : 0.5 * k_pi * (1.0 + n.y);
 }
 
 // The stroke pixels and everything per pixel the solve needs.
@@ -193,14 +186,11 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                 images[i]->spec().width, images[i]->spec().height));
     if (photo.spec().nchannels < 3)
         return fail(format("photo has %d channel(s); R, G, B are needed", photo.spec().nchannels));
-    static const char* proxy_names[7] = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
-    int proxy_channel[7];
-    for (int k = 0; k < 7; ++k) {
-        proxy_channel[k] = proxy.spec().channelindex(proxy_names[k]);
-        if (proxy_channel[k] < 0)
-            return fail(format("proxy has no channel '%s' (expected the PROXY layout "
-                               "N.X,N.Y,N.Z,P.X,P.Y,P.Z,A)",
-                proxy_names[k]));
+    std::array<int, 7> proxy_channel;
+    {
+        std::string why;
+        if (!find_layout_channels(proxy.spec(), k_proxy_layout, proxy_channel, &why))
+            return fail("proxy " + why);
     }
     if (o.sun_auto == false) {
         const V3d l = o.sundir;
@@ -784,8 +774,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     spec.full_y = photo.spec().full_y;
     spec.full_width = photo.spec().full_width;
     spec.full_height = photo.spec().full_height;
-    spec.channelnames = { "albedo.R", "albedo.G", "albedo.B", "specular.k", "stroke.mask",
-        "stroke_albedo.R", "stroke_albedo.G", "stroke_albedo.B" };
+    spec.channelnames = k_solve_layout.channel_names();
     copy_dfx_metadata(spec, proxy.spec());
     std::vector<float> out(size_t(W) * H * 8, 0.0f);
     // Albedo texture a = π·I / (E·max(n·l,0) + C·L) for every proxy pixel, clamped to
@@ -849,7 +838,7 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     set_float_array(ds, "dfx:Lenv", { float(L[0]), float(L[1]), float(L[2]) });
     set_float_array(ds, "dfx:specular_colour", { float(S[0]), float(S[1]), float(S[2]) });
     set_float_array(ds, "dfx:sundir", { float(l.x), float(l.y), float(l.z) });
-    ds.attribute("dfx:Cmodel", o.sky_model == SkyModel::Hemisphere ? "hemisphere" : "skydome");
+    ds.attribute("dfx:Cmodel", sky_model_name(o.sky_model));
     ds.attribute("dfx:iterations", result.iterations);
     ds.attribute("dfx:residual", float(result.residual_rms));
     ds.attribute("dfx:sun_uncertainty", float(result.sun_uncertainty_degrees));

@@ -34,10 +34,10 @@
 #include <OpenImageIO/imagebuf.h>
 
 #include <dfx/operator.h>
+#include <dfx/shading.h>
 
 namespace dfx {
 
-enum class SkyModel { Hemisphere, Skydome };
 enum class GaugeMode { MeanAlbedo, Region };
 
 struct StrokeSolveOptions {

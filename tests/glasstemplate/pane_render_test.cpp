@@ -1,10 +1,12 @@
 // SPDX-License-Identifier: Apache-2.0
-// The pane renderer's optics against closed forms: Fresnel, a flat water slab
-// (parallel faces: lateral shift only), a spherical cap (ray–sphere
-// intersection, Snell's law by hand).
+// The pane renderer against closed forms: a flat water slab (parallel faces:
+// lateral shift only), a spherical cap (ray–sphere intersection, Snell's law by
+// hand). The Fresnel and Snell formulas themselves: tests/core/optics_test.cpp.
 #include <cmath>
 
 #include <gtest/gtest.h>
+
+#include <dfx/constants.h>
 
 #include "pane_render.h"
 
@@ -12,9 +14,9 @@ using Imath::V3d;
 using OIIO::ImageBuf;
 using OIIO::ImageSpec;
 
-namespace {
+using dfx::k_pi;
 
-constexpr double k_pi = 3.14159265358979323846;
+namespace {
 
 ImageBuf
 height_image(int w, int h, const std::function<float(double, double)>& f)
@@ -39,28 +41,6 @@ snell(const V3d& d, const V3d& n, double eta)
 }
 
 } // namespace
-
-// Oracle: the Fresnel equations in angle form (Born & Wolf):
-// R_s = sin²(θi−θt)/sin²(θi+θt), R_p = tan²(θi−θt)/tan²(θi+θt), R = (R_s+R_p)/2;
-// normal incidence ((n−1)/(n+1))²; total internal reflection past asin(1/n).
-TEST(PaneRender, FresnelMatchesTheAngleForm)
-{
-    const double n = 1.333;
-    EXPECT_NEAR(dfx::glass::fresnel_dielectric(1.0, 1.0, n), std::pow((n - 1) / (n + 1), 2), 1e-15);
-    for (double deg : { 10.0, 30.0, 45.0, 60.0, 80.0 }) {
-        const double ti = deg * k_pi / 180, tt = std::asin(std::sin(ti) / n);
-        const double rs = std::pow(std::sin(ti - tt) / std::sin(ti + tt), 2);
-        const double rp = std::pow(std::tan(ti - tt) / std::tan(ti + tt), 2);
-        EXPECT_NEAR(dfx::glass::fresnel_dielectric(std::cos(ti), 1.0, n), 0.5 * (rs + rp), 1e-12)
-            << deg;
-        // Reciprocity: the same interface crossed from the water side at θt.
-        EXPECT_NEAR(dfx::glass::fresnel_dielectric(std::cos(tt), n, 1.0), 0.5 * (rs + rp), 1e-12)
-            << deg;
-    }
-    const double critical = std::asin(1 / n);
-    EXPECT_EQ(dfx::glass::fresnel_dielectric(std::cos(critical + 1e-6), n, 1.0), 1.0);
-    EXPECT_LT(dfx::glass::fresnel_dielectric(std::cos(critical - 1e-3), n, 1.0), 1.0);
-}
 
 // Oracle: a water slab of constant thickness η0 has parallel faces, so the ray
 // leaves along its own direction, shifted towards the optical axis by

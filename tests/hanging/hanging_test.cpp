@@ -8,7 +8,7 @@
 
 #include <dfx/latlong.h>
 
-#include "../resting/droplet_fixtures.h"
+#include "proxy_fixtures.h"
 #include "hanging_droplets.h"
 
 using namespace fixtures;

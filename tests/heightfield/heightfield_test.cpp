@@ -8,7 +8,7 @@
 #include <fstream>
 #include <random>
 
-#include <dfx/edt.h>
+#include "edt.h"
 #include <OpenImageIO/imagebufalgo.h>
 
 #include "stroke_to_heightfield.h"

@@ -78,7 +78,7 @@ TEST(ShRescale, ConstantPanoramaGivesPiL)
     const V3d L(1.0, 2.0, 0.5);
     const dfx::Sh9 c = project(make_panorama(64, 32, [&](const V3d&) { return L; }));
     for (const V3d& n : fibonacci_sphere(50)) {
-        const V3d e = dfx::sh_irradiance(c, n);
+        const V3d e = dfx::sh9_irradiance(c, n);
         for (int ch = 0; ch < 3; ++ch)
             EXPECT_NEAR(e[ch], dfx::k_pi * L[ch], 1e-4 * dfx::k_pi * L[ch]);
     }
@@ -95,7 +95,7 @@ TEST(ShRescale, UpperHemisphereSky)
     double worst = 0;
     for (const V3d& n : fibonacci_sphere(200))
         worst
-            = std::max(worst, std::abs(dfx::sh_irradiance(c, n).x - dfx::k_pi * (1.0 + n.y) / 2.0));
+            = std::max(worst, std::abs(dfx::sh9_irradiance(c, n).x - dfx::k_pi * (1.0 + n.y) / 2.0));
     EXPECT_LE(worst, 1e-3);
 }
 
@@ -105,7 +105,7 @@ TEST(ShRescale, BasisFunctionsProjectToUnitCoefficients)
     // Tolerance 2e-3 from the 128×64 texel quadrature.
     for (int k = 0; k < 9; ++k) {
         const dfx::Sh9 c = project(
-            make_panorama(128, 64, [k](const V3d& d) { return V3d(dfx::sh_basis(d)[k]); }));
+            make_panorama(128, 64, [k](const V3d& d) { return V3d(dfx::sh9_basis(d)[k]); }));
         for (int m = 0; m < 9; ++m)
             EXPECT_NEAR(c[m].x, m == k ? 1.0 : 0.0, 2e-3) << "k=" << k << " m=" << m;
     }
@@ -130,7 +130,7 @@ TEST(ShRescale, GraceCathedralGoldenIrradiance)
         { V3d(1, 0, 0), V3d(0.052991, 0.033061, 0.039583) },
         { V3d(0, -1, 0), V3d(0.024269, 0.007608, 0.002781) } };
     for (const auto& g : golden) {
-        const V3d e = dfx::sh_irradiance(c, g.n);
+        const V3d e = dfx::sh9_irradiance(c, g.n);
         for (int ch = 0; ch < 3; ++ch)
             EXPECT_NEAR(e[ch], g.e[ch], 1e-5) << "n=" << g.n << " ch=" << ch;
     }
@@ -225,7 +225,7 @@ TEST(ShRescale, AgreesWithBruteForceOnRealPanoramas)
                     brute += lum[t] * std::max(0.0, x);
                     brute_k2 += lum[t] * (0.25 + 0.5 * x + (5.0 / 32.0) * (3.0 * x * x - 1.0));
                 }
-                const double sh_raw = luminance(dfx::sh_irradiance(p.coeffs, n));
+                const double sh_raw = luminance(dfx::sh9_irradiance(p.coeffs, n));
                 const double sh = std::max(0.0, sh_raw);
                 worst_k2 = std::max(worst_k2, std::abs(sh_raw - brute_k2));
                 worst_bound = std::max(worst_bound, std::abs(sh_raw - brute));

@@ -4,7 +4,11 @@
 
 #include <cmath>
 
+#include <dfx/proxy_surface.h>
+
 #include "../resting/droplet_fixtures.h"
+#include "hanging_mesh.h"
+#include "resting_mesh.h"
 #include "smooth_meshes.h"
 
 using namespace fixtures;

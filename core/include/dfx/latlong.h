@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // The one mapping between world directions and lat-long panorama coordinates,
-// used by SHRescale, the renderer and the tests (DESIGN.md §2).
+// used by SHRescale, the renderer and the tests (docs/design.md §1).
 //
 // Convention: OpenEXR / OIIO TextureSystem `latlong_up = "y"` — world +Y up;
 //   s = atan2(-x, z) / 2π + 0.5,   t = 0.5 − atan2(y, hypot(z, x)) / π
@@ -14,9 +14,9 @@
 
 #include <Imath/ImathVec.h>
 
-namespace dfx {
+#include <dfx/constants.h>
 
-constexpr double k_pi = 3.14159265358979323846;
+namespace dfx {
 
 /// (s, t) in [0,1]² of a unit direction (world frame).
 inline Imath::V2d

@@ -30,6 +30,12 @@ bool is_watertight(const TriangleMesh& mesh, std::string* why = nullptr);
 double signed_volume(const TriangleMesh& mesh);
 /// Area-weighted vertex normals from the triangles.
 void compute_vertex_normals(TriangleMesh& mesh);
+/// Σ over triangles [first, last) of (p1 − p0) × (p2 − p0) (twice the area
+/// times the unit normal), added to each of the triangle's vertices: the
+/// unnormalised area-weighted vertex normals of that range of faces. `sum`
+/// gets one entry per vertex.
+std::vector<Imath::V3d> area_weighted_normal_sums(const TriangleMesh& mesh, size_t first,
+                                                  size_t last);
 
 /// Write all meshes to one .obj or .ply (chosen by extension), atomically.
 bool write_meshes(const MeshList& meshes, const std::string& path, std::string* error);

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
-#include <dfx/edt.h>
+#include "edt.h"
+
 #include <dfx/parallel.h>
 
 #include <algorithm>

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-#include <dfx/subdivision.h>
+#include "subdivision.h"
 
 #include <cmath>
 #include <memory>

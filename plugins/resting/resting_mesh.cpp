@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-#include <dfx/droplet_mesh.h>
+#include "resting_mesh.h"
 
 #include <algorithm>
 #include <atomic>
@@ -8,109 +8,20 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <array>
+
+#include <dfx/blur.h>
+#include <dfx/layouts.h>
 #include <dfx/parallel.h>
 
 #include <OpenImageIO/strutil.h>
 
-#include <dfx/edt.h>
-#include <dfx/latlong.h>
+#include "edt.h"
+#include <dfx/constants.h>
 
 using OIIO::ImageBuf;
 
 namespace dfx {
-
-// ---------------------------------------------------------------------------
-// ProxySurface
-// ---------------------------------------------------------------------------
-
-bool
-ProxySurface::init(const ImageBuf& proxy, std::string* error)
-{
-    const OIIO::ImageSpec& spec = proxy.spec();
-    const char* names[7] = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
-    int index[7];
-    for (int k = 0; k < 7; ++k) {
-        index[k] = spec.channelindex(names[k]);
-        if (index[k] < 0) {
-            if (error)
-                *error = std::string("the proxy image has no channel '") + names[k]
-                    + "' (expected N.X,N.Y,N.Z,P.X,P.Y,P.Z,A from --proxy)";
-            return false;
-        }
-    }
-    double hfov = 0, pitch = 0, roll = 0;
-    if (!get_camera_metadata(spec, hfov, pitch, roll)) {
-        if (error)
-            *error = "the proxy image has no camera metadata (dfx:hfov, dfx:pitch, dfx:roll)";
-        return false;
-    }
-    m_width = spec.width;
-    m_height = spec.height;
-    m_camera = make_camera(m_width, m_height, hfov, nullptr, pitch, roll);
-    std::vector<float> all(size_t(m_width) * m_height * spec.nchannels);
-    proxy.get_pixels(proxy.roi(), OIIO::TypeFloat, all.data());
-    const size_t npix = size_t(m_width) * m_height;
-    m_N.resize(npix * 3);
-    m_P.resize(npix * 3);
-    m_A.resize(npix);
-    for (size_t i = 0; i < npix; ++i) {
-        const float* px = &all[i * spec.nchannels];
-        for (int c = 0; c < 3; ++c) {
-            m_N[i * 3 + c] = px[index[c]];
-            m_P[i * 3 + c] = px[index[3 + c]];
-        }
-        m_A[i] = px[index[6]];
-    }
-    return true;
-}
-
-Imath::V3d
-ProxySurface::position_at(int x, int y) const
-{
-    const float* p = &m_P[(size_t(y) * m_width + x) * 3];
-    return Imath::V3d(p[0], p[1], p[2]);
-}
-
-Imath::V3d
-ProxySurface::normal_at(int x, int y) const
-{
-    const float* n = &m_N[(size_t(y) * m_width + x) * 3];
-    return Imath::V3d(n[0], n[1], n[2]);
-}
-
-bool
-ProxySurface::sample(
-    double px, double py, Imath::V3d& position, Imath::V3d& normal, double min_coverage) const
-{
-    const double fx = px - 0.5, fy = py - 0.5;
-    const int ix = int(std::floor(fx)), iy = int(std::floor(fy));
-    const double tx = fx - ix, ty = fy - iy;
-    const Imath::V3d ray = m_camera.ray_direction(px, py); // from the camera at the origin
-    Imath::V3d p_sum(0.0), n_sum(0.0);
-    double w_sum = 0.0;
-    for (int b = 0; b <= 1; ++b)
-        for (int a = 0; a <= 1; ++a) {
-            const int x = ix + a, y = iy + b;
-            if (x < 0 || y < 0 || x >= m_width || y >= m_height || coverage(x, y) < min_coverage)
-                continue;
-            const Imath::V3d p = position_at(x, y), n = normal_at(x, y);
-            const double denom = ray.dot(n);
-            if (std::abs(denom) < 1e-6)
-                continue; // tangent plane seen edge-on
-            const double t = p.dot(n) / denom; // ray ∩ tangent plane of that pixel
-            if (!(t > 0.0))
-                continue;
-            const double w = (a ? tx : 1.0 - tx) * (b ? ty : 1.0 - ty) + 1e-9;
-            p_sum += w * t * ray;
-            n_sum += w * n;
-            w_sum += w;
-        }
-    if (w_sum <= 0.0 || n_sum.length() <= 0.0)
-        return false;
-    position = p_sum / w_sum;
-    normal = n_sum.normalized();
-    return true;
-}
 
 // ---------------------------------------------------------------------------
 // Resting droplets: height field → closed mesh
@@ -149,35 +60,6 @@ struct LocalField {
             + ty * ((1 - tx) * v(ix, iy + 1) + tx * v(ix + 1, iy + 1));
     }
 };
-
-void
-blur_local(std::vector<float>& field, int width, int height, double sigma)
-{
-    if (sigma <= 0.0)
-        return;
-    const int radius = int(std::ceil(3.0 * sigma));
-    std::vector<double> kernel(size_t(2 * radius + 1));
-    double sum = 0;
-    for (int k = -radius; k <= radius; ++k)
-        sum += kernel[size_t(k + radius)] = std::exp(-0.5 * k * k / (sigma * sigma));
-    for (double& w : kernel)
-        w /= sum;
-    std::vector<float> tmp(field.size());
-    for (int y = 0; y < height; ++y)
-        for (int x = 0; x < width; ++x) {
-            double acc = 0;
-            for (int k = std::max(-radius, -x); k <= std::min(radius, width - 1 - x); ++k)
-                acc += kernel[size_t(k + radius)] * field[size_t(y) * width + x + k];
-            tmp[size_t(y) * width + x] = float(acc);
-        }
-    for (int y = 0; y < height; ++y)
-        for (int x = 0; x < width; ++x) {
-            double acc = 0;
-            for (int k = std::max(-radius, -y); k <= std::min(radius, height - 1 - y); ++k)
-                acc += kernel[size_t(k + radius)] * tmp[size_t(y + k) * width + x];
-            field[size_t(y) * width + x] = float(acc);
-        }
-}
 
 ComponentResult
 mesh_component(const Component& comp, const std::vector<float>& height_px,
@@ -265,8 +147,8 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
     for (int y = 0; y < phi.height; ++y)
         for (int x = 0; x < phi.width; ++x)
             phi.values[size_t(y) * phi.width + x] = label_at(ox + x, oy + y) == L ? 1.0f : 0.0f;
-    blur_local(
-        phi.values, phi.width, phi.height, std::max(double(options.contour_sigma), 0.35 * cell));
+    gaussian_blur(phi.values, phi.width, phi.height,
+        std::max(double(options.contour_sigma), 0.35 * cell), 1);
     for (float& v : phi.values)
         v -= 0.5f;
 
@@ -459,15 +341,7 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
 
     // 7. Normals: top and contour vertices from the top faces (area weighted;
     //    the contact crease is not averaged across), base vertices −N.
-    std::vector<Imath::V3d> sum(mesh.positions.size(), Imath::V3d(0));
-    for (size_t f = 0; f < top_triangles.size(); ++f) {
-        const Imath::V3i& t = mesh.triangles[f];
-        const Imath::V3d p0(mesh.positions[t[0]]), p1(mesh.positions[t[1]]),
-            p2(mesh.positions[t[2]]);
-        const Imath::V3d an = (p1 - p0).cross(p2 - p0);
-        for (int k = 0; k < 3; ++k)
-            sum[t[k]] += an;
-    }
+    const std::vector<Imath::V3d> sum = area_weighted_normal_sums(mesh, 0, top_triangles.size());
     mesh.normals.resize(mesh.positions.size());
     for (size_t v = 0; v < mesh.positions.size(); ++v) {
         const bool pure_base = is_base[v] && sum[v].length() == 0.0;
@@ -490,13 +364,13 @@ build_resting_meshes(const ImageBuf& heightfield, const ProxySurface& proxy,
 {
     RestingMeshReport report;
     const OIIO::ImageSpec& spec = heightfield.spec();
-    const int ch_height = spec.channelindex("height"), ch_label = spec.channelindex("label");
-    if (ch_height < 0 || ch_label < 0) {
+    std::array<int, 2> channel;
+    if (!find_layout_channels(spec, k_heightfield_layout, channel, error)) {
         if (error)
-            *error = "the height field has no 'height' and 'label' channels (make it with "
-                     "--heightfield)";
+            *error = "the height field " + *error;
         return false;
     }
+    const int ch_height = channel[k_heightfield_height], ch_label = channel[k_heightfield_label];
     const std::string units = spec.get_string_attribute("dfx:height_units", "pixels");
     if (units != "pixels") {
         if (error)
@@ -586,95 +460,6 @@ build_resting_meshes(const ImageBuf& heightfield, const ProxySurface& proxy,
     }
     if (report_out)
         *report_out = report;
-    return true;
-}
-
-// ---------------------------------------------------------------------------
-// Hanging droplets
-// ---------------------------------------------------------------------------
-
-double
-hanging_level_radius(double r, double alpha, double epsilon)
-{
-    const double c = std::cos(alpha);
-    const double w = 1.0 + (epsilon - 1.0) * c; // elongation weight w_i
-    return w * std::abs((r / k_pi) * std::asin(std::clamp(2.0 * c - 1.0, -1.0, 1.0)) - 0.5 * r);
-}
-
-bool
-build_hanging_mesh(const Imath::V3d& attach, double r, double epsilon, int slices, int levels,
-    TriangleMesh& mesh, std::string* why)
-{
-    if (!(epsilon >= 1.0 && epsilon <= 2.0)) {
-        if (why)
-            *why = OIIO::Strutil::fmt::format("epsilon = {} is outside [1, 2]", epsilon);
-        return false;
-    }
-    if (slices < 3 || levels < 1 || !(r > 0.0) || !std::isfinite(r)) {
-        if (why)
-            *why = OIIO::Strutil::fmt::format(
-                "needs m >= 3 slices, n >= 1 levels and a positive radius (m = {}, n = {}, r = {})",
-                slices, levels, r);
-        return false;
-    }
-    const int m = slices, n = levels;
-    mesh = TriangleMesh();
-    mesh.positions.reserve(size_t(m) * n + 1);
-    // Level i = 1..n at α_i = (π/2)(n − i + 1)/n: depth r·cos α_i below the
-    // ring along gravity (world −Y), radius r_i (DESIGN.md §3).
-    for (int i = 1; i <= n; ++i) {
-        const double alpha = 0.5 * k_pi * double(n - i + 1) / double(n);
-        const double depth = r * std::cos(alpha);
-        const double radius = hanging_level_radius(r, alpha, epsilon);
-        for (int j = 0; j < m; ++j) {
-            const double beta = 2.0 * k_pi * j / m;
-            mesh.positions.emplace_back(
-                attach + Imath::V3d(radius * std::cos(beta), -depth, radius * std::sin(beta)));
-        }
-    }
-    mesh.positions.emplace_back(attach + Imath::V3d(0, -r, 0)); // apex (α = 0)
-    auto vid = [&](int i, int j) { return (i - 1) * m + (j % m); };
-    const int apex = m * n;
-    for (int i = 1; i < n; ++i)
-        for (int j = 0; j < m; ++j) {
-            mesh.triangles.emplace_back(vid(i, j), vid(i + 1, j), vid(i + 1, j + 1));
-            mesh.triangles.emplace_back(vid(i, j), vid(i + 1, j + 1), vid(i, j + 1));
-        }
-    for (int j = 0; j < m; ++j)
-        mesh.triangles.emplace_back(vid(n, j), apex, vid(n, j + 1));
-    // Flat cap at the ring: a zig-zag strip (no centre vertex, so m·n + 1 vertices).
-    int lo = 0, hi = m - 1;
-    bool left = true;
-    while (hi - lo >= 2) {
-        if (left)
-            mesh.triangles.emplace_back(vid(1, lo), vid(1, lo + 1), vid(1, hi)), ++lo;
-        else
-            mesh.triangles.emplace_back(vid(1, lo), vid(1, hi - 1), vid(1, hi)), --hi;
-        left = !left;
-    }
-    if (signed_volume(mesh) < 0.0)
-        for (Imath::V3i& t : mesh.triangles)
-            std::swap(t[1], t[2]);
-    for (int j = 0; j < m; ++j) {
-        mesh.contact_vertices.push_back(vid(1, j));
-        mesh.crease_edges.emplace_back(vid(1, j), vid(1, j + 1));
-    }
-    // Normals: the side from its faces; ring vertices from the side faces only
-    // (the cap is the attachment, not averaged across the crease).
-    const size_t cap_begin = size_t(m) * (2 * n - 1); // side + apex triangles come first
-    std::vector<Imath::V3d> sum(mesh.positions.size(), Imath::V3d(0));
-    for (size_t f = 0; f < cap_begin && f < mesh.triangles.size(); ++f) {
-        const Imath::V3i& t = mesh.triangles[f];
-        const Imath::V3d p0(mesh.positions[t[0]]), p1(mesh.positions[t[1]]),
-            p2(mesh.positions[t[2]]);
-        const Imath::V3d an = (p1 - p0).cross(p2 - p0);
-        for (int k = 0; k < 3; ++k)
-            sum[t[k]] += an;
-    }
-    mesh.normals.resize(mesh.positions.size());
-    for (size_t v = 0; v < sum.size(); ++v)
-        mesh.normals[v]
-            = sum[v].length() > 0 ? Imath::V3f(sum[v].normalized()) : Imath::V3f(0, 1, 0);
     return true;
 }
 

@@ -47,7 +47,7 @@ BM_DiffComp(benchmark::State& state)
 {
     Images& im = images();
     for (auto _ : state) {
-        dfx::differential_composite(im.dst, im.I, im.aug, im.naug, im.M, {}, 2);
+        dfx::differential_composite(im.dst, im.I, im.aug, im.naug, im.M, {}, {}, 2);
         benchmark::DoNotOptimize(im.dst.localpixels());
     }
     state.counters["Mpixel/s"] = benchmark::Counter(double(k_width) * k_height / 1e6,

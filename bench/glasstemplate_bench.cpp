@@ -54,16 +54,14 @@ void
 BM_GlassTemplate_1080p(benchmark::State& state)
 {
     const int threads = int(state.range(0));
-    const dfx::GlassTemplateSettings settings = dfx::GlassTemplateOp::default_settings();
+    const dfx::GlassTemplateSettings settings; // the declared defaults
     dfx::GlassTemplateReport report;
     for (auto _ : state) {
-        ImageBuf final_image, passes;
-        report = {};
-        std::string error;
-        if (!dfx::glass_template(final_image, passes, bench_template(), bench_background(),
-                settings, report, error, {}, threads))
-            state.SkipWithError(error.c_str());
-        benchmark::DoNotOptimize(final_image.localpixels());
+        dfx::GlassTemplateResult r;
+        if (!dfx::glass_template(r, bench_template(), bench_background(), settings, {}, threads))
+            state.SkipWithError(r.geterror().c_str());
+        report = r.report;
+        benchmark::DoNotOptimize(r.final_image.localpixels());
     }
     state.counters["droplets"] = double(report.droplets_placed);
     state.counters["grey_px"] = double(report.grey_pixels);

@@ -120,7 +120,7 @@ resting_scene()
     static RestingScene scene = [] {
         RestingScene s;
         s.strokes = as_image(disc_grid(4000, 2600, 25, 20, 20, 60, 3));
-        s.heightfield = dfx::stroke_to_heightfield(s.strokes, {});
+        s.heightfield = dfx::stroke_to_heightfield(s.strokes).heightfield;
         s.proxy_image = front_proxy(4000, 2600);
         std::string why;
         s.proxy.init(s.proxy_image, &why);
@@ -172,8 +172,8 @@ BM_Heightfield3840x2160(benchmark::State& state)
 {
     const OIIO::ImageBuf strokes = as_image(edt_image());
     for (auto _ : state) {
-        OIIO::ImageBuf hf = dfx::stroke_to_heightfield(strokes, {}, nullptr, 2);
-        benchmark::DoNotOptimize(hf.localpixels());
+        dfx::HeightfieldResult hf = dfx::stroke_to_heightfield(strokes, {}, {}, 2);
+        benchmark::DoNotOptimize(hf.heightfield.localpixels());
     }
 }
 BENCHMARK(BM_Heightfield3840x2160)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -184,8 +184,9 @@ BM_Resting500Mesh(benchmark::State& state)
     RestingScene& s = resting_scene();
     size_t triangles = 0;
     for (auto _ : state) {
-        dfx::MeshList meshes;
-        dfx::build_resting_meshes(s.heightfield, s.proxy, {}, meshes, nullptr, nullptr, 2);
+        dfx::RestingResult resting;
+        dfx::build_resting_meshes(resting, s.proxy, s.heightfield, {}, 2);
+        const dfx::MeshList& meshes = resting.meshes;
         triangles = 0;
         for (const auto& m : meshes)
             triangles += m.triangles.size();
@@ -201,9 +202,10 @@ BM_Resting500MeshAndSmoothL2(benchmark::State& state)
     RestingScene& s = resting_scene();
     size_t triangles = 0;
     for (auto _ : state) {
-        dfx::MeshList meshes, smoothed;
-        dfx::build_resting_meshes(s.heightfield, s.proxy, {}, meshes, nullptr, nullptr, 2);
-        smooth_all(meshes, smoothed, 2);
+        dfx::MeshList smoothed;
+        dfx::RestingResult resting;
+        dfx::build_resting_meshes(resting, s.proxy, s.heightfield, {}, 2);
+        smooth_all(resting.meshes, smoothed, 2);
         triangles = 0;
         for (const auto& m : smoothed)
             triangles += m.triangles.size();
@@ -321,9 +323,10 @@ cpu_time_summary()
     for (int k = 0; k < 3; ++k) {
         const double c0 = process_cpu_ms();
         const auto t0 = std::chrono::steady_clock::now();
-        dfx::MeshList meshes, smoothed;
-        dfx::build_resting_meshes(s.heightfield, s.proxy, {}, meshes, nullptr, nullptr, 2);
-        smooth_all(meshes, smoothed, 2);
+        dfx::MeshList smoothed;
+        dfx::RestingResult resting;
+        dfx::build_resting_meshes(resting, s.proxy, s.heightfield, {}, 2);
+        smooth_all(resting.meshes, smoothed, 2);
         wall.push_back(
             std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
                 .count());

@@ -17,16 +17,18 @@ run(benchmark::State& state, std::initializer_list<std::pair<const char*, const 
     dfx::Params params(&op.decl());
     for (const auto& [k, v] : values)
         params.set(k, v);
+    dfx::ProxySettings settings;
+    dfx::proxy_params().parse(params, settings);
     const dfx::Camera cam = dfx::make_camera(3840, 2160, 40.0, nullptr, 0, 0);
     dfx::ProxyShape shape;
     std::string why;
-    if (!dfx::proxy_shape_from_params(cam, params, shape, &why)) {
+    if (!dfx::proxy_shape_from_settings(cam, settings, shape, &why)) {
         state.SkipWithError(why.c_str());
         return;
     }
     for (auto _ : state) {
         OIIO::ImageBuf dst;
-        dfx::proxy_geometry(dst, cam, shape, 8);
+        dfx::render_proxy(dst, cam, shape, 8);
         benchmark::DoNotOptimize(dst.localpixels());
     }
     state.counters["Mpixel/s"] = benchmark::Counter(

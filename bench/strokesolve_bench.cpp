@@ -15,6 +15,17 @@ using namespace strokesolve_test;
 
 namespace {
 
+dfx::StrokeSolveSettings
+settings_for(bool sun_auto)
+{
+    dfx::StrokeSolveSettings o;
+    if (sun_auto)
+        o.sun = dfx::SunMode::Auto;
+    else
+        o.sundir = Truth().sundir;
+    return o;
+}
+
 const Scene&
 scene()
 {
@@ -36,15 +47,12 @@ void
 run_solve(benchmark::State& state, bool sun_auto)
 {
     const Scene& sc = scene();
-    dfx::StrokeSolveOptions o;
-    o.sun_auto = sun_auto;
-    o.sundir = Truth().sundir;
+    const dfx::StrokeSolveSettings o = settings_for(sun_auto);
     dfx::StrokeSolveResult r;
     for (auto _ : state) {
-        OIIO::ImageBuf dst;
-        std::string error;
-        if (!dfx::stroke_solve(dst, sc.photo, sc.proxy, sc.strokes, o, r, error, {}, 2)) {
-            state.SkipWithError(error.c_str());
+        r = dfx::StrokeSolveResult();
+        if (!dfx::stroke_solve(r, sc.photo, sc.proxy, sc.strokes, o, {}, 2)) {
+            state.SkipWithError(r.geterror().c_str());
             return;
         }
     }
@@ -87,21 +95,16 @@ main(int argc, char** argv)
     const double given = reporter.seconds("BM_StrokeSolve_GivenSun"),
                  autosun = reporter.seconds("BM_StrokeSolve_AutoSun");
     for (bool sun_auto : { false, true }) {
-        dfx::StrokeSolveOptions o;
-        o.sun_auto = sun_auto;
-        o.sundir = Truth().sundir;
         dfx::StrokeSolveResult r;
-        OIIO::ImageBuf dst;
-        std::string error;
-        if (!dfx::stroke_solve(dst, sc.photo, sc.proxy, sc.strokes, o, r, error, {}, 2)) {
-            std::printf("failed: %s\n", error.c_str());
+        if (!dfx::stroke_solve(r, sc.photo, sc.proxy, sc.strokes, settings_for(sun_auto), {}, 2)) {
+            std::printf("failed: %s\n", r.geterror().c_str());
             continue;
         }
         std::printf("\nMaterialStrokeSolve, %zu stroke pixels, 2 threads, %s:\n", r.albedo.size(),
             sun_auto ? "sun=auto" : "sun given");
-        for (const auto& i : r.infos)
+        for (const auto& i : r.infos())
             std::printf("  %s\n", i.c_str());
-        for (const auto& w : r.warnings)
+        for (const auto& w : r.warnings())
             std::printf("  WARNING %s\n", w.c_str());
         if (sun_auto) {
             const double err

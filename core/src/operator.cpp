@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include <dfx/operator.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -9,6 +10,8 @@
 #include <OpenImageIO/strutil.h>
 
 #include <dfx/mesh.h>
+#include <dfx/param_table.h>
+#include <dfx/result.h>
 
 namespace dfx {
 
@@ -59,42 +62,26 @@ Item::mesh(MeshList meshes, std::string source)
     return item;
 }
 
+Item
+append_meshes(const Item& below, MeshList created, std::string source)
+{
+    const bool have_input = below.meshes != nullptr;
+    if (created.empty() && have_input)
+        return below;
+    MeshList all = have_input ? *below.meshes : MeshList();
+    for (TriangleMesh& m : created)
+        all.push_back(std::move(m));
+    return Item::mesh(std::move(all), std::move(source));
+}
+
 namespace {
 
+using param_text::parse_bool;
+using param_text::split_list;
 bool
 parse_double(const std::string& text, double& value)
 {
-    const std::string t = OIIO::Strutil::strip(text);
-    if (t.empty())
-        return false;
-    char* end = nullptr;
-    errno = 0;
-    value = std::strtod(t.c_str(), &end);
-    return errno == 0 && end && *end == '\0' && std::isfinite(value);
-}
-
-bool
-parse_bool(const std::string& text, bool& value)
-{
-    const std::string t = OIIO::Strutil::lower(OIIO::Strutil::strip(text));
-    if (t == "1" || t == "true" || t == "on" || t == "yes") {
-        value = true;
-        return true;
-    }
-    if (t == "0" || t == "false" || t == "off" || t == "no") {
-        value = false;
-        return true;
-    }
-    return false;
-}
-
-std::vector<std::string>
-split_list(const std::string& text)
-{
-    std::vector<std::string> parts;
-    for (auto& piece : OIIO::Strutil::splitsv(text, ","))
-        parts.emplace_back(OIIO::Strutil::strip(piece));
-    return parts;
+    return param_text::parse_number(text, value);
 }
 
 std::string
@@ -183,7 +170,12 @@ Params::raw(const std::string& name) const
     if (it != m_values.end())
         return it->second;
     const ParamDesc* p = m_decl ? m_decl->find_param(name) : nullptr;
-    return p ? p->default_value : std::string();
+    if (!p) {
+        if (std::find(m_undeclared.begin(), m_undeclared.end(), name) == m_undeclared.end())
+            m_undeclared.push_back(name);
+        return std::string();
+    }
+    return p->default_value;
 }
 
 int
@@ -225,6 +217,100 @@ Params::get_floats(const std::string& name) const
         values.push_back(parse_double(part, v) ? float(v) : 0.0f);
     }
     return values;
+}
+
+// ---------------------------------------------------------------------------
+// Parameter text (shared by Params and ParamTable)
+// ---------------------------------------------------------------------------
+
+namespace param_text {
+
+bool
+parse_number(const std::string& text, double& value)
+{
+    const std::string t = OIIO::Strutil::strip(text);
+    if (t.empty())
+        return false;
+    char* end = nullptr;
+    errno = 0;
+    value = std::strtod(t.c_str(), &end);
+    return errno == 0 && end && *end == '\0' && std::isfinite(value);
+}
+
+bool
+parse_bool(const std::string& text, bool& value)
+{
+    const std::string t = OIIO::Strutil::lower(OIIO::Strutil::strip(text));
+    if (t == "1" || t == "true" || t == "on" || t == "yes") {
+        value = true;
+        return true;
+    }
+    if (t == "0" || t == "false" || t == "off" || t == "no") {
+        value = false;
+        return true;
+    }
+    return false;
+}
+
+std::vector<std::string>
+split_list(const std::string& text)
+{
+    std::vector<std::string> parts;
+    for (auto& piece : OIIO::Strutil::splitsv(text, ","))
+        parts.emplace_back(OIIO::Strutil::strip(piece));
+    return parts;
+}
+
+namespace {
+// fmt's shortest round-trip text, with the exponent written as C++ source
+// would be ("1e-6", not "1e-06").
+std::string
+tidy_exponent(std::string text)
+{
+    const size_t e = text.find('e');
+    if (e == std::string::npos)
+        return text;
+    std::string mantissa = text.substr(0, e), exponent = text.substr(e + 1);
+    std::string sign;
+    if (!exponent.empty() && (exponent[0] == '-' || exponent[0] == '+')) {
+        if (exponent[0] == '-')
+            sign = "-";
+        exponent.erase(0, 1);
+    }
+    while (exponent.size() > 1 && exponent[0] == '0')
+        exponent.erase(0, 1);
+    return mantissa + "e" + sign + exponent;
+}
+}  // namespace
+
+std::string
+format_float(float value)
+{
+    return tidy_exponent(OIIO::Strutil::fmt::format("{}", value));
+}
+
+std::string
+format_double(double value)
+{
+    return tidy_exponent(OIIO::Strutil::fmt::format("{}", value));
+}
+
+}  // namespace param_text
+
+// ---------------------------------------------------------------------------
+// Results
+// ---------------------------------------------------------------------------
+
+bool
+forward_result(const Result& result, OpContext& ctx, const std::string& context)
+{
+    for (const std::string& w : result.warnings())
+        ctx.warn(w);
+    for (const std::string& i : result.infos())
+        ctx.info(i);
+    if (!result.has_error())
+        return true;
+    return ctx.fail(context + result.geterror(false));
 }
 
 }  // namespace dfx

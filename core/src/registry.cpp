@@ -40,6 +40,14 @@ Registry::add(const Operator* op, const std::string& origin)
     if (!op)
         return false;
     const OpDecl& d = op->decl();
+    for (size_t i = 0; i < d.params.size(); ++i)
+        for (size_t j = 0; j < i; ++j)
+            if (d.params[i].name == d.params[j].name) {
+                m_impl->warnings.push_back(origin + ": operator " + d.name + " declares the "
+                                           + "parameter '" + d.params[i].name
+                                           + "' twice; ignoring the operator");
+                return false;
+            }
     for (const Operator* existing : m_impl->ops) {
         if (existing->decl().name == d.name || existing->decl().verb == d.verb) {
             const std::string first = m_impl->origins[existing];

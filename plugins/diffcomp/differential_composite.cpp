@@ -80,9 +80,17 @@ differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_
 
 }  // namespace
 
+const ParamTable<DifferentialCompositeSettings>&
+differential_composite_params()
+{
+    static const ParamTable<DifferentialCompositeSettings> table;
+    return table;
+}
+
 bool
 differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
-                       const ImageBuf& I_naug, const ImageBuf& M, ROI roi, int nthreads)
+                       const ImageBuf& I_naug, const ImageBuf& M,
+                       const DifferentialCompositeSettings&, ROI roi, int nthreads)
 {
     if (!check_inputs(dst, I, I_aug, I_naug, M))
         return false;
@@ -123,10 +131,12 @@ differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
 
 ImageBuf
 differential_composite(const ImageBuf& I, const ImageBuf& I_aug, const ImageBuf& I_naug,
-                       const ImageBuf& M, ROI roi, int nthreads)
+                       const ImageBuf& M, const DifferentialCompositeSettings& settings, ROI roi,
+                       int nthreads)
 {
     ImageBuf dst;
-    if (!differential_composite(dst, I, I_aug, I_naug, M, roi, nthreads) && !dst.has_error())
+    if (!differential_composite(dst, I, I_aug, I_naug, M, settings, roi, nthreads)
+        && !dst.has_error())
         dst.errorfmt("DifferentialComposite: failed");
     return dst;
 }
@@ -173,15 +183,19 @@ DifferentialCompositeOp::decl() const
                      { "I_naug", PortKind::Colour, "render without the droplets" },
                      { "M", PortKind::Data, "droplet coverage in [0,1] (first channel)" } };
         d.outputs = { { "I_f", PortKind::Colour, "the composite" } };
+        d.params = differential_composite_params().declarations();
         return d;
     }();
     return d;
 }
 
 bool
-DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params&,
+DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
                              std::vector<Item>& outputs) const
 {
+    DifferentialCompositeSettings settings;
+    if (!differential_composite_params().parse(params, settings, ctx))
+        return false;
     const ImageBuf &I = *inputs[0].image, &I_aug = *inputs[1].image, &I_naug = *inputs[2].image,
                    &M = *inputs[3].image;
     ImageBuf check;
@@ -194,7 +208,7 @@ DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, co
         return true;
     }
     ImageBuf dst;
-    if (!differential_composite(dst, I, I_aug, I_naug, M, {}, ctx.nthreads))
+    if (!differential_composite(dst, I, I_aug, I_naug, M, settings, {}, ctx.nthreads))
         return ctx.fail(dst.geterror());
     outputs = { Item::colour(std::move(dst), inputs[0].colorspace) };
     return true;

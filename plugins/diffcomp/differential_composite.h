@@ -12,17 +12,26 @@
 #include <OpenImageIO/imagebuf.h>
 
 #include <dfx/operator.h>
+#include <dfx/param_table.h>
 
 namespace dfx {
+
+/// DifferentialComposite has no parameters; the struct keeps the contract
+/// every operator shares (docs/adding-an-operator.md).
+struct DifferentialCompositeSettings { };
+const ParamTable<DifferentialCompositeSettings>& differential_composite_params();
 
 /// Working form: writes `dst` over `roi` (default: all of I). Returns false with
 /// an error on `dst` when sizes or channel counts differ (naming both images).
 bool differential_composite(OIIO::ImageBuf& dst, const OIIO::ImageBuf& I,
                             const OIIO::ImageBuf& I_aug, const OIIO::ImageBuf& I_naug,
-                            const OIIO::ImageBuf& M, OIIO::ROI roi = {}, int nthreads = 0);
+                            const OIIO::ImageBuf& M,
+                            const DifferentialCompositeSettings& settings = {}, OIIO::ROI roi = {},
+                            int nthreads = 0);
 /// Returning form.
 OIIO::ImageBuf differential_composite(const OIIO::ImageBuf& I, const OIIO::ImageBuf& I_aug,
                                       const OIIO::ImageBuf& I_naug, const OIIO::ImageBuf& M,
+                                      const DifferentialCompositeSettings& settings = {},
                                       OIIO::ROI roi = {}, int nthreads = 0);
 
 /// True when the composite would return I unchanged: I_aug and I_naug are equal

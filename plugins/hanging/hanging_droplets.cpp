@@ -214,50 +214,113 @@ read_hanging_placements(const std::string& source, const HangingPlacement& defau
     return parse_text(ss.str(), source, defaults, placements, error);
 }
 
-bool
-make_hanging_droplets(const std::vector<HangingPlacement>& placements, const ProxySurface& proxy,
-    const HangingOptions& options, MeshList& meshes, HangingReport* report_out, std::string* error)
+HangingPlacement
+default_placement(const HangingSettings& settings)
 {
-    HangingReport report;
+    HangingPlacement p;
+    p.epsilon = settings.epsilon;
+    p.slices = settings.m;
+    p.levels = settings.n;
+    return p;
+}
+
+const ParamTable<HangingSettings>&
+hanging_params()
+{
+    using S = HangingSettings;
+    static const auto table = ParamTable<S>()
+        .add("placements", &S::placements, "placements file (.json/.csv) or inline list")
+        .add("epsilon", &S::epsilon, "default elongation eps for entries without one", 1.0, 2.0)
+        .add("m", &S::m, "default radial slices", 3, 1024)
+        .add("n", &S::n, "default levels", 1, 1024)
+        .add("radius_scale", &S::radius_scale, "multiplies every radius", 0.001, 1000)
+        .add("min_coverage", &S::min_coverage, "proxy coverage required at the pixel", 0.0, 1.0)
+        .add("attach", &S::attach,
+            { { "surface", HangingAttach::Surface }, { "centre", HangingAttach::Centre } },
+            "surface: ring touches a wall (centre shifted by r*n_horizontal); centre: ring "
+            "centred on the proxy point");
+    return table;
+}
+
+bool
+make_hanging_droplets(HangingResult& out, const std::vector<HangingPlacement>& placements,
+    const ProxySurface& proxy, const HangingSettings& settings)
+{
+    HangingReport& report = out.report;
+    report = HangingReport();
     const Camera& cam = proxy.camera();
     for (size_t k = 0; k < placements.size(); ++k) {
         const HangingPlacement& p = placements[k];
         const int ix = int(std::floor(p.x)), iy = int(std::floor(p.y));
         if (ix < 0 || iy < 0 || ix >= proxy.width() || iy >= proxy.height()) {
-            report.skipped.push_back(format("placement {} at ({}, {}) is outside the {}x{} image",
-                k, p.x, p.y, proxy.width(), proxy.height()));
+            out.warnfmt("placement {} at ({}, {}) is outside the {}x{} image: skipped", k, p.x, p.y,
+                proxy.width(), proxy.height());
+            ++report.skipped;
             continue;
         }
         Imath::V3d attach, normal;
-        if (proxy.coverage(ix, iy) < options.min_coverage
-            || !proxy.sample(p.x, p.y, attach, normal, options.min_coverage)) {
-            report.skipped.push_back(format("placement {} at ({}, {}) is outside the proxy "
-                                            "(coverage {:.2f} < {})",
-                k, p.x, p.y, proxy.coverage(ix, iy), options.min_coverage));
+        if (proxy.coverage(ix, iy) < settings.min_coverage
+            || !proxy.sample(p.x, p.y, attach, normal, settings.min_coverage)) {
+            out.warnfmt("placement {} at ({}, {}) is outside the proxy (coverage {:.2f} < {}): "
+                        "skipped",
+                k, p.x, p.y, proxy.coverage(ix, iy), settings.min_coverage);
+            ++report.skipped;
             continue;
         }
         const double depth = -apply(cam.camera_from_world, attach).z;
-        const double r = p.radius * options.radius_scale * cam.pixel_footprint(depth);
+        const double r = p.radius * settings.radius_scale * cam.pixel_footprint(depth);
         // Ring centre: on the surface for an underside (horizontal surface);
         // shifted by r along the horizontal part of the normal for a wall, so
         // the ring touches it rather than cutting into it.
         Imath::V3d centre = attach;
-        if (options.attach_surface)
+        if (settings.attach == HangingAttach::Surface)
             centre += r * Imath::V3d(normal.x, 0.0, normal.z);
         TriangleMesh mesh;
         std::string why;
         if (!build_hanging_mesh(centre, r, p.epsilon, p.slices, p.levels, mesh, &why)) {
-            if (error)
-                *error = format("placement {}: {}", k, why);
+            out.errorfmt("placement {}: {}", k, why);
             return false;
         }
         mesh.name = "hanging_" + std::to_string(k);
-        meshes.push_back(std::move(mesh));
+        out.meshes.push_back(std::move(mesh));
         ++report.made;
     }
-    if (report_out)
-        *report_out = report;
     return true;
+}
+
+bool
+hanging_droplets(HangingResult& out, const OIIO::ImageBuf& proxy_image,
+    const HangingSettings& settings, OIIO::ROI roi, int nthreads)
+{
+    if (!require_no_roi(out, roi,
+            "HangingDropletGen: a ROI is not supported (placements are pixels of the whole image)"))
+        return false;
+    ProxySurface proxy;
+    std::string why;
+    if (!proxy.init(proxy_image, &why)) {
+        out.error("input 'proxy': " + why);
+        return false;
+    }
+    std::vector<HangingPlacement> placements;
+    if (!read_hanging_placements(
+            settings.placements, default_placement(settings), placements, &why)) {
+        out.error(why);
+        return false;
+    }
+    if (!make_hanging_droplets(out, placements, proxy, settings))
+        return false;
+    out.infofmt("{} hanging droplets from {} placements", out.report.made, placements.size());
+    return true;
+}
+
+HangingResult
+hanging_droplets(const OIIO::ImageBuf& proxy_image, const HangingSettings& settings,
+    OIIO::ROI roi, int nthreads)
+{
+    HangingResult out;
+    if (!hanging_droplets(out, proxy_image, settings, roi, nthreads) && !out.has_error())
+        out.error("HangingDropletGen: failed");
+    return out;
 }
 
 const OpDecl&
@@ -290,20 +353,7 @@ HangingDropletGenOp::decl() const
         d.inputs = { { "meshes", PortKind::Mesh, "mesh list to append to", true },
             { "proxy", PortKind::Data, "PROXY image (N, P, A + camera metadata)" } };
         d.outputs = { { "meshes", PortKind::Mesh, "input meshes + one mesh per placement" } };
-        d.params = {
-            { "placements", ParamType::String, "", "placements file (.json/.csv) or inline list" },
-            { "epsilon", ParamType::Float, "1.6", "default elongation eps for entries without one",
-                1.0, 2.0 },
-            { "m", ParamType::Int, "32", "default radial slices", 3, 1024 },
-            { "n", ParamType::Int, "16", "default levels", 1, 1024 },
-            { "radius_scale", ParamType::Float, "1", "multiplies every radius", 0.001, 1000 },
-            { "min_coverage", ParamType::Float, "0.5", "proxy coverage required at the pixel", 0.0,
-                1.0 },
-            { "attach", ParamType::Enum, "surface",
-                "surface: ring touches a wall (centre shifted by r*n_horizontal); centre: ring "
-                "centred on the proxy point",
-                -1e300, 1e300, { "surface", "centre" } },
-        };
+        d.params = hanging_params().declarations();
         return d;
     }();
     return d;
@@ -313,38 +363,14 @@ bool
 HangingDropletGenOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
     std::vector<Item>& outputs) const
 {
-    ProxySurface proxy;
-    std::string why;
-    if (!proxy.init(*inputs[1].image, &why))
-        return ctx.fail("input 'proxy' ('" + inputs[1].source + "'): " + why);
-    HangingOptions options;
-    options.defaults.epsilon = params.get_float("epsilon");
-    options.defaults.slices = params.get_int("m");
-    options.defaults.levels = params.get_int("n");
-    options.radius_scale = params.get_float("radius_scale");
-    options.min_coverage = params.get_float("min_coverage");
-    options.attach_surface = params.get_string("attach") == "surface";
-    std::vector<HangingPlacement> placements;
-    if (!read_hanging_placements(
-            params.get_string("placements"), options.defaults, placements, &why))
-        return ctx.fail(why);
-    MeshList created;
-    HangingReport report;
-    if (!make_hanging_droplets(placements, proxy, options, created, &report, &why))
-        return ctx.fail(why);
-    for (const std::string& s : report.skipped)
-        ctx.warn(s + ": skipped");
-    ctx.info(format("{} hanging droplets from {} placements", report.made, placements.size()));
+    HangingSettings settings;
+    if (!hanging_params().parse(params, settings, ctx))
+        return false;
+    HangingResult result = hanging_droplets(*inputs[1].image, settings, {}, ctx.nthreads);
+    if (!forward_result(result, ctx))
+        return false;
     ctx.report_progress(1.0);
-    const bool have_input = inputs[0].meshes != nullptr;
-    if (created.empty() && have_input) {
-        outputs = { inputs[0] };
-        return true;
-    }
-    MeshList all = have_input ? *inputs[0].meshes : MeshList();
-    for (TriangleMesh& m : created)
-        all.push_back(std::move(m));
-    outputs = { Item::mesh(std::move(all), "--hanging") };
+    outputs = { append_meshes(inputs[0], std::move(result.meshes), "--hanging") };
     return true;
 }
 

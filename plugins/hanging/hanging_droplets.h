@@ -8,11 +8,38 @@
 #include <vector>
 
 #include <dfx/operator.h>
+#include <dfx/param_table.h>
 #include <dfx/proxy_surface.h>
+#include <dfx/result.h>
 
 #include "hanging_mesh.h"
 
 namespace dfx {
+
+/// One placement: pixel position of the attachment, radius in pixels, ε, and
+/// the resolution of the model (m slices, n levels).
+struct HangingPlacement {
+    double x = 0, y = 0, radius = 10, epsilon = 1.6;
+    int slices = 32, levels = 16;
+};
+
+/// Where the ring goes: touching a wall (its centre shifted by r along the
+/// normal's horizontal part) or centred on the proxy point.
+enum class HangingAttach { Surface, Centre };
+
+/// The parameters of HangingDropletGen (hanging_params() binds them).
+struct HangingSettings {
+    std::string placements; ///< file (.json/.csv) or inline list (the positional argument)
+    double epsilon = 1.6; ///< ε for entries without one
+    int m = 32; ///< radial slices for entries without them
+    int n = 16; ///< levels for entries without them
+    double radius_scale = 1.0; ///< multiplies every radius
+    double min_coverage = 0.5; ///< proxy coverage required at the pixel
+    HangingAttach attach = HangingAttach::Surface;
+};
+const ParamTable<HangingSettings>& hanging_params();
+/// ε, m, n of the settings as the defaults of a placement.
+HangingPlacement default_placement(const HangingSettings& settings);
 
 /// Parse placements from a .json file, a .csv file, or inline text
 /// "x,y,radius[,epsilon[,m,n]];x,y,radius..." (anything that is not an
@@ -21,23 +48,29 @@ namespace dfx {
 bool read_hanging_placements(const std::string& source, const HangingPlacement& defaults,
     std::vector<HangingPlacement>& placements, std::string* error);
 
-struct HangingOptions {
-    HangingPlacement defaults; ///< ε, m, n for entries without them
-    double radius_scale = 1.0;
-    double min_coverage = 0.5;
-    bool attach_surface = true; ///< shift the ring centre by r·n_horizontal (tangent to a wall)
-};
-
 struct HangingReport {
     int made = 0;
-    std::vector<std::string> skipped; ///< one message per placement skipped
+    int skipped = 0; ///< placements outside the image or the proxy (one warning each)
 };
 
-/// Place one mesh per placement on the proxy. Placements outside the image or
-/// the proxy are skipped (reported); ε outside [1, 2] is an error.
-bool make_hanging_droplets(const std::vector<HangingPlacement>& placements,
-    const ProxySurface& proxy, const HangingOptions& options, MeshList& meshes,
-    HangingReport* report, std::string* error);
+struct HangingResult : MeshResult {
+    HangingReport report;
+};
+
+/// The building block: one mesh per placement on the proxy, appended to
+/// out.meshes. Placements outside the image or the proxy are skipped with a
+/// warning; ε outside [1, 2] is an error.
+bool make_hanging_droplets(HangingResult& out, const std::vector<HangingPlacement>& placements,
+    const ProxySurface& proxy, const HangingSettings& settings = {});
+
+/// Working form: read settings.placements and place them on `proxy_image`
+/// (PROXY layout with camera metadata). A ROI is not supported (placements are
+/// pixel positions of the whole image): a defined one is an error.
+bool hanging_droplets(HangingResult& out, const OIIO::ImageBuf& proxy_image,
+    const HangingSettings& settings, OIIO::ROI roi = {}, int nthreads = 0);
+/// Returning form.
+HangingResult hanging_droplets(const OIIO::ImageBuf& proxy_image, const HangingSettings& settings,
+    OIIO::ROI roi = {}, int nthreads = 0);
 
 class HangingDropletGenOp final : public Operator {
 public:

@@ -12,14 +12,7 @@
 
 namespace dfx {
 
-/// One placement: pixel position of the attachment, radius in pixels, ε, and
-/// the resolution of the model (m slices, n levels).
-struct HangingPlacement {
-    double x = 0, y = 0, radius = 10, epsilon = 1.6;
-    int slices = 32, levels = 16;
-};
-
-/// DESIGN.md §3: r_i = w_i·|(r/π)·asin(2 cos α − 1) − r/2|, w_i = 1 + (ε − 1) cos α,
+/// docs/hanging.md: r_i = w_i·|(r/π)·asin(2 cos α − 1) − r/2|, w_i = 1 + (ε − 1) cos α,
 /// α the polar angle from the apex (α = π/2 at the attachment ring).
 double hanging_level_radius(double r, double alpha, double epsilon);
 

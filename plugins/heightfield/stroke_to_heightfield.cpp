@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include <OpenImageIO/strutil.h>
+#include <OpenImageIO/imagebufalgo.h>
 
 #include <dfx/blur.h>
 #include <dfx/layouts.h>
@@ -12,23 +12,79 @@
 #include "edt.h"
 
 using OIIO::ImageBuf;
+using OIIO::ROI;
 
 namespace dfx {
 
-bool
-stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldOptions& options,
-    HeightfieldReport* report_out, int nthreads)
+const ParamTable<HeightfieldSettings>&
+heightfield_params()
 {
-    HeightfieldReport report;
+    using S = HeightfieldSettings;
+    static const auto table = ParamTable<S>()
+        .add("n", &S::n, "profile exponent (root: h = H g^(1/n))", 0.05, 64)
+        .add("profile", &S::profile,
+            { { "root", HeightProfile::Root }, { "literal", HeightProfile::Literal } },
+            "root: h = H g^(1/n) (flatter with larger n); literal: h = H g^n")
+        .add("aspect", &S::aspect, "peak height / d_max of each droplet", 0.0, 10.0)
+        .add("sigma", &S::sigma, "Gaussian sigma in pixels (0 = none)", 0.0, 50.0)
+        .add("threshold", &S::threshold, "stroke value above which a pixel is droplet", 0.0, 1.0)
+        .add("min_area", &S::min_area, "components with fewer pixels are removed (with a warning)",
+            0, 1e9)
+        .add("max_area", &S::max_area,
+            "a component with more pixels is an error (memory bound downstream)", 1, 1e12);
+    return table;
+}
+
+namespace {
+
+// The report in words.
+void
+add_warnings(HeightfieldResult& result, const HeightfieldSettings& options)
+{
+    const HeightfieldReport& report = result.report;
+    if (report.non_binary > 0)
+        result.warnfmt("the stroke image is not binary ({} pixels strictly between 0 and 1): "
+                       "thresholded at {}",
+            report.non_binary, options.threshold);
+    if (report.removed_small > 0)
+        result.warnfmt("{} stroke component(s) of fewer than min_area={} pixels (e.g. one-pixel "
+                       "strokes) removed: they would give droplets under a pixel tall",
+            report.removed_small, options.min_area);
+    if (report.touching_border > 0)
+        result.warnfmt("{} droplet(s) touch the image border; the border counts as background, "
+                       "so they are cut flat there",
+            report.touching_border);
+    if (report.droplets == 0)
+        result.info("no strokes: empty height field (no droplets)");
+    result.infofmt("{} droplets, largest {} pixels, largest d_max {:.2f} px", report.droplets,
+        report.largest_area, report.largest_d_max);
+}
+
+} // namespace
+
+bool
+stroke_to_heightfield(HeightfieldResult& result, const ImageBuf& strokes_in,
+    const HeightfieldSettings& options, ROI roi, int nthreads)
+{
+    HeightfieldReport& report = result.report;
+    report = HeightfieldReport();
+    ImageBuf& dst = result.heightfield;
+    ImageBuf cropped;
+    if (roi.defined() && strokes_in.initialized() && roi != strokes_in.roi()) {
+        roi.chbegin = 0, roi.chend = strokes_in.nchannels();
+        if (!OIIO::ImageBufAlgo::crop(cropped, strokes_in, roi))
+            return result.fail_from(cropped, "StrokeToHeightfield: ");
+    }
+    const ImageBuf& strokes = cropped.initialized() ? cropped : strokes_in;
     const OIIO::ImageSpec& in_spec = strokes.spec();
     const int width = in_spec.width, height = in_spec.height;
     if (!strokes.initialized() || width <= 0 || height <= 0 || in_spec.nchannels < 1) {
-        dst.errorfmt("StrokeToHeightfield: the stroke image is empty");
+        result.errorfmt("StrokeToHeightfield: the stroke image is empty");
         return false;
     }
     if (double(width) * height > k_heightfield_max_pixels) {
-        dst.errorfmt("StrokeToHeightfield: the stroke image is {}x{} = {:.1f} Mpixels, above the "
-                     "limit of {:.0f} Mpixels (memory is about 30 bytes per pixel)",
+        result.errorfmt("StrokeToHeightfield: the stroke image is {}x{} = {:.1f} Mpixels, above "
+                        "the limit of {:.0f} Mpixels (memory is about 30 bytes per pixel)",
             width, height, double(width) * height / 1e6, k_heightfield_max_pixels / 1e6);
         return false;
     }
@@ -71,9 +127,9 @@ stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldO
     int kept = 0;
     for (int c = 1; c <= count; ++c) {
         if (double(area[size_t(c)]) > options.max_area) {
-            dst.errorfmt("StrokeToHeightfield: stroke component {} has {} pixels, more than "
-                         "max_area={:.0f} (an inverted or unthresholded stroke image?); raise "
-                         "max_area or fix the strokes",
+            result.errorfmt("StrokeToHeightfield: stroke component {} has {} pixels, more than "
+                            "max_area={:.0f} (an inverted or unthresholded stroke image?); raise "
+                            "max_area or fix the strokes",
                 c, area[size_t(c)], options.max_area);
             return false;
         }
@@ -106,7 +162,8 @@ stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldO
         d = std::sqrt(d);
         report.largest_d_max = std::max(report.largest_d_max, d);
     }
-    const double exponent = options.literal ? double(options.n) : 1.0 / double(options.n);
+    const bool literal = options.profile == HeightProfile::Literal;
+    const double exponent = literal ? double(options.n) : 1.0 / double(options.n);
     std::vector<float> field(npix, 0.0f);
     for (size_t i = 0; i < npix; ++i)
         if (labels[i]) {
@@ -135,7 +192,7 @@ stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldO
     spec.full_height = in_spec.full_height;
     spec.channelnames = k_heightfield_layout.channel_names();
     spec.attribute("dfx:height_units", "pixels");
-    spec.attribute("dfx:heightfield_profile", options.literal ? "literal" : "root");
+    spec.attribute("dfx:heightfield_profile", literal ? "literal" : "root");
     spec.attribute("dfx:heightfield_n", options.n);
     spec.attribute("dfx:heightfield_aspect", options.aspect);
     spec.attribute("dfx:heightfield_sigma", options.sigma);
@@ -148,19 +205,18 @@ stroke_to_heightfield(ImageBuf& dst, const ImageBuf& strokes, const HeightfieldO
     }
     dst.set_pixels(dst.roi(), OIIO::TypeFloat, out.data());
     progress(1.0);
-    if (report_out)
-        *report_out = report;
+    add_warnings(result, options);
     return true;
 }
 
-ImageBuf
-stroke_to_heightfield(const ImageBuf& strokes, const HeightfieldOptions& options,
-    HeightfieldReport* report, int nthreads)
+HeightfieldResult
+stroke_to_heightfield(
+    const ImageBuf& strokes, const HeightfieldSettings& settings, ROI roi, int nthreads)
 {
-    ImageBuf dst;
-    if (!stroke_to_heightfield(dst, strokes, options, report, nthreads) && !dst.has_error())
-        dst.errorfmt("StrokeToHeightfield: failed");
-    return dst;
+    HeightfieldResult result;
+    if (!stroke_to_heightfield(result, strokes, settings, roi, nthreads) && !result.has_error())
+        result.errorfmt("StrokeToHeightfield: failed");
+    return result;
 }
 
 // ---------------------------------------------------------------------------
@@ -191,20 +247,7 @@ StrokeToHeightfieldOp::decl() const
               "components under min_area pixels (one-pixel strokes) are removed with a warning.";
         d.inputs = { { "strokes", PortKind::Data, "binary stroke image, white = droplet" } };
         d.outputs = { { "heightfield", PortKind::Data, "channels height,label" } };
-        d.params = {
-            { "n", ParamType::Float, "4", "profile exponent (root: h = H g^(1/n))", 0.05, 64 },
-            { "profile", ParamType::Enum, "root",
-                "root: h = H g^(1/n) (flatter with larger n); literal: h = H g^n", -1e300, 1e300,
-                { "root", "literal" } },
-            { "aspect", ParamType::Float, "0.6", "peak height / d_max of each droplet", 0.0, 10.0 },
-            { "sigma", ParamType::Float, "1", "Gaussian sigma in pixels (0 = none)", 0.0, 50.0 },
-            { "threshold", ParamType::Float, "0.5", "stroke value above which a pixel is droplet",
-                0.0, 1.0 },
-            { "min_area", ParamType::Int, "3",
-                "components with fewer pixels are removed (with a warning)", 0, 1e9 },
-            { "max_area", ParamType::Float, "4000000",
-                "a component with more pixels is an error (memory bound downstream)", 1, 1e12 },
-        };
+        d.params = heightfield_params().declarations();
         return d;
     }();
     return d;
@@ -214,39 +257,14 @@ bool
 StrokeToHeightfieldOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
     std::vector<Item>& outputs) const
 {
-    HeightfieldOptions options;
-    options.n = params.get_float("n");
-    options.literal = params.get_string("profile") == "literal";
-    options.aspect = params.get_float("aspect");
-    options.sigma = params.get_float("sigma");
-    options.threshold = params.get_float("threshold");
-    options.min_area = params.get_int("min_area");
-    options.max_area = params.get_float("max_area");
-    options.progress = [&ctx](double f) { ctx.report_progress(f); };
-    HeightfieldReport report;
-    ImageBuf dst;
-    if (!stroke_to_heightfield(dst, *inputs[0].image, options, &report, ctx.nthreads))
-        return ctx.fail(dst.geterror() + " (input '" + inputs[0].source + "')");
-    if (report.non_binary > 0)
-        ctx.warn(OIIO::Strutil::fmt::format(
-            "stroke image '{}' is not binary ({} pixels strictly between 0 and 1): thresholded "
-            "at {}",
-            inputs[0].source, report.non_binary, options.threshold));
-    if (report.removed_small > 0)
-        ctx.warn(OIIO::Strutil::fmt::format(
-            "{} stroke component(s) of fewer than min_area={} pixels (e.g. one-pixel strokes) "
-            "removed: they would give droplets under a pixel tall",
-            report.removed_small, options.min_area));
-    if (report.touching_border > 0)
-        ctx.warn(OIIO::Strutil::fmt::format(
-            "{} droplet(s) touch the image border; the border counts as background, so they "
-            "are cut flat there",
-            report.touching_border));
-    if (report.droplets == 0)
-        ctx.info("no strokes in '" + inputs[0].source + "': empty height field (no droplets)");
-    ctx.info(OIIO::Strutil::fmt::format("{} droplets, largest {} pixels, largest d_max {:.2f} px",
-        report.droplets, report.largest_area, report.largest_d_max));
-    outputs = { Item::data(std::move(dst), "--heightfield") };
+    HeightfieldSettings settings;
+    if (!heightfield_params().parse(params, settings, ctx))
+        return false;
+    settings.progress = ctx.progress;
+    HeightfieldResult result = stroke_to_heightfield(*inputs[0].image, settings, {}, ctx.nthreads);
+    if (!forward_result(result, ctx, "input 'strokes' ('" + inputs[0].source + "'): "))
+        return false;
+    outputs = { Item::data(std::move(result.heightfield), "--heightfield") };
     return true;
 }
 

@@ -644,23 +644,35 @@ clipped_square_area(double g00, double g10, double g11, double g01)
 // Parameters → shape
 // ---------------------------------------------------------------------------
 
+const char*
+proxy_shape_name(ProxyShape::Kind kind)
+{
+    switch (kind) {
+    case ProxyShape::Kind::Plane: return "plane";
+    case ProxyShape::Kind::Cylinder: return "cylinder";
+    case ProxyShape::Kind::Spindle: return "spindle";
+    case ProxyShape::Kind::Sphere: return "sphere";
+    }
+    return "?";
+}
+
 bool
-proxy_shape_from_params(
-    const Camera& cam, const Params& params, ProxyShape& shape, std::string* error)
+proxy_shape_from_settings(
+    const Camera& cam, const ProxySettings& settings, ProxyShape& shape, std::string* error)
 {
     auto fail = [&](const std::string& why) {
         if (error)
             *error = why;
         return false;
     };
-    const std::string kind = params.get_string("shape");
-    const double depth = params.get_float("depth");
-    const double radius_px = params.get_float("radius");
+    const std::string kind = proxy_shape_name(settings.shape);
+    const double depth = settings.depth;
+    const double radius_px = settings.radius;
     const double metres_per_pixel = depth / cam.focal_pixels;
-    auto pixel_point = [&](const char* name, bool required, double& x, double& y) {
-        const std::vector<float> v = params.get_floats(name);
-        if (v.size() == 2) {
-            x = v[0], y = v[1];
+    auto pixel_point = [&](const char* name, const std::optional<Imath::V2d>& v, bool required,
+                           double& x, double& y) {
+        if (v) {
+            x = v->x, y = v->y;
             return true;
         }
         if (required)
@@ -669,12 +681,12 @@ proxy_shape_from_params(
         x = 0.5 * cam.width, y = 0.5 * cam.height; // default: the image centre
         return true;
     };
-    if (kind == "plane") {
+    if (settings.shape == ProxyShape::Kind::Plane) {
         double cx, cy;
-        if (!pixel_point("center", false, cx, cy))
+        if (!pixel_point("center", settings.center, false, cx, cy))
             return false;
-        const double tilt = params.get_float("tilt") * k_pi / 180.0;
-        const double yaw = params.get_float("yaw") * k_pi / 180.0;
+        const double tilt = settings.tilt * k_pi / 180.0;
+        const double yaw = settings.yaw * k_pi / 180.0;
         // Camera space: facing the camera (+Z) at tilt = yaw = 0; tilt turns the
         // normal towards camera +Y (the top of the plane recedes), yaw towards +X.
         const V3d n_camera(
@@ -693,23 +705,24 @@ proxy_shape_from_params(
         return fail("radius=" + std::to_string(radius_px) + " pixels is "
             + std::to_string(shape.radius) + " m at depth=" + std::to_string(depth)
             + " m: the shape would contain the camera; use a smaller radius or a larger depth");
-    if (kind == "sphere") {
+    if (settings.shape == ProxyShape::Kind::Sphere) {
         double cx, cy;
-        if (!pixel_point("center", false, cx, cy))
+        if (!pixel_point("center", settings.center, false, cx, cy))
             return false;
         shape.kind = ProxyShape::Kind::Sphere;
         shape.point = point_at_depth(cam, cx, cy, depth);
         return true;
     }
     double x0, y0, x1, y1;
-    if (!pixel_point("p0", true, x0, y0) || !pixel_point("p1", true, x1, y1))
+    if (!pixel_point("p0", settings.p0, true, x0, y0)
+        || !pixel_point("p1", settings.p1, true, x1, y1))
         return false;
     if (std::hypot(x1 - x0, y1 - y0) < 1e-6)
         return fail("p0 and p1 are the same point: the axis has no direction");
-    shape.kind = kind == "cylinder" ? ProxyShape::Kind::Cylinder : ProxyShape::Kind::Spindle;
+    shape.kind = settings.shape;
     shape.point = point_at_depth(cam, x0, y0, depth);
     shape.axis_end = point_at_depth(cam, x1, y1, depth);
-    shape.exponent = params.get_float("exponent");
+    shape.exponent = settings.exponent;
     return true;
 }
 
@@ -840,7 +853,7 @@ proxy_geometry_impl(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, i
 } // namespace
 
 bool
-proxy_geometry(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int samples, ROI roi,
+render_proxy(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int samples, ROI roi,
     int nthreads, const ProgressFn& progress)
 {
     if (cam.width <= 0 || cam.height <= 0 || !(cam.focal_pixels > 0.0)) {
@@ -883,18 +896,118 @@ proxy_geometry(ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int sa
     return true;
 }
 
-ImageBuf
-proxy_geometry(const Camera& cam, const ProxyShape& shape, int samples, ROI roi, int nthreads)
+Camera
+proxy_camera(const OIIO::ImageSpec& spec, const ProxySettings& settings, double* pitch_degrees,
+    double* roll_degrees, FovSource* source)
 {
-    ImageBuf dst;
-    if (!proxy_geometry(dst, cam, shape, samples, roi, nthreads) && !dst.has_error())
-        dst.errorfmt("ProxyGeometry: failed");
-    return dst;
+    // Camera: explicit parameter > the photo's dfx: metadata > EXIF > 50 mm.
+    double hfov = settings.hfov.value_or(0.0), pitch = settings.pitch.value_or(0.0),
+           roll = settings.roll.value_or(0.0);
+    double meta_hfov = 0, meta_pitch = 0, meta_roll = 0;
+    if (get_camera_metadata(spec, meta_hfov, meta_pitch, meta_roll)) {
+        if (!settings.hfov)
+            hfov = meta_hfov;
+        if (!settings.pitch)
+            pitch = meta_pitch;
+        if (!settings.roll)
+            roll = meta_roll;
+    }
+    if (pitch_degrees)
+        *pitch_degrees = pitch;
+    if (roll_degrees)
+        *roll_degrees = roll;
+    return make_camera(spec.width, spec.height, hfov, &spec, pitch, roll, source);
+}
+
+bool
+proxy_geometry(ProxyResult& out, const ImageBuf& photo, const ProxySettings& settings, ROI roi,
+    int nthreads)
+{
+    const OIIO::ImageSpec& spec = photo.spec();
+    if (spec.width <= 0 || spec.height <= 0) {
+        out.error("input photo is empty");
+        return false;
+    }
+    FovSource source = FovSource::Default50mm;
+    double pitch = 0, roll = 0;
+    out.camera = proxy_camera(spec, settings, &pitch, &roll, &source);
+    const Camera& cam = out.camera;
+    const double hfov_degrees = cam.hfov_radians * 180.0 / k_pi;
+    if (source == FovSource::Default50mm)
+        out.info("no hfov parameter or EXIF FocalLengthIn35mmFilm: assuming a 50 mm lens (hfov "
+            + std::to_string(hfov_degrees) + "°)");
+
+    std::string why;
+    if (!proxy_shape_from_settings(cam, settings, out.shape, &why)) {
+        out.error(why);
+        return false;
+    }
+    ImageBuf& dst = out.proxy;
+    if (!render_proxy(dst, cam, out.shape, settings.samples, roi, nthreads, settings.progress))
+        return out.fail_from(dst);
+    OIIO::ImageSpec& meta = dst.specmod();
+    copy_dfx_metadata(meta, spec);
+    set_camera_metadata(meta, hfov_degrees, pitch, roll);
+    meta.attribute("dfx:proxy", out.shape.describe());
+
+    ROI coverage_roi = dst.roi();
+    coverage_roi.chbegin = k_proxy_coverage, coverage_roi.chend = k_proxy_coverage + 1;
+    const auto stats = OIIO::ImageBufAlgo::computePixelStats(dst, coverage_roi);
+    // PixelStats vectors are indexed by channel number.
+    if (stats.max.size() > 6 && stats.max[6] <= 0.0f)
+        out.warn(std::string("the ") + proxy_shape_name(settings.shape)
+            + " covers no pixel of the photo (check its placement): coverage is 0 everywhere");
+    else if (stats.avg.size() > 6)
+        out.info("proxy covers " + std::to_string(100.0 * stats.avg[6]) + "% of the image");
+    return true;
+}
+
+ProxyResult
+proxy_geometry(const ImageBuf& photo, const ProxySettings& settings, ROI roi, int nthreads)
+{
+    ProxyResult out;
+    if (!proxy_geometry(out, photo, settings, roi, nthreads) && !out.has_error())
+        out.error("ProxyGeometry: failed");
+    return out;
 }
 
 // ---------------------------------------------------------------------------
 // The operator
 // ---------------------------------------------------------------------------
+
+const ParamTable<ProxySettings>&
+proxy_params()
+{
+    using S = ProxySettings;
+    using K = ProxyShape::Kind;
+    static const auto table = ParamTable<S>()
+        .add("shape", &S::shape,
+            { { "plane", K::Plane }, { "cylinder", K::Cylinder }, { "spindle", K::Spindle },
+                { "sphere", K::Sphere } },
+            "plane, cylinder, spindle or sphere")
+        .add("depth", &S::depth,
+            "camera-space depth (m) of the placement points (close-up default)", 1e-4, 1e6)
+        .add("hfov", &S::hfov,
+            "horizontal field of view (degrees); default the photo's dfx:hfov, else EXIF, else "
+            "50 mm (0: EXIF, else 50 mm)",
+            0, 179)
+        .add("pitch", &S::pitch,
+            "camera pitch (degrees, + looks up); default the photo's dfx:pitch, else 0", -90, 90)
+        .add("roll", &S::roll, "camera roll (degrees); default the photo's dfx:roll, else 0",
+            -180, 180)
+        .add("p0", &S::p0, "cylinder/spindle axis start x,y (pixels)")
+        .add("p1", &S::p1, "cylinder/spindle axis end x,y (pixels)")
+        .add("center", &S::center,
+            "sphere centre / plane point x,y (pixels); default the image centre")
+        .add("radius", &S::radius,
+            "sphere/cylinder radius, spindle largest radius (pixels at depth)", 0)
+        .add("tilt", &S::tilt, "plane: normal turned towards camera +Y (degrees)", -89, 89)
+        .add("yaw", &S::yaw, "plane: normal turned towards camera +X (degrees)", -89, 89)
+        .add("exponent", &S::exponent,
+            "spindle profile exponent k in R·sin(πu)^k (1 = pointed ends)", 0.1, 10)
+        .add("samples", &S::samples, "silhouette sub-grid per axis", 1, 64);
+    return table;
+}
 
 const OpDecl&
 ProxyGeometryOp::decl() const
@@ -926,40 +1039,7 @@ ProxyGeometryOp::decl() const
               "pushes the proxy).";
         d.inputs = { { "photo", PortKind::Colour, "the photo (size and EXIF only)" } };
         d.outputs = { { "proxy", PortKind::Data, "N.X N.Y N.Z P.X P.Y P.Z A" } };
-        auto param = [&](std::string name, ParamType type, std::string def, std::string help,
-                         double lo = -std::numeric_limits<double>::infinity(),
-                         double hi = std::numeric_limits<double>::infinity()) {
-            ParamDesc p;
-            p.name = std::move(name), p.type = type, p.default_value = std::move(def);
-            p.help = std::move(help), p.min_value = lo, p.max_value = hi;
-            d.params.push_back(p);
-            return &d.params.back();
-        };
-        param("shape", ParamType::Enum, "plane", "plane, cylinder, spindle or sphere")->choices
-            = { "plane", "cylinder", "spindle", "sphere" };
-        param("depth", ParamType::Float, "0.3",
-            "camera-space depth (m) of the placement points (close-up default)", 1e-4, 1e6);
-        param("hfov", ParamType::Float, "0",
-            "horizontal field of view (degrees); 0 = photo metadata/EXIF/50 mm", 0, 179);
-        param("pitch", ParamType::Float, "0", "camera pitch (degrees, + looks up)", -90, 90);
-        param("roll", ParamType::Float, "0", "camera roll (degrees)", -180, 180);
-        param("p0", ParamType::FloatList, "", "cylinder/spindle axis start x,y (pixels)")->list_size
-            = 2;
-        param("p1", ParamType::FloatList, "", "cylinder/spindle axis end x,y (pixels)")->list_size
-            = 2;
-        param("center", ParamType::FloatList, "",
-            "sphere centre / plane point x,y (pixels); default the image centre")
-            ->list_size
-            = 2;
-        param("radius", ParamType::Float, "0",
-            "sphere/cylinder radius, spindle largest radius (pixels at depth)", 0);
-        param("tilt", ParamType::Float, "0", "plane: normal turned towards camera +Y (degrees)",
-            -89, 89);
-        param("yaw", ParamType::Float, "0", "plane: normal turned towards camera +X (degrees)", -89,
-            89);
-        param("exponent", ParamType::Float, "1",
-            "spindle profile exponent k in R·sin(πu)^k (1 = pointed ends)", 0.1, 10);
-        param("samples", ParamType::Int, "8", "silhouette sub-grid per axis", 1, 64);
+        d.params = proxy_params().declarations();
         return d;
     }();
     return d;
@@ -969,52 +1049,14 @@ bool
 ProxyGeometryOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
     std::vector<Item>& outputs) const
 {
-    const ImageBuf& photo = *inputs[0].image;
-    const OIIO::ImageSpec& spec = photo.spec();
-    if (spec.width <= 0 || spec.height <= 0)
-        return ctx.fail("input photo is empty");
-    // Camera: explicit parameter > the photo's dfx: metadata > EXIF > 50 mm.
-    double hfov = params.get_float("hfov"), pitch = params.get_float("pitch"),
-           roll = params.get_float("roll");
-    double meta_hfov = 0, meta_pitch = 0, meta_roll = 0;
-    if (get_camera_metadata(spec, meta_hfov, meta_pitch, meta_roll)) {
-        if (!params.has("hfov"))
-            hfov = meta_hfov;
-        if (!params.has("pitch"))
-            pitch = meta_pitch;
-        if (!params.has("roll"))
-            roll = meta_roll;
-    }
-    FovSource source = FovSource::Default50mm;
-    const Camera cam = make_camera(spec.width, spec.height, hfov, &spec, pitch, roll, &source);
-    const double hfov_degrees = cam.hfov_radians * 180.0 / k_pi;
-    if (source == FovSource::Default50mm)
-        ctx.info("no hfov parameter or EXIF FocalLengthIn35mmFilm: assuming a 50 mm lens (hfov "
-            + std::to_string(hfov_degrees) + "°)");
-
-    ProxyShape shape;
-    std::string why;
-    if (!proxy_shape_from_params(cam, params, shape, &why))
-        return ctx.fail(why);
-
-    ImageBuf dst;
-    if (!proxy_geometry(dst, cam, shape, params.get_int("samples"), {}, ctx.nthreads, ctx.progress))
-        return ctx.fail(dst.geterror());
-    OIIO::ImageSpec& out = dst.specmod();
-    copy_dfx_metadata(out, spec);
-    set_camera_metadata(out, hfov_degrees, pitch, roll);
-    out.attribute("dfx:proxy", shape.describe());
-
-    ROI coverage_roi = dst.roi();
-    coverage_roi.chbegin = 6, coverage_roi.chend = 7;
-    const auto stats = OIIO::ImageBufAlgo::computePixelStats(dst, coverage_roi);
-    // PixelStats vectors are indexed by channel number.
-    if (stats.max.size() > 6 && stats.max[6] <= 0.0f)
-        ctx.warn("the " + params.get_string("shape")
-            + " covers no pixel of the photo (check its placement): coverage is 0 everywhere");
-    else if (stats.avg.size() > 6)
-        ctx.info("proxy covers " + std::to_string(100.0 * stats.avg[6]) + "% of the image");
-    outputs = { Item::data(std::move(dst), "proxy") };
+    ProxySettings settings;
+    if (!proxy_params().parse(params, settings, ctx))
+        return false;
+    settings.progress = ctx.progress;
+    ProxyResult result = proxy_geometry(*inputs[0].image, settings, {}, ctx.nthreads);
+    if (!forward_result(result, ctx))
+        return false;
+    outputs = { Item::data(std::move(result.proxy), "proxy") };
     return true;
 }
 

@@ -3,7 +3,7 @@
 // one analytic shape — plane, cylinder, spindle or sphere — placed by
 // pixel-space parameters, seen by the pinhole camera of camera.h.
 //
-// Output (one data image, the PROXY layout of DESIGN.md / the team contract):
+// Output (one data image, the PROXY layout of dfx/layouts.h, docs/proxy.md):
 //   7 float channels N.X N.Y N.Z P.X P.Y P.Z A
 //   N = unit world normal at the hit, P = world position (metres), A = coverage
 //   in [0, 1] (antialiased at the silhouette); N = P = 0 where A = 0.
@@ -15,6 +15,7 @@
 // pixel footprint. The camera is outside every shape (checked).
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include <Imath/ImathVec.h>
@@ -22,6 +23,8 @@
 
 #include <dfx/camera.h>
 #include <dfx/operator.h>
+#include <dfx/param_table.h>
+#include <dfx/result.h>
 
 namespace dfx {
 
@@ -38,6 +41,26 @@ struct ProxyShape {
     /// A one-line description for dfx:proxy and messages.
     std::string describe() const;
 };
+/// "plane", "cylinder", "spindle", "sphere": the shape's name on the command line.
+const char* proxy_shape_name(ProxyShape::Kind kind);
+
+/// The parameters of ProxyGeometry (proxy_params() binds them). Placement is
+/// in pixels at camera-space depth `depth`; angles in degrees.
+struct ProxySettings {
+    ProxyShape::Kind shape = ProxyShape::Kind::Plane;
+    double depth = 0.3; ///< metres, of the placement points (a close-up)
+    /// Unset: the photo's dfx:hfov, else EXIF, else a 50 mm lens; 0: EXIF, else 50 mm.
+    std::optional<double> hfov;
+    std::optional<double> pitch, roll; ///< unset: the photo's dfx:pitch/roll, else 0
+    std::optional<Imath::V2d> p0, p1; ///< cylinder/spindle axis ends, pixels (required)
+    std::optional<Imath::V2d> center; ///< sphere centre / plane point; unset: image centre
+    double radius = 0; ///< pixels at depth
+    double tilt = 0, yaw = 0; ///< plane normal turned towards camera +Y / +X
+    double exponent = 1; ///< spindle profile R·sin(πu)^exponent
+    int samples = 8; ///< silhouette sub-grid per axis
+    ProgressFn progress; ///< not a parameter
+};
+const ParamTable<ProxySettings>& proxy_params();
 
 /// A ray hit: t along the unit direction from the camera centre (the origin).
 struct ProxyHit {
@@ -69,20 +92,37 @@ Imath::V3d point_at_depth(const Camera& cam, double px, double py, double depth)
 /// g11 bottom-right, g01 bottom-left), i.e. the polygon clipped by g = 0.
 double clipped_square_area(double g00, double g10, double g11, double g01);
 
-/// Build the shape from the operator's parameters (pixel-space placement).
-/// Returns false with a message naming the parameter when it is invalid.
-bool proxy_shape_from_params(
-    const Camera& cam, const Params& params, ProxyShape& shape, std::string* error);
+/// Build the shape from the settings (pixel-space placement). Returns false
+/// with a message naming the parameter when it is invalid.
+bool proxy_shape_from_settings(
+    const Camera& cam, const ProxySettings& settings, ProxyShape& shape, std::string* error);
 
-/// Working form: render the PROXY image of `shape` seen by `cam` into dst
-/// (allocated as cam.width × cam.height × 7 float when uninitialised).
+/// The camera of a photo: an explicit setting > the photo's dfx:hfov/pitch/roll
+/// > EXIF FocalLengthIn35mmFilm > a 50 mm lens (camera.h); the pitch and roll
+/// used (degrees) and where the field of view came from.
+Camera proxy_camera(const OIIO::ImageSpec& photo, const ProxySettings& settings,
+    double* pitch_degrees = nullptr, double* roll_degrees = nullptr, FovSource* source = nullptr);
+
+/// The building block: render the PROXY image of `shape` seen by `cam` into
+/// dst (allocated as cam.width × cam.height × 7 float when uninitialised).
 /// `samples`: n, the per-axis sub-grid of silhouette pixels (coverage error
 /// O(1/n²) for smooth silhouettes). Pixels whose 4 corners and centre agree are
-/// taken as fully in or out.
-bool proxy_geometry(OIIO::ImageBuf& dst, const Camera& cam, const ProxyShape& shape,
+/// taken as fully in or out. Errors on dst.
+bool render_proxy(OIIO::ImageBuf& dst, const Camera& cam, const ProxyShape& shape,
     int samples = 8, OIIO::ROI roi = {}, int nthreads = 0, const ProgressFn& progress = {});
+
+struct ProxyResult : Result {
+    OIIO::ImageBuf proxy; ///< PROXY layout, with camera and dfx:proxy metadata
+    ProxyShape shape;
+    Camera camera;
+};
+
+/// Working form: the PROXY image of the shape the settings place in `photo`
+/// (its size, EXIF and dfx: metadata only), over `roi` (default: all).
+bool proxy_geometry(ProxyResult& out, const OIIO::ImageBuf& photo,
+    const ProxySettings& settings = {}, OIIO::ROI roi = {}, int nthreads = 0);
 /// Returning form.
-OIIO::ImageBuf proxy_geometry(const Camera& cam, const ProxyShape& shape, int samples = 8,
+ProxyResult proxy_geometry(const OIIO::ImageBuf& photo, const ProxySettings& settings = {},
     OIIO::ROI roi = {}, int nthreads = 0);
 
 /// The registry entry.

@@ -7,6 +7,46 @@ namespace dfx {
 
 using OIIO::Strutil::fmt::format;
 
+bool
+resting_droplets(RestingResult& out, const OIIO::ImageBuf& proxy_image,
+    const OIIO::ImageBuf& heightfield, const RestingSettings& settings, OIIO::ROI roi, int nthreads)
+{
+    if (!require_no_roi(out, roi, "RestingDroplets: a ROI is not supported (droplets are meshed whole)"))
+        return false;
+    ProxySurface proxy;
+    std::string why;
+    if (!proxy.init(proxy_image, &why)) {
+        out.error("input 'proxy': " + why);
+        return false;
+    }
+    if (!build_resting_meshes(out, proxy, heightfield, settings, nthreads)) {
+        out.error("input 'heightfield': " + out.geterror());
+        return false;
+    }
+    size_t triangles = 0;
+    double volume = 0;
+    for (const TriangleMesh& m : out.meshes) {
+        triangles += m.triangles.size();
+        volume += signed_volume(m);
+    }
+    out.infofmt("{} droplet meshes, {} triangles, volume {:.4g} m^3 (height-field integral "
+                "{:.4g} m^3; height rescale furthest from 1: {:.4f})",
+        out.meshes.size(), triangles, volume, out.report.height_integral,
+        out.report.worst_volume_factor);
+    return true;
+}
+
+RestingResult
+resting_droplets(const OIIO::ImageBuf& proxy_image, const OIIO::ImageBuf& heightfield,
+    const RestingSettings& settings, OIIO::ROI roi, int nthreads)
+{
+    RestingResult out;
+    if (!resting_droplets(out, proxy_image, heightfield, settings, roi, nthreads)
+        && !out.has_error())
+        out.error("RestingDroplets: failed");
+    return out;
+}
+
 const OpDecl&
 RestingDropletsOp::decl() const
 {
@@ -35,23 +75,7 @@ RestingDropletsOp::decl() const
             { "proxy", PortKind::Data, "PROXY image (N, P, A + camera metadata)" },
             { "heightfield", PortKind::Data, "height field (height,label) from --heightfield" } };
         d.outputs = { { "meshes", PortKind::Mesh, "input meshes + one mesh per droplet" } };
-        d.params = {
-            { "cell", ParamType::Int, "0", "cage grid step in pixels (0 = auto)", 0, 256 },
-            { "cells_per_radius", ParamType::Float, "8",
-                "auto cell: cells across the droplet's half-width d_max (= peak height / aspect)",
-                1, 200 },
-            { "max_vertices", ParamType::Int, "20000",
-                "per droplet; the cell grows to stay below (memory bound)", 64, 1e8 },
-            { "min_coverage", ParamType::Float, "0.5",
-                "proxy coverage required under every droplet pixel", 0.0, 1.0 },
-            { "contour_sigma", ParamType::Float, "0.7",
-                "blur (pixels) of the mask that places the sub-pixel contact line", 0.0, 10.0 },
-            { "preserve_volume", ParamType::Bool, "1",
-                "rescale each droplet's heights so its volume equals the height-field integral", 0,
-                1 },
-            { "lift", ParamType::Float, "0",
-                "offset of the droplet along the proxy normal, in pixels", -10.0, 10.0 },
-        };
+        d.params = resting_params().declarations();
         return d;
     }();
     return d;
@@ -61,55 +85,15 @@ bool
 RestingDropletsOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
     std::vector<Item>& outputs) const
 {
-    ProxySurface proxy;
-    std::string why;
-    if (!proxy.init(*inputs[1].image, &why))
-        return ctx.fail("input 'proxy' ('" + inputs[1].source + "'): " + why);
-    RestingMeshOptions options;
-    options.cell = params.get_int("cell");
-    options.cells_per_radius = params.get_float("cells_per_radius");
-    options.max_vertices = params.get_int("max_vertices");
-    options.min_coverage = params.get_float("min_coverage");
-    options.contour_sigma = params.get_float("contour_sigma");
-    options.lift = params.get_float("lift");
-    options.preserve_volume = params.get_bool("preserve_volume");
-    options.progress = [&ctx](double f) { ctx.report_progress(f); };
-    MeshList created;
-    RestingMeshReport report;
-    if (!build_resting_meshes(
-            *inputs[2].image, proxy, options, created, &report, &why, ctx.nthreads))
-        return ctx.fail("input 'heightfield' ('" + inputs[2].source + "'): " + why);
-    if (report.off_proxy > 0) {
-        std::string list;
-        for (size_t k = 0; k < report.skipped_labels.size() && k < 12; ++k)
-            list += (k ? ", " : "") + std::to_string(report.skipped_labels[k]);
-        ctx.warn(format("{} droplet(s) lie (partly) outside the proxy (coverage < {}): skipped "
-                        "(labels {}{})",
-            report.off_proxy, options.min_coverage, list,
-            report.skipped_labels.size() > 12 ? ", ..." : ""));
-    }
-    if (report.coarsened > 0)
-        ctx.warn(format("{} droplet(s) would exceed max_vertices={}: their cage grid was "
-                        "coarsened to keep memory bounded",
-            report.coarsened, options.max_vertices));
-    size_t triangles = 0;
-    double volume = 0;
-    for (const TriangleMesh& m : created) {
-        triangles += m.triangles.size();
-        volume += signed_volume(m);
-    }
-    ctx.info(format("{} droplet meshes, {} triangles, volume {:.4g} m^3 (height-field integral "
-                    "{:.4g} m^3; height rescale furthest from 1: {:.4f})",
-        created.size(), triangles, volume, report.height_integral, report.worst_volume_factor));
-    const bool have_input = inputs[0].meshes != nullptr;
-    if (created.empty() && have_input) {
-        outputs = { inputs[0] }; // identity: nothing to add
-        return true;
-    }
-    MeshList all = have_input ? *inputs[0].meshes : MeshList();
-    for (TriangleMesh& m : created)
-        all.push_back(std::move(m));
-    outputs = { Item::mesh(std::move(all), "--resting") };
+    RestingSettings settings;
+    if (!resting_params().parse(params, settings, ctx))
+        return false;
+    settings.progress = ctx.progress;
+    RestingResult result
+        = resting_droplets(*inputs[1].image, *inputs[2].image, settings, {}, ctx.nthreads);
+    if (!forward_result(result, ctx))
+        return false;
+    outputs = { append_meshes(inputs[0], std::move(result.meshes), "--resting") };
     return true;
 }
 

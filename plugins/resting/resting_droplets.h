@@ -1,14 +1,26 @@
 // SPDX-License-Identifier: Apache-2.0
-// RestingDroplets (`--resting`): height field (from --heightfield) + proxy →
-// one closed, outward triangle mesh per droplet, placed on the proxy surface
-// (paper §5.2 "we convert the height map to mesh models"). The meshing itself
-// is dfx::build_resting_meshes (resting_mesh.h).
+// RestingDroplets (`--resting`, docs/resting.md): height field (from
+// --heightfield) + proxy → one closed, outward triangle mesh per droplet,
+// placed on the proxy surface (paper §5.2 "we convert the height map to mesh
+// models"). The meshing itself is build_resting_meshes (resting_mesh.h).
 #pragma once
 
-#include "resting_mesh.h"
 #include <dfx/operator.h>
 
+#include "resting_mesh.h"
+
 namespace dfx {
+
+/// Working form: the meshes of every droplet of `heightfield` on the proxy
+/// `proxy_image` (PROXY layout with camera metadata), in label order. A ROI is
+/// not supported (droplets are meshed whole): a defined one is an error.
+bool resting_droplets(RestingResult& out, const OIIO::ImageBuf& proxy_image,
+    const OIIO::ImageBuf& heightfield, const RestingSettings& settings = {}, OIIO::ROI roi = {},
+    int nthreads = 0);
+/// Returning form.
+RestingResult resting_droplets(const OIIO::ImageBuf& proxy_image,
+    const OIIO::ImageBuf& heightfield, const RestingSettings& settings = {}, OIIO::ROI roi = {},
+    int nthreads = 0);
 
 class RestingDropletsOp final : public Operator {
 public:

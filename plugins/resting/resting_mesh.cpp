@@ -64,7 +64,7 @@ struct LocalField {
 ComponentResult
 mesh_component(const Component& comp, const std::vector<float>& height_px,
     const std::vector<int32_t>& labels, int W, int H, const ProxySurface& proxy,
-    const RestingMeshOptions& options, double aspect)
+    const RestingSettings& options, double aspect)
 {
     ComponentResult result;
     const int L = comp.label;
@@ -357,31 +357,76 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
 
 } // namespace
 
-bool
-build_resting_meshes(const ImageBuf& heightfield, const ProxySurface& proxy,
-    const RestingMeshOptions& options, MeshList& meshes, RestingMeshReport* report_out,
-    std::string* error, int nthreads)
+namespace {
+
+// The report in words (the host prints warnings, and infos with -v).
+void
+add_warnings(RestingResult& out, const RestingSettings& options)
 {
-    RestingMeshReport report;
+    const RestingReport& report = out.report;
+    if (report.off_proxy > 0) {
+        std::string list;
+        for (size_t k = 0; k < report.skipped_labels.size() && k < 12; ++k)
+            list += (k ? ", " : "") + std::to_string(report.skipped_labels[k]);
+        out.warnfmt("{} droplet(s) lie (partly) outside the proxy (coverage < {}): skipped "
+                    "(labels {}{})",
+            report.off_proxy, options.min_coverage, list,
+            report.skipped_labels.size() > 12 ? ", ..." : "");
+    }
+    if (report.coarsened > 0)
+        out.warnfmt("{} droplet(s) would exceed max_vertices={}: their cage grid was coarsened "
+                    "to keep memory bounded",
+            report.coarsened, options.max_vertices);
+}
+
+} // namespace
+
+const ParamTable<RestingSettings>&
+resting_params()
+{
+    using S = RestingSettings;
+    static const auto table = ParamTable<S>()
+        .add("cell", &S::cell, "cage grid step in pixels (0 = auto)", 0, 256)
+        .add("cells_per_radius", &S::cells_per_radius,
+            "auto cell: cells across the droplet's half-width d_max (= peak height / aspect)", 1,
+            200)
+        .add("max_vertices", &S::max_vertices,
+            "per droplet; the cell grows to stay below (memory bound)", 64, 1e8)
+        .add("min_coverage", &S::min_coverage, "proxy coverage required under every droplet pixel",
+            0.0, 1.0)
+        .add("contour_sigma", &S::contour_sigma,
+            "blur (pixels) of the mask that places the sub-pixel contact line", 0.0, 10.0)
+        .add("preserve_volume", &S::preserve_volume,
+            "rescale each droplet's heights so its volume equals the height-field integral", 0, 1)
+        .add("lift", &S::lift, "offset of the droplet along the proxy normal, in pixels", -10.0,
+            10.0);
+    return table;
+}
+
+bool
+build_resting_meshes(RestingResult& out, const ProxySurface& proxy, const ImageBuf& heightfield,
+    const RestingSettings& options, int nthreads)
+{
+    RestingReport& report = out.report;
+    report = RestingReport();
+    std::string err;
+    std::string* error = &err;
     const OIIO::ImageSpec& spec = heightfield.spec();
     std::array<int, 2> channel;
     if (!find_layout_channels(spec, k_heightfield_layout, channel, error)) {
-        if (error)
-            *error = "the height field " + *error;
+        out.error("the height field " + err);
         return false;
     }
     const int ch_height = channel[k_heightfield_height], ch_label = channel[k_heightfield_label];
     const std::string units = spec.get_string_attribute("dfx:height_units", "pixels");
     if (units != "pixels") {
-        if (error)
-            *error = "height units '" + units + "' are not supported (expected \"pixels\")";
+        out.error("height units '" + units + "' are not supported (expected \"pixels\")");
         return false;
     }
     const int W = spec.width, H = spec.height;
     if (W != proxy.width() || H != proxy.height()) {
-        if (error)
-            *error = OIIO::Strutil::fmt::format("the height field is {}x{} but the proxy is {}x{}",
-                W, H, proxy.width(), proxy.height());
+        out.errorfmt("the height field is {}x{} but the proxy is {}x{}", W, H, proxy.width(),
+            proxy.height());
         return false;
     }
     const size_t npix = size_t(W) * H;
@@ -394,10 +439,9 @@ build_resting_meshes(const ImageBuf& heightfield, const ProxySurface& proxy,
         const float h = all[i * spec.nchannels + ch_height];
         const float l = all[i * spec.nchannels + ch_label];
         if (!std::isfinite(h) || h < 0.0f || !std::isfinite(l) || l < 0.0f || l > 1.6e7f) {
-            if (error)
-                *error = OIIO::Strutil::fmt::format(
-                    "the height field has an invalid value at pixel ({}, {}): height {}, label {}",
-                    i % W, i / W, h, l);
+            out.errorfmt(
+                "the height field has an invalid value at pixel ({}, {}): height {}, label {}",
+                i % W, i / W, h, l);
             return false;
         }
         height_px[i] = h;
@@ -456,10 +500,9 @@ build_resting_meshes(const ImageBuf& heightfield, const ProxySurface& proxy,
         if (std::abs(r.volume_factor - 1.0) > std::abs(report.worst_volume_factor - 1.0))
             report.worst_volume_factor = r.volume_factor;
         ++report.droplets;
-        meshes.push_back(std::move(r.mesh));
+        out.meshes.push_back(std::move(r.mesh));
     }
-    if (report_out)
-        *report_out = report;
+    add_warnings(out, options);
     return true;
 }
 

@@ -13,6 +13,7 @@
 
 #include <dfx/constants.h>
 #include <dfx/latlong.h>
+#include <dfx/layouts.h>
 #include <dfx/metadata.h>
 #include <dfx/sh9.h>
 #include <dfx/shading.h>
@@ -526,6 +527,385 @@ fit_mu(const Sh9& coeffs, const std::vector<DirectionalLight>& lights,
 }
 
 // ---------------------------------------------------------------------------
+// The operator's C++ form
+// ---------------------------------------------------------------------------
+
+const ParamTable<ShRescaleSettings>&
+sh_rescale_params()
+{
+    using S = ShRescaleSettings;
+    static const auto table = ParamTable<S>()
+        .add("yaw", &S::yaw, "rotate the panorama about +Y (degrees; latlong.h convention)", -360,
+            360)
+        .add("exclude_sun", &S::exclude_sun, "leave the sun disc out of the fit")
+        .add("sun_radius", &S::sun_radius, "radius of the excluded sun disc (degrees)", 0.01, 90)
+        .add("sun_source", &S::sun_source,
+            { { "brightest", SunSource::Brightest }, { "solve", SunSource::Solve } },
+            "where the panorama's sun is: brightest texel, or the solve's dfx:sundir")
+        .add("sundir", &S::sundir,
+            "explicit sun direction x,y,z in the (rotated) panorama's world frame")
+        .add("lights", &S::lights,
+            "sun + sky split: texels brighter than light_threshold x the map's mean luminance "
+            "become directional lights added exactly to E' (0 = pure 9-coefficient SH, the "
+            "paper)")
+        .add("light_threshold", &S::light_threshold,
+            "k: a texel is a light when its Rec.709 luminance exceeds k x the map's "
+            "solid-angle mean luminance (scale invariant; a sky of 2x contrast has none at 5)",
+            1, 1e9)
+        .add("light_cluster", &S::light_cluster,
+            "bright texels in the same grid cell of about this size (degrees) merge into one "
+            "light (0 = one light per texel)",
+            0, 45)
+        .add("max_lights", &S::max_lights,
+            "at most this many lights (the most powerful cells); the other bright texels stay "
+            "in the SH part",
+            1, 65536)
+        .add("cmodel", &S::cmodel,
+            { { "auto", ShCmodel::Auto }, { "hemisphere", ShCmodel::Hemisphere },
+                { "skydome", ShCmodel::Skydome } },
+            "C_p model: auto (the solve's dfx:Cmodel, else hemisphere), hemisphere, skydome")
+        .add("lenv", &S::lenv, "override L_env (RGB sky radiance); default the solve's dfx:Lenv");
+    return table;
+}
+
+namespace {
+
+std::string
+size_text(const ImageBuf& img)
+{
+    return std::to_string(img.spec().width) + "x" + std::to_string(img.spec().height);
+}
+
+// Step 1: the inputs' layouts and sizes, L_env and the C_p model.
+bool
+check_inputs(ShRescaleResult& out, const ImageBuf& proxy, const ImageBuf& solve,
+    const ImageBuf& pano, const ShRescaleSettings& s, V3d& l_env, SkyModel& model,
+    std::string& cmodel_name)
+{
+    std::array<int, 7> proxy_channel;
+    std::string why;
+    if (!find_layout_channels(proxy.spec(), k_proxy_layout, proxy_channel, &why)) {
+        out.error("input proxy " + why);
+        return false;
+    }
+    if (solve.spec().channelindex(k_solve_layout.channels[k_solve_stroke_mask]) < 0) {
+        out.error("input solve has no stroke.mask channel (is it a --strokesolve output?)");
+        return false;
+    }
+    if (proxy.spec().width != solve.spec().width || proxy.spec().height != solve.spec().height) {
+        out.error("size mismatch: proxy is " + size_text(proxy) + " but solve is "
+            + size_text(solve));
+        return false;
+    }
+    const OIIO::ImageSpec& pspec = pano.spec();
+    if (pspec.width != 2 * pspec.height) {
+        out.error("input panorama is " + size_text(pano) + ", not a 2:1 lat-long map");
+        return false;
+    }
+    if (pspec.nchannels < 3) {
+        out.error("input panorama has " + std::to_string(pspec.nchannels)
+            + " channel(s); RGB is needed");
+        return false;
+    }
+    std::vector<float> lenv_values;
+    if (s.lenv)
+        lenv_values = { float(s.lenv->x), float(s.lenv->y), float(s.lenv->z) };
+    else if (!get_float_array(solve.spec(), "dfx:Lenv", lenv_values, 3)) {
+        out.error("input solve has no dfx:Lenv metadata (3 floats) and no lenv= was given");
+        return false;
+    }
+    l_env = V3d(lenv_values[0], lenv_values[1], lenv_values[2]);
+    for (int c = 0; c < 3; ++c)
+        if (!std::isfinite(l_env[c]) || l_env[c] < 0) {
+            out.error("L_env = (" + std::to_string(l_env.x) + ", " + std::to_string(l_env.y) + ", "
+                + std::to_string(l_env.z) + ") is not a finite non-negative radiance");
+            return false;
+        }
+    cmodel_name = s.cmodel == ShCmodel::Skydome ? "skydome" : "hemisphere";
+    if (s.cmodel == ShCmodel::Auto) {
+        cmodel_name = solve.spec().get_string_attribute("dfx:Cmodel", "");
+        if (cmodel_name.empty()) {
+            cmodel_name = "hemisphere";
+            out.info("solve has no dfx:Cmodel: C_p = π (hemisphere)");
+        } else if (cmodel_name != "hemisphere" && cmodel_name != "skydome") {
+            out.error("input solve's dfx:Cmodel is '" + cmodel_name
+                + "'; expected hemisphere or skydome (or give cmodel=)");
+            return false;
+        }
+    }
+    model = cmodel_name == "skydome" ? SkyModel::Skydome : SkyModel::Hemisphere;
+    return true;
+}
+
+// Step 2: the unit proxy normals under the stroke pixels (SOLVE stroke.mask > ½,
+// PROXY A > 0), with warnings for pixels that had to be left out.
+bool
+stroke_normals(ShRescaleResult& out, const ImageBuf& proxy_in, const ImageBuf& solve_in,
+    std::vector<V3d>& normals)
+{
+    const int cn = proxy_in.spec().channelindex("N.X"), cny = proxy_in.spec().channelindex("N.Y"),
+              cnz = proxy_in.spec().channelindex("N.Z"), ca = proxy_in.spec().channelindex("A");
+    const int cmask = solve_in.spec().channelindex("stroke.mask");
+    ImageBuf t0, t1;
+    const ImageBuf& proxy = as_float_local(proxy_in, t0);
+    const ImageBuf& solve = as_float_local(solve_in, t1);
+    const int W = proxy.spec().width, H = proxy.spec().height;
+    const int pn = proxy.spec().nchannels, sn = solve.spec().nchannels;
+    const float* pp = static_cast<const float*>(proxy.localpixels());
+    const float* sp = static_cast<const float*>(solve.localpixels());
+    long strokes = 0, off_proxy = 0, bad_normal = 0, renormalised = 0;
+    for (size_t i = 0; i < size_t(W) * H; ++i) {
+        const float m = sp[i * sn + cmask];
+        if (!(m > 0.5f))
+            continue;
+        ++strokes;
+        const float* q = pp + i * pn;
+        if (!(q[ca] > 0.0f)) {
+            ++off_proxy;
+            continue;
+        }
+        V3d n(q[cn], q[cny], q[cnz]);
+        const double len = n.length();
+        if (!std::isfinite(len) || len < 1e-6) {
+            ++bad_normal;
+            continue;
+        }
+        if (std::abs(len - 1.0) > 1e-3)
+            ++renormalised;
+        normals.push_back(n / len);
+    }
+    if (strokes == 0) {
+        out.error("input solve has no stroke pixels (stroke.mask is 0 everywhere)");
+        return false;
+    }
+    if (off_proxy)
+        out.warn(std::to_string(off_proxy) + " of " + std::to_string(strokes)
+            + " stroke pixels lie outside the proxy (A = 0) and were ignored");
+    if (bad_normal)
+        out.warn(std::to_string(bad_normal)
+            + " stroke pixels have NaN, infinite or zero proxy normals and were ignored");
+    if (renormalised)
+        out.warn(std::to_string(renormalised)
+            + " stroke pixels have non-unit proxy normals (|N| off by > 1e-3); normalised");
+    if (normals.empty()) {
+        out.error("no usable stroke pixel: all " + std::to_string(strokes)
+            + " lie outside the proxy or have invalid normals");
+        return false;
+    }
+    return true;
+}
+
+// Step 3: the panorama as float, finite and non-negative (with warnings),
+// rotated by yaw.
+ImageBuf
+clean_panorama(ShRescaleResult& out, const ImageBuf& pano_in, double yaw, int nthreads)
+{
+    ImageBuf pano;
+    pano.copy(pano_in, OIIO::TypeFloat);
+    float* p = static_cast<float*>(pano.localpixels());
+    const int nch = pano.spec().nchannels;
+    long nonfinite = 0, negative = 0;
+    float most_negative = 0;
+    for (size_t i = 0; i < size_t(pano.spec().width) * pano.spec().height; ++i)
+        for (int c = 0; c < 3; ++c) {
+            float& v = p[i * nch + c];
+            if (!std::isfinite(v)) {
+                ++nonfinite;
+                v = 0.0f;
+            } else if (v < 0.0f) {
+                ++negative;
+                most_negative = std::min(most_negative, v);
+                v = 0.0f;
+            }
+        }
+    if (nonfinite)
+        out.warn("input panorama has " + std::to_string(nonfinite)
+            + " NaN/Inf texel values; set to 0 (in the fit and the output)");
+    if (negative)
+        out.warn("input panorama has " + std::to_string(negative)
+            + " negative texel values (down to " + std::to_string(most_negative)
+            + "); clamped to 0");
+    if (yaw != 0.0) {
+        ImageBuf rotated;
+        rotate_latlong(rotated, pano, yaw, nthreads);
+        pano = std::move(rotated);
+    }
+    return pano;
+}
+
+// Step 4: the sun disc to leave out of the fit (radius 0: none).
+bool
+sun_to_exclude(ShRescaleResult& out, const ImageBuf& pano, const ImageBuf& solve,
+    const ShRescaleSettings& s, V3d& sun, double& exclude_radius)
+{
+    exclude_radius = 0;
+    sun = V3d(0, 1, 0);
+    if (!s.exclude_sun)
+        return true;
+    exclude_radius = s.sun_radius * k_pi / 180.0;
+    std::vector<float> v;
+    if (s.sundir) {
+        v = { float(s.sundir->x), float(s.sundir->y), float(s.sundir->z) };
+        sun = V3d(v[0], v[1], v[2]);
+    } else if (s.sun_source == SunSource::Solve) {
+        if (!get_float_array(solve.spec(), "dfx:sundir", v, 3)) {
+            out.error("sun_source=solve but the solve has no dfx:sundir metadata");
+            return false;
+        }
+        sun = V3d(v[0], v[1], v[2]);
+    } else {
+        sun = brightest_direction(pano);
+    }
+    if (!(sun.length() > 1e-9) || !std::isfinite(sun.length())) {
+        out.error("the sun direction to exclude is zero or not finite");
+        return false;
+    }
+    sun.normalize();
+    std::ostringstream text;
+    text << "excluding the sun disc at (" << sun.x << ", " << sun.y << ", " << sun.z
+         << "), radius " << float(s.sun_radius) << "°";
+    out.info(text.str());
+    return true;
+}
+
+// Step 6: the panorama × μ and the metadata of the split model.
+bool
+write_output(ShRescaleResult& out, const ImageBuf& pano, const ImageBuf& solve,
+    const ShRescaleSettings& s, const V3d& l_env, const std::string& cmodel_name,
+    double exclude_radius, const LightExtraction& extraction, int nthreads)
+{
+    const ShProjection& projection = out.projection;
+    const RescaleFit& fit = out.fit;
+    ImageBuf& dst = out.panorama;
+    const float mu[3] = { float(fit.mu.x), float(fit.mu.y), float(fit.mu.z) };
+    std::vector<float> scale(pano.spec().nchannels, 1.0f);
+    std::copy(mu, mu + 3, scale.begin());
+    if (!OIIO::ImageBufAlgo::mul(dst, pano, scale, {}, nthreads))
+        return out.fail_from(dst, "scaling the panorama: ");
+    OIIO::ImageSpec& meta = dst.specmod();
+    set_float_array(meta, "dfx:mu", { mu[0], mu[1], mu[2] });
+    std::vector<float> sh9, sh9_residual;
+    for (int k = 0; k < 9; ++k)
+        for (int c = 0; c < 3; ++c) {
+            sh9.push_back(float(projection.coeffs[k][c] * fit.mu[c]));
+            sh9_residual.push_back(float(projection.residual[k][c] * fit.mu[c]));
+        }
+    set_float_array(meta, "dfx:sh9", sh9);
+    set_float_array(meta, "dfx:sh9_residual", sh9_residual);
+    meta.attribute("dfx:bright_lights", int(projection.lights.size()));
+    meta.attribute("dfx:bright_texels", int(projection.light_texels));
+    meta.attribute("dfx:light_threshold", s.lights ? float(extraction.threshold) : 0.0f);
+    if (!projection.lights.empty()) {
+        std::vector<float> dirs, power;
+        for (const DirectionalLight& l : projection.lights)
+            for (int c = 0; c < 3; ++c) {
+                dirs.push_back(float(l.dir[c]));
+                power.push_back(float(l.power[c] * fit.mu[c]));
+            }
+        set_float_array(meta, "dfx:bright_light_dirs", dirs);
+        set_float_array(meta, "dfx:bright_light_power", power);
+    }
+    meta.attribute("dfx:yaw", float(s.yaw));
+    meta.attribute("dfx:sh9_sun_excluded", exclude_radius > 0 ? 1 : 0);
+    set_float_array(meta, "dfx:Lenv", { float(l_env.x), float(l_env.y), float(l_env.z) });
+    for (const char* name : { "dfx:Esun", "dfx:sundir" }) {
+        std::vector<float> v;
+        if (get_float_array(solve.spec(), name, v, 3))
+            set_float_array(meta, name, v);
+    }
+    meta.attribute("dfx:Cmodel", cmodel_name);
+    return true;
+}
+
+} // namespace
+
+bool
+sh_rescale(ShRescaleResult& out, const ImageBuf& proxy, const ImageBuf& solve,
+    const ImageBuf& panorama, const ShRescaleSettings& s, ROI roi, int nthreads)
+{
+    auto progress = [&](double f) {
+        if (s.progress)
+            s.progress(f);
+    };
+    if (!require_no_roi(out, roi, "SHRescale: a ROI is not supported (the fit uses the whole panorama)"))
+        return false;
+    // 1.–2. Inputs, their layouts, and the stroke pixels' normals.
+    V3d l_env;
+    SkyModel model = SkyModel::Hemisphere;
+    std::string cmodel_name;
+    std::vector<V3d> normals;
+    if (!check_inputs(out, proxy, solve, panorama, s, l_env, model, cmodel_name)
+        || !stroke_normals(out, proxy, solve, normals))
+        return false;
+    progress(0.1);
+
+    // 3.–4. The panorama, and the sun disc to leave out.
+    const ImageBuf pano = clean_panorama(out, panorama, s.yaw * k_pi / 180.0, nthreads);
+    progress(0.3);
+    V3d sun;
+    double exclude_radius = 0;
+    if (!sun_to_exclude(out, pano, solve, s, sun, exclude_radius))
+        return false;
+
+    // 5. Project, fit.
+    std::string why;
+    LightExtraction extraction;
+    if (s.lights) {
+        extraction.threshold = s.light_threshold;
+        extraction.cluster_degrees = s.light_cluster;
+        extraction.max_lights = s.max_lights;
+    }
+    ShProjection& projection = out.projection;
+    if (!sh_project(pano, projection, &why, sun, exclude_radius, nthreads, extraction)) {
+        out.error("input panorama: " + why);
+        return false;
+    }
+    if (exclude_radius > 0 && projection.excluded_texels == 0)
+        out.warn("exclude_sun: no texel lies within sun_radius of the sun direction");
+    if (s.lights) {
+        std::ostringstream text;
+        text << projection.lights.size() << " directional light(s) from "
+             << projection.light_texels << " texel(s) with luminance > " << extraction.threshold
+             << " x mean " << projection.mean_luminance;
+        if (projection.dropped_cells)
+            text << "; " << projection.dropped_cells
+                 << " weaker bright cell(s) left in the SH part (max_lights)";
+        out.info(text.str());
+    }
+    progress(0.7);
+    RescaleFit& fit = out.fit;
+    if (!fit_mu(projection.residual, projection.lights, normals, l_env, model, fit, &why)) {
+        out.error(why);
+        return false;
+    }
+    for (int c = 0; c < 3; ++c)
+        if (fit.mu[c] == 0.0)
+            out.warn(std::string("μ = 0 in channel ") + "RGB"[c] + ": L_env is 0 there");
+    {
+        std::ostringstream text;
+        text << "mu = (" << fit.mu.x << ", " << fit.mu.y << ", " << fit.mu.z << ") over "
+             << fit.pixels << " stroke pixels, relative rms residual " << fit.relative_rms;
+        out.info(text.str());
+    }
+
+    // 6. Scale, and the metadata.
+    if (!write_output(out, pano, solve, s, l_env, cmodel_name, exclude_radius, extraction, nthreads))
+        return false;
+    progress(1.0);
+    return true;
+}
+
+ShRescaleResult
+sh_rescale(const ImageBuf& proxy, const ImageBuf& solve, const ImageBuf& panorama,
+    const ShRescaleSettings& settings, ROI roi, int nthreads)
+{
+    ShRescaleResult out;
+    if (!sh_rescale(out, proxy, solve, panorama, settings, roi, nthreads) && !out.has_error())
+        out.error("SHRescale: failed");
+    return out;
+}
+
+// ---------------------------------------------------------------------------
 // The operator
 // ---------------------------------------------------------------------------
 
@@ -566,311 +946,25 @@ ShRescaleOp::decl() const
             { "solve", PortKind::Data, "SOLVE image (stroke.mask, dfx:Lenv)" },
             { "panorama", PortKind::Colour, "the new lat-long HDR panorama (2:1)" } };
         d.outputs = { { "panorama", PortKind::Colour, "the panorama × μ" } };
-        auto param = [&](std::string name, ParamType type, std::string def, std::string help,
-                         double lo = -std::numeric_limits<double>::infinity(),
-                         double hi = std::numeric_limits<double>::infinity()) {
-            ParamDesc p;
-            p.name = std::move(name), p.type = type, p.default_value = std::move(def);
-            p.help = std::move(help), p.min_value = lo, p.max_value = hi;
-            d.params.push_back(p);
-            return &d.params.back();
-        };
-        param("yaw", ParamType::Float, "0",
-            "rotate the panorama about +Y (degrees; latlong.h convention)", -360, 360);
-        param("exclude_sun", ParamType::Bool, "0", "leave the sun disc out of the fit");
-        param("sun_radius", ParamType::Float, "3", "radius of the excluded sun disc (degrees)",
-            0.01, 90);
-        param("sun_source", ParamType::Enum, "brightest",
-            "where the panorama's sun is: brightest texel, or the solve's dfx:sundir")
-            ->choices
-            = { "brightest", "solve" };
-        param("sundir", ParamType::FloatList, "",
-            "explicit sun direction x,y,z in the (rotated) panorama's world frame")
-            ->list_size
-            = 3;
-        param("lights", ParamType::Bool, "1",
-            "sun + sky split: texels brighter than light_threshold x the map's mean luminance "
-            "become directional lights added exactly to E' (0 = pure 9-coefficient SH, the "
-            "paper)");
-        param("light_threshold", ParamType::Float, "5",
-            "k: a texel is a light when its Rec.709 luminance exceeds k x the map's "
-            "solid-angle mean luminance (scale invariant; a sky of 2x contrast has none at 5)",
-            1, 1e9);
-        param("light_cluster", ParamType::Float, "6",
-            "bright texels in the same grid cell of about this size (degrees) merge into one "
-            "light (0 = one light per texel)",
-            0, 45);
-        param("max_lights", ParamType::Int, "256",
-            "at most this many lights (the most powerful cells); the other bright texels stay "
-            "in the SH part",
-            1, 65536);
-        param("cmodel", ParamType::Enum, "auto",
-            "C_p model: auto (the solve's dfx:Cmodel, else hemisphere), hemisphere, skydome")
-            ->choices
-            = { "auto", "hemisphere", "skydome" };
-        param("lenv", ParamType::FloatList, "",
-            "override L_env (RGB sky radiance); default the solve's dfx:Lenv")
-            ->list_size
-            = 3;
+        d.params = sh_rescale_params().declarations();
         return d;
     }();
     return d;
 }
 
-namespace {
-
-int
-channel(const ImageBuf& img, const char* name)
-{
-    return img.spec().channelindex(name);
-}
-
-std::string
-size_text(const ImageBuf& img)
-{
-    return std::to_string(img.spec().width) + "x" + std::to_string(img.spec().height);
-}
-
-} // namespace
-
 bool
 ShRescaleOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
     std::vector<Item>& outputs) const
 {
-    const ImageBuf& proxy_in = *inputs[0].image;
-    const ImageBuf& solve_in = *inputs[1].image;
-    const ImageBuf& pano_in = *inputs[2].image;
-
-    // 1. Inputs and their layouts.
-    const int cn = channel(proxy_in, "N.X"), cny = channel(proxy_in, "N.Y"),
-              cnz = channel(proxy_in, "N.Z"), ca = channel(proxy_in, "A");
-    if (cn < 0 || cny < 0 || cnz < 0 || ca < 0)
-        return ctx.fail("input proxy has no N.X/N.Y/N.Z/A channels (is it a --proxy output?)");
-    const int cmask = channel(solve_in, "stroke.mask");
-    if (cmask < 0)
-        return ctx.fail("input solve has no stroke.mask channel (is it a --strokesolve output?)");
-    if (proxy_in.spec().width != solve_in.spec().width
-        || proxy_in.spec().height != solve_in.spec().height)
-        return ctx.fail("size mismatch: proxy is " + size_text(proxy_in) + " but solve is "
-            + size_text(solve_in));
-    const OIIO::ImageSpec& pspec = pano_in.spec();
-    if (pspec.width != 2 * pspec.height)
-        return ctx.fail("input panorama is " + size_text(pano_in) + ", not a 2:1 lat-long map");
-    if (pspec.nchannels < 3)
-        return ctx.fail(
-            "input panorama has " + std::to_string(pspec.nchannels) + " channel(s); RGB is needed");
-
-    std::vector<float> lenv_values;
-    if (params.has("lenv"))
-        lenv_values = params.get_floats("lenv");
-    else if (!get_float_array(solve_in.spec(), "dfx:Lenv", lenv_values, 3))
-        return ctx.fail("input solve has no dfx:Lenv metadata (3 floats) and no lenv= was given");
-    const V3d l_env(lenv_values[0], lenv_values[1], lenv_values[2]);
-    for (int c = 0; c < 3; ++c)
-        if (!std::isfinite(l_env[c]) || l_env[c] < 0)
-            return ctx.fail("L_env = (" + std::to_string(l_env.x) + ", " + std::to_string(l_env.y)
-                + ", " + std::to_string(l_env.z) + ") is not a finite non-negative radiance");
-
-    std::string cmodel = params.get_string("cmodel");
-    if (cmodel == "auto") {
-        cmodel = solve_in.spec().get_string_attribute("dfx:Cmodel", "");
-        if (cmodel.empty()) {
-            cmodel = "hemisphere";
-            ctx.info("solve has no dfx:Cmodel: C_p = π (hemisphere)");
-        } else if (cmodel != "hemisphere" && cmodel != "skydome") {
-            return ctx.fail("input solve's dfx:Cmodel is '" + cmodel
-                + "'; expected hemisphere or skydome (or give cmodel=)");
-        }
-    }
-    const SkyModel model = cmodel == "skydome" ? SkyModel::Skydome : SkyModel::Hemisphere;
-
-    // 2. The stroke pixels' normals.
-    ImageBuf t0, t1;
-    const ImageBuf& proxy = as_float_local(proxy_in, t0);
-    const ImageBuf& solve = as_float_local(solve_in, t1);
-    const int W = proxy.spec().width, H = proxy.spec().height;
-    const int pn = proxy.spec().nchannels, sn = solve.spec().nchannels;
-    const float* pp = static_cast<const float*>(proxy.localpixels());
-    const float* sp = static_cast<const float*>(solve.localpixels());
-    std::vector<V3d> normals;
-    long strokes = 0, off_proxy = 0, bad_normal = 0, renormalised = 0;
-    for (size_t i = 0; i < size_t(W) * H; ++i) {
-        const float m = sp[i * sn + cmask];
-        if (!(m > 0.5f))
-            continue;
-        ++strokes;
-        const float* q = pp + i * pn;
-        if (!(q[ca] > 0.0f)) {
-            ++off_proxy;
-            continue;
-        }
-        V3d n(q[cn], q[cny], q[cnz]);
-        const double len = n.length();
-        if (!std::isfinite(len) || len < 1e-6) {
-            ++bad_normal;
-            continue;
-        }
-        if (std::abs(len - 1.0) > 1e-3)
-            ++renormalised;
-        normals.push_back(n / len);
-    }
-    if (strokes == 0)
-        return ctx.fail("input solve has no stroke pixels (stroke.mask is 0 everywhere)");
-    if (off_proxy)
-        ctx.warn(std::to_string(off_proxy) + " of " + std::to_string(strokes)
-            + " stroke pixels lie outside the proxy (A = 0) and were ignored");
-    if (bad_normal)
-        ctx.warn(std::to_string(bad_normal)
-            + " stroke pixels have NaN, infinite or zero proxy normals and were ignored");
-    if (renormalised)
-        ctx.warn(std::to_string(renormalised)
-            + " stroke pixels have non-unit proxy normals (|N| off by > 1e-3); normalised");
-    if (normals.empty())
-        return ctx.fail("no usable stroke pixel: all " + std::to_string(strokes)
-            + " lie outside the proxy or have invalid normals");
-    ctx.report_progress(0.1);
-
-    // 3. The panorama: float, finite, non-negative; rotated by yaw.
-    ImageBuf pano;
-    pano.copy(pano_in, OIIO::TypeFloat);
-    {
-        float* p = static_cast<float*>(pano.localpixels());
-        const int nch = pano.spec().nchannels;
-        long nonfinite = 0, negative = 0;
-        float most_negative = 0;
-        for (size_t i = 0; i < size_t(pano.spec().width) * pano.spec().height; ++i)
-            for (int c = 0; c < 3; ++c) {
-                float& v = p[i * nch + c];
-                if (!std::isfinite(v)) {
-                    ++nonfinite;
-                    v = 0.0f;
-                } else if (v < 0.0f) {
-                    ++negative;
-                    most_negative = std::min(most_negative, v);
-                    v = 0.0f;
-                }
-            }
-        if (nonfinite)
-            ctx.warn("input panorama has " + std::to_string(nonfinite)
-                + " NaN/Inf texel values; set to 0 (in the fit and the output)");
-        if (negative)
-            ctx.warn("input panorama has " + std::to_string(negative)
-                + " negative texel values (down to " + std::to_string(most_negative)
-                + "); clamped to 0");
-    }
-    const double yaw = params.get_float("yaw") * k_pi / 180.0;
-    if (yaw != 0.0) {
-        ImageBuf rotated;
-        rotate_latlong(rotated, pano, yaw, ctx.nthreads);
-        pano = std::move(rotated);
-    }
-    ctx.report_progress(0.3);
-
-    // 4. The sun disc to leave out.
-    double exclude_radius = 0;
-    V3d sun(0, 1, 0);
-    if (params.get_bool("exclude_sun")) {
-        exclude_radius = params.get_float("sun_radius") * k_pi / 180.0;
-        std::vector<float> v;
-        if (params.has("sundir")) {
-            v = params.get_floats("sundir");
-            sun = V3d(v[0], v[1], v[2]);
-        } else if (params.get_string("sun_source") == "solve") {
-            if (!get_float_array(solve_in.spec(), "dfx:sundir", v, 3))
-                return ctx.fail("sun_source=solve but the solve has no dfx:sundir metadata");
-            sun = V3d(v[0], v[1], v[2]);
-        } else {
-            sun = brightest_direction(pano);
-        }
-        if (!(sun.length() > 1e-9) || !std::isfinite(sun.length()))
-            return ctx.fail("the sun direction to exclude is zero or not finite");
-        sun.normalize();
-        std::ostringstream s;
-        s << "excluding the sun disc at (" << sun.x << ", " << sun.y << ", " << sun.z
-          << "), radius " << params.get_float("sun_radius") << "°";
-        ctx.info(s.str());
-    }
-
-    // 5. Project, fit, scale.
-    ShProjection projection;
-    std::string why;
-    LightExtraction extraction;
-    const bool split = params.get_bool("lights");
-    if (split) {
-        extraction.threshold = params.get_float("light_threshold");
-        extraction.cluster_degrees = params.get_float("light_cluster");
-        extraction.max_lights = params.get_int("max_lights");
-    }
-    if (!sh_project(pano, projection, &why, sun, exclude_radius, ctx.nthreads, extraction))
-        return ctx.fail("input panorama: " + why);
-    if (exclude_radius > 0 && projection.excluded_texels == 0)
-        ctx.warn("exclude_sun: no texel lies within sun_radius of the sun direction");
-    if (split) {
-        std::ostringstream s;
-        s << projection.lights.size() << " directional light(s) from " << projection.light_texels
-          << " texel(s) with luminance > " << extraction.threshold << " x mean "
-          << projection.mean_luminance;
-        if (projection.dropped_cells)
-            s << "; " << projection.dropped_cells
-              << " weaker bright cell(s) left in the SH part (max_lights)";
-        ctx.info(s.str());
-    }
-    ctx.report_progress(0.7);
-    RescaleFit fit;
-    if (!fit_mu(projection.residual, projection.lights, normals, l_env, model, fit, &why))
-        return ctx.fail(why);
-    for (int c = 0; c < 3; ++c)
-        if (fit.mu[c] == 0.0)
-            ctx.warn(std::string("μ = 0 in channel ") + "RGB"[c] + ": L_env is 0 there");
-    {
-        std::ostringstream s;
-        s << "mu = (" << fit.mu.x << ", " << fit.mu.y << ", " << fit.mu.z << ") over " << fit.pixels
-          << " stroke pixels, relative rms residual " << fit.relative_rms;
-        ctx.info(s.str());
-    }
-
-    ImageBuf dst;
-    const float mu[3] = { float(fit.mu.x), float(fit.mu.y), float(fit.mu.z) };
-    std::vector<float> scale(pano.spec().nchannels, 1.0f);
-    std::copy(mu, mu + 3, scale.begin());
-    if (!OIIO::ImageBufAlgo::mul(dst, pano, scale, {}, ctx.nthreads))
-        return ctx.fail("scaling the panorama: " + dst.geterror());
-    OIIO::ImageSpec& out = dst.specmod();
-    set_float_array(out, "dfx:mu", { mu[0], mu[1], mu[2] });
-    std::vector<float> sh9;
-    for (int k = 0; k < 9; ++k)
-        for (int c = 0; c < 3; ++c)
-            sh9.push_back(float(projection.coeffs[k][c] * fit.mu[c]));
-    set_float_array(out, "dfx:sh9", sh9);
-    std::vector<float> sh9_residual;
-    for (int k = 0; k < 9; ++k)
-        for (int c = 0; c < 3; ++c)
-            sh9_residual.push_back(float(projection.residual[k][c] * fit.mu[c]));
-    set_float_array(out, "dfx:sh9_residual", sh9_residual);
-    out.attribute("dfx:bright_lights", int(projection.lights.size()));
-    out.attribute("dfx:bright_texels", int(projection.light_texels));
-    out.attribute("dfx:light_threshold", split ? float(extraction.threshold) : 0.0f);
-    if (!projection.lights.empty()) {
-        std::vector<float> dirs, power;
-        for (const DirectionalLight& l : projection.lights)
-            for (int c = 0; c < 3; ++c) {
-                dirs.push_back(float(l.dir[c]));
-                power.push_back(float(l.power[c] * fit.mu[c]));
-            }
-        set_float_array(out, "dfx:bright_light_dirs", dirs);
-        set_float_array(out, "dfx:bright_light_power", power);
-    }
-    out.attribute("dfx:yaw", params.get_float("yaw"));
-    out.attribute("dfx:sh9_sun_excluded", exclude_radius > 0 ? 1 : 0);
-    set_float_array(out, "dfx:Lenv", { float(l_env.x), float(l_env.y), float(l_env.z) });
-    for (const char* name : { "dfx:Esun", "dfx:sundir" }) {
-        std::vector<float> v;
-        if (get_float_array(solve_in.spec(), name, v, 3))
-            set_float_array(out, name, v);
-    }
-    out.attribute("dfx:Cmodel", cmodel);
-    ctx.report_progress(1.0);
-    outputs = { Item::colour(std::move(dst), inputs[2].colorspace, "shrescale") };
+    ShRescaleSettings settings;
+    if (!sh_rescale_params().parse(params, settings, ctx))
+        return false;
+    settings.progress = ctx.progress;
+    ShRescaleResult result = sh_rescale(
+        *inputs[0].image, *inputs[1].image, *inputs[2].image, settings, {}, ctx.nthreads);
+    if (!forward_result(result, ctx))
+        return false;
+    outputs = { Item::colour(std::move(result.panorama), inputs[2].colorspace, "shrescale") };
     return true;
 }
 

@@ -31,6 +31,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,8 @@
 #include <OpenImageIO/imagebuf.h>
 
 #include <dfx/operator.h>
+#include <dfx/param_table.h>
+#include <dfx/result.h>
 #include <dfx/sh9.h>
 #include <dfx/shading.h>
 
@@ -119,6 +122,45 @@ bool fit_mu(const Sh9& coeffs, const std::vector<DirectionalLight>& lights,
 /// μ per channel with the pure 9-coefficient E' (no lights).
 bool fit_mu(const Sh9& coeffs, const std::vector<Imath::V3d>& normals, const Imath::V3d& l_env,
     SkyModel model, RescaleFit& fit, std::string* error);
+
+/// Where the panorama's sun is, for exclude_sun.
+enum class SunSource { Brightest, Solve };
+/// C_p: the solve's dfx:Cmodel (else hemisphere), or a given model.
+enum class ShCmodel { Auto, Hemisphere, Skydome };
+
+/// The parameters of SHRescale (sh_rescale_params() binds them).
+struct ShRescaleSettings {
+    double yaw = 0; ///< degrees about +Y (latlong.h convention)
+    bool exclude_sun = false; ///< leave the sun disc out of the fit
+    double sun_radius = 3; ///< degrees
+    SunSource sun_source = SunSource::Brightest;
+    std::optional<Imath::V3d> sundir; ///< explicit sun direction (rotated panorama's frame)
+    bool lights = true; ///< the sun + sky split
+    double light_threshold = 5; ///< k × mean luminance
+    double light_cluster = 6; ///< degrees
+    int max_lights = 256;
+    ShCmodel cmodel = ShCmodel::Auto;
+    std::optional<Imath::V3d> lenv; ///< unset: the solve's dfx:Lenv
+    ProgressFn progress; ///< not a parameter
+};
+const ParamTable<ShRescaleSettings>& sh_rescale_params();
+
+struct ShRescaleResult : Result {
+    OIIO::ImageBuf panorama; ///< the (rotated) panorama × μ, with the dfx: metadata
+    ShProjection projection;
+    RescaleFit fit;
+};
+
+/// Working form: rescale `panorama` (2:1 lat-long, scene-linear) to the sky
+/// light L_env of `solve` over its stroke pixels on `proxy` (PROXY and SOLVE
+/// layouts). A ROI is not supported (the fit uses the whole panorama).
+bool sh_rescale(ShRescaleResult& out, const OIIO::ImageBuf& proxy, const OIIO::ImageBuf& solve,
+    const OIIO::ImageBuf& panorama, const ShRescaleSettings& settings = {}, OIIO::ROI roi = {},
+    int nthreads = 0);
+/// Returning form.
+ShRescaleResult sh_rescale(const OIIO::ImageBuf& proxy, const OIIO::ImageBuf& solve,
+    const OIIO::ImageBuf& panorama, const ShRescaleSettings& settings = {}, OIIO::ROI roi = {},
+    int nthreads = 0);
 
 /// The registry entry.
 class ShRescaleOp final : public Operator {

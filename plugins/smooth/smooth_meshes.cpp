@@ -5,7 +5,8 @@
 #include <cmath>
 
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
+
+#include <dfx/parallel.h>
 
 #include <OpenImageIO/strutil.h>
 
@@ -13,22 +14,43 @@ namespace dfx {
 
 using OIIO::Strutil::fmt::format;
 
-bool
-smooth_meshes(const MeshList& in, int level, SubdivisionScheme scheme, MeshList& out,
-    SmoothReport* report_out, std::string* error, size_t max_triangles, int nthreads)
+const ParamTable<SmoothSettings>&
+smooth_params()
 {
-    SmoothReport report;
+    using S = SmoothSettings;
+    using Scheme = SubdivisionScheme;
+    static const auto table = ParamTable<S>()
+        .add("level", &S::level, "refinement levels (each x4 triangles)", 0, 5)
+        .add("scheme", &S::scheme,
+            { { "auto", Scheme::Loop }, { "loop", Scheme::Loop }, { "catmark", Scheme::CatmullClark } },
+            "auto (= loop for triangles), loop or catmark")
+        .add("max_triangles", &S::max_triangles,
+            "refuse to produce more triangles than this (memory bound)", 1000, 1e10);
+    return table;
+}
+
+bool
+smooth_meshes(SmoothResult& result, const MeshList& in, const SmoothSettings& settings,
+    OIIO::ROI roi, int nthreads)
+{
+    if (!require_no_roi(result, roi, "SmoothMeshes: meshes have no ROI"))
+        return false;
+    const int level = settings.level;
+    const SubdivisionScheme scheme = settings.scheme;
+    const size_t max_triangles = size_t(settings.max_triangles);
+    SmoothReport& report = result.report;
+    report = SmoothReport();
+    MeshList& out = result.meshes;
     for (const TriangleMesh& m : in)
         report.triangles_before += m.triangles.size();
     // Loop: ×4 per level; Catmull–Clark on triangles: ×3 then ×4, ×2 when split.
     const double growth
         = scheme == SubdivisionScheme::Loop ? std::pow(4.0, level) : 6.0 * std::pow(4.0, level - 1);
     if (level > 0 && double(report.triangles_before) * growth > double(max_triangles)) {
-        if (error)
-            *error = format("{} triangles at level {} would give about {:.0f} triangles, above the "
-                            "limit of {}; use a lower level",
-                report.triangles_before, level, double(report.triangles_before) * growth,
-                max_triangles);
+        result.errorfmt("{} triangles at level {} would give about {:.0f} triangles, above the "
+                        "limit of {}; use a lower level",
+            report.triangles_before, level, double(report.triangles_before) * growth,
+            max_triangles);
         return false;
     }
     out.assign(in.size(), TriangleMesh());
@@ -40,17 +62,11 @@ smooth_meshes(const MeshList& in, int level, SubdivisionScheme scheme, MeshList&
                 ok = false;
         });
     };
-    if (nthreads > 0) {
-        tbb::task_arena arena(nthreads);
-        arena.execute(work);
-    } else {
-        work();
-    }
+    run_with_threads(nthreads, work);
     if (!ok) {
         for (size_t k = 0; k < in.size(); ++k)
             if (!errors[k].empty()) {
-                if (error)
-                    *error = format("mesh {} ('{}'): {}", k, in[k].name, errors[k]);
+                result.errorfmt("mesh {} ('{}'): {}", k, in[k].name, errors[k]);
                 break;
             }
         return false;
@@ -64,9 +80,24 @@ smooth_meshes(const MeshList& in, int level, SubdivisionScheme scheme, MeshList&
             report.worst_relative_change = std::max(
                 report.worst_relative_change, std::abs(after - before) / std::abs(before));
     }
-    if (report_out)
-        *report_out = report;
+    const double change = report.volume_before != 0.0
+        ? 100.0 * (report.volume_after - report.volume_before) / report.volume_before
+        : 0.0;
+    result.infofmt("level {} {}: {} meshes, {} -> {} triangles, volume change {:+.2f} % "
+                   "(worst single mesh {:.2f} %)",
+        level, scheme == SubdivisionScheme::Loop ? "Loop" : "Catmull-Clark", out.size(),
+        report.triangles_before, report.triangles_after, change,
+        100.0 * report.worst_relative_change);
     return true;
+}
+
+SmoothResult
+smooth_meshes(const MeshList& in, const SmoothSettings& settings, OIIO::ROI roi, int nthreads)
+{
+    SmoothResult result;
+    if (!smooth_meshes(result, in, settings, roi, nthreads) && !result.has_error())
+        result.error("SmoothMeshes: failed");
+    return result;
 }
 
 const OpDecl&
@@ -89,13 +120,7 @@ SmoothMeshesOp::decl() const
               "level=0 passes the input through unchanged.";
         d.inputs = { { "meshes", PortKind::Mesh, "mesh list" } };
         d.outputs = { { "meshes", PortKind::Mesh, "smoothed mesh list" } };
-        d.params = {
-            { "level", ParamType::Int, "2", "refinement levels (each x4 triangles)", 0, 5 },
-            { "scheme", ParamType::Enum, "auto", "auto (= loop for triangles), loop or catmark",
-                -1e300, 1e300, { "auto", "loop", "catmark" } },
-            { "max_triangles", ParamType::Float, "50000000",
-                "refuse to produce more triangles than this (memory bound)", 1000, 1e10 },
-        };
+        d.params = smooth_params().declarations();
         return d;
     }();
     return d;
@@ -105,30 +130,18 @@ bool
 SmoothMeshesOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
     std::vector<Item>& outputs) const
 {
-    const int level = params.get_int("level");
-    if (level == 0 || inputs[0].meshes->empty()) {
+    SmoothSettings settings;
+    if (!smooth_params().parse(params, settings, ctx))
+        return false;
+    if (settings.level == 0 || inputs[0].meshes->empty()) {
         outputs = { inputs[0] }; // identity
         return true;
     }
-    const SubdivisionScheme scheme = params.get_string("scheme") == "catmark"
-        ? SubdivisionScheme::CatmullClark
-        : SubdivisionScheme::Loop;
-    MeshList out;
-    SmoothReport report;
-    std::string why;
-    if (!smooth_meshes(*inputs[0].meshes, level, scheme, out, &report, &why,
-            size_t(params.get_float("max_triangles")), ctx.nthreads))
-        return ctx.fail("input 'meshes' ('" + inputs[0].source + "'): " + why);
-    const double change = report.volume_before != 0.0
-        ? 100.0 * (report.volume_after - report.volume_before) / report.volume_before
-        : 0.0;
-    ctx.info(format("level {} {}: {} meshes, {} -> {} triangles, volume change {:+.2f} % "
-                    "(worst single mesh {:.2f} %)",
-        level, scheme == SubdivisionScheme::Loop ? "Loop" : "Catmull-Clark", out.size(),
-        report.triangles_before, report.triangles_after, change,
-        100.0 * report.worst_relative_change));
+    SmoothResult result = smooth_meshes(*inputs[0].meshes, settings, {}, ctx.nthreads);
+    if (!forward_result(result, ctx, "input 'meshes' ('" + inputs[0].source + "'): "))
+        return false;
     ctx.report_progress(1.0);
-    outputs = { Item::mesh(std::move(out), "--smooth") };
+    outputs = { Item::mesh(std::move(result.meshes), "--smooth") };
     return true;
 }
 

@@ -1,4 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
+// MaterialStrokeSolve: the solve, step by step (docs/strokesolve.md). Each
+// step is a function of what the previous ones found; stroke_solve() at the
+// end runs them in order.
 #include "stroke_solve.h"
 
 #include <algorithm>
@@ -13,14 +16,12 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
-
-#include <dfx/parallel.h>
 
 #include <dfx/camera.h>
 #include <dfx/constants.h>
 #include <dfx/layouts.h>
 #include <dfx/metadata.h>
+#include <dfx/parallel.h>
 #include <dfx/shading.h>
 
 #include "light_lsq.h"
@@ -65,6 +66,197 @@ read_all(const ImageBuf& buf)
     return out;
 }
 
+bool
+fail(StrokeSolveResult& r, std::string why)
+{
+    r.error(std::move(why));
+    return false;
+}
+
+} // namespace
+
+// ---------------------------------------------------------------------------
+// Small public pieces
+// ---------------------------------------------------------------------------
+
+const ParamTable<StrokeSolveSettings>&
+stroke_solve_params()
+{
+    using S = StrokeSolveSettings;
+    static const auto table = ParamTable<S>()
+        .add("sun", &S::sun, { { "auto", SunMode::Auto }, { "fixed", SunMode::Fixed } },
+            "auto: estimate the sun direction from the strokes (used when no sundir=, "
+            "sun_azimuth=/sun_elevation= or dfx:sundir metadata is given); fixed: "
+            "require one of those (default: a given direction, else dfx:sundir, else auto)")
+        .add("sundir", &S::sundir,
+            "sun direction x,y,z (world, unit or not, towards the sun; +Y up)")
+        .add("sun_azimuth", &S::sun_azimuth,
+            "sun azimuth in degrees, from -Z (camera forward) towards +X; needs sun_elevation",
+            -360, 360)
+        .add("sun_elevation", &S::sun_elevation, "sun elevation above the horizon in degrees",
+            -90, 90)
+        .add("alpha", &S::alpha, "specular exponent (paper: 1)", 0, 1e4)
+        .add("gamma1", &S::gamma1, "eq. 3 weight of the albedo smoothness", 0, 1e6)
+        .add("gamma2", &S::gamma2, "eq. 3 weight of |a_i - a_(i-1)|^2", 0, 1e6)
+        .add("gamma3", &S::gamma3, "eq. 3 weight of the specular smoothness", 0, 1e6)
+        .add("s", &S::s, "m_p = 1 - 1/(1 + exp(-s(|grad I|^2 - c)))", 0, 1e4)
+        .add("c", &S::c, "m_p offset (see s)")
+        .add("threshold", &S::threshold,
+            "T: stop when |dE|^2 + |dL|^2 <= T (E, L in linear pixel units)", 0, 1e6)
+        .add("max_iterations", &S::max_iterations, "cap of Algorithm 1 (0: initialisation only)",
+            0, 100000)
+        .add("Cmodel", &S::Cmodel,
+            { { "hemisphere", SkyModel::Hemisphere }, { "skydome", SkyModel::Skydome } },
+            "C_p: hemisphere = pi (unoccluded), skydome = pi(1 + n.up)/2")
+        .add("specular_colour", &S::specular_colour,
+            { { "sun", SpecularColour::Sun }, { "free", SpecularColour::Free } },
+            "sun: highlights have the sun's colour, S = E_sun (paper); free: solve "
+            "the highlight colour S with the lights (dfx:specular_colour)")
+        .add("gauge", &S::gauge,
+            { { "mean_albedo", GaugeMode::MeanAlbedo }, { "region", GaugeMode::Region } },
+            "mean_albedo: white-balanced light on the mean stroke normal and mean "
+            "stroke albedo = mean_albedo; region: stroke label gauge_label has "
+            "albedo known_albedo")
+        .add("mean_albedo", &S::mean_albedo, "gauge=mean_albedo: mean stroke albedo (luminance)",
+            1e-6, 1)
+        .add("gauge_label", &S::gauge_label,
+            "gauge=region: the material label whose albedo is known", 1, 127)
+        .add("known_albedo", &S::known_albedo, "gauge=region: albedo r,g,b of gauge_label", 1e-6,
+            1)
+        .add("sun_fraction", &S::sun_fraction,
+            "prior sun share of the irradiance on the mean normal, used only when sun and "
+            "sky are not separable (flat strokes, no shadow strokes)",
+            0.01, 0.99)
+        .add("min_separability", &S::min_separability,
+            "below this sin^2 angle between the sun and sky columns the prior is used", 0, 1);
+    return table;
+}
+
+void
+decode_stroke_label(float value, int& material, bool& shadow)
+{
+    material = 0;
+    shadow = false;
+    if (!std::isfinite(value))
+        return;
+    const long label = std::lround(double(value) * 255.0);
+    if (label <= 0 || label > 255 || label == 128)
+        return;
+    if (label > 128) {
+        material = int(label - 128);
+        shadow = true;
+    } else {
+        material = int(label);
+    }
+}
+
+V3d
+sun_direction_from_angles(double azimuth_degrees, double elevation_degrees)
+{
+    const double az = azimuth_degrees * k_pi / 180.0, el = elevation_degrees * k_pi / 180.0;
+    return V3d(std::cos(el) * std::sin(az), std::sin(el), -std::cos(el) * std::cos(az));
+}
+
+bool
+resolve_sun(StrokeSolveResult& r, const StrokeSolveSettings& o, const OIIO::ImageSpec& proxy,
+    SunChoice& sun)
+{
+    // Explicit sundir > explicit azimuth/elevation > explicit sun=auto > metadata > auto.
+    const bool explicit_auto = o.sun && *o.sun == SunMode::Auto;
+    const bool want_fixed = o.sun && *o.sun == SunMode::Fixed;
+    const bool has_angles = o.sun_azimuth || o.sun_elevation;
+    if (o.sundir && has_angles)
+        return fail(r, "give either sundir= or sun_azimuth=/sun_elevation=, not both");
+    if (explicit_auto && (o.sundir || has_angles))
+        return fail(r, "sun=auto conflicts with an explicit sundir= or sun_azimuth=/"
+                       "sun_elevation=");
+    std::vector<float> metadata_sun;
+    const bool has_metadata_sun = get_float_array(proxy, "dfx:sundir", metadata_sun, 3);
+    sun = SunChoice();
+    if (o.sundir) {
+        sun.direction = *o.sundir;
+    } else if (has_angles) {
+        if (!o.sun_elevation || !o.sun_azimuth)
+            return fail(r, "sun_azimuth= and sun_elevation= must be given together");
+        sun.direction = sun_direction_from_angles(*o.sun_azimuth, *o.sun_elevation);
+    } else if (!explicit_auto && has_metadata_sun) {
+        sun.direction = V3d(metadata_sun[0], metadata_sun[1], metadata_sun[2]);
+        r.info("sun direction from the proxy's dfx:sundir metadata");
+    } else if (want_fixed) {
+        return fail(r, "sun=fixed needs sundir=x,y,z or sun_azimuth=/sun_elevation= (or "
+                       "dfx:sundir metadata on the proxy)");
+    } else {
+        sun.automatic = true;
+    }
+    return true;
+}
+
+namespace {
+
+// ---------------------------------------------------------------------------
+// Step 1: the inputs
+// ---------------------------------------------------------------------------
+
+// The three images as float arrays, and the PROXY channels.
+struct SolveInputs {
+    int W = 0, H = 0;
+    int pc = 0, xc = 0, sc = 0; // channels of photo, proxy, strokes
+    std::array<int, 7> proxy_channel {};
+    std::vector<float> photo_px, proxy_px, stroke_px;
+
+    float photo_at(int x, int y, int c) const { return photo_px[(size_t(y) * W + x) * pc + c]; }
+    float proxy_at(int x, int y, int k) const
+    {
+        return proxy_px[(size_t(y) * W + x) * xc + proxy_channel[k]];
+    }
+    float stroke_at(int x, int y) const { return stroke_px[(size_t(y) * W + x) * sc]; }
+};
+
+bool
+read_inputs(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& proxy,
+    const ImageBuf& strokes, const StrokeSolveSettings& o, const SunChoice& sun, SolveInputs& in)
+{
+    const ImageBuf* images[3] = { &photo, &proxy, &strokes };
+    const char* roles[3] = { "photo", "proxy", "strokes" };
+    for (int i = 0; i < 3; ++i)
+        if (!images[i]->initialized() || images[i]->spec().width <= 0
+            || images[i]->spec().height <= 0 || images[i]->spec().nchannels < 1)
+            return fail(r, format("input %s is empty", roles[i]));
+    const int W = photo.spec().width, H = photo.spec().height;
+    for (int i = 1; i < 3; ++i)
+        if (images[i]->spec().width != W || images[i]->spec().height != H)
+            return fail(r, format("size mismatch: photo is %dx%d but %s is %dx%d", W, H, roles[i],
+                images[i]->spec().width, images[i]->spec().height));
+    if (photo.spec().nchannels < 3)
+        return fail(
+            r, format("photo has %d channel(s); R, G, B are needed", photo.spec().nchannels));
+    {
+        std::string why;
+        if (!find_layout_channels(proxy.spec(), k_proxy_layout, in.proxy_channel, &why))
+            return fail(r, "proxy " + why);
+    }
+    if (!sun.automatic) {
+        const V3d l = sun.direction;
+        if (!std::isfinite(l.x) || !std::isfinite(l.y) || !std::isfinite(l.z) || l.length() < 1e-9)
+            return fail(r, "sun direction is not a finite non-zero vector");
+    }
+    if (!(o.mean_albedo > 0 && o.mean_albedo <= 1))
+        return fail(r, "mean_albedo must be in (0, 1]");
+    if (o.gauge == GaugeMode::Region)
+        for (double v : o.known_albedo)
+            if (!(v > 0 && v <= 1))
+                return fail(r, "known_albedo must be three values in (0, 1]");
+    in.W = W, in.H = H;
+    in.pc = photo.spec().nchannels, in.xc = proxy.spec().nchannels;
+    in.sc = strokes.spec().nchannels;
+    in.photo_px = read_all(photo), in.proxy_px = read_all(proxy), in.stroke_px = read_all(strokes);
+    return true;
+}
+
+// ---------------------------------------------------------------------------
+// Step 2: the stroke pixels
+// ---------------------------------------------------------------------------
+
 // The stroke pixels and everything per pixel the solve needs.
 struct StrokeSet {
     int n = 0;
@@ -75,18 +267,176 @@ struct StrokeSet {
     std::vector<double> smooth_weight; // m_p
     int nmaterials = 0;
     std::vector<int> material_label; // dense index -> label
+    std::vector<int> index_of; // per image pixel: its stroke index, or -1
+    std::map<int, int> dense_of_label;
 };
+
+bool
+collect_strokes(StrokeSolveResult& r, const SolveInputs& in, const StrokeSolveSettings& o,
+    StrokeSet& set)
+{
+    const int W = in.W, H = in.H;
+    set.index_of.assign(size_t(W) * H, -1);
+    long n_labelled = 0, n_off_proxy = 0, n_bad_photo = 0, n_nonunit = 0, n_label128 = 0;
+    long n_bad_normal = 0;
+    int first_bad_x = -1, first_bad_y = -1;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const float v = in.stroke_at(x, y);
+            if (std::isfinite(v) && std::lround(double(v) * 255.0) == 128)
+                ++n_label128;
+            int material;
+            bool shadow;
+            decode_stroke_label(v, material, shadow);
+            if (material == 0)
+                continue;
+            ++n_labelled;
+            const float coverage = in.proxy_at(x, y, k_proxy_coverage);
+            if (!(coverage >= 0.999f)) { // silhouette or off the proxy: no usable normal
+                ++n_off_proxy;
+                continue;
+            }
+            V3d n(in.proxy_at(x, y, 0), in.proxy_at(x, y, 1), in.proxy_at(x, y, 2));
+            const double len = n.length();
+            if (!std::isfinite(len) || len < 1e-6) {
+                if (n_bad_normal++ == 0)
+                    first_bad_x = x, first_bad_y = y;
+                continue;
+            }
+            if (std::abs(len - 1.0) > 1e-3)
+                ++n_nonunit;
+            n /= len;
+            std::array<double, 3> I;
+            bool finite = true;
+            for (int c = 0; c < 3; ++c) {
+                I[c] = in.photo_at(x, y, c);
+                finite = finite && std::isfinite(I[c]);
+            }
+            if (!finite) {
+                ++n_bad_photo;
+                continue;
+            }
+            V3d P(in.proxy_at(x, y, 3), in.proxy_at(x, y, 4), in.proxy_at(x, y, 5));
+            V3d view = -P;
+            view = (std::isfinite(view.length()) && view.length() > 1e-12) ? view.normalized()
+                                                                           : V3d(0, 0, 1);
+            auto it = set.dense_of_label.find(material);
+            if (it == set.dense_of_label.end()) {
+                it = set.dense_of_label.emplace(material, int(set.dense_of_label.size())).first;
+                set.material_label.push_back(material);
+            }
+            set.index_of[size_t(y) * W + x] = set.n++;
+            set.x.push_back(x);
+            set.y.push_back(y);
+            set.label.push_back(material);
+            set.material.push_back(it->second);
+            set.normal.push_back(n);
+            set.view.push_back(view);
+            set.sun_visible.push_back(shadow ? 0.0 : 1.0);
+            set.sky.push_back(sky_factor(o.Cmodel, n));
+            set.photo.push_back(I);
+        }
+    set.nmaterials = int(set.dense_of_label.size());
+    if (n_label128)
+        r.warn(format("strokes: %ld pixel(s) have label 128, which is not a material (shadow "
+                      "labels are 129..255); ignored",
+            n_label128));
+    if (n_labelled == 0)
+        return fail(r, "strokes: no stroke pixels (every label is 0; labels are "
+                       "round(value*255), see the operator help)");
+    if (n_bad_normal)
+        return fail(r, format("proxy: the normal N is NaN, Inf or zero at %ld stroke pixel(s) "
+                              "(first at x=%d, y=%d)",
+                           n_bad_normal, first_bad_x, first_bad_y));
+    if (n_off_proxy)
+        r.warn(format("strokes: %ld of %ld stroke pixel(s) lie outside the proxy or on its "
+                      "silhouette (A < 1) and were ignored",
+            n_off_proxy, n_labelled));
+    if (n_nonunit)
+        r.warn(format("proxy: %ld stroke pixel normal(s) were not unit length (| |N| - 1 | > "
+                      "1e-3) and were renormalised",
+            n_nonunit));
+    if (n_bad_photo)
+        r.warn(format("photo: %ld stroke pixel(s) are NaN or Inf and were ignored", n_bad_photo));
+    if (set.n == 0)
+        return fail(r, format("strokes: none of the %ld stroke pixel(s) is usable (on the proxy "
+                              "with A = 1 and a finite photo value)",
+                           n_labelled));
+    if (o.gauge == GaugeMode::Region && !set.dense_of_label.count(o.gauge_label))
+        return fail(
+            r, format("gauge=region: no usable stroke pixel has the label %d", o.gauge_label));
+    return true;
+}
+
+// The smoothness terms of eq. 3: m_p = 1 − 1/(1 + e^{−s(|∇I|² − c)}) on the
+// photo's gradient (central differences, summed over R, G, B; NaN neighbours
+// count as no gradient), and the 4-neighbour pairs of the same material with
+// their weights γ1·(m_p + m_q)/2 and γ3.
+struct Smoothness {
+    std::vector<std::array<int, 2>> pairs;
+    std::vector<double> weight_albedo, weight_specular;
+};
+
+Smoothness
+smoothness_terms(const SolveInputs& in, const StrokeSolveSettings& o, StrokeSet& set)
+{
+    const int W = in.W, H = in.H, N = set.n;
+    set.smooth_weight.resize(N);
+    for (int p = 0; p < N; ++p) {
+        const int x = set.x[p], y = set.y[p];
+        double g2 = 0;
+        for (int c = 0; c < 3; ++c) {
+            const int x0 = std::max(0, x - 1), x1 = std::min(W - 1, x + 1);
+            const int y0 = std::max(0, y - 1), y1 = std::min(H - 1, y + 1);
+            double gx = (in.photo_at(x1, y, c) - in.photo_at(x0, y, c)) / std::max(1, x1 - x0);
+            double gy = (in.photo_at(x, y1, c) - in.photo_at(x, y0, c)) / std::max(1, y1 - y0);
+            if (!std::isfinite(gx))
+                gx = 0;
+            if (!std::isfinite(gy))
+                gy = 0;
+            g2 += gx * gx + gy * gy;
+        }
+        set.smooth_weight[p] = 1.0 - 1.0 / (1.0 + std::exp(-o.s * (g2 - o.c)));
+    }
+    Smoothness sm;
+    for (int p = 0; p < N; ++p) {
+        const int x = set.x[p], y = set.y[p];
+        const int right = x + 1 < W ? set.index_of[size_t(y) * W + x + 1] : -1;
+        const int down = y + 1 < H ? set.index_of[size_t(y + 1) * W + x] : -1;
+        for (int q : { right, down })
+            if (q >= 0 && set.material[q] == set.material[p]) {
+                sm.pairs.push_back({ p, q });
+                sm.weight_albedo.push_back(
+                    o.gamma1 * 0.5 * (set.smooth_weight[p] + set.smooth_weight[q]));
+                sm.weight_specular.push_back(o.gamma3);
+            }
+    }
+    return sm;
+}
 
 struct Gauge {
     V3d mean_normal { 0, 0, 1 };
     double mean_C = k_pi;
 };
 
-// Per-channel scale α_c that puts (E, L, a) in the gauge (DESIGN.md §3 step 3):
-// E_c ← α_c E_c, L_c ← α_c L_c, a_c ← a_c / α_c. `mean_albedo_c` is the mean albedo
-// over all stroke pixels (or over the gauge region).
+// The mean stroke normal, for the gauge and the sun-fraction prior.
+Gauge
+mean_stroke_normal(const StrokeSet& set, const StrokeSolveSettings& o)
+{
+    Gauge gauge;
+    V3d sum(0, 0, 0);
+    for (const V3d& n : set.normal)
+        sum += n;
+    gauge.mean_normal = sum.length() > 1e-12 ? sum.normalized() : V3d(0, 0, 1);
+    gauge.mean_C = sky_factor(o.Cmodel, gauge.mean_normal);
+    return gauge;
+}
+
+// Per-channel scale α_c that puts (E, L, a) in the gauge (docs/strokesolve.md,
+// "Gauge"): E_c ← α_c E_c, L_c ← α_c L_c, a_c ← a_c / α_c. `mean_albedo_c` is
+// the mean albedo over all stroke pixels (or over the gauge region).
 bool
-gauge_scale(const StrokeSolveOptions& o, const Gauge& g, const V3d& sundir,
+gauge_scale(const StrokeSolveSettings& o, const Gauge& g, const V3d& sundir,
     const std::array<double, 3>& E, const std::array<double, 3>& L,
     const std::array<double, 3>& mean_albedo_c, std::array<double, 3>& alpha)
 {
@@ -130,233 +480,16 @@ describe_active(const LightSolution& s)
     return out;
 }
 
-} // namespace
+// ---------------------------------------------------------------------------
+// Step 3: the sun direction and what it makes of each pixel
+// ---------------------------------------------------------------------------
 
-void
-decode_stroke_label(float value, int& material, bool& shadow)
-{
-    material = 0;
-    shadow = false;
-    if (!std::isfinite(value))
-        return;
-    const long label = std::lround(double(value) * 255.0);
-    if (label <= 0 || label > 255 || label == 128)
-        return;
-    if (label > 128) {
-        material = int(label - 128);
-        shadow = true;
-    } else {
-        material = int(label);
-    }
-}
-
-V3d
-sun_direction_from_angles(double azimuth_degrees, double elevation_degrees)
-{
-    const double az = azimuth_degrees * k_pi / 180.0, el = elevation_degrees * k_pi / 180.0;
-    return V3d(std::cos(el) * std::sin(az), std::sin(el), -std::cos(el) * std::cos(az));
-}
-
+// The given direction, or sun=auto's estimate (with its warnings); normalised.
 bool
-stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& strokes,
-    const StrokeSolveOptions& o, StrokeSolveResult& result, std::string& error,
-    const ProgressFn& progress, int nthreads)
+find_sun(StrokeSolveResult& r, const StrokeSet& set, const SunChoice& sun, int nthreads, V3d& l)
 {
-    result = StrokeSolveResult();
-    auto fail = [&](std::string why) {
-        error = std::move(why);
-        return false;
-    };
-    auto report = [&](double f) {
-        if (progress)
-            progress(f);
-    };
-
-    // --- Inputs --------------------------------------------------------------------
-    const ImageBuf* images[3] = { &photo, &proxy, &strokes };
-    const char* roles[3] = { "photo", "proxy", "strokes" };
-    for (int i = 0; i < 3; ++i)
-        if (!images[i]->initialized() || images[i]->spec().width <= 0
-            || images[i]->spec().height <= 0 || images[i]->spec().nchannels < 1)
-            return fail(format("input %s is empty", roles[i]));
-    const int W = photo.spec().width, H = photo.spec().height;
-    for (int i = 1; i < 3; ++i)
-        if (images[i]->spec().width != W || images[i]->spec().height != H)
-            return fail(format("size mismatch: photo is %dx%d but %s is %dx%d", W, H, roles[i],
-                images[i]->spec().width, images[i]->spec().height));
-    if (photo.spec().nchannels < 3)
-        return fail(format("photo has %d channel(s); R, G, B are needed", photo.spec().nchannels));
-    std::array<int, 7> proxy_channel;
-    {
-        std::string why;
-        if (!find_layout_channels(proxy.spec(), k_proxy_layout, proxy_channel, &why))
-            return fail("proxy " + why);
-    }
-    if (o.sun_auto == false) {
-        const V3d l = o.sundir;
-        if (!std::isfinite(l.x) || !std::isfinite(l.y) || !std::isfinite(l.z) || l.length() < 1e-9)
-            return fail("sun direction is not a finite non-zero vector");
-    }
-    if (!(o.mean_albedo > 0 && o.mean_albedo <= 1))
-        return fail("mean_albedo must be in (0, 1]");
-    if (o.gauge == GaugeMode::Region)
-        for (double v : o.known_albedo)
-            if (!(v > 0 && v <= 1))
-                return fail("known_albedo must be three values in (0, 1]");
-
-    const int pc = photo.spec().nchannels, xc = proxy.spec().nchannels,
-              sc = strokes.spec().nchannels;
-    const std::vector<float> photo_px = read_all(photo), proxy_px = read_all(proxy),
-                             stroke_px = read_all(strokes);
-    auto photo_at = [&](int x, int y, int c) { return photo_px[(size_t(y) * W + x) * pc + c]; };
-    auto proxy_at = [&](int x, int y, int k) {
-        return proxy_px[(size_t(y) * W + x) * xc + proxy_channel[k]];
-    };
-
-    // --- Stroke pixels ---------------------------------------------------------------
-    StrokeSet set;
-    std::vector<int> index_of(size_t(W) * H, -1);
-    std::map<int, int> dense_of_label;
-    long n_labelled = 0, n_off_proxy = 0, n_bad_photo = 0, n_nonunit = 0, n_label128 = 0;
-    long n_bad_normal = 0;
-    int first_bad_x = -1, first_bad_y = -1;
-    for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) {
-            const float v = stroke_px[(size_t(y) * W + x) * sc];
-            if (std::isfinite(v) && std::lround(double(v) * 255.0) == 128)
-                ++n_label128;
-            int material;
-            bool shadow;
-            decode_stroke_label(v, material, shadow);
-            if (material == 0)
-                continue;
-            ++n_labelled;
-            const float coverage = proxy_at(x, y, 6);
-            if (!(coverage >= 0.999f)) { // silhouette or off the proxy: no usable normal
-                ++n_off_proxy;
-                continue;
-            }
-            V3d n(proxy_at(x, y, 0), proxy_at(x, y, 1), proxy_at(x, y, 2));
-            const double len = n.length();
-            if (!std::isfinite(len) || len < 1e-6) {
-                if (n_bad_normal++ == 0)
-                    first_bad_x = x, first_bad_y = y;
-                continue;
-            }
-            if (std::abs(len - 1.0) > 1e-3)
-                ++n_nonunit;
-            n /= len;
-            std::array<double, 3> I;
-            bool finite = true;
-            for (int c = 0; c < 3; ++c) {
-                I[c] = photo_at(x, y, c);
-                finite = finite && std::isfinite(I[c]);
-            }
-            if (!finite) {
-                ++n_bad_photo;
-                continue;
-            }
-            V3d P(proxy_at(x, y, 3), proxy_at(x, y, 4), proxy_at(x, y, 5));
-            V3d view = -P;
-            view = (std::isfinite(view.length()) && view.length() > 1e-12) ? view.normalized()
-                                                                           : V3d(0, 0, 1);
-            auto it = dense_of_label.find(material);
-            if (it == dense_of_label.end()) {
-                it = dense_of_label.emplace(material, int(dense_of_label.size())).first;
-                set.material_label.push_back(material);
-            }
-            index_of[size_t(y) * W + x] = set.n++;
-            set.x.push_back(x);
-            set.y.push_back(y);
-            set.label.push_back(material);
-            set.material.push_back(it->second);
-            set.normal.push_back(n);
-            set.view.push_back(view);
-            set.sun_visible.push_back(shadow ? 0.0 : 1.0);
-            set.sky.push_back(sky_factor(o.sky_model, n));
-            set.photo.push_back(I);
-        }
-    set.nmaterials = int(dense_of_label.size());
-    if (n_label128)
-        result.warnings.push_back(format("strokes: %ld pixel(s) have label 128, which is not a "
-                                         "material (shadow labels are 129..255); ignored",
-            n_label128));
-    if (n_labelled == 0)
-        return fail("strokes: no stroke pixels (every label is 0; labels are round(value*255), "
-                    "see the operator help)");
-    if (n_bad_normal)
-        return fail(format("proxy: the normal N is NaN, Inf or zero at %ld stroke pixel(s) "
-                           "(first at x=%d, y=%d)",
-            n_bad_normal, first_bad_x, first_bad_y));
-    if (n_off_proxy)
-        result.warnings.push_back(format("strokes: %ld of %ld stroke pixel(s) lie outside the "
-                                         "proxy or on its silhouette (A < 1) and were ignored",
-            n_off_proxy, n_labelled));
-    if (n_nonunit)
-        result.warnings.push_back(format("proxy: %ld stroke pixel normal(s) were not unit length "
-                                         "(| |N| - 1 | > 1e-3) and were renormalised",
-            n_nonunit));
-    if (n_bad_photo)
-        result.warnings.push_back(format("photo: %ld stroke pixel(s) are NaN or Inf and were "
-                                         "ignored",
-            n_bad_photo));
-    if (set.n == 0)
-        return fail(format("strokes: none of the %ld stroke pixel(s) is usable (on the proxy "
-                           "with A = 1 and a finite photo value)",
-            n_labelled));
-    if (o.gauge == GaugeMode::Region && !dense_of_label.count(o.gauge_label))
-        return fail(format("gauge=region: no usable stroke pixel has the label %d", o.gauge_label));
-    const int N = set.n;
-
-    // m_p = 1 − 1/(1 + e^{−s(|∇I|² − c)}) on the photo's gradient (central differences,
-    // summed over R, G, B; NaN neighbours count as no gradient).
-    set.smooth_weight.resize(N);
-    for (int p = 0; p < N; ++p) {
-        const int x = set.x[p], y = set.y[p];
-        double g2 = 0;
-        for (int c = 0; c < 3; ++c) {
-            const int x0 = std::max(0, x - 1), x1 = std::min(W - 1, x + 1);
-            const int y0 = std::max(0, y - 1), y1 = std::min(H - 1, y + 1);
-            double gx = (photo_at(x1, y, c) - photo_at(x0, y, c)) / std::max(1, x1 - x0);
-            double gy = (photo_at(x, y1, c) - photo_at(x, y0, c)) / std::max(1, y1 - y0);
-            if (!std::isfinite(gx))
-                gx = 0;
-            if (!std::isfinite(gy))
-                gy = 0;
-            g2 += gx * gx + gy * gy;
-        }
-        set.smooth_weight[p] = 1.0 - 1.0 / (1.0 + std::exp(-o.s * (g2 - o.c)));
-    }
-    // 4-neighbour pairs of the same material (the smoothness terms of eq. 3).
-    std::vector<std::array<int, 2>> pairs;
-    std::vector<double> weight_albedo, weight_specular;
-    for (int p = 0; p < N; ++p) {
-        const int x = set.x[p], y = set.y[p];
-        const int right = x + 1 < W ? index_of[size_t(y) * W + x + 1] : -1;
-        const int down = y + 1 < H ? index_of[size_t(y + 1) * W + x] : -1;
-        for (int q : { right, down })
-            if (q >= 0 && set.material[q] == set.material[p]) {
-                pairs.push_back({ p, q });
-                weight_albedo.push_back(
-                    o.gamma1 * 0.5 * (set.smooth_weight[p] + set.smooth_weight[q]));
-                weight_specular.push_back(o.gamma3);
-            }
-    }
-
-    // Mean stroke normal, for the gauge and the sun-fraction prior.
-    Gauge gauge;
-    {
-        V3d sum(0, 0, 0);
-        for (const V3d& n : set.normal)
-            sum += n;
-        gauge.mean_normal = sum.length() > 1e-12 ? sum.normalized() : V3d(0, 0, 1);
-        gauge.mean_C = sky_factor(o.sky_model, gauge.mean_normal);
-    }
-    report(0.02);
-
-    // --- Sun direction ----------------------------------------------------------------
-    V3d l = o.sundir;
-    if (o.sun_auto) {
+    l = sun.direction;
+    if (sun.automatic) {
         SunSearchInput in;
         in.normal = &set.normal;
         in.sun_visible = &set.sun_visible;
@@ -367,165 +500,260 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         SunSearchResult sr;
         std::string why;
         if (!estimate_sun_direction(in, sr, why, nthreads))
-            return fail("sun=auto: " + why);
+            return fail(r, "sun=auto: " + why);
         l = sr.direction;
-        result.sun_estimated = true;
-        result.sun_uncertainty_degrees = sr.uncertainty_degrees;
-        result.infos.push_back(format("sun=auto: direction (%.5f, %.5f, %.5f), azimuth %.2f deg, "
-                                      "elevation %.2f deg, 95%% uncertainty %.2f deg "
-                                      "(%d candidates, RMS residual %.4g)",
+        r.sun_estimated = true;
+        r.sun_uncertainty_degrees = sr.uncertainty_degrees;
+        r.info(format("sun=auto: direction (%.5f, %.5f, %.5f), azimuth %.2f deg, elevation %.2f "
+                      "deg, 95%% uncertainty %.2f deg (%d candidates, RMS residual %.4g)",
             l.x, l.y, l.z, sr.azimuth_degrees, sr.elevation_degrees, sr.uncertainty_degrees,
             sr.evaluations, sr.rms));
         if (sr.uncertainty_degrees > 10.0)
-            result.warnings.push_back(format(
-                "sun=auto: the sun direction is poorly constrained by these strokes "
-                "(95%% uncertainty %.1f deg); give sundir= or strokes over more varied normals",
+            r.warn(format("sun=auto: the sun direction is poorly constrained by these strokes "
+                          "(95%% uncertainty %.1f deg); give sundir= or strokes over more "
+                          "varied normals",
                 sr.uncertainty_degrees));
         if (sr.on_horizon)
-            result.warnings.push_back("sun=auto: the best direction lies on the horizon "
-                                      "(the search covers the upper hemisphere only)");
+            r.warn("sun=auto: the best direction lies on the horizon (the search covers the "
+                   "upper hemisphere only)");
     }
     l = l.normalized();
-    result.sundir = l;
+    r.sundir = l;
     if (l.y < 0)
-        result.warnings.push_back(format("sun direction (%.3f, %.3f, %.3f) is below the horizon "
-                                         "(world +Y up); continuing with it",
+        r.warn(format("sun direction (%.3f, %.3f, %.3f) is below the horizon (world +Y up); "
+                      "continuing with it",
             l.x, l.y, l.z));
-    report(0.1);
+    return true;
+}
 
-    // Per-pixel geometry for this sun: cos_p = max(n·l,0), spec_p = max(n·h,0)^α.
-    std::vector<double> cosine(N), specular_lobe(N);
-    long n_lit = 0;
+// Per-pixel geometry for this sun: cos_p = max(n·l,0), spec_p = max(n·h,0)^α.
+struct PixelGeometry {
+    std::vector<double> cosine, specular_lobe;
+    long lit = 0; // pixels with cos_p·s_p > 0
+};
+
+PixelGeometry
+pixel_geometry(const StrokeSet& set, const V3d& l, double alpha)
+{
+    const int N = set.n;
+    PixelGeometry g;
+    g.cosine.resize(N), g.specular_lobe.resize(N);
     for (int p = 0; p < N; ++p) {
-        cosine[p] = std::max(0.0, set.normal[p].dot(l));
+        g.cosine[p] = std::max(0.0, set.normal[p].dot(l));
         V3d h = l + set.view[p];
         h = h.length() > 1e-12 ? h.normalized() : set.normal[p];
-        specular_lobe[p] = std::pow(std::max(0.0, set.normal[p].dot(h)), o.alpha);
-        if (cosine[p] * set.sun_visible[p] > 0)
-            ++n_lit;
+        g.specular_lobe[p] = std::pow(std::max(0.0, set.normal[p].dot(h)), alpha);
+        if (g.cosine[p] * set.sun_visible[p] > 0)
+            ++g.lit;
     }
+    return g;
+}
 
-    // Separability of sun and sky: sin² of the angle between the columns x_p = cos_p·s_p
-    // and y_p = C_p of the diffuse model (0 when they are proportional).
-    {
-        double sxx = 0, sxy = 0, syy = 0;
-        for (int p = 0; p < N; ++p) {
-            const double xv = cosine[p] * set.sun_visible[p], yv = set.sky[p];
-            sxx += xv * xv, sxy += xv * yv, syy += yv * yv;
-        }
-        result.separability
-            = (sxx > 0 && syy > 0) ? std::max(0.0, 1.0 - sxy * sxy / (sxx * syy)) : 0.0;
-        result.separable = result.separability >= o.min_separability;
+// Separability of sun and sky: sin² of the angle between the columns
+// x_p = cos_p·s_p and y_p = C_p of the diffuse model (0 when proportional).
+// When they cannot be told apart, the sun-fraction prior (with a warning).
+SunFractionPrior
+separability_prior(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
+    const Gauge& gauge, const V3d& l, const StrokeSolveSettings& o)
+{
+    double sxx = 0, sxy = 0, syy = 0;
+    for (int p = 0; p < set.n; ++p) {
+        const double xv = geo.cosine[p] * set.sun_visible[p], yv = set.sky[p];
+        sxx += xv * xv, sxy += xv * yv, syy += yv * yv;
     }
+    r.separability = (sxx > 0 && syy > 0) ? std::max(0.0, 1.0 - sxy * sxy / (sxx * syy)) : 0.0;
+    r.separable = r.separability >= o.min_separability;
     SunFractionPrior prior;
-    if (!result.separable) {
-        prior.enabled = true;
-        prior.sun_fraction = o.sun_fraction;
-        prior.mean_cos = std::max(0.0, gauge.mean_normal.dot(l));
-        prior.mean_C = gauge.mean_C;
-        result.warnings.push_back(format(
-            "sun and sky are not separable from these strokes (%s; separability %.2e < %.2e): "
-            "the sun-fraction prior sun_fraction=%.3g was used, so E_sun/L_env come from the "
-            "prior, not the photo; add shadow-labelled strokes or strokes over varied normals",
-            n_lit == 0 ? "no stroke pixel is lit by the sun"
-                       : "the normals are too uniform and there are no shadow strokes",
-            result.separability, o.min_separability, o.sun_fraction));
-        if (n_lit == 0 || prior.mean_cos <= 0)
-            prior.mean_cos = std::max(prior.mean_cos, 1e-3);
-    }
-    auto solve_lights
-        = [&](const LightNormalEquations& ne, const WhiteBalanceConstraint& white_balance = {}) {
-              SunFractionPrior pr = prior;
-              if (pr.enabled) {
-                  double data = 0;
-                  for (int c = 0; c < 3; ++c)
-                      data += ne.xx[c] + ne.yy[c];
-                  const double row
-                      = (1 - pr.sun_fraction) * pr.mean_cos * (1 - pr.sun_fraction) * pr.mean_cos
-                      + pr.sun_fraction * pr.mean_C * pr.sun_fraction * pr.mean_C;
-                  pr.weight2 = 1e-3 * data / 3.0 / std::max(row, 1e-300);
-              }
-              // Margin ε of the closed colour-order constraints: 1e-6 of the light scale.
-              double photo_mean = 0;
-              for (int c = 0; c < 3; ++c)
-                  photo_mean += std::sqrt(std::max(0.0, ne.ii[c]) / N);
-              const double margin = 1e-6 * k_pi * photo_mean / 3.0 / o.mean_albedo;
-              return solve_lights_constrained(ne, pr, margin, white_balance);
-          };
+    if (r.separable)
+        return prior;
+    prior.enabled = true;
+    prior.sun_fraction = o.sun_fraction;
+    prior.mean_cos = std::max(0.0, gauge.mean_normal.dot(l));
+    prior.mean_C = gauge.mean_C;
+    r.warn(format("sun and sky are not separable from these strokes (%s; separability %.2e < "
+                  "%.2e): the sun-fraction prior sun_fraction=%.3g was used, so E_sun/L_env come "
+                  "from the prior, not the photo; add shadow-labelled strokes or strokes over "
+                  "varied normals",
+        geo.lit == 0 ? "no stroke pixel is lit by the sun"
+                     : "the normals are too uniform and there are no shadow strokes",
+        r.separability, o.min_separability, o.sun_fraction));
+    if (geo.lit == 0 || prior.mean_cos <= 0)
+        prior.mean_cos = std::max(prior.mean_cos, 1e-3);
+    return prior;
+}
 
-    // --- 1. Initialisation: diffuse model, one albedo per material (paper §4.3) ---------
-    const int M = set.nmaterials;
+// The constrained light solve with the prior's weight and the colour-order
+// margin set for these equations.
+struct LightSolver {
+    SunFractionPrior prior;
+    int N = 0;
+    double mean_albedo = 0.25;
+
+    LightSolution operator()(
+        const LightNormalEquations& ne, const WhiteBalanceConstraint& white_balance = {}) const
+    {
+        SunFractionPrior pr = prior;
+        if (pr.enabled) {
+            double data = 0;
+            for (int c = 0; c < 3; ++c)
+                data += ne.xx[c] + ne.yy[c];
+            const double row = (1 - pr.sun_fraction) * pr.mean_cos * (1 - pr.sun_fraction)
+                    * pr.mean_cos
+                + pr.sun_fraction * pr.mean_C * pr.sun_fraction * pr.mean_C;
+            pr.weight2 = 1e-3 * data / 3.0 / std::max(row, 1e-300);
+        }
+        // Margin ε of the closed colour-order constraints: 1e-6 of the light scale.
+        double photo_mean = 0;
+        for (int c = 0; c < 3; ++c)
+            photo_mean += std::sqrt(std::max(0.0, ne.ii[c]) / N);
+        const double margin = 1e-6 * k_pi * photo_mean / 3.0 / mean_albedo;
+        return solve_lights_constrained(ne, pr, margin, white_balance);
+    }
+};
+
+// ---------------------------------------------------------------------------
+// Step 4: initialisation — diffuse model, one albedo per material (paper §4.3)
+// ---------------------------------------------------------------------------
+
+// The lights and per-material reflectances as the solve goes.
+struct LightState {
+    std::array<double, 3> E {}, L {}, S {};
+    std::vector<std::array<double, 3>> rho; // per material albedo
+    std::vector<double> k_material; // per material specular k
+    LightSolution light;
+};
+
+// Alternating least squares on the per-material model (one albedo and, with
+// `with_specular`, one specular k per material): lights by the constrained
+// solve, then each material in closed form, then the gauge. Every step uses
+// sums per material only, so an iteration costs O(materials).
+class Initialisation {
+public:
+    Initialisation(const StrokeSet& set, const PixelGeometry& geo, const Gauge& gauge,
+        const V3d& l, const StrokeSolveSettings& o, const LightSolver& solve_lights,
+        int gauge_material)
+        : m_gauge(gauge)
+        , m_l(l)
+        , m_o(o)
+        , m_solve_lights(solve_lights)
+        , m_gauge_material(gauge_material)
+        , m_N(set.n)
+        , m_M(set.nmaterials)
+        , m_sums(size_t(set.nmaterials))
+    {
+        for (int p = 0; p < set.n; ++p) {
+            MaterialSums& s = m_sums[set.material[p]];
+            const double xv = geo.cosine[p] * set.sun_visible[p], yv = set.sky[p],
+                         zv = geo.specular_lobe[p] * set.sun_visible[p];
+            s.xx += xv * xv, s.xy += xv * yv, s.yy += yv * yv, s.count += 1;
+            s.xz += xv * zv, s.yz += yv * zv, s.zz += zv * zv;
+            for (int c = 0; c < 3; ++c) {
+                s.xi[c] += xv * set.photo[p][c];
+                s.yi[c] += yv * set.photo[p][c];
+                s.zi[c] += zv * set.photo[p][c];
+                s.ii[c] += set.photo[p][c] * set.photo[p][c];
+            }
+        }
+    }
+
+    // Diffuse-only rounds, then rounds with one specular k per material, each
+    // until the lights stop moving. False when a light solve fails.
+    bool run(StrokeSolveResult& r, LightState& st) const
+    {
+        st.rho.assign(size_t(m_M), { m_o.mean_albedo, m_o.mean_albedo, m_o.mean_albedo });
+        st.k_material.assign(size_t(m_M), 0.0);
+        bool first = true;
+        for (bool with_specular : { false, true }) {
+            for (int it = 0; it < 2000; ++it) {
+                if (!first)
+                    materials_from_lights(st, with_specular);
+                first = false;
+                st.light = lights_from_materials(st, with_specular);
+                if (!st.light.ok)
+                    return fail(r, "the initial light solve failed (degenerate strokes)");
+                std::array<double, 3> E_new = st.light.E, L_new = st.light.L;
+                apply_gauge(st, E_new, L_new);
+                double change = 0;
+                for (int c = 0; c < 3; ++c)
+                    change += (E_new[c] - st.E[c]) * (E_new[c] - st.E[c])
+                        + (L_new[c] - st.L[c]) * (L_new[c] - st.L[c]);
+                st.E = E_new;
+                st.L = L_new;
+                normalise_specular(st, st.light.S, with_specular);
+                if (it > 0 && change <= 1e-6 * m_o.threshold)
+                    break;
+            }
+            if (!with_specular) {
+                r.E_init = st.E;
+                r.L_init = st.L;
+                r.info("initialisation (paper §4.3: diffuse, one albedo per material, "
+                       "colour-order constraints): E_sun "
+                    + rgb(st.E) + ", L_env " + rgb(st.L));
+            }
+        }
+        r.info("initialisation refined with one specular k per material: E_sun " + rgb(st.E)
+            + ", L_env " + rgb(st.L));
+        return true;
+    }
+
+private:
     struct MaterialSums {
         // Columns x = cos·s, y = C, z = spec·s (see the model), and their products with I.
         double xx = 0, xy = 0, yy = 0, xz = 0, yz = 0, zz = 0, count = 0;
         std::array<double, 3> xi {}, yi {}, zi {}, ii {};
     };
-    std::vector<MaterialSums> ms(M);
-    for (int p = 0; p < N; ++p) {
-        MaterialSums& s = ms[set.material[p]];
-        const double xv = cosine[p] * set.sun_visible[p], yv = set.sky[p],
-                     zv = specular_lobe[p] * set.sun_visible[p];
-        s.xx += xv * xv, s.xy += xv * yv, s.yy += yv * yv, s.count += 1;
-        s.xz += xv * zv, s.yz += yv * zv, s.zz += zv * zv;
-        for (int c = 0; c < 3; ++c) {
-            s.xi[c] += xv * set.photo[p][c];
-            s.yi[c] += yv * set.photo[p][c];
-            s.zi[c] += zv * set.photo[p][c];
-            s.ii[c] += set.photo[p][c] * set.photo[p][c];
-        }
-    }
-    const int gauge_material = o.gauge == GaugeMode::Region ? dense_of_label[o.gauge_label] : -1;
-    std::vector<std::array<double, 3>> rho(M, { o.mean_albedo, o.mean_albedo, o.mean_albedo });
-    std::vector<double> k_material(M, 0.0);
-    std::array<double, 3> E {}, L {}, S {};
-    LightSolution light;
-    // Alternating least squares on the per-material model (one albedo and, with
-    // `with_specular`, one specular k per material): lights by the constrained solve,
-    // then each material in closed form, then the gauge. Every step uses sums per
-    // material only, so an iteration costs O(materials).
-    auto lights_from_materials = [&](bool with_specular) {
+
+    LightSolution lights_from_materials(const LightState& st, bool with_specular) const
+    {
+        const bool free_colour = m_o.specular_colour == SpecularColour::Free;
         LightNormalEquations ne;
-        for (int m = 0; m < M; ++m)
+        for (int m = 0; m < m_M; ++m) {
+            const MaterialSums& ms = m_sums[size_t(m)];
             for (int c = 0; c < 3; ++c) {
-                const double r = rho[m][c] * k_inv_pi, kz = with_specular ? k_material[m] : 0.0;
-                if (o.free_specular_colour) { // X = ρx/π, Z = k z (S solved)
-                    ne.xx[c] += r * r * ms[m].xx;
-                    ne.xy[c] += r * r * ms[m].xy;
-                    ne.xz[c] += r * kz * ms[m].xz;
-                    ne.yz[c] += r * kz * ms[m].yz;
-                    ne.zz[c] += kz * kz * ms[m].zz;
-                    ne.xi[c] += r * ms[m].xi[c];
-                    ne.zi[c] += kz * ms[m].zi[c];
+                const double r = st.rho[m][c] * k_inv_pi, kz = with_specular ? st.k_material[m] : 0.0;
+                if (free_colour) { // X = ρx/π, Z = k z (S solved)
+                    ne.xx[c] += r * r * ms.xx;
+                    ne.xy[c] += r * r * ms.xy;
+                    ne.xz[c] += r * kz * ms.xz;
+                    ne.yz[c] += r * kz * ms.yz;
+                    ne.zz[c] += kz * kz * ms.zz;
+                    ne.xi[c] += r * ms.xi[c];
+                    ne.zi[c] += kz * ms.zi[c];
                 } else { // S = E: X = ρx/π + k z
-                    ne.xx[c] += r * r * ms[m].xx + 2 * r * kz * ms[m].xz + kz * kz * ms[m].zz;
-                    ne.xy[c] += r * r * ms[m].xy + r * kz * ms[m].yz;
-                    ne.xi[c] += r * ms[m].xi[c] + kz * ms[m].zi[c];
+                    ne.xx[c] += r * r * ms.xx + 2 * r * kz * ms.xz + kz * kz * ms.zz;
+                    ne.xy[c] += r * r * ms.xy + r * kz * ms.yz;
+                    ne.xi[c] += r * ms.xi[c] + kz * ms.zi[c];
                 }
-                ne.yy[c] += r * r * ms[m].yy;
-                ne.yi[c] += r * ms[m].yi[c];
-                ne.ii[c] += ms[m].ii[c];
+                ne.yy[c] += r * r * ms.yy;
+                ne.yi[c] += r * ms.yi[c];
+                ne.ii[c] += ms.ii[c];
             }
-        return solve_lights(ne);
-    };
-    auto materials_from_lights = [&](bool with_specular) {
-        for (int m = 0; m < M; ++m) {
+        }
+        return m_solve_lights(ne);
+    }
+
+    void materials_from_lights(LightState& st, bool with_specular) const
+    {
+        for (int m = 0; m < m_M; ++m) {
+            const MaterialSums& ms = m_sums[size_t(m)];
             // Normal equations of I_pc ≈ ρ_c·A_pc + k·B_pc, A = (E x + L y)/π, B = S z.
             Eigen::Matrix4d nm = Eigen::Matrix4d::Zero();
             Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
             for (int c = 0; c < 3; ++c) {
-                const double e = E[c], lv = L[c];
-                nm(c, c) = (e * e * ms[m].xx + 2 * e * lv * ms[m].xy + lv * lv * ms[m].yy)
-                    * k_inv_pi * k_inv_pi;
-                rhs(c) = (e * ms[m].xi[c] + lv * ms[m].yi[c]) * k_inv_pi;
+                const double e = st.E[c], lv = st.L[c];
+                nm(c, c) = (e * e * ms.xx + 2 * e * lv * ms.xy + lv * lv * ms.yy) * k_inv_pi
+                    * k_inv_pi;
+                rhs(c) = (e * ms.xi[c] + lv * ms.yi[c]) * k_inv_pi;
                 if (with_specular) {
-                    nm(c, 3) = nm(3, c) = S[c] * (e * ms[m].xz + lv * ms[m].yz) * k_inv_pi;
-                    nm(3, 3) += S[c] * S[c] * ms[m].zz;
-                    rhs(3) += S[c] * ms[m].zi[c];
+                    nm(c, 3) = nm(3, c) = st.S[c] * (e * ms.xz + lv * ms.yz) * k_inv_pi;
+                    nm(3, 3) += st.S[c] * st.S[c] * ms.zz;
+                    rhs(3) += st.S[c] * ms.zi[c];
                 }
             }
             if (!with_specular || !(nm(3, 3) > 0)) {
                 for (int c = 0; c < 3; ++c)
-                    rho[m][c] = nm(c, c) > 0 ? std::clamp(rhs(c) / nm(c, c), 0.0, 1.0) : 0.0;
+                    st.rho[m][c]
+                        = nm(c, c) > 0 ? std::clamp(rhs(c) / nm(c, c), 0.0, 1.0) : 0.0;
                 continue;
             }
             Eigen::Vector4d x = nm.ldlt().solve(rhs);
@@ -533,98 +761,91 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                 x.setZero();
             // Box [0,1]: clamp k, then the albedos given k (exact for one bound active).
             const double kk = std::clamp(x(3), 0.0, 1.0);
-            k_material[m] = kk;
+            st.k_material[m] = kk;
             for (int c = 0; c < 3; ++c)
-                rho[m][c] = nm(c, c) > 0 ? std::clamp((rhs(c) - nm(c, 3) * kk) / nm(c, c), 0.0, 1.0)
-                                         : 0.0;
+                st.rho[m][c] = nm(c, c) > 0
+                    ? std::clamp((rhs(c) - nm(c, 3) * kk) / nm(c, c), 0.0, 1.0)
+                    : 0.0;
         }
-    };
-    auto apply_gauge = [&](std::array<double, 3>& E_new, std::array<double, 3>& L_new) {
+    }
+
+    void apply_gauge(
+        LightState& st, std::array<double, 3>& E_new, std::array<double, 3>& L_new) const
+    {
         std::array<double, 3> mean {};
-        if (gauge_material >= 0)
-            mean = rho[gauge_material];
+        if (m_gauge_material >= 0)
+            mean = st.rho[m_gauge_material];
         else
-            for (int m = 0; m < M; ++m)
+            for (int m = 0; m < m_M; ++m)
                 for (int c = 0; c < 3; ++c)
-                    mean[c] += rho[m][c] * ms[m].count / N;
+                    mean[c] += st.rho[m][c] * m_sums[size_t(m)].count / m_N;
         std::array<double, 3> alpha;
-        if (gauge_scale(o, gauge, l, E_new, L_new, mean, alpha))
+        if (gauge_scale(m_o, m_gauge, m_l, E_new, L_new, mean, alpha))
             for (int c = 0; c < 3; ++c) {
                 E_new[c] *= alpha[c];
                 L_new[c] *= alpha[c];
-                for (int m = 0; m < M; ++m)
-                    rho[m][c] = std::clamp(rho[m][c] / alpha[c], 0.0, 1.0);
+                for (int m = 0; m < m_M; ++m)
+                    st.rho[m][c] = std::clamp(st.rho[m][c] / alpha[c], 0.0, 1.0);
             }
-    };
-    auto normalise_specular = [&](const std::array<double, 3>& S_solved, bool with_specular) {
+    }
+
+    void normalise_specular(
+        LightState& st, const std::array<double, 3>& S_solved, bool with_specular) const
+    {
         double lum_s = 0, lum_e = 0;
         for (int c = 0; c < 3; ++c)
-            lum_s += k_luma[c] * S_solved[c], lum_e += k_luma[c] * E[c];
-        if (o.free_specular_colour && with_specular && lum_s > 1e-12 * lum_e && lum_e > 0) {
+            lum_s += k_luma[c] * S_solved[c], lum_e += k_luma[c] * st.E[c];
+        if (m_o.specular_colour == SpecularColour::Free && with_specular
+            && lum_s > 1e-12 * lum_e && lum_e > 0) {
             const double r = lum_e / lum_s;
             for (int c = 0; c < 3; ++c)
-                S[c] = S_solved[c] * r;
-            for (int m = 0; m < M; ++m)
-                k_material[m] = std::clamp(k_material[m] / r, 0.0, 1.0);
+                st.S[c] = S_solved[c] * r;
+            for (int m = 0; m < m_M; ++m)
+                st.k_material[m] = std::clamp(st.k_material[m] / r, 0.0, 1.0);
         } else {
-            S = E;
-        }
-    };
-    bool first = true;
-    for (bool with_specular : { false, true }) {
-        for (int it = 0; it < 2000; ++it) {
-            if (!first)
-                materials_from_lights(with_specular);
-            first = false;
-            light = lights_from_materials(with_specular);
-            if (!light.ok)
-                return fail("the initial light solve failed (degenerate strokes)");
-            std::array<double, 3> E_new = light.E, L_new = light.L;
-            apply_gauge(E_new, L_new);
-            double change = 0;
-            for (int c = 0; c < 3; ++c)
-                change += (E_new[c] - E[c]) * (E_new[c] - E[c])
-                    + (L_new[c] - L[c]) * (L_new[c] - L[c]);
-            E = E_new;
-            L = L_new;
-            normalise_specular(light.S, with_specular);
-            if (it > 0 && change <= 1e-6 * o.threshold)
-                break;
-        }
-        if (!with_specular) {
-            result.E_init = E;
-            result.L_init = L;
-            result.infos.push_back("initialisation (paper §4.3: diffuse, one albedo per "
-                                   "material, colour-order constraints): E_sun "
-                + rgb(E) + ", L_env " + rgb(L));
+            st.S = st.E;
         }
     }
-    LightSolution init_light = light;
-    result.infos.push_back("initialisation refined with one specular k per material: E_sun "
-        + rgb(E) + ", L_env " + rgb(L));
-    report(0.15);
 
-    // --- 2. Algorithm 1: eq. 3 then eq. 4 until |ΔE|² + |ΔL|² ≤ T --------------------
-    std::vector<std::array<double, 3>> albedo(N), previous(N);
-    std::vector<double> k(N, 0.0);
-    for (int p = 0; p < N; ++p) {
-        albedo[p] = rho[set.material[p]];
-        k[p] = k_material[set.material[p]];
-    }
-    MaterialProblem qp;
-    qp.n = N;
-    qp.A.resize(N);
-    qp.B.resize(N);
-    qp.I = set.photo;
-    qp.gamma2 = o.gamma2;
-    qp.laplacian_albedo = build_laplacian(N, pairs, weight_albedo);
-    qp.laplacian_specular = build_laplacian(N, pairs, weight_specular);
-    // The gauge as equalities inside the blocks (DESIGN.md §3 step 3): with
-    // gauge=mean_albedo, Σ_p Σ_c w_c a_pc = N·mean_albedo in eq. 3 and a neutral
-    // T_c = E_c·max(n̄·l,0) + C̄·L_c in eq. 4; with gauge=region, the region's mean
-    // albedo per channel in eq. 3 (the lights are then free). Each block is then an
-    // exact (eq. 4) or proximal (eq. 3, γ2) minimisation of the same objective over a
-    // fixed feasible set, so the objective never increases.
+    const Gauge& m_gauge;
+    const V3d m_l;
+    const StrokeSolveSettings& m_o;
+    const LightSolver& m_solve_lights;
+    const int m_gauge_material, m_N, m_M;
+    std::vector<MaterialSums> m_sums;
+};
+
+// ---------------------------------------------------------------------------
+// Step 5: Algorithm 1 — eq. 3 then eq. 4 until |ΔE|² + |ΔL|² ≤ T
+// ---------------------------------------------------------------------------
+
+// Per-pixel albedo and specular as Algorithm 1 refines them.
+struct PixelState {
+    std::vector<std::array<double, 3>> albedo;
+    std::vector<double> k;
+};
+
+// The model of eq. 1 at stroke pixel p, channel c.
+double
+model_value(const StrokeSet& set, const PixelGeometry& geo, const LightState& st,
+    const PixelState& px, int p, int c)
+{
+    return px.albedo[p][c]
+        * (st.E[c] * geo.cosine[p] * set.sun_visible[p] + set.sky[p] * st.L[c]) * k_inv_pi
+        + px.k[p] * geo.specular_lobe[p] * set.sun_visible[p] * st.S[c];
+}
+
+// The gauge as equalities inside the blocks (docs/strokesolve.md, "Gauge"):
+// with gauge=mean_albedo, Σ_p Σ_c w_c a_pc = N·mean_albedo in eq. 3 and a
+// neutral T_c = E_c·max(n̄·l,0) + C̄·L_c in eq. 4; with gauge=region, the
+// region's mean albedo per channel in eq. 3 (the lights are then free). Each
+// block is then an exact (eq. 4) or proximal (eq. 3, γ2) minimisation of the
+// same objective over a fixed feasible set, so the objective never increases.
+WhiteBalanceConstraint
+gauge_constraints(const StrokeSet& set, const Gauge& gauge, const V3d& l,
+    const StrokeSolveSettings& o, int gauge_material, MaterialProblem& qp)
+{
+    const int N = set.n;
     WhiteBalanceConstraint white_balance;
     if (gauge_material < 0) {
         white_balance.enabled = true;
@@ -647,39 +868,71 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
             qp.albedo_constraints.push_back(known);
         }
     }
-    // The objective Algorithm 1 descends (eq. 3 without its proximal term):
-    // J = Σ_p Σ_c (model − I)² + Σ_(p,q) γ1·m_pq·|a_p − a_q|² + Σ_(p,q) γ3·(k_p − k_q)².
-    auto objective = [&]() {
-        double f = 0;
-        for (int p = 0; p < N; ++p)
-            for (int c = 0; c < 3; ++c) {
-                const double model = albedo[p][c]
-                        * (E[c] * cosine[p] * set.sun_visible[p] + set.sky[p] * L[c]) * k_inv_pi
-                    + k[p] * specular_lobe[p] * set.sun_visible[p] * S[c];
-                f += (model - set.photo[p][c]) * (model - set.photo[p][c]);
-            }
-        for (size_t i = 0; i < pairs.size(); ++i) {
-            const int p = pairs[i][0], q = pairs[i][1];
-            for (int c = 0; c < 3; ++c)
-                f += weight_albedo[i] * (albedo[p][c] - albedo[q][c])
-                    * (albedo[p][c] - albedo[q][c]);
-            f += weight_specular[i] * (k[p] - k[q]) * (k[p] - k[q]);
+    return white_balance;
+}
+
+// The objective Algorithm 1 descends (eq. 3 without its proximal term):
+// J = Σ_p Σ_c (model − I)² + Σ_(p,q) γ1·m_pq·|a_p − a_q|² + Σ_(p,q) γ3·(k_p − k_q)².
+double
+objective(const StrokeSet& set, const PixelGeometry& geo, const Smoothness& sm,
+    const LightState& st, const PixelState& px)
+{
+    double f = 0;
+    for (int p = 0; p < set.n; ++p)
+        for (int c = 0; c < 3; ++c) {
+            const double model = model_value(set, geo, st, px, p, c);
+            f += (model - set.photo[p][c]) * (model - set.photo[p][c]);
         }
-        return f;
-    };
+    for (size_t i = 0; i < sm.pairs.size(); ++i) {
+        const int p = sm.pairs[i][0], q = sm.pairs[i][1];
+        for (int c = 0; c < 3; ++c)
+            f += sm.weight_albedo[i] * (px.albedo[p][c] - px.albedo[q][c])
+                * (px.albedo[p][c] - px.albedo[q][c]);
+        f += sm.weight_specular[i] * (px.k[p] - px.k[q]) * (px.k[p] - px.k[q]);
+    }
+    return f;
+}
+
+// Iterations of eq. 3 (per-pixel a, k by FISTA) and eq. 4 (E, L). Returns the
+// FISTA sweeps in total, or −1 when a light solve fails.
+long
+algorithm1(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
+    const Smoothness& sm, const Gauge& gauge, const V3d& l, const StrokeSolveSettings& o,
+    const LightSolver& solve_lights, int gauge_material, LightState& st, PixelState& px,
+    const ProgressFn& progress, int nthreads)
+{
+    const int N = set.n;
+    const bool free_colour = o.specular_colour == SpecularColour::Free;
+    px.albedo.resize(N), px.k.assign(N, 0.0);
+    for (int p = 0; p < N; ++p) {
+        px.albedo[p] = st.rho[set.material[p]];
+        px.k[p] = st.k_material[set.material[p]];
+    }
+    std::vector<std::array<double, 3>> previous(N);
+    MaterialProblem qp;
+    qp.n = N;
+    qp.A.resize(N);
+    qp.B.resize(N);
+    qp.I = set.photo;
+    qp.gamma2 = o.gamma2;
+    qp.laplacian_albedo = build_laplacian(N, sm.pairs, sm.weight_albedo);
+    qp.laplacian_specular = build_laplacian(N, sm.pairs, sm.weight_specular);
+    const WhiteBalanceConstraint white_balance
+        = gauge_constraints(set, gauge, l, o, gauge_material, qp);
     long fista_total = 0;
     for (int it = 1; it <= o.max_iterations; ++it) {
         // eq. 3 with E_{i−1}, L_{i−1} and a_{i−1}.
         for (int p = 0; p < N; ++p)
             for (int c = 0; c < 3; ++c) {
-                qp.A[p][c] = (E[c] * cosine[p] * set.sun_visible[p] + set.sky[p] * L[c]) * k_inv_pi;
-                qp.B[p][c] = specular_lobe[p] * set.sun_visible[p] * S[c];
+                qp.A[p][c] = (st.E[c] * geo.cosine[p] * set.sun_visible[p] + set.sky[p] * st.L[c])
+                    * k_inv_pi;
+                qp.B[p][c] = geo.specular_lobe[p] * set.sun_visible[p] * st.S[c];
             }
-        previous = albedo;
-        const MaterialSolveStats st = solve_material_qp(
-            qp, previous, albedo, k, o.fista_max_iterations, o.fista_tolerance, nthreads);
-        fista_total += st.iterations;
-        result.objective.push_back(objective());
+        previous = px.albedo;
+        const MaterialSolveStats stats = solve_material_qp(
+            qp, previous, px.albedo, px.k, o.fista_max_iterations, o.fista_tolerance, nthreads);
+        fista_total += stats.iterations;
+        r.objective.push_back(objective(set, geo, sm, st, px));
         // eq. 4 with a_i, k_i: I ≈ E_c·(a cos s/π + k spec s) + L_c·(a C/π) (S = E), or
         // with specular_colour=free I − S_c·(k spec s) ≈ E_c·(a cos s/π) + L_c·(a C/π),
         // S as the initialisation found it (per material, where it is best determined;
@@ -687,86 +940,106 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
         LightNormalEquations ne;
         for (int p = 0; p < N; ++p)
             for (int c = 0; c < 3; ++c) {
-                const double xv = albedo[p][c] * cosine[p] * set.sun_visible[p] * k_inv_pi;
-                const double yv = albedo[p][c] * set.sky[p] * k_inv_pi;
-                const double zv = k[p] * specular_lobe[p] * set.sun_visible[p];
-                if (o.free_specular_colour)
-                    ne.add(c, xv, yv, set.photo[p][c] - zv * S[c]);
+                const double xv = px.albedo[p][c] * geo.cosine[p] * set.sun_visible[p] * k_inv_pi;
+                const double yv = px.albedo[p][c] * set.sky[p] * k_inv_pi;
+                const double zv = px.k[p] * geo.specular_lobe[p] * set.sun_visible[p];
+                if (free_colour)
+                    ne.add(c, xv, yv, set.photo[p][c] - zv * st.S[c]);
                 else
                     ne.add(c, xv + zv, yv, set.photo[p][c]);
             }
         // The white-balance half of the gauge is an equality of this solve and the
         // mean-albedo half one of eq. 3, so no rescaling happens between the blocks.
-        light = solve_lights(ne, white_balance);
-        if (!light.ok)
-            return fail(format("the light solve of iteration %d failed", it));
+        st.light = solve_lights(ne, white_balance);
+        if (!st.light.ok) {
+            fail(r, format("the light solve of iteration %d failed", it));
+            return -1;
+        }
         double change = 0;
         for (int c = 0; c < 3; ++c)
-            change += (light.E[c] - E[c]) * (light.E[c] - E[c])
-                + (light.L[c] - L[c]) * (light.L[c] - L[c]);
-        E = light.E;
-        L = light.L;
-        if (!o.free_specular_colour)
-            S = E;
-        result.objective.push_back(objective());
-        result.iterations = it;
-        result.last_change = change;
-        report(0.15 + 0.8 * double(it) / o.max_iterations);
+            change += (st.light.E[c] - st.E[c]) * (st.light.E[c] - st.E[c])
+                + (st.light.L[c] - st.L[c]) * (st.light.L[c] - st.L[c]);
+        st.E = st.light.E;
+        st.L = st.light.L;
+        if (!free_colour)
+            st.S = st.E;
+        r.objective.push_back(objective(set, geo, sm, st, px));
+        r.iterations = it;
+        r.last_change = change;
+        if (progress)
+            progress(0.15 + 0.8 * double(it) / o.max_iterations);
         if (change <= o.threshold) {
-            result.converged = true;
+            r.converged = true;
             break;
         }
     }
     if (o.max_iterations == 0)
-        result.converged = false;
-    result.E_sun = E;
-    result.L_env = L;
-    result.S_spec = S;
+        r.converged = false;
+    return fista_total;
+}
 
+// ---------------------------------------------------------------------------
+// Step 6: the report and the SOLVE image
+// ---------------------------------------------------------------------------
+
+void
+report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
+    const StrokeSolveSettings& o, const LightState& st, const PixelState& px,
+    const LightSolution& init_light, long fista_total, const V3d& l)
+{
+    const int N = set.n;
+    r.E_sun = st.E;
+    r.L_env = st.L;
+    r.S_spec = st.S;
     // Residual of eq. 1 over the stroke pixels.
     double sse = 0;
     for (int p = 0; p < N; ++p)
         for (int c = 0; c < 3; ++c) {
-            const double model = albedo[p][c]
-                    * (E[c] * cosine[p] * set.sun_visible[p] + set.sky[p] * L[c]) * k_inv_pi
-                + k[p] * specular_lobe[p] * set.sun_visible[p] * S[c];
+            const double model = model_value(set, geo, st, px, p, c);
             sse += (model - set.photo[p][c]) * (model - set.photo[p][c]);
         }
-    result.residual_rms = std::sqrt(sse / (3.0 * N));
+    r.residual_rms = std::sqrt(sse / (3.0 * N));
 
-    const LightSolution& final_light = o.max_iterations > 0 ? light : init_light;
+    const LightSolution& final_light = o.max_iterations > 0 ? st.light : init_light;
     if (final_light.any_order_active() || final_light.active[0] || final_light.active[3]) {
-        result.order_active = true;
-        result.order_active_which = describe_active(final_light);
-        result.warnings.push_back("a colour-order constraint is active at the optimum ("
-            + result.order_active_which
-            + "): the photo's colours disagree with the sun-warmer-than-"
-              "sky prior, so the light colours are clamped to it");
+        r.order_active = true;
+        r.order_active_which = describe_active(final_light);
+        r.warn("a colour-order constraint is active at the optimum (" + r.order_active_which
+            + "): the photo's colours disagree with the sun-warmer-than-sky prior, so the light "
+              "colours are clamped to it");
     }
-    if (!result.converged && o.max_iterations > 0)
-        result.warnings.push_back(format("iteration cap reached: max_iterations=%d with "
-                                         "|dE|^2+|dL|^2 = %.3g > threshold %.3g",
-            o.max_iterations, result.last_change, o.threshold));
-    result.infos.push_back(format("iterations %d (%s), eq. 3 FISTA sweeps %ld, last "
-                                  "|dE|^2+|dL|^2 %.3g, RMS residual %.6g over %d stroke pixels, "
-                                  "%d material(s)",
-        result.iterations, result.converged ? "converged" : "cap", fista_total, result.last_change,
-        result.residual_rms, N, M));
-    result.infos.push_back("E_sun " + rgb(E) + ", L_env " + rgb(L) + ", specular colour " + rgb(S)
+    if (!r.converged && o.max_iterations > 0)
+        r.warn(format("iteration cap reached: max_iterations=%d with |dE|^2+|dL|^2 = %.3g > "
+                      "threshold %.3g",
+            o.max_iterations, r.last_change, o.threshold));
+    r.info(format("iterations %d (%s), eq. 3 FISTA sweeps %ld, last |dE|^2+|dL|^2 %.3g, RMS "
+                  "residual %.6g over %d stroke pixels, %d material(s)",
+        r.iterations, r.converged ? "converged" : "cap", fista_total, r.last_change,
+        r.residual_rms, N, set.nmaterials));
+    r.info("E_sun " + rgb(st.E) + ", L_env " + rgb(st.L) + ", specular colour " + rgb(st.S)
         + format(", sun direction (%.5f, %.5f, %.5f)", l.x, l.y, l.z));
 
-    // --- Outputs ------------------------------------------------------------------------
-    result.pixel_x = set.x;
-    result.pixel_y = set.y;
-    result.material = set.label;
-    result.albedo.resize(N);
-    result.specular.resize(N);
+    r.pixel_x = set.x;
+    r.pixel_y = set.y;
+    r.material = set.label;
+    r.albedo.resize(N);
+    r.specular.resize(N);
     for (int p = 0; p < N; ++p) {
         for (int c = 0; c < 3; ++c)
-            result.albedo[p][c] = float(albedo[p][c]);
-        result.specular[p] = float(k[p]);
+            r.albedo[p][c] = float(px.albedo[p][c]);
+        r.specular[p] = float(px.k[p]);
     }
+}
 
+// The SOLVE image: the albedo texture a = π·I / (E·max(n·l,0) + C·L) for every
+// proxy pixel, clamped to [0,1] (0 off the proxy and where the photo or the
+// normal is not finite), and k, mask and albedo on the stroke pixels.
+void
+write_solve_image(StrokeSolveResult& r, const SolveInputs& in, const ImageBuf& photo,
+    const ImageBuf& proxy, const StrokeSet& set, const StrokeSolveSettings& o,
+    const LightState& st, const PixelState& px, const V3d& l, int nthreads)
+{
+    const int W = in.W, H = in.H;
     OIIO::ImageSpec spec(W, H, 8, OIIO::TypeFloat);
     spec.x = photo.spec().x;
     spec.y = photo.spec().y;
@@ -777,21 +1050,19 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
     spec.channelnames = k_solve_layout.channel_names();
     copy_dfx_metadata(spec, proxy.spec());
     std::vector<float> out(size_t(W) * H * 8, 0.0f);
-    // Albedo texture a = π·I / (E·max(n·l,0) + C·L) for every proxy pixel, clamped to
-    // [0,1]; 0 off the proxy and where the photo or the normal is not finite.
     long n_texture_bad = 0;
     auto texture_rows = [&](int y0, int y1, long& bad) {
         for (int y = y0; y < y1; ++y)
             for (int x = 0; x < W; ++x) {
                 float* o8 = &out[(size_t(y) * W + x) * 8];
-                if (!(proxy_at(x, y, 6) > 0.0f))
+                if (!(in.proxy_at(x, y, k_proxy_coverage) > 0.0f))
                     continue;
-                V3d n(proxy_at(x, y, 0), proxy_at(x, y, 1), proxy_at(x, y, 2));
+                V3d n(in.proxy_at(x, y, 0), in.proxy_at(x, y, 1), in.proxy_at(x, y, 2));
                 const double len = n.length();
-                const int p = index_of[size_t(y) * W + x];
+                const int p = set.index_of[size_t(y) * W + x];
                 bool finite = std::isfinite(len) && len > 1e-6;
                 for (int c = 0; c < 3; ++c)
-                    finite = finite && std::isfinite(photo_at(x, y, c));
+                    finite = finite && std::isfinite(in.photo_at(x, y, c));
                 if (!finite) {
                     ++bad;
                     continue;
@@ -800,17 +1071,17 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
                 // s = 1 everywhere, shadow strokes included: the renderer shades the proxy
                 // with its own (geometric) shadows, so this reproduces the photo there.
                 const double s_sun = 1.0;
-                const double cos_l = std::max(0.0, n.dot(l)), C = sky_factor(o.sky_model, n);
+                const double cos_l = std::max(0.0, n.dot(l)), C = sky_factor(o.Cmodel, n);
                 for (int c = 0; c < 3; ++c) {
-                    const double shading = (E[c] * cos_l * s_sun + C * L[c]) * k_inv_pi;
-                    const double a = shading > 1e-12 ? photo_at(x, y, c) / shading : 0.0;
+                    const double shading = (st.E[c] * cos_l * s_sun + C * st.L[c]) * k_inv_pi;
+                    const double a = shading > 1e-12 ? in.photo_at(x, y, c) / shading : 0.0;
                     o8[c] = float(std::clamp(a, 0.0, 1.0));
                 }
                 if (p >= 0) {
-                    o8[3] = float(k[p]);
+                    o8[3] = float(px.k[p]);
                     o8[4] = 1.0f;
                     for (int c = 0; c < 3; ++c)
-                        o8[5 + c] = float(albedo[p][c]);
+                        o8[5 + c] = float(px.albedo[p][c]);
                 }
             }
     };
@@ -827,27 +1098,104 @@ stroke_solve(ImageBuf& dst, const ImageBuf& photo, const ImageBuf& proxy, const 
             n_texture_bad += b;
     }
     if (n_texture_bad)
-        result.warnings.push_back(format("albedo texture: %ld proxy pixel(s) with a NaN/Inf photo "
-                                         "value or normal were set to 0",
+        r.warn(format("albedo texture: %ld proxy pixel(s) with a NaN/Inf photo value or normal "
+                      "were set to 0",
             n_texture_bad));
+    ImageBuf& dst = r.solve;
     dst.reset(spec);
     dst.set_pixels(
         OIIO::ROI(spec.x, spec.x + W, spec.y, spec.y + H, 0, 1, 0, 8), OIIO::TypeFloat, out.data());
     OIIO::ImageSpec& ds = dst.specmod();
+    const auto& E = st.E;
+    const auto& L = st.L;
+    const auto& S = st.S;
     set_float_array(ds, "dfx:Esun", { float(E[0]), float(E[1]), float(E[2]) });
     set_float_array(ds, "dfx:Lenv", { float(L[0]), float(L[1]), float(L[2]) });
     set_float_array(ds, "dfx:specular_colour", { float(S[0]), float(S[1]), float(S[2]) });
     set_float_array(ds, "dfx:sundir", { float(l.x), float(l.y), float(l.z) });
-    ds.attribute("dfx:Cmodel", sky_model_name(o.sky_model));
-    ds.attribute("dfx:iterations", result.iterations);
-    ds.attribute("dfx:residual", float(result.residual_rms));
-    ds.attribute("dfx:sun_uncertainty", float(result.sun_uncertainty_degrees));
+    ds.attribute("dfx:Cmodel", sky_model_name(o.Cmodel));
+    ds.attribute("dfx:iterations", r.iterations);
+    ds.attribute("dfx:residual", float(r.residual_rms));
+    ds.attribute("dfx:sun_uncertainty", float(r.sun_uncertainty_degrees));
     ds.attribute("dfx:gauge",
         o.gauge == GaugeMode::Region ? format("region label %d albedo %g,%g,%g", o.gauge_label,
             o.known_albedo[0], o.known_albedo[1], o.known_albedo[2])
                                      : format("mean_albedo %g, white-balanced", o.mean_albedo));
-    report(1.0);
+}
+
+} // namespace
+
+// ---------------------------------------------------------------------------
+// The solve
+// ---------------------------------------------------------------------------
+
+bool
+stroke_solve(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& proxy,
+    const ImageBuf& strokes, const StrokeSolveSettings& o, OIIO::ROI roi, int nthreads)
+{
+    auto progress = [&](double f) {
+        if (o.progress)
+            o.progress(f);
+    };
+    if (!require_no_roi(r, roi, "a ROI is not supported (the lights are fitted to every stroke pixel)"))
+        return false;
+
+    // 1. Inputs and the sun direction asked for.
+    SunChoice sun;
+    SolveInputs in;
+    if (!resolve_sun(r, o, proxy.spec(), sun) || !read_inputs(r, photo, proxy, strokes, o, sun, in))
+        return false;
+
+    // 2. Stroke pixels, the smoothness terms, the mean stroke normal.
+    StrokeSet set;
+    if (!collect_strokes(r, in, o, set))
+        return false;
+    const Smoothness sm = smoothness_terms(in, o, set);
+    const Gauge gauge = mean_stroke_normal(set, o);
+    progress(0.02);
+
+    // 3. The sun, the per-pixel geometry, the prior when sun and sky cannot be told apart.
+    V3d l;
+    if (!find_sun(r, set, sun, nthreads, l))
+        return false;
+    progress(0.1);
+    const PixelGeometry geo = pixel_geometry(set, l, o.alpha);
+    LightSolver solve_lights;
+    solve_lights.prior = separability_prior(r, set, geo, gauge, l, o);
+    solve_lights.N = set.n;
+    solve_lights.mean_albedo = o.mean_albedo;
+
+    // 4. Initialisation (paper §4.3).
+    const int gauge_material
+        = o.gauge == GaugeMode::Region ? set.dense_of_label[o.gauge_label] : -1;
+    LightState st;
+    if (!Initialisation(set, geo, gauge, l, o, solve_lights, gauge_material).run(r, st))
+        return false;
+    const LightSolution init_light = st.light;
+    progress(0.15);
+
+    // 5. Algorithm 1.
+    PixelState px;
+    const long fista_total = algorithm1(
+        r, set, geo, sm, gauge, l, o, solve_lights, gauge_material, st, px, o.progress, nthreads);
+    if (fista_total < 0)
+        return false;
+
+    // 6. The report and the SOLVE image.
+    report_solution(r, set, geo, o, st, px, init_light, fista_total, l);
+    write_solve_image(r, in, photo, proxy, set, o, st, px, l, nthreads);
+    progress(1.0);
     return true;
+}
+
+StrokeSolveResult
+stroke_solve(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& strokes,
+    const StrokeSolveSettings& settings, OIIO::ROI roi, int nthreads)
+{
+    StrokeSolveResult r;
+    if (!stroke_solve(r, photo, proxy, strokes, settings, roi, nthreads) && !r.has_error())
+        r.error("MaterialStrokeSolve: failed");
+    return r;
 }
 
 } // namespace dfx

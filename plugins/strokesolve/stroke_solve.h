@@ -27,6 +27,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -34,39 +35,53 @@
 #include <OpenImageIO/imagebuf.h>
 
 #include <dfx/operator.h>
+#include <dfx/param_table.h>
+#include <dfx/result.h>
 #include <dfx/shading.h>
 
 namespace dfx {
 
 enum class GaugeMode { MeanAlbedo, Region };
+enum class SunMode { Auto, Fixed };
+enum class SpecularColour { Sun, Free };
 
-struct StrokeSolveOptions {
-    bool sun_auto = false;
-    Imath::V3d sundir { 0, 1, 0 }; ///< world, towards the sun (used when !sun_auto)
+/// The parameters of MaterialStrokeSolve (stroke_solve_params() binds them),
+/// named as on the command line (C_p's model is `Cmodel`, as in the paper).
+struct StrokeSolveSettings {
+    /// Unset: a given direction (sundir, or sun_azimuth + sun_elevation), else
+    /// the proxy's dfx:sundir, else auto. Auto: estimate it, and refuse a
+    /// given direction; Fixed: require one.
+    std::optional<SunMode> sun;
+    std::optional<Imath::V3d> sundir; ///< world, towards the sun (any length)
+    std::optional<double> sun_azimuth; ///< degrees from −Z towards +X; with sun_elevation
+    std::optional<double> sun_elevation; ///< degrees above the horizon; with sun_azimuth
     double alpha = 1.0; ///< specular exponent
     double gamma1 = 5.0, gamma2 = 3.0, gamma3 = 5.0; ///< eq. 3 weights
     double s = 10.0, c = 0.15; ///< m_p = 1 − 1/(1 + e^{−s(|∇I|² − c)})
     double threshold = 1e-6; ///< T on |ΔE|² + |ΔL|² (light units squared)
     int max_iterations = 30; ///< cap of Algorithm 1
-    SkyModel sky_model = SkyModel::Hemisphere;
+    SkyModel Cmodel = SkyModel::Hemisphere;
+    /// Sun (default, the paper): the highlight has the sun's colour, S = E_sun,
+    /// in the gauge's frame. Free: S is solved with the lights (exact in any
+    /// gauge on synthetic eq. 1 data; on real photos it can over-fit).
+    SpecularColour specular_colour = SpecularColour::Sun;
     GaugeMode gauge = GaugeMode::MeanAlbedo;
     double mean_albedo = 0.25; ///< gauge: mean stroke albedo (luminance)
     int gauge_label = 1; ///< gauge=region: the material label of known albedo
     std::array<double, 3> known_albedo { 0.5, 0.5, 0.5 };
     double sun_fraction = 0.6; ///< prior when sun and sky cannot be separated
     double min_separability = 1e-3; ///< sin² of the angle between the sun and sky columns
-    /// false (default, the paper): the highlight has the sun's colour, S = E_sun, in the
-    /// gauge's frame. true: S is solved with the lights (exact in any gauge on synthetic
-    /// eq. 1 data; on real photos it can over-fit, so it is not the default).
-    bool free_specular_colour = false;
+    // Not parameters:
     int fista_max_iterations = 300;
-    double fista_tolerance
-        = 1e-5; ///< max |Δx| of an eq. 3 sweep that stops it (warm-started each iteration)
+    double fista_tolerance = 1e-5; ///< max |Δx| of an eq. 3 sweep that stops it
+    ProgressFn progress;
 };
+const ParamTable<StrokeSolveSettings>& stroke_solve_params();
 
-/// Everything the solve found (the C++ form's report; the operator turns it into
-/// metadata, infos and warnings).
-struct StrokeSolveResult {
+/// Everything the solve found: the SOLVE image, the lights and the figures
+/// (the operator hands the warnings and infos to the host).
+struct StrokeSolveResult : Result {
+    OIIO::ImageBuf solve; ///< SOLVE layout (dfx/layouts.h) with its metadata
     std::array<double, 3> E_sun {}, L_env {};
     std::array<double, 3> S_spec {}; ///< specular colour S (lum(S) = lum(E_sun))
     std::array<double, 3> E_init {}, L_init {}; ///< after the initialisation
@@ -89,15 +104,29 @@ struct StrokeSolveResult {
     std::vector<int> pixel_x, pixel_y, material;
     std::vector<std::array<float, 3>> albedo;
     std::vector<float> specular;
-    std::vector<std::string> warnings, infos;
 };
 
-/// Working form: `dst` becomes the SOLVE image (albedo.R/G/B, specular.k,
-/// stroke.mask, stroke_albedo.R/G/B; DESIGN chain layout) with its metadata.
-/// Returns false with `error` set on bad input.
-bool stroke_solve(OIIO::ImageBuf& dst, const OIIO::ImageBuf& photo, const OIIO::ImageBuf& proxy,
-    const OIIO::ImageBuf& strokes, const StrokeSolveOptions& options, StrokeSolveResult& result,
-    std::string& error, const ProgressFn& progress = {}, int nthreads = 0);
+/// Working form: out.solve becomes the SOLVE image (albedo.R/G/B, specular.k,
+/// stroke.mask, stroke_albedo.R/G/B) with its metadata. Errors on `out` for bad
+/// input. A ROI is not supported (the lights are fitted to every stroke pixel).
+bool stroke_solve(StrokeSolveResult& out, const OIIO::ImageBuf& photo, const OIIO::ImageBuf& proxy,
+    const OIIO::ImageBuf& strokes, const StrokeSolveSettings& settings = {}, OIIO::ROI roi = {},
+    int nthreads = 0);
+/// Returning form.
+StrokeSolveResult stroke_solve(const OIIO::ImageBuf& photo, const OIIO::ImageBuf& proxy,
+    const OIIO::ImageBuf& strokes, const StrokeSolveSettings& settings = {}, OIIO::ROI roi = {},
+    int nthreads = 0);
+
+/// The sun the settings ask for: a direction, or "estimate it".
+struct SunChoice {
+    bool automatic = false;
+    Imath::V3d direction { 0, 1, 0 };
+};
+/// Step 0 of the solve, exposed for tests: explicit sundir > explicit
+/// azimuth/elevation > explicit sun=auto > the proxy's dfx:sundir > auto.
+/// False (error on `out`) for conflicting or incomplete settings.
+bool resolve_sun(StrokeSolveResult& out, const StrokeSolveSettings& settings,
+    const OIIO::ImageSpec& proxy, SunChoice& sun);
 
 /// Decode the stroke label of a first-channel value (README: label = round(v·255)).
 /// material 0 = no stroke; shadow = true for labels 129..255.

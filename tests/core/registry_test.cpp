@@ -59,6 +59,37 @@ TEST(Registry, DuplicateNamesAreRefused)
     EXPECT_TRUE(any_contains(warnings, "other.so", "already provided"));
 }
 
+namespace {
+class TwiceOp final : public Operator {
+public:
+    const OpDecl& decl() const override
+    {
+        static const OpDecl d = [] {
+            OpDecl d;
+            d.name = "Twice";
+            d.verb = "twice";
+            d.params = { { "gain", ParamType::Float, "1", "one" },
+                         { "gain", ParamType::Float, "2", "the same name again" } };
+            return d;
+        }();
+        return d;
+    }
+    bool run(OpContext&, const std::vector<Item>&, const Params&, std::vector<Item>&) const override
+    {
+        return true;
+    }
+};
+}  // namespace
+
+TEST(Registry, AParameterDeclaredTwiceIsRefused)
+{
+    static const TwiceOp op;
+    Registry r;
+    EXPECT_FALSE(r.add(&op, "test"));
+    EXPECT_TRUE(any_contains(r.take_warnings(), "Twice", "'gain' twice"));
+    EXPECT_EQ(r.find_by_verb("twice"), nullptr);
+}
+
 TEST(Registry, EditDistance)
 {
     EXPECT_EQ(edit_distance("diffcomp", "diffcomp"), 0);

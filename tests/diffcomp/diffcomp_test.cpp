@@ -160,12 +160,12 @@ TEST(DifferentialComposite, MismatchedSizesNameBothImages)
 TEST(DifferentialComposite, HonoursRoiAndThreadCount)
 {
     const Quad q = random_quad(64, 40, 3, 4);
-    ImageBuf one = differential_composite(q.I, q.aug, q.naug, q.M, {}, 1);
-    ImageBuf two = differential_composite(q.I, q.aug, q.naug, q.M, {}, 2);
+    ImageBuf one = differential_composite(q.I, q.aug, q.naug, q.M, {}, {}, 1);
+    ImageBuf two = differential_composite(q.I, q.aug, q.naug, q.M, {}, {}, 2);
     ASSERT_EQ(std::memcmp(one.localpixels(), two.localpixels(), one.spec().image_bytes()), 0)
         << "bit-identical for any thread count";
     OIIO::ROI roi(10, 30, 5, 25, 0, 1, 0, 3);
-    ImageBuf part = differential_composite(q.I, q.aug, q.naug, q.M, roi);
+    ImageBuf part = differential_composite(q.I, q.aug, q.naug, q.M, {}, roi);
     EXPECT_EQ(part.roi().xbegin, 10);
     EXPECT_EQ(part.roi().yend, 25);
     for (int y = 5; y < 25; ++y)

@@ -46,18 +46,18 @@ dfx::GlassTemplateSettings
 small_settings()
 {
     dfx::GlassTemplateSettings s;
-    s.droplets.radius_min = 2.0f;
-    s.droplets.radius_max = 5.0f;
-    s.droplets.coverage = 0.4f;
+    s.radius = Imath::V2f(2.0f, 5.0f);
+    s.density = 0.4f;
     s.fog_blur = 9.0f;
-    s.fog.window = 5.0f;
-    s.scene.samples_per_axis = 2;
+    s.gloss_window = 5.0f;
+    s.samples = 2;
     return s;
 }
 
 struct GlassRun {
     ImageBuf final_image, passes;
     dfx::GlassTemplateReport report;
+    std::vector<std::string> warnings;
     std::string error;
     bool ok = false;
 };
@@ -67,8 +67,13 @@ run(const ImageBuf& templ, const ImageBuf& background, const dfx::GlassTemplateS
     int nthreads = 0)
 {
     GlassRun r;
-    r.ok = dfx::glass_template(
-        r.final_image, r.passes, templ, background, s, r.report, r.error, {}, nthreads);
+    dfx::GlassTemplateResult result;
+    r.ok = dfx::glass_template(result, templ, background, s, {}, nthreads);
+    r.final_image = std::move(result.final_image);
+    r.passes = std::move(result.passes);
+    r.report = result.report;
+    r.warnings = result.warnings();
+    r.error = result.geterror();
     return r;
 }
 
@@ -155,7 +160,7 @@ TEST(GlassTemplate, BlackRegionIsBlurredByTheStatedWidth)
     s.fog_veil = 0.0f;
     const GlassRun r = run(uniform_template(0.0f), background, s);
     ASSERT_TRUE(r.ok) << r.error;
-    EXPECT_TRUE(contains(r.report.warnings, "entirely black")); // stated warning
+    EXPECT_TRUE(contains(r.warnings, "entirely black")); // stated warning
     EXPECT_EQ(r.report.droplets_placed, 0u);
     int saturated = 0;
     double worst = 0;
@@ -265,42 +270,36 @@ TEST(GlassTemplate, AllWhiteTemplateReturnsTheBackground)
     EXPECT_TRUE(contains(ctx.warnings, "unchanged"));
 }
 
-// Oracle: the operator's declaration is the one place defaults live; the C++
-// struct's member defaults must equal it field by field.
-TEST(GlassTemplate, StructDefaultsEqualTheDeclaredDefaults)
+// Oracle: the defaults live in one place, GlassTemplateSettings{}; the
+// declaration prints them and parsing no modifiers gives them back, field by
+// field (the table's round trip; a float printed shortest reads back exactly).
+TEST(GlassTemplate, DeclaredDefaultsAreTheStructDefaults)
 {
-    const dfx::GlassTemplateSettings d = dfx::GlassTemplateOp::default_settings(), s;
+    static const dfx::GlassTemplateOp op;
+    dfx::GlassTemplateSettings d;
+    d.black_below = -1; // overwritten by parse()
+    ASSERT_TRUE(dfx::glass_template_params().parse(dfx::Params(&op.decl()), d));
+    const dfx::GlassTemplateSettings s;
     EXPECT_EQ(d.black_below, s.black_below);
     EXPECT_EQ(d.white_above, s.white_above);
-    EXPECT_EQ(d.grey_min_width, s.grey_min_width);
-    EXPECT_EQ(d.droplets.coverage, s.droplets.coverage);
-    EXPECT_EQ(d.droplets.radius_min, s.droplets.radius_min);
-    EXPECT_EQ(d.droplets.radius_max, s.droplets.radius_max);
-    EXPECT_EQ(d.droplets.elongation, s.droplets.elongation);
-    EXPECT_EQ(d.droplets.gap, s.droplets.gap);
+    EXPECT_EQ(d.density, s.density);
+    EXPECT_EQ(d.radius, s.radius);
     EXPECT_EQ(d.max_droplets, s.max_droplets);
-    EXPECT_EQ(d.heightfield.aspect, s.heightfield.aspect);
-    EXPECT_EQ(d.heightfield.n, s.heightfield.n);
-    EXPECT_EQ(d.heightfield.sigma, s.heightfield.sigma);
-    EXPECT_EQ(d.fog.density, s.fog.density);
-    EXPECT_EQ(d.fog.dot_radius, s.fog.dot_radius);
-    EXPECT_EQ(d.fog.window, s.fog.window);
-    EXPECT_EQ(d.fog_blur, s.fog_blur);
-    EXPECT_EQ(d.fog_veil, s.fog_veil);
+    EXPECT_EQ(d.exponent, s.exponent);
     EXPECT_EQ(d.fog_color, s.fog_color);
-    EXPECT_EQ(d.hfov_degrees, s.hfov_degrees);
-    EXPECT_FLOAT_EQ(d.scene.glass_distance, s.scene.glass_distance);
-    EXPECT_FLOAT_EQ(d.scene.background_distance, s.scene.background_distance);
-    EXPECT_FLOAT_EQ(d.scene.ior, s.scene.ior);
-    EXPECT_NEAR((d.scene.key_direction - s.scene.key_direction.normalized()).length(), 0.0, 1e-7);
-    EXPECT_EQ(d.scene.key_radiance, s.scene.key_radiance);
-    EXPECT_FLOAT_EQ(d.scene.key_radius_degrees, s.scene.key_radius_degrees);
-    EXPECT_NEAR((d.scene.fill_direction - s.scene.fill_direction.normalized()).length(), 0.0, 1e-7);
-    EXPECT_EQ(d.scene.fill_radiance, s.scene.fill_radiance);
-    EXPECT_FLOAT_EQ(d.scene.fill_radius_degrees, s.scene.fill_radius_degrees);
-    EXPECT_EQ(d.scene.room_radiance, s.scene.room_radiance);
-    EXPECT_EQ(d.scene.samples_per_axis, s.scene.samples_per_axis);
+    EXPECT_EQ(d.key_color, s.key_color);
+    EXPECT_EQ(d.room, s.room);
+    EXPECT_EQ(d.samples, s.samples);
     EXPECT_EQ(d.seed, s.seed);
+    // Double members travel as floats (ParamTable: Float parameters are single precision).
+    EXPECT_EQ(d.ior, double(1.333f));
+    EXPECT_EQ(d.key_dir.x, double(-0.45f));
+    EXPECT_EQ(d.key_dir.y, double(0.55f));
+    EXPECT_EQ(d.key_dir.z, 1.0);
+    const dfx::ParamDesc* ior = op.decl().find_param("ior");
+    ASSERT_NE(ior, nullptr);
+    EXPECT_EQ(ior->default_value, "1.333");
+    EXPECT_EQ(op.decl().find_param("radius")->default_value, "2,14");
 }
 
 // Oracle: a constant panorama of radiance L is, by definition, the uniform
@@ -310,13 +309,13 @@ TEST(GlassTemplate, ConstantPanoramaEqualsTheUniformRoom)
     const ImageBuf background = dfx_test::make_noise(W, H, 3, 4, 0.1f, 0.7f);
     const ImageBuf templ = band_template({ 0.5f });
     dfx::GlassTemplateSettings s = small_settings();
-    s.scene.room_radiance = Imath::V3f(0.3f, 0.2f, 0.1f);
+    s.room = Imath::V3f(0.3f, 0.2f, 0.1f);
     const GlassRun uniform = run(templ, background, s);
     ImageBuf env(ImageSpec(32, 16, 3, OIIO::TypeFloat));
     const float colour[3] = { 0.3f, 0.2f, 0.1f };
     OIIO::ImageBufAlgo::fill(env, colour);
-    s.scene.environment = &env;
-    s.scene.environment_yaw_degrees = 33;
+    s.environment = &env;
+    s.env_yaw = 33;
     const GlassRun panorama = run(templ, background, s);
     ASSERT_TRUE(uniform.ok && panorama.ok);
     ASSERT_GT(uniform.report.droplets_placed, 10u);
@@ -346,7 +345,7 @@ TEST(GlassTemplate, AntialiasedEdgesGrowNoDroplets)
     ASSERT_TRUE(r.ok) << r.error;
     EXPECT_EQ(r.report.thin_grey_removed, size_t(2 * H));
     EXPECT_EQ(r.report.grey_pixels, size_t(24 * H));
-    EXPECT_TRUE(contains(r.report.warnings, "grey_min_width"));
+    EXPECT_TRUE(contains(r.warnings, "grey_min_width"));
     for (int y = 0; y < H; ++y) {
         EXPECT_EQ(pass(r.passes, 40, y, k_region), 2.0f); // 0.33 < 0.5: black
         EXPECT_EQ(pass(r.passes, 41, y, k_region), 0.0f); // 0.66: white
@@ -363,9 +362,9 @@ TEST(GlassTemplate, FillLightAddsOnlyToDroplets)
     const ImageBuf templ = band_template({ 0.5f, 1.0f });
     dfx::GlassTemplateSettings s = small_settings();
     const GlassRun dark = run(templ, background, s);
-    s.scene.fill_radiance = Imath::V3f(2.0f);
-    s.scene.fill_direction = Imath::V3d(0, 0, 1); // straight behind the camera
-    s.scene.fill_radius_degrees = 40;
+    s.fill_color = Imath::V3f(2.0f);
+    s.fill_dir = Imath::V3d(0, 0, 1); // straight behind the camera
+    s.fill_size = 40;
     const GlassRun lit = run(templ, background, s);
     ASSERT_TRUE(dark.ok && lit.ok);
     int brighter = 0;
@@ -391,11 +390,11 @@ TEST(GlassTemplate, ReportsProgressUpToOne)
 {
     const ImageBuf background = dfx_test::make_noise(W, H, 3, 6);
     std::vector<double> seen;
-    dfx::GlassTemplateReport report;
-    std::string error;
-    ImageBuf final_image, passes;
-    ASSERT_TRUE(dfx::glass_template(final_image, passes, band_template({ 0.0f, 0.5f, 1.0f }),
-        background, small_settings(), report, error, [&](double f) { seen.push_back(f); }));
+    dfx::GlassTemplateSettings s = small_settings();
+    s.progress = [&](double f) { seen.push_back(f); };
+    dfx::GlassTemplateResult r;
+    ASSERT_TRUE(dfx::glass_template(r, band_template({ 0.0f, 0.5f, 1.0f }), background, s))
+        << r.geterror();
     ASSERT_GE(seen.size(), 4u);
     for (size_t k = 1; k < seen.size(); ++k)
         EXPECT_GE(seen[k], seen[k - 1]);
@@ -412,7 +411,7 @@ TEST(GlassTemplate, TemplateOfAnotherSizeIsResampledWithAWarning)
     const GlassRun r = run(templ, background, small_settings());
     ASSERT_TRUE(r.ok) << r.error;
     EXPECT_TRUE(r.report.template_resampled);
-    EXPECT_TRUE(contains(r.report.warnings, "resampled"));
+    EXPECT_TRUE(contains(r.warnings, "resampled"));
     EXPECT_EQ(r.final_image.spec().width, W);
     EXPECT_EQ(r.passes.spec().height, H);
     EXPECT_EQ(r.report.grey_pixels, 0u); // nearest neighbour: no invented grey

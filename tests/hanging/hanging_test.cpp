@@ -170,9 +170,9 @@ TEST(HangingPlacements, PlacedAtThePixelWithFootprintRadius)
     p.x = 120.5;
     p.y = 40.5;
     p.radius = 10;
-    dfx::MeshList meshes;
-    dfx::HangingReport report;
-    ASSERT_TRUE(dfx::make_hanging_droplets({ p }, proxy, {}, meshes, &report, &why)) << why;
+    dfx::HangingResult result;
+    ASSERT_TRUE(dfx::make_hanging_droplets(result, { p }, proxy)) << result.geterror();
+    const dfx::MeshList& meshes = result.meshes;
     ASSERT_EQ(meshes.size(), 1u);
     const double s = k_depth / proxy.camera().focal_pixels;
     const Imath::V3d surface_point = k_depth / -proxy.camera().ray_direction(p.x, p.y).z

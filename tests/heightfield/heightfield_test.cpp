@@ -188,10 +188,10 @@ TEST(Heightfield, ProfileIsTheClosedFormWithoutBlur)
     for (double s : squared)
         d_max = std::max(d_max, std::sqrt(s));
     for (bool literal : { false, true }) {
-        dfx::HeightfieldOptions options;
+        dfx::HeightfieldSettings options;
         options.sigma = 0;
-        options.literal = literal;
-        const ImageBuf out = dfx::stroke_to_heightfield(mask_image(mask, w, h), options);
+        options.profile = literal ? dfx::HeightProfile::Literal : dfx::HeightProfile::Root;
+        const ImageBuf out = dfx::stroke_to_heightfield(mask_image(mask, w, h), options).heightfield;
         ASSERT_FALSE(out.has_error()) << out.geterror();
         EXPECT_EQ(out.spec().channelnames, (std::vector<std::string> { "height", "label" }));
         EXPECT_EQ(out.spec().get_string_attribute("dfx:height_units"), "pixels");
@@ -214,8 +214,9 @@ TEST(Heightfield, DiscIsRadiallySymmetric)
     const int size = 81;
     const double c = 40.5, radius = 30.0;
     auto mask = disc_mask(size, size, c, c, radius);
-    dfx::HeightfieldOptions options;
-    const ImageBuf out = dfx::stroke_to_heightfield(mask_image(mask, size, size), options);
+    dfx::HeightfieldSettings options;
+    const ImageBuf out
+        = dfx::stroke_to_heightfield(mask_image(mask, size, size), options).heightfield;
     const auto height = channel(out, 0);
     float peak = 0;
     for (float v : height)
@@ -258,13 +259,13 @@ TEST(Heightfield, LargerNIsFlatter)
         mask[i] |= blob[i]; // two overlapping discs: a non-circular droplet
     double previous_root = 0, previous_literal = 2;
     for (float n : { 1.0f, 2.0f, 3.0f, 4.0f, 8.0f }) {
-        dfx::HeightfieldOptions options;
+        dfx::HeightfieldSettings options;
         options.n = n;
         const double root = plateau_fraction(
-            channel(dfx::stroke_to_heightfield(mask_image(mask, w, h), options), 0));
-        options.literal = true;
+            channel(dfx::stroke_to_heightfield(mask_image(mask, w, h), options).heightfield, 0));
+        options.profile = dfx::HeightProfile::Literal;
         const double literal = plateau_fraction(
-            channel(dfx::stroke_to_heightfield(mask_image(mask, w, h), options), 0));
+            channel(dfx::stroke_to_heightfield(mask_image(mask, w, h), options).heightfield, 0));
         EXPECT_GT(root, previous_root) << "n = " << n;
         if (n > 1.0f) {
             EXPECT_LT(literal, previous_literal) << "n = " << n;
@@ -283,10 +284,11 @@ TEST(Heightfield, ExactlyZeroOutsideTheStrokes)
     auto second = disc_mask(w, h, 45, 30, 6);
     for (size_t i = 0; i < mask.size(); ++i)
         mask[i] |= second[i];
-    dfx::HeightfieldOptions options;
+    dfx::HeightfieldSettings options;
     options.sigma = 4.0f;
-    dfx::HeightfieldReport report;
-    const ImageBuf out = dfx::stroke_to_heightfield(mask_image(mask, w, h), options, &report);
+    const dfx::HeightfieldResult result = dfx::stroke_to_heightfield(mask_image(mask, w, h), options);
+    const dfx::HeightfieldReport& report = result.report;
+    const ImageBuf& out = result.heightfield;
     const auto height = channel(out, 0), label = channel(out, 1);
     EXPECT_EQ(report.droplets, 2);
     for (size_t i = 0; i < mask.size(); ++i) {
@@ -304,8 +306,8 @@ TEST(Heightfield, SameResultForAnyThreadCount)
 {
     const int w = 97, h = 61;
     auto mask = disc_mask(w, h, 40, 30, 25);
-    const ImageBuf a = dfx::stroke_to_heightfield(mask_image(mask, w, h), {}, nullptr, 1);
-    const ImageBuf b = dfx::stroke_to_heightfield(mask_image(mask, w, h), {}, nullptr, 2);
+    const ImageBuf a = dfx::stroke_to_heightfield(mask_image(mask, w, h), {}, {}, 1).heightfield;
+    const ImageBuf b = dfx::stroke_to_heightfield(mask_image(mask, w, h), {}, {}, 2).heightfield;
     EXPECT_EQ(channel(a, 0), channel(b, 0));
 }
 
@@ -360,7 +362,7 @@ TEST(HeightfieldBadInput, NonBinaryStrokesAreThresholdedWithAWarning)
     ASSERT_TRUE(r.ok) << r.ctx.error;
     EXPECT_TRUE(any_contains(r.ctx.warnings, "not binary")) << r.ctx.warnings.size();
     // Thresholded at 0.5: identical to the binary mask's height field.
-    const ImageBuf binary = dfx::stroke_to_heightfield(mask_image(mask, w, h), {});
+    const ImageBuf binary = dfx::stroke_to_heightfield(mask_image(mask, w, h)).heightfield;
     EXPECT_EQ(channel(*r.outputs[0].image, 0), channel(binary, 0));
 }
 

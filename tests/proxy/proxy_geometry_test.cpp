@@ -54,9 +54,10 @@ render(int w, int h, double hfov, dfx::Params params, int nthreads = 0, double p
     Render r;
     r.cam = dfx::make_camera(w, h, hfov, nullptr, pitch, roll);
     std::string why;
-    EXPECT_TRUE(dfx::proxy_shape_from_params(r.cam, params, r.shape, &why)) << why;
-    EXPECT_TRUE(
-        dfx::proxy_geometry(r.image, r.cam, r.shape, params.get_int("samples"), {}, nthreads))
+    dfx::ProxySettings settings;
+    EXPECT_TRUE(dfx::proxy_params().parse(params, settings, &why)) << why;
+    EXPECT_TRUE(dfx::proxy_shape_from_settings(r.cam, settings, r.shape, &why)) << why;
+    EXPECT_TRUE(dfx::render_proxy(r.image, r.cam, r.shape, settings.samples, {}, nthreads))
         << r.image.geterror();
     return r;
 }

@@ -36,7 +36,7 @@ disc_strokes(int w, int h, const std::vector<Disc>& discs)
 inline OIIO::ImageBuf
 heightfield_of(const OIIO::ImageBuf& strokes)
 {
-    return dfx::stroke_to_heightfield(strokes, dfx::HeightfieldOptions());
+    return dfx::stroke_to_heightfield(strokes).heightfield;
 }
 
 /// Σ_pixels h (pixels³ of volume before world scaling).

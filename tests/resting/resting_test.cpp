@@ -19,21 +19,26 @@ constexpr double k_depth = 0.5; // metres
 
 struct Built {
     dfx::MeshList meshes;
-    dfx::RestingMeshReport report;
+    dfx::RestingReport report;
+    std::vector<std::string> warnings;
     bool ok = false;
     std::string error;
 };
 
 Built
 build(const ImageBuf& heightfield, const ImageBuf& proxy_image,
-    dfx::RestingMeshOptions options = {}, int nthreads = 0)
+    dfx::RestingSettings options = {}, int nthreads = 0)
 {
     Built b;
     dfx::ProxySurface proxy;
     if (!proxy.init(proxy_image, &b.error))
         return b;
-    b.ok = dfx::build_resting_meshes(
-        heightfield, proxy, options, b.meshes, &b.report, &b.error, nthreads);
+    dfx::RestingResult r;
+    b.ok = dfx::build_resting_meshes(r, proxy, heightfield, options, nthreads);
+    b.meshes = std::move(r.meshes);
+    b.report = r.report;
+    b.warnings = r.warnings();
+    b.error = r.geterror();
     return b;
 }
 
@@ -60,7 +65,7 @@ TEST(Resting, MeshesAreWatertightAndOutward)
 {
     const ImageBuf hf = heightfield_of(disc_strokes(W, H, k_discs));
     for (int cell : { 0, 1, 3 }) {
-        dfx::RestingMeshOptions options;
+        dfx::RestingSettings options;
         options.cell = cell;
         Built b = build(hf, front_plane(), options);
         ASSERT_TRUE(b.ok) << b.error;
@@ -96,7 +101,7 @@ TEST(Resting, VolumeEqualsTheHeightFieldIntegral)
     const ImageBuf hf = heightfield_of(disc_strokes(W, H, discs));
     const double s = k_depth / focal_pixels();
     for (bool raw : { true, false }) {
-        dfx::RestingMeshOptions options;
+        dfx::RestingSettings options;
         if (raw) {
             options.cell = 1;
             options.preserve_volume = false;
@@ -159,7 +164,7 @@ TEST(Resting, ContactLineIsSubPixelAndRound)
 {
     const Disc disc { 160.3, 120.7, 35 };
     const ImageBuf hf = heightfield_of(disc_strokes(W, H, { disc }));
-    dfx::RestingMeshOptions options;
+    dfx::RestingSettings options;
     options.cell = 1;
     Built b = build(hf, front_plane(), options);
     ASSERT_TRUE(b.ok) << b.error;
@@ -197,7 +202,7 @@ TEST(Resting, HeightIsAlongTheNormalInFootprintUnits)
     float peak = 0;
     for (size_t i = 0; i < size_t(W) * H; ++i)
         peak = std::max(peak, v[2 * i]);
-    dfx::RestingMeshOptions options;
+    dfx::RestingSettings options;
     options.cell = 1;
     options.preserve_volume = false;
     Built b = build(hf, front_plane(), options);

@@ -24,11 +24,10 @@ resting_meshes(const OIIO::ImageBuf& proxy_image, const std::vector<Disc>& discs
     dfx::ProxySurface proxy;
     std::string why;
     EXPECT_TRUE(proxy.init(proxy_image, &why)) << why;
-    dfx::MeshList meshes;
-    EXPECT_TRUE(dfx::build_resting_meshes(
-        heightfield_of(disc_strokes(W, H, discs)), proxy, {}, meshes, nullptr, &why))
-        << why;
-    return meshes;
+    dfx::RestingResult r;
+    EXPECT_TRUE(dfx::build_resting_meshes(r, proxy, heightfield_of(disc_strokes(W, H, discs))))
+        << r.geterror();
+    return r.meshes;
 }
 
 const std::vector<Disc> k_discs
@@ -46,11 +45,12 @@ TEST(Smooth, RestingDropletsStayClosedOutwardAndOnTheProxy)
     const dfx::MeshList in = resting_meshes(make_proxy(W, H, plane(p0, n)), k_discs);
     ASSERT_EQ(in.size(), k_discs.size());
     for (int level : { 1, 2 }) {
-        dfx::MeshList out;
-        dfx::SmoothReport report;
+        dfx::SmoothSettings settings;
+        settings.level = level;
+        dfx::SmoothResult result;
+        ASSERT_TRUE(dfx::smooth_meshes(result, in, settings)) << result.geterror();
+        const dfx::MeshList& out = result.meshes;
         std::string why;
-        ASSERT_TRUE(dfx::smooth_meshes(in, level, dfx::SubdivisionScheme::Loop, out, &report, &why))
-            << why;
         ASSERT_EQ(out.size(), in.size());
         for (size_t k = 0; k < out.size(); ++k) {
             const auto& mesh = out[k];
@@ -67,7 +67,7 @@ TEST(Smooth, RestingDropletsStayClosedOutwardAndOnTheProxy)
                     << mesh.name;
             EXPECT_FALSE(mesh.crease_edges.empty());
         }
-        EXPECT_LT(report.worst_relative_change, 0.03);
+        EXPECT_LT(result.report.worst_relative_change, 0.03);
     }
 }
 
@@ -126,10 +126,12 @@ TEST(SmoothBadInput, TooManyTrianglesIsAClearError)
 {
     dfx::TriangleMesh mesh;
     ASSERT_TRUE(dfx::build_hanging_mesh(Imath::V3d(0), 1, 1.6, 32, 16, mesh, nullptr));
-    dfx::MeshList out;
-    std::string why;
-    EXPECT_FALSE(
-        dfx::smooth_meshes({ mesh }, 5, dfx::SubdivisionScheme::Loop, out, nullptr, &why, 100000));
+    dfx::SmoothSettings settings;
+    settings.level = 5;
+    settings.max_triangles = 100000;
+    dfx::SmoothResult result;
+    EXPECT_FALSE(dfx::smooth_meshes(result, { mesh }, settings));
+    const std::string why = result.geterror();
     EXPECT_NE(why.find("above the limit"), std::string::npos) << why;
 }
 

@@ -27,20 +27,30 @@ struct Outcome {
 };
 
 Outcome
-solve(const OIIO::ImageBuf& photo, const OIIO::ImageBuf& proxy, const OIIO::ImageBuf& strokes,
-    dfx::StrokeSolveOptions o = {})
+run_solve(const OIIO::ImageBuf& photo, const OIIO::ImageBuf& proxy, const OIIO::ImageBuf& strokes,
+    const dfx::StrokeSolveSettings& o)
 {
-    if (!o.sun_auto && o.sundir == V3d(0, 1, 0))
-        o.sundir = Truth().sundir;
     Outcome out;
-    out.ok = dfx::stroke_solve(out.dst, photo, proxy, strokes, o, out.r, out.error);
+    out.ok = dfx::stroke_solve(out.r, photo, proxy, strokes, o);
+    out.dst = out.r.solve;
+    out.error = out.r.geterror();
     return out;
+}
+
+/// The solve with the true sun unless the settings name one.
+Outcome
+solve(const OIIO::ImageBuf& photo, const OIIO::ImageBuf& proxy, const OIIO::ImageBuf& strokes,
+    dfx::StrokeSolveSettings o = {})
+{
+    if (!o.sun && !o.sundir && !o.sun_azimuth)
+        o.sundir = Truth().sundir;
+    return run_solve(photo, proxy, strokes, o);
 }
 
 bool
 warned(const Outcome& o, const std::string& text)
 {
-    for (const auto& w : o.r.warnings)
+    for (const auto& w : o.r.warnings())
         if (w.find(text) != std::string::npos)
             return true;
     return false;
@@ -127,7 +137,7 @@ TEST(StrokeSolveBadInput, StrokesOutsideTheProxy)
             set_pixel(sc.strokes, x, y, 0, 1.0f / 255);
     const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
     expect_finite(o);
-    EXPECT_TRUE(warned(o, "outside the proxy")) << o.r.warnings.size();
+    EXPECT_TRUE(warned(o, "outside the proxy")) << o.r.warnings().size();
     EXPECT_LE(max_rel_error_aE(o, truth), 1e-3); // the dropped pixels do not bias it
 
     // Only off-proxy strokes: nothing usable, a clear error.
@@ -205,7 +215,7 @@ TEST(StrokeSolveBadInput, SunBelowTheHorizon)
     Truth truth;
     truth.sundir = V3d(0.3, -0.2, 0.93).normalized(); // lights the sphere's lower front
     const Scene sc = make_scene(sphere(), truth, halves);
-    dfx::StrokeSolveOptions opt;
+    dfx::StrokeSolveSettings opt;
     opt.sundir = truth.sundir;
     const Outcome o = solve(sc.photo, sc.proxy, sc.strokes, opt);
     expect_finite(o);
@@ -216,10 +226,9 @@ TEST(StrokeSolveBadInput, SunBelowTheHorizon)
 TEST(StrokeSolveBadInput, ZeroSunDirection)
 {
     const Scene sc = make_scene(sphere(), Truth(), halves);
-    dfx::StrokeSolveOptions opt;
+    dfx::StrokeSolveSettings opt;
     opt.sundir = V3d(0, 0, 0);
-    Outcome o;
-    o.ok = dfx::stroke_solve(o.dst, sc.photo, sc.proxy, sc.strokes, opt, o.r, o.error);
+    const Outcome o = run_solve(sc.photo, sc.proxy, sc.strokes, opt);
     EXPECT_FALSE(o.ok);
     EXPECT_NE(o.error.find("sun direction"), std::string::npos) << o.error;
 }
@@ -240,7 +249,7 @@ TEST(StrokeSolveWarnings, NotSeparableUsesTheSunFractionPrior)
 {
     Truth truth;
     const Scene sc = make_scene(plane(), truth, halves);
-    dfx::StrokeSolveOptions opt;
+    dfx::StrokeSolveSettings opt;
     opt.sundir = truth.sundir;
     opt.sun_fraction = 0.7;
     const Outcome o = solve(sc.photo, sc.proxy, sc.strokes, opt);
@@ -272,7 +281,7 @@ TEST(StrokeSolveWarnings, ShadowStrokesMakeAPlaneSeparable)
         const int material = P.x < 0 ? 1 : 2;
         return y < 30 ? material + 128 : material; // top rows in shadow
     });
-    dfx::StrokeSolveOptions opt;
+    dfx::StrokeSolveSettings opt;
     opt.sundir = truth.sundir;
     const Outcome o = solve(sc.photo, sc.proxy, sc.strokes, opt);
     expect_finite(o);

@@ -130,16 +130,14 @@ TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
     ASSERT_GT(n_plane, 200);
     ASSERT_GT(n_cyl, 200);
 
-    dfx::StrokeSolveOptions o;
+    dfx::StrokeSolveSettings o;
     o.sundir = cs.sun;
-    o.sky_model = dfx::SkyModel::Skydome; // the ground is black below the horizon
+    o.Cmodel = dfx::SkyModel::Skydome; // the ground is black below the horizon
     o.gauge = dfx::GaugeMode::Region;
     o.gauge_label = 1;
     o.known_albedo = cs.plane_albedo;
-    OIIO::ImageBuf dst;
     dfx::StrokeSolveResult r;
-    std::string error;
-    ASSERT_TRUE(dfx::stroke_solve(dst, photo, sc.proxy, sc.strokes, o, r, error)) << error;
+    ASSERT_TRUE(dfx::stroke_solve(r, photo, sc.proxy, sc.strokes, o)) << r.geterror();
     std::array<double, 3> cyl_mean {};
     for (size_t p = 0; p < r.albedo.size(); ++p)
         if (r.material[p] == 2)
@@ -166,10 +164,11 @@ TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
     // sun=auto on the same render: plane + cylinder normals span two planes of
     // directions, so the sun is identifiable; report and bound the error (5°, the
     // issue's noisy bound; Cycles' noise is of that order).
-    dfx::StrokeSolveOptions a = o;
-    a.sun_auto = true;
+    dfx::StrokeSolveSettings a = o;
+    a.sun = dfx::SunMode::Auto;
+    a.sundir.reset();
     dfx::StrokeSolveResult ra;
-    ASSERT_TRUE(dfx::stroke_solve(dst, photo, sc.proxy, sc.strokes, a, ra, error)) << error;
+    ASSERT_TRUE(dfx::stroke_solve(ra, photo, sc.proxy, sc.strokes, a)) << ra.geterror();
     const double err = std::acos(std::clamp(ra.sundir.dot(cs.sun), -1.0, 1.0)) * 180.0 / k_pi;
     std::printf("Cycles sun=auto: error %.3f deg, reported 95%% uncertainty %.3f deg\n", err,
         ra.sun_uncertainty_degrees);

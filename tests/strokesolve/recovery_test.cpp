@@ -57,10 +57,10 @@ compare(const Scene& sc, const Truth& truth, const dfx::StrokeSolveResult& r)
     return out;
 }
 
-dfx::StrokeSolveOptions
+dfx::StrokeSolveSettings
 given_sun(const Truth& t)
 {
-    dfx::StrokeSolveOptions o;
+    dfx::StrokeSolveSettings o;
     o.sundir = t.sundir;
     return o;
 }
@@ -90,17 +90,19 @@ struct SolveRun {
 };
 
 SolveRun
-run(const Scene& sc, const dfx::StrokeSolveOptions& o)
+run(const Scene& sc, const dfx::StrokeSolveSettings& o)
 {
     SolveRun out;
-    out.ok = dfx::stroke_solve(out.dst, sc.photo, sc.proxy, sc.strokes, o, out.r, out.error);
+    out.ok = dfx::stroke_solve(out.r, sc.photo, sc.proxy, sc.strokes, o);
+    out.dst = out.r.solve;
+    out.error = out.r.geterror();
     return out;
 }
 
 bool
 has_warning(const dfx::StrokeSolveResult& r, const std::string& text)
 {
-    for (const auto& w : r.warnings)
+    for (const auto& w : r.warnings())
         if (w.find(text) != std::string::npos)
             return true;
     return false;
@@ -114,11 +116,11 @@ has_warning(const dfx::StrokeSolveResult& r, const std::string& text)
 // The truth is not in the gauge's frame here, so its highlights are not the gauge's
 // sun colour: specular_colour=free (the default S = E is tested on a scene in the
 // gauge's frame, MeanAlbedoGaugeRecoversLights).
-dfx::StrokeSolveOptions
+dfx::StrokeSolveSettings
 free_colour(const Truth& t)
 {
-    dfx::StrokeSolveOptions o = given_sun(t);
-    o.free_specular_colour = true;
+    dfx::StrokeSolveSettings o = given_sun(t);
+    o.specular_colour = dfx::SpecularColour::Free;
     return o;
 }
 
@@ -230,7 +232,7 @@ TEST(StrokeSolveRecovery, RegionGaugeRecoversLights)
     Truth truth;
     truth.k = { 0, 0.02, 0.04 };
     const Scene sc = make_scene(cylinder(), truth, halves);
-    dfx::StrokeSolveOptions o = given_sun(truth);
+    dfx::StrokeSolveSettings o = given_sun(truth);
     o.gauge = dfx::GaugeMode::Region;
     o.gauge_label = 2;
     o.known_albedo = truth.albedo[2];
@@ -253,7 +255,7 @@ TEST(StrokeSolveRecovery, BoundsHold)
     Truth truth;
     truth.k = { 0, 0.3, 0.6 };
     const Scene sc = make_scene(sphere(), truth, halves, 0.01, 3);
-    dfx::StrokeSolveOptions o = given_sun(truth);
+    dfx::StrokeSolveSettings o = given_sun(truth);
     o.mean_albedo = 0.95;
     o.max_iterations = 8; // the box holds at every iterate; no need to converge
     const SolveRun r = run(sc, o);
@@ -275,7 +277,7 @@ TEST(StrokeSolveRecovery, StopsByThresholdOrCap)
     Truth truth;
     truth.k = { 0, 0.04, 0.02 };
     const Scene sc = make_scene(sphere(), truth, halves, 0.01, 5);
-    dfx::StrokeSolveOptions o = given_sun(truth);
+    dfx::StrokeSolveSettings o = given_sun(truth);
     o.threshold = 1e-6;
     const SolveRun by_t = run(sc, o);
     ASSERT_TRUE(by_t.ok) << by_t.error;
@@ -307,9 +309,9 @@ TEST(StrokeSolveRecovery, ObjectiveNeverIncreases)
     truth.k = { 0, 0.05, 0.03 };
     const Scene sc = make_scene(sphere(), truth, halves, 0.01, 17);
     for (bool region : { false, true }) {
-        dfx::StrokeSolveOptions o = given_sun(truth);
-        const V3d e1 = o.sundir.cross(V3d(0, 1, 0)).normalized();
-        o.sundir = (o.sundir + std::tan(3.0 * k_pi / 180.0) * e1).normalized();
+        dfx::StrokeSolveSettings o = given_sun(truth);
+        const V3d e1 = o.sundir->cross(V3d(0, 1, 0)).normalized();
+        o.sundir = (*o.sundir + std::tan(3.0 * k_pi / 180.0) * e1).normalized();
         o.threshold = 0.0;
         o.max_iterations = 12;
         if (region) {
@@ -340,14 +342,13 @@ TEST(StrokeSolveRecovery, DeterministicForAnyThreadCount)
     Truth truth;
     truth.k = { 0, 0.05, 0.03 };
     const Scene sc = make_scene(sphere(), truth, halves, 0.01, 23);
-    dfx::StrokeSolveOptions o;
-    o.sun_auto = true;
+    dfx::StrokeSolveSettings o;
+    o.sun = dfx::SunMode::Auto;
     o.max_iterations = 6;
     dfx::StrokeSolveResult r1, r3;
-    OIIO::ImageBuf d1, d3;
-    std::string e1, e3;
-    ASSERT_TRUE(dfx::stroke_solve(d1, sc.photo, sc.proxy, sc.strokes, o, r1, e1, {}, 1)) << e1;
-    ASSERT_TRUE(dfx::stroke_solve(d3, sc.photo, sc.proxy, sc.strokes, o, r3, e3, {}, 3)) << e3;
+    ASSERT_TRUE(dfx::stroke_solve(r1, sc.photo, sc.proxy, sc.strokes, o, {}, 1)) << r1.geterror();
+    ASSERT_TRUE(dfx::stroke_solve(r3, sc.photo, sc.proxy, sc.strokes, o, {}, 3)) << r3.geterror();
+    const OIIO::ImageBuf &d1 = r1.solve, &d3 = r3.solve;
     EXPECT_EQ(r1.iterations, r3.iterations);
     for (int c = 0; c < 3; ++c) {
         EXPECT_EQ(r1.E_sun[c], r3.E_sun[c]);

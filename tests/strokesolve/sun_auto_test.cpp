@@ -34,11 +34,11 @@ struct AutoRun {
 AutoRun
 solve_auto(const Scene& sc)
 {
-    dfx::StrokeSolveOptions o;
-    o.sun_auto = true;
-    OIIO::ImageBuf dst;
+    dfx::StrokeSolveSettings o;
+    o.sun = dfx::SunMode::Auto;
     AutoRun out;
-    out.ok = dfx::stroke_solve(dst, sc.photo, sc.proxy, sc.strokes, o, out.r, out.error);
+    out.ok = dfx::stroke_solve(out.r, sc.photo, sc.proxy, sc.strokes, o);
+    out.error = out.r.geterror();
     return out;
 }
 
@@ -147,7 +147,7 @@ TEST(StrokeSolveSunAuto, CylinderIsReportedUncertain)
     ASSERT_TRUE(a.ok) << a.error;
     EXPECT_GT(a.r.sun_uncertainty_degrees, 10.0);
     bool warned = false;
-    for (auto& w : a.r.warnings)
+    for (auto& w : a.r.warnings())
         warned = warned || w.find("poorly constrained") != std::string::npos;
     EXPECT_TRUE(warned);
 }

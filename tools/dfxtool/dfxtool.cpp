@@ -808,6 +808,10 @@ Tool::execute_operator(const Operator& op, const ParsedArg& parsed,
         ctx.error = std::string("unexpected exception: ") + e.what();
     }
     bar.finish();
+    if (ok && !params.undeclared_reads().empty())
+        return error(cmd, "internal error: the operator read the undeclared parameter(s) "
+                              + OIIO::Strutil::join(params.undeclared_reads(), ", ")
+                              + " (a misspelt name in its code)");
     for (const std::string& w : ctx.warnings)
         warning(cmd, w);
     if (m_verbose)

@@ -5,8 +5,9 @@
 // An operator is declared once (OpDecl): name, CLI verb, help, typed parameters
 // with defaults and ranges, and its inputs and outputs with their kind (colour,
 // data or mesh). dfxtool builds its parsing, `--help-op` and the warning for an
-// unknown modifier from that declaration; nothing about an operator is written
-// twice (STYLE.md 1).
+// unknown modifier from that declaration; the parameters come from the
+// operator's ParamTable (dfx/param_table.h), so nothing about an operator is
+// written twice (docs/adding-an-operator.md).
 #pragma once
 
 #include <functional>
@@ -84,8 +85,17 @@ struct Item {
     static Item mesh(MeshList meshes, std::string source = {});
 };
 
+/// The output of a mesh operator that appends to an optional mesh list below
+/// its inputs (`below`, empty Item when absent): that list followed by
+/// `created`; `below` itself when nothing was created (identity is free).
+Item append_meshes(const Item& below, MeshList created, std::string source);
+
 /// Parsed modifier values of one invocation, checked against the declaration.
-/// Getters return the given value or the declared default.
+/// Operators read them through their ParamTable (dfx/param_table.h), which
+/// fills a Settings struct; the getters below return the given value or the
+/// declared default. Reading a name the declaration lacks (a typo) returns
+/// 0 / "" and is recorded: the host then fails the command with an internal
+/// error naming it, instead of running on a silent 0.
 class Params {
 public:
     Params() = default;
@@ -103,11 +113,14 @@ public:
     std::vector<float> get_floats(const std::string& name) const;
 
     const std::map<std::string, std::string>& given() const { return m_values; }
+    /// Names read by a getter that the declaration does not have.
+    const std::vector<std::string>& undeclared_reads() const { return m_undeclared; }
 
 private:
     std::string raw(const std::string& name) const;
     const OpDecl* m_decl = nullptr;
     std::map<std::string, std::string> m_values;
+    mutable std::vector<std::string> m_undeclared;
 };
 
 /// Validate `text` as a value of `param`. Shared by Params::set and tests.

@@ -13,7 +13,8 @@
 #include <dfx/operator.h>
 
 /// Bump whenever Operator, OpDecl, Item, Params or OpContext change layout.
-#define DFX_PLUGIN_ABI_VERSION 1
+/// 2: Params records reads of undeclared names.
+#define DFX_PLUGIN_ABI_VERSION 2
 
 namespace dfx {
 

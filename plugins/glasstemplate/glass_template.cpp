@@ -37,6 +37,27 @@ size_text(const ImageSpec& s)
     return std::to_string(s.width) + "x" + std::to_string(s.height);
 }
 
+/// Wall seconds since the last call; process CPU seconds (all threads) into
+/// `cpu` (the report's stage timings).
+class Lap {
+public:
+    double operator()(double* cpu = nullptr)
+    {
+        const auto now = std::chrono::steady_clock::now();
+        const std::clock_t now_cpu = std::clock();
+        const double seconds = std::chrono::duration<double>(now - m_last).count();
+        if (cpu)
+            *cpu = double(now_cpu - m_last_cpu) / CLOCKS_PER_SEC;
+        m_last = now;
+        m_last_cpu = now_cpu;
+        return seconds;
+    }
+
+private:
+    std::chrono::steady_clock::time_point m_last = std::chrono::steady_clock::now();
+    std::clock_t m_last_cpu = std::clock();
+};
+
 /// The view through the pane before droplets: the background where the gloss
 /// map G is 0 (bit for bit), else a blur whose width follows G — linear blend
 /// of the two pre-blurred levels around G·K — veiled by scattered room light.
@@ -150,45 +171,23 @@ glass_template_params()
     return table;
 }
 
+namespace {
+
+// Step 0: settings the building blocks cannot check themselves.
 bool
-glass_template(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageBuf& background_in,
-    const GlassTemplateSettings& s, ROI roi, int nthreads)
+check_settings(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageBuf& background_in,
+    const GlassTemplateSettings& s)
 {
-    GlassTemplateReport& report = out.report;
-    report = GlassTemplateReport();
-    ImageBuf& final_image = out.final_image;
-    ImageBuf& passes = out.passes;
-    auto stage = [&](double fraction) {
-        if (s.progress)
-            s.progress(fraction);
-    };
     auto fail = [&](std::string why) {
         out.error(std::move(why));
         return false;
     };
-    if (!require_no_roi(out, roi, "a ROI is not supported (the droplet pattern covers the whole pane)"))
-        return false;
-    using clock = std::chrono::steady_clock;
-    // Wall seconds since the last call; process CPU seconds (all threads) into `cpu`.
-    auto lap = [last = clock::now(), last_cpu = std::clock()](double* cpu = nullptr) mutable {
-        const auto now = clock::now();
-        const std::clock_t now_cpu = std::clock();
-        const double seconds = std::chrono::duration<double>(now - last).count();
-        if (cpu)
-            *cpu = double(now_cpu - last_cpu) / CLOCKS_PER_SEC;
-        last = now;
-        last_cpu = now_cpu;
-        return seconds;
-    };
-    // 0. Inputs.
     if (!templ_in.initialized() || templ_in.spec().width <= 0 || templ_in.spec().height <= 0
-        || templ_in.spec().nchannels <= 0) {
+        || templ_in.spec().nchannels <= 0)
         return fail("the template is empty (no pixels)");
-    }
     if (!background_in.initialized() || background_in.spec().width <= 0
-        || background_in.spec().height <= 0 || background_in.spec().nchannels <= 0) {
+        || background_in.spec().height <= 0 || background_in.spec().nchannels <= 0)
         return fail("the background is empty (no pixels)");
-    }
     if (!(s.black_below <= s.white_above))
         return fail(OIIO::Strutil::fmt::format("black_below={} is above white_above={}: the grey "
                                                "band [black_below, white_above] would be empty",
@@ -200,37 +199,26 @@ glass_template(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageBu
         return fail("key_dir must not be the zero vector");
     if (!(s.fill_dir.length() > 0))
         return fail("fill_dir and fill_color need three values each, fill_dir not zero");
-    // The building blocks' settings, from this operator's parameters.
-    DropletPatternSettings pattern;
-    pattern.coverage = s.density;
-    pattern.radius_min = s.radius.x;
-    pattern.radius_max = s.radius.y;
-    pattern.elongation = s.elongation;
-    pattern.gap = s.gap;
-    pattern.seed = s.seed;
-    HeightfieldSettings heightfield;
-    heightfield.aspect = s.aspect;
-    heightfield.n = s.exponent;
-    heightfield.sigma = s.smooth;
-    FogSettings fog;
-    fog.density = s.fog_density;
-    fog.dot_radius = s.dot_size;
-    fog.window = s.gloss_window;
-    fog.seed = s.seed;
-    ImageBuf background;
-    background.copy(background_in, OIIO::TypeFloat);
-    background.set_origin(0, 0);
-    const ImageSpec& bspec = background.spec();
-    const int w = bspec.width, h = bspec.height;
+    return true;
+}
 
+// Step 1: the template at the background's size (nearest neighbour: a filtered
+// resize would invent grey fringes between black and white regions), split
+// into the sub-templates T_b, T_g, T_w.
+bool
+template_regions(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageSpec& bspec,
+    const GlassTemplateSettings& s, int nthreads, RegionMap& regions)
+{
+    GlassTemplateReport& report = out.report;
+    const int w = bspec.width, h = bspec.height;
     ImageBuf templ;
     if (templ_in.spec().width != w || templ_in.spec().height != h) {
-        // Nearest neighbour: a filtered resize would invent grey fringes between
-        // black and white regions.
         templ = IBA::resample(templ_in, /*interpolate=*/false,
             ROI(0, w, 0, h, 0, 1, 0, templ_in.nchannels()), nthreads);
-        if (templ.has_error())
-            return fail("could not resample the template: " + templ.geterror());
+        if (templ.has_error()) {
+            out.error("could not resample the template: " + templ.geterror());
+            return false;
+        }
         report.template_resampled = true;
         out.warn("template is " + size_text(templ_in.spec()) + " but the background is "
             + size_text(bspec) + ": template resampled (nearest neighbour) to " + size_text(bspec));
@@ -238,9 +226,7 @@ glass_template(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageBu
         templ.copy(templ_in, OIIO::TypeFloat);
         templ.set_origin(0, 0);
     }
-
-    // 1. Sub-templates T_b, T_g, T_w.
-    RegionMap regions = classify_template(templ, s.black_below, s.white_above);
+    regions = classify_template(templ, s.black_below, s.white_above);
     report.thin_grey_removed = remove_thin_grey(
         regions, s.grey_min_width, 0.5f * (s.black_below + s.white_above), nthreads);
     if (report.thin_grey_removed > 0)
@@ -250,37 +236,32 @@ glass_template(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageBu
     report.white_pixels = regions.count[k_white];
     report.grey_pixels = regions.count[k_grey];
     report.black_pixels = regions.count[k_black];
+    return true;
+}
 
-    ImageSpec pspec(w, h, 5, OIIO::TypeFloat);
-    pspec.channelnames = k_glass_passes_layout.channel_names();
-    pspec.attribute("dfx:height_units", "pixels");
-    pspec.attribute("dfx:region_codes", "0 = white (clear), 1 = grey (droplets), 2 = black (fog)");
-    pspec.attribute("dfx:seed", int(s.seed));
-
-    if (regions.count[k_grey] == 0 && regions.count[k_black] == 0) {
-        // Identity: all clear glass.
-        report.identity = true;
-        out.warn("template has no black or grey pixels (all white, clear glass): the background "
-                 "is returned unchanged");
-        final_image.copy(background);
-        passes.reset(pspec);
-        IBA::zero(passes);
-        stage(1.0);
-        return true;
-    }
-    if (regions.count[k_black] == size_t(w) * h)
-        out.warn("template is entirely black: the whole pane is fogged and there are no droplets "
-                 "(raise black_below if that is not meant)");
-
-    // 2. Grey: droplet strokes, Poisson-disc, ⊙ T_g.
-    lap();
+// Step 2: grey — droplet strokes (Poisson-disc) ⊙ T_g, then their height
+// field by StrokeToHeightfield (one channel, pixels).
+bool
+grey_height_field(GlassTemplateResult& out, const RegionMap& regions,
+    const GlassTemplateSettings& s, int nthreads, ImageBuf& height_field, Lap& lap)
+{
+    GlassTemplateReport& report = out.report;
+    DropletPatternSettings pattern;
+    pattern.coverage = s.density;
+    pattern.radius_min = s.radius.x;
+    pattern.radius_max = s.radius.y;
+    pattern.elongation = s.elongation;
+    pattern.gap = s.gap;
+    pattern.seed = s.seed;
     report.droplets_wanted = expected_droplet_count(pattern, regions.count[k_grey]);
-    if (report.droplets_wanted > double(s.max_droplets))
-        return fail(OIIO::Strutil::fmt::format(
-            "density={} over {} grey pixels with radius={},{} needs about {:.0f} droplets, more "
-            "than max_droplets={}; lower density, raise the radius range, or raise max_droplets",
+    if (report.droplets_wanted > double(s.max_droplets)) {
+        out.errorfmt("density={} over {} grey pixels with radius={},{} needs about {:.0f} "
+                     "droplets, more than max_droplets={}; lower density, raise the radius "
+                     "range, or raise max_droplets",
             s.density, regions.count[k_grey], s.radius.x, s.radius.y, report.droplets_wanted,
-            s.max_droplets));
+            s.max_droplets);
+        return false;
+    }
     const size_t target = size_t(std::llround(report.droplets_wanted));
     const std::vector<DropletStroke> strokes
         = place_droplet_strokes(regions, pattern, target, 40 * target + 1000);
@@ -290,34 +271,37 @@ glass_template(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageBu
                     "near the Poisson-disc limit for gap={}); the grey regions are less covered "
                     "than asked",
             strokes.size(), target, s.density, s.gap);
-    stage(0.05);
+    if (s.progress)
+        s.progress(0.05);
     report.seconds_pattern = lap(&report.cpu_seconds_pattern);
 
-    ImageBuf height_field;
-    {
-        const ImageBuf stroke_image = rasterize_strokes(regions, strokes);
-        HeightfieldResult hf;
-        if (!stroke_to_heightfield(hf, stroke_image, heightfield, {}, nthreads))
-            return fail("StrokeToHeightfield: " + hf.geterror());
-        if (hf.report.removed_small > 0)
-            out.warnfmt("{} droplet strokes under StrokeToHeightfield's min_area={} pixels (tiny, "
-                        "or cut by the grey region's edge) were dropped",
-                hf.report.removed_small, heightfield.min_area);
-        report.droplets_rendered = size_t(hf.report.droplets);
-        height_field = IBA::channels(hf.heightfield, 1, { 0 });
+    HeightfieldSettings heightfield;
+    heightfield.aspect = s.aspect;
+    heightfield.n = s.exponent;
+    heightfield.sigma = s.smooth;
+    const ImageBuf stroke_image = rasterize_strokes(regions, strokes);
+    HeightfieldResult hf;
+    if (!stroke_to_heightfield(hf, stroke_image, heightfield, {}, nthreads)) {
+        out.error("StrokeToHeightfield: " + hf.geterror());
+        return false;
     }
-    stage(0.15);
+    if (hf.report.removed_small > 0)
+        out.warnfmt("{} droplet strokes under StrokeToHeightfield's min_area={} pixels (tiny, or "
+                    "cut by the grey region's edge) were dropped",
+            hf.report.removed_small, heightfield.min_area);
+    report.droplets_rendered = size_t(hf.report.droplets);
+    height_field = IBA::channels(hf.heightfield, 1, { 0 });
+    if (s.progress)
+        s.progress(0.15);
     report.seconds_heightfield = lap(&report.cpu_seconds_heightfield);
+    return true;
+}
 
-    // 3. Black: tiny dots → gloss map → fogged blur.
-    ImageBuf dots = fog_dots(regions, fog, nthreads);
-    ImageBuf gloss = gloss_map(dots, regions, fog, nthreads);
-    const bool any_fog = regions.count[k_black] > 0 && s.fog_density > 0 && s.fog_blur >= 1.0f;
-    const ImageBuf base = fogged_base(background, gloss, s, any_fog, nthreads);
-    stage(0.3);
-    report.seconds_fog = lap(&report.cpu_seconds_fog);
-
-    // 4. Droplets on the pane, refracting the clear background.
+// Step 4's scene: the pane and its lights from the settings, the focal length
+// from hfov (else the background's dfx:hfov, EXIF, a 50 mm lens).
+PaneScene
+pane_scene(const GlassTemplateSettings& s, const ImageSpec& bspec)
+{
     PaneScene scene;
     scene.glass_distance = s.glass_distance;
     scene.background_distance = s.background_distance;
@@ -334,45 +318,124 @@ glass_template(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageBu
     scene.environment_yaw_degrees = s.env_yaw;
     scene.samples_per_axis = s.samples;
     scene.seed = s.seed;
-    {
-        double hfov = s.hfov, pitch = 0, roll = 0;
-        if (hfov <= 0)
-            get_camera_metadata(bspec, hfov, pitch, roll);
-        const Camera camera = make_camera(w, h, hfov > 0 ? hfov : 0.0, &bspec, 0, 0);
-        scene.focal_pixels = camera.focal_pixels;
+    double hfov = s.hfov, pitch = 0, roll = 0;
+    if (hfov <= 0)
+        get_camera_metadata(bspec, hfov, pitch, roll);
+    const Camera camera
+        = make_camera(bspec.width, bspec.height, hfov > 0 ? hfov : 0.0, &bspec, 0, 0);
+    scene.focal_pixels = camera.focal_pixels;
+    return scene;
+}
+
+// Step 5: the passes, one channel each (GLASS PASSES layout).
+void
+write_passes(ImageBuf& passes, const ImageSpec& pspec, const ImageBuf& coverage,
+    const ImageBuf& gloss, const ImageBuf& dots, const ImageBuf& height_field,
+    const RegionMap& regions)
+{
+    passes.reset(pspec);
+    float* out = static_cast<float*>(passes.localpixels());
+    const float* a = static_cast<const float*>(coverage.localpixels());
+    const float* g = static_cast<const float*>(gloss.localpixels());
+    const float* d = static_cast<const float*>(dots.localpixels());
+    const float* hp = static_cast<const float*>(height_field.localpixels());
+    for (size_t p = 0; p < size_t(pspec.width) * pspec.height; ++p) {
+        out[5 * p + 0] = a[p];
+        out[5 * p + 1] = g[p];
+        out[5 * p + 2] = d[p];
+        out[5 * p + 3] = hp[p];
+        out[5 * p + 4] = float(regions.region[p]);
     }
+}
+
+} // namespace
+
+bool
+glass_template(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageBuf& background_in,
+    const GlassTemplateSettings& s, ROI roi, int nthreads)
+{
+    GlassTemplateReport& report = out.report;
+    report = GlassTemplateReport();
+    ImageBuf& final_image = out.final_image;
+    ImageBuf& passes = out.passes;
+    auto stage = [&](double fraction) {
+        if (s.progress)
+            s.progress(fraction);
+    };
+    if (!require_no_roi(out, roi, "a ROI is not supported (the droplet pattern covers the whole pane)"))
+        return false;
+    Lap lap;
+    // 0.–1. Inputs, and the sub-templates.
+    if (!check_settings(out, templ_in, background_in, s))
+        return false;
+    ImageBuf background;
+    background.copy(background_in, OIIO::TypeFloat);
+    background.set_origin(0, 0);
+    const ImageSpec& bspec = background.spec();
+    const int w = bspec.width, h = bspec.height;
+    RegionMap regions;
+    if (!template_regions(out, templ_in, bspec, s, nthreads, regions))
+        return false;
+    ImageSpec pspec(w, h, 5, OIIO::TypeFloat);
+    pspec.channelnames = k_glass_passes_layout.channel_names();
+    pspec.attribute("dfx:height_units", "pixels");
+    pspec.attribute("dfx:region_codes", "0 = white (clear), 1 = grey (droplets), 2 = black (fog)");
+    pspec.attribute("dfx:seed", int(s.seed));
+    if (regions.count[k_grey] == 0 && regions.count[k_black] == 0) {
+        // Identity: all clear glass.
+        report.identity = true;
+        out.warn("template has no black or grey pixels (all white, clear glass): the background "
+                 "is returned unchanged");
+        final_image.copy(background);
+        passes.reset(pspec);
+        IBA::zero(passes);
+        stage(1.0);
+        return true;
+    }
+    if (regions.count[k_black] == size_t(w) * h)
+        out.warn("template is entirely black: the whole pane is fogged and there are no droplets "
+                 "(raise black_below if that is not meant)");
+
+    // 2. Grey: droplet strokes → height field.
+    lap();
+    ImageBuf height_field;
+    if (!grey_height_field(out, regions, s, nthreads, height_field, lap))
+        return false;
+
+    // 3. Black: tiny dots → gloss map → fogged blur.
+    FogSettings fog;
+    fog.density = s.fog_density;
+    fog.dot_radius = s.dot_size;
+    fog.window = s.gloss_window;
+    fog.seed = s.seed;
+    ImageBuf dots = fog_dots(regions, fog, nthreads);
+    ImageBuf gloss = gloss_map(dots, regions, fog, nthreads);
+    const bool any_fog = regions.count[k_black] > 0 && s.fog_density > 0 && s.fog_blur >= 1.0f;
+    const ImageBuf base = fogged_base(background, gloss, s, any_fog, nthreads);
+    stage(0.3);
+    report.seconds_fog = lap(&report.cpu_seconds_fog);
+
+    // 4. Droplets on the pane, refracting the clear background.
+    const PaneScene scene = pane_scene(s, bspec);
     ImageBuf coverage;
     if (!render_pane(
             final_image, coverage, height_field, background, base, scene,
-            [&](double f) { stage(0.3 + 0.7 * f); }, nthreads))
-        return fail("rendering the droplets failed");
+            [&](double f) { stage(0.3 + 0.7 * f); }, nthreads)) {
+        out.error("rendering the droplets failed");
+        return false;
+    }
     report.seconds_render = lap(&report.cpu_seconds_render);
     copy_dfx_metadata(final_image.specmod(), background_in.spec());
 
-    // 5. Passes.
-    passes.reset(pspec);
-    {
-        float* out = static_cast<float*>(passes.localpixels());
-        const float* a = static_cast<const float*>(coverage.localpixels());
-        const float* g = static_cast<const float*>(gloss.localpixels());
-        const float* d = static_cast<const float*>(dots.localpixels());
-        const float* hp = static_cast<const float*>(height_field.localpixels());
-        for (size_t p = 0; p < size_t(w) * h; ++p) {
-            out[5 * p + 0] = a[p];
-            out[5 * p + 1] = g[p];
-            out[5 * p + 2] = d[p];
-            out[5 * p + 3] = hp[p];
-            out[5 * p + 4] = float(regions.region[p]);
-        }
-    }
+    // 5. Passes and metadata.
+    write_passes(passes, pspec, coverage, gloss, dots, height_field, regions);
     ImageSpec& ps = passes.specmod();
     ps.attribute("dfx:droplet_count", int(report.droplets_rendered));
     ps.attribute("dfx:glass_distance", float(scene.glass_distance));
     ps.attribute("dfx:background_distance", float(scene.background_distance));
-    set_camera_metadata(
-        ps, 2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / k_pi, 0, 0);
-    set_camera_metadata(final_image.specmod(),
-        2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / k_pi, 0, 0);
+    const double hfov_degrees = 2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / k_pi;
+    set_camera_metadata(ps, hfov_degrees, 0, 0);
+    set_camera_metadata(final_image.specmod(), hfov_degrees, 0, 0);
     stage(1.0);
     return true;
 }

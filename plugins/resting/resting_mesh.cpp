@@ -61,39 +61,49 @@ struct LocalField {
     }
 };
 
-ComponentResult
-mesh_component(const Component& comp, const std::vector<float>& height_px,
-    const std::vector<int32_t>& labels, int W, int H, const ProxySurface& proxy,
-    const RestingSettings& options, double aspect)
-{
-    ComponentResult result;
-    const int L = comp.label;
-    auto label_at = [&](int x, int y) {
-        return (x >= 0 && y >= 0 && x < W && y < H) ? labels[size_t(y) * W + x] : 0;
-    };
+/// One droplet of the height field: its component and the label image.
+struct DropletPixels {
+    const Component& comp;
+    const std::vector<float>& height_px;
+    const std::vector<int32_t>& labels;
+    int W, H;
 
-    // 1. Every droplet pixel must lie on the proxy; mean depth → footprint s
-    //    (metres per pixel); oracle integral Σ h·s·A_pixel for the report.
+    int label_at(int x, int y) const
+    {
+        return (x >= 0 && y >= 0 && x < W && y < H) ? labels[size_t(y) * W + x] : 0;
+    }
+    bool mine(int x, int y) const { return label_at(x, y) == comp.label; }
+    double height(int x, int y) const { return double(height_px[size_t(y) * W + x]); }
+};
+
+// Step 1: every droplet pixel must lie on the proxy; the mean depth gives the
+// footprint s (metres per pixel). Also the oracle integral Σ h·s·A_pixel for
+// the report. False (status set) when the droplet is off the proxy or empty.
+bool
+droplet_footprint(const DropletPixels& d, const ProxySurface& proxy,
+    const RestingSettings& options, double& s, ComponentResult& result)
+{
     const Camera& cam = proxy.camera();
+    const Component& comp = d.comp;
     double depth_sum = 0;
     long long count = 0;
     for (int y = comp.y0; y <= comp.y1; ++y)
         for (int x = comp.x0; x <= comp.x1; ++x) {
-            if (label_at(x, y) != L)
+            if (!d.mine(x, y))
                 continue;
             if (proxy.coverage(x, y) < options.min_coverage) {
                 result.status = MeshStatus::OffProxy;
-                return result;
+                return false;
             }
             depth_sum += -apply(cam.camera_from_world, proxy.position_at(x, y)).z;
             ++count;
         }
     if (count == 0)
-        return result;
-    const double s = cam.pixel_footprint(depth_sum / double(count));
+        return false;
+    s = cam.pixel_footprint(depth_sum / double(count));
     for (int y = comp.y0; y <= comp.y1; ++y)
         for (int x = comp.x0; x <= comp.x1; ++x) {
-            if (label_at(x, y) != L)
+            if (!d.mine(x, y))
                 continue;
             // Pixel preimage area on the surface: dist²·Ω / cos θ, Ω ≈ cos³φ / f².
             const Imath::V3d p = proxy.position_at(x, y), n = proxy.normal_at(x, y);
@@ -102,18 +112,24 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
             const double omega
                 = cos_phi * cos_phi * cos_phi / (cam.focal_pixels * cam.focal_pixels);
             const double area = p.length2() * omega / std::max(1e-6, std::abs(ray.dot(n)));
-            result.height_integral += double(height_px[size_t(y) * W + x]) * s * area;
+            result.height_integral += d.height(x, y) * s * area;
         }
+    return true;
+}
 
-    // 2. Cage grid step: ~cells_per_radius cells across the equivalent radius,
-    //    enlarged so the cage stays under max_vertices.
-    // Droplet half-width: d_max ≈ peak height / aspect (the heightfield's
-    // metadata), never more than the equivalent radius √(area/π).
+// Step 2: the cage grid step: ~cells_per_radius cells across the droplet's
+// half-width d_max ≈ peak height / aspect (the height field's metadata; never
+// more than the equivalent radius √(area/π)), enlarged so the cage stays under
+// max_vertices (`coarsened`).
+int
+cage_cell(const DropletPixels& d, const RestingSettings& options, double aspect, bool& coarsened)
+{
+    const Component& comp = d.comp;
     double peak = 0;
     for (int y = comp.y0; y <= comp.y1; ++y)
         for (int x = comp.x0; x <= comp.x1; ++x)
-            if (label_at(x, y) == L)
-                peak = std::max(peak, double(height_px[size_t(y) * W + x]));
+            if (d.mine(x, y))
+                peak = std::max(peak, d.height(x, y));
     const double r_eq = std::sqrt(double(comp.area) / k_pi);
     const double half_width = std::min(r_eq, peak / std::max(1e-3, aspect));
     int cell = options.cell > 0
@@ -124,33 +140,80 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
         = int(std::ceil(std::sqrt(2.0 * double(comp.area) / std::max(16, options.max_vertices))));
     if (bound_cell > cell) {
         cell = bound_cell;
-        result.coarsened = true;
+        coarsened = true;
+    }
+    return cell;
+}
+
+// Steps 3 to 6: the cage over one droplet — nodes at pixel centres every
+// `cell` pixels (one outside node each side), the sub-pixel contour, the
+// vertices made lazily (top and base per inside node, one per crossing edge)
+// and marching squares cell by cell.
+class DropletCage {
+public:
+    DropletCage(const DropletPixels& d, const ProxySurface& proxy, const RestingSettings& options,
+        double s, int cell)
+        : m_d(d)
+        , m_proxy(proxy)
+        , m_options(options)
+        , m_s(s)
+        , m_cell(cell)
+        , m_ox(d.comp.x0 - cell)
+        , m_oy(d.comp.y0 - cell)
+        , m_gw((d.comp.x1 - m_ox) / cell + 2)
+        , m_gh((d.comp.y1 - m_oy) / cell + 2)
+    {
+        // 3. Which nodes lie on the droplet.
+        m_inside.assign(size_t(m_gw) * m_gh, 0);
+        for (int j = 0; j < m_gh; ++j)
+            for (int i = 0; i < m_gw; ++i)
+                m_inside[size_t(j) * m_gw + i] = d.mine(node_x(i), node_y(j));
+        contour_field();
+        rim_distances();
+        const size_t nodes = m_inside.size();
+        m_top_id.assign(nodes, -1), m_base_id.assign(nodes, -1);
+        m_cross_h.assign(nodes, -1), m_cross_v.assign(nodes, -1);
     }
 
-    // 3. Nodes at pixel centres every `cell` pixels, one outside node each side.
-    const int ox = comp.x0 - cell, oy = comp.y0 - cell;
-    const int gw = (comp.x1 - ox) / cell + 2, gh = (comp.y1 - oy) / cell + 2;
-    auto node_x = [&](int i) { return ox + i * cell; };
-    auto node_y = [&](int j) { return oy + j * cell; };
-    std::vector<uint8_t> inside(size_t(gw) * gh, 0);
-    for (int j = 0; j < gh; ++j)
-        for (int i = 0; i < gw; ++i)
-            inside[size_t(j) * gw + i] = label_at(node_x(i), node_y(j)) == L;
+    // 6. Marching squares, cell by cell. Corners in image order c0 (i,j),
+    //    c1 (i+1,j), c2 (i+1,j+1), c3 (i,j+1) (clockwise on screen); the top
+    //    is emitted reversed (counter-clockwise seen from the camera, outward),
+    //    the base in image order (outward on the far side).
+    void triangulate()
+    {
+        for (int j = 0; j + 1 < m_gh; ++j)
+            for (int i = 0; i + 1 < m_gw; ++i)
+                triangulate_cell(i, j);
+    }
+
+    TriangleMesh mesh;
+    std::vector<Imath::V3i> top_triangles, base_triangles;
+    std::vector<Imath::V3d> base_normal; ///< per vertex, for the base normals
+    std::vector<uint8_t> is_base;
+    std::vector<Imath::V3d> top_offset; ///< h·s·n of each vertex (0 on the base)
+    bool off_proxy = false;
+
+private:
+    int node_x(int i) const { return m_ox + i * m_cell; }
+    int node_y(int j) const { return m_oy + j * m_cell; }
 
     // 4. Contour field: the droplet mask blurred a little, minus 0.5.
-    LocalField phi;
-    phi.x0 = ox;
-    phi.y0 = oy;
-    phi.width = (gw - 1) * cell + 1;
-    phi.height = (gh - 1) * cell + 1;
-    phi.values.assign(size_t(phi.width) * phi.height, 0.0f);
-    for (int y = 0; y < phi.height; ++y)
-        for (int x = 0; x < phi.width; ++x)
-            phi.values[size_t(y) * phi.width + x] = label_at(ox + x, oy + y) == L ? 1.0f : 0.0f;
-    gaussian_blur(phi.values, phi.width, phi.height,
-        std::max(double(options.contour_sigma), 0.35 * cell), 1);
-    for (float& v : phi.values)
-        v -= 0.5f;
+    void contour_field()
+    {
+        m_phi.x0 = m_ox;
+        m_phi.y0 = m_oy;
+        m_phi.width = (m_gw - 1) * m_cell + 1;
+        m_phi.height = (m_gh - 1) * m_cell + 1;
+        m_phi.values.assign(size_t(m_phi.width) * m_phi.height, 0.0f);
+        for (int y = 0; y < m_phi.height; ++y)
+            for (int x = 0; x < m_phi.width; ++x)
+                m_phi.values[size_t(y) * m_phi.width + x] = m_d.mine(m_ox + x, m_oy + y) ? 1.0f
+                                                                                         : 0.0f;
+        gaussian_blur(m_phi.values, m_phi.width, m_phi.height,
+            std::max(double(m_options.contour_sigma), 0.35 * m_cell), 1);
+        for (float& v : m_phi.values)
+            v -= 0.5f;
+    }
 
     // Node heights. On a coarse cage (cell > 1) the droplet's steep rim (the
     // g^(1/n) profile is almost vertical at the contact line) cannot follow the
@@ -160,71 +223,72 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
     //   h_node = h · clamp((d − 0.5) / cell, 0, 1),
     // d = exact EDT of the droplet mask at the node (0.5 px = pixel centre to
     // the mask edge). preserve_volume restores the volume.
-    std::vector<double> node_distance2;
+    void rim_distances()
     {
-        std::vector<uint8_t> local_mask(size_t(phi.width) * phi.height, 0);
-        for (int y = 0; y < phi.height; ++y)
-            for (int x = 0; x < phi.width; ++x)
-                local_mask[size_t(y) * phi.width + x] = label_at(ox + x, oy + y) == L;
-        if (cell > 1)
-            squared_distance_transform(local_mask.data(), phi.width, phi.height, node_distance2, 1);
+        std::vector<uint8_t> local_mask(size_t(m_phi.width) * m_phi.height, 0);
+        for (int y = 0; y < m_phi.height; ++y)
+            for (int x = 0; x < m_phi.width; ++x)
+                local_mask[size_t(y) * m_phi.width + x] = m_d.mine(m_ox + x, m_oy + y);
+        if (m_cell > 1)
+            squared_distance_transform(
+                local_mask.data(), m_phi.width, m_phi.height, m_node_distance2, 1);
     }
-    auto height_at_node = [&](int i, int j) {
-        const double h = double(height_px[size_t(node_y(j)) * W + node_x(i)]);
-        if (cell <= 1)
+    double height_at_node(int i, int j) const
+    {
+        const double h = m_d.height(node_x(i), node_y(j));
+        if (m_cell <= 1)
             return h;
-        const double d = std::sqrt(node_distance2[size_t(j * cell) * phi.width + size_t(i * cell)]);
-        return h * std::clamp((d - 0.5) / cell, 0.0, 1.0);
-    };
+        const double d
+            = std::sqrt(m_node_distance2[size_t(j * m_cell) * m_phi.width + size_t(i * m_cell)]);
+        return h * std::clamp((d - 0.5) / m_cell, 0.0, 1.0);
+    }
 
-    // 5. Vertices (lazily): top and base per inside node, one per crossing edge.
-    TriangleMesh& mesh = result.mesh;
-    std::vector<Imath::V3d> base_normal; // per vertex, for the base normals
-    std::vector<int> top_id(inside.size(), -1), base_id(inside.size(), -1);
-    std::vector<int> cross_h(inside.size(), -1), cross_v(inside.size(), -1);
-    std::vector<uint8_t> is_base;
-    std::vector<Imath::V3d> top_offset; // h·s·n of each vertex (0 on the base)
-    bool off_proxy = false;
-    const double min_height_px = 0.05;
-    auto add_vertex = [&](const Imath::V3d& p, const Imath::V3d& n, bool base) {
+    // 5. Vertices.
+    int add_vertex(const Imath::V3d& p, const Imath::V3d& n, bool base)
+    {
         mesh.positions.emplace_back(p);
         base_normal.push_back(-n);
         is_base.push_back(base);
         top_offset.emplace_back(0.0);
         return int(mesh.positions.size()) - 1;
-    };
-    auto sample = [&](double px, double py, Imath::V3d& p, Imath::V3d& n) {
-        if (!proxy.sample(px, py, p, n, options.min_coverage)) {
+    }
+    void sample(double px, double py, Imath::V3d& p, Imath::V3d& n)
+    {
+        if (!m_proxy.sample(px, py, p, n, m_options.min_coverage)) {
             off_proxy = true;
             p = Imath::V3d(0);
             n = Imath::V3d(0, 0, 1);
         }
-        p += double(options.lift) * s * n;
-    };
-    auto node_top = [&](int i, int j) {
-        int& id = top_id[size_t(j) * gw + i];
+        p += double(m_options.lift) * m_s * n;
+    }
+    int node_top(int i, int j)
+    {
+        constexpr double min_height_px = 0.05;
+        int& id = m_top_id[size_t(j) * m_gw + i];
         if (id < 0) {
             const int x = node_x(i), y = node_y(j);
             Imath::V3d p, n;
             sample(x + 0.5, y + 0.5, p, n);
             const double h = std::max(min_height_px, height_at_node(i, j));
-            id = add_vertex(p + h * s * n, n, false);
-            top_offset[size_t(id)] = h * s * n;
+            id = add_vertex(p + h * m_s * n, n, false);
+            top_offset[size_t(id)] = h * m_s * n;
         }
         return id;
-    };
-    auto node_base = [&](int i, int j) {
-        int& id = base_id[size_t(j) * gw + i];
+    }
+    int node_base(int i, int j)
+    {
+        int& id = m_base_id[size_t(j) * m_gw + i];
         if (id < 0) {
             Imath::V3d p, n;
             sample(node_x(i) + 0.5, node_y(j) + 0.5, p, n);
             id = add_vertex(p, n, true);
         }
         return id;
-    };
+    }
     // Crossing on the edge between node a (inside) and node b (outside):
     // bisection of the contour field along the edge, signs forced at the ends.
-    auto crossing = [&](int ia, int ja, int ib, int jb, int& id) {
+    int crossing(int ia, int ja, int ib, int jb, int& id)
+    {
         if (id >= 0)
             return id;
         const double ax = node_x(ia) + 0.5, ay = node_y(ja) + 0.5;
@@ -232,95 +296,97 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
         double lo = 0.0, hi = 1.0;
         for (int it = 0; it < 18; ++it) { // 2^-18 of a cell
             const double mid = 0.5 * (lo + hi);
-            (phi.at(ax + mid * (bx - ax), ay + mid * (by - ay)) > 0.0 ? lo : hi) = mid;
+            (m_phi.at(ax + mid * (bx - ax), ay + mid * (by - ay)) > 0.0 ? lo : hi) = mid;
         }
         // Keep the crossing at least 0.15 px (and 0.15 cell) from the nodes: no
         // sliver triangles, and on coarse cages the contour stays within 0.15 px.
-        const double t_min = std::min(0.15, 0.15 / cell);
+        const double t_min = std::min(0.15, 0.15 / m_cell);
         const double t = std::clamp(0.5 * (lo + hi), t_min, 1.0 - t_min);
         Imath::V3d p, n;
         sample(ax + t * (bx - ax), ay + t * (by - ay), p, n);
         id = add_vertex(p, n, true);
         return id;
-    };
+    }
 
-    // 6. Marching squares, cell by cell. Corners in image order c0 (i,j),
-    //    c1 (i+1,j), c2 (i+1,j+1), c3 (i,j+1) (clockwise on screen); the top
-    //    is emitted reversed (counter-clockwise seen from the camera, outward),
-    //    the base in image order (outward on the far side).
-    std::vector<Imath::V3i> top_triangles, base_triangles;
     struct PolyVertex {
         int top, base;
         bool contour;
     };
-    for (int j = 0; j + 1 < gh; ++j)
-        for (int i = 0; i + 1 < gw; ++i) {
-            const int ci[4] = { i, i + 1, i + 1, i }, cj[4] = { j, j, j + 1, j + 1 };
-            bool in[4];
-            int n_in = 0;
-            for (int k = 0; k < 4; ++k)
-                n_in += in[k] = inside[size_t(cj[k]) * gw + ci[k]];
-            if (n_in == 0)
-                continue;
-            PolyVertex poly[8];
-            int np = 0;
-            for (int k = 0; k < 4; ++k) {
-                const int k1 = (k + 1) % 4;
-                if (in[k])
-                    poly[np++] = { node_top(ci[k], cj[k]), node_base(ci[k], cj[k]), false };
-                if (in[k] != in[k1]) {
-                    // Edge k: 0 = c0c1 (h,j), 1 = c1c2 (v,i+1), 2 = c3c2 (h,j+1), 3 = c0c3 (v,i)
-                    int* slot = nullptr;
-                    switch (k) {
-                    case 0:
-                        slot = &cross_h[size_t(j) * gw + i];
-                        break;
-                    case 1:
-                        slot = &cross_v[size_t(j) * gw + i + 1];
-                        break;
-                    case 2:
-                        slot = &cross_h[size_t(j + 1) * gw + i];
-                        break;
-                    default:
-                        slot = &cross_v[size_t(j) * gw + i];
-                        break;
-                    }
-                    const int a = in[k] ? k : k1, b = in[k] ? k1 : k;
-                    const int id = crossing(ci[a], cj[a], ci[b], cj[b], *slot);
-                    poly[np++] = { id, id, true };
+    void triangulate_cell(int i, int j)
+    {
+        const int ci[4] = { i, i + 1, i + 1, i }, cj[4] = { j, j, j + 1, j + 1 };
+        bool in[4];
+        int n_in = 0;
+        for (int k = 0; k < 4; ++k)
+            n_in += in[k] = m_inside[size_t(cj[k]) * m_gw + ci[k]];
+        if (n_in == 0)
+            return;
+        PolyVertex poly[8];
+        int np = 0;
+        for (int k = 0; k < 4; ++k) {
+            const int k1 = (k + 1) % 4;
+            if (in[k])
+                poly[np++] = { node_top(ci[k], cj[k]), node_base(ci[k], cj[k]), false };
+            if (in[k] != in[k1]) {
+                // Edge k: 0 = c0c1 (h,j), 1 = c1c2 (v,i+1), 2 = c3c2 (h,j+1), 3 = c0c3 (v,i)
+                int* slot = nullptr;
+                switch (k) {
+                case 0: slot = &m_cross_h[size_t(j) * m_gw + i]; break;
+                case 1: slot = &m_cross_v[size_t(j) * m_gw + i + 1]; break;
+                case 2: slot = &m_cross_h[size_t(j + 1) * m_gw + i]; break;
+                default: slot = &m_cross_v[size_t(j) * m_gw + i]; break;
                 }
-            }
-            auto emit = [&](const PolyVertex& a, const PolyVertex& b, const PolyVertex& c) {
-                top_triangles.emplace_back(a.top, c.top, b.top);
-                base_triangles.emplace_back(a.base, b.base, c.base);
-            };
-            if (n_in == 4) {
-                auto h = [&](int k) { return height_at_node(ci[k], cj[k]); };
-                if (std::abs(h(0) - h(2)) <= std::abs(h(1) - h(3))) {
-                    emit(poly[0], poly[1], poly[2]);
-                    emit(poly[0], poly[2], poly[3]);
-                } else {
-                    emit(poly[0], poly[1], poly[3]);
-                    emit(poly[1], poly[2], poly[3]);
-                }
-            } else {
-                for (int k = 1; k + 1 < np; ++k)
-                    emit(poly[0], poly[k], poly[k + 1]);
-                for (int k = 0; k < np; ++k) {
-                    const PolyVertex &a = poly[k], &b = poly[(k + 1) % np];
-                    if (a.contour && b.contour)
-                        mesh.crease_edges.emplace_back(a.top, b.top);
-                }
+                const int a = in[k] ? k : k1, b = in[k] ? k1 : k;
+                const int id = crossing(ci[a], cj[a], ci[b], cj[b], *slot);
+                poly[np++] = { id, id, true };
             }
         }
-    if (off_proxy) {
-        result.status = MeshStatus::OffProxy;
-        return result;
+        auto emit = [&](const PolyVertex& a, const PolyVertex& b, const PolyVertex& c) {
+            top_triangles.emplace_back(a.top, c.top, b.top);
+            base_triangles.emplace_back(a.base, b.base, c.base);
+        };
+        if (n_in == 4) {
+            auto h = [&](int k) { return height_at_node(ci[k], cj[k]); };
+            if (std::abs(h(0) - h(2)) <= std::abs(h(1) - h(3))) {
+                emit(poly[0], poly[1], poly[2]);
+                emit(poly[0], poly[2], poly[3]);
+            } else {
+                emit(poly[0], poly[1], poly[3]);
+                emit(poly[1], poly[2], poly[3]);
+            }
+        } else {
+            for (int k = 1; k + 1 < np; ++k)
+                emit(poly[0], poly[k], poly[k + 1]);
+            for (int k = 0; k < np; ++k) {
+                const PolyVertex &a = poly[k], &b = poly[(k + 1) % np];
+                if (a.contour && b.contour)
+                    mesh.crease_edges.emplace_back(a.top, b.top);
+            }
+        }
     }
-    if (top_triangles.empty())
-        return result;
-    mesh.triangles = top_triangles;
-    mesh.triangles.insert(mesh.triangles.end(), base_triangles.begin(), base_triangles.end());
+
+    const DropletPixels& m_d;
+    const ProxySurface& m_proxy;
+    const RestingSettings& m_options;
+    const double m_s;
+    const int m_cell, m_ox, m_oy, m_gw, m_gh;
+    std::vector<uint8_t> m_inside;
+    LocalField m_phi;
+    std::vector<double> m_node_distance2;
+    std::vector<int> m_top_id, m_base_id, m_cross_h, m_cross_v;
+};
+
+// Step 7: the closed mesh from the cage — outward winding, the volume
+// restored (preserve_volume), normals: top and contour vertices from the top
+// faces (area weighted; the contact crease is not averaged across), base
+// vertices −N.
+void
+close_mesh(DropletCage& cage, const RestingSettings& options, ComponentResult& result)
+{
+    TriangleMesh& mesh = cage.mesh;
+    mesh.triangles = cage.top_triangles;
+    mesh.triangles.insert(
+        mesh.triangles.end(), cage.base_triangles.begin(), cage.base_triangles.end());
     // A proxy whose normals face away from the camera mirrors the winding.
     const bool flipped = signed_volume(mesh) < 0.0;
     if (flipped)
@@ -333,24 +399,48 @@ mesh_component(const Component& comp, const std::vector<float>& height_px,
         if (volume > 0.0) {
             const double factor = std::clamp(result.height_integral / volume, 0.8, 1.25);
             for (size_t v = 0; v < mesh.positions.size(); ++v)
-                mesh.positions[v]
-                    = Imath::V3f(Imath::V3d(mesh.positions[v]) + (factor - 1.0) * top_offset[v]);
+                mesh.positions[v] = Imath::V3f(
+                    Imath::V3d(mesh.positions[v]) + (factor - 1.0) * cage.top_offset[v]);
             result.volume_factor = factor;
         }
     }
 
-    // 7. Normals: top and contour vertices from the top faces (area weighted;
-    //    the contact crease is not averaged across), base vertices −N.
-    const std::vector<Imath::V3d> sum = area_weighted_normal_sums(mesh, 0, top_triangles.size());
+    const std::vector<Imath::V3d> sum
+        = area_weighted_normal_sums(mesh, 0, cage.top_triangles.size());
     mesh.normals.resize(mesh.positions.size());
     for (size_t v = 0; v < mesh.positions.size(); ++v) {
-        const bool pure_base = is_base[v] && sum[v].length() == 0.0;
-        const Imath::V3d n = pure_base ? (flipped ? -base_normal[v] : base_normal[v]) : sum[v];
+        const bool pure_base = cage.is_base[v] && sum[v].length() == 0.0;
+        const Imath::V3d n
+            = pure_base ? (flipped ? -cage.base_normal[v] : cage.base_normal[v]) : sum[v];
         mesh.normals[v] = n.length() > 0 ? Imath::V3f(n.normalized()) : Imath::V3f(0, 0, 1);
-        if (is_base[v])
+        if (cage.is_base[v])
             mesh.contact_vertices.push_back(int(v));
     }
-    mesh.name = "resting_" + std::to_string(L);
+}
+
+// One droplet, steps 1 to 7.
+ComponentResult
+mesh_component(const Component& comp, const std::vector<float>& height_px,
+    const std::vector<int32_t>& labels, int W, int H, const ProxySurface& proxy,
+    const RestingSettings& options, double aspect)
+{
+    ComponentResult result;
+    const DropletPixels droplet { comp, height_px, labels, W, H };
+    double s = 0;
+    if (!droplet_footprint(droplet, proxy, options, s, result))
+        return result;
+    const int cell = cage_cell(droplet, options, aspect, result.coarsened);
+    DropletCage cage(droplet, proxy, options, s, cell);
+    cage.triangulate();
+    if (cage.off_proxy) {
+        result.status = MeshStatus::OffProxy;
+        return result;
+    }
+    if (cage.top_triangles.empty())
+        return result;
+    close_mesh(cage, options, result);
+    result.mesh = std::move(cage.mesh);
+    result.mesh.name = "resting_" + std::to_string(comp.label);
     result.status = MeshStatus::Ok;
     return result;
 }

@@ -238,6 +238,12 @@ material_objective(const MaterialProblem& pb, const std::vector<std::array<doubl
     return f;
 }
 
+// One function on purpose (docs/strokesolve.md, "eq. 3"): the passes of a
+// sweep share a dozen work arrays and feed each other's sums — the gradient
+// pass also sums the gauge's Newton step, the clamp pass the momentum's dot
+// product and the crossing test — so split into functions they would pass
+// all of that state; they are marked (a) set-up, (b) gradient, (c) clamp,
+// (d) momentum, (e) keep the better end point.
 MaterialSolveStats
 solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double, 3>>& previous,
     std::vector<std::array<double, 3>>& albedo, std::vector<double>& specular, int max_iterations,
@@ -248,7 +254,7 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
     if (n == 0)
         return stats;
 
-    // Lipschitz constant of the gradient (an upper bound on the Hessian's largest
+    // (a) Set-up. Lipschitz constant of the gradient (an upper bound on the Hessian's largest
     // eigenvalue): per-pixel data block 2·Σ_c v_c v_cᵀ with v_c = (A_c e_c, B_c) has
     // λ ≤ 2·Σ_c (A_c² + B_c²); the proximal term adds 2γ2; a Laplacian's λ_max is at
     // most 2·max degree (Gershgorin, row sums of |L| = 2·degree), times 2 from the square.
@@ -307,7 +313,7 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
     std::vector<double> x_clamped(constrained ? size_t(n) * 4 : 0);
     double t = 1.0;
     for (int it = 0; it < max_iterations; ++it) {
-        // Gradient step from y (unprojected into x_new when the sums are constrained).
+        // (b) Gradient step from y (unprojected into x_new when the sums are constrained).
         if (constrained) {
             run_blocks(n, nthreads, [&](int b, int begin, int end) {
                 double sum = 0, slope = 0;
@@ -358,7 +364,7 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
             if (single_global && !projected)
                 lambda_previous = lambda[0];
         }
-        // Projected gradient step from y (constrained: clamp after the shift, into
+        // (c) Projected gradient step from y (constrained: clamp after the shift, into
         // x_clamped, keeping x_new for a full projection if the Newton step crossed a
         // bound).
         auto clamp_pass = [&](int b, int begin, int end) {
@@ -429,7 +435,7 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
         }
         stats.iterations = it + 1;
         stats.last_change = change;
-        // Momentum, restarted when it points uphill (O'Donoghue–Candès gradient scheme).
+        // (d) Momentum, restarted when it points uphill (O'Donoghue–Candès gradient scheme).
         double beta;
         if (dot > 0) {
             t = 1.0;
@@ -451,7 +457,7 @@ solve_material_qp(const MaterialProblem& pb, const std::vector<std::array<double
             break;
         }
     }
-    // FISTA is not monotone: keep the start if the last iterate is worse (so that
+    // (e) FISTA is not monotone: keep the start if the last iterate is worse (so that
     // Algorithm 1 remains a descent method; rare, after few sweeps).
     const double f_end = objective_of(pb, previous, x),
                  f_start = objective_of(pb, previous, x_start);

@@ -239,130 +239,128 @@ sun_residual_binned(const SunSearchInput& in, const V3d& l)
     return binned_residual(in, build_normal_bins(in), l);
 }
 
+namespace {
+
+// The normals must vary: the spread (covariance trace) of the lit stroke normals.
 bool
-estimate_sun_direction(
-    const SunSearchInput& in, SunSearchResult& out, std::string& why, int nthreads)
+normals_vary(const SunSearchInput& in, std::string& why)
 {
     const int N = int(in.normal->size());
-    if (N < 8) {
-        why = "too few stroke pixels to estimate the sun direction";
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    int lit = 0;
+    for (int p = 0; p < N; ++p)
+        if ((*in.sun_visible)[p] > 0) {
+            mean += Eigen::Vector3d((*in.normal)[p].x, (*in.normal)[p].y, (*in.normal)[p].z);
+            ++lit;
+        }
+    if (lit < 8) {
+        why = "fewer than 8 sunlit (non-shadow) stroke pixels";
         return false;
     }
-    // The normals must vary: the spread of the lit stroke normals (covariance).
-    {
-        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-        int lit = 0;
-        for (int p = 0; p < N; ++p)
-            if ((*in.sun_visible)[p] > 0) {
-                mean += Eigen::Vector3d((*in.normal)[p].x, (*in.normal)[p].y, (*in.normal)[p].z);
-                ++lit;
-            }
-        if (lit < 8) {
-            why = "fewer than 8 sunlit (non-shadow) stroke pixels";
-            return false;
+    mean /= lit;
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (int p = 0; p < N; ++p)
+        if ((*in.sun_visible)[p] > 0) {
+            const Eigen::Vector3d d
+                = Eigen::Vector3d((*in.normal)[p].x, (*in.normal)[p].y, (*in.normal)[p].z) - mean;
+            cov += d * d.transpose();
         }
-        mean /= lit;
-        Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-        for (int p = 0; p < N; ++p)
-            if ((*in.sun_visible)[p] > 0) {
-                const Eigen::Vector3d d
-                    = Eigen::Vector3d((*in.normal)[p].x, (*in.normal)[p].y, (*in.normal)[p].z)
-                    - mean;
-                cov += d * d.transpose();
-            }
-        cov /= lit;
-        if (cov.trace() < 1e-6) {
-            why = "the stroke normals do not vary (a flat proxy under the strokes): the sun "
-                  "direction cannot be estimated; give sundir= or sun_azimuth=/sun_elevation=";
-            return false;
-        }
+    cov /= lit;
+    if (cov.trace() < 1e-6) {
+        why = "the stroke normals do not vary (a flat proxy under the strokes): the sun "
+              "direction cannot be estimated; give sundir= or sun_azimuth=/sun_elevation=";
+        return false;
     }
+    return true;
+}
 
-    // Full-pixel residuals come from the normal-binned sums (O(cells) + the pixels of
-    // the cells on the terminator, instead of O(pixels)).
-    const NormalBins bins = build_normal_bins(in);
-    auto full_residual = [&](const V3d& d) { return binned_residual(in, bins, d); };
+// The residual on every pixel, from the normal-binned sums (O(cells) + the
+// pixels of the cells on the terminator, instead of O(pixels)).
+struct FullResidual {
+    const SunSearchInput& in;
+    NormalBins bins;
+    double operator()(const V3d& d) const { return binned_residual(in, bins, d); }
+};
 
-    // 1. Fibonacci grid over the upper hemisphere (uniform in y = area-uniform).
+// Step 1: the residual on a Fibonacci grid over the upper hemisphere (uniform
+// in y = area-uniform), on a pixel subsample.
+struct Grid {
+    std::vector<V3d> directions;
+    std::vector<double> rss;
+    int stride = 1;
+};
+
+Grid
+hemisphere_grid(const SunSearchInput& in, int nthreads)
+{
+    const int N = int(in.normal->size());
     const int grid_size = 1500;
-    const int stride = std::max(1, N / 3000);
+    Grid g;
+    g.stride = std::max(1, N / 3000);
     const double golden = k_pi * (3.0 - std::sqrt(5.0));
-    std::vector<V3d> grid(grid_size);
+    g.directions.resize(grid_size);
     for (int i = 0; i < grid_size; ++i) {
         const double y = (i + 0.5) / grid_size, r = std::sqrt(std::max(0.0, 1.0 - y * y));
-        grid[i] = V3d(r * std::cos(golden * i), y, r * std::sin(golden * i));
+        g.directions[i] = V3d(r * std::cos(golden * i), y, r * std::sin(golden * i));
     }
-    std::vector<double> grid_rss(grid_size);
-    parallel_range(
-        grid_size, nthreads, [&](int i) { grid_rss[i] = sun_residual(in, grid[i], stride); });
-    int evaluations = grid_size;
+    g.rss.resize(grid_size);
+    parallel_range(grid_size, nthreads,
+        [&](int i) { g.rss[i] = sun_residual(in, g.directions[i], g.stride); });
+    return g;
+}
 
-    // 2. Pattern search from the best few grid points, on all pixels.
-    std::vector<int> order(grid_size);
-    for (int i = 0; i < grid_size; ++i)
-        order[i] = i;
-    std::sort(order.begin(), order.end(), [&](int a, int b) {
-        return grid_rss[a] < grid_rss[b] || (grid_rss[a] == grid_rss[b] && a < b);
-    });
-    const int starts = 4;
-    std::vector<V3d> start_best(starts);
-    std::vector<double> start_rss(starts);
-    std::vector<int> start_evals(starts, 0);
-    // Coarse to fine: on the grid's pixel subsample while the step is above 0.1°
-    // (where the subsample's optimum is as good as the full one's), then on all
-    // pixels down to 1e-5°.
-    parallel_range(starts, nthreads, [&](int s) {
-        V3d l = grid[order[s]];
-        int current_stride = stride;
-        double f = current_stride > 1 ? sun_residual(in, l, current_stride) : full_residual(l);
-        int evals = 1;
-        double step = 4.0 * k_pi / 180.0;
-        while (step > 1e-5 * k_pi / 180.0) {
-            if (current_stride > 1 && step < 0.1 * k_pi / 180.0) {
-                current_stride = 1;
-                f = full_residual(l);
-                ++evals;
-            }
-            V3d e1, e2;
-            tangent_basis(l, e1, e2);
-            bool moved = false;
-            static const double dirs[8][2] = { { 1, 0 }, { -1, 0 }, { 0, 1 }, { 0, -1 }, { 1, 1 },
-                { 1, -1 }, { -1, 1 }, { -1, -1 } };
-            for (const auto& d : dirs) {
-                V3d c = offset_direction(l, e1, e2, step * d[0], step * d[1]);
-                if (c.y < 0) { // stay in the upper hemisphere
-                    c.y = 0;
-                    if (c.length() < 1e-9)
-                        continue;
-                    c.normalize();
-                }
-                const double fc
-                    = current_stride > 1 ? sun_residual(in, c, current_stride) : full_residual(c);
-                ++evals;
-                if (fc < f) {
-                    f = fc;
-                    l = c;
-                    moved = true;
-                    break;
-                }
-            }
-            if (!moved)
-                step *= 0.5;
+// Step 2: pattern search from one start, coarse to fine: on the grid's pixel
+// subsample while the step is above 0.1° (where the subsample's optimum is as
+// good as the full one's), then on all pixels down to 1e-5°.
+void
+pattern_search(const SunSearchInput& in, const FullResidual& full_residual, int stride, V3d& l,
+    double& f, int& evals)
+{
+    int current_stride = stride;
+    f = current_stride > 1 ? sun_residual(in, l, current_stride) : full_residual(l);
+    evals = 1;
+    double step = 4.0 * k_pi / 180.0;
+    while (step > 1e-5 * k_pi / 180.0) {
+        if (current_stride > 1 && step < 0.1 * k_pi / 180.0) {
+            current_stride = 1;
+            f = full_residual(l);
+            ++evals;
         }
-        start_best[s] = l;
-        start_rss[s] = f;
-        start_evals[s] = evals;
-    });
-    int best = 0;
-    for (int s = 0; s < starts; ++s) {
-        evaluations += start_evals[s];
-        if (start_rss[s] < start_rss[best])
-            best = s;
+        V3d e1, e2;
+        tangent_basis(l, e1, e2);
+        bool moved = false;
+        static const double dirs[8][2] = { { 1, 0 }, { -1, 0 }, { 0, 1 }, { 0, -1 }, { 1, 1 },
+            { 1, -1 }, { -1, 1 }, { -1, -1 } };
+        for (const auto& d : dirs) {
+            V3d c = offset_direction(l, e1, e2, step * d[0], step * d[1]);
+            if (c.y < 0) { // stay in the upper hemisphere
+                c.y = 0;
+                if (c.length() < 1e-9)
+                    continue;
+                c.normalize();
+            }
+            const double fc
+                = current_stride > 1 ? sun_residual(in, c, current_stride) : full_residual(c);
+            ++evals;
+            if (fc < f) {
+                f = fc;
+                l = c;
+                moved = true;
+                break;
+            }
+        }
+        if (!moved)
+            step *= 0.5;
     }
-    const V3d l = start_best[best];
-    const double rss = start_rss[best];
+}
 
-    // 3. Uncertainty: 95 % region of the 2-parameter fit.
+// Step 3: the radius (degrees) of the 95 % region of the 2-parameter fit
+// around the best direction l of residual rss.
+double
+uncertainty_radius(const SunSearchInput& in, const FullResidual& full_residual, const Grid& grid,
+    const V3d& l, double rss, int& evaluations)
+{
+    const int N = int(in.normal->size());
     const int dof = 3 * N - 6 * std::max(1, in.nmaterials) - 2;
     // σ̂² from the residual, floored at (1e-4·RMS pixel value)² so that a noise-free
     // photo (float rounding only) still reports directions it cannot tell apart.
@@ -408,11 +406,61 @@ estimate_sun_direction(
         radius = std::max(radius, std::min(90.0, within));
     }
     // Any grid direction (subsample residual) within the tolerance widens it.
-    const double rss_sub = sun_residual(in, l, stride);
-    const double tol_sub = tolerance * double((N + stride - 1) / stride) / N;
+    const double rss_sub = sun_residual(in, l, grid.stride);
+    const double tol_sub = tolerance * double((N + grid.stride - 1) / grid.stride) / N;
+    for (size_t i = 0; i < grid.directions.size(); ++i)
+        if (grid.rss[i] <= rss_sub + tol_sub)
+            radius = std::max(radius, angle_degrees(grid.directions[i], l));
+    return radius;
+}
+
+} // namespace
+
+bool
+estimate_sun_direction(
+    const SunSearchInput& in, SunSearchResult& out, std::string& why, int nthreads)
+{
+    const int N = int(in.normal->size());
+    if (N < 8) {
+        why = "too few stroke pixels to estimate the sun direction";
+        return false;
+    }
+    if (!normals_vary(in, why))
+        return false;
+    const FullResidual full_residual { in, build_normal_bins(in) };
+
+    // 1. The grid.
+    const Grid grid = hemisphere_grid(in, nthreads);
+    const int grid_size = int(grid.directions.size());
+    int evaluations = grid_size;
+
+    // 2. Pattern search from the best few grid points.
+    std::vector<int> order(grid_size);
     for (int i = 0; i < grid_size; ++i)
-        if (grid_rss[i] <= rss_sub + tol_sub)
-            radius = std::max(radius, angle_degrees(grid[i], l));
+        order[i] = i;
+    std::sort(order.begin(), order.end(), [&](int a, int b) {
+        return grid.rss[a] < grid.rss[b] || (grid.rss[a] == grid.rss[b] && a < b);
+    });
+    const int starts = 4;
+    std::vector<V3d> start_best(starts);
+    std::vector<double> start_rss(starts);
+    std::vector<int> start_evals(starts, 0);
+    parallel_range(starts, nthreads, [&](int s) {
+        start_best[s] = grid.directions[order[s]];
+        pattern_search(
+            in, full_residual, grid.stride, start_best[s], start_rss[s], start_evals[s]);
+    });
+    int best = 0;
+    for (int s = 0; s < starts; ++s) {
+        evaluations += start_evals[s];
+        if (start_rss[s] < start_rss[best])
+            best = s;
+    }
+    const V3d l = start_best[best];
+    const double rss = start_rss[best];
+
+    // 3. Uncertainty.
+    const double radius = uncertainty_radius(in, full_residual, grid, l, rss, evaluations);
 
     out.direction = l;
     out.elevation_degrees = std::asin(std::clamp(l.y, -1.0, 1.0)) * 180.0 / k_pi;

@@ -157,44 +157,74 @@ substitute_frame(const std::string& text, int frame, bool* changed)
 
 namespace {
 
-struct BuiltinOption {
-    const char* name;    // without dashes
-    const char* args;    // placeholder text
-    int nargs;           // positional arguments consumed
-    bool global;         // applies to the whole run (parsed before execution)
+class Tool;
+
+/// A modifier of a built-in command (--cmd:name=value). `listed`: named in
+/// --help (an alias is accepted but not listed).
+struct BuiltinModifier {
+    const char* name;
+    bool listed;
+};
+
+/// One built-in command: its --help entry, the modifiers it accepts and its
+/// handler. Global options are applied before execution (handler `set`), the
+/// others in order on the stack (handler `run`). The one table below is what
+/// parsing, --help, suggestions and the unknown-modifier warning read.
+struct Builtin {
+    const char* name; // without dashes
+    const char* args; // placeholder text
+    int nargs; // positional arguments consumed
     const char* section;
     const char* help;
+    std::vector<BuiltinModifier> modifiers;
+    bool (Tool::*set)(const Builtin& b, const std::string& value); // global, before execution
+    bool (Tool::*run)(const Builtin& b, const ParsedArg& parsed,
+        const std::vector<std::string>& values);
+    bool global() const { return set != nullptr; }
 };
 
-const BuiltinOption k_builtins[] = {
-    { "help", "", 0, true, "General", "Print help and exit" },
-    { "version", "", 0, true, "General", "Print the version and exit" },
-    { "list-ops", "", 0, true, "General", "List the operators found in plugins, with their origin" },
-    { "help-op", "NAME", 1, true, "General", "Print the declaration of one operator (name or verb)" },
-    { "v", "", 0, true, "General", "Verbose: per-command info, progress as lines when not a terminal" },
-    { "q", "", 0, true, "General", "Quiet: no warnings, no progress" },
-    { "runstats", "", 0, true, "General", "Print time and peak memory per command" },
-    { "threads", "N", 1, true, "General", "Number of threads (0 = all cores)" },
-    { "no-clobber", "", 0, true, "General", "Do not overwrite existing output files (a warning, not an error)" },
-    { "noclobber", "", 0, true, "General", "Same as --no-clobber" },
-    { "frames", "RANGE", 1, true, "General", "Run the command once per frame (1-10, 1-10x2, 1,3,5); '#' = 4 digits, '@' = 1 digit, '%04d' in arguments" },
-    { "colorconfig", "FILE", 1, true, "Colour", "OCIO config to use (overrides $OCIO and the bundled config)" },
-    { "i", "FILE", 1, false, "Reading", "Read an image (same as a bare name; options: colorspace=)" },
-    { "o", "FILE", 1, false, "Writing", "Write the top of the stack, without popping (options: datatype=, compression=, display=, view=)" },
-    { "d", "TYPE", 1, false, "Writing", "Data type of subsequent outputs: uint8, uint16, half, float" },
-    { "compression", "NAME", 1, false, "Writing", "Compression of subsequent outputs (EXR: zip, piz, dwaa:45, none, ...)" },
-    { "iscolorspace", "NAME", 1, false, "Colour", "Set the colour space of the top image (metadata only; pixels are converted when an operator reads it)" },
-    { "tocolorspace", "NAME", 1, false, "Colour", "Convert the top image to the named colour space" },
-    { "label", "NAME", 1, false, "Stack", "Name the top item; the bare NAME pushes it again later" },
-    { "dup", "", 0, false, "Stack", "Push a copy of the top item" },
-    { "swap", "", 0, false, "Stack", "Swap the two top items" },
-    { "pop", "", 0, false, "Stack", "Discard the top item" },
+/// What each -o modifier sets, defined once: -o's table entry, its help and
+/// write_top() read this list.
+struct OutputModifier {
+    BuiltinModifier modifier;
+    std::string WriteOptions::*field;
+};
+const OutputModifier k_output_modifiers[] = {
+    { { "datatype", true }, &WriteOptions::datatype },
+    { { "type", false }, &WriteOptions::datatype },
+    { { "compression", true }, &WriteOptions::compression },
+    { { "display", true }, &WriteOptions::display },
+    { { "view", true }, &WriteOptions::view },
 };
 
-const BuiltinOption*
+std::vector<BuiltinModifier>
+output_modifiers()
+{
+    std::vector<BuiltinModifier> out;
+    for (const OutputModifier& m : k_output_modifiers)
+        out.push_back(m.modifier);
+    return out;
+}
+
+/// "help text (options: a=, b=)" for the listed modifiers.
+std::string
+help_with_modifiers(const Builtin& b)
+{
+    std::vector<std::string> names;
+    for (const BuiltinModifier& m : b.modifiers)
+        if (m.listed)
+            names.push_back(std::string(m.name) + "=");
+    return names.empty() ? std::string(b.help)
+                         : std::string(b.help) + " (options: " + OIIO::Strutil::join(names, ", ")
+            + ")";
+}
+
+const std::vector<Builtin>& builtins();
+
+const Builtin*
 find_builtin(const std::string& name)
 {
-    for (const BuiltinOption& b : k_builtins)
+    for (const Builtin& b : builtins())
         if (name == b.name)
             return &b;
     return nullptr;
@@ -261,16 +291,37 @@ public:
     explicit Tool(std::vector<std::string> args) : m_args(std::move(args)) {}
     int main();
 
+    // Global options (Builtin::set), applied before execution.
+    bool want_immediate(const Builtin& b, const std::string& value);
+    bool set_verbose(const Builtin&, const std::string&) { return m_verbose = true; }
+    bool set_quiet(const Builtin&, const std::string&) { return m_quiet = true; }
+    bool set_runstats(const Builtin&, const std::string&) { return m_runstats = true; }
+    bool set_no_clobber(const Builtin&, const std::string&) { return m_no_clobber = true; }
+    bool set_frames(const Builtin&, const std::string& value);
+    bool set_colorconfig(const Builtin&, const std::string& value);
+    bool set_threads(const Builtin&, const std::string& value);
+
+    // Commands (Builtin::run), in order on the stack.
+    using Values = std::vector<std::string>;
+    bool run_read(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_write(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_datatype(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_compression(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_iscolorspace(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_tocolorspace(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_label(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_dup(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_swap(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_pop(const Builtin& b, const ParsedArg& parsed, const Values& values);
+
 private:
-    // Global flags, read before execution.
     bool parse_globals(std::vector<std::string>& positional);
     bool load_plugins();
     int run_sequence(const std::vector<std::string>& positional);
     bool execute(const std::vector<std::string>& args);
-    bool execute_builtin(const BuiltinOption& b, const ParsedArg& parsed,
-                         const std::vector<std::string>& values);
-    bool execute_operator(const Operator& op, const ParsedArg& parsed,
-                          const std::vector<std::string>& values);
+    bool execute_builtin(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool execute_operator(const Operator& op, const ParsedArg& parsed, const Values& values);
+    bool need_stack(const Builtin& b, size_t n);
     bool push_file(const std::string& path, const std::string& colorspace);
     bool write_top(const std::string& path, const ParsedArg& parsed);
 
@@ -301,6 +352,61 @@ private:
     std::vector<CommandStat> m_stats;
     bool m_failed = false;
 };
+
+const std::vector<Builtin>&
+builtins()
+{
+    using T = Tool;
+    static const std::vector<Builtin> table = {
+        { "help", "", 0, "General", "Print help and exit", {}, &T::want_immediate, nullptr },
+        { "version", "", 0, "General", "Print the version and exit", {}, &T::want_immediate,
+            nullptr },
+        { "list-ops", "", 0, "General", "List the operators found in plugins, with their origin",
+            {}, &T::want_immediate, nullptr },
+        { "help-op", "NAME", 1, "General", "Print the declaration of one operator (name or verb)",
+            {}, &T::want_immediate, nullptr },
+        { "v", "", 0, "General", "Verbose: per-command info, progress as lines when not a terminal",
+            {}, &T::set_verbose, nullptr },
+        { "q", "", 0, "General", "Quiet: no warnings, no progress", {}, &T::set_quiet, nullptr },
+        { "runstats", "", 0, "General", "Print time and peak memory per command", {},
+            &T::set_runstats, nullptr },
+        { "threads", "N", 1, "General", "Number of threads (0 = all cores)", {}, &T::set_threads,
+            nullptr },
+        { "no-clobber", "", 0, "General",
+            "Do not overwrite existing output files (a warning, not an error)", {},
+            &T::set_no_clobber, nullptr },
+        { "noclobber", "", 0, "General", "Same as --no-clobber", {}, &T::set_no_clobber, nullptr },
+        { "frames", "RANGE", 1, "General",
+            "Run the command once per frame (1-10, 1-10x2, 1,3,5); '#' = 4 digits, '@' = 1 digit, "
+            "'%04d' in arguments",
+            {}, &T::set_frames, nullptr },
+        { "colorconfig", "FILE", 1, "Colour",
+            "OCIO config to use (overrides $OCIO and the bundled config)", {},
+            &T::set_colorconfig, nullptr },
+        { "i", "FILE", 1, "Reading", "Read an image, the same as a bare name",
+            { { "colorspace", true } },
+            nullptr, &T::run_read },
+        { "o", "FILE", 1, "Writing", "Write the top of the stack, without popping",
+            output_modifiers(), nullptr, &T::run_write },
+        { "d", "TYPE", 1, "Writing", "Data type of subsequent outputs: uint8, uint16, half, float",
+            {}, nullptr, &T::run_datatype },
+        { "compression", "NAME", 1, "Writing",
+            "Compression of subsequent outputs (EXR: zip, piz, dwaa:45, none, ...)", {}, nullptr,
+            &T::run_compression },
+        { "iscolorspace", "NAME", 1, "Colour",
+            "Set the colour space of the top image (metadata only; pixels are converted when an "
+            "operator reads it)",
+            {}, nullptr, &T::run_iscolorspace },
+        { "tocolorspace", "NAME", 1, "Colour", "Convert the top image to the named colour space",
+            {}, nullptr, &T::run_tocolorspace },
+        { "label", "NAME", 1, "Stack", "Name the top item; the bare NAME pushes it again later", {},
+            nullptr, &T::run_label },
+        { "dup", "", 0, "Stack", "Push a copy of the top item", {}, nullptr, &T::run_dup },
+        { "swap", "", 0, "Stack", "Swap the two top items", {}, nullptr, &T::run_swap },
+        { "pop", "", 0, "Stack", "Discard the top item", {}, nullptr, &T::run_pop },
+    };
+    return table;
+}
 
 bool
 Tool::error(const std::string& command, const std::string& why)
@@ -333,7 +439,7 @@ Tool::suggest(const std::string& unknown) const
             best = candidate;
         }
     };
-    for (const BuiltinOption& b : k_builtins)
+    for (const Builtin& b : builtins())
         consider(b.name);
     for (const Operator* op : m_registry.operators())
         consider(op->decl().verb);
@@ -347,8 +453,8 @@ Tool::parse_globals(std::vector<std::string>& positional)
 {
     for (size_t i = 0; i < m_args.size(); ++i) {
         const ParsedArg parsed = parse_arg(m_args[i]);
-        const BuiltinOption* b = parsed.is_option ? find_builtin(parsed.command) : nullptr;
-        if (!b || !b->global) {
+        const Builtin* b = parsed.is_option ? find_builtin(parsed.command) : nullptr;
+        if (!b || !b->global()) {
             positional.push_back(m_args[i]);
             continue;
         }
@@ -358,32 +464,43 @@ Tool::parse_globals(std::vector<std::string>& positional)
         }
         const std::string value = b->nargs ? m_args[i + 1] : "";
         i += b->nargs;
-        const std::string& c = parsed.command;
-        if (c == "help" || c == "version" || c == "list-ops")
-            m_immediate.push_back(c);
-        else if (c == "help-op") {
-            m_immediate.push_back(c);
-            m_help_op = value;
-        } else if (c == "v")
-            m_verbose = true;
-        else if (c == "q")
-            m_quiet = true;
-        else if (c == "runstats")
-            m_runstats = true;
-        else if (c == "no-clobber" || c == "noclobber")
-            m_no_clobber = true;
-        else if (c == "frames")
-            m_frames = value;
-        else if (c == "colorconfig")
-            m_colorconfig = value;
-        else if (c == "threads") {
-            char* end = nullptr;
-            const long n = std::strtol(value.c_str(), &end, 10);
-            if (!end || *end || n < 0)
-                return error("--threads", "'" + value + "' is not a thread count (0 = all cores)");
-            m_threads = int(n);
-        }
+        if (!(this->*(b->set))(*b, value))
+            return false;
     }
+    return true;
+}
+
+bool
+Tool::want_immediate(const Builtin& b, const std::string& value)
+{
+    m_immediate.push_back(b.name);
+    if (std::string(b.name) == "help-op")
+        m_help_op = value;
+    return true;
+}
+
+bool
+Tool::set_frames(const Builtin&, const std::string& value)
+{
+    m_frames = value;
+    return true;
+}
+
+bool
+Tool::set_colorconfig(const Builtin&, const std::string& value)
+{
+    m_colorconfig = value;
+    return true;
+}
+
+bool
+Tool::set_threads(const Builtin&, const std::string& value)
+{
+    char* end = nullptr;
+    const long n = std::strtol(value.c_str(), &end, 10);
+    if (!end || *end || n < 0)
+        return error("--threads", "'" + value + "' is not a thread count (0 = all cores)");
+    m_threads = int(n);
     return true;
 }
 
@@ -517,8 +634,8 @@ Tool::execute(const std::vector<std::string>& args)
             else
                 ok = push_file(parsed.command, "");
             stat_name = "read";
-        } else if (const BuiltinOption* b = find_builtin(parsed.command)) {
-            if (b->global) {
+        } else if (const Builtin* b = find_builtin(parsed.command)) {
+            if (b->global()) {
                 i += b->nargs;  // handled before execution
                 continue;
             }
@@ -570,117 +687,140 @@ Tool::push_file(const std::string& path, const std::string& colorspace)
 }
 
 bool
-Tool::execute_builtin(const BuiltinOption& b, const ParsedArg& parsed,
-                      const std::vector<std::string>& values)
+Tool::need_stack(const Builtin& b, size_t n)
+{
+    if (m_stack.size() < n)
+        return error(std::string("--") + b.name,
+                     format("needs {} item{} on the stack, found {}", n, n > 1 ? "s" : "",
+                            m_stack.size()));
+    return true;
+}
+
+bool
+Tool::execute_builtin(const Builtin& b, const ParsedArg& parsed, const Values& values)
+{
+    // A modifier the table does not list for this command is a warning.
+    std::vector<std::string> known;
+    for (const BuiltinModifier& m : b.modifiers)
+        known.emplace_back(m.name);
+    for (const auto& [key, value] : parsed.modifiers)
+        if (std::find(known.begin(), known.end(), key) == known.end())
+            warning(std::string("--") + b.name,
+                    "unknown modifier '" + key + "' ignored (known: "
+                        + (known.empty() ? std::string("none") : OIIO::Strutil::join(known, ", "))
+                        + ")");
+    return (this->*(b.run))(b, parsed, values);
+}
+
+bool
+Tool::run_read(const Builtin&, const ParsedArg& parsed, const Values& values)
+{
+    std::string colorspace;
+    for (const auto& [key, value] : parsed.modifiers)
+        if (key == "colorspace")
+            colorspace = value;
+    return push_file(values[0], colorspace);
+}
+
+bool
+Tool::run_write(const Builtin& b, const ParsedArg& parsed, const Values& values)
+{
+    return need_stack(b, 1) && write_top(values[0], parsed);
+}
+
+bool
+Tool::run_datatype(const Builtin& b, const ParsedArg&, const Values& values)
+{
+    const OIIO::TypeDesc t(values[0]);
+    if (t == OIIO::TypeUnknown)
+        return error(std::string("--") + b.name, "unknown data type '" + values[0]
+                                                     + "' (use uint8, uint16, half or float)");
+    m_default_datatype = values[0];
+    return true;
+}
+
+bool
+Tool::run_compression(const Builtin&, const ParsedArg&, const Values& values)
+{
+    m_default_compression = values[0];
+    return true;
+}
+
+bool
+Tool::run_iscolorspace(const Builtin& b, const ParsedArg&, const Values& values)
 {
     const std::string cmd = std::string("--") + b.name;
-    const std::string name = b.name;
-    auto need_stack = [&](size_t n) {
-        if (m_stack.size() < n)
-            return error(cmd, format("needs {} item{} on the stack, found {}", n,
-                                     n > 1 ? "s" : "", m_stack.size()));
-        return true;
-    };
-    auto unknown_modifiers = [&](std::initializer_list<const char*> known) {
-        for (const auto& [key, value] : parsed.modifiers) {
-            bool ok = false;
-            for (const char* k : known)
-                ok |= key == k;
-            if (!ok)
-                warning(cmd, "unknown modifier '" + key + "' ignored (known: "
-                                 + OIIO::Strutil::join(std::vector<std::string>(known.begin(),
-                                                                                known.end()),
-                                                       ", ")
-                                 + ")");
-        }
-    };
-    auto modifier = [&](const char* key) -> std::string {
-        for (const auto& [k, v] : parsed.modifiers)
-            if (k == key)
-                return v;
-        return "";
-    };
+    if (!need_stack(b, 1))
+        return false;
+    const std::string resolved = m_color->resolve(values[0]);
+    if (resolved.empty())
+        return error(cmd, "unknown colour space '" + values[0] + "' (known: "
+                              + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
+    Item& top = m_stack.back();
+    if (top.is_mesh())
+        return error(cmd, "the top of the stack is a mesh list");
+    top.colorspace = resolved;
+    top.is_data = m_color->is_data(resolved);
+    return true;
+}
 
-    if (name == "i") {
-        unknown_modifiers({ "colorspace" });
-        return push_file(values[0], modifier("colorspace"));
-    }
-    if (name == "o") {
-        unknown_modifiers({ "datatype", "type", "compression", "display", "view" });
-        if (!need_stack(1))
-            return false;
-        return write_top(values[0], parsed);
-    }
-    if (name == "d") {
-        const OIIO::TypeDesc t(values[0]);
-        if (t == OIIO::TypeUnknown)
-            return error(cmd, "unknown data type '" + values[0]
-                                  + "' (use uint8, uint16, half or float)");
-        m_default_datatype = values[0];
-        return true;
-    }
-    if (name == "compression") {
-        m_default_compression = values[0];
-        return true;
-    }
-    if (name == "iscolorspace") {
-        if (!need_stack(1))
-            return false;
-        const std::string resolved = m_color->resolve(values[0]);
-        if (resolved.empty())
-            return error(cmd, "unknown colour space '" + values[0] + "' (known: "
-                                  + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
-        Item& top = m_stack.back();
-        if (top.is_mesh())
-            return error(cmd, "the top of the stack is a mesh list");
-        top.colorspace = resolved;
-        top.is_data = m_color->is_data(resolved);
-        return true;
-    }
-    if (name == "tocolorspace") {
-        if (!need_stack(1))
-            return false;
-        const std::string resolved = m_color->resolve(values[0]);
-        if (resolved.empty())
-            return error(cmd, "unknown colour space '" + values[0] + "' (known: "
-                                  + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
-        Item& top = m_stack.back();
-        if (top.is_mesh() || top.is_data)
-            return error(cmd, "the top of the stack is not a colour image");
-        auto converted = std::make_shared<OIIO::ImageBuf>();
-        std::string why;
-        if (!m_color->convert(*converted, *top.image, top.colorspace, resolved, &why, m_threads))
-            return error(cmd, why);
-        top.image = converted;
-        top.colorspace = resolved;
-        m_modified_since_write = true;
-        return true;
-    }
-    if (name == "label") {
-        if (!need_stack(1))
-            return false;
-        m_labels[values[0]] = m_stack.back();
-        return true;
-    }
-    if (name == "dup") {
-        if (!need_stack(1))
-            return false;
-        m_stack.push_back(m_stack.back());
-        return true;
-    }
-    if (name == "swap") {
-        if (!need_stack(2))
-            return false;
-        std::swap(m_stack[m_stack.size() - 1], m_stack[m_stack.size() - 2]);
-        return true;
-    }
-    if (name == "pop") {
-        if (!need_stack(1))
-            return false;
-        m_stack.pop_back();
-        return true;
-    }
-    return error(cmd, "not implemented");
+bool
+Tool::run_tocolorspace(const Builtin& b, const ParsedArg&, const Values& values)
+{
+    const std::string cmd = std::string("--") + b.name;
+    if (!need_stack(b, 1))
+        return false;
+    const std::string resolved = m_color->resolve(values[0]);
+    if (resolved.empty())
+        return error(cmd, "unknown colour space '" + values[0] + "' (known: "
+                              + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
+    Item& top = m_stack.back();
+    if (top.is_mesh() || top.is_data)
+        return error(cmd, "the top of the stack is not a colour image");
+    auto converted = std::make_shared<OIIO::ImageBuf>();
+    std::string why;
+    if (!m_color->convert(*converted, *top.image, top.colorspace, resolved, &why, m_threads))
+        return error(cmd, why);
+    top.image = converted;
+    top.colorspace = resolved;
+    m_modified_since_write = true;
+    return true;
+}
+
+bool
+Tool::run_label(const Builtin& b, const ParsedArg&, const Values& values)
+{
+    if (!need_stack(b, 1))
+        return false;
+    m_labels[values[0]] = m_stack.back();
+    return true;
+}
+
+bool
+Tool::run_dup(const Builtin& b, const ParsedArg&, const Values&)
+{
+    if (!need_stack(b, 1))
+        return false;
+    m_stack.push_back(m_stack.back());
+    return true;
+}
+
+bool
+Tool::run_swap(const Builtin& b, const ParsedArg&, const Values&)
+{
+    if (!need_stack(b, 2))
+        return false;
+    std::swap(m_stack[m_stack.size() - 1], m_stack[m_stack.size() - 2]);
+    return true;
+}
+
+bool
+Tool::run_pop(const Builtin& b, const ParsedArg&, const Values&)
+{
+    if (!need_stack(b, 1))
+        return false;
+    m_stack.pop_back();
+    return true;
 }
 
 bool
@@ -690,16 +830,10 @@ Tool::write_top(const std::string& path, const ParsedArg& parsed)
     options.datatype = m_default_datatype;
     options.compression = m_default_compression;
     options.no_clobber = m_no_clobber;
-    for (const auto& [key, value] : parsed.modifiers) {
-        if (key == "datatype" || key == "type")
-            options.datatype = value;
-        else if (key == "compression")
-            options.compression = value;
-        else if (key == "display")
-            options.display = value;
-        else if (key == "view")
-            options.view = value;
-    }
+    for (const auto& [key, value] : parsed.modifiers)
+        for (const OutputModifier& m : k_output_modifiers)
+            if (key == m.modifier.name)
+                options.*(m.field) = value;
     const WriteResult result = write_item(m_stack.back(), path, *m_color, options);
     if (!result.ok)
         return error("-o " + path, result.error);
@@ -854,11 +988,11 @@ Tool::print_help() const
     const char* sections[] = { "General", "Reading", "Writing", "Colour", "Stack" };
     for (const char* section : sections) {
         std::printf("\n%s:\n", section);
-        for (const BuiltinOption& b : k_builtins)
+        for (const Builtin& b : builtins())
             if (std::string(section) == b.section) {
                 const std::string head = std::string(std::strlen(b.name) > 1 ? "--" : "-")
                                          + b.name + (b.nargs ? std::string(" ") + b.args : "");
-                std::printf("    %-28s %s\n", head.c_str(), b.help);
+                std::printf("    %-28s %s\n", head.c_str(), help_with_modifiers(b).c_str());
             }
     }
     std::printf("\nOperators (from plugins; dfxtool --help-op NAME for details):\n");

@@ -1,7 +1,9 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "subdivision.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <memory>
 
 #include <opensubdiv/far/primvarRefiner.h>
@@ -31,6 +33,34 @@ struct Vertex {
 } // namespace
 
 bool
+check_manifold(const TriangleMesh& mesh, std::string* why)
+{
+    // Every undirected edge, as (min, max) packed in 64 bits, once per triangle side.
+    std::vector<uint64_t> edges;
+    edges.reserve(mesh.triangles.size() * 3);
+    for (const Imath::V3i& t : mesh.triangles)
+        for (int k = 0; k < 3; ++k) {
+            const uint32_t a = uint32_t(t[k]), b = uint32_t(t[(k + 1) % 3]);
+            edges.push_back(uint64_t(std::min(a, b)) << 32 | std::max(a, b));
+        }
+    std::sort(edges.begin(), edges.end());
+    for (size_t i = 0; i < edges.size();) {
+        size_t j = i;
+        while (j < edges.size() && edges[j] == edges[i])
+            ++j;
+        if (j - i > 2) {
+            if (why)
+                *why = "not a 2-manifold: edge (" + std::to_string(edges[i] >> 32) + ", "
+                    + std::to_string(edges[i] & 0xffffffffu) + ") is shared by "
+                    + std::to_string(j - i) + " triangles";
+            return false;
+        }
+        i = j;
+    }
+    return true;
+}
+
+bool
 subdivide_mesh(const TriangleMesh& in, int level, SubdivisionScheme scheme, TriangleMesh& out,
     std::string* error)
 {
@@ -42,6 +72,14 @@ subdivide_mesh(const TriangleMesh& in, int level, SubdivisionScheme scheme, Tria
     if (nv == 0 || nf == 0) {
         out = in;
         return true;
+    }
+    // OpenSubdiv's Far accepts some non-manifold topology and refines it into
+    // something undefined; refuse it with a message instead.
+    std::string why;
+    if (!check_manifold(in, &why)) {
+        if (error)
+            *error = "OpenSubdiv needs a manifold mesh: " + why;
+        return false;
     }
     std::vector<int> verts_per_face(size_t(nf), 3), face_verts(size_t(nf) * 3);
     for (int f = 0; f < nf; ++f)

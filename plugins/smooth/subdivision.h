@@ -21,7 +21,12 @@ enum class SubdivisionScheme {
 /// (T1 × T2) except on contact vertices, which take the area-weighted normal of
 /// their non-contact faces (the visible side of the crease); the refined
 /// contact vertices and crease edges are carried over. False (with `error`)
-/// when OpenSubdiv rejects the topology (e.g. a non-manifold mesh).
+/// for a non-manifold mesh (check_manifold) or when OpenSubdiv rejects the
+/// topology.
+/// True when no edge is shared by more than two triangles (what OpenSubdiv's
+/// refinement needs); else false with `why` naming the first such edge.
+bool check_manifold(const TriangleMesh& mesh, std::string* why = nullptr);
+
 bool subdivide_mesh(const TriangleMesh& in, int level, SubdivisionScheme scheme, TriangleMesh& out,
     std::string* error);
 

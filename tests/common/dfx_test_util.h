@@ -15,6 +15,37 @@
 
 namespace dfx_test {
 
+/// The Blender executable for the cross-checks against Cycles: $DFX_BLENDER,
+/// else `blender` on $PATH, else "" (not installed).
+inline std::string
+find_blender()
+{
+    if (const char* env = std::getenv("DFX_BLENDER"))
+        return std::filesystem::exists(env) ? std::string(env) : std::string();
+    const char* path = std::getenv("PATH");
+    std::string dirs = path ? path : "/usr/bin:/bin";
+    size_t start = 0;
+    while (start <= dirs.size()) {
+        const size_t end = std::min(dirs.find(':', start), dirs.size());
+        const std::filesystem::path candidate
+            = std::filesystem::path(dirs.substr(start, end - start)) / "blender";
+        std::error_code ec;
+        if (end > start && std::filesystem::is_regular_file(candidate, ec))
+            return candidate.string();
+        start = end + 1;
+    }
+    return "";
+}
+
+/// In a test that renders a reference with Blender Cycles: skip it, saying
+/// why and how to run it, when Blender is not installed.
+#define DFX_REQUIRE_BLENDER(variable)                                                          \
+    const std::string variable = dfx_test::find_blender();                                     \
+    if (variable.empty())                                                                      \
+    GTEST_SKIP() << "Blender is not installed, so this cross-check against Blender Cycles "    \
+                    "(an independent renderer) is skipped; install it (apt-get install "       \
+                    "blender, or bash scripts/dfx.sh test) or set DFX_BLENDER to its path"
+
 /// A fresh folder under $TMPDIR, removed at the end of the scope.
 class TempDir {
 public:

@@ -37,8 +37,7 @@ constexpr double k_pi = 3.14159265358979323846;
 // gives 33 %, with ior 1.5 25 % (checked by hand once).
 TEST(PaneRenderCycles, OneDropletMatchesCycles)
 {
-    const std::string blender = "/usr/bin/blender";
-    ASSERT_TRUE(std::filesystem::exists(blender)) << "Debian's blender is needed for this check";
+    DFX_REQUIRE_BLENDER(blender);
     dfx_test::TempDir tmp;
     const int W = 80, H = 60;
     const double hfov = 40, glass = 0.5, behind = 1.0, room = 0.02;

@@ -155,14 +155,65 @@ TEST(Resting, BaseAndContactLineLieOnTheProxy)
     }
 }
 
+// How round a closed contour is, seen from `centre` (pixels): the radius range
+// and the RMS deviation from the mean radius.
+struct Roundness {
+    double lo = 1e9, hi = 0, mean = 0, rms = 0;
+    int count = 0;
+};
+
+Roundness
+roundness(const std::vector<Imath::V2d>& points, const Imath::V2d& centre)
+{
+    Roundness r;
+    for (const auto& p : points) {
+        const double d = (p - centre).length();
+        r.lo = std::min(r.lo, d), r.hi = std::max(r.hi, d), r.mean += d;
+    }
+    r.count = int(points.size());
+    r.mean /= std::max(1, r.count);
+    for (const auto& p : points)
+        r.rms += ((p - centre).length() - r.mean) * ((p - centre).length() - r.mean);
+    r.rms = std::sqrt(r.rms / std::max(1, r.count));
+    return r;
+}
+
+// The contour a mesher without sub-pixel placement would give: the digitised
+// disc's boundary, i.e. the midpoints between each inside pixel centre and its
+// outside 4-neighbours (a staircase of pixel edges).
+std::vector<Imath::V2d>
+staircase_contour(const Disc& disc)
+{
+    auto inside = [&](int x, int y) {
+        return std::hypot(x + 0.5 - disc.cx, y + 0.5 - disc.cy) <= disc.radius;
+    };
+    std::vector<Imath::V2d> points;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            if (!inside(x, y))
+                continue;
+            const int dx[4] = { 1, -1, 0, 0 }, dy[4] = { 0, 0, 1, -1 };
+            for (int k = 0; k < 4; ++k)
+                if (!inside(x + dx[k], y + dy[k]))
+                    points.emplace_back(x + 0.5 + 0.5 * dx[k], y + 0.5 + 0.5 * dy[k]);
+        }
+    return points;
+}
+
 // Sub-pixel contact line: for a disc stroke of radius R the contour vertices,
-// projected back to the image, lie on a circle (not a staircase). Oracle: the
-// disc's pixel-centre boundary lies between R and R + 1/√2 … the 0.5-level of
-// the blurred mask sits within 0.5 px of the circle of radius R + 0.25 (the
-// mean boundary radius of a digitised disc); the spread must stay under 0.5 px.
+// projected back to the image, lie closer to the circle than the staircase of
+// the digitised disc does. Oracle: within 0.5 px of R (the 0.5-level of the
+// blurred mask of a digitised disc lies between R − ½ and R + 1/√2), a radius
+// spread under 0.8 px and an RMS deviation from the mean radius under 0.2 px.
+// The staircase itself (negative control, staircase_contour) measures 0.96 px
+// and 0.24 px here and must fail both bounds; the mesher measures 0.72 px and
+// 0.17 px (docs/resting.md: a smoothed staircase, not yet a true circle — a
+// wider blur barely helps: 0.53 px / 0.10 px at contour_sigma = 2).
 TEST(Resting, ContactLineIsSubPixelAndRound)
 {
     const Disc disc { 160.3, 120.7, 35 };
+    const Imath::V2d centre(disc.cx, disc.cy);
+    const double max_spread = 0.8, max_rms = 0.2;
     const ImageBuf hf = heightfield_of(disc_strokes(W, H, { disc }));
     dfx::RestingSettings options;
     options.cell = 1;
@@ -174,22 +225,29 @@ TEST(Resting, ContactLineIsSubPixelAndRound)
     std::vector<uint8_t> on_crease(mesh.positions.size(), 0);
     for (const auto& e : mesh.crease_edges)
         on_crease[size_t(e[0])] = on_crease[size_t(e[1])] = 1;
-    double lo = 1e9, hi = 0;
-    int count = 0;
+    std::vector<Imath::V2d> contour;
     for (size_t v = 0; v < mesh.positions.size(); ++v) {
         if (!on_crease[v])
             continue;
         double px, py;
         ASSERT_TRUE(cam.project(Imath::V3d(mesh.positions[v]), px, py));
-        const double r = std::hypot(px - disc.cx, py - disc.cy);
-        lo = std::min(lo, r);
-        hi = std::max(hi, r);
-        ++count;
+        contour.emplace_back(px, py);
     }
-    EXPECT_GT(count, 150);
-    EXPECT_GT(lo, disc.radius - 0.5);
-    EXPECT_LT(hi, disc.radius + 1.0);
-    EXPECT_LT(hi - lo, 0.75);
+    const Roundness mesh_round = roundness(contour, centre);
+    std::printf("contact line: %d vertices, radius %.3f..%.3f (mean %.3f), rms %.4f px\n",
+        mesh_round.count, mesh_round.lo, mesh_round.hi, mesh_round.mean, mesh_round.rms);
+    EXPECT_GT(mesh_round.count, 150);
+    EXPECT_GT(mesh_round.lo, disc.radius - 0.5);
+    EXPECT_LT(mesh_round.hi, disc.radius + 1.0);
+    EXPECT_LT(mesh_round.hi - mesh_round.lo, max_spread);
+    EXPECT_LT(mesh_round.rms, max_rms);
+
+    // The oracle rejects a staircase.
+    const Roundness stairs = roundness(staircase_contour(disc), centre);
+    std::printf("staircase:    %d points, radius %.3f..%.3f (mean %.3f), rms %.4f px\n",
+        stairs.count, stairs.lo, stairs.hi, stairs.mean, stairs.rms);
+    EXPECT_GT(stairs.hi - stairs.lo, max_spread) << "the spread bound must reject a staircase";
+    EXPECT_GT(stairs.rms, max_rms) << "the RMS bound must reject a staircase";
 }
 
 // Heights run along the normal and are scaled by the pixel footprint: without

@@ -521,6 +521,27 @@ TEST(ShRescale, ProjectionIsDeterministicAcrossThreads)
     }
 }
 
+// SHRescale's projection is the core one (dfx/sh9.h) when nothing is left out:
+// the same row pieces in the same order, so the same bits (3 and 4 channels: the
+// fast path's last texel differs).
+TEST(ShRescale, ProjectionWithoutExclusionsIsTheCoreSh9Projection)
+{
+    for (const char* name : { "courtyard", "sunset" }) {
+        const ImageBuf pano = read_sample(name);
+        const ImageBuf four
+            = OIIO::ImageBufAlgo::channels(pano, 4, { 0, 1, 2, -1 }, { 0.0f, 0.0f, 0.0f, 1.0f });
+        for (const ImageBuf* map : { static_cast<const ImageBuf*>(&pano), &four }) {
+            dfx::ShProjection ours;
+            dfx::Sh9 core;
+            std::string why;
+            ASSERT_TRUE(dfx::sh_project(*map, ours, &why)) << why;
+            ASSERT_TRUE(dfx::sh9_project(*map, core, &why)) << why;
+            for (int k = 0; k < 9; ++k)
+                EXPECT_EQ(ours.coeffs[k], core[k]) << name << " " << map->nchannels() << " ch, " << k;
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------
 // μ and the operator
 // ---------------------------------------------------------------------------

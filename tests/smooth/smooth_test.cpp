@@ -137,17 +137,30 @@ TEST(SmoothBadInput, TooManyTrianglesIsAClearError)
 
 TEST(SmoothBadInput, NonManifoldMeshIsAnErrorNotACrash)
 {
-    // Three triangles sharing one edge: OpenSubdiv's Far accepts non-manifold
-    // topology in some cases; whatever it does, no crash and no NaN.
+    // Three triangles sharing the edge (0, 1): not a 2-manifold. Oracle: the
+    // definition (an edge in more than two faces). The smoothing refuses it with
+    // a message naming the edge and the mesh, and produces nothing.
     dfx::TriangleMesh mesh;
+    mesh.name = "fin";
     mesh.positions = { { 0, 0, 0 }, { 1, 0, 0 }, { 0, 1, 0 }, { 0, -1, 0 }, { 0, 0, 1 } };
     mesh.triangles = { { 0, 1, 2 }, { 1, 0, 3 }, { 0, 1, 4 } };
-    dfx::TriangleMesh out;
     std::string why;
-    if (dfx::subdivide_mesh(mesh, 1, dfx::SubdivisionScheme::Loop, out, &why)) {
-        for (const auto& p : out.positions)
-            EXPECT_TRUE(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z));
-    } else {
-        EXPECT_FALSE(why.empty());
-    }
+    EXPECT_FALSE(dfx::check_manifold(mesh, &why));
+    EXPECT_NE(why.find("edge (0, 1) is shared by 3 triangles"), std::string::npos) << why;
+    dfx::TriangleMesh out;
+    why.clear();
+    EXPECT_FALSE(dfx::subdivide_mesh(mesh, 1, dfx::SubdivisionScheme::Loop, out, &why));
+    EXPECT_NE(why.find("not a 2-manifold"), std::string::npos) << why;
+    EXPECT_NE(why.find("edge (0, 1)"), std::string::npos) << why;
+    // Through the operator's C++ form: the error names the mesh.
+    dfx::SmoothResult result;
+    EXPECT_FALSE(dfx::smooth_meshes(result, { mesh }));
+    const std::string error = result.geterror();
+    EXPECT_NE(error.find("mesh 0 ('fin')"), std::string::npos) << error;
+    EXPECT_NE(error.find("not a 2-manifold"), std::string::npos) << error;
+    EXPECT_TRUE(result.meshes.empty() || result.meshes[0].positions.empty());
+    // A closed manifold mesh passes the check.
+    dfx::TriangleMesh drop;
+    ASSERT_TRUE(dfx::build_hanging_mesh(Imath::V3d(0), 1, 1.6, 16, 8, drop, nullptr));
+    EXPECT_TRUE(dfx::check_manifold(drop, &why)) << why;
 }

@@ -58,9 +58,7 @@ csv(const V3d& v)
 
 TEST(StrokeSolveCycles, RecoversSunAndSkyOfACyclesRender)
 {
-    const std::string blender = "/usr/bin/blender";
-    ASSERT_TRUE(std::filesystem::exists(blender))
-        << "Debian's blender is needed for this check (apt-get install blender)";
+    DFX_REQUIRE_BLENDER(blender);
     const CyclesScene cs;
     dfx_test::TempDir tmp;
     const std::string exr = tmp.file("cycles.exr");

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
 # Debian 12 packages, with the three broken CMake package files worked around
-# (see ../shared/notes/debian12-deps.md).
+# (docs/design.md §12).
 find_package(PkgConfig REQUIRED)
 find_package(Threads REQUIRED)
 

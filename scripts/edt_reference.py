@@ -4,7 +4,7 @@
 
 Oracle: scipy.ndimage.distance_transform_edt (Debian 12 python3-scipy), an
 independent implementation of the exact Euclidean distance transform. Our
-convention (DESIGN.md §3) counts the image border as background, so the mask
+convention (docs/design.md §5) counts the image border as background, so the mask
 is padded with a one-pixel zero frame before the transform and cropped after.
 
 Output (little endian): b"DFXEDT01", int32 width, int32 height,

@@ -27,11 +27,16 @@ set(DFX_TEST_ENV
     "DFX_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
     "DFX_BUILD_DIR=${PROJECT_BINARY_DIR}")
 
+# A folder's tests: tests/<folder>/*_test.cpp and, beside the operator's own
+# sources, plugins/<folder>/*_test.cpp (an operator can be one folder).
 get_property(_op_folders GLOBAL PROPERTY DFX_OPERATOR_FOLDERS)
 file(GLOB _children RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
+list(APPEND _children ${_op_folders})
+list(REMOVE_DUPLICATES _children)
 list(SORT _children)
 foreach(child ${_children})
-    file(GLOB _sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${child}/*_test.cpp)
+    file(GLOB _sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${child}/*_test.cpp
+                                         ${PROJECT_SOURCE_DIR}/plugins/${child}/*_test.cpp)
     if(NOT _sources)
         continue()
     endif()

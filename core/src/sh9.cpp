@@ -42,7 +42,7 @@ sh9_columns(int W)
     // Along a column φ increases with s and the equator direction is
     // (ex, ez) = (−sin φ, cos φ), so over the column's range Δφ:
     //   ∫ex dφ = Δez, ∫ez dφ = −Δex, ∫ex² dφ = Δφ/2 + Δ(ex·ez)/2,
-    //   ∫ex·ez dφ = −Δ(ex²)/2 (docs/design.md §3, "exact projection").
+    //   ∫ex·ez dφ = −Δ(ex²)/2 (docs/design.md §3.3).
     Sh9Columns c;
     c.ex.resize(W), c.ez.resize(W), c.exx.resize(W), c.exz.resize(W), c.cx.resize(W),
         c.cz.resize(W);

@@ -52,7 +52,7 @@ check_inputs(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug, const Imag
     return true;
 }
 
-// The kernel: pure, writes only its ROI of dst (STYLE.md 4). All inputs are
+// The kernel: pure, writes only its ROI of dst (docs/adding-an-operator.md). All inputs are
 // float images in memory; rows are walked with raw pointers (the iterator form
 // costs ~3x here, and this operator is memory-bound).
 void
@@ -201,7 +201,7 @@ DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, co
     ImageBuf check;
     if (!check_inputs(check, I, I_aug, I_naug, M))
         return ctx.fail(check.geterror());
-    // Identity is free: nothing to add, pass the photo through (STYLE.md 8).
+    // Identity is free: nothing to add, pass the photo through (docs/adding-an-operator.md).
     if (differential_composite_is_identity(I_aug, I_naug, M)) {
         ctx.info("identity (I_aug == I_naug, M == 0): photo passed through");
         outputs = { inputs[0] };

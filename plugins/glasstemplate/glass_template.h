@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// GlassTemplate (paper §7, Fig. 14; docs/glasstemplate.md): a picture
+// GlassTemplate (paper §7, Fig. 14; docs/design.md §10): a picture
 // made of droplets on a window pane, from a hand-drawn template with black,
 // grey and white regions, over a background seen through the glass.
 //

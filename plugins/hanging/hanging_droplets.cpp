@@ -332,7 +332,7 @@ HangingDropletGenOp::decl() const
         d.verb = "hanging";
         d.help = "Hanging droplets (paper 5.1) at listed pixels of the proxy";
         d.description
-            = "Paper §5.1 / DESIGN.md §3: m slices, n levels, m*n + 1 vertices; level i at polar\n"
+            = "Paper §5.1 / docs/design.md §8.3: m slices, n levels, m*n + 1 vertices; level i at polar\n"
               "angle a_i = (pi/2)(n-i+1)/n from the apex keeps its depth r*cos(a_i) and gets the\n"
               "radius r_i = w_i*|(r/pi)*asin(2cos(a_i) - 1) - r/2|, w_i = 1 + (eps-1)*cos(a_i),\n"
               "eps in [1, 2] (smaller eps, longer droplet; outside is an error). Raised-cosine\n"

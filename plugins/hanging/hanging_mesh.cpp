@@ -38,7 +38,7 @@ build_hanging_mesh(const Imath::V3d& attach, double r, double epsilon, int slice
     mesh = TriangleMesh();
     mesh.positions.reserve(size_t(m) * n + 1);
     // Level i = 1..n at α_i = (π/2)(n − i + 1)/n: depth r·cos α_i below the
-    // ring along gravity (world −Y), radius r_i (DESIGN.md §3).
+    // ring along gravity (world −Y), radius r_i (docs/design.md §8.3).
     for (int i = 1; i <= n; ++i) {
         const double alpha = 0.5 * k_pi * double(n - i + 1) / double(n);
         const double depth = r * std::cos(alpha);

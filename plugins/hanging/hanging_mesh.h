@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// The hanging-droplet model (paper §5.1, docs/hanging.md): a raised-cosine
+// The hanging-droplet model (paper §5.1, docs/design.md §8.3): a raised-cosine
 // bell of m slices and n levels hanging under its attachment ring. World
 // frame, metres, +Y up (docs/design.md §1).
 #pragma once
@@ -12,7 +12,7 @@
 
 namespace dfx {
 
-/// docs/hanging.md: r_i = w_i·|(r/π)·asin(2 cos α − 1) − r/2|, w_i = 1 + (ε − 1) cos α,
+/// docs/design.md §8.3: r_i = w_i·|(r/π)·asin(2 cos α − 1) − r/2|, w_i = 1 + (ε − 1) cos α,
 /// α the polar angle from the apex (α = π/2 at the attachment ring).
 double hanging_level_radius(double r, double alpha, double epsilon);
 

@@ -72,7 +72,7 @@ squared_distance_transform(
     if (width <= 0 || height <= 0)
         return;
     // Every 1-D line is padded with one background site at each end, so the
-    // image border counts as background (DESIGN.md §3).
+    // image border counts as background (docs/design.md §5).
     run_with_threads(nthreads, [&] {
         // Pass 1: columns. With a binary input (f = 0 or +inf) the 1-D
         // transform of a column is the squared distance to the nearest

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // Exact Euclidean distance transform and connected components of a binary
-// mask (StrokeToHeightfield, DESIGN.md §3; paper §5.2).
+// mask (StrokeToHeightfield, docs/design.md §5; paper §5.2).
 //
 // Distance convention: for a pixel inside the mask, the Euclidean distance in
 // pixels from its centre to the nearest centre of a background pixel. The image

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// StrokeToHeightfield (paper §5.2, docs/heightfield.md): white droplet strokes →
+// StrokeToHeightfield (paper §5.2, docs/design.md §8.1): white droplet strokes →
 // height field of resting droplets, plus a connected-component label image.
 //
 //   mask  = stroke value > threshold        (mean of the first ≤ 3 channels)

@@ -3,7 +3,7 @@
 // one analytic shape — plane, cylinder, spindle or sphere — placed by
 // pixel-space parameters, seen by the pinhole camera of camera.h.
 //
-// Output (one data image, the PROXY layout of dfx/layouts.h, docs/proxy.md):
+// Output (one data image, the PROXY layout of dfx/layouts.h, docs/design.md §9):
 //   7 float channels N.X N.Y N.Z P.X P.Y P.Z A
 //   N = unit world normal at the hit, P = world position (metres), A = coverage
 //   in [0, 1] (antialiased at the silhouette); N = P = 0 where A = 0.

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// RestingDroplets (`--resting`, docs/resting.md): height field (from
+// RestingDroplets (`--resting`, docs/design.md §8.2): height field (from
 // --heightfield) + proxy → one closed, outward triangle mesh per droplet,
 // placed on the proxy surface (paper §5.2 "we convert the height map to mesh
 // models"). The meshing itself is build_resting_meshes (resting_mesh.h).

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // The resting-droplet mesher of RestingDroplets: height field → one closed
-// mesh per droplet, placed on the proxy surface (docs/resting.md). World
+// mesh per droplet, placed on the proxy surface (docs/design.md §8.2). World
 // frame, metres, +Y up (docs/design.md §1).
 #pragma once
 

@@ -43,7 +43,7 @@ luminance(const float* p)
 }
 
 // The panorama as the three passes of sh_project read it, and the sun disc
-// they leave out (docs/shrescale.md, "Projection").
+// they leave out (docs/design.md §7).
 struct PanoramaView {
     const float* pixels = nullptr;
     int W = 0, H = 0, nch = 0;

@@ -11,7 +11,7 @@
 //      clamped at 0 (an order-2 fit of a high-contrast map can ring negative).
 //   3. Per channel, closed-form least squares over the stroke pixels p ∈ Φ:
 //        μ = argmin Σ (μ E'(n_p) − C_p L_env)² = Σ E'(n_p) C_p L_env / Σ E'(n_p)²
-//      with C_p = π (hemisphere) or π(1 + n_p·up)/2 (skydome), DESIGN.md §2.
+//      with C_p = π (hemisphere) or π(1 + n_p·up)/2 (skydome), docs/design.md §1.
 //   4. Output: the (optionally yaw-rotated) panorama × μ, with dfx:mu and
 //      dfx:sh9 (the rescaled map's coefficients, coefficient-major RGB).
 //

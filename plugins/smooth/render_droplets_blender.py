@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Shaded preview of droplet meshes (an OBJ from `dfxtool ... -o drops.obj`) with
 headless Blender, seen by the dfxtool camera (pinhole at the origin looking down
--Z, +Y up; DESIGN.md section 2), so the picture registers with the photo.
+-Z, +Y up; docs/design.md §1), so the picture registers with the photo.
 
 blender -b -P plugins/smooth/render_droplets_blender.py -- drops.obj out.png \
         WIDTH HEIGHT HFOV_DEGREES [PITCH_DEGREES ROLL_DEGREES]

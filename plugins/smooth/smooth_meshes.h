@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// SmoothMeshes (`--smooth`, docs/smooth.md): OpenSubdiv refinement of every
+// SmoothMeshes (`--smooth`, docs/design.md §8.4): OpenSubdiv refinement of every
 // mesh of a mesh list (Loop for triangles, Catmull–Clark on request), the
 // contact line creased, limit positions and normals (subdivide_mesh,
 // subdivision.h).

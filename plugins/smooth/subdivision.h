@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 // Droplet smoothing with OpenSubdiv 3.5 (Far): uniform refinement, the
 // contact line kept as an infinitely sharp crease, limit positions and limit
-// normals (DESIGN.md §3 "Smoothing").
+// normals (docs/design.md §8.4).
 #pragma once
 
 #include <string>

@@ -11,7 +11,7 @@
 // The substitution E_B = z0, E_G = z0 + z1, E_R = z0 + z1 + z2, L_R = z3, L_G = z3 + z4,
 // L_B = z3 + z4 + z5 turns them into plain lower bounds on z (z0, z3 ≥ 0; the others
 // ≥ ε), and the bounded least squares is solved exactly by enumerating the active sets
-// (2⁶ for E, L; 2⁹ with S; DESIGN.md §3, tech-research §3.2).
+// (2⁶ for E, L; 2⁹ with S; docs/design.md §6.1).
 #pragma once
 
 #include <array>
@@ -38,7 +38,7 @@ struct LightNormalEquations {
 };
 
 /// An optional soft prior fixing the split of the light between sun and sky when
-/// the data cannot (DESIGN.md §3 step 3): weight² · ((1−φ)·cos̄·E_c − φ·C̄·L_c)² per
+/// the data cannot (docs/design.md §6.2): weight² · ((1−φ)·cos̄·E_c − φ·C̄·L_c)² per
 /// channel, φ the sun fraction of the total irradiance on the mean normal.
 struct SunFractionPrior {
     bool enabled = false;
@@ -60,7 +60,7 @@ struct LightSolution {
     bool ok = false;
 };
 
-/// The white-balance half of the gauge (DESIGN.md §3 step 3) as an equality on the
+/// The white-balance half of the gauge (docs/design.md §6.2) as an equality on the
 /// lights: the total irradiance T_c = E_c·cos̄ + C̄·L_c on the mean stroke normal is
 /// neutral, T_R = T_G = T_B. In the substituted variables it ties the sky's steps to
 /// the sun's, L_G − L_R = κ·(E_R − E_G) and L_B − L_G = κ·(E_G − E_B) with κ = cos̄/C̄,

@@ -238,7 +238,7 @@ material_objective(const MaterialProblem& pb, const std::vector<std::array<doubl
     return f;
 }
 
-// One function on purpose (docs/strokesolve.md, "eq. 3"): the passes of a
+// One function on purpose (docs/design.md §6.3): the passes of a
 // sweep share a dozen work arrays and feed each other's sums — the gradient
 // pass also sums the gauge's Newton step, the clamp pass the momentum's dot
 // product and the crossing test — so split into functions they would pass

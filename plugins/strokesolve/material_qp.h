@@ -24,7 +24,7 @@
 namespace dfx {
 
 /// A linear equality on the albedos, Σ_{p ∈ pixels} Σ_c weight_c·a_pc = target: the
-/// albedo half of the gauge (DESIGN.md §3 step 3) held exactly inside eq. 3, so that
+/// albedo half of the gauge (docs/design.md §6.2) held exactly inside eq. 3, so that
 /// Algorithm 1 is a block-coordinate descent on one objective (no rescaling between
 /// the blocks). Constraints of one problem must not share an (pixel, channel) variable.
 struct AlbedoSumConstraint {

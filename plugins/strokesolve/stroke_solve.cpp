@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// MaterialStrokeSolve: the solve, step by step (docs/strokesolve.md). Each
+// MaterialStrokeSolve: the solve, step by step (docs/design.md §6). Each
 // step is a function of what the previous ones found; stroke_solve() at the
 // end runs them in order.
 #include "stroke_solve.h"
@@ -432,8 +432,7 @@ mean_stroke_normal(const StrokeSet& set, const StrokeSolveSettings& o)
     return gauge;
 }
 
-// Per-channel scale α_c that puts (E, L, a) in the gauge (docs/strokesolve.md,
-// "Gauge"): E_c ← α_c E_c, L_c ← α_c L_c, a_c ← a_c / α_c. `mean_albedo_c` is
+// Per-channel scale α_c that puts (E, L, a) in the gauge (docs/design.md §6.2): E_c ← α_c E_c, L_c ← α_c L_c, a_c ← a_c / α_c. `mean_albedo_c` is
 // the mean albedo over all stroke pixels (or over the gauge region).
 bool
 gauge_scale(const StrokeSolveSettings& o, const Gauge& g, const V3d& sundir,
@@ -835,7 +834,7 @@ model_value(const StrokeSet& set, const PixelGeometry& geo, const LightState& st
         + px.k[p] * geo.specular_lobe[p] * set.sun_visible[p] * st.S[c];
 }
 
-// The gauge as equalities inside the blocks (docs/strokesolve.md, "Gauge"):
+// The gauge as equalities inside the blocks (docs/design.md §6.2):
 // with gauge=mean_albedo, Σ_p Σ_c w_c a_pc = N·mean_albedo in eq. 3 and a
 // neutral T_c = E_c·max(n̄·l,0) + C̄·L_c in eq. 4; with gauge=region, the
 // region's mean albedo per channel in eq. 3 (the lights are then free). Each

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
-// MaterialStrokeSolve (paper §4.3–4.4, Algorithm 1; DESIGN.md §3).
+// MaterialStrokeSolve (paper §4.3–4.4, Algorithm 1; docs/design.md §6).
 //
-// Shading model (paper eq. 1 in DESIGN.md §2 units), per stroke pixel p, channel c:
+// Shading model (paper eq. 1 in docs/design.md §1 units), per stroke pixel p, channel c:
 //   I_pc = (a_pc/π)·(E_c·max(n_p·l, 0)·s_p + C_p·L_c) + k_p·max(n_p·h_p, 0)^α·s_p·S_c
 // with S = E_sun in the physical frame. Only a·E, a·L and E/L are identifiable per
 // channel (step 3), and the per-channel gauge rescales E but not the pixels' specular

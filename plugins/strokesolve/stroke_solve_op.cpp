@@ -17,7 +17,7 @@ MaterialStrokeSolveOp::decl() const
         d.help = "Recover E_sun, L_env, albedo and specular from material strokes (paper "
                  "§4.3-4.4, Algorithm 1)";
         d.description
-            = "Model (paper eq. 1, DESIGN.md §2 units), per stroke pixel p and channel c:\n"
+            = "Model (paper eq. 1, docs/design.md §1 units), per stroke pixel p and channel c:\n"
               "  I = (a/pi)(E_sun max(n.l,0) s_sun + C_p L_env) + k (n.h)^alpha s_sun E_sun\n"
               "1. initialisation: diffuse model, one albedo per material, colour-order-\n"
               "   constrained least squares E_R>=E_G>=E_B, L_R<=L_G<=L_B (6 variables, exact);\n"

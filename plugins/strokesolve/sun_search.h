@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// `sun=auto` (beyond the paper, DESIGN.md §3 step 5): the sun direction l that
+// `sun=auto` (beyond the paper, docs/design.md §6.4): the sun direction l that
 // minimises the residual of the diffuse model (paper eq. 2) over the upper hemisphere,
 //
 //   R(l) = Σ_m Σ_c min_{u,w ≥ 0} Σ_{p ∈ m} (u·max(n_p·l,0)·s_p + w·C_p − I_pc)²

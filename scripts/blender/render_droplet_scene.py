@@ -10,7 +10,7 @@ The scenes are the ones bench/dropletrender_bench.cpp renders with DropletRender
 (`--scene=a|b`), rebuilt in Blender's frame. Frames: DropletFX is +Y up and its
 lat-long lookup is OIIO's `latlong_up = "y"`; a Blender world direction (x, y, z)
 reads the same equirectangular texel as our direction (y, z, x)
-(../shared/notes/tech-research.md §1.7). So every world point/direction (x, y, z)
+(docs/design.md §11). So every world point/direction (x, y, z)
 of ours is placed at Blender (z, x, y) — a proper rotation — and the panorama
 needs no rotation. The droplet mesh comes from the bench already in that frame.
 

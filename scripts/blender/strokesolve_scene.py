@@ -7,7 +7,7 @@ pinhole camera at the origin looking down -Z (DropletFX world frame, +Y up),
 pitched by --pitch degrees (camera.h convention).
 In Cycles a sun of strength S on albedo rho gives radiance rho*S*cos(theta)/pi and
 a uniform world of radiance L gives rho*L on an unoccluded surface, so the solve
-should recover E_sun = S*colour and L_env = world colour (DESIGN.md §2 units).
+should recover E_sun = S*colour and L_env = world colour (docs/design.md §1 units).
 
 Only direct light is rendered (max_bounces = 0): the ground is black to the cylinder
 below its horizon (the solve's Cmodel=skydome), and there is no interreflection.

@@ -229,7 +229,7 @@ TEST(GlassTemplate, GreyDropletsOnlyInsideTheGreyRegion)
     EXPECT_LT(double(wet) / grey, 0.4 * 1.05);
 }
 
-// Oracle: DESIGN.md §2 determinism — counter-based hashing, so the same seed
+// Oracle: docs/design.md §1 determinism — counter-based hashing, so the same seed
 // gives the same bits with 1 or 2 threads, and another seed another pattern.
 TEST(GlassTemplate, SameSeedSameImageAnyThreadCount)
 {

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// --hanging: the paper's §5.1 model as DESIGN.md states it, and its placement.
+// --hanging: the paper's §5.1 model as docs/design.md §8.3 states it, and its placement.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -34,7 +34,7 @@ write_temp(const std::string& name, const std::string& text)
 
 } // namespace
 
-// Closed form (DESIGN.md §3): r(0) = 0 (apex), r(π/3) = w·r/2 with
+// Closed form (docs/design.md §8.3): r(0) = 0 (apex), r(π/3) = w·r/2 with
 // w = 1 + (ε−1)/2 since asin(0) = 0, r(π/2) = r (ring, w = 1, asin(−1) = −π/2).
 // Tolerance at π/2: cos(π/2) is 6e-17 in double, and asin's infinite slope at −1
 // turns that into (r/π)·√(2·1.2e-16) ≈ 5e-9·r; 1e-7·r.

@@ -20,7 +20,7 @@ namespace {
 
 // Brute-force oracle: squared distance from each mask pixel centre to the
 // nearest background pixel centre, where the one-pixel frame around the image
-// is background too (DESIGN.md §3).
+// is background too (docs/design.md §5).
 std::vector<double>
 brute_force_squared_edt(const std::vector<uint8_t>& mask, int w, int h)
 {

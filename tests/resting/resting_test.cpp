@@ -207,7 +207,7 @@ staircase_contour(const Disc& disc)
 // spread under 0.8 px and an RMS deviation from the mean radius under 0.2 px.
 // The staircase itself (negative control, staircase_contour) measures 0.96 px
 // and 0.24 px here and must fail both bounds; the mesher measures 0.72 px and
-// 0.17 px (docs/resting.md: a smoothed staircase, not yet a true circle — a
+// 0.17 px (docs/design.md §8.2: a smoothed staircase, not yet a true circle — a
 // wider blur barely helps: 0.53 px / 0.10 px at contour_sigma = 2).
 TEST(Resting, ContactLineIsSubPixelAndRound)
 {

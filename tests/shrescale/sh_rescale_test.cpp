@@ -1,10 +1,10 @@
 // SPDX-License-Identifier: Apache-2.0
 // SHRescale tests. Oracles, each named at its test:
 //  - closed forms: a constant panorama gives E = πL; an upper-hemisphere sky
-//    gives π(1 + n·up)/2 (exact for the 9-term expansion, tech-research §1.4);
+//    gives π(1 + n·up)/2 (exact for the 9-term expansion, docs/design.md §3.3);
 //    a panorama equal to one basis function projects to that unit coefficient;
 //  - published data: Ramamoorthi–Hanrahan's Grace Cathedral coefficients and
-//    the golden irradiances derived from them (tech-research §1.5);
+//    the golden irradiances derived from them (docs/design.md §3.4);
 //  - brute force: cosine-weighted sums over every texel (exact solid angle) of
 //    the real sample panoramas and of synthetic skies with a bright source, for
 //    a Fibonacci sphere of normals (pure SH9 and the sun + sky split);
@@ -89,7 +89,7 @@ TEST(ShRescale, UpperHemisphereSky)
     // Closed form: a sky of radiance 1 above the horizon (+Y up) gives
     // E(n) = π(1 + n·up)/2; the 9-term expansion of this map is exact (the step
     // has no even bands above 0 and A_l = 0 for odd l > 1), so 1e-3 absolute
-    // bounds only the texel discretisation (tech-research measured 1.7e-4).
+    // bounds only the texel discretisation (measured 1.7e-4).
     const dfx::Sh9 c
         = project(make_panorama(256, 128, [](const V3d& d) { return V3d(d.y > 0 ? 1.0 : 0.0); }));
     double worst = 0;
@@ -113,7 +113,7 @@ TEST(ShRescale, BasisFunctionsProjectToUnitCoefficients)
 
 TEST(ShRescale, GraceCathedralGoldenIrradiance)
 {
-    // Published coefficients (prefilter.c output, tech-research §1.5) and the
+    // Published coefficients (prefilter.c output, docs/design.md §3.4) and the
     // golden irradiances derived from them, within 1e-5.
     const double table[9][3] = { { 0.078908, 0.043710, 0.054161 }, { 0.039499, 0.034989, 0.060488 },
         { -0.033974, -0.018236, -0.026940 }, { -0.029213, -0.005562, 0.000944 },
@@ -438,7 +438,7 @@ TEST(ShRescale, SplitResidualIsTheProjectionWithoutTheLightTexels)
 
 TEST(ShRescale, MappingMatchesDesignAndOiioTextureSystem)
 {
-    // DESIGN.md §2: +X at s = 0.25, +Z at the centre, +Y on row 0.
+    // docs/design.md §1: +X at s = 0.25, +Z at the centre, +Y on row 0.
     const Imath::V2d x = dfx::latlong_from_direction(V3d(1, 0, 0));
     const Imath::V2d z = dfx::latlong_from_direction(V3d(0, 0, 1));
     const Imath::V2d y = dfx::latlong_from_direction(V3d(0, 1, 0));
@@ -460,7 +460,7 @@ TEST(ShRescale, MappingMatchesDesignAndOiioTextureSystem)
         }
     // No "textureformat"/envmap tag: an OpenEXR latlong envmap makes OIIO use the
     // OpenEXR sample-border convention (texel j at s = j/(W−1)); a plain image uses
-    // texel centres at (j + ½)/W, which is DESIGN.md's convention.
+    // texel centres at (j + ½)/W, which is docs/design.md §1's convention.
     const std::string path = OIIO::Filesystem::temp_directory_path() + "/dfx_shrescale_env_"
         + std::to_string(::getpid()) + ".exr";
     ASSERT_TRUE(pano.write(path));

@@ -334,7 +334,7 @@ TEST(StrokeSolveRecovery, ObjectiveNeverIncreases)
     }
 }
 
-// DESIGN.md §2 determinism: the FISTA sweep, the gauge projection's sums and the sun
+// docs/design.md §1 determinism: the FISTA sweep, the gauge projection's sums and the sun
 // search run on TBB over fixed blocks combined in block order, so 1 and 3 threads give
 // bit-identical lights, albedos and output pixels. Oracle: the 1-thread run.
 TEST(StrokeSolveRecovery, DeterministicForAnyThreadCount)

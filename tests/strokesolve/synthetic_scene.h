@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 // Synthetic scenes for the MaterialStrokeSolve tests: a PROXY image of a sphere or a
 // horizontal cylinder ray-cast through the pinhole camera of camera.h (analytic
-// normals and positions), a photo made with paper eq. 1 (DESIGN.md §2 units) from
+// normals and positions), a photo made with paper eq. 1 (docs/design.md §1 units) from
 // known lights, albedos and specular, and a stroke image in the README encoding.
 // This is the oracle: the solver must recover what we put in.
 #pragma once

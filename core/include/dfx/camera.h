@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // The camera model shared by ProxyGeometry, droplet placement and the renderer
-// (DESIGN.md §2): a pinhole at the world origin, looking down −Z of camera
+// (docs/design.md §1): a pinhole at the world origin, looking down −Z of camera
 // space with +Y up; pitch (about camera +X, positive looks up) then roll (about
 // the view axis) relate camera to world: world_from_camera = R_pitch · R_roll.
 // Pixel coordinates are continuous: (0,0) is the top-left corner of the top-left

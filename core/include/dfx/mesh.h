@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // Triangle meshes: droplet geometry as it travels between operators and to the
-// renderer, plus OBJ / PLY export. World frame, metres (DESIGN.md §2).
+// renderer, plus OBJ / PLY export. World frame, metres (docs/design.md §1).
 #pragma once
 
 #include <string>

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// Small results travel as `dfx:` metadata on images (DESIGN.md §2): E_sun,
+// Small results travel as `dfx:` metadata on images (docs/design.md §1): E_sun,
 // L_env, the sun direction, μ, SH coefficients, camera. They survive EXR round
 // trips and the next operator in a chain reads them; an explicit parameter
 // overrides metadata.

@@ -42,4 +42,4 @@ run_with_medians(int argc, char** argv, MedianReporter& reporter)
     benchmark::Shutdown();
 }
 
-}  // namespace dfx_bench
+} // namespace dfx_bench

@@ -50,8 +50,8 @@ BM_DiffComp(benchmark::State& state)
         dfx::differential_composite(im.dst, im.I, im.aug, im.naug, im.M, {}, {}, 2);
         benchmark::DoNotOptimize(im.dst.localpixels());
     }
-    state.counters["Mpixel/s"] = benchmark::Counter(double(k_width) * k_height / 1e6,
-                                                    benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["Mpixel/s"] = benchmark::Counter(
+        double(k_width) * k_height / 1e6, benchmark::Counter::kIsIterationInvariantRate);
 }
 
 void
@@ -69,7 +69,7 @@ BM_BandwidthBound(benchmark::State& state)
             const float m = M[p];
             for (int c = 0; c < k_channels; ++c) {
                 const size_t i = p * k_channels + c;
-                D[i] = I[i] + A[i] + N[i] + m;  // same reads and writes, trivial maths
+                D[i] = I[i] + A[i] + N[i] + m; // same reads and writes, trivial maths
             }
         }
     };
@@ -79,26 +79,35 @@ BM_BandwidthBound(benchmark::State& state)
         t1.join();
         benchmark::DoNotOptimize(D);
     }
-    state.counters["Mpixel/s"] = benchmark::Counter(double(npixels) / 1e6,
-                                                    benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["Mpixel/s"]
+        = benchmark::Counter(double(npixels) / 1e6, benchmark::Counter::kIsIterationInvariantRate);
 }
 
-}  // namespace
+} // namespace
 
-BENCHMARK(BM_DiffComp)->Unit(benchmark::kMillisecond)->Repetitions(7)->ReportAggregatesOnly(true)->UseRealTime();
-BENCHMARK(BM_BandwidthBound)->Unit(benchmark::kMillisecond)->Repetitions(7)->ReportAggregatesOnly(true)->UseRealTime();
+BENCHMARK(BM_DiffComp)
+    ->Unit(benchmark::kMillisecond)
+    ->Repetitions(7)
+    ->ReportAggregatesOnly(true)
+    ->UseRealTime();
+BENCHMARK(BM_BandwidthBound)
+    ->Unit(benchmark::kMillisecond)
+    ->Repetitions(7)
+    ->ReportAggregatesOnly(true)
+    ->UseRealTime();
 
 int
 main(int argc, char** argv)
 {
     dfx_bench::MedianReporter reporter;
     dfx_bench::run_with_medians(argc, argv, reporter);
-    const double ours = reporter.seconds("BM_DiffComp"), bound = reporter.seconds("BM_BandwidthBound");
+    const double ours = reporter.seconds("BM_DiffComp"),
+                 bound = reporter.seconds("BM_BandwidthBound");
     if (ours > 0 && bound > 0)
         std::printf("\nDifferentialComposite 3840x2160 RGBA float, 2 threads: %.1f ms median "
                     "(%.0f Mpixel/s); bandwidth-bound loop %.1f ms (%.0f Mpixel/s); "
                     "ratio ours/bound = %.2fx (target <= 2x)\n",
-                    ours * 1e3, k_width * double(k_height) / ours / 1e6, bound * 1e3,
-                    k_width * double(k_height) / bound / 1e6, ours / bound);
+            ours * 1e3, k_width * double(k_height) / ours / 1e6, bound * 1e3,
+            k_width * double(k_height) / bound / 1e6, ours / bound);
     return 0;
 }

@@ -21,8 +21,9 @@ packages=(
   libgtest-dev libbenchmark-dev nlohmann-json3-dev
   python3-numpy python3-scipy
 )
-# The test suite also checks against an independent renderer (Blender Cycles, headless).
-[ "$what" = "test" ] && packages+=(blender)
+# The test suite also checks against an independent renderer (Blender Cycles, headless)
+# and that every C++ file is clang-format clean (scripts/check_format.sh).
+[ "$what" = "test" ] && packages+=(blender clang-format-14)
 
 missing=()
 for p in "${packages[@]}"; do

@@ -76,3 +76,8 @@ foreach(case ${_cli_cases})
     add_test(NAME cli_${name} COMMAND bash ${case} ${PROJECT_BINARY_DIR}/bin/dfxtool)
     set_tests_properties(cli_${name} PROPERTIES ENVIRONMENT "${DFX_TEST_ENV}" TIMEOUT 300)
 endforeach()
+
+# One formatter: every C++ file clang-format clean (scripts/check_format.sh; skipped,
+# exit 77, when clang-format 14 is not installed).
+add_test(NAME format COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_format.sh)
+set_tests_properties(format PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)

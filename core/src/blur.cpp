@@ -21,7 +21,7 @@ namespace {
 // (field = K ∗ tmp along y); zero outside the field.
 void
 blur_rows_horizontal(const std::vector<float>& field, std::vector<float>& tmp, int width,
-                     const std::vector<double>& kernel, int radius, int y0, int y1)
+    const std::vector<double>& kernel, int radius, int y0, int y1)
 {
     for (int y = y0; y < y1; ++y) {
         const float* src = field.data() + size_t(y) * width;
@@ -38,7 +38,7 @@ blur_rows_horizontal(const std::vector<float>& field, std::vector<float>& tmp, i
 
 void
 blur_rows_vertical(const std::vector<float>& tmp, std::vector<float>& field, int width, int height,
-                   const std::vector<double>& kernel, int radius, int y0, int y1)
+    const std::vector<double>& kernel, int radius, int y0, int y1)
 {
     for (int y = y0; y < y1; ++y) {
         float* out = field.data() + size_t(y) * width;
@@ -52,7 +52,7 @@ blur_rows_vertical(const std::vector<float>& tmp, std::vector<float>& field, int
     }
 }
 
-}  // namespace
+} // namespace
 
 void
 gaussian_blur(std::vector<float>& field, int width, int height, double sigma, int nthreads)
@@ -89,8 +89,8 @@ gaussian_blur_image(ImageBuf& dst, const ImageBuf& src, float width, ROI roi, in
     namespace IBA = OIIO::ImageBufAlgo;
     if (!roi.defined())
         roi = src.roi();
-    dst.reset(OIIO::ImageSpec(src.spec().width, src.spec().height, src.nchannels(),
-                              OIIO::TypeFloat));
+    dst.reset(
+        OIIO::ImageSpec(src.spec().width, src.spec().height, src.nchannels(), OIIO::TypeFloat));
     IBA::zero(dst);
     ImageBuf kx = IBA::make_kernel("gaussian", width, 1.0f);
     ImageBuf ky = IBA::make_kernel("gaussian", 1.0f, width);
@@ -109,4 +109,4 @@ gaussian_blur_image(ImageBuf& dst, const ImageBuf& src, float width, ROI roi, in
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -29,7 +29,7 @@ Camera::project(const Imath::V3d& p_world, double& px, double& py) const
 
 Camera
 make_camera(int width, int height, double hfov_degrees, const OIIO::ImageSpec* spec,
-            double pitch_degrees, double roll_degrees, FovSource* source)
+    double pitch_degrees, double roll_degrees, FovSource* source)
 {
     Camera cam;
     cam.width = width;
@@ -47,7 +47,7 @@ make_camera(int width, int height, double hfov_degrees, const OIIO::ImageSpec* s
                 from = FovSource::Exif;
             }
         }
-        cam.hfov_radians = 2.0 * std::atan(36.0 / (2.0 * focal_35mm));  // 36 mm film width
+        cam.hfov_radians = 2.0 * std::atan(36.0 / (2.0 * focal_35mm)); // 36 mm film width
     }
     if (source)
         *source = from;
@@ -60,13 +60,13 @@ make_camera(int width, int height, double hfov_degrees, const OIIO::ImageSpec* s
     // Matrices here are column-vector matrices (m[row][col]) applied with
     // dfx::apply(); Imath's array product a*b is then the composition a·b.
     cam.world_from_camera = pitch * roll;
-    cam.camera_from_world = cam.world_from_camera.transposed();  // inverse of a rotation
+    cam.camera_from_world = cam.world_from_camera.transposed(); // inverse of a rotation
     return cam;
 }
 
 void
-set_camera_metadata(OIIO::ImageSpec& spec, double hfov_degrees, double pitch_degrees,
-                    double roll_degrees)
+set_camera_metadata(
+    OIIO::ImageSpec& spec, double hfov_degrees, double pitch_degrees, double roll_degrees)
 {
     spec.attribute("dfx:hfov", float(hfov_degrees));
     spec.attribute("dfx:pitch", float(pitch_degrees));
@@ -74,8 +74,8 @@ set_camera_metadata(OIIO::ImageSpec& spec, double hfov_degrees, double pitch_deg
 }
 
 bool
-get_camera_metadata(const OIIO::ImageSpec& spec, double& hfov_degrees, double& pitch_degrees,
-                    double& roll_degrees)
+get_camera_metadata(
+    const OIIO::ImageSpec& spec, double& hfov_degrees, double& pitch_degrees, double& roll_degrees)
 {
     if (!spec.find_attribute("dfx:hfov"))
         return false;
@@ -85,4 +85,4 @@ get_camera_metadata(const OIIO::ImageSpec& spec, double& hfov_degrees, double& p
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

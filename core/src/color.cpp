@@ -29,7 +29,7 @@ ColorContext::bundled_config_path()
     if (n > 0) {
         exe[n] = '\0';
         const fs::path installed = fs::path(exe).parent_path().parent_path() / "share" / "dfx"
-                                   / "ocio_configs" / "dfx" / "config.ocio";
+            / "ocio_configs" / "dfx" / "config.ocio";
         std::error_code ec;
         if (fs::exists(installed, ec))
             return installed.string();
@@ -56,8 +56,8 @@ ColorContext::create(const std::string& explicit_path, std::string* error)
     std::error_code ec;
     if (!fs::exists(ctx->m_path, ec)) {
         if (error)
-            *error = "colour config '" + ctx->m_path + "' (from " + ctx->m_origin
-                     + ") does not exist";
+            *error
+                = "colour config '" + ctx->m_path + "' (from " + ctx->m_origin + ") does not exist";
         return nullptr;
     }
     // OCIO throws on a bad config; catch it here and turn it into a message.
@@ -67,7 +67,7 @@ ColorContext::create(const std::string& explicit_path, std::string* error)
     } catch (const OCIO::Exception& e) {
         if (error)
             *error = "colour config '" + ctx->m_path + "' (from " + ctx->m_origin
-                     + ") is not valid: " + e.what();
+                + ") is not valid: " + e.what();
         return nullptr;
     }
     ctx->m_config.reset(new OIIO::ColorConfig(ctx->m_path));
@@ -133,7 +133,7 @@ ColorContext::default_view(const std::string& display) const
 
 bool
 ColorContext::convert(OIIO::ImageBuf& dst, const OIIO::ImageBuf& src, const std::string& from,
-                      const std::string& to, std::string* error, int nthreads) const
+    const std::string& to, std::string* error, int nthreads) const
 {
     if (resolve(from) == resolve(to)) {
         if (&dst != &src)
@@ -141,8 +141,8 @@ ColorContext::convert(OIIO::ImageBuf& dst, const OIIO::ImageBuf& src, const std:
         return true;
     }
     // Colour channels only: alpha and extra channels stay as they are.
-    bool ok = OIIO::ImageBufAlgo::colorconvert(dst, src, from, to, /*unpremult=*/true, "", "",
-                                               m_config.get(), {}, nthreads);
+    bool ok = OIIO::ImageBufAlgo::colorconvert(
+        dst, src, from, to, /*unpremult=*/true, "", "", m_config.get(), {}, nthreads);
     if (!ok && error)
         *error = "cannot convert from '" + from + "' to '" + to + "': " + dst.geterror();
     return ok;
@@ -150,16 +150,15 @@ ColorContext::convert(OIIO::ImageBuf& dst, const OIIO::ImageBuf& src, const std:
 
 bool
 ColorContext::to_display(OIIO::ImageBuf& dst, const OIIO::ImageBuf& src, const std::string& from,
-                         const std::string& display, const std::string& view, std::string* error,
-                         int nthreads) const
+    const std::string& display, const std::string& view, std::string* error, int nthreads) const
 {
     const std::string d = display.empty() ? default_display() : display;
     const std::string v = view.empty() ? default_view(d) : view;
-    bool ok = OIIO::ImageBufAlgo::ociodisplay(dst, src, d, v, from, "", /*unpremult=*/true, "", "",
-                                              m_config.get(), {}, nthreads);
+    bool ok = OIIO::ImageBufAlgo::ociodisplay(
+        dst, src, d, v, from, "", /*unpremult=*/true, "", "", m_config.get(), {}, nthreads);
     if (!ok && error)
         *error = "cannot apply display '" + d + "' view '" + v + "' from '" + from
-                 + "': " + dst.geterror();
+            + "': " + dst.geterror();
     return ok;
 }
 
@@ -170,12 +169,12 @@ struct KnownSpace {
     Chromaticities chroma;
 };
 
-constexpr Chromaticities k_rec709 = { { 0.64f, 0.33f, 0.30f, 0.60f, 0.15f, 0.06f, 0.3127f,
-                                        0.3290f } };
-constexpr Chromaticities k_ap1 = { { 0.713f, 0.293f, 0.165f, 0.830f, 0.128f, 0.044f, 0.32168f,
-                                     0.33767f } };
-constexpr Chromaticities k_ap0 = { { 0.7347f, 0.2653f, 0.0f, 1.0f, 0.0001f, -0.0770f, 0.32168f,
-                                     0.33767f } };
+constexpr Chromaticities k_rec709
+    = { { 0.64f, 0.33f, 0.30f, 0.60f, 0.15f, 0.06f, 0.3127f, 0.3290f } };
+constexpr Chromaticities k_ap1
+    = { { 0.713f, 0.293f, 0.165f, 0.830f, 0.128f, 0.044f, 0.32168f, 0.33767f } };
+constexpr Chromaticities k_ap0
+    = { { 0.7347f, 0.2653f, 0.0f, 1.0f, 0.0001f, -0.0770f, 0.32168f, 0.33767f } };
 
 // The bundled config's spaces, by canonical name.
 bool
@@ -197,7 +196,7 @@ known_space(const std::string& name, KnownSpace& out)
     return false;
 }
 
-}  // namespace
+} // namespace
 
 bool
 ColorContext::chromaticities(const std::string& colorspace, Chromaticities& out) const
@@ -219,4 +218,4 @@ ColorContext::interop_id(const std::string& colorspace) const
     return known_space(name, k) ? k.interop_id : name;
 }
 
-}  // namespace dfx
+} // namespace dfx

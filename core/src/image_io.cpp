@@ -47,24 +47,25 @@ std::string
 temporary_path_for(const fs::path& target)
 {
     const fs::path dir = target.parent_path().empty() ? fs::path(".") : target.parent_path();
-    return (dir / ("." + target.stem().string() + ".dfxtmp" + std::to_string(getpid())
-                   + target.extension().string()))
+    return (dir
+        / ("." + target.stem().string() + ".dfxtmp" + std::to_string(getpid())
+            + target.extension().string()))
         .string();
 }
 
-}  // namespace
+} // namespace
 
 bool
 is_display_format(const std::string& path)
 {
     const std::string ext = extension_of(path);
     return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".gif" || ext == ".bmp"
-           || ext == ".webp";
+        || ext == ".webp";
 }
 
 bool
 read_item(const std::string& path, const ColorContext& color,
-          const std::string& colorspace_override, Item& out, std::string* error)
+    const std::string& colorspace_override, Item& out, std::string* error)
 {
     auto fail = [&](const std::string& why) {
         if (error)
@@ -82,16 +83,15 @@ read_item(const std::string& path, const ColorContext& color,
     const OIIO::ImageSpec& spec = buf->spec();
     if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
         return fail("'" + path + "' has no pixels (" + std::to_string(spec.width) + "x"
-                    + std::to_string(spec.height) + ", " + std::to_string(spec.nchannels)
-                    + " channels)");
+            + std::to_string(spec.height) + ", " + std::to_string(spec.nchannels) + " channels)");
     const TypeDesc file_format = buf->nativespec().format;
     const std::string wanted = colorspace_override.empty()
-                                   ? colorspace_from_metadata(buf->nativespec(), file_format)
-                                   : colorspace_override;
+        ? colorspace_from_metadata(buf->nativespec(), file_format)
+        : colorspace_override;
     const std::string resolved = color.resolve(wanted);
     if (resolved.empty())
-        return fail("'" + path + "': unknown colour space '" + wanted + "' (known: "
-                    + OIIO::Strutil::join(color.colorspace_names(), ", ") + ")");
+        return fail("'" + path + "': unknown colour space '" + wanted
+            + "' (known: " + OIIO::Strutil::join(color.colorspace_names(), ", ") + ")");
     out = Item();
     out.image = buf;
     out.colorspace = resolved;
@@ -107,8 +107,7 @@ ensure_scene_linear(Item& item, const ColorContext& color, std::string* error, i
             *error = "'" + item.source + "' is a mesh, not an image";
         return false;
     }
-    if (item.is_data || item.colorspace == color.scene_linear()
-        || color.is_data(item.colorspace)) {
+    if (item.is_data || item.colorspace == color.scene_linear() || color.is_data(item.colorspace)) {
         if (item.image->spec().format != OIIO::TypeFloat) {
             auto copy = std::make_shared<ImageBuf>();
             copy->copy(*item.image, OIIO::TypeFloat);
@@ -119,8 +118,8 @@ ensure_scene_linear(Item& item, const ColorContext& color, std::string* error, i
         return true;
     }
     auto converted = std::make_shared<ImageBuf>();
-    if (!color.convert(*converted, *item.image, item.colorspace, color.scene_linear(), error,
-                       nthreads))
+    if (!color.convert(
+            *converted, *item.image, item.colorspace, color.scene_linear(), error, nthreads))
         return false;
     item.image = converted;
     item.colorspace = color.scene_linear();
@@ -148,7 +147,7 @@ write_image_atomic(const ImageBuf& buf, const std::string& path, TypeDesc type, 
 {
     const fs::path target(path);
     const std::string tmp = temporary_path_for(target);
-    ImageBuf& writable = const_cast<ImageBuf&>(buf);  // write() is logically const
+    ImageBuf& writable = const_cast<ImageBuf&>(buf); // write() is logically const
     const bool ok = writable.write(tmp, type);
     std::error_code ec;
     if (!ok) {
@@ -169,15 +168,14 @@ write_image_atomic(const ImageBuf& buf, const std::string& path, TypeDesc type, 
 
 WriteResult
 write_item(const Item& item, const std::string& path, const ColorContext& color,
-           const WriteOptions& options)
+    const WriteOptions& options)
 {
     WriteResult result;
     const fs::path target(path);
     const fs::path dir = target.parent_path().empty() ? fs::path(".") : target.parent_path();
     std::error_code ec;
     if (!fs::is_directory(dir, ec)) {
-        result.error = "cannot write '" + path + "': folder '" + dir.string()
-                       + "' does not exist";
+        result.error = "cannot write '" + path + "': folder '" + dir.string() + "' does not exist";
         return result;
     }
     if (fs::is_directory(target, ec)) {
@@ -194,13 +192,15 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
     // Meshes go to OBJ / PLY; images never do.
     if (item.is_mesh() || ext == ".obj" || ext == ".ply") {
         if (!item.is_mesh()) {
-            result.error = "cannot write '" + path + "': the top of the stack is an image, "
-                           "and ." + ext.substr(1) + " holds meshes";
+            result.error = "cannot write '" + path
+                + "': the top of the stack is an image, "
+                  "and ."
+                + ext.substr(1) + " holds meshes";
             return result;
         }
         if (ext != ".obj" && ext != ".ply") {
             result.error = "cannot write '" + path
-                           + "': the top of the stack is a mesh list; write it to .obj or .ply";
+                + "': the top of the stack is a mesh list; write it to .obj or .ply";
             return result;
         }
         result.ok = write_meshes(*item.meshes, path, &result.error);
@@ -214,7 +214,7 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
         type = TypeDesc(options.datatype);
         if (type == OIIO::TypeUnknown) {
             result.error = "unknown output data type '" + options.datatype
-                           + "' (use uint8, uint16, half or float)";
+                + "' (use uint8, uint16, half or float)";
             return result;
         }
     } else if (is_display_format(path)) {
@@ -225,8 +225,8 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
     const bool colour = !item.is_data && !color.is_data(item.colorspace);
     if (colour && is_display_format(path)) {
         // Display-referred file: through the config's display/view.
-        if (!color.to_display(out, *item.image, item.colorspace, options.display, options.view,
-                              &result.error))
+        if (!color.to_display(
+                out, *item.image, item.colorspace, options.display, options.view, &result.error))
             return result;
     } else {
         out.copy(*item.image);
@@ -263,4 +263,4 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
     return result;
 }
 
-}  // namespace dfx
+} // namespace dfx

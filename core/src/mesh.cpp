@@ -30,8 +30,8 @@ is_watertight(const TriangleMesh& mesh, std::string* why)
             if (++directed[{ a, b }] > 1) {
                 if (why)
                     *why = "edge " + std::to_string(a) + "-" + std::to_string(b)
-                           + " used twice in the same direction (inconsistent orientation "
-                             "or non-manifold)";
+                        + " used twice in the same direction (inconsistent orientation "
+                          "or non-manifold)";
                 return false;
             }
         }
@@ -40,7 +40,7 @@ is_watertight(const TriangleMesh& mesh, std::string* why)
         if (!directed.count({ edge.second, edge.first })) {
             if (why)
                 *why = "boundary edge " + std::to_string(edge.first) + "-"
-                       + std::to_string(edge.second) + " (surface not closed)";
+                    + std::to_string(edge.second) + " (surface not closed)";
             return false;
         }
     }
@@ -68,7 +68,7 @@ area_weighted_normal_sums(const TriangleMesh& mesh, size_t first, size_t last)
         const Imath::V3i& t = mesh.triangles[f];
         const Imath::V3d p0(mesh.positions[t[0]]), p1(mesh.positions[t[1]]),
             p2(mesh.positions[t[2]]);
-        const Imath::V3d area_normal = (p1 - p0).cross(p2 - p0);  // 2·area·n
+        const Imath::V3d area_normal = (p1 - p0).cross(p2 - p0); // 2·area·n
         for (int k = 0; k < 3; ++k)
             sum[t[k]] += area_normal;
     }
@@ -97,8 +97,7 @@ write_obj(FILE* f, const MeshList& meshes)
         const TriangleMesh& mesh = meshes[m];
         const bool has_normals = mesh.normals.size() == mesh.positions.size();
         std::fprintf(f, "o %s\n",
-                     mesh.name.empty() ? ("droplet_" + std::to_string(m)).c_str()
-                                       : mesh.name.c_str());
+            mesh.name.empty() ? ("droplet_" + std::to_string(m)).c_str() : mesh.name.c_str());
         for (const auto& p : mesh.positions)
             std::fprintf(f, "v %.9g %.9g %.9g\n", p.x, p.y, p.z);
         if (has_normals)
@@ -107,7 +106,7 @@ write_obj(FILE* f, const MeshList& meshes)
         for (const auto& t : mesh.triangles) {
             if (has_normals)
                 std::fprintf(f, "f %zu//%zu %zu//%zu %zu//%zu\n", t[0] + base, t[0] + base,
-                             t[1] + base, t[1] + base, t[2] + base, t[2] + base);
+                    t[1] + base, t[1] + base, t[2] + base, t[2] + base);
             else
                 std::fprintf(f, "f %zu %zu %zu\n", t[0] + base, t[1] + base, t[2] + base);
         }
@@ -127,8 +126,8 @@ write_ply(FILE* f, const MeshList& meshes)
         all_normals &= mesh.normals.size() == mesh.positions.size();
     }
     std::fprintf(f, "ply\nformat ascii 1.0\ncomment DropletFX droplet meshes (metres, +Y up)\n");
-    std::fprintf(f, "element vertex %zu\nproperty float x\nproperty float y\nproperty float z\n",
-                 nv);
+    std::fprintf(
+        f, "element vertex %zu\nproperty float x\nproperty float y\nproperty float z\n", nv);
     if (all_normals)
         std::fprintf(f, "property float nx\nproperty float ny\nproperty float nz\n");
     std::fprintf(f, "element face %zu\nproperty list uchar int vertex_indices\nend_header\n", nf);
@@ -136,8 +135,8 @@ write_ply(FILE* f, const MeshList& meshes)
         for (size_t i = 0; i < mesh.positions.size(); ++i) {
             const auto& p = mesh.positions[i];
             if (all_normals)
-                std::fprintf(f, "%.9g %.9g %.9g %.7g %.7g %.7g\n", p.x, p.y, p.z,
-                             mesh.normals[i].x, mesh.normals[i].y, mesh.normals[i].z);
+                std::fprintf(f, "%.9g %.9g %.9g %.7g %.7g %.7g\n", p.x, p.y, p.z, mesh.normals[i].x,
+                    mesh.normals[i].y, mesh.normals[i].z);
             else
                 std::fprintf(f, "%.9g %.9g %.9g\n", p.x, p.y, p.z);
         }
@@ -150,7 +149,7 @@ write_ply(FILE* f, const MeshList& meshes)
     return true;
 }
 
-}  // namespace
+} // namespace
 
 bool
 write_meshes(const MeshList& meshes, const std::string& path, std::string* error)
@@ -163,8 +162,8 @@ write_meshes(const MeshList& meshes, const std::string& path, std::string* error
     }
     const fs::path target(path);
     const fs::path dir = target.parent_path().empty() ? fs::path(".") : target.parent_path();
-    const fs::path tmp = dir / ("." + target.stem().string() + ".dfxtmp"
-                                + std::to_string(getpid()) + ext);
+    const fs::path tmp
+        = dir / ("." + target.stem().string() + ".dfxtmp" + std::to_string(getpid()) + ext);
     FILE* f = std::fopen(tmp.c_str(), "w");
     if (!f) {
         if (error)
@@ -185,4 +184,4 @@ write_meshes(const MeshList& meshes, const std::string& path, std::string* error
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -13,13 +13,13 @@ set_float_array(OIIO::ImageSpec& spec, const std::string& name, const std::vecto
     if (values.size() == 1)
         spec.attribute(name, values[0]);
     else
-        spec.attribute(name, OIIO::TypeDesc(OIIO::TypeDesc::FLOAT, int(values.size())),
-                       values.data());
+        spec.attribute(
+            name, OIIO::TypeDesc(OIIO::TypeDesc::FLOAT, int(values.size())), values.data());
 }
 
 bool
-get_float_array(const OIIO::ImageSpec& spec, const std::string& name, std::vector<float>& values,
-                size_t count)
+get_float_array(
+    const OIIO::ImageSpec& spec, const std::string& name, std::vector<float>& values, size_t count)
 {
     const OIIO::ParamValue* p = spec.find_attribute(name);
     if (!p)
@@ -67,4 +67,4 @@ copy_dfx_metadata(OIIO::ImageSpec& dst, const OIIO::ImageSpec& src)
             dst.attribute(p.name().string(), p.type(), p.data());
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -92,7 +92,7 @@ range_text(const ParamDesc& p)
     return out.str();
 }
 
-}  // namespace
+} // namespace
 
 bool
 check_param_value(const ParamDesc& p, const std::string& text, std::string* why)
@@ -126,14 +126,13 @@ check_param_value(const ParamDesc& p, const std::string& text, std::string* why)
         const auto parts = split_list(text);
         if (p.list_size > 0 && int(parts.size()) != p.list_size)
             return fail("'" + p.name + "' needs " + std::to_string(p.list_size)
-                        + " comma-separated numbers, got '" + text + "'");
+                + " comma-separated numbers, got '" + text + "'");
         for (const auto& part : parts) {
             if (!parse_double(part, v))
-                return fail("'" + p.name + "' must be numbers separated by commas, got '"
-                            + text + "'");
+                return fail(
+                    "'" + p.name + "' must be numbers separated by commas, got '" + text + "'");
             if (v < p.min_value || v > p.max_value)
-                return fail("'" + p.name + "' value " + part + " is outside "
-                            + range_text(p));
+                return fail("'" + p.name + "' value " + part + " is outside " + range_text(p));
         }
         return true;
     }
@@ -142,8 +141,9 @@ check_param_value(const ParamDesc& p, const std::string& text, std::string* why)
             if (c == text)
                 return true;
         return fail("'" + p.name + "' must be one of " + OIIO::Strutil::join(p.choices, ", ")
-                    + ", got '" + text + "'");
-    case ParamType::String: return true;
+            + ", got '" + text + "'");
+    case ParamType::String:
+        return true;
     }
     return true;
 }
@@ -281,7 +281,7 @@ tidy_exponent(std::string text)
         exponent.erase(0, 1);
     return mantissa + "e" + sign + exponent;
 }
-}  // namespace
+} // namespace
 
 std::string
 format_float(float value)
@@ -295,7 +295,7 @@ format_double(double value)
     return tidy_exponent(OIIO::Strutil::fmt::format("{}", value));
 }
 
-}  // namespace param_text
+} // namespace param_text
 
 // ---------------------------------------------------------------------------
 // Results
@@ -313,4 +313,4 @@ forward_result(const Result& result, OpContext& ctx, const std::string& context)
     return ctx.fail(context + result.geterror(false));
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -8,11 +8,15 @@
 namespace dfx {
 
 ProgressBar::ProgressBar(std::string label, Mode mode)
-    : m_label(std::move(label)), m_mode(mode)
+    : m_label(std::move(label))
+    , m_mode(mode)
 {
 }
 
-ProgressBar::~ProgressBar() { finish(); }
+ProgressBar::~ProgressBar()
+{
+    finish();
+}
 
 ProgressBar::Mode
 ProgressBar::mode_for(bool verbose, bool quiet)
@@ -41,7 +45,7 @@ ProgressBar::update(double fraction)
             return;
         const int width = 40, filled = int(fraction * width);
         std::fprintf(stderr, "\r%-16s [%.*s%*s] %3d%%", m_label.c_str(), filled,
-                     "========================================", width - filled, "", percent);
+            "========================================", width - filled, "", percent);
         std::fflush(stderr);
     } else {
         if (m_last_percent >= 0 && percent / 10 == m_last_percent / 10)
@@ -71,4 +75,4 @@ ProgressBar::callback()
     return [this](double f) { update(f); };
 }
 
-}  // namespace dfx
+} // namespace dfx

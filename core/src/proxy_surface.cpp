@@ -94,4 +94,4 @@ ProxySurface::sample(
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

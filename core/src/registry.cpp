@@ -20,11 +20,14 @@ namespace dfx {
 struct Registry::Impl {
     std::vector<const Operator*> ops;
     std::map<const Operator*, std::string> origins;
-    std::vector<void*> handles;  // kept open for the life of the registry
+    std::vector<void*> handles; // kept open for the life of the registry
     std::vector<std::string> warnings;
 };
 
-Registry::Registry() : m_impl(new Impl) {}
+Registry::Registry()
+    : m_impl(new Impl)
+{
+}
 
 Registry::~Registry()
 {
@@ -44,8 +47,7 @@ Registry::add(const Operator* op, const std::string& origin)
         for (size_t j = 0; j < i; ++j)
             if (d.params[i].name == d.params[j].name) {
                 m_impl->warnings.push_back(origin + ": operator " + d.name + " declares the "
-                                           + "parameter '" + d.params[i].name
-                                           + "' twice; ignoring the operator");
+                    + "parameter '" + d.params[i].name + "' twice; ignoring the operator");
                 return false;
             }
     for (const Operator* existing : m_impl->ops) {
@@ -54,8 +56,7 @@ Registry::add(const Operator* op, const std::string& origin)
             // The same plugin file found again later on the path: the first wins.
             if (fs::path(first).filename() != fs::path(origin).filename())
                 m_impl->warnings.push_back(origin + ": operator " + d.name + " (--" + d.verb
-                                           + ") is already provided by " + first
-                                           + "; ignoring this one");
+                    + ") is already provided by " + first + "; ignoring this one");
             return false;
         }
     }
@@ -69,7 +70,7 @@ Registry::load_plugins(const std::string& search_path)
 {
     int added = 0;
     for (auto& dir_sv : OIIO::Strutil::splitsv(search_path, ":")) {
-        const fs::path dir{ std::string(dir_sv) };
+        const fs::path dir { std::string(dir_sv) };
         std::error_code ec;
         if (dir.empty() || !fs::is_directory(dir, ec))
             continue;
@@ -84,7 +85,7 @@ Registry::load_plugins(const std::string& search_path)
             if (!handle) {
                 const char* why = dlerror();
                 m_impl->warnings.push_back(name + ": not loaded as a plugin ("
-                                           + (why ? std::string(why) : "unknown reason") + ")");
+                    + (why ? std::string(why) : "unknown reason") + ")");
                 continue;
             }
             // Version first: only a matching ABI may have its entry point called.
@@ -93,17 +94,15 @@ Registry::load_plugins(const std::string& search_path)
             auto entry = reinterpret_cast<EntryFn>(dlsym(handle, "dfx_plugin_entry"));
             if (!version || !entry) {
                 m_impl->warnings.push_back(name + ": not a DropletFX plugin (no "
-                                           + std::string(!version ? "dfx_plugin_abi_version"
-                                                                  : "dfx_plugin_entry")
-                                           + " symbol)");
+                    + std::string(!version ? "dfx_plugin_abi_version" : "dfx_plugin_entry")
+                    + " symbol)");
                 dlclose(handle);
                 continue;
             }
             if (*version != DFX_PLUGIN_ABI_VERSION) {
-                m_impl->warnings.push_back(name + ": plugin ABI version "
-                                           + std::to_string(*version) + ", this dfxtool needs "
-                                           + std::to_string(DFX_PLUGIN_ABI_VERSION)
-                                           + "; rebuild the plugin");
+                m_impl->warnings.push_back(name + ": plugin ABI version " + std::to_string(*version)
+                    + ", this dfxtool needs " + std::to_string(DFX_PLUGIN_ABI_VERSION)
+                    + "; rebuild the plugin");
                 dlclose(handle);
                 continue;
             }
@@ -133,8 +132,8 @@ Registry::default_search_path()
     const ssize_t n = readlink("/proc/self/exe", exe, sizeof(exe) - 1);
     if (n > 0) {
         exe[n] = '\0';
-        const fs::path plugins = fs::path(exe).parent_path().parent_path() / "lib" / "dfx"
-                                 / "plugins";
+        const fs::path plugins
+            = fs::path(exe).parent_path().parent_path() / "lib" / "dfx" / "plugins";
         path += (path.empty() ? "" : ":") + plugins.string();
     }
     return path;
@@ -169,9 +168,8 @@ std::vector<const Operator*>
 Registry::operators() const
 {
     std::vector<const Operator*> ops = m_impl->ops;
-    std::sort(ops.begin(), ops.end(), [](const Operator* a, const Operator* b) {
-        return a->decl().name < b->decl().name;
-    });
+    std::sort(ops.begin(), ops.end(),
+        [](const Operator* a, const Operator* b) { return a->decl().name < b->decl().name; });
     return ops;
 }
 
@@ -194,12 +192,12 @@ edit_distance(const std::string& a, const std::string& b)
         row[0] = int(i);
         for (size_t j = 1; j <= b.size(); ++j) {
             const int up = row[j];
-            row[j] = std::min({ row[j] + 1, row[j - 1] + 1,
-                                diagonal + (a[i - 1] == b[j - 1] ? 0 : 1) });
+            row[j] = std::min(
+                { row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1) });
             diagonal = up;
         }
     }
     return row[b.size()];
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -15,15 +15,9 @@ namespace dfx {
 std::array<double, 9>
 sh9_basis(const V3d& d)
 {
-    return { k_sh_y00,
-             k_sh_y1 * d.y,
-             k_sh_y1 * d.z,
-             k_sh_y1 * d.x,
-             k_sh_y2 * d.x * d.y,
-             k_sh_y2 * d.y * d.z,
-             k_sh_y20 * (3.0 * d.z * d.z - 1.0),
-             k_sh_y2 * d.x * d.z,
-             k_sh_y22 * (d.x * d.x - d.y * d.y) };
+    return { k_sh_y00, k_sh_y1 * d.y, k_sh_y1 * d.z, k_sh_y1 * d.x, k_sh_y2 * d.x * d.y,
+        k_sh_y2 * d.y * d.z, k_sh_y20 * (3.0 * d.z * d.z - 1.0), k_sh_y2 * d.x * d.z,
+        k_sh_y22 * (d.x * d.x - d.y * d.y) };
 }
 
 V3d
@@ -32,8 +26,8 @@ sh9_irradiance(const Sh9& L, const V3d& n)
     const double x = n.x, y = n.y, z = n.z;
     // R&H 2001 eq. 13, per channel.
     return k_sh_c1 * L[8] * (x * x - y * y) + k_sh_c3 * L[6] * z * z + k_sh_c4 * L[0]
-           - k_sh_c5 * L[6] + 2.0 * k_sh_c1 * (L[4] * x * y + L[7] * x * z + L[5] * y * z)
-           + 2.0 * k_sh_c2 * (L[3] * x + L[1] * y + L[2] * z);
+        - k_sh_c5 * L[6] + 2.0 * k_sh_c1 * (L[4] * x * y + L[7] * x * z + L[5] * y * z)
+        + 2.0 * k_sh_c2 * (L[3] * x + L[1] * y + L[2] * z);
 }
 
 Sh9Columns
@@ -61,7 +55,8 @@ sh9_columns(int W)
     }
     c.weights.resize(size_t(W) * 4);
     for (int j = 0; j < W; ++j) {
-        c.weights[size_t(j) * 4 + 0] = float(c.ex[j]), c.weights[size_t(j) * 4 + 1] = float(c.ez[j]);
+        c.weights[size_t(j) * 4 + 0] = float(c.ex[j]),
+                                  c.weights[size_t(j) * 4 + 1] = float(c.ez[j]);
         c.weights[size_t(j) * 4 + 2] = float(c.exx[j]),
                                   c.weights[size_t(j) * 4 + 3] = float(c.exz[j]);
     }
@@ -75,12 +70,12 @@ sh9_row(int i, int W, int H)
     const double y_top = direction_from_latlong(0.5, double(i) / H).y;
     const double y_bottom = direction_from_latlong(0.5, double(i + 1) / H).y;
     const double dy = y_top - y_bottom;
-    g.dw = latlong_texel_solid_angle(i, W, H);  // = (2π/W)·dy
-    auto c_integral = [](double u) {  // ∫ √(1−u²) du
+    g.dw = latlong_texel_solid_angle(i, W, H); // = (2π/W)·dy
+    auto c_integral = [](double u) { // ∫ √(1−u²) du
         const double v = std::clamp(u, -1.0, 1.0);
         return 0.5 * (v * std::sqrt(1.0 - v * v) + std::asin(v));
     };
-    auto cy_integral = [](double u) {  // ∫ u √(1−u²) du
+    auto cy_integral = [](double u) { // ∫ u √(1−u²) du
         const double v = std::clamp(u, -1.0, 1.0);
         return -std::pow(1.0 - v * v, 1.5) / 3.0;
     };
@@ -109,7 +104,7 @@ sh9_row_coefficients(const Sh9Row& g, const Sh9RowSums& sums, std::array<double,
     // Each basis function is a row factor (a mean over y) times a column sum.
     const auto& [s1, sx, sz, sxx, sxz] = sums.s;
     for (int ch = 0; ch < 3; ++ch) {
-        const double szz = s1[ch] - sxx[ch];  // column means: ex² + ez² = 1
+        const double szz = s1[ch] - sxx[ch]; // column means: ex² + ez² = 1
         r[0 * 3 + ch] = k_sh_y00 * s1[ch] * g.dw;
         r[1 * 3 + ch] = k_sh_y1 * g.m_y * s1[ch] * g.dw;
         r[2 * 3 + ch] = k_sh_y1 * g.m_c * sz[ch] * g.dw;
@@ -124,14 +119,14 @@ sh9_row_coefficients(const Sh9Row& g, const Sh9RowSums& sums, std::array<double,
 
 __attribute__((noinline)) void
 sh9_block_sums(const float* row, int nch, int j0, int j1, const float* wts,
-               OIIO::simd::vfloat4 acc[5], OIIO::simd::vfloat4& amax)
+    OIIO::simd::vfloat4 acc[5], OIIO::simd::vfloat4& amax)
 {
     using OIIO::simd::shuffle;
     using OIIO::simd::vfloat4;
     vfloat4 a1 = 0.0f, ax = 0.0f, az = 0.0f, axx = 0.0f, axz = 0.0f, am = 0.0f;
     for (int j = j0; j < j1; ++j) {
         const vfloat4 v(row + size_t(j) * nch);
-        const vfloat4 w(wts + size_t(j) * 4);  // ex, ez, ex², ex·ez of column j
+        const vfloat4 w(wts + size_t(j) * 4); // ex, ez, ex², ex·ez of column j
         a1 += v;
         ax += v * shuffle<0>(w);
         az += v * shuffle<1>(w);
@@ -155,11 +150,9 @@ sh9_add_block(Sh9RowSums& sums, const OIIO::simd::vfloat4 acc[5], double sign)
 }
 
 void
-sh9_row_sums(const float* row, int W, int nch, const Sh9Columns& columns, Sh9RowSums& s,
-             float* bb)
+sh9_row_sums(const float* row, int W, int nch, const Sh9Columns& columns, Sh9RowSums& s, float* bb)
 {
-    const double wr = k_rec709_luminance[0], wg = k_rec709_luminance[1],
-                 wb = k_rec709_luminance[2];
+    const double wr = k_rec709_luminance[0], wg = k_rec709_luminance[1], wb = k_rec709_luminance[2];
     // Luminance bound of a block: Σ_c w_c max L_c ≥ every texel's luminance.
     auto bound_of = [&](const float mx[3]) { return wr * mx[0] + wg * mx[1] + wb * mx[2]; };
     const int last = (nch == 3) ? W - 1 : W;
@@ -167,7 +160,7 @@ sh9_row_sums(const float* row, int W, int nch, const Sh9Columns& columns, Sh9Row
     for (int b = 0; b < nblocks; ++b) {
         OIIO::simd::vfloat4 acc[5], amax;
         sh9_block_sums(row, nch, b * k_sh9_block, std::min(last, (b + 1) * k_sh9_block),
-                       columns.weights.data(), acc, amax);
+            columns.weights.data(), acc, amax);
         sh9_add_block(s, acc, 1.0);
         if (bb) {
             float mx[4];
@@ -193,8 +186,8 @@ sh9_project(const ImageBuf& panorama, Sh9& coeffs, std::string* error, int nthre
     if (W <= 0 || H <= 0 || W != 2 * H || nch < 3) {
         if (error)
             *error = "panorama is " + std::to_string(W) + "x" + std::to_string(H) + " with "
-                     + std::to_string(nch)
-                     + " channels; a lat-long map must be 2:1 with at least 3 channels";
+                + std::to_string(nch)
+                + " channels; a lat-long map must be 2:1 with at least 3 channels";
         return false;
     }
     ImageBuf tmp;
@@ -207,7 +200,7 @@ sh9_project(const ImageBuf& panorama, Sh9& coeffs, std::string* error, int nthre
     const Sh9Columns columns = sh9_columns(W);
     std::vector<std::array<double, 27>> rows(H);
     OIIO::paropt par(nthreads);
-    par.minitems(1);  // rows are tasks however few there are
+    par.minitems(1); // rows are tasks however few there are
     OIIO::parallel_for(
         int64_t(0), int64_t(H),
         [&](int64_t i) {
@@ -217,10 +210,10 @@ sh9_project(const ImageBuf& panorama, Sh9& coeffs, std::string* error, int nthre
         },
         par);
     coeffs = sh9_zero();
-    for (int i = 0; i < H; ++i)  // in order: deterministic whatever the thread count
+    for (int i = 0; i < H; ++i) // in order: deterministic whatever the thread count
         for (int k = 0; k < 9; ++k)
             coeffs[k] += V3d(rows[i][k * 3], rows[i][k * 3 + 1], rows[i][k * 3 + 2]);
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

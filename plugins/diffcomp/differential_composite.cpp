@@ -21,13 +21,13 @@ describe(const ImageBuf& buf, const char* role)
     const OIIO::ImageSpec& s = buf.spec();
     std::string name = buf.name();
     return std::string(role) + (name.empty() ? "" : " '" + name + "'") + " ("
-           + std::to_string(s.width) + "x" + std::to_string(s.height) + ", "
-           + std::to_string(s.nchannels) + " channels)";
+        + std::to_string(s.width) + "x" + std::to_string(s.height) + ", "
+        + std::to_string(s.nchannels) + " channels)";
 }
 
 bool
 check_inputs(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug, const ImageBuf& I_naug,
-             const ImageBuf& M)
+    const ImageBuf& M)
 {
     const ImageBuf* images[] = { &I, &I_aug, &I_naug, &M };
     const char* roles[] = { "I", "I_aug", "I_naug", "M" };
@@ -39,13 +39,13 @@ check_inputs(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug, const Imag
     for (int k = 1; k < 4; ++k) {
         const OIIO::ImageSpec &a = I.spec(), &b = images[k]->spec();
         if (a.width != b.width || a.height != b.height || a.x != b.x || a.y != b.y) {
-            dst.errorfmt("DifferentialComposite: size mismatch between {} and {}",
-                         describe(I, "I"), describe(*images[k], roles[k]));
+            dst.errorfmt("DifferentialComposite: size mismatch between {} and {}", describe(I, "I"),
+                describe(*images[k], roles[k]));
             return false;
         }
         if (k < 3 && a.nchannels != b.nchannels) {
             dst.errorfmt("DifferentialComposite: channel count mismatch between {} and {}",
-                         describe(I, "I"), describe(*images[k], roles[k]));
+                describe(I, "I"), describe(*images[k], roles[k]));
             return false;
         }
     }
@@ -57,7 +57,7 @@ check_inputs(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug, const Imag
 // costs ~3x here, and this operator is memory-bound).
 void
 differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
-                            const ImageBuf& I_naug, const ImageBuf& M, ROI roi)
+    const ImageBuf& I_naug, const ImageBuf& M, ROI roi)
 {
     const int chbegin = roi.chbegin, chend = roi.chend;
     const int nch_dst = dst.nchannels(), nch = I.nchannels(), nch_m = M.nchannels();
@@ -78,7 +78,7 @@ differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_
     }
 }
 
-}  // namespace
+} // namespace
 
 const ParamTable<DifferentialCompositeSettings>&
 differential_composite_params()
@@ -89,8 +89,8 @@ differential_composite_params()
 
 bool
 differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
-                       const ImageBuf& I_naug, const ImageBuf& M,
-                       const DifferentialCompositeSettings&, ROI roi, int nthreads)
+    const ImageBuf& I_naug, const ImageBuf& M, const DifferentialCompositeSettings&, ROI roi,
+    int nthreads)
 {
     if (!check_inputs(dst, I, I_aug, I_naug, M))
         return false;
@@ -106,9 +106,10 @@ differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
         dst.reset(spec);
         copy_dfx_metadata(dst.specmod(), I_aug.spec());
     } else if (dst.spec().format != OIIO::TypeFloat || !dst.localpixels()
-               || dst.nchannels() < roi.chend) {
+        || dst.nchannels() < roi.chend) {
         dst.errorfmt("DifferentialComposite: the destination must be a float image in memory "
-                     "with at least {} channels", roi.chend);
+                     "with at least {} channels",
+            roi.chend);
         return false;
     }
     // The iterators read float; convert any other pixel type once up front.
@@ -123,16 +124,14 @@ differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
     const ImageBuf& fA = as_float(I_aug, t1);
     const ImageBuf& fN = as_float(I_naug, t2);
     const ImageBuf& fM = as_float(M, t3);
-    OIIO::ImageBufAlgo::parallel_image(roi, OIIO::paropt(nthreads), [&](ROI tile) {
-        differential_composite_impl(dst, fI, fA, fN, fM, tile);
-    });
+    OIIO::ImageBufAlgo::parallel_image(roi, OIIO::paropt(nthreads),
+        [&](ROI tile) { differential_composite_impl(dst, fI, fA, fN, fM, tile); });
     return true;
 }
 
 ImageBuf
 differential_composite(const ImageBuf& I, const ImageBuf& I_aug, const ImageBuf& I_naug,
-                       const ImageBuf& M, const DifferentialCompositeSettings& settings, ROI roi,
-                       int nthreads)
+    const ImageBuf& M, const DifferentialCompositeSettings& settings, ROI roi, int nthreads)
 {
     ImageBuf dst;
     if (!differential_composite(dst, I, I_aug, I_naug, M, settings, roi, nthreads)
@@ -142,8 +141,7 @@ differential_composite(const ImageBuf& I, const ImageBuf& I_aug, const ImageBuf&
 }
 
 bool
-differential_composite_is_identity(const ImageBuf& I_aug, const ImageBuf& I_naug,
-                                   const ImageBuf& M)
+differential_composite_is_identity(const ImageBuf& I_aug, const ImageBuf& I_naug, const ImageBuf& M)
 {
     if (I_aug.spec().format != OIIO::TypeFloat || I_naug.spec().format != OIIO::TypeFloat
         || !I_aug.localpixels() || !I_naug.localpixels())
@@ -179,9 +177,9 @@ DifferentialCompositeOp::decl() const
               "same size and channel count. Where M = 0 and I_aug = I_naug the photo passes\n"
               "through bit-exactly; when that holds everywhere the input I is pushed unchanged.";
         d.inputs = { { "I", PortKind::Colour, "the photo" },
-                     { "I_aug", PortKind::Colour, "render with the droplets" },
-                     { "I_naug", PortKind::Colour, "render without the droplets" },
-                     { "M", PortKind::Data, "droplet coverage in [0,1] (first channel)" } };
+            { "I_aug", PortKind::Colour, "render with the droplets" },
+            { "I_naug", PortKind::Colour, "render without the droplets" },
+            { "M", PortKind::Data, "droplet coverage in [0,1] (first channel)" } };
         d.outputs = { { "I_f", PortKind::Colour, "the composite" } };
         d.params = differential_composite_params().declarations();
         return d;
@@ -191,7 +189,7 @@ DifferentialCompositeOp::decl() const
 
 bool
 DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                             std::vector<Item>& outputs) const
+    std::vector<Item>& outputs) const
 {
     DifferentialCompositeSettings settings;
     if (!differential_composite_params().parse(params, settings, ctx))
@@ -214,4 +212,4 @@ DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, co
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

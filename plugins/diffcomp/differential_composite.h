@@ -24,27 +24,24 @@ const ParamTable<DifferentialCompositeSettings>& differential_composite_params()
 /// Working form: writes `dst` over `roi` (default: all of I). Returns false with
 /// an error on `dst` when sizes or channel counts differ (naming both images).
 bool differential_composite(OIIO::ImageBuf& dst, const OIIO::ImageBuf& I,
-                            const OIIO::ImageBuf& I_aug, const OIIO::ImageBuf& I_naug,
-                            const OIIO::ImageBuf& M,
-                            const DifferentialCompositeSettings& settings = {}, OIIO::ROI roi = {},
-                            int nthreads = 0);
+    const OIIO::ImageBuf& I_aug, const OIIO::ImageBuf& I_naug, const OIIO::ImageBuf& M,
+    const DifferentialCompositeSettings& settings = {}, OIIO::ROI roi = {}, int nthreads = 0);
 /// Returning form.
 OIIO::ImageBuf differential_composite(const OIIO::ImageBuf& I, const OIIO::ImageBuf& I_aug,
-                                      const OIIO::ImageBuf& I_naug, const OIIO::ImageBuf& M,
-                                      const DifferentialCompositeSettings& settings = {},
-                                      OIIO::ROI roi = {}, int nthreads = 0);
+    const OIIO::ImageBuf& I_naug, const OIIO::ImageBuf& M,
+    const DifferentialCompositeSettings& settings = {}, OIIO::ROI roi = {}, int nthreads = 0);
 
 /// True when the composite would return I unchanged: I_aug and I_naug are equal
 /// bit for bit and M is 0 everywhere. The operator then passes I through.
-bool differential_composite_is_identity(const OIIO::ImageBuf& I_aug, const OIIO::ImageBuf& I_naug,
-                                        const OIIO::ImageBuf& M);
+bool differential_composite_is_identity(
+    const OIIO::ImageBuf& I_aug, const OIIO::ImageBuf& I_naug, const OIIO::ImageBuf& M);
 
 /// The registry entry (what the plugin exports).
 class DifferentialCompositeOp final : public Operator {
 public:
     const OpDecl& decl() const override;
     bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-             std::vector<Item>& outputs) const override;
+        std::vector<Item>& outputs) const override;
 };
 
-}  // namespace dfx
+} // namespace dfx

@@ -34,7 +34,7 @@ classify_template(const ImageBuf& templ, float black_below, float white_above)
         const float* px = &pixels[p * nch];
         const float v = nch >= 3 ? float(k_rec709_luminance[0]) * px[0]
                 + float(k_rec709_luminance[1]) * px[1] + float(k_rec709_luminance[2]) * px[2]
-                             : px[0];
+                                 : px[0];
         uint8_t r = k_white;
         if (!std::isfinite(v))
             r = k_white;

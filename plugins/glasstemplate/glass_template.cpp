@@ -117,57 +117,65 @@ const ParamTable<GlassTemplateSettings>&
 glass_template_params()
 {
     using S = GlassTemplateSettings;
-    static const auto table = ParamTable<S>()
-        .add("black_below", &S::black_below, "template value below which a pixel is black (fog)",
-            0, 1)
-        .add("white_above", &S::white_above,
-            "template value above which a pixel is white (clear glass)", 0, 1)
-        .add("grey_min_width", &S::grey_min_width,
-            "grey slivers narrower than this (px, e.g. antialiased edges) become black/white", 0,
-            100)
-        .add("density", &S::density, "grey: fraction of the grey area covered by droplet strokes",
-            0, 0.9)
-        .add("radius", &S::radius, "grey: droplet radius range min,max in pixels (log-uniform)")
-        .add("elongation", &S::elongation,
-            "grey: ellipse stretch e, semi-axes r(1+e·u), r/(1+e·u)", 0, 2)
-        .add("gap", &S::gap, "grey: clear distance kept between droplet strokes, pixels", 0, 1000)
-        .add("max_droplets", &S::max_droplets, "grey: refuse densities that need more droplets", 0,
-            1e8)
-        .add("aspect", &S::aspect, "droplet peak height / d_max (StrokeToHeightfield)", 0.01, 5)
-        .add("exponent", &S::exponent, "n of the profile g^(1/n) (StrokeToHeightfield)", 0.1, 100)
-        .add("smooth", &S::smooth, "Gaussian σ of the height field, pixels (StrokeToHeightfield)",
-            0, 100)
-        .add("fog_density", &S::fog_density,
-            "black: fraction of the black area covered by tiny dots", 0, 0.99)
-        .add("dot_size", &S::dot_size, "black: dot radius in pixels", 0.3, 8)
-        .add("gloss_window", &S::gloss_window,
-            "black: Gaussian width measuring the local dot density, pixels", 0, 1000)
-        .add("fog_blur", &S::fog_blur,
-            "black: blur width (oiiotool --blur W) where the gloss map is 1", 0, 2000)
-        .add("fog_veil", &S::fog_veil,
-            "black: fraction of scattered fog_color light where the gloss is 1", 0, 1)
-        .add("fog_color", &S::fog_color, "black: scene-linear colour of the fog veil")
-        .add("hfov", &S::hfov, "horizontal field of view, degrees (0: dfx:hfov, EXIF, else 50 mm)",
-            0, 179)
-        .add("glass_distance", &S::glass_distance, "camera to glass, metres", 1e-4, 1e6)
-        .add("background_distance", &S::background_distance, "glass to background plane, metres",
-            0, 1e9)
-        .add("ior", &S::ior, "index of refraction of the droplets", 1, 3)
-        .add("key_dir", &S::key_dir,
-            "direction towards the key light, camera space (+Z = behind camera)")
-        .add("key_color", &S::key_color, "key light radiance (scene-linear)")
-        .add("key_size", &S::key_size, "key light angular radius, degrees", 0.1, 90)
-        .add("fill_dir", &S::fill_dir, "direction towards the fill light, camera space")
-        .add("fill_color", &S::fill_color, "fill light radiance (scene-linear; 0 = off)")
-        .add("fill_size", &S::fill_size, "fill light angular radius, degrees", 0.1, 90)
-        .add("room", &S::room, "uniform radiance of the room seen in reflections / past TIR")
-        .add("env", &S::env,
-            "lat-long panorama file for the room instead of `room` (camera looks at its seam, "
-            "-Z)")
-        .add("env_scale", &S::env_scale, "multiplier of the env panorama", 0, 1e6)
-        .add("env_yaw", &S::env_yaw, "rotation of the env panorama about +Y, degrees", -360, 360)
-        .add("samples", &S::samples, "sub-pixel samples per axis on droplet pixels", 1, 16)
-        .add("seed", &S::seed, "random seed (droplets, dots, sub-pixel jitter)", 0, 2147483647);
+    static const auto table
+        = ParamTable<S>()
+              .add("black_below", &S::black_below,
+                  "template value below which a pixel is black (fog)", 0, 1)
+              .add("white_above", &S::white_above,
+                  "template value above which a pixel is white (clear glass)", 0, 1)
+              .add("grey_min_width", &S::grey_min_width,
+                  "grey slivers narrower than this (px, e.g. antialiased edges) become black/white",
+                  0, 100)
+              .add("density", &S::density,
+                  "grey: fraction of the grey area covered by droplet strokes", 0, 0.9)
+              .add("radius", &S::radius,
+                  "grey: droplet radius range min,max in pixels (log-uniform)")
+              .add("elongation", &S::elongation,
+                  "grey: ellipse stretch e, semi-axes r(1+e·u), r/(1+e·u)", 0, 2)
+              .add("gap", &S::gap, "grey: clear distance kept between droplet strokes, pixels", 0,
+                  1000)
+              .add("max_droplets", &S::max_droplets,
+                  "grey: refuse densities that need more droplets", 0, 1e8)
+              .add("aspect", &S::aspect, "droplet peak height / d_max (StrokeToHeightfield)", 0.01,
+                  5)
+              .add("exponent", &S::exponent, "n of the profile g^(1/n) (StrokeToHeightfield)", 0.1,
+                  100)
+              .add("smooth", &S::smooth,
+                  "Gaussian σ of the height field, pixels (StrokeToHeightfield)", 0, 100)
+              .add("fog_density", &S::fog_density,
+                  "black: fraction of the black area covered by tiny dots", 0, 0.99)
+              .add("dot_size", &S::dot_size, "black: dot radius in pixels", 0.3, 8)
+              .add("gloss_window", &S::gloss_window,
+                  "black: Gaussian width measuring the local dot density, pixels", 0, 1000)
+              .add("fog_blur", &S::fog_blur,
+                  "black: blur width (oiiotool --blur W) where the gloss map is 1", 0, 2000)
+              .add("fog_veil", &S::fog_veil,
+                  "black: fraction of scattered fog_color light where the gloss is 1", 0, 1)
+              .add("fog_color", &S::fog_color, "black: scene-linear colour of the fog veil")
+              .add("hfov", &S::hfov,
+                  "horizontal field of view, degrees (0: dfx:hfov, EXIF, else 50 mm)", 0, 179)
+              .add("glass_distance", &S::glass_distance, "camera to glass, metres", 1e-4, 1e6)
+              .add("background_distance", &S::background_distance,
+                  "glass to background plane, metres", 0, 1e9)
+              .add("ior", &S::ior, "index of refraction of the droplets", 1, 3)
+              .add("key_dir", &S::key_dir,
+                  "direction towards the key light, camera space (+Z = behind camera)")
+              .add("key_color", &S::key_color, "key light radiance (scene-linear)")
+              .add("key_size", &S::key_size, "key light angular radius, degrees", 0.1, 90)
+              .add("fill_dir", &S::fill_dir, "direction towards the fill light, camera space")
+              .add("fill_color", &S::fill_color, "fill light radiance (scene-linear; 0 = off)")
+              .add("fill_size", &S::fill_size, "fill light angular radius, degrees", 0.1, 90)
+              .add("room", &S::room, "uniform radiance of the room seen in reflections / past TIR")
+              .add("env", &S::env,
+                  "lat-long panorama file for the room instead of `room` (camera looks at its "
+                  "seam, "
+                  "-Z)")
+              .add("env_scale", &S::env_scale, "multiplier of the env panorama", 0, 1e6)
+              .add("env_yaw", &S::env_yaw, "rotation of the env panorama about +Y, degrees", -360,
+                  360)
+              .add("samples", &S::samples, "sub-pixel samples per axis on droplet pixels", 1, 16)
+              .add("seed", &S::seed, "random seed (droplets, dots, sub-pixel jitter)", 0,
+                  2147483647);
     return table;
 }
 
@@ -362,7 +370,8 @@ glass_template(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageBu
         if (s.progress)
             s.progress(fraction);
     };
-    if (!require_no_roi(out, roi, "a ROI is not supported (the droplet pattern covers the whole pane)"))
+    if (!require_no_roi(
+            out, roi, "a ROI is not supported (the droplet pattern covers the whole pane)"))
         return false;
     Lap lap;
     // 0.–1. Inputs, and the sub-templates.

@@ -228,17 +228,20 @@ const ParamTable<HangingSettings>&
 hanging_params()
 {
     using S = HangingSettings;
-    static const auto table = ParamTable<S>()
-        .add("placements", &S::placements, "placements file (.json/.csv) or inline list")
-        .add("epsilon", &S::epsilon, "default elongation eps for entries without one", 1.0, 2.0)
-        .add("m", &S::m, "default radial slices", 3, 1024)
-        .add("n", &S::n, "default levels", 1, 1024)
-        .add("radius_scale", &S::radius_scale, "multiplies every radius", 0.001, 1000)
-        .add("min_coverage", &S::min_coverage, "proxy coverage required at the pixel", 0.0, 1.0)
-        .add("attach", &S::attach,
-            { { "surface", HangingAttach::Surface }, { "centre", HangingAttach::Centre } },
-            "surface: ring touches a wall (centre shifted by r*n_horizontal); centre: ring "
-            "centred on the proxy point");
+    static const auto table
+        = ParamTable<S>()
+              .add("placements", &S::placements, "placements file (.json/.csv) or inline list")
+              .add("epsilon", &S::epsilon, "default elongation eps for entries without one", 1.0,
+                  2.0)
+              .add("m", &S::m, "default radial slices", 3, 1024)
+              .add("n", &S::n, "default levels", 1, 1024)
+              .add("radius_scale", &S::radius_scale, "multiplies every radius", 0.001, 1000)
+              .add("min_coverage", &S::min_coverage, "proxy coverage required at the pixel", 0.0,
+                  1.0)
+              .add("attach", &S::attach,
+                  { { "surface", HangingAttach::Surface }, { "centre", HangingAttach::Centre } },
+                  "surface: ring touches a wall (centre shifted by r*n_horizontal); centre: ring "
+                  "centred on the proxy point");
     return table;
 }
 
@@ -314,8 +317,8 @@ hanging_droplets(HangingResult& out, const OIIO::ImageBuf& proxy_image,
 }
 
 HangingResult
-hanging_droplets(const OIIO::ImageBuf& proxy_image, const HangingSettings& settings,
-    OIIO::ROI roi, int nthreads)
+hanging_droplets(
+    const OIIO::ImageBuf& proxy_image, const HangingSettings& settings, OIIO::ROI roi, int nthreads)
 {
     HangingResult out;
     if (!hanging_droplets(out, proxy_image, settings, roi, nthreads) && !out.has_error())
@@ -332,7 +335,8 @@ HangingDropletGenOp::decl() const
         d.verb = "hanging";
         d.help = "Hanging droplets (paper 5.1) at listed pixels of the proxy";
         d.description
-            = "Paper §5.1 / docs/design.md §8.3: m slices, n levels, m*n + 1 vertices; level i at polar\n"
+            = "Paper §5.1 / docs/design.md §8.3: m slices, n levels, m*n + 1 vertices; level i at "
+              "polar\n"
               "angle a_i = (pi/2)(n-i+1)/n from the apex keeps its depth r*cos(a_i) and gets the\n"
               "radius r_i = w_i*|(r/pi)*asin(2cos(a_i) - 1) - r/2|, w_i = 1 + (eps-1)*cos(a_i),\n"
               "eps in [1, 2] (smaller eps, longer droplet; outside is an error). Raised-cosine\n"

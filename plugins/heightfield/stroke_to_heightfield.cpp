@@ -20,18 +20,20 @@ const ParamTable<HeightfieldSettings>&
 heightfield_params()
 {
     using S = HeightfieldSettings;
-    static const auto table = ParamTable<S>()
-        .add("n", &S::n, "profile exponent (root: h = H g^(1/n))", 0.05, 64)
-        .add("profile", &S::profile,
-            { { "root", HeightProfile::Root }, { "literal", HeightProfile::Literal } },
-            "root: h = H g^(1/n) (flatter with larger n); literal: h = H g^n")
-        .add("aspect", &S::aspect, "peak height / d_max of each droplet", 0.0, 10.0)
-        .add("sigma", &S::sigma, "Gaussian sigma in pixels (0 = none)", 0.0, 50.0)
-        .add("threshold", &S::threshold, "stroke value above which a pixel is droplet", 0.0, 1.0)
-        .add("min_area", &S::min_area, "components with fewer pixels are removed (with a warning)",
-            0, 1e9)
-        .add("max_area", &S::max_area,
-            "a component with more pixels is an error (memory bound downstream)", 1, 1e12);
+    static const auto table
+        = ParamTable<S>()
+              .add("n", &S::n, "profile exponent (root: h = H g^(1/n))", 0.05, 64)
+              .add("profile", &S::profile,
+                  { { "root", HeightProfile::Root }, { "literal", HeightProfile::Literal } },
+                  "root: h = H g^(1/n) (flatter with larger n); literal: h = H g^n")
+              .add("aspect", &S::aspect, "peak height / d_max of each droplet", 0.0, 10.0)
+              .add("sigma", &S::sigma, "Gaussian sigma in pixels (0 = none)", 0.0, 50.0)
+              .add("threshold", &S::threshold, "stroke value above which a pixel is droplet", 0.0,
+                  1.0)
+              .add("min_area", &S::min_area,
+                  "components with fewer pixels are removed (with a warning)", 0, 1e9)
+              .add("max_area", &S::max_area,
+                  "a component with more pixels is an error (memory bound downstream)", 1, 1e12);
     return table;
 }
 

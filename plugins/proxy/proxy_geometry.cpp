@@ -648,10 +648,14 @@ const char*
 proxy_shape_name(ProxyShape::Kind kind)
 {
     switch (kind) {
-    case ProxyShape::Kind::Plane: return "plane";
-    case ProxyShape::Kind::Cylinder: return "cylinder";
-    case ProxyShape::Kind::Spindle: return "spindle";
-    case ProxyShape::Kind::Sphere: return "sphere";
+    case ProxyShape::Kind::Plane:
+        return "plane";
+    case ProxyShape::Kind::Cylinder:
+        return "cylinder";
+    case ProxyShape::Kind::Spindle:
+        return "spindle";
+    case ProxyShape::Kind::Sphere:
+        return "sphere";
     }
     return "?";
 }
@@ -920,8 +924,8 @@ proxy_camera(const OIIO::ImageSpec& spec, const ProxySettings& settings, double*
 }
 
 bool
-proxy_geometry(ProxyResult& out, const ImageBuf& photo, const ProxySettings& settings, ROI roi,
-    int nthreads)
+proxy_geometry(
+    ProxyResult& out, const ImageBuf& photo, const ProxySettings& settings, ROI roi, int nthreads)
 {
     const OIIO::ImageSpec& spec = photo.spec();
     if (spec.width <= 0 || spec.height <= 0) {
@@ -980,32 +984,35 @@ proxy_params()
 {
     using S = ProxySettings;
     using K = ProxyShape::Kind;
-    static const auto table = ParamTable<S>()
-        .add("shape", &S::shape,
-            { { "plane", K::Plane }, { "cylinder", K::Cylinder }, { "spindle", K::Spindle },
-                { "sphere", K::Sphere } },
-            "plane, cylinder, spindle or sphere")
-        .add("depth", &S::depth,
-            "camera-space depth (m) of the placement points (close-up default)", 1e-4, 1e6)
-        .add("hfov", &S::hfov,
-            "horizontal field of view (degrees); default the photo's dfx:hfov, else EXIF, else "
-            "50 mm (0: EXIF, else 50 mm)",
-            0, 179)
-        .add("pitch", &S::pitch,
-            "camera pitch (degrees, + looks up); default the photo's dfx:pitch, else 0", -90, 90)
-        .add("roll", &S::roll, "camera roll (degrees); default the photo's dfx:roll, else 0",
-            -180, 180)
-        .add("p0", &S::p0, "cylinder/spindle axis start x,y (pixels)")
-        .add("p1", &S::p1, "cylinder/spindle axis end x,y (pixels)")
-        .add("center", &S::center,
-            "sphere centre / plane point x,y (pixels); default the image centre")
-        .add("radius", &S::radius,
-            "sphere/cylinder radius, spindle largest radius (pixels at depth)", 0)
-        .add("tilt", &S::tilt, "plane: normal turned towards camera +Y (degrees)", -89, 89)
-        .add("yaw", &S::yaw, "plane: normal turned towards camera +X (degrees)", -89, 89)
-        .add("exponent", &S::exponent,
-            "spindle profile exponent k in R·sin(πu)^k (1 = pointed ends)", 0.1, 10)
-        .add("samples", &S::samples, "silhouette sub-grid per axis", 1, 64);
+    static const auto table
+        = ParamTable<S>()
+              .add("shape", &S::shape,
+                  { { "plane", K::Plane }, { "cylinder", K::Cylinder }, { "spindle", K::Spindle },
+                      { "sphere", K::Sphere } },
+                  "plane, cylinder, spindle or sphere")
+              .add("depth", &S::depth,
+                  "camera-space depth (m) of the placement points (close-up default)", 1e-4, 1e6)
+              .add("hfov", &S::hfov,
+                  "horizontal field of view (degrees); default the photo's dfx:hfov, else EXIF, "
+                  "else "
+                  "50 mm (0: EXIF, else 50 mm)",
+                  0, 179)
+              .add("pitch", &S::pitch,
+                  "camera pitch (degrees, + looks up); default the photo's dfx:pitch, else 0", -90,
+                  90)
+              .add("roll", &S::roll, "camera roll (degrees); default the photo's dfx:roll, else 0",
+                  -180, 180)
+              .add("p0", &S::p0, "cylinder/spindle axis start x,y (pixels)")
+              .add("p1", &S::p1, "cylinder/spindle axis end x,y (pixels)")
+              .add("center", &S::center,
+                  "sphere centre / plane point x,y (pixels); default the image centre")
+              .add("radius", &S::radius,
+                  "sphere/cylinder radius, spindle largest radius (pixels at depth)", 0)
+              .add("tilt", &S::tilt, "plane: normal turned towards camera +Y (degrees)", -89, 89)
+              .add("yaw", &S::yaw, "plane: normal turned towards camera +X (degrees)", -89, 89)
+              .add("exponent", &S::exponent,
+                  "spindle profile exponent k in R·sin(πu)^k (1 = pointed ends)", 0.1, 10)
+              .add("samples", &S::samples, "silhouette sub-grid per axis", 1, 64);
     return table;
 }
 

@@ -108,8 +108,8 @@ Camera proxy_camera(const OIIO::ImageSpec& photo, const ProxySettings& settings,
 /// `samples`: n, the per-axis sub-grid of silhouette pixels (coverage error
 /// O(1/n²) for smooth silhouettes). Pixels whose 4 corners and centre agree are
 /// taken as fully in or out. Errors on dst.
-bool render_proxy(OIIO::ImageBuf& dst, const Camera& cam, const ProxyShape& shape,
-    int samples = 8, OIIO::ROI roi = {}, int nthreads = 0, const ProgressFn& progress = {});
+bool render_proxy(OIIO::ImageBuf& dst, const Camera& cam, const ProxyShape& shape, int samples = 8,
+    OIIO::ROI roi = {}, int nthreads = 0, const ProgressFn& progress = {});
 
 struct ProxyResult : Result {
     OIIO::ImageBuf proxy; ///< PROXY layout, with camera and dfx:proxy metadata

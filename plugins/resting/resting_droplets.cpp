@@ -11,7 +11,8 @@ bool
 resting_droplets(RestingResult& out, const OIIO::ImageBuf& proxy_image,
     const OIIO::ImageBuf& heightfield, const RestingSettings& settings, OIIO::ROI roi, int nthreads)
 {
-    if (!require_no_roi(out, roi, "RestingDroplets: a ROI is not supported (droplets are meshed whole)"))
+    if (!require_no_roi(
+            out, roi, "RestingDroplets: a ROI is not supported (droplets are meshed whole)"))
         return false;
     ProxySurface proxy;
     std::string why;

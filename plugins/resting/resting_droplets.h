@@ -18,9 +18,8 @@ bool resting_droplets(RestingResult& out, const OIIO::ImageBuf& proxy_image,
     const OIIO::ImageBuf& heightfield, const RestingSettings& settings = {}, OIIO::ROI roi = {},
     int nthreads = 0);
 /// Returning form.
-RestingResult resting_droplets(const OIIO::ImageBuf& proxy_image,
-    const OIIO::ImageBuf& heightfield, const RestingSettings& settings = {}, OIIO::ROI roi = {},
-    int nthreads = 0);
+RestingResult resting_droplets(const OIIO::ImageBuf& proxy_image, const OIIO::ImageBuf& heightfield,
+    const RestingSettings& settings = {}, OIIO::ROI roi = {}, int nthreads = 0);
 
 class RestingDropletsOp final : public Operator {
 public:

@@ -80,8 +80,8 @@ struct DropletPixels {
 // footprint s (metres per pixel). Also the oracle integral Σ h·s·A_pixel for
 // the report. False (status set) when the droplet is off the proxy or empty.
 bool
-droplet_footprint(const DropletPixels& d, const ProxySurface& proxy,
-    const RestingSettings& options, double& s, ComponentResult& result)
+droplet_footprint(const DropletPixels& d, const ProxySurface& proxy, const RestingSettings& options,
+    double& s, ComponentResult& result)
 {
     const Camera& cam = proxy.camera();
     const Component& comp = d.comp;
@@ -207,8 +207,8 @@ private:
         m_phi.values.assign(size_t(m_phi.width) * m_phi.height, 0.0f);
         for (int y = 0; y < m_phi.height; ++y)
             for (int x = 0; x < m_phi.width; ++x)
-                m_phi.values[size_t(y) * m_phi.width + x] = m_d.mine(m_ox + x, m_oy + y) ? 1.0f
-                                                                                         : 0.0f;
+                m_phi.values[size_t(y) * m_phi.width + x]
+                    = m_d.mine(m_ox + x, m_oy + y) ? 1.0f : 0.0f;
         gaussian_blur(m_phi.values, m_phi.width, m_phi.height,
             std::max(double(m_options.contour_sigma), 0.35 * m_cell), 1);
         for (float& v : m_phi.values)
@@ -331,10 +331,18 @@ private:
                 // Edge k: 0 = c0c1 (h,j), 1 = c1c2 (v,i+1), 2 = c3c2 (h,j+1), 3 = c0c3 (v,i)
                 int* slot = nullptr;
                 switch (k) {
-                case 0: slot = &m_cross_h[size_t(j) * m_gw + i]; break;
-                case 1: slot = &m_cross_v[size_t(j) * m_gw + i + 1]; break;
-                case 2: slot = &m_cross_h[size_t(j + 1) * m_gw + i]; break;
-                default: slot = &m_cross_v[size_t(j) * m_gw + i]; break;
+                case 0:
+                    slot = &m_cross_h[size_t(j) * m_gw + i];
+                    break;
+                case 1:
+                    slot = &m_cross_v[size_t(j) * m_gw + i + 1];
+                    break;
+                case 2:
+                    slot = &m_cross_h[size_t(j + 1) * m_gw + i];
+                    break;
+                default:
+                    slot = &m_cross_v[size_t(j) * m_gw + i];
+                    break;
                 }
                 const int a = in[k] ? k : k1, b = in[k] ? k1 : k;
                 const int id = crossing(ci[a], cj[a], ci[b], cj[b], *slot);
@@ -475,21 +483,23 @@ const ParamTable<RestingSettings>&
 resting_params()
 {
     using S = RestingSettings;
-    static const auto table = ParamTable<S>()
-        .add("cell", &S::cell, "cage grid step in pixels (0 = auto)", 0, 256)
-        .add("cells_per_radius", &S::cells_per_radius,
-            "auto cell: cells across the droplet's half-width d_max (= peak height / aspect)", 1,
-            200)
-        .add("max_vertices", &S::max_vertices,
-            "per droplet; the cell grows to stay below (memory bound)", 64, 1e8)
-        .add("min_coverage", &S::min_coverage, "proxy coverage required under every droplet pixel",
-            0.0, 1.0)
-        .add("contour_sigma", &S::contour_sigma,
-            "blur (pixels) of the mask that places the sub-pixel contact line", 0.0, 10.0)
-        .add("preserve_volume", &S::preserve_volume,
-            "rescale each droplet's heights so its volume equals the height-field integral", 0, 1)
-        .add("lift", &S::lift, "offset of the droplet along the proxy normal, in pixels", -10.0,
-            10.0);
+    static const auto table
+        = ParamTable<S>()
+              .add("cell", &S::cell, "cage grid step in pixels (0 = auto)", 0, 256)
+              .add("cells_per_radius", &S::cells_per_radius,
+                  "auto cell: cells across the droplet's half-width d_max (= peak height / aspect)",
+                  1, 200)
+              .add("max_vertices", &S::max_vertices,
+                  "per droplet; the cell grows to stay below (memory bound)", 64, 1e8)
+              .add("min_coverage", &S::min_coverage,
+                  "proxy coverage required under every droplet pixel", 0.0, 1.0)
+              .add("contour_sigma", &S::contour_sigma,
+                  "blur (pixels) of the mask that places the sub-pixel contact line", 0.0, 10.0)
+              .add("preserve_volume", &S::preserve_volume,
+                  "rescale each droplet's heights so its volume equals the height-field integral",
+                  0, 1)
+              .add("lift", &S::lift, "offset of the droplet along the proxy normal, in pixels",
+                  -10.0, 10.0);
     return table;
 }
 

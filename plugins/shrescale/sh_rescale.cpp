@@ -67,7 +67,7 @@ struct PanoramaView {
     }
     // The exact (double) row sum over the texels `keep(j)` accepts (rows the
     // sun disc can reach).
-    template<class Keep> void slow_row(int i, Sh9RowSums& s, Keep keep) const
+    template <class Keep> void slow_row(int i, Sh9RowSums& s, Keep keep) const
     {
         const float* r = row(i);
         for (int j = 0; j < W; ++j)
@@ -157,8 +157,8 @@ struct BrightRows {
 };
 
 BrightRows
-find_bright_texels(const PanoramaView& view, const RowProjection& rp, double thr, int B,
-    const OIIO::paropt& par)
+find_bright_texels(
+    const PanoramaView& view, const RowProjection& rp, double thr, int B, const OIIO::paropt& par)
 {
     const int W = view.W, H = view.H, nblocks = view.nblocks;
     const long cell_cols = (W + B - 1) / B;
@@ -285,7 +285,8 @@ residual_rows(const PanoramaView& view, RowProjection& rp, const BrightRows& bri
             Sh9RowSums s;
             if (view.maybe_sun(g)) {
                 view.slow_row(i, s, [&](int j) {
-                    return !view.in_disc(g, j) && !std::binary_search(taken.begin(), taken.end(), j);
+                    return !view.in_disc(g, j)
+                        && !std::binary_search(taken.begin(), taken.end(), j);
                 });
             } else {
                 s = rp.sums[i];
@@ -378,7 +379,8 @@ sh_project(const ImageBuf& panorama, ShProjection& out, std::string* error, cons
         return true; // a black map: nothing is bright
     const int B = std::max(1, int(std::lround(extraction.cluster_degrees / (180.0 / H))));
     const BrightRows bright = find_bright_texels(view, rp, thr, B, par);
-    const std::vector<Cell> cells = strongest_cells(bright, extraction.max_lights, out.dropped_cells);
+    const std::vector<Cell> cells
+        = strongest_cells(bright, extraction.max_lights, out.dropped_cells);
     if (cells.empty())
         return true;
     std::vector<long> kept;
@@ -534,37 +536,43 @@ const ParamTable<ShRescaleSettings>&
 sh_rescale_params()
 {
     using S = ShRescaleSettings;
-    static const auto table = ParamTable<S>()
-        .add("yaw", &S::yaw, "rotate the panorama about +Y (degrees; latlong.h convention)", -360,
-            360)
-        .add("exclude_sun", &S::exclude_sun, "leave the sun disc out of the fit")
-        .add("sun_radius", &S::sun_radius, "radius of the excluded sun disc (degrees)", 0.01, 90)
-        .add("sun_source", &S::sun_source,
-            { { "brightest", SunSource::Brightest }, { "solve", SunSource::Solve } },
-            "where the panorama's sun is: brightest texel, or the solve's dfx:sundir")
-        .add("sundir", &S::sundir,
-            "explicit sun direction x,y,z in the (rotated) panorama's world frame")
-        .add("lights", &S::lights,
-            "sun + sky split: texels brighter than light_threshold x the map's mean luminance "
-            "become directional lights added exactly to E' (0 = pure 9-coefficient SH, the "
-            "paper)")
-        .add("light_threshold", &S::light_threshold,
-            "k: a texel is a light when its Rec.709 luminance exceeds k x the map's "
-            "solid-angle mean luminance (scale invariant; a sky of 2x contrast has none at 5)",
-            1, 1e9)
-        .add("light_cluster", &S::light_cluster,
-            "bright texels in the same grid cell of about this size (degrees) merge into one "
-            "light (0 = one light per texel)",
-            0, 45)
-        .add("max_lights", &S::max_lights,
-            "at most this many lights (the most powerful cells); the other bright texels stay "
-            "in the SH part",
-            1, 65536)
-        .add("cmodel", &S::cmodel,
-            { { "auto", ShCmodel::Auto }, { "hemisphere", ShCmodel::Hemisphere },
-                { "skydome", ShCmodel::Skydome } },
-            "C_p model: auto (the solve's dfx:Cmodel, else hemisphere), hemisphere, skydome")
-        .add("lenv", &S::lenv, "override L_env (RGB sky radiance); default the solve's dfx:Lenv");
+    static const auto table
+        = ParamTable<S>()
+              .add("yaw", &S::yaw, "rotate the panorama about +Y (degrees; latlong.h convention)",
+                  -360, 360)
+              .add("exclude_sun", &S::exclude_sun, "leave the sun disc out of the fit")
+              .add("sun_radius", &S::sun_radius, "radius of the excluded sun disc (degrees)", 0.01,
+                  90)
+              .add("sun_source", &S::sun_source,
+                  { { "brightest", SunSource::Brightest }, { "solve", SunSource::Solve } },
+                  "where the panorama's sun is: brightest texel, or the solve's dfx:sundir")
+              .add("sundir", &S::sundir,
+                  "explicit sun direction x,y,z in the (rotated) panorama's world frame")
+              .add("lights", &S::lights,
+                  "sun + sky split: texels brighter than light_threshold x the map's mean "
+                  "luminance "
+                  "become directional lights added exactly to E' (0 = pure 9-coefficient SH, the "
+                  "paper)")
+              .add("light_threshold", &S::light_threshold,
+                  "k: a texel is a light when its Rec.709 luminance exceeds k x the map's "
+                  "solid-angle mean luminance (scale invariant; a sky of 2x contrast has none at "
+                  "5)",
+                  1, 1e9)
+              .add("light_cluster", &S::light_cluster,
+                  "bright texels in the same grid cell of about this size (degrees) merge into one "
+                  "light (0 = one light per texel)",
+                  0, 45)
+              .add("max_lights", &S::max_lights,
+                  "at most this many lights (the most powerful cells); the other bright texels "
+                  "stay "
+                  "in the SH part",
+                  1, 65536)
+              .add("cmodel", &S::cmodel,
+                  { { "auto", ShCmodel::Auto }, { "hemisphere", ShCmodel::Hemisphere },
+                      { "skydome", ShCmodel::Skydome } },
+                  "C_p model: auto (the solve's dfx:Cmodel, else hemisphere), hemisphere, skydome")
+              .add("lenv", &S::lenv,
+                  "override L_env (RGB sky radiance); default the solve's dfx:Lenv");
     return table;
 }
 
@@ -593,8 +601,8 @@ check_inputs(ShRescaleResult& out, const ImageBuf& proxy, const ImageBuf& solve,
         return false;
     }
     if (proxy.spec().width != solve.spec().width || proxy.spec().height != solve.spec().height) {
-        out.error("size mismatch: proxy is " + size_text(proxy) + " but solve is "
-            + size_text(solve));
+        out.error(
+            "size mismatch: proxy is " + size_text(proxy) + " but solve is " + size_text(solve));
         return false;
     }
     const OIIO::ImageSpec& pspec = pano.spec();
@@ -603,8 +611,8 @@ check_inputs(ShRescaleResult& out, const ImageBuf& proxy, const ImageBuf& solve,
         return false;
     }
     if (pspec.nchannels < 3) {
-        out.error("input panorama has " + std::to_string(pspec.nchannels)
-            + " channel(s); RGB is needed");
+        out.error(
+            "input panorama has " + std::to_string(pspec.nchannels) + " channel(s); RGB is needed");
         return false;
     }
     std::vector<float> lenv_values;
@@ -762,8 +770,8 @@ sun_to_exclude(ShRescaleResult& out, const ImageBuf& pano, const ImageBuf& solve
     }
     sun.normalize();
     std::ostringstream text;
-    text << "excluding the sun disc at (" << sun.x << ", " << sun.y << ", " << sun.z
-         << "), radius " << float(s.sun_radius) << "°";
+    text << "excluding the sun disc at (" << sun.x << ", " << sun.y << ", " << sun.z << "), radius "
+         << float(s.sun_radius) << "°";
     out.info(text.str());
     return true;
 }
@@ -827,7 +835,8 @@ sh_rescale(ShRescaleResult& out, const ImageBuf& proxy, const ImageBuf& solve,
         if (s.progress)
             s.progress(f);
     };
-    if (!require_no_roi(out, roi, "SHRescale: a ROI is not supported (the fit uses the whole panorama)"))
+    if (!require_no_roi(
+            out, roi, "SHRescale: a ROI is not supported (the fit uses the whole panorama)"))
         return false;
     // 1.–2. Inputs, their layouts, and the stroke pixels' normals.
     V3d l_env;
@@ -864,9 +873,9 @@ sh_rescale(ShRescaleResult& out, const ImageBuf& proxy, const ImageBuf& solve,
         out.warn("exclude_sun: no texel lies within sun_radius of the sun direction");
     if (s.lights) {
         std::ostringstream text;
-        text << projection.lights.size() << " directional light(s) from "
-             << projection.light_texels << " texel(s) with luminance > " << extraction.threshold
-             << " x mean " << projection.mean_luminance;
+        text << projection.lights.size() << " directional light(s) from " << projection.light_texels
+             << " texel(s) with luminance > " << extraction.threshold << " x mean "
+             << projection.mean_luminance;
         if (projection.dropped_cells)
             text << "; " << projection.dropped_cells
                  << " weaker bright cell(s) left in the SH part (max_lights)";
@@ -889,7 +898,8 @@ sh_rescale(ShRescaleResult& out, const ImageBuf& proxy, const ImageBuf& solve,
     }
 
     // 6. Scale, and the metadata.
-    if (!write_output(out, pano, solve, s, l_env, cmodel_name, exclude_radius, extraction, nthreads))
+    if (!write_output(
+            out, pano, solve, s, l_env, cmodel_name, exclude_radius, extraction, nthreads))
         return false;
     progress(1.0);
     return true;

@@ -19,13 +19,15 @@ smooth_params()
 {
     using S = SmoothSettings;
     using Scheme = SubdivisionScheme;
-    static const auto table = ParamTable<S>()
-        .add("level", &S::level, "refinement levels (each x4 triangles)", 0, 5)
-        .add("scheme", &S::scheme,
-            { { "auto", Scheme::Loop }, { "loop", Scheme::Loop }, { "catmark", Scheme::CatmullClark } },
-            "auto (= loop for triangles), loop or catmark")
-        .add("max_triangles", &S::max_triangles,
-            "refuse to produce more triangles than this (memory bound)", 1000, 1e10);
+    static const auto table
+        = ParamTable<S>()
+              .add("level", &S::level, "refinement levels (each x4 triangles)", 0, 5)
+              .add("scheme", &S::scheme,
+                  { { "auto", Scheme::Loop }, { "loop", Scheme::Loop },
+                      { "catmark", Scheme::CatmullClark } },
+                  "auto (= loop for triangles), loop or catmark")
+              .add("max_triangles", &S::max_triangles,
+                  "refuse to produce more triangles than this (memory bound)", 1000, 1e10);
     return table;
 }
 

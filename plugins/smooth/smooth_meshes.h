@@ -39,8 +39,8 @@ struct SmoothResult : MeshResult {
 bool smooth_meshes(SmoothResult& out, const MeshList& in, const SmoothSettings& settings = {},
     OIIO::ROI roi = {}, int nthreads = 0);
 /// Returning form.
-SmoothResult smooth_meshes(const MeshList& in, const SmoothSettings& settings = {},
-    OIIO::ROI roi = {}, int nthreads = 0);
+SmoothResult smooth_meshes(
+    const MeshList& in, const SmoothSettings& settings = {}, OIIO::ROI roi = {}, int nthreads = 0);
 
 class SmoothMeshesOp final : public Operator {
 public:

@@ -83,52 +83,54 @@ const ParamTable<StrokeSolveSettings>&
 stroke_solve_params()
 {
     using S = StrokeSolveSettings;
-    static const auto table = ParamTable<S>()
-        .add("sun", &S::sun, { { "auto", SunMode::Auto }, { "fixed", SunMode::Fixed } },
-            "auto: estimate the sun direction from the strokes (used when no sundir=, "
-            "sun_azimuth=/sun_elevation= or dfx:sundir metadata is given); fixed: "
-            "require one of those (default: a given direction, else dfx:sundir, else auto)")
-        .add("sundir", &S::sundir,
-            "sun direction x,y,z (world, unit or not, towards the sun; +Y up)")
-        .add("sun_azimuth", &S::sun_azimuth,
-            "sun azimuth in degrees, from -Z (camera forward) towards +X; needs sun_elevation",
-            -360, 360)
-        .add("sun_elevation", &S::sun_elevation, "sun elevation above the horizon in degrees",
-            -90, 90)
-        .add("alpha", &S::alpha, "specular exponent (paper: 1)", 0, 1e4)
-        .add("gamma1", &S::gamma1, "eq. 3 weight of the albedo smoothness", 0, 1e6)
-        .add("gamma2", &S::gamma2, "eq. 3 weight of |a_i - a_(i-1)|^2", 0, 1e6)
-        .add("gamma3", &S::gamma3, "eq. 3 weight of the specular smoothness", 0, 1e6)
-        .add("s", &S::s, "m_p = 1 - 1/(1 + exp(-s(|grad I|^2 - c)))", 0, 1e4)
-        .add("c", &S::c, "m_p offset (see s)")
-        .add("threshold", &S::threshold,
-            "T: stop when |dE|^2 + |dL|^2 <= T (E, L in linear pixel units)", 0, 1e6)
-        .add("max_iterations", &S::max_iterations, "cap of Algorithm 1 (0: initialisation only)",
-            0, 100000)
-        .add("Cmodel", &S::Cmodel,
-            { { "hemisphere", SkyModel::Hemisphere }, { "skydome", SkyModel::Skydome } },
-            "C_p: hemisphere = pi (unoccluded), skydome = pi(1 + n.up)/2")
-        .add("specular_colour", &S::specular_colour,
-            { { "sun", SpecularColour::Sun }, { "free", SpecularColour::Free } },
-            "sun: highlights have the sun's colour, S = E_sun (paper); free: solve "
-            "the highlight colour S with the lights (dfx:specular_colour)")
-        .add("gauge", &S::gauge,
-            { { "mean_albedo", GaugeMode::MeanAlbedo }, { "region", GaugeMode::Region } },
-            "mean_albedo: white-balanced light on the mean stroke normal and mean "
-            "stroke albedo = mean_albedo; region: stroke label gauge_label has "
-            "albedo known_albedo")
-        .add("mean_albedo", &S::mean_albedo, "gauge=mean_albedo: mean stroke albedo (luminance)",
-            1e-6, 1)
-        .add("gauge_label", &S::gauge_label,
-            "gauge=region: the material label whose albedo is known", 1, 127)
-        .add("known_albedo", &S::known_albedo, "gauge=region: albedo r,g,b of gauge_label", 1e-6,
-            1)
-        .add("sun_fraction", &S::sun_fraction,
-            "prior sun share of the irradiance on the mean normal, used only when sun and "
-            "sky are not separable (flat strokes, no shadow strokes)",
-            0.01, 0.99)
-        .add("min_separability", &S::min_separability,
-            "below this sin^2 angle between the sun and sky columns the prior is used", 0, 1);
+    static const auto table
+        = ParamTable<S>()
+              .add("sun", &S::sun, { { "auto", SunMode::Auto }, { "fixed", SunMode::Fixed } },
+                  "auto: estimate the sun direction from the strokes (used when no sundir=, "
+                  "sun_azimuth=/sun_elevation= or dfx:sundir metadata is given); fixed: "
+                  "require one of those (default: a given direction, else dfx:sundir, else auto)")
+              .add("sundir", &S::sundir,
+                  "sun direction x,y,z (world, unit or not, towards the sun; +Y up)")
+              .add("sun_azimuth", &S::sun_azimuth,
+                  "sun azimuth in degrees, from -Z (camera forward) towards +X; needs "
+                  "sun_elevation",
+                  -360, 360)
+              .add("sun_elevation", &S::sun_elevation, "sun elevation above the horizon in degrees",
+                  -90, 90)
+              .add("alpha", &S::alpha, "specular exponent (paper: 1)", 0, 1e4)
+              .add("gamma1", &S::gamma1, "eq. 3 weight of the albedo smoothness", 0, 1e6)
+              .add("gamma2", &S::gamma2, "eq. 3 weight of |a_i - a_(i-1)|^2", 0, 1e6)
+              .add("gamma3", &S::gamma3, "eq. 3 weight of the specular smoothness", 0, 1e6)
+              .add("s", &S::s, "m_p = 1 - 1/(1 + exp(-s(|grad I|^2 - c)))", 0, 1e4)
+              .add("c", &S::c, "m_p offset (see s)")
+              .add("threshold", &S::threshold,
+                  "T: stop when |dE|^2 + |dL|^2 <= T (E, L in linear pixel units)", 0, 1e6)
+              .add("max_iterations", &S::max_iterations,
+                  "cap of Algorithm 1 (0: initialisation only)", 0, 100000)
+              .add("Cmodel", &S::Cmodel,
+                  { { "hemisphere", SkyModel::Hemisphere }, { "skydome", SkyModel::Skydome } },
+                  "C_p: hemisphere = pi (unoccluded), skydome = pi(1 + n.up)/2")
+              .add("specular_colour", &S::specular_colour,
+                  { { "sun", SpecularColour::Sun }, { "free", SpecularColour::Free } },
+                  "sun: highlights have the sun's colour, S = E_sun (paper); free: solve "
+                  "the highlight colour S with the lights (dfx:specular_colour)")
+              .add("gauge", &S::gauge,
+                  { { "mean_albedo", GaugeMode::MeanAlbedo }, { "region", GaugeMode::Region } },
+                  "mean_albedo: white-balanced light on the mean stroke normal and mean "
+                  "stroke albedo = mean_albedo; region: stroke label gauge_label has "
+                  "albedo known_albedo")
+              .add("mean_albedo", &S::mean_albedo,
+                  "gauge=mean_albedo: mean stroke albedo (luminance)", 1e-6, 1)
+              .add("gauge_label", &S::gauge_label,
+                  "gauge=region: the material label whose albedo is known", 1, 127)
+              .add("known_albedo", &S::known_albedo, "gauge=region: albedo r,g,b of gauge_label",
+                  1e-6, 1)
+              .add("sun_fraction", &S::sun_fraction,
+                  "prior sun share of the irradiance on the mean normal, used only when sun and "
+                  "sky are not separable (flat strokes, no shadow strokes)",
+                  0.01, 0.99)
+              .add("min_separability", &S::min_separability,
+                  "below this sin^2 angle between the sun and sky columns the prior is used", 0, 1);
     return table;
 }
 
@@ -168,8 +170,9 @@ resolve_sun(StrokeSolveResult& r, const StrokeSolveSettings& o, const OIIO::Imag
     if (o.sundir && has_angles)
         return fail(r, "give either sundir= or sun_azimuth=/sun_elevation=, not both");
     if (explicit_auto && (o.sundir || has_angles))
-        return fail(r, "sun=auto conflicts with an explicit sundir= or sun_azimuth=/"
-                       "sun_elevation=");
+        return fail(r,
+            "sun=auto conflicts with an explicit sundir= or sun_azimuth=/"
+            "sun_elevation=");
     std::vector<float> metadata_sun;
     const bool has_metadata_sun = get_float_array(proxy, "dfx:sundir", metadata_sun, 3);
     sun = SunChoice();
@@ -183,8 +186,9 @@ resolve_sun(StrokeSolveResult& r, const StrokeSolveSettings& o, const OIIO::Imag
         sun.direction = V3d(metadata_sun[0], metadata_sun[1], metadata_sun[2]);
         r.info("sun direction from the proxy's dfx:sundir metadata");
     } else if (want_fixed) {
-        return fail(r, "sun=fixed needs sundir=x,y,z or sun_azimuth=/sun_elevation= (or "
-                       "dfx:sundir metadata on the proxy)");
+        return fail(r,
+            "sun=fixed needs sundir=x,y,z or sun_azimuth=/sun_elevation= (or "
+            "dfx:sundir metadata on the proxy)");
     } else {
         sun.automatic = true;
     }
@@ -225,8 +229,9 @@ read_inputs(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& proxy,
     const int W = photo.spec().width, H = photo.spec().height;
     for (int i = 1; i < 3; ++i)
         if (images[i]->spec().width != W || images[i]->spec().height != H)
-            return fail(r, format("size mismatch: photo is %dx%d but %s is %dx%d", W, H, roles[i],
-                images[i]->spec().width, images[i]->spec().height));
+            return fail(r,
+                format("size mismatch: photo is %dx%d but %s is %dx%d", W, H, roles[i],
+                    images[i]->spec().width, images[i]->spec().height));
     if (photo.spec().nchannels < 3)
         return fail(
             r, format("photo has %d channel(s); R, G, B are needed", photo.spec().nchannels));
@@ -272,8 +277,8 @@ struct StrokeSet {
 };
 
 bool
-collect_strokes(StrokeSolveResult& r, const SolveInputs& in, const StrokeSolveSettings& o,
-    StrokeSet& set)
+collect_strokes(
+    StrokeSolveResult& r, const SolveInputs& in, const StrokeSolveSettings& o, StrokeSet& set)
 {
     const int W = in.W, H = in.H;
     set.index_of.assign(size_t(W) * H, -1);
@@ -342,12 +347,14 @@ collect_strokes(StrokeSolveResult& r, const SolveInputs& in, const StrokeSolveSe
                       "labels are 129..255); ignored",
             n_label128));
     if (n_labelled == 0)
-        return fail(r, "strokes: no stroke pixels (every label is 0; labels are "
-                       "round(value*255), see the operator help)");
+        return fail(r,
+            "strokes: no stroke pixels (every label is 0; labels are "
+            "round(value*255), see the operator help)");
     if (n_bad_normal)
-        return fail(r, format("proxy: the normal N is NaN, Inf or zero at %ld stroke pixel(s) "
-                              "(first at x=%d, y=%d)",
-                           n_bad_normal, first_bad_x, first_bad_y));
+        return fail(r,
+            format("proxy: the normal N is NaN, Inf or zero at %ld stroke pixel(s) "
+                   "(first at x=%d, y=%d)",
+                n_bad_normal, first_bad_x, first_bad_y));
     if (n_off_proxy)
         r.warn(format("strokes: %ld of %ld stroke pixel(s) lie outside the proxy or on its "
                       "silhouette (A < 1) and were ignored",
@@ -359,9 +366,10 @@ collect_strokes(StrokeSolveResult& r, const SolveInputs& in, const StrokeSolveSe
     if (n_bad_photo)
         r.warn(format("photo: %ld stroke pixel(s) are NaN or Inf and were ignored", n_bad_photo));
     if (set.n == 0)
-        return fail(r, format("strokes: none of the %ld stroke pixel(s) is usable (on the proxy "
-                              "with A = 1 and a finite photo value)",
-                           n_labelled));
+        return fail(r,
+            format("strokes: none of the %ld stroke pixel(s) is usable (on the proxy "
+                   "with A = 1 and a finite photo value)",
+                n_labelled));
     if (o.gauge == GaugeMode::Region && !set.dense_of_label.count(o.gauge_label))
         return fail(
             r, format("gauge=region: no usable stroke pixel has the label %d", o.gauge_label));
@@ -432,8 +440,9 @@ mean_stroke_normal(const StrokeSet& set, const StrokeSolveSettings& o)
     return gauge;
 }
 
-// Per-channel scale α_c that puts (E, L, a) in the gauge (docs/design.md §6.2): E_c ← α_c E_c, L_c ← α_c L_c, a_c ← a_c / α_c. `mean_albedo_c` is
-// the mean albedo over all stroke pixels (or over the gauge region).
+// Per-channel scale α_c that puts (E, L, a) in the gauge (docs/design.md §6.2): E_c ← α_c E_c, L_c
+// ← α_c L_c, a_c ← a_c / α_c. `mean_albedo_c` is the mean albedo over all stroke pixels (or over
+// the gauge region).
 bool
 gauge_scale(const StrokeSolveSettings& o, const Gauge& g, const V3d& sundir,
     const std::array<double, 3>& E, const std::array<double, 3>& L,
@@ -596,8 +605,8 @@ struct LightSolver {
             double data = 0;
             for (int c = 0; c < 3; ++c)
                 data += ne.xx[c] + ne.yy[c];
-            const double row = (1 - pr.sun_fraction) * pr.mean_cos * (1 - pr.sun_fraction)
-                    * pr.mean_cos
+            const double row
+                = (1 - pr.sun_fraction) * pr.mean_cos * (1 - pr.sun_fraction) * pr.mean_cos
                 + pr.sun_fraction * pr.mean_C * pr.sun_fraction * pr.mean_C;
             pr.weight2 = 1e-3 * data / 3.0 / std::max(row, 1e-300);
         }
@@ -628,9 +637,8 @@ struct LightState {
 // sums per material only, so an iteration costs O(materials).
 class Initialisation {
 public:
-    Initialisation(const StrokeSet& set, const PixelGeometry& geo, const Gauge& gauge,
-        const V3d& l, const StrokeSolveSettings& o, const LightSolver& solve_lights,
-        int gauge_material)
+    Initialisation(const StrokeSet& set, const PixelGeometry& geo, const Gauge& gauge, const V3d& l,
+        const StrokeSolveSettings& o, const LightSolver& solve_lights, int gauge_material)
         : m_gauge(gauge)
         , m_l(l)
         , m_o(o)
@@ -709,7 +717,8 @@ private:
         for (int m = 0; m < m_M; ++m) {
             const MaterialSums& ms = m_sums[size_t(m)];
             for (int c = 0; c < 3; ++c) {
-                const double r = st.rho[m][c] * k_inv_pi, kz = with_specular ? st.k_material[m] : 0.0;
+                const double r = st.rho[m][c] * k_inv_pi,
+                             kz = with_specular ? st.k_material[m] : 0.0;
                 if (free_colour) { // X = ρx/π, Z = k z (S solved)
                     ne.xx[c] += r * r * ms.xx;
                     ne.xy[c] += r * r * ms.xy;
@@ -740,8 +749,8 @@ private:
             Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
             for (int c = 0; c < 3; ++c) {
                 const double e = st.E[c], lv = st.L[c];
-                nm(c, c) = (e * e * ms.xx + 2 * e * lv * ms.xy + lv * lv * ms.yy) * k_inv_pi
-                    * k_inv_pi;
+                nm(c, c)
+                    = (e * e * ms.xx + 2 * e * lv * ms.xy + lv * lv * ms.yy) * k_inv_pi * k_inv_pi;
                 rhs(c) = (e * ms.xi[c] + lv * ms.yi[c]) * k_inv_pi;
                 if (with_specular) {
                     nm(c, 3) = nm(3, c) = st.S[c] * (e * ms.xz + lv * ms.yz) * k_inv_pi;
@@ -751,8 +760,7 @@ private:
             }
             if (!with_specular || !(nm(3, 3) > 0)) {
                 for (int c = 0; c < 3; ++c)
-                    st.rho[m][c]
-                        = nm(c, c) > 0 ? std::clamp(rhs(c) / nm(c, c), 0.0, 1.0) : 0.0;
+                    st.rho[m][c] = nm(c, c) > 0 ? std::clamp(rhs(c) / nm(c, c), 0.0, 1.0) : 0.0;
                 continue;
             }
             Eigen::Vector4d x = nm.ldlt().solve(rhs);
@@ -794,8 +802,8 @@ private:
         double lum_s = 0, lum_e = 0;
         for (int c = 0; c < 3; ++c)
             lum_s += k_luma[c] * S_solved[c], lum_e += k_luma[c] * st.E[c];
-        if (m_o.specular_colour == SpecularColour::Free && with_specular
-            && lum_s > 1e-12 * lum_e && lum_e > 0) {
+        if (m_o.specular_colour == SpecularColour::Free && with_specular && lum_s > 1e-12 * lum_e
+            && lum_e > 0) {
             const double r = lum_e / lum_s;
             for (int c = 0; c < 3; ++c)
                 st.S[c] = S_solved[c] * r;
@@ -829,8 +837,8 @@ double
 model_value(const StrokeSet& set, const PixelGeometry& geo, const LightState& st,
     const PixelState& px, int p, int c)
 {
-    return px.albedo[p][c]
-        * (st.E[c] * geo.cosine[p] * set.sun_visible[p] + set.sky[p] * st.L[c]) * k_inv_pi
+    return px.albedo[p][c] * (st.E[c] * geo.cosine[p] * set.sun_visible[p] + set.sky[p] * st.L[c])
+        * k_inv_pi
         + px.k[p] * geo.specular_lobe[p] * set.sun_visible[p] * st.S[c];
 }
 
@@ -1013,8 +1021,8 @@ report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry&
             o.max_iterations, r.last_change, o.threshold));
     r.info(format("iterations %d (%s), eq. 3 FISTA sweeps %ld, last |dE|^2+|dL|^2 %.3g, RMS "
                   "residual %.6g over %d stroke pixels, %d material(s)",
-        r.iterations, r.converged ? "converged" : "cap", fista_total, r.last_change,
-        r.residual_rms, N, set.nmaterials));
+        r.iterations, r.converged ? "converged" : "cap", fista_total, r.last_change, r.residual_rms,
+        N, set.nmaterials));
     r.info("E_sun " + rgb(st.E) + ", L_env " + rgb(st.L) + ", specular colour " + rgb(st.S)
         + format(", sun direction (%.5f, %.5f, %.5f)", l.x, l.y, l.z));
 
@@ -1035,8 +1043,8 @@ report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry&
 // normal is not finite), and k, mask and albedo on the stroke pixels.
 void
 write_solve_image(StrokeSolveResult& r, const SolveInputs& in, const ImageBuf& photo,
-    const ImageBuf& proxy, const StrokeSet& set, const StrokeSolveSettings& o,
-    const LightState& st, const PixelState& px, const V3d& l, int nthreads)
+    const ImageBuf& proxy, const StrokeSet& set, const StrokeSolveSettings& o, const LightState& st,
+    const PixelState& px, const V3d& l, int nthreads)
 {
     const int W = in.W, H = in.H;
     OIIO::ImageSpec spec(W, H, 8, OIIO::TypeFloat);
@@ -1136,7 +1144,8 @@ stroke_solve(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& proxy,
         if (o.progress)
             o.progress(f);
     };
-    if (!require_no_roi(r, roi, "a ROI is not supported (the lights are fitted to every stroke pixel)"))
+    if (!require_no_roi(
+            r, roi, "a ROI is not supported (the lights are fitted to every stroke pixel)"))
         return false;
 
     // 1. Inputs and the sun direction asked for.

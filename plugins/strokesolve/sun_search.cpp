@@ -447,8 +447,7 @@ estimate_sun_direction(
     std::vector<int> start_evals(starts, 0);
     parallel_range(starts, nthreads, [&](int s) {
         start_best[s] = grid.directions[order[s]];
-        pattern_search(
-            in, full_residual, grid.stride, start_best[s], start_rss[s], start_evals[s]);
+        pattern_search(in, full_residual, grid.stride, start_best[s], start_rss[s], start_evals[s]);
     });
     int best = 0;
     for (int s = 0; s < starts; ++s) {

@@ -39,11 +39,11 @@ find_blender()
 
 /// In a test that renders a reference with Blender Cycles: skip it, saying
 /// why and how to run it, when Blender is not installed.
-#define DFX_REQUIRE_BLENDER(variable)                                                          \
-    const std::string variable = dfx_test::find_blender();                                     \
-    if (variable.empty())                                                                      \
-    GTEST_SKIP() << "Blender is not installed, so this cross-check against Blender Cycles "    \
-                    "(an independent renderer) is skipped; install it (apt-get install "       \
+#define DFX_REQUIRE_BLENDER(variable)                                                              \
+    const std::string variable = dfx_test::find_blender();                                         \
+    if (variable.empty())                                                                          \
+    GTEST_SKIP() << "Blender is not installed, so this cross-check against Blender Cycles "        \
+                    "(an independent renderer) is skipped; install it (apt-get install "           \
                     "blender, or bash scripts/dfx.sh test) or set DFX_BLENDER to its path"
 
 /// A fresh folder under $TMPDIR, removed at the end of the scope.
@@ -70,7 +70,7 @@ private:
 
 struct CommandResult {
     int exit_code = -1;
-    std::string output;  ///< stdout and stderr together
+    std::string output; ///< stdout and stderr together
 };
 
 /// Run a shell command, capturing stdout+stderr.
@@ -138,4 +138,4 @@ max_abs_difference(const OIIO::ImageBuf& a, const OIIO::ImageBuf& b)
     return comp.maxerror;
 }
 
-}  // namespace dfx_test
+} // namespace dfx_test

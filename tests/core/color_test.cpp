@@ -35,7 +35,7 @@ srgb_to_linear(double v)
     return v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4);
 }
 
-}  // namespace
+} // namespace
 
 TEST(Color, BundledConfigHasTheRequiredSpacesAndRoles)
 {
@@ -50,9 +50,9 @@ TEST(Color, BundledConfigHasTheRequiredSpacesAndRoles)
     EXPECT_EQ(ctx->resolve("ACEScg"), "acescg");
     EXPECT_EQ(ctx->resolve("ACES2065-1"), "aces2065_1");
     EXPECT_EQ(ctx->resolve("rec709_g22"), "rec709_g22");
-    EXPECT_EQ(ctx->resolve("data"), "raw");  // the data role
-    for (const char* role : { "default", "reference", "color_picking", "texture_paint", "rendering",
-                              "scene_linear" })
+    EXPECT_EQ(ctx->resolve("data"), "raw"); // the data role
+    for (const char* role :
+        { "default", "reference", "color_picking", "texture_paint", "rendering", "scene_linear" })
         EXPECT_FALSE(ctx->resolve(role).empty()) << role;
     EXPECT_TRUE(ctx->is_data("raw"));
     EXPECT_FALSE(ctx->is_data("lin_rec709"));
@@ -108,9 +108,8 @@ TEST(Color, AcescgMatrixMatchesThePublishedValues)
     OIIO::ImageBuf ap1;
     std::string why;
     ASSERT_TRUE(ctx->convert(ap1, rgb, "lin_rec709", "ACEScg", &why)) << why;
-    const float expected[3][3] = { { 0.6131f, 0.0702f, 0.0206f },
-                                   { 0.3395f, 0.9164f, 0.1096f },
-                                   { 0.0474f, 0.0134f, 0.8698f } };
+    const float expected[3][3] = { { 0.6131f, 0.0702f, 0.0206f }, { 0.3395f, 0.9164f, 0.1096f },
+        { 0.0474f, 0.0134f, 0.8698f } };
     for (int x = 0; x < 3; ++x) {
         float px[3];
         ap1.getpixel(x, 0, px, 3);
@@ -120,7 +119,7 @@ TEST(Color, AcescgMatrixMatchesThePublishedValues)
 }
 
 // Conversions agree with oiiotool and with ocioconvert on a ramp (1e-5).
-class ColorAgainstTools : public ::testing::TestWithParam<std::pair<const char*, const char*>> {};
+class ColorAgainstTools : public ::testing::TestWithParam<std::pair<const char*, const char*>> { };
 
 TEST_P(ColorAgainstTools, AgreeWithin1e5)
 {
@@ -137,9 +136,8 @@ TEST_P(ColorAgainstTools, AgreeWithin1e5)
 
     // oiiotool on the bundled config.
     const std::string by_oiiotool = dir.file("oiiotool.exr");
-    auto r = dfx_test::run_command("oiiotool --colorconfig " + dfx_test::bundled_config() + " "
-                                   + in + " --colorconvert " + from + " " + to
-                                   + " -d float -o " + by_oiiotool);
+    auto r = dfx_test::run_command("oiiotool --colorconfig " + dfx_test::bundled_config() + " " + in
+        + " --colorconvert " + from + " " + to + " -d float -o " + by_oiiotool);
     ASSERT_EQ(r.exit_code, 0) << r.output;
     OIIO::ImageBuf theirs(by_oiiotool);
     ASSERT_TRUE(theirs.read(0, 0, true, OIIO::TypeFloat));
@@ -148,7 +146,7 @@ TEST_P(ColorAgainstTools, AgreeWithin1e5)
     // ocioconvert (OCIO's CLI) reads the config from $OCIO.
     const std::string by_ocio = dir.file("ocioconvert.exr");
     r = dfx_test::run_command("OCIO=" + dfx_test::bundled_config() + " ocioconvert " + in + " "
-                              + from + " " + by_ocio + " " + to);
+        + from + " " + by_ocio + " " + to);
     ASSERT_EQ(r.exit_code, 0) << r.output;
     OIIO::ImageBuf ocio(by_ocio);
     ASSERT_TRUE(ocio.read(0, 0, true, OIIO::TypeFloat));
@@ -161,16 +159,11 @@ TEST_P(ColorAgainstTools, AgreeWithin1e5)
     EXPECT_LT(worst, 1e-5) << "vs ocioconvert";
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Pairs, ColorAgainstTools,
+INSTANTIATE_TEST_SUITE_P(Pairs, ColorAgainstTools,
     ::testing::Values(std::make_pair("srgb_texture", "lin_rec709"),
-                      std::make_pair("lin_rec709", "srgb_texture"),
-                      std::make_pair("lin_rec709", "acescg"),
-                      std::make_pair("acescg", "aces2065_1"),
-                      std::make_pair("rec709_g22", "lin_rec709")),
-    [](const auto& info) {
-        return std::string(info.param.first) + "_to_" + info.param.second;
-    });
+        std::make_pair("lin_rec709", "srgb_texture"), std::make_pair("lin_rec709", "acescg"),
+        std::make_pair("acescg", "aces2065_1"), std::make_pair("rec709_g22", "lin_rec709")),
+    [](const auto& info) { return std::string(info.param.first) + "_to_" + info.param.second; });
 
 TEST(Color, ExrColourMetadataSurvivesWriteAndRead)
 {
@@ -209,8 +202,8 @@ TEST(Color, HalfOutputOnRequest)
     const std::string path = dir.file("half.exr");
     WriteOptions options;
     options.datatype = "half";
-    WriteResult w = write_item(Item::colour(dfx_test::make_ramp(8, 2, 3, 0, 1), "lin_rec709"),
-                               path, *ctx, options);
+    WriteResult w = write_item(
+        Item::colour(dfx_test::make_ramp(8, 2, 3, 0, 1), "lin_rec709"), path, *ctx, options);
     ASSERT_TRUE(w.ok) << w.error;
     OIIO::ImageBuf raw(path);
     ASSERT_TRUE(raw.read());
@@ -228,9 +221,8 @@ TEST(Color, PngGoesThroughTheDisplayView)
     ASSERT_TRUE(ramp.write(in, OIIO::TypeFloat));
     WriteResult w = write_item(Item::colour(ramp, "lin_rec709"), ours, *ctx, {});
     ASSERT_TRUE(w.ok) << w.error;
-    auto r = dfx_test::run_command("oiiotool --colorconfig " + dfx_test::bundled_config() + " "
-                                   + in + " --ociodisplay:from=lin_rec709 sRGB Standard -d uint8 -o "
-                                   + theirs);
+    auto r = dfx_test::run_command("oiiotool --colorconfig " + dfx_test::bundled_config() + " " + in
+        + " --ociodisplay:from=lin_rec709 sRGB Standard -d uint8 -o " + theirs);
     ASSERT_EQ(r.exit_code, 0) << r.output;
     OIIO::ImageBuf a(ours), b(theirs);
     ASSERT_TRUE(a.read(0, 0, true, OIIO::TypeFloat) && b.read(0, 0, true, OIIO::TypeFloat));

@@ -29,8 +29,8 @@ TEST(Optics, FresnelMatchesTheAngleForm)
         // Reciprocity: the same interface crossed from the water side at θt.
         EXPECT_NEAR(dfx::fresnel_dielectric(std::cos(tt), n, 1.0), 0.5 * (rs + rp), 1e-12) << deg;
         // The float instance agrees to float precision.
-        EXPECT_NEAR(dfx::fresnel_dielectric(float(std::cos(ti)), 1.0f, float(n)), 0.5 * (rs + rp),
-                    1e-6)
+        EXPECT_NEAR(
+            dfx::fresnel_dielectric(float(std::cos(ti)), 1.0f, float(n)), 0.5 * (rs + rp), 1e-6)
             << deg;
     }
     const double critical = std::asin(1 / n);

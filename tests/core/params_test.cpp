@@ -17,14 +17,14 @@ sample_decl()
     d.name = "Sample";
     d.verb = "sample";
     d.params = { { "n", ParamType::Int, "4", "levels", 1, 64 },
-                 { "gain", ParamType::Float, "0.5", "gain", 0, 2 },
-                 { "flag", ParamType::Bool, "0", "a flag" },
-                 { "mode", ParamType::Enum, "fast", "mode", -INFINITY, INFINITY, { "fast", "good" } },
-                 { "color", ParamType::FloatList, "1,1,1", "rgb", 0, 10, {}, 3 },
-                 { "file", ParamType::String, "", "a file" } };
+        { "gain", ParamType::Float, "0.5", "gain", 0, 2 },
+        { "flag", ParamType::Bool, "0", "a flag" },
+        { "mode", ParamType::Enum, "fast", "mode", -INFINITY, INFINITY, { "fast", "good" } },
+        { "color", ParamType::FloatList, "1,1,1", "rgb", 0, 10, {}, 3 },
+        { "file", ParamType::String, "", "a file" } };
     return d;
 }
-}  // namespace
+} // namespace
 
 TEST(Params, DefaultsComeFromTheDeclaration)
 {
@@ -141,21 +141,21 @@ const ParamTable<SampleSettings>&
 sample_params()
 {
     using S = SampleSettings;
-    static const auto table = ParamTable<S>()
-                                  .add("n", &S::n, "levels", 1, 64)
-                                  .add("gain", &S::gain, "gain", 0, 2)
-                                  .add("tolerance", &S::tolerance, "stop below", 0, 1)
-                                  .add("flag", &S::flag, "a flag")
-                                  .add("mode", &S::mode,
-                                       { { "fast", Mode::Fast }, { "good", Mode::Good },
-                                         { "quick", Mode::Fast } },
-                                       "mode")
-                                  .add("color", &S::color, "rgb", 0, 10)
-                                  .add("point", &S::point, "x,y")
-                                  .add("pitch", &S::pitch, "degrees", -90, 90)
-                                  .add("file", &S::file, "a file")
-                                  .add("budget", &S::budget, "count", 0, 1e8)
-                                  .add("depth", &S::inner, &Inner::depth, "metres", 0, 10);
+    static const auto table
+        = ParamTable<S>()
+              .add("n", &S::n, "levels", 1, 64)
+              .add("gain", &S::gain, "gain", 0, 2)
+              .add("tolerance", &S::tolerance, "stop below", 0, 1)
+              .add("flag", &S::flag, "a flag")
+              .add("mode", &S::mode,
+                  { { "fast", Mode::Fast }, { "good", Mode::Good }, { "quick", Mode::Fast } },
+                  "mode")
+              .add("color", &S::color, "rgb", 0, 10)
+              .add("point", &S::point, "x,y")
+              .add("pitch", &S::pitch, "degrees", -90, 90)
+              .add("file", &S::file, "a file")
+              .add("budget", &S::budget, "count", 0, 1e8)
+              .add("depth", &S::inner, &Inner::depth, "metres", 0, 10);
     return table;
 }
 
@@ -169,7 +169,7 @@ table_decl()
     return d;
 }
 
-}  // namespace
+} // namespace
 
 // Oracle: the struct's own initialisers, printed the way they were written.
 TEST(ParamTable, DeclarationTypesAndDefaultsComeFromTheStruct)
@@ -214,7 +214,7 @@ TEST(ParamTable, ParseFillsTheSettings)
     ASSERT_TRUE(given.set("depth", "2", &why)) << why;
     ASSERT_TRUE(given.set("flag", "on", &why)) << why;
     SampleSettings s;
-    s.gain = -7;  // parse() starts from Settings{}
+    s.gain = -7; // parse() starts from Settings{}
     ASSERT_TRUE(sample_params().parse(given, s, &why)) << why;
     EXPECT_EQ(s.n, 8);
     EXPECT_EQ(s.gain, 0.45f);

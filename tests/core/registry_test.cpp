@@ -16,13 +16,13 @@ any_contains(const std::vector<std::string>& lines, const std::string& a, const 
             return true;
     return false;
 }
-}  // namespace
+} // namespace
 
 TEST(Registry, LoadsGoodPluginsAndWarnsAboutBadOnes)
 {
     Registry registry;
     const int added = registry.load_plugins(DFX_TEST_BAD_PLUGIN_DIR);
-    EXPECT_EQ(added, 1);  // only good_plugin.so
+    EXPECT_EQ(added, 1); // only good_plugin.so
     const Operator* op = registry.find_by_verb("testecho");
     ASSERT_TRUE(op);
     EXPECT_EQ(op->decl().name, "TestEcho");
@@ -69,7 +69,7 @@ public:
             d.name = "Twice";
             d.verb = "twice";
             d.params = { { "gain", ParamType::Float, "1", "one" },
-                         { "gain", ParamType::Float, "2", "the same name again" } };
+                { "gain", ParamType::Float, "2", "the same name again" } };
             return d;
         }();
         return d;
@@ -79,7 +79,7 @@ public:
         return true;
     }
 };
-}  // namespace
+} // namespace
 
 TEST(Registry, AParameterDeclaredTwiceIsRefused)
 {

@@ -29,10 +29,9 @@ band_limited(const V3d& d)
 {
     const double x = d.x, y = d.y, z = d.z;
     return V3d(1.0 + 0.5 * x - 0.3 * y + 0.2 * z + 0.7 * x * y - 0.4 * y * z + 0.25 * x * z
-                   + 0.3 * (x * x - y * y) + 0.2 * (3 * z * z - 1),
-               0.8 - 0.2 * x + 0.6 * y - 0.1 * z + 0.3 * x * z + 0.15 * (x * x - y * y),
-               0.6 + 0.1 * x + 0.1 * y + 0.5 * z - 0.35 * x * y + 0.45 * y * z
-                   - 0.1 * (3 * z * z - 1));
+            + 0.3 * (x * x - y * y) + 0.2 * (3 * z * z - 1),
+        0.8 - 0.2 * x + 0.6 * y - 0.1 * z + 0.3 * x * z + 0.15 * (x * x - y * y),
+        0.6 + 0.1 * x + 0.1 * y + 0.5 * z - 0.35 * x * y + 0.45 * y * z - 0.1 * (3 * z * z - 1));
 }
 
 /// A W×H lat-long map holding `radiance` at each texel centre.
@@ -61,8 +60,8 @@ brute_force_projection(const ImageBuf& map, int S)
     for (int i = 0; i < H; ++i)
         for (int b = 0; b < S; ++b) {
             const double t0 = (i + double(b) / S) / H, t1 = (i + double(b + 1) / S) / H;
-            const double d_omega
-                = (2.0 * dfx::k_pi / (double(W) * S)) * (std::cos(dfx::k_pi * t0) - std::cos(dfx::k_pi * t1));
+            const double d_omega = (2.0 * dfx::k_pi / (double(W) * S))
+                * (std::cos(dfx::k_pi * t0) - std::cos(dfx::k_pi * t1));
             for (int j = 0; j < W; ++j) {
                 float px[3];
                 map.getpixel(j, i, px, 3);
@@ -85,7 +84,8 @@ brute_force_irradiance(const Radiance& radiance, const V3d& n, int N)
     V3d sum(0.0);
     for (int i = 0; i < N; ++i) {
         const double t0 = double(i) / N, t1 = double(i + 1) / N;
-        const double d_omega = (2.0 * dfx::k_pi / (2.0 * N)) * (std::cos(dfx::k_pi * t0) - std::cos(dfx::k_pi * t1));
+        const double d_omega
+            = (2.0 * dfx::k_pi / (2.0 * N)) * (std::cos(dfx::k_pi * t0) - std::cos(dfx::k_pi * t1));
         for (int j = 0; j < 2 * N; ++j) {
             const V3d w = dfx::direction_from_latlong((j + 0.5) / (2.0 * N), 0.5 * (t0 + t1));
             const double c = n.dot(w);
@@ -106,7 +106,7 @@ worst_difference(const dfx::Sh9& a, const dfx::Sh9& b)
     return worst;
 }
 
-}  // namespace
+} // namespace
 
 // Oracle: the same texels integrated by a 24×24 midpoint rule per texel. The
 // exact per-texel integration (sh9_project) and the midpoint rule differ by the
@@ -119,7 +119,8 @@ TEST(Sh9, ProjectionEqualsBruteForceIntegrationForAllNineCoefficients)
     std::string why;
     ASSERT_TRUE(dfx::sh9_project(map, exact, &why)) << why;
     const dfx::Sh9 brute = brute_force_projection(map, 24);
-    std::printf("sh9_project vs brute force: worst |difference| %.3g\n", worst_difference(exact, brute));
+    std::printf(
+        "sh9_project vs brute force: worst |difference| %.3g\n", worst_difference(exact, brute));
     for (int k = 0; k < 9; ++k)
         for (int c = 0; c < 3; ++c)
             EXPECT_NEAR(exact[k][c], brute[k][c], 2e-5) << "coefficient " << k << " channel " << c;
@@ -135,9 +136,8 @@ TEST(Sh9, ProjectionEqualsBruteForceIntegrationForAllNineCoefficients)
 TEST(Sh9, BasisIsOrthonormal)
 {
     for (int j = 0; j < 9; ++j) {
-        const ImageBuf map = latlong_map(512, [j](const V3d& d) {
-            return V3d(dfx::sh9_basis(d)[j]);
-        });
+        const ImageBuf map
+            = latlong_map(512, [j](const V3d& d) { return V3d(dfx::sh9_basis(d)[j]); });
         dfx::Sh9 coeffs;
         ASSERT_TRUE(dfx::sh9_project(map, coeffs, nullptr));
         for (int k = 0; k < 9; ++k)
@@ -155,13 +155,13 @@ TEST(Sh9, IrradianceEqualsBruteForceForABandLimitedSky)
     const ImageBuf map = latlong_map(512, band_limited);
     dfx::Sh9 coeffs;
     ASSERT_TRUE(dfx::sh9_project(map, coeffs, nullptr));
-    const V3d normals[] = { V3d(0, 1, 0),  V3d(0, -1, 0), V3d(1, 0, 0),
-                            V3d(0, 0, -1), V3d(1, 1, 1).normalized(), V3d(-0.3, 0.2, 0.9).normalized() };
+    const V3d normals[] = { V3d(0, 1, 0), V3d(0, -1, 0), V3d(1, 0, 0), V3d(0, 0, -1),
+        V3d(1, 1, 1).normalized(), V3d(-0.3, 0.2, 0.9).normalized() };
     for (const V3d& n : normals) {
         const V3d sh = dfx::sh9_irradiance(coeffs, n);
         const V3d brute = brute_force_irradiance(band_limited, n, 400);
-        std::printf("E(n) sh9 (%.6f %.6f %.6f) brute (%.6f %.6f %.6f)\n", sh.x, sh.y, sh.z,
-                    brute.x, brute.y, brute.z);
+        std::printf("E(n) sh9 (%.6f %.6f %.6f) brute (%.6f %.6f %.6f)\n", sh.x, sh.y, sh.z, brute.x,
+            brute.y, brute.z);
         for (int c = 0; c < 3; ++c)
             EXPECT_NEAR(sh[c], brute[c], 1e-4) << "normal " << n << " channel " << c;
     }

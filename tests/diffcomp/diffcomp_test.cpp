@@ -25,12 +25,12 @@ Quad
 random_quad(int w, int h, int nch, int seed)
 {
     return { dfx_test::make_noise(w, h, nch, seed, 0.0f, 4.0f),
-             dfx_test::make_noise(w, h, nch, seed + 1, 0.0f, 4.0f),
-             dfx_test::make_noise(w, h, nch, seed + 2, 0.0f, 4.0f),
-             dfx_test::make_noise(w, h, 1, seed + 3, 0.0f, 1.0f) };
+        dfx_test::make_noise(w, h, nch, seed + 1, 0.0f, 4.0f),
+        dfx_test::make_noise(w, h, nch, seed + 2, 0.0f, 4.0f),
+        dfx_test::make_noise(w, h, 1, seed + 3, 0.0f, 1.0f) };
 }
 
-}  // namespace
+} // namespace
 
 TEST(DifferentialComposite, MatchesTheClosedForm)
 {
@@ -43,10 +43,9 @@ TEST(DifferentialComposite, MatchesTheClosedForm)
             for (int c = 0; c < 4; ++c) {
                 const double m = q.M.getchannel(x, y, 0, 0);
                 const double expected = m * q.aug.getchannel(x, y, 0, c)
-                                        + (1 - m)
-                                              * (q.aug.getchannel(x, y, 0, c)
-                                                 + q.I.getchannel(x, y, 0, c)
-                                                 - q.naug.getchannel(x, y, 0, c));
+                    + (1 - m)
+                        * (q.aug.getchannel(x, y, 0, c) + q.I.getchannel(x, y, 0, c)
+                            - q.naug.getchannel(x, y, 0, c));
                 worst = std::max(worst, std::abs(out.getchannel(x, y, 0, c) - expected));
             }
     // float evaluation of values up to 4: a few ulps.
@@ -65,11 +64,10 @@ TEST(DifferentialComposite, MatchesAnOiiotoolChain)
     ASSERT_TRUE(q.M.write(dir.file("M.exr"), OIIO::TypeFloat));
     const std::string d = dir.path().string() + "/";
     // M3 = M broadcast to RGB; one_minus = 1 - M3.
-    const std::string cmd
-        = "oiiotool " + d + "M.exr --ch 0,0,0 --label M3 "
-          + d + "aug.exr M3 --mul --label term1 "
-          + d + "aug.exr " + d + "I.exr --add " + d + "naug.exr --sub --label inner "
-          + "M3 --mulc -1 --addc 1 inner --mul term1 --add -d float -o " + d + "oiio.exr";
+    const std::string cmd = "oiiotool " + d + "M.exr --ch 0,0,0 --label M3 " + d
+        + "aug.exr M3 --mul --label term1 " + d + "aug.exr " + d + "I.exr --add " + d
+        + "naug.exr --sub --label inner "
+        + "M3 --mulc -1 --addc 1 inner --mul term1 --add -d float -o " + d + "oiio.exr";
     auto r = dfx_test::run_command(cmd);
     ASSERT_EQ(r.exit_code, 0) << cmd << "\n" << r.output;
     ImageBuf theirs(d + "oiio.exr");
@@ -79,7 +77,7 @@ TEST(DifferentialComposite, MatchesAnOiiotoolChain)
 
     // And the same through the host and its plugin.
     r = dfx_test::run_command(dfx_test::dfxtool_path() + " " + d + "I.exr " + d + "aug.exr " + d
-                              + "naug.exr " + d + "M.exr --diffcomp -o " + d + "host.exr");
+        + "naug.exr " + d + "M.exr --diffcomp -o " + d + "host.exr");
     ASSERT_EQ(r.exit_code, 0) << r.output;
     ImageBuf host(d + "host.exr");
     ASSERT_TRUE(host.read(0, 0, true, OIIO::TypeFloat));
@@ -110,7 +108,7 @@ TEST(DifferentialComposite, OperatorPassesTheInputThrough)
     ImageBuf zero(q.M.spec());
     OIIO::ImageBufAlgo::zero(zero);
     std::vector<Item> inputs = { Item::colour(q.I, "lin_rec709"), Item::colour(q.aug, "lin_rec709"),
-                                 Item::colour(q.aug, "lin_rec709"), Item::data(zero) };
+        Item::colour(q.aug, "lin_rec709"), Item::data(zero) };
     DifferentialCompositeOp op;
     OpContext ctx;
     Params params(&op.decl());

@@ -191,7 +191,8 @@ TEST(Heightfield, ProfileIsTheClosedFormWithoutBlur)
         dfx::HeightfieldSettings options;
         options.sigma = 0;
         options.profile = literal ? dfx::HeightProfile::Literal : dfx::HeightProfile::Root;
-        const ImageBuf out = dfx::stroke_to_heightfield(mask_image(mask, w, h), options).heightfield;
+        const ImageBuf out
+            = dfx::stroke_to_heightfield(mask_image(mask, w, h), options).heightfield;
         ASSERT_FALSE(out.has_error()) << out.geterror();
         EXPECT_EQ(out.spec().channelnames, (std::vector<std::string> { "height", "label" }));
         EXPECT_EQ(out.spec().get_string_attribute("dfx:height_units"), "pixels");
@@ -286,7 +287,8 @@ TEST(Heightfield, ExactlyZeroOutsideTheStrokes)
         mask[i] |= second[i];
     dfx::HeightfieldSettings options;
     options.sigma = 4.0f;
-    const dfx::HeightfieldResult result = dfx::stroke_to_heightfield(mask_image(mask, w, h), options);
+    const dfx::HeightfieldResult result
+        = dfx::stroke_to_heightfield(mask_image(mask, w, h), options);
     const dfx::HeightfieldReport& report = result.report;
     const ImageBuf& out = result.heightfield;
     const auto height = channel(out, 0), label = channel(out, 1);

@@ -26,8 +26,8 @@ struct Built {
 };
 
 Built
-build(const ImageBuf& heightfield, const ImageBuf& proxy_image,
-    dfx::RestingSettings options = {}, int nthreads = 0)
+build(const ImageBuf& heightfield, const ImageBuf& proxy_image, dfx::RestingSettings options = {},
+    int nthreads = 0)
 {
     Built b;
     dfx::ProxySurface proxy;

@@ -94,8 +94,8 @@ TEST(ShRescale, UpperHemisphereSky)
         = project(make_panorama(256, 128, [](const V3d& d) { return V3d(d.y > 0 ? 1.0 : 0.0); }));
     double worst = 0;
     for (const V3d& n : fibonacci_sphere(200))
-        worst
-            = std::max(worst, std::abs(dfx::sh9_irradiance(c, n).x - dfx::k_pi * (1.0 + n.y) / 2.0));
+        worst = std::max(
+            worst, std::abs(dfx::sh9_irradiance(c, n).x - dfx::k_pi * (1.0 + n.y) / 2.0));
     EXPECT_LE(worst, 1e-3);
 }
 
@@ -537,7 +537,8 @@ TEST(ShRescale, ProjectionWithoutExclusionsIsTheCoreSh9Projection)
             ASSERT_TRUE(dfx::sh_project(*map, ours, &why)) << why;
             ASSERT_TRUE(dfx::sh9_project(*map, core, &why)) << why;
             for (int k = 0; k < 9; ++k)
-                EXPECT_EQ(ours.coeffs[k], core[k]) << name << " " << map->nchannels() << " ch, " << k;
+                EXPECT_EQ(ours.coeffs[k], core[k])
+                    << name << " " << map->nchannels() << " ch, " << k;
         }
     }
 }

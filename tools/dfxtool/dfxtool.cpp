@@ -36,13 +36,13 @@ parse_arg(const std::string& arg)
     ParsedArg parsed;
     // Negative numbers are values, not options.
     const bool numeric = arg.size() > 1 && arg[0] == '-'
-                         && (std::isdigit(static_cast<unsigned char>(arg[1])) || arg[1] == '.');
+        && (std::isdigit(static_cast<unsigned char>(arg[1])) || arg[1] == '.');
     parsed.is_option = arg.size() > 1 && arg[0] == '-' && !numeric;
     if (!parsed.is_option) {
         parsed.command = arg;
         return parsed;
     }
-    size_t start = arg[1] == '-' ? 2 : 1;  // one or two dashes are equivalent
+    size_t start = arg[1] == '-' ? 2 : 1; // one or two dashes are equivalent
     // Split on ':' outside quotes.
     std::vector<std::string> pieces(1);
     char quote = 0;
@@ -178,8 +178,8 @@ struct Builtin {
     const char* help;
     std::vector<BuiltinModifier> modifiers;
     bool (Tool::*set)(const Builtin& b, const std::string& value); // global, before execution
-    bool (Tool::*run)(const Builtin& b, const ParsedArg& parsed,
-        const std::vector<std::string>& values);
+    bool (Tool::*run)(
+        const Builtin& b, const ParsedArg& parsed, const std::vector<std::string>& values);
     bool global() const { return set != nullptr; }
 };
 
@@ -214,9 +214,9 @@ help_with_modifiers(const Builtin& b)
     for (const BuiltinModifier& m : b.modifiers)
         if (m.listed)
             names.push_back(std::string(m.name) + "=");
-    return names.empty() ? std::string(b.help)
-                         : std::string(b.help) + " (options: " + OIIO::Strutil::join(names, ", ")
-            + ")";
+    return names.empty()
+        ? std::string(b.help)
+        : std::string(b.help) + " (options: " + OIIO::Strutil::join(names, ", ") + ")";
 }
 
 const std::vector<Builtin>& builtins();
@@ -233,7 +233,7 @@ find_builtin(const std::string& name)
 long
 peak_memory_kb()
 {
-    struct rusage usage {};
+    struct rusage usage { };
     getrusage(RUSAGE_SELF, &usage);
     return usage.ru_maxrss;
 }
@@ -242,9 +242,12 @@ std::string
 kind_name(PortKind kind)
 {
     switch (kind) {
-    case PortKind::Colour: return "colour";
-    case PortKind::Data: return "data";
-    case PortKind::Mesh: return "mesh";
+    case PortKind::Colour:
+        return "colour";
+    case PortKind::Data:
+        return "data";
+    case PortKind::Mesh:
+        return "mesh";
     }
     return "?";
 }
@@ -253,13 +256,18 @@ std::string
 type_name(const ParamDesc& p)
 {
     switch (p.type) {
-    case ParamType::Int: return "int";
-    case ParamType::Float: return "float";
-    case ParamType::Bool: return "bool";
-    case ParamType::String: return "string";
+    case ParamType::Int:
+        return "int";
+    case ParamType::Float:
+        return "float";
+    case ParamType::Bool:
+        return "bool";
+    case ParamType::String:
+        return "string";
     case ParamType::FloatList:
         return p.list_size > 0 ? "float[" + std::to_string(p.list_size) + "]" : "float list";
-    case ParamType::Enum: return OIIO::Strutil::join(p.choices, "|");
+    case ParamType::Enum:
+        return OIIO::Strutil::join(p.choices, "|");
     }
     return "?";
 }
@@ -273,7 +281,7 @@ range_of(const ParamDesc& p)
     if (!lo && !hi)
         return "";
     return format(" range [{}, {}]", lo ? format("{}", p.min_value) : "-inf",
-                  hi ? format("{}", p.max_value) : "inf");
+        hi ? format("{}", p.max_value) : "inf");
 }
 
 // ---------------------------------------------------------------------------
@@ -288,7 +296,10 @@ struct CommandStat {
 
 class Tool {
 public:
-    explicit Tool(std::vector<std::string> args) : m_args(std::move(args)) {}
+    explicit Tool(std::vector<std::string> args)
+        : m_args(std::move(args))
+    {
+    }
     int main();
 
     // Global options (Builtin::set), applied before execution.
@@ -341,7 +352,7 @@ private:
     bool m_verbose = false, m_quiet = false, m_runstats = false, m_no_clobber = false;
     int m_threads = 0;
     std::string m_frames;
-    std::vector<std::string> m_immediate;  // --help, --version, ...
+    std::vector<std::string> m_immediate; // --help, --version, ...
     std::string m_help_op;
 
     // Per-run (per-frame) state.
@@ -381,11 +392,10 @@ builtins()
             "'%04d' in arguments",
             {}, &T::set_frames, nullptr },
         { "colorconfig", "FILE", 1, "Colour",
-            "OCIO config to use (overrides $OCIO and the bundled config)", {},
-            &T::set_colorconfig, nullptr },
+            "OCIO config to use (overrides $OCIO and the bundled config)", {}, &T::set_colorconfig,
+            nullptr },
         { "i", "FILE", 1, "Reading", "Read an image, the same as a bare name",
-            { { "colorspace", true } },
-            nullptr, &T::run_read },
+            { { "colorspace", true } }, nullptr, &T::run_read },
         { "o", "FILE", 1, "Writing", "Write the top of the stack, without popping",
             output_modifiers(), nullptr, &T::run_write },
         { "d", "TYPE", 1, "Writing", "Data type of subsequent outputs: uint8, uint16, half, float",
@@ -459,8 +469,8 @@ Tool::parse_globals(std::vector<std::string>& positional)
             continue;
         }
         if (b->nargs > 0 && i + b->nargs >= m_args.size()) {
-            return error(m_args[i], format("needs {} argument{} ({})", b->nargs,
-                                           b->nargs > 1 ? "s" : "", b->args));
+            return error(m_args[i],
+                format("needs {} argument{} ({})", b->nargs, b->nargs > 1 ? "s" : "", b->args));
         }
         const std::string value = b->nargs ? m_args[i + 1] : "";
         i += b->nargs;
@@ -526,7 +536,7 @@ Tool::main()
             print_help();
         else if (what == "version")
             std::printf("dfxtool %s (DropletFX), OpenImageIO %s, OpenColorIO %s\n",
-                        DFX_VERSION_STRING, OIIO_VERSION_STRING, OCIO_VERSION);
+                DFX_VERSION_STRING, OIIO_VERSION_STRING, OCIO_VERSION);
         else if (what == "list-ops")
             print_list_ops();
         else if (what == "help-op" && !print_help_op(m_help_op))
@@ -580,17 +590,16 @@ Tool::run_sequence(const std::vector<std::string>& positional)
                 return EXIT_FAILURE;
             if (m_runstats)
                 std::fprintf(stderr, "End iteration %zu (frame %d): %5.2f s  peak %.1f MB\n", f,
-                             frames[f],
-                             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
-                                 .count(),
-                             peak_memory_kb() / 1024.0);
+                    frames[f],
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+                    peak_memory_kb() / 1024.0);
         }
     }
     if (m_runstats) {
         const double total
             = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         std::fprintf(stderr, "\nThreads: %d\ndfxtool runtime statistics:\n  Total time: %.2f s\n",
-                     m_threads ? m_threads : int(std::thread::hardware_concurrency()), total);
+            m_threads ? m_threads : int(std::thread::hardware_concurrency()), total);
         print_runstats();
     }
     return EXIT_SUCCESS;
@@ -611,7 +620,7 @@ Tool::print_runstats() const
     std::fprintf(stderr, "  Per command (in order): time, peak memory of the process so far\n");
     for (const CommandStat& s : m_stats)
         std::fprintf(stderr, "      %-12s : %6.2f s  %8.1f MB\n", s.name.c_str(), s.seconds,
-                     s.peak_kb / 1024.0);
+            s.peak_kb / 1024.0);
     std::fprintf(stderr, "  Peak memory:    %.1f MB\n", peak_memory_kb() / 1024.0);
 }
 
@@ -636,37 +645,36 @@ Tool::execute(const std::vector<std::string>& args)
             stat_name = "read";
         } else if (const Builtin* b = find_builtin(parsed.command)) {
             if (b->global()) {
-                i += b->nargs;  // handled before execution
+                i += b->nargs; // handled before execution
                 continue;
             }
             if (b->nargs > 0 && i + b->nargs >= args.size())
                 return error(args[i], format("needs an argument ({})", b->args));
-            std::vector<std::string> values(args.begin() + i + 1,
-                                            args.begin() + i + 1 + b->nargs);
+            std::vector<std::string> values(args.begin() + i + 1, args.begin() + i + 1 + b->nargs);
             i += b->nargs;
             ok = execute_builtin(*b, parsed, values);
             stat_name = b->name;
         } else if (const Operator* op = m_registry.find_by_verb(parsed.command)) {
             const size_t npos = op->decl().positional.size();
             if (npos > 0 && i + npos >= args.size())
-                return error(args[i], format("needs {} argument(s): {}", npos,
-                                             OIIO::Strutil::join(op->decl().positional, " ")));
+                return error(args[i],
+                    format("needs {} argument(s): {}", npos,
+                        OIIO::Strutil::join(op->decl().positional, " ")));
             std::vector<std::string> values(args.begin() + i + 1, args.begin() + i + 1 + npos);
             i += npos;
             ok = execute_operator(*op, parsed, values);
             stat_name = op->decl().verb;
         } else {
             const std::string hint = suggest(parsed.command);
-            return error(args[i], "unknown command" + (hint.empty() ? std::string()
-                                                                     : ". Did you mean --" + hint
-                                                                           + "?"));
+            return error(args[i],
+                "unknown command"
+                    + (hint.empty() ? std::string() : ". Did you mean --" + hint + "?"));
         }
         if (!ok)
             return false;
         m_stats.push_back({ stat_name,
-                            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
-                                .count(),
-                            peak_memory_kb() });
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+            peak_memory_kb() });
     }
     if (!m_wrote_output && !m_stack.empty())
         warning("dfxtool", "produced no output. Did you forget -o?");
@@ -691,8 +699,7 @@ Tool::need_stack(const Builtin& b, size_t n)
 {
     if (m_stack.size() < n)
         return error(std::string("--") + b.name,
-                     format("needs {} item{} on the stack, found {}", n, n > 1 ? "s" : "",
-                            m_stack.size()));
+            format("needs {} item{} on the stack, found {}", n, n > 1 ? "s" : "", m_stack.size()));
     return true;
 }
 
@@ -706,9 +713,9 @@ Tool::execute_builtin(const Builtin& b, const ParsedArg& parsed, const Values& v
     for (const auto& [key, value] : parsed.modifiers)
         if (std::find(known.begin(), known.end(), key) == known.end())
             warning(std::string("--") + b.name,
-                    "unknown modifier '" + key + "' ignored (known: "
-                        + (known.empty() ? std::string("none") : OIIO::Strutil::join(known, ", "))
-                        + ")");
+                "unknown modifier '" + key + "' ignored (known: "
+                    + (known.empty() ? std::string("none") : OIIO::Strutil::join(known, ", "))
+                    + ")");
     return (this->*(b.run))(b, parsed, values);
 }
 
@@ -733,8 +740,8 @@ Tool::run_datatype(const Builtin& b, const ParsedArg&, const Values& values)
 {
     const OIIO::TypeDesc t(values[0]);
     if (t == OIIO::TypeUnknown)
-        return error(std::string("--") + b.name, "unknown data type '" + values[0]
-                                                     + "' (use uint8, uint16, half or float)");
+        return error(std::string("--") + b.name,
+            "unknown data type '" + values[0] + "' (use uint8, uint16, half or float)");
     m_default_datatype = values[0];
     return true;
 }
@@ -754,8 +761,9 @@ Tool::run_iscolorspace(const Builtin& b, const ParsedArg&, const Values& values)
         return false;
     const std::string resolved = m_color->resolve(values[0]);
     if (resolved.empty())
-        return error(cmd, "unknown colour space '" + values[0] + "' (known: "
-                              + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
+        return error(cmd,
+            "unknown colour space '" + values[0]
+                + "' (known: " + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
     Item& top = m_stack.back();
     if (top.is_mesh())
         return error(cmd, "the top of the stack is a mesh list");
@@ -772,8 +780,9 @@ Tool::run_tocolorspace(const Builtin& b, const ParsedArg&, const Values& values)
         return false;
     const std::string resolved = m_color->resolve(values[0]);
     if (resolved.empty())
-        return error(cmd, "unknown colour space '" + values[0] + "' (known: "
-                              + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
+        return error(cmd,
+            "unknown colour space '" + values[0]
+                + "' (known: " + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
     Item& top = m_stack.back();
     if (top.is_mesh() || top.is_data)
         return error(cmd, "the top of the stack is not a colour image");
@@ -847,8 +856,8 @@ Tool::write_top(const std::string& path, const ParsedArg& parsed)
 }
 
 bool
-Tool::execute_operator(const Operator& op, const ParsedArg& parsed,
-                       const std::vector<std::string>& values)
+Tool::execute_operator(
+    const Operator& op, const ParsedArg& parsed, const std::vector<std::string>& values)
 {
     const OpDecl& decl = op.decl();
     const std::string cmd = "--" + decl.verb;
@@ -861,9 +870,10 @@ Tool::execute_operator(const Operator& op, const ParsedArg& parsed,
             std::vector<std::string> names;
             for (const ParamDesc& p : decl.params)
                 names.push_back(p.name);
-            warning(cmd, "unknown modifier '" + key + "' ignored (known: "
-                             + (names.empty() ? std::string("none") : OIIO::Strutil::join(names, ", "))
-                             + ")");
+            warning(cmd,
+                "unknown modifier '" + key + "' ignored (known: "
+                    + (names.empty() ? std::string("none") : OIIO::Strutil::join(names, ", "))
+                    + ")");
             continue;
         }
         if (!params.set(key, value, &why))
@@ -886,26 +896,27 @@ Tool::execute_operator(const Operator& op, const ParsedArg& parsed,
         if (depth == 0) {
             if (port.optional)
                 continue;
-            return error(cmd, format("needs {} input{} ({}), the stack has {}",
-                                     decl.required_input_count(),
-                                     decl.required_input_count() > 1 ? "s" : "",
-                                     [&] {
-                                         std::vector<std::string> n;
-                                         for (const auto& p : decl.inputs)
-                                             n.push_back(p.name + (p.optional ? "?" : ""));
-                                         return OIIO::Strutil::join(n, ", ");
-                                     }(),
-                                     m_stack.size()));
+            return error(cmd,
+                format(
+                    "needs {} input{} ({}), the stack has {}", decl.required_input_count(),
+                    decl.required_input_count() > 1 ? "s" : "",
+                    [&] {
+                        std::vector<std::string> n;
+                        for (const auto& p : decl.inputs)
+                            n.push_back(p.name + (p.optional ? "?" : ""));
+                        return OIIO::Strutil::join(n, ", ");
+                    }(),
+                    m_stack.size()));
         }
         const Item& candidate = m_stack[depth - 1];
         const bool kind_matches = (port.kind == PortKind::Mesh) == candidate.is_mesh();
         if (!kind_matches) {
             if (port.optional)
                 continue;
-            return error(cmd, format("input '{}' must be {}, but '{}' is {}", port.name,
-                                     port.kind == PortKind::Mesh ? "a mesh list" : "an image",
-                                     candidate.source,
-                                     candidate.is_mesh() ? "a mesh list" : "an image"));
+            return error(cmd,
+                format("input '{}' must be {}, but '{}' is {}", port.name,
+                    port.kind == PortKind::Mesh ? "a mesh list" : "an image", candidate.source,
+                    candidate.is_mesh() ? "a mesh list" : "an image"));
         }
         inputs[k] = candidate;
         present[k] = true;
@@ -943,9 +954,10 @@ Tool::execute_operator(const Operator& op, const ParsedArg& parsed,
     }
     bar.finish();
     if (ok && !params.undeclared_reads().empty())
-        return error(cmd, "internal error: the operator read the undeclared parameter(s) "
-                              + OIIO::Strutil::join(params.undeclared_reads(), ", ")
-                              + " (a misspelt name in its code)");
+        return error(cmd,
+            "internal error: the operator read the undeclared parameter(s) "
+                + OIIO::Strutil::join(params.undeclared_reads(), ", ")
+                + " (a misspelt name in its code)");
     for (const std::string& w : ctx.warnings)
         warning(cmd, w);
     if (m_verbose)
@@ -984,14 +996,14 @@ Tool::print_help() const
                 "  * -o writes the top of the stack without popping it.\n"
                 "  * Modifiers ride on a command: --verb:name=value:name2='a:b'.\n"
                 "  * Colour inputs are converted to scene_linear on use; data inputs never are.\n",
-                DFX_VERSION_STRING, OIIO_VERSION_STRING, OCIO_VERSION);
+        DFX_VERSION_STRING, OIIO_VERSION_STRING, OCIO_VERSION);
     const char* sections[] = { "General", "Reading", "Writing", "Colour", "Stack" };
     for (const char* section : sections) {
         std::printf("\n%s:\n", section);
         for (const Builtin& b : builtins())
             if (std::string(section) == b.section) {
-                const std::string head = std::string(std::strlen(b.name) > 1 ? "--" : "-")
-                                         + b.name + (b.nargs ? std::string(" ") + b.args : "");
+                const std::string head = std::string(std::strlen(b.name) > 1 ? "--" : "-") + b.name
+                    + (b.nargs ? std::string(" ") + b.args : "");
                 std::printf("    %-28s %s\n", head.c_str(), help_with_modifiers(b).c_str());
             }
     }
@@ -1006,15 +1018,15 @@ Tool::print_help() const
             if (std::find(d.positional.begin(), d.positional.end(), p.name) == d.positional.end())
                 names.push_back(p.name + "=");
         std::printf("    %-28s %s%s\n", head.c_str(), d.help.c_str(),
-                    names.empty() ? ""
-                                  : (" (options: " + OIIO::Strutil::join(names, ", ") + ")").c_str());
+            names.empty() ? "" : (" (options: " + OIIO::Strutil::join(names, ", ") + ")").c_str());
     }
     std::printf("\nEnvironment:\n"
                 "    DFX_PLUGIN_PATH              ':'-separated plugin folders, searched before\n"
                 "                                 <prefix>/lib/dfx/plugins\n"
-                "    OCIO                         colour config (after --colorconfig, before the bundled one)\n"
+                "    OCIO                         colour config (after --colorconfig, before the "
+                "bundled one)\n"
                 "\nColour config: %s\n",
-                ColorContext::bundled_config_path().c_str());
+        ColorContext::bundled_config_path().c_str());
 }
 
 void
@@ -1023,11 +1035,11 @@ Tool::print_list_ops() const
     for (const Operator* op : m_registry.operators()) {
         const OpDecl& d = op->decl();
         std::printf("%-24s --%-14s %s\n%24s   from %s\n", d.name.c_str(), d.verb.c_str(),
-                    d.help.c_str(), "", m_registry.origin(op).c_str());
+            d.help.c_str(), "", m_registry.origin(op).c_str());
     }
     if (m_registry.operators().empty())
-        std::printf("(no operators found; plugin path: %s)\n",
-                    Registry::default_search_path().c_str());
+        std::printf(
+            "(no operators found; plugin path: %s)\n", Registry::default_search_path().c_str());
 }
 
 bool
@@ -1041,8 +1053,8 @@ Tool::print_help_op(const std::string& name) const
         op = m_registry.find_by_verb(key);
     if (!op) {
         const std::string hint = suggest(key);
-        std::fprintf(stderr, "dfxtool ERROR: --help-op : no operator named '%s'%s\n",
-                     name.c_str(), hint.empty() ? "" : (". Did you mean " + hint + "?").c_str());
+        std::fprintf(stderr, "dfxtool ERROR: --help-op : no operator named '%s'%s\n", name.c_str(),
+            hint.empty() ? "" : (". Did you mean " + hint + "?").c_str());
         return false;
     }
     const OpDecl& d = op->decl();
@@ -1055,11 +1067,11 @@ Tool::print_help_op(const std::string& name) const
         std::printf("    (none)\n");
     for (const PortDesc& p : d.inputs)
         std::printf("    %-14s %-7s %s%s\n", p.name.c_str(), kind_name(p.kind).c_str(),
-                    p.help.c_str(), p.optional ? " (optional)" : "");
+            p.help.c_str(), p.optional ? " (optional)" : "");
     std::printf("Outputs (pushed in this order):\n");
     for (const PortDesc& p : d.outputs)
-        std::printf("    %-14s %-7s %s\n", p.name.c_str(), kind_name(p.kind).c_str(),
-                    p.help.c_str());
+        std::printf(
+            "    %-14s %-7s %s\n", p.name.c_str(), kind_name(p.kind).c_str(), p.help.c_str());
     if (!d.positional.empty())
         std::printf("Arguments: %s\n", OIIO::Strutil::join(d.positional, " ").c_str());
     std::printf("Modifiers (--%s:name=value):\n", d.verb.c_str());
@@ -1067,12 +1079,12 @@ Tool::print_help_op(const std::string& name) const
         std::printf("    (none)\n");
     for (const ParamDesc& p : d.params)
         std::printf("    %-14s %-10s default %-10s %s%s\n", p.name.c_str(), type_name(p).c_str(),
-                    p.default_value.empty() ? "\"\"" : p.default_value.c_str(), p.help.c_str(),
-                    range_of(p).c_str());
+            p.default_value.empty() ? "\"\"" : p.default_value.c_str(), p.help.c_str(),
+            range_of(p).c_str());
     return true;
 }
 
-}  // namespace
+} // namespace
 
 int
 run(const std::vector<std::string>& args)
@@ -1081,4 +1093,4 @@ run(const std::vector<std::string>& args)
     return tool.main();
 }
 
-}  // namespace dfx::tool
+} // namespace dfx::tool

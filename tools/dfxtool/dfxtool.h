@@ -21,9 +21,9 @@ namespace dfx::tool {
 
 /// One command-line argument split into the command and its modifiers.
 struct ParsedArg {
-    std::string command;  ///< with dashes stripped to one leading '-' form removed: "o", "diffcomp"
+    std::string command; ///< with dashes stripped to one leading '-' form removed: "o", "diffcomp"
     std::vector<std::pair<std::string, std::string>> modifiers;
-    bool is_option = false;  ///< started with '-' (and is not a negative number)
+    bool is_option = false; ///< started with '-' (and is not a negative number)
 };
 
 /// Split "--cmd:a=1:b='x:y'" into {cmd, {{a,1},{b,x:y}}}. Quotes (' or ")
@@ -38,4 +38,4 @@ std::string substitute_frame(const std::string& text, int frame, bool* changed =
 /// Run dfxtool with the given arguments (argv[0] excluded). Returns the exit code.
 int run(const std::vector<std::string>& args);
 
-}  // namespace dfx::tool
+} // namespace dfx::tool

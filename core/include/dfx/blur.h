@@ -17,8 +17,8 @@ namespace dfx {
 /// vertical, accumulated in double. σ ≤ 0 leaves it unchanged. nthreads = 1
 /// runs serially on the calling thread (for callers already in a parallel
 /// loop); 0 uses every core. The result does not depend on the thread count.
-void gaussian_blur(std::vector<float>& field, int width, int height, double sigma,
-                   int nthreads = 0);
+void gaussian_blur(
+    std::vector<float>& field, int width, int height, double sigma, int nthreads = 0);
 
 /// Blur the pixels of `src` inside `roi` (default: all of it) with OIIO's
 /// normalised Gaussian of `width` pixels, as the product of its horizontal
@@ -26,6 +26,6 @@ void gaussian_blur(std::vector<float>& field, int width, int height, double sigm
 /// outside `roi`; the horizontal pass covers `roi` grown by the kernel's half
 /// height, so inside `roi` the result equals a full-frame blur.
 bool gaussian_blur_image(OIIO::ImageBuf& dst, const OIIO::ImageBuf& src, float width,
-                         OIIO::ROI roi = {}, int nthreads = 0);
+    OIIO::ROI roi = {}, int nthreads = 0);
 
-}  // namespace dfx
+} // namespace dfx

@@ -21,15 +21,15 @@ inline Imath::V3d
 apply(const Imath::M33d& m, const Imath::V3d& v)
 {
     return Imath::V3d(m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z,
-                      m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
-                      m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z);
+        m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
+        m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z);
 }
 
 struct Camera {
     int width = 0, height = 0;
-    double hfov_radians = 0;            ///< horizontal field of view
-    double focal_pixels = 0;            ///< (width/2) / tan(hfov/2)
-    Imath::M33d world_from_camera;      ///< rotation only (camera at the origin)
+    double hfov_radians = 0; ///< horizontal field of view
+    double focal_pixels = 0; ///< (width/2) / tan(hfov/2)
+    Imath::M33d world_from_camera; ///< rotation only (camera at the origin)
     Imath::M33d camera_from_world;
 
     /// Unit world-space direction of the ray through pixel position (px, py).
@@ -47,13 +47,13 @@ enum class FovSource { Parameter, Exif, Default50mm };
 /// > 0, else EXIF FocalLengthIn35mmFilm in `spec` (hfov = 2·atan(36 / 2f)),
 /// else a 50 mm lens.
 Camera make_camera(int width, int height, double hfov_degrees, const OIIO::ImageSpec* spec,
-                   double pitch_degrees, double roll_degrees, FovSource* source = nullptr);
+    double pitch_degrees, double roll_degrees, FovSource* source = nullptr);
 
 /// Store the camera on an ImageSpec (dfx:hfov, dfx:pitch, dfx:roll in degrees)
 /// and read it back, so later operators in a chain agree on it.
-void set_camera_metadata(OIIO::ImageSpec& spec, double hfov_degrees, double pitch_degrees,
-                         double roll_degrees);
-bool get_camera_metadata(const OIIO::ImageSpec& spec, double& hfov_degrees,
-                         double& pitch_degrees, double& roll_degrees);
+void set_camera_metadata(
+    OIIO::ImageSpec& spec, double hfov_degrees, double pitch_degrees, double roll_degrees);
+bool get_camera_metadata(
+    const OIIO::ImageSpec& spec, double& hfov_degrees, double& pitch_degrees, double& roll_degrees);
 
-}  // namespace dfx
+} // namespace dfx

@@ -23,8 +23,8 @@ class ColorContext {
 public:
     /// Load the config. `explicit_path` is --colorconfig (may be empty).
     /// Returns nullptr with `error` set when the chosen config cannot be used.
-    static std::unique_ptr<ColorContext> create(const std::string& explicit_path,
-                                                std::string* error);
+    static std::unique_ptr<ColorContext> create(
+        const std::string& explicit_path, std::string* error);
     /// The bundled config: <exe>/../share/dfx/ocio_configs/dfx/config.ocio, else
     /// the source tree's copy.
     static std::string bundled_config_path();
@@ -48,12 +48,12 @@ public:
 
     /// `dst = convert(src)` between two colour spaces of this config.
     bool convert(OIIO::ImageBuf& dst, const OIIO::ImageBuf& src, const std::string& from,
-                 const std::string& to, std::string* error, int nthreads = 0) const;
+        const std::string& to, std::string* error, int nthreads = 0) const;
     /// `dst = display/view(src)` for PNG/JPEG output. Empty display or view
     /// means the config's default.
     bool to_display(OIIO::ImageBuf& dst, const OIIO::ImageBuf& src, const std::string& from,
-                    const std::string& display, const std::string& view, std::string* error,
-                    int nthreads = 0) const;
+        const std::string& display, const std::string& view, std::string* error,
+        int nthreads = 0) const;
 
     /// Chromaticities for well-known spaces (Rec.709/sRGB primaries, ACES AP0,
     /// AP1); false for spaces whose primaries the config does not tell us.
@@ -71,4 +71,4 @@ private:
     std::string m_path, m_origin, m_scene_linear;
 };
 
-}  // namespace dfx
+} // namespace dfx

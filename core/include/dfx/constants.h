@@ -15,4 +15,4 @@ constexpr double k_rec709_luminance[3] = { 0.2126, 0.7152, 0.0722 };
 /// Refractive index of water at visible wavelengths (20 °C), the droplets' default.
 constexpr double k_ior_water = 1.333;
 
-}  // namespace dfx
+} // namespace dfx

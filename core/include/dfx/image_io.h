@@ -28,18 +28,18 @@ class ColorContext;
 /// converted yet. Fails on a missing/unreadable/truncated file, an empty image
 /// or an unknown colour-space name.
 bool read_item(const std::string& path, const ColorContext& color,
-               const std::string& colorspace_override, Item& out, std::string* error);
+    const std::string& colorspace_override, Item& out, std::string* error);
 
 /// Make a colour item scene-linear float (no-op if it already is).
-bool ensure_scene_linear(Item& item, const ColorContext& color, std::string* error,
-                         int nthreads = 0);
+bool ensure_scene_linear(
+    Item& item, const ColorContext& color, std::string* error, int nthreads = 0);
 /// Make an item float data (drops the colour tag; pixel values unchanged).
 bool ensure_float_data(Item& item, std::string* error);
 
 struct WriteOptions {
-    std::string datatype;     ///< "", "half", "float", "uint8", "uint16"
-    std::string compression;  ///< EXR: "zip", "piz", "dwaa:45", ...; "" = zip
-    std::string display, view;  ///< for display-referred outputs; "" = default
+    std::string datatype; ///< "", "half", "float", "uint8", "uint16"
+    std::string compression; ///< EXR: "zip", "piz", "dwaa:45", ...; "" = zip
+    std::string display, view; ///< for display-referred outputs; "" = default
     bool no_clobber = false;
 };
 
@@ -52,14 +52,14 @@ struct WriteResult {
 };
 
 WriteResult write_item(const Item& item, const std::string& path, const ColorContext& color,
-                       const WriteOptions& options);
+    const WriteOptions& options);
 
 /// Write any ImageBuf atomically (temporary file + rename) with OIIO's writer.
-bool write_image_atomic(const OIIO::ImageBuf& buf, const std::string& path,
-                        OIIO::TypeDesc type, std::string* error);
+bool write_image_atomic(
+    const OIIO::ImageBuf& buf, const std::string& path, OIIO::TypeDesc type, std::string* error);
 
 /// True for the file extensions whose pixels are display-referred (png, jpg,
 /// jpeg, gif, bmp, webp).
 bool is_display_format(const std::string& path);
 
-}  // namespace dfx
+} // namespace dfx

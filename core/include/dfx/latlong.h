@@ -23,7 +23,7 @@ inline Imath::V2d
 latlong_from_direction(const Imath::V3d& dir, double yaw_radians = 0.0)
 {
     Imath::V3d d = dir;
-    if (yaw_radians != 0.0) {  // undo the panorama's rotation: R_y(−yaw)·d
+    if (yaw_radians != 0.0) { // undo the panorama's rotation: R_y(−yaw)·d
         const double c = std::cos(yaw_radians), s = std::sin(yaw_radians);
         d = Imath::V3d(c * dir.x - s * dir.z, dir.y, s * dir.x + c * dir.z);
     }
@@ -36,11 +36,11 @@ latlong_from_direction(const Imath::V3d& dir, double yaw_radians = 0.0)
 inline Imath::V3d
 direction_from_latlong(double s, double t, double yaw_radians = 0.0)
 {
-    const double phi = 2.0 * k_pi * (s - 0.5);       // longitude, 0 at +Z
-    const double latitude = k_pi * (0.5 - t);         // +π/2 at +Y
+    const double phi = 2.0 * k_pi * (s - 0.5); // longitude, 0 at +Z
+    const double latitude = k_pi * (0.5 - t); // +π/2 at +Y
     const double c = std::cos(latitude);
     Imath::V3d d(-c * std::sin(phi), std::sin(latitude), c * std::cos(phi));
-    if (yaw_radians != 0.0) {  // R_y(yaw)·d
+    if (yaw_radians != 0.0) { // R_y(yaw)·d
         const double cy = std::cos(yaw_radians), sy = std::sin(yaw_radians);
         d = Imath::V3d(cy * d.x + sy * d.z, d.y, -sy * d.x + cy * d.z);
     }
@@ -57,4 +57,4 @@ latlong_texel_solid_angle(int row, int width, int height)
     return (2.0 * k_pi / width) * (std::cos(theta_top) - std::cos(theta_bottom));
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -14,9 +14,9 @@
 namespace dfx {
 
 /// A fixed list of channel names and what it is called in messages.
-template<size_t N> struct ImageLayout {
-    const char* name;  ///< e.g. "PROXY"
-    const char* made_by;  ///< the verb that writes it, e.g. "--proxy"
+template <size_t N> struct ImageLayout {
+    const char* name; ///< e.g. "PROXY"
+    const char* made_by; ///< the verb that writes it, e.g. "--proxy"
     std::array<const char*, N> channels;
 
     static constexpr size_t size() { return N; }
@@ -37,9 +37,8 @@ template<size_t N> struct ImageLayout {
 
 /// PROXY (ProxyGeometry): unit world normal N, world position P (metres),
 /// coverage A ∈ [0, 1]; N = P = 0 where A = 0. Camera in dfx:hfov/pitch/roll.
-inline constexpr ImageLayout<7> k_proxy_layout {
-    "PROXY", "--proxy", { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" }
-};
+inline constexpr ImageLayout<7> k_proxy_layout { "PROXY", "--proxy",
+    { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" } };
 /// Indices into k_proxy_layout.channels.
 enum ProxyChannel : int {
     k_proxy_nx = 0,
@@ -54,12 +53,9 @@ enum ProxyChannel : int {
 /// SOLVE (MaterialStrokeSolve): albedo texture for every proxy pixel, the
 /// specular k and stroke albedo on stroke pixels, the stroke mask. The lights
 /// ride as metadata (dfx:Esun, dfx:Lenv, dfx:sundir, dfx:Cmodel).
-inline constexpr ImageLayout<8> k_solve_layout {
-    "SOLVE",
-    "--strokesolve",
+inline constexpr ImageLayout<8> k_solve_layout { "SOLVE", "--strokesolve",
     { "albedo.R", "albedo.G", "albedo.B", "specular.k", "stroke.mask", "stroke_albedo.R",
-      "stroke_albedo.G", "stroke_albedo.B" }
-};
+        "stroke_albedo.G", "stroke_albedo.B" } };
 enum SolveChannel : int {
     k_solve_albedo_r = 0,
     k_solve_albedo_g,
@@ -74,9 +70,8 @@ enum SolveChannel : int {
 /// HEIGHTFIELD (StrokeToHeightfield): droplet height in pixels along the
 /// proxy normal (dfx:height_units = "pixels") and the component label (0 =
 /// background).
-inline constexpr ImageLayout<2> k_heightfield_layout { "HEIGHTFIELD",
-                                                       "--heightfield",
-                                                       { "height", "label" } };
+inline constexpr ImageLayout<2> k_heightfield_layout { "HEIGHTFIELD", "--heightfield",
+    { "height", "label" } };
 enum HeightfieldChannel : int { k_heightfield_height = 0, k_heightfield_label };
 
 /// Droplet coverage M (DropletRender → DifferentialComposite): one channel.
@@ -84,38 +79,33 @@ inline constexpr ImageLayout<1> k_coverage_layout { "M", "--dropletrender", { "A
 
 /// DropletRender's compositor passes: premultiplied droplet colour and
 /// coverage, sun-shadow fraction, caustic radiance added on the proxy.
-inline constexpr ImageLayout<8> k_render_passes_layout {
-    "RENDER PASSES",
-    "--dropletrender:passes=",
+inline constexpr ImageLayout<8> k_render_passes_layout { "RENDER PASSES", "--dropletrender:passes=",
     { "droplets.R", "droplets.G", "droplets.B", "droplets.A", "shadow.Y", "caustic.R", "caustic.G",
-      "caustic.B" }
-};
+        "caustic.B" } };
 
 /// GlassTemplate's passes: droplet coverage, gloss map, fog dots, height
 /// (pixels), region code (0 white, 1 grey, 2 black).
-inline constexpr ImageLayout<5> k_glass_passes_layout {
-    "GLASS PASSES", "--glasstemplate", { "droplet.A", "gloss.Y", "fog.dots", "height", "region" }
-};
+inline constexpr ImageLayout<5> k_glass_passes_layout { "GLASS PASSES", "--glasstemplate",
+    { "droplet.A", "gloss.Y", "fog.dots", "height", "region" } };
 
 /// Find every channel of `layout` in `spec` by name. On success `index[k]` is
 /// the channel of layout.channels[k]. On failure `error` names the first
 /// missing channel, the expected layout and the verb that makes it.
-template<size_t N>
+template <size_t N>
 bool
 find_layout_channels(const OIIO::ImageSpec& spec, const ImageLayout<N>& layout,
-                     std::array<int, N>& index, std::string* error)
+    std::array<int, N>& index, std::string* error)
 {
     for (size_t k = 0; k < N; ++k) {
         index[k] = spec.channelindex(layout.channels[k]);
         if (index[k] < 0) {
             if (error)
                 *error = std::string("has no channel '") + layout.channels[k] + "' (expected the "
-                         + layout.name + " layout " + layout.joined() + " from "
-                         + layout.made_by + ")";
+                    + layout.name + " layout " + layout.joined() + " from " + layout.made_by + ")";
             return false;
         }
     }
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -13,8 +13,8 @@ namespace dfx {
 struct TriangleMesh {
     std::string name;
     std::vector<Imath::V3f> positions;
-    std::vector<Imath::V3f> normals;     ///< per vertex, unit; empty = flat shading
-    std::vector<Imath::V3i> triangles;   ///< counter-clockwise seen from outside
+    std::vector<Imath::V3f> normals; ///< per vertex, unit; empty = flat shading
+    std::vector<Imath::V3i> triangles; ///< counter-clockwise seen from outside
     /// Vertex index pairs of edges that must stay sharp (the contact line).
     std::vector<Imath::V2i> crease_edges;
     /// Vertices that lie on the surface the droplet rests on / hangs from.
@@ -34,10 +34,10 @@ void compute_vertex_normals(TriangleMesh& mesh);
 /// times the unit normal), added to each of the triangle's vertices: the
 /// unnormalised area-weighted vertex normals of that range of faces. `sum`
 /// gets one entry per vertex.
-std::vector<Imath::V3d> area_weighted_normal_sums(const TriangleMesh& mesh, size_t first,
-                                                  size_t last);
+std::vector<Imath::V3d> area_weighted_normal_sums(
+    const TriangleMesh& mesh, size_t first, size_t last);
 
 /// Write all meshes to one .obj or .ply (chosen by extension), atomically.
 bool write_meshes(const MeshList& meshes, const std::string& path, std::string* error);
 
-}  // namespace dfx
+} // namespace dfx

@@ -32,10 +32,10 @@ class ColorContext;
 enum class PortKind { Colour, Data, Mesh };
 
 struct PortDesc {
-    std::string name;  ///< e.g. "I", "I_aug", "strokes"
+    std::string name; ///< e.g. "I", "I_aug", "strokes"
     PortKind kind = PortKind::Colour;
     std::string help;
-    bool optional = false;  ///< optional inputs are taken only if present on the stack
+    bool optional = false; ///< optional inputs are taken only if present on the stack
 };
 
 enum class ParamType { Int, Float, Bool, String, FloatList, Enum };
@@ -43,26 +43,26 @@ enum class ParamType { Int, Float, Bool, String, FloatList, Enum };
 struct ParamDesc {
     std::string name;
     ParamType type = ParamType::Float;
-    std::string default_value;  ///< as it would be typed on the command line
+    std::string default_value; ///< as it would be typed on the command line
     std::string help;
     double min_value = -std::numeric_limits<double>::infinity();
     double max_value = std::numeric_limits<double>::infinity();
-    std::vector<std::string> choices;  ///< for Enum
-    int list_size = 0;                 ///< FloatList: required length (0 = any)
+    std::vector<std::string> choices; ///< for Enum
+    int list_size = 0; ///< FloatList: required length (0 = any)
 };
 
 /// The declaration of one operator.
 struct OpDecl {
-    std::string name;  ///< registry name, CamelCase: "DifferentialComposite"
-    std::string verb;  ///< CLI verb without dashes: "diffcomp"
-    std::string help;  ///< one line
-    std::string description;  ///< the maths and the stack order, for --help-op
+    std::string name; ///< registry name, CamelCase: "DifferentialComposite"
+    std::string verb; ///< CLI verb without dashes: "diffcomp"
+    std::string help; ///< one line
+    std::string description; ///< the maths and the stack order, for --help-op
     /// Positional arguments that follow the verb on the command line (e.g. a
     /// placement file). They are stored as parameters of the same name, which
     /// must also appear in `params` (type String).
     std::vector<std::string> positional;
-    std::vector<PortDesc> inputs;   ///< in stack order: inputs[0] is deepest
-    std::vector<PortDesc> outputs;  ///< pushed in this order (last = new top)
+    std::vector<PortDesc> inputs; ///< in stack order: inputs[0] is deepest
+    std::vector<PortDesc> outputs; ///< pushed in this order (last = new top)
     std::vector<ParamDesc> params;
 
     const ParamDesc* find_param(const std::string& param_name) const;
@@ -77,7 +77,7 @@ struct Item {
     /// Colour space of `image` as named in the config; empty for data images.
     std::string colorspace;
     bool is_data = false;
-    std::string source;  ///< file name or producing verb, for messages
+    std::string source; ///< file name or producing verb, for messages
 
     bool is_mesh() const { return meshes != nullptr && image == nullptr; }
     static Item colour(OIIO::ImageBuf buf, std::string colorspace, std::string source = {});
@@ -99,7 +99,10 @@ Item append_meshes(const Item& below, MeshList created, std::string source);
 class Params {
 public:
     Params() = default;
-    explicit Params(const OpDecl* decl) : m_decl(decl) {}
+    explicit Params(const OpDecl* decl)
+        : m_decl(decl)
+    {
+    }
 
     /// Set a value given as text; returns false (and a reason) when the name is
     /// not declared or the text is not a valid value of the declared type/range.
@@ -133,11 +136,11 @@ using ProgressFn = std::function<void(double)>;
 /// and the error message are collected here and the host reports them.
 struct OpContext {
     ColorContext* color = nullptr;
-    int nthreads = 0;  ///< 0 = all cores (OIIO convention)
+    int nthreads = 0; ///< 0 = all cores (OIIO convention)
     ProgressFn progress;
     bool verbose = false;
     std::vector<std::string> warnings;
-    std::vector<std::string> infos;  ///< printed with -v (figures, iterations, ...)
+    std::vector<std::string> infos; ///< printed with -v (figures, iterations, ...)
     std::string error;
 
     void warn(std::string message) { warnings.push_back(std::move(message)); }
@@ -165,7 +168,7 @@ public:
     virtual ~Operator() = default;
     virtual const OpDecl& decl() const = 0;
     virtual bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                     std::vector<Item>& outputs) const = 0;
+        std::vector<Item>& outputs) const = 0;
 };
 
-}  // namespace dfx
+} // namespace dfx

@@ -18,14 +18,14 @@ namespace dfx {
 /// reversed incident direction and the normal on the incident side (clamped
 /// to [0, 1]); `eta_i`, `eta_t` the indices of the incident and transmitted
 /// media. Returns 1 past the critical angle (total internal reflection).
-template<class T>
+template <class T>
 inline T
 fresnel_dielectric(T cos_i, T eta_i, T eta_t)
 {
     cos_i = std::clamp(cos_i, T(0), T(1));
     const T sin_t = eta_i / eta_t * std::sqrt(std::max(T(0), T(1) - cos_i * cos_i));
     if (sin_t >= T(1))
-        return T(1);  // total internal reflection
+        return T(1); // total internal reflection
     const T cos_t = std::sqrt(std::max(T(0), T(1) - sin_t * sin_t));
     const T r_par = (eta_t * cos_i - eta_i * cos_t) / (eta_t * cos_i + eta_i * cos_t);
     const T r_perp = (eta_i * cos_i - eta_t * cos_t) / (eta_i * cos_i + eta_t * cos_t);
@@ -33,7 +33,7 @@ fresnel_dielectric(T cos_i, T eta_i, T eta_t)
 }
 
 /// Mirror direction of `d` about the unit normal `n`: d − 2(d·n)n.
-template<class V>
+template <class V>
 inline V
 reflect(const V& d, const V& n)
 {
@@ -45,7 +45,7 @@ reflect(const V& d, const V& n)
 /// and sin² θ_t = η² (1 − cos² θ_i):
 ///   t = η d + (η cos θ_i − cos θ_t) n, normalised.
 /// Returns false (t untouched) on total internal reflection, sin² θ_t ≥ 1.
-template<class V, class T>
+template <class V, class T>
 inline bool
 refract(const V& d, const V& n, T eta, V& t)
 {
@@ -59,4 +59,4 @@ refract(const V& d, const V& n, T eta, V& t)
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -9,7 +9,7 @@
 
 namespace dfx {
 
-template<class Fn>
+template <class Fn>
 void
 run_with_threads(int nthreads, Fn&& fn)
 {
@@ -21,4 +21,4 @@ run_with_threads(int nthreads, Fn&& fn)
     }
 }
 
-}  // namespace dfx
+} // namespace dfx

@@ -59,12 +59,12 @@ std::vector<std::string> split_list(const std::string& text);
 /// Shortest text that reads back as the same float / double ("0.45", "4000000", "1e-6").
 std::string format_float(float value);
 std::string format_double(double value);
-}  // namespace param_text
+} // namespace param_text
 
 /// How a member type reads and prints (see the table in the file comment).
-template<class T, class Enable = void> struct ParamCodec;
+template <class T, class Enable = void> struct ParamCodec;
 
-template<class T>
+template <class T>
 struct ParamCodec<T, std::enable_if_t<std::is_integral_v<T> && !std::is_same_v<T, bool>>> {
     static constexpr ParamType type = ParamType::Int;
     static constexpr int list_size = 0;
@@ -79,7 +79,7 @@ struct ParamCodec<T, std::enable_if_t<std::is_integral_v<T> && !std::is_same_v<T
     static std::string format(const T& v) { return std::to_string(v); }
 };
 
-template<class T> struct ParamCodec<T, std::enable_if_t<std::is_floating_point_v<T>>> {
+template <class T> struct ParamCodec<T, std::enable_if_t<std::is_floating_point_v<T>>> {
     static constexpr ParamType type = ParamType::Float;
     static constexpr int list_size = 0;
     static bool parse(const std::string& text, T& out)
@@ -87,7 +87,7 @@ template<class T> struct ParamCodec<T, std::enable_if_t<std::is_floating_point_v
         double v = 0;
         if (!param_text::parse_number(text, v))
             return false;
-        out = T(float(v));  // single precision, as Params::get_float always read it
+        out = T(float(v)); // single precision, as Params::get_float always read it
         return true;
     }
     static std::string format(const T& v)
@@ -97,7 +97,7 @@ template<class T> struct ParamCodec<T, std::enable_if_t<std::is_floating_point_v
     }
 };
 
-template<> struct ParamCodec<bool> {
+template <> struct ParamCodec<bool> {
     static constexpr ParamType type = ParamType::Bool;
     static constexpr int list_size = 0;
     static bool parse(const std::string& text, bool& out)
@@ -107,7 +107,7 @@ template<> struct ParamCodec<bool> {
     static std::string format(const bool& v) { return v ? "1" : "0"; }
 };
 
-template<> struct ParamCodec<std::string> {
+template <> struct ParamCodec<std::string> {
     static constexpr ParamType type = ParamType::String;
     static constexpr int list_size = 0;
     static bool parse(const std::string& text, std::string& out)
@@ -119,7 +119,7 @@ template<> struct ParamCodec<std::string> {
 };
 
 /// Fixed-size lists of numbers: read component by component as floats.
-template<class V, class Component, int N> struct ParamListCodec {
+template <class V, class Component, int N> struct ParamListCodec {
     static constexpr ParamType type = ParamType::FloatList;
     static constexpr int list_size = N;
     static bool parse(const std::string& text, V& out)
@@ -143,14 +143,17 @@ template<class V, class Component, int N> struct ParamListCodec {
         return out;
     }
 };
-template<class T> struct ParamCodec<Imath::Vec2<T>> : ParamListCodec<Imath::Vec2<T>, T, 2> { };
-template<class T> struct ParamCodec<Imath::Vec3<T>> : ParamListCodec<Imath::Vec3<T>, T, 3> { };
-template<class T, size_t N>
-struct ParamCodec<std::array<T, N>> : ParamListCodec<std::array<T, N>, T, int(N)> { };
+template <class T> struct ParamCodec<Imath::Vec2<T>> : ParamListCodec<Imath::Vec2<T>, T, 2> {
+};
+template <class T> struct ParamCodec<Imath::Vec3<T>> : ParamListCodec<Imath::Vec3<T>, T, 3> {
+};
+template <class T, size_t N>
+struct ParamCodec<std::array<T, N>> : ParamListCodec<std::array<T, N>, T, int(N)> {
+};
 
 /// Unset when not given (printed as ""): the operator takes the value from
 /// its inputs' metadata or another parameter.
-template<class T> struct ParamCodec<std::optional<T>> {
+template <class T> struct ParamCodec<std::optional<T>> {
     static constexpr ParamType type = ParamCodec<T>::type;
     static constexpr int list_size = ParamCodec<T>::list_size;
     static bool parse(const std::string& text, std::optional<T>& out)
@@ -168,57 +171,57 @@ template<class T> struct ParamCodec<std::optional<T>> {
 };
 
 /// The enum type of an enum member (or of an optional one).
-template<class M> struct ParamEnumOf {
+template <class M> struct ParamEnumOf {
     using type = M;
 };
-template<class E> struct ParamEnumOf<std::optional<E>> {
+template <class E> struct ParamEnumOf<std::optional<E>> {
     using type = E;
 };
 
-template<class Settings> class ParamTable {
+template <class Settings> class ParamTable {
 public:
     static constexpr double k_inf = std::numeric_limits<double>::infinity();
 
     /// A parameter bound to `member`; its default is Settings{}.*member.
-    template<class T>
+    template <class T>
     ParamTable& add(const char* name, T Settings::*member, const char* help,
-                    double min_value = -k_inf, double max_value = k_inf)
+        double min_value = -k_inf, double max_value = k_inf)
     {
         using Codec = ParamCodec<T>;
-        add_entry(describe<Codec>(name, help, min_value, max_value),
-                  [member](const std::string& text, Settings& s) {
-                      return Codec::parse(text, s.*member);
-                  },
-                  [member](const Settings& s) { return Codec::format(s.*member); });
+        add_entry(
+            describe<Codec>(name, help, min_value, max_value),
+            [member](
+                const std::string& text, Settings& s) { return Codec::parse(text, s.*member); },
+            [member](const Settings& s) { return Codec::format(s.*member); });
         return *this;
     }
 
     /// A parameter bound to a member of a member struct (settings shared with
     /// a building block, e.g. GlassTemplate's pane scene).
-    template<class Outer, class T>
+    template <class Outer, class T>
     ParamTable& add(const char* name, Outer Settings::*outer, T Outer::*member, const char* help,
-                    double min_value = -k_inf, double max_value = k_inf)
+        double min_value = -k_inf, double max_value = k_inf)
     {
         using Codec = ParamCodec<T>;
-        add_entry(describe<Codec>(name, help, min_value, max_value),
-                  [outer, member](const std::string& text, Settings& s) {
-                      return Codec::parse(text, (s.*outer).*member);
-                  },
-                  [outer, member](const Settings& s) { return Codec::format((s.*outer).*member); });
+        add_entry(
+            describe<Codec>(name, help, min_value, max_value),
+            [outer, member](const std::string& text, Settings& s) {
+                return Codec::parse(text, (s.*outer).*member);
+            },
+            [outer, member](const Settings& s) { return Codec::format((s.*outer).*member); });
         return *this;
     }
 
     /// An enum parameter (or an optional one), with the name of each value;
     /// several names may share a value (the first is the one printed).
-    template<class Member, class E = typename ParamEnumOf<Member>::type>
+    template <class Member, class E = typename ParamEnumOf<Member>::type>
     ParamTable& add(const char* name, Member Settings::*member,
-                    std::initializer_list<std::pair<const char*, typename ParamEnumOf<Member>::type>>
-                        choices,
-                    const char* help)
+        std::initializer_list<std::pair<const char*, typename ParamEnumOf<Member>::type>> choices,
+        const char* help)
     {
         static_assert(std::is_enum_v<E>, "choices name the values of an enum");
         static_assert(std::is_same_v<Member, E> || std::is_same_v<Member, std::optional<E>>,
-                      "an enum parameter binds a member of that enum type (or an optional)");
+            "an enum parameter binds a member of that enum type (or an optional)");
         ParamDesc d;
         d.name = name;
         d.type = ParamType::Enum;
@@ -276,10 +279,9 @@ public:
         settings = defaults;
         for (const Entry& e : m_entries) {
             auto it = params.given().find(e.desc.name);
-            const std::string text = it != params.given().end() ? it->second
-                                                                : e.show(defaults);
+            const std::string text = it != params.given().end() ? it->second : e.show(defaults);
             if (it == params.given().end() && text.empty())
-                continue;  // an unset optional, or an empty string
+                continue; // an unset optional, or an empty string
             if (!e.assign(text, settings)) {
                 if (error)
                     *error = "parameter '" + e.desc.name + "': cannot read '" + text + "'";
@@ -312,7 +314,7 @@ private:
         std::function<std::string(const Settings&)> show;
     };
 
-    template<class Codec>
+    template <class Codec>
     static ParamDesc describe(const char* name, const char* help, double lo, double hi)
     {
         ParamDesc d;
@@ -327,7 +329,7 @@ private:
     // A name declared twice shows in the declaration twice, and the registry
     // refuses such an operator with a message (Registry::add).
     void add_entry(ParamDesc desc, std::function<bool(const std::string&, Settings&)> assign,
-                   std::function<std::string(const Settings&)> show)
+        std::function<std::string(const Settings&)> show)
     {
         m_entries.push_back({ std::move(desc), std::move(assign), std::move(show) });
     }
@@ -335,4 +337,4 @@ private:
     std::vector<Entry> m_entries;
 };
 
-}  // namespace dfx
+} // namespace dfx

@@ -24,32 +24,35 @@ struct PluginEntry {
     const Operator* const* operators;
 };
 
-}  // namespace dfx
+} // namespace dfx
 
 #define DFX_PLUGIN_EXPORT extern "C" __attribute__((visibility("default")))
 
-template<class Op> const dfx::Operator* dfx_plugin_make()
+template <class Op>
+const dfx::Operator*
+dfx_plugin_make()
 {
     static const Op s_op;
     return &s_op;
 }
 
-template<class... Ops> const dfx::PluginEntry* dfx_plugin_make_entry()
+template <class... Ops>
+const dfx::PluginEntry*
+dfx_plugin_make_entry()
 {
     static const dfx::Operator* const s_operators[] = { dfx_plugin_make<Ops>()... };
-    static const dfx::PluginEntry s_entry = { DFX_PLUGIN_ABI_VERSION, int(sizeof...(Ops)),
-                                              s_operators };
+    static const dfx::PluginEntry s_entry
+        = { DFX_PLUGIN_ABI_VERSION, int(sizeof...(Ops)), s_operators };
     return &s_entry;
 }
 
 /// Declare the operators of a plugin, e.g. `DFX_PLUGIN(DifferentialCompositeOp)`.
 /// Each class must be default-constructible and derive from dfx::Operator.
-#define DFX_PLUGIN(...)                                                        \
-    extern "C" {                                                               \
-    __attribute__((visibility("default"))) int dfx_plugin_abi_version          \
-        = DFX_PLUGIN_ABI_VERSION;                                              \
-    }                                                                          \
-    DFX_PLUGIN_EXPORT const dfx::PluginEntry* dfx_plugin_entry()               \
-    {                                                                          \
-        return dfx_plugin_make_entry<__VA_ARGS__>();                           \
+#define DFX_PLUGIN(...)                                                                            \
+    extern "C" {                                                                                   \
+    __attribute__((visibility("default"))) int dfx_plugin_abi_version = DFX_PLUGIN_ABI_VERSION;    \
+    }                                                                                              \
+    DFX_PLUGIN_EXPORT const dfx::PluginEntry* dfx_plugin_entry()                                   \
+    {                                                                                              \
+        return dfx_plugin_make_entry<__VA_ARGS__>();                                               \
     }

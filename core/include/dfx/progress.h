@@ -33,4 +33,4 @@ private:
     std::chrono::steady_clock::time_point m_last_draw;
 };
 
-}  // namespace dfx
+} // namespace dfx

@@ -24,7 +24,7 @@ public:
     /// camera ray through (px, py) with its tangent plane (exact for planes),
     /// blended with renormalised bilinear weights. False when none is covered.
     bool sample(double px, double py, Imath::V3d& position, Imath::V3d& normal,
-                double min_coverage = 0.5) const;
+        double min_coverage = 0.5) const;
     float coverage(int x, int y) const { return m_A[size_t(y) * m_width + x]; }
     Imath::V3d position_at(int x, int y) const;
     Imath::V3d normal_at(int x, int y) const;
@@ -38,4 +38,4 @@ private:
     std::vector<float> m_N, m_P, m_A;
 };
 
-}  // namespace dfx
+} // namespace dfx

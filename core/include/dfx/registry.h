@@ -36,7 +36,7 @@ public:
     const Operator* find_by_name(const std::string& name) const;
     /// Where an operator came from (plugin file path or "built-in").
     std::string origin(const Operator* op) const;
-    std::vector<const Operator*> operators() const;  ///< sorted by name
+    std::vector<const Operator*> operators() const; ///< sorted by name
 
     /// Warnings collected while loading; cleared by the call.
     std::vector<std::string> take_warnings();
@@ -49,4 +49,4 @@ private:
 /// Levenshtein distance, for "did you mean" suggestions.
 int edit_distance(const std::string& a, const std::string& b);
 
-}  // namespace dfx
+} // namespace dfx

@@ -33,8 +33,7 @@ public:
             m_error += '\n';
         m_error += std::move(message);
     }
-    template<typename... Args>
-    void errorfmt(const char* fmt, const Args&... args)
+    template <typename... Args> void errorfmt(const char* fmt, const Args&... args)
     {
         error(OIIO::Strutil::fmt::format(fmt, args...));
     }
@@ -57,14 +56,12 @@ public:
     }
 
     void warn(std::string message) { m_warnings.push_back(std::move(message)); }
-    template<typename... Args>
-    void warnfmt(const char* fmt, const Args&... args)
+    template <typename... Args> void warnfmt(const char* fmt, const Args&... args)
     {
         warn(OIIO::Strutil::fmt::format(fmt, args...));
     }
     void info(std::string message) { m_infos.push_back(std::move(message)); }
-    template<typename... Args>
-    void infofmt(const char* fmt, const Args&... args)
+    template <typename... Args> void infofmt(const char* fmt, const Args&... args)
     {
         info(OIIO::Strutil::fmt::format(fmt, args...));
     }
@@ -98,4 +95,4 @@ require_no_roi(Result& out, OIIO::ROI roi, const char* why)
 /// !result.has_error().
 bool forward_result(const Result& result, OpContext& ctx, const std::string& context = {});
 
-}  // namespace dfx
+} // namespace dfx

@@ -73,8 +73,7 @@ Imath::V3d sh9_irradiance(const Sh9& coeffs, const Imath::V3d& n);
 /// constant map gives exactly (2√π L, 0, …, 0). Deterministic for any thread
 /// count (rows are summed in order). False with `error` for a map that is not
 /// 2:1 or has fewer than 3 channels.
-bool sh9_project(const OIIO::ImageBuf& panorama, Sh9& coeffs, std::string* error,
-                 int nthreads = 0);
+bool sh9_project(const OIIO::ImageBuf& panorama, Sh9& coeffs, std::string* error, int nthreads = 0);
 
 // ---------------------------------------------------------------------------
 // The pieces of the exact projection, for callers that must leave texels out
@@ -108,8 +107,7 @@ struct Sh9RowSums {
 };
 
 /// Add (sign +1) or remove (−1) one texel (RGB at p, column j), in double.
-void sh9_add_texel(Sh9RowSums& sums, const float* p, const Sh9Columns& columns, int j,
-                   double sign);
+void sh9_add_texel(Sh9RowSums& sums, const float* p, const Sh9Columns& columns, int j, double sign);
 
 /// The nine coefficients (RGB, coefficient-major: 27 values) of one row from
 /// its sums.
@@ -122,8 +120,7 @@ void sh9_row_coefficients(const Sh9Row& row, const Sh9RowSums& sums, std::array<
 /// Sh9Columns::weights, or a pointer into it for a shifted copy). One
 /// out-of-line copy, so every caller gets bit-identical block sums.
 __attribute__((noinline)) void sh9_block_sums(const float* row, int nch, int j0, int j1,
-                                              const float* weights, OIIO::simd::vfloat4 acc[5],
-                                              OIIO::simd::vfloat4& max);
+    const float* weights, OIIO::simd::vfloat4 acc[5], OIIO::simd::vfloat4& max);
 /// Add (sign +1) or remove (−1) a block's float sums into double row sums.
 void sh9_add_block(Sh9RowSums& sums, const OIIO::simd::vfloat4 acc[5], double sign);
 
@@ -135,8 +132,8 @@ constexpr int k_sh9_block = 128;
 /// float; with 3 channels the last texel (which has no 4th float) in double.
 /// `block_luminance_bound`, when given, receives for each block an upper
 /// bound of its texels' Rec. 709 luminance (Σ_c w_c max L_c).
-void sh9_row_sums(const float* row, int width, int nch, const Sh9Columns& columns,
-                  Sh9RowSums& sums, float* block_luminance_bound = nullptr);
+void sh9_row_sums(const float* row, int width, int nch, const Sh9Columns& columns, Sh9RowSums& sums,
+    float* block_luminance_bound = nullptr);
 /// Blocks in a row of `width` texels with `nch` channels (for the bounds).
 inline int
 sh9_block_count(int width, int nch)
@@ -145,4 +142,4 @@ sh9_block_count(int width, int nch)
     return (last + k_sh9_block - 1) / k_sh9_block;
 }
 
-}  // namespace dfx
+} // namespace dfx

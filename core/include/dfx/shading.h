@@ -33,4 +33,4 @@ sky_model_name(SkyModel model)
     return model == SkyModel::Hemisphere ? "hemisphere" : "skydome";
 }
 
-}  // namespace dfx
+} // namespace dfx

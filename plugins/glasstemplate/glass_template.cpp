@@ -168,8 +168,7 @@ glass_template_params()
               .add("room", &S::room, "uniform radiance of the room seen in reflections / past TIR")
               .add("env", &S::env,
                   "lat-long panorama file for the room instead of `room` (camera looks at its "
-                  "seam, "
-                  "-Z)")
+                  "seam, -Z)")
               .add("env_scale", &S::env_scale, "multiplier of the env panorama", 0, 1e6)
               .add("env_yaw", &S::env_yaw, "rotation of the env panorama about +Y, degrees", -360,
                   360)

@@ -994,8 +994,7 @@ proxy_params()
                   "camera-space depth (m) of the placement points (close-up default)", 1e-4, 1e6)
               .add("hfov", &S::hfov,
                   "horizontal field of view (degrees); default the photo's dfx:hfov, else EXIF, "
-                  "else "
-                  "50 mm (0: EXIF, else 50 mm)",
+                  "else 50 mm (0: EXIF, else 50 mm)",
                   0, 179)
               .add("pitch", &S::pitch,
                   "camera pitch (degrees, + looks up); default the photo's dfx:pitch, else 0", -90,

@@ -550,13 +550,12 @@ sh_rescale_params()
                   "explicit sun direction x,y,z in the (rotated) panorama's world frame")
               .add("lights", &S::lights,
                   "sun + sky split: texels brighter than light_threshold x the map's mean "
-                  "luminance "
-                  "become directional lights added exactly to E' (0 = pure 9-coefficient SH, the "
-                  "paper)")
+                  "luminance become directional lights added exactly to E' (0 = pure "
+                  "9-coefficient SH, the paper)")
               .add("light_threshold", &S::light_threshold,
                   "k: a texel is a light when its Rec.709 luminance exceeds k x the map's "
-                  "solid-angle mean luminance (scale invariant; a sky of 2x contrast has none at "
-                  "5)",
+                  "solid-angle mean luminance (scale invariant; a sky of 2x contrast has none "
+                  "at 5)",
                   1, 1e9)
               .add("light_cluster", &S::light_cluster,
                   "bright texels in the same grid cell of about this size (degrees) merge into one "
@@ -564,8 +563,7 @@ sh_rescale_params()
                   0, 45)
               .add("max_lights", &S::max_lights,
                   "at most this many lights (the most powerful cells); the other bright texels "
-                  "stay "
-                  "in the SH part",
+                  "stay in the SH part",
                   1, 65536)
               .add("cmodel", &S::cmodel,
                   { { "auto", ShCmodel::Auto }, { "hemisphere", ShCmodel::Hemisphere },

@@ -333,6 +333,7 @@ private:
     bool execute_builtin(const Builtin& b, const ParsedArg& parsed, const Values& values);
     bool execute_operator(const Operator& op, const ParsedArg& parsed, const Values& values);
     bool need_stack(const Builtin& b, size_t n);
+    bool resolve_colorspace(const std::string& cmd, const std::string& name, std::string& resolved);
     bool push_file(const std::string& path, const std::string& colorspace);
     bool write_top(const std::string& path, const ParsedArg& parsed);
 
@@ -754,16 +755,23 @@ Tool::run_compression(const Builtin&, const ParsedArg&, const Values& values)
 }
 
 bool
+Tool::resolve_colorspace(const std::string& cmd, const std::string& name, std::string& resolved)
+{
+    resolved = m_color->resolve(name);
+    if (resolved.empty())
+        return error(cmd,
+            "unknown colour space '" + name
+                + "' (known: " + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
+    return true;
+}
+
+bool
 Tool::run_iscolorspace(const Builtin& b, const ParsedArg&, const Values& values)
 {
     const std::string cmd = std::string("--") + b.name;
-    if (!need_stack(b, 1))
+    std::string resolved;
+    if (!need_stack(b, 1) || !resolve_colorspace(cmd, values[0], resolved))
         return false;
-    const std::string resolved = m_color->resolve(values[0]);
-    if (resolved.empty())
-        return error(cmd,
-            "unknown colour space '" + values[0]
-                + "' (known: " + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
     Item& top = m_stack.back();
     if (top.is_mesh())
         return error(cmd, "the top of the stack is a mesh list");
@@ -776,13 +784,9 @@ bool
 Tool::run_tocolorspace(const Builtin& b, const ParsedArg&, const Values& values)
 {
     const std::string cmd = std::string("--") + b.name;
-    if (!need_stack(b, 1))
+    std::string resolved;
+    if (!need_stack(b, 1) || !resolve_colorspace(cmd, values[0], resolved))
         return false;
-    const std::string resolved = m_color->resolve(values[0]);
-    if (resolved.empty())
-        return error(cmd,
-            "unknown colour space '" + values[0]
-                + "' (known: " + OIIO::Strutil::join(m_color->colorspace_names(), ", ") + ")");
     Item& top = m_stack.back();
     if (top.is_mesh() || top.is_data)
         return error(cmd, "the top of the stack is not a colour image");

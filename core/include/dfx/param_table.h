@@ -197,7 +197,7 @@ public:
     }
 
     /// A parameter bound to a member of a member struct (settings shared with
-    /// a building block, e.g. GlassTemplate's pane scene).
+    /// a building block the operator hands on unchanged; tests/core/params_test.cpp).
     template <class Outer, class T>
     ParamTable& add(const char* name, Outer Settings::*outer, T Outer::*member, const char* help,
         double min_value = -k_inf, double max_value = k_inf)

@@ -928,12 +928,14 @@ algorithm1(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
         = gauge_constraints(set, gauge, l, o, gauge_material, qp);
     long fista_total = 0;
     for (int it = 1; it <= o.max_iterations; ++it) {
-        // eq. 3 with E_{i−1}, L_{i−1} and a_{i−1}.
+        // eq. 3 with E_{i−1}, L_{i−1} and a_{i−1}. (The lights are copied so the
+        // stores below cannot be taken to alias them.)
+        const std::array<double, 3> E = st.E, L = st.L, S = st.S;
         for (int p = 0; p < N; ++p)
             for (int c = 0; c < 3; ++c) {
-                qp.A[p][c] = (st.E[c] * geo.cosine[p] * set.sun_visible[p] + set.sky[p] * st.L[c])
-                    * k_inv_pi;
-                qp.B[p][c] = geo.specular_lobe[p] * set.sun_visible[p] * st.S[c];
+                qp.A[p][c]
+                    = (E[c] * geo.cosine[p] * set.sun_visible[p] + set.sky[p] * L[c]) * k_inv_pi;
+                qp.B[p][c] = geo.specular_lobe[p] * set.sun_visible[p] * S[c];
             }
         previous = px.albedo;
         const MaterialSolveStats stats = solve_material_qp(
@@ -951,7 +953,7 @@ algorithm1(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
                 const double yv = px.albedo[p][c] * set.sky[p] * k_inv_pi;
                 const double zv = px.k[p] * geo.specular_lobe[p] * set.sun_visible[p];
                 if (free_colour)
-                    ne.add(c, xv, yv, set.photo[p][c] - zv * st.S[c]);
+                    ne.add(c, xv, yv, set.photo[p][c] - zv * S[c]);
                 else
                     ne.add(c, xv + zv, yv, set.photo[p][c]);
             }

@@ -2,9 +2,23 @@
 # One GoogleTest binary per folder under tests/ (tests/core -> dfx_core_tests,
 # tests/<operator folder> -> dfx_<folder>_tests linking dfx_op_<folder>), and
 # shell-driven CLI cases in tests/cli/*.sh. Folders are found by glob, so an
-# operator's tests need no edit here.
+# operator's tests need no edit here. Tests link operator libraries, never an
+# operator's sources.
 find_package(GTest REQUIRED)
 include(GoogleTest)
+
+# In a folder's test_libs.cmake: the other operators whose C++ forms its tests
+# call (e.g. fixtures that build real height fields). A folder whose operators
+# are not all built (DFX_PLUGINS) is skipped with a message.
+macro(dfx_test_uses)
+    foreach(_op ${ARGN})
+        if(TARGET dfx_op_${_op})
+            target_link_libraries(${target} PRIVATE dfx_op_${_op})
+        else()
+            list(APPEND _dfx_test_missing ${_op})
+        endif()
+    endforeach()
+endmacro()
 
 set(DFX_TEST_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 set(DFX_TEST_ENV
@@ -13,11 +27,16 @@ set(DFX_TEST_ENV
     "DFX_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
     "DFX_BUILD_DIR=${PROJECT_BINARY_DIR}")
 
+# A folder's tests: tests/<folder>/*_test.cpp and, beside the operator's own
+# sources, plugins/<folder>/*_test.cpp (an operator can be one folder).
 get_property(_op_folders GLOBAL PROPERTY DFX_OPERATOR_FOLDERS)
 file(GLOB _children RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
+list(APPEND _children ${_op_folders})
+list(REMOVE_DUPLICATES _children)
 list(SORT _children)
 foreach(child ${_children})
-    file(GLOB _sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${child}/*_test.cpp)
+    file(GLOB _sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${child}/*_test.cpp
+                                         ${PROJECT_SOURCE_DIR}/plugins/${child}/*_test.cpp)
     if(NOT _sources)
         continue()
     endif()
@@ -32,8 +51,15 @@ foreach(child ${_children})
         target_link_libraries(${target} PRIVATE dfx_op_${child})
     endif()
     # Extra libraries a test folder needs (e.g. another operator's library).
+    set(_dfx_test_missing)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${child}/test_libs.cmake)
         include(${CMAKE_CURRENT_SOURCE_DIR}/${child}/test_libs.cmake)
+    endif()
+    if(_dfx_test_missing)
+        message(STATUS "tests/${child} skipped: they use the operators ${_dfx_test_missing}, "
+                       "which DFX_PLUGINS leaves out")
+        set_target_properties(${target} PROPERTIES EXCLUDE_FROM_ALL TRUE)
+        continue()
     endif()
     target_compile_definitions(${target} PRIVATE
         DFX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -50,3 +76,8 @@ foreach(case ${_cli_cases})
     add_test(NAME cli_${name} COMMAND bash ${case} ${PROJECT_BINARY_DIR}/bin/dfxtool)
     set_tests_properties(cli_${name} PROPERTIES ENVIRONMENT "${DFX_TEST_ENV}" TIMEOUT 300)
 endforeach()
+
+# One formatter: every C++ file clang-format clean (scripts/check_format.sh; skipped,
+# exit 77, when clang-format 14 is not installed).
+add_test(NAME format COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_format.sh)
+set_tests_properties(format PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)

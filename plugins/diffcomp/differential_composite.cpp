@@ -21,13 +21,13 @@ describe(const ImageBuf& buf, const char* role)
     const OIIO::ImageSpec& s = buf.spec();
     std::string name = buf.name();
     return std::string(role) + (name.empty() ? "" : " '" + name + "'") + " ("
-           + std::to_string(s.width) + "x" + std::to_string(s.height) + ", "
-           + std::to_string(s.nchannels) + " channels)";
+        + std::to_string(s.width) + "x" + std::to_string(s.height) + ", "
+        + std::to_string(s.nchannels) + " channels)";
 }
 
 bool
 check_inputs(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug, const ImageBuf& I_naug,
-             const ImageBuf& M)
+    const ImageBuf& M)
 {
     const ImageBuf* images[] = { &I, &I_aug, &I_naug, &M };
     const char* roles[] = { "I", "I_aug", "I_naug", "M" };
@@ -39,25 +39,25 @@ check_inputs(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug, const Imag
     for (int k = 1; k < 4; ++k) {
         const OIIO::ImageSpec &a = I.spec(), &b = images[k]->spec();
         if (a.width != b.width || a.height != b.height || a.x != b.x || a.y != b.y) {
-            dst.errorfmt("DifferentialComposite: size mismatch between {} and {}",
-                         describe(I, "I"), describe(*images[k], roles[k]));
+            dst.errorfmt("DifferentialComposite: size mismatch between {} and {}", describe(I, "I"),
+                describe(*images[k], roles[k]));
             return false;
         }
         if (k < 3 && a.nchannels != b.nchannels) {
             dst.errorfmt("DifferentialComposite: channel count mismatch between {} and {}",
-                         describe(I, "I"), describe(*images[k], roles[k]));
+                describe(I, "I"), describe(*images[k], roles[k]));
             return false;
         }
     }
     return true;
 }
 
-// The kernel: pure, writes only its ROI of dst (STYLE.md 4). All inputs are
+// The kernel: pure, writes only its ROI of dst (docs/adding-an-operator.md). All inputs are
 // float images in memory; rows are walked with raw pointers (the iterator form
 // costs ~3x here, and this operator is memory-bound).
 void
 differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
-                            const ImageBuf& I_naug, const ImageBuf& M, ROI roi)
+    const ImageBuf& I_naug, const ImageBuf& M, ROI roi)
 {
     const int chbegin = roi.chbegin, chend = roi.chend;
     const int nch_dst = dst.nchannels(), nch = I.nchannels(), nch_m = M.nchannels();
@@ -78,11 +78,19 @@ differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_
     }
 }
 
-}  // namespace
+} // namespace
+
+const ParamTable<DifferentialCompositeSettings>&
+differential_composite_params()
+{
+    static const ParamTable<DifferentialCompositeSettings> table;
+    return table;
+}
 
 bool
 differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
-                       const ImageBuf& I_naug, const ImageBuf& M, ROI roi, int nthreads)
+    const ImageBuf& I_naug, const ImageBuf& M, const DifferentialCompositeSettings&, ROI roi,
+    int nthreads)
 {
     if (!check_inputs(dst, I, I_aug, I_naug, M))
         return false;
@@ -98,9 +106,10 @@ differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
         dst.reset(spec);
         copy_dfx_metadata(dst.specmod(), I_aug.spec());
     } else if (dst.spec().format != OIIO::TypeFloat || !dst.localpixels()
-               || dst.nchannels() < roi.chend) {
+        || dst.nchannels() < roi.chend) {
         dst.errorfmt("DifferentialComposite: the destination must be a float image in memory "
-                     "with at least {} channels", roi.chend);
+                     "with at least {} channels",
+            roi.chend);
         return false;
     }
     // The iterators read float; convert any other pixel type once up front.
@@ -115,25 +124,24 @@ differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
     const ImageBuf& fA = as_float(I_aug, t1);
     const ImageBuf& fN = as_float(I_naug, t2);
     const ImageBuf& fM = as_float(M, t3);
-    OIIO::ImageBufAlgo::parallel_image(roi, OIIO::paropt(nthreads), [&](ROI tile) {
-        differential_composite_impl(dst, fI, fA, fN, fM, tile);
-    });
+    OIIO::ImageBufAlgo::parallel_image(roi, OIIO::paropt(nthreads),
+        [&](ROI tile) { differential_composite_impl(dst, fI, fA, fN, fM, tile); });
     return true;
 }
 
 ImageBuf
 differential_composite(const ImageBuf& I, const ImageBuf& I_aug, const ImageBuf& I_naug,
-                       const ImageBuf& M, ROI roi, int nthreads)
+    const ImageBuf& M, const DifferentialCompositeSettings& settings, ROI roi, int nthreads)
 {
     ImageBuf dst;
-    if (!differential_composite(dst, I, I_aug, I_naug, M, roi, nthreads) && !dst.has_error())
+    if (!differential_composite(dst, I, I_aug, I_naug, M, settings, roi, nthreads)
+        && !dst.has_error())
         dst.errorfmt("DifferentialComposite: failed");
     return dst;
 }
 
 bool
-differential_composite_is_identity(const ImageBuf& I_aug, const ImageBuf& I_naug,
-                                   const ImageBuf& M)
+differential_composite_is_identity(const ImageBuf& I_aug, const ImageBuf& I_naug, const ImageBuf& M)
 {
     if (I_aug.spec().format != OIIO::TypeFloat || I_naug.spec().format != OIIO::TypeFloat
         || !I_aug.localpixels() || !I_naug.localpixels())
@@ -169,35 +177,39 @@ DifferentialCompositeOp::decl() const
               "same size and channel count. Where M = 0 and I_aug = I_naug the photo passes\n"
               "through bit-exactly; when that holds everywhere the input I is pushed unchanged.";
         d.inputs = { { "I", PortKind::Colour, "the photo" },
-                     { "I_aug", PortKind::Colour, "render with the droplets" },
-                     { "I_naug", PortKind::Colour, "render without the droplets" },
-                     { "M", PortKind::Data, "droplet coverage in [0,1] (first channel)" } };
+            { "I_aug", PortKind::Colour, "render with the droplets" },
+            { "I_naug", PortKind::Colour, "render without the droplets" },
+            { "M", PortKind::Data, "droplet coverage in [0,1] (first channel)" } };
         d.outputs = { { "I_f", PortKind::Colour, "the composite" } };
+        d.params = differential_composite_params().declarations();
         return d;
     }();
     return d;
 }
 
 bool
-DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params&,
-                             std::vector<Item>& outputs) const
+DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
+    std::vector<Item>& outputs) const
 {
+    DifferentialCompositeSettings settings;
+    if (!differential_composite_params().parse(params, settings, ctx))
+        return false;
     const ImageBuf &I = *inputs[0].image, &I_aug = *inputs[1].image, &I_naug = *inputs[2].image,
                    &M = *inputs[3].image;
     ImageBuf check;
     if (!check_inputs(check, I, I_aug, I_naug, M))
         return ctx.fail(check.geterror());
-    // Identity is free: nothing to add, pass the photo through (STYLE.md 8).
+    // Identity is free: nothing to add, pass the photo through (docs/adding-an-operator.md).
     if (differential_composite_is_identity(I_aug, I_naug, M)) {
         ctx.info("identity (I_aug == I_naug, M == 0): photo passed through");
         outputs = { inputs[0] };
         return true;
     }
     ImageBuf dst;
-    if (!differential_composite(dst, I, I_aug, I_naug, M, {}, ctx.nthreads))
+    if (!differential_composite(dst, I, I_aug, I_naug, M, settings, {}, ctx.nthreads))
         return ctx.fail(dst.geterror());
     outputs = { Item::colour(std::move(dst), inputs[0].colorspace) };
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

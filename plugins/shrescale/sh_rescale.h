@@ -11,7 +11,7 @@
 //      clamped at 0 (an order-2 fit of a high-contrast map can ring negative).
 //   3. Per channel, closed-form least squares over the stroke pixels p ∈ Φ:
 //        μ = argmin Σ (μ E'(n_p) − C_p L_env)² = Σ E'(n_p) C_p L_env / Σ E'(n_p)²
-//      with C_p = π (hemisphere) or π(1 + n_p·up)/2 (skydome), DESIGN.md §2.
+//      with C_p = π (hemisphere) or π(1 + n_p·up)/2 (skydome), docs/design.md §1.
 //   4. Output: the (optionally yaw-rotated) panorama × μ, with dfx:mu and
 //      dfx:sh9 (the rescaled map's coefficients, coefficient-major RGB).
 //
@@ -31,6 +31,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,18 +39,12 @@
 #include <OpenImageIO/imagebuf.h>
 
 #include <dfx/operator.h>
+#include <dfx/param_table.h>
+#include <dfx/result.h>
+#include <dfx/sh9.h>
+#include <dfx/shading.h>
 
 namespace dfx {
-
-/// 9 SH coefficients × RGB, coefficient-major.
-using Sh9 = std::array<Imath::V3d, 9>;
-
-/// The 9 real SH basis functions at a unit direction (no Condon–Shortley phase).
-std::array<double, 9> sh_basis(const Imath::V3d& dir);
-
-/// Irradiance E'(n) (RGB) of the SH-projected radiance at unit normal n
-/// (R&H 2001 eq. 13), not clamped.
-Imath::V3d sh_irradiance(const Sh9& coeffs, const Imath::V3d& n);
 
 /// A directional light of the sun + sky split: irradiance power·max(0, n·dir).
 struct DirectionalLight {
@@ -98,7 +93,7 @@ bool sh_project(const OIIO::ImageBuf& panorama, ShProjection& out, std::string* 
     int nthreads = 0, const LightExtraction& extraction = LightExtraction());
 
 /// E'(n) of the split model: max(0, E_SH9(residual)) + Σ_j Φ_j max(0, n·ω_j),
-/// per channel. With no lights: sh_irradiance clamped at 0.
+/// per channel. With no lights: sh9_irradiance clamped at 0.
 Imath::V3d split_irradiance(
     const Sh9& residual, const std::vector<DirectionalLight>& lights, const Imath::V3d& n);
 
@@ -110,9 +105,6 @@ bool rotate_latlong(
 
 /// Direction of the brightest texel (Rec.709 luminance of the 3×3 box mean).
 Imath::V3d brightest_direction(const OIIO::ImageBuf& panorama);
-
-/// C_p models of DESIGN.md §2.
-enum class SkyModel { Hemisphere, Skydome };
 
 /// Inputs of the fit: the stroke pixels' unit normals and C_p·L_env.
 struct RescaleFit {
@@ -130,6 +122,45 @@ bool fit_mu(const Sh9& coeffs, const std::vector<DirectionalLight>& lights,
 /// μ per channel with the pure 9-coefficient E' (no lights).
 bool fit_mu(const Sh9& coeffs, const std::vector<Imath::V3d>& normals, const Imath::V3d& l_env,
     SkyModel model, RescaleFit& fit, std::string* error);
+
+/// Where the panorama's sun is, for exclude_sun.
+enum class SunSource { Brightest, Solve };
+/// C_p: the solve's dfx:Cmodel (else hemisphere), or a given model.
+enum class ShCmodel { Auto, Hemisphere, Skydome };
+
+/// The parameters of SHRescale (sh_rescale_params() binds them).
+struct ShRescaleSettings {
+    double yaw = 0; ///< degrees about +Y (latlong.h convention)
+    bool exclude_sun = false; ///< leave the sun disc out of the fit
+    double sun_radius = 3; ///< degrees
+    SunSource sun_source = SunSource::Brightest;
+    std::optional<Imath::V3d> sundir; ///< explicit sun direction (rotated panorama's frame)
+    bool lights = true; ///< the sun + sky split
+    double light_threshold = 5; ///< k × mean luminance
+    double light_cluster = 6; ///< degrees
+    int max_lights = 256;
+    ShCmodel cmodel = ShCmodel::Auto;
+    std::optional<Imath::V3d> lenv; ///< unset: the solve's dfx:Lenv
+    ProgressFn progress; ///< not a parameter
+};
+const ParamTable<ShRescaleSettings>& sh_rescale_params();
+
+struct ShRescaleResult : Result {
+    OIIO::ImageBuf panorama; ///< the (rotated) panorama × μ, with the dfx: metadata
+    ShProjection projection;
+    RescaleFit fit;
+};
+
+/// Working form: rescale `panorama` (2:1 lat-long, scene-linear) to the sky
+/// light L_env of `solve` over its stroke pixels on `proxy` (PROXY and SOLVE
+/// layouts). A ROI is not supported (the fit uses the whole panorama).
+bool sh_rescale(ShRescaleResult& out, const OIIO::ImageBuf& proxy, const OIIO::ImageBuf& solve,
+    const OIIO::ImageBuf& panorama, const ShRescaleSettings& settings = {}, OIIO::ROI roi = {},
+    int nthreads = 0);
+/// Returning form.
+ShRescaleResult sh_rescale(const OIIO::ImageBuf& proxy, const OIIO::ImageBuf& solve,
+    const OIIO::ImageBuf& panorama, const ShRescaleSettings& settings = {}, OIIO::ROI roi = {},
+    int nthreads = 0);
 
 /// The registry entry.
 class ShRescaleOp final : public Operator {

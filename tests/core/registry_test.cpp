@@ -16,13 +16,13 @@ any_contains(const std::vector<std::string>& lines, const std::string& a, const 
             return true;
     return false;
 }
-}  // namespace
+} // namespace
 
 TEST(Registry, LoadsGoodPluginsAndWarnsAboutBadOnes)
 {
     Registry registry;
     const int added = registry.load_plugins(DFX_TEST_BAD_PLUGIN_DIR);
-    EXPECT_EQ(added, 1);  // only good_plugin.so
+    EXPECT_EQ(added, 1); // only good_plugin.so
     const Operator* op = registry.find_by_verb("testecho");
     ASSERT_TRUE(op);
     EXPECT_EQ(op->decl().name, "TestEcho");
@@ -57,6 +57,37 @@ TEST(Registry, DuplicateNamesAreRefused)
     EXPECT_FALSE(a.add(op, "/elsewhere/other.so"));
     const auto warnings = a.take_warnings();
     EXPECT_TRUE(any_contains(warnings, "other.so", "already provided"));
+}
+
+namespace {
+class TwiceOp final : public Operator {
+public:
+    const OpDecl& decl() const override
+    {
+        static const OpDecl d = [] {
+            OpDecl d;
+            d.name = "Twice";
+            d.verb = "twice";
+            d.params = { { "gain", ParamType::Float, "1", "one" },
+                { "gain", ParamType::Float, "2", "the same name again" } };
+            return d;
+        }();
+        return d;
+    }
+    bool run(OpContext&, const std::vector<Item>&, const Params&, std::vector<Item>&) const override
+    {
+        return true;
+    }
+};
+} // namespace
+
+TEST(Registry, AParameterDeclaredTwiceIsRefused)
+{
+    static const TwiceOp op;
+    Registry r;
+    EXPECT_FALSE(r.add(&op, "test"));
+    EXPECT_TRUE(any_contains(r.take_warnings(), "Twice", "'gain' twice"));
+    EXPECT_EQ(r.find_by_verb("twice"), nullptr);
 }
 
 TEST(Registry, EditDistance)

@@ -1,10 +1,10 @@
 // SPDX-License-Identifier: Apache-2.0
 // SHRescale tests. Oracles, each named at its test:
 //  - closed forms: a constant panorama gives E = πL; an upper-hemisphere sky
-//    gives π(1 + n·up)/2 (exact for the 9-term expansion, tech-research §1.4);
+//    gives π(1 + n·up)/2 (exact for the 9-term expansion, docs/design.md §3.3);
 //    a panorama equal to one basis function projects to that unit coefficient;
 //  - published data: Ramamoorthi–Hanrahan's Grace Cathedral coefficients and
-//    the golden irradiances derived from them (tech-research §1.5);
+//    the golden irradiances derived from them (docs/design.md §3.4);
 //  - brute force: cosine-weighted sums over every texel (exact solid angle) of
 //    the real sample panoramas and of synthetic skies with a bright source, for
 //    a Fibonacci sphere of normals (pure SH9 and the sun + sky split);
@@ -78,7 +78,7 @@ TEST(ShRescale, ConstantPanoramaGivesPiL)
     const V3d L(1.0, 2.0, 0.5);
     const dfx::Sh9 c = project(make_panorama(64, 32, [&](const V3d&) { return L; }));
     for (const V3d& n : fibonacci_sphere(50)) {
-        const V3d e = dfx::sh_irradiance(c, n);
+        const V3d e = dfx::sh9_irradiance(c, n);
         for (int ch = 0; ch < 3; ++ch)
             EXPECT_NEAR(e[ch], dfx::k_pi * L[ch], 1e-4 * dfx::k_pi * L[ch]);
     }
@@ -89,13 +89,13 @@ TEST(ShRescale, UpperHemisphereSky)
     // Closed form: a sky of radiance 1 above the horizon (+Y up) gives
     // E(n) = π(1 + n·up)/2; the 9-term expansion of this map is exact (the step
     // has no even bands above 0 and A_l = 0 for odd l > 1), so 1e-3 absolute
-    // bounds only the texel discretisation (tech-research measured 1.7e-4).
+    // bounds only the texel discretisation (measured 1.7e-4).
     const dfx::Sh9 c
         = project(make_panorama(256, 128, [](const V3d& d) { return V3d(d.y > 0 ? 1.0 : 0.0); }));
     double worst = 0;
     for (const V3d& n : fibonacci_sphere(200))
-        worst
-            = std::max(worst, std::abs(dfx::sh_irradiance(c, n).x - dfx::k_pi * (1.0 + n.y) / 2.0));
+        worst = std::max(
+            worst, std::abs(dfx::sh9_irradiance(c, n).x - dfx::k_pi * (1.0 + n.y) / 2.0));
     EXPECT_LE(worst, 1e-3);
 }
 
@@ -105,7 +105,7 @@ TEST(ShRescale, BasisFunctionsProjectToUnitCoefficients)
     // Tolerance 2e-3 from the 128×64 texel quadrature.
     for (int k = 0; k < 9; ++k) {
         const dfx::Sh9 c = project(
-            make_panorama(128, 64, [k](const V3d& d) { return V3d(dfx::sh_basis(d)[k]); }));
+            make_panorama(128, 64, [k](const V3d& d) { return V3d(dfx::sh9_basis(d)[k]); }));
         for (int m = 0; m < 9; ++m)
             EXPECT_NEAR(c[m].x, m == k ? 1.0 : 0.0, 2e-3) << "k=" << k << " m=" << m;
     }
@@ -113,7 +113,7 @@ TEST(ShRescale, BasisFunctionsProjectToUnitCoefficients)
 
 TEST(ShRescale, GraceCathedralGoldenIrradiance)
 {
-    // Published coefficients (prefilter.c output, tech-research §1.5) and the
+    // Published coefficients (prefilter.c output, docs/design.md §3.4) and the
     // golden irradiances derived from them, within 1e-5.
     const double table[9][3] = { { 0.078908, 0.043710, 0.054161 }, { 0.039499, 0.034989, 0.060488 },
         { -0.033974, -0.018236, -0.026940 }, { -0.029213, -0.005562, 0.000944 },
@@ -130,7 +130,7 @@ TEST(ShRescale, GraceCathedralGoldenIrradiance)
         { V3d(1, 0, 0), V3d(0.052991, 0.033061, 0.039583) },
         { V3d(0, -1, 0), V3d(0.024269, 0.007608, 0.002781) } };
     for (const auto& g : golden) {
-        const V3d e = dfx::sh_irradiance(c, g.n);
+        const V3d e = dfx::sh9_irradiance(c, g.n);
         for (int ch = 0; ch < 3; ++ch)
             EXPECT_NEAR(e[ch], g.e[ch], 1e-5) << "n=" << g.n << " ch=" << ch;
     }
@@ -225,7 +225,7 @@ TEST(ShRescale, AgreesWithBruteForceOnRealPanoramas)
                     brute += lum[t] * std::max(0.0, x);
                     brute_k2 += lum[t] * (0.25 + 0.5 * x + (5.0 / 32.0) * (3.0 * x * x - 1.0));
                 }
-                const double sh_raw = luminance(dfx::sh_irradiance(p.coeffs, n));
+                const double sh_raw = luminance(dfx::sh9_irradiance(p.coeffs, n));
                 const double sh = std::max(0.0, sh_raw);
                 worst_k2 = std::max(worst_k2, std::abs(sh_raw - brute_k2));
                 worst_bound = std::max(worst_bound, std::abs(sh_raw - brute));
@@ -438,7 +438,7 @@ TEST(ShRescale, SplitResidualIsTheProjectionWithoutTheLightTexels)
 
 TEST(ShRescale, MappingMatchesDesignAndOiioTextureSystem)
 {
-    // DESIGN.md §2: +X at s = 0.25, +Z at the centre, +Y on row 0.
+    // docs/design.md §1: +X at s = 0.25, +Z at the centre, +Y on row 0.
     const Imath::V2d x = dfx::latlong_from_direction(V3d(1, 0, 0));
     const Imath::V2d z = dfx::latlong_from_direction(V3d(0, 0, 1));
     const Imath::V2d y = dfx::latlong_from_direction(V3d(0, 1, 0));
@@ -460,7 +460,7 @@ TEST(ShRescale, MappingMatchesDesignAndOiioTextureSystem)
         }
     // No "textureformat"/envmap tag: an OpenEXR latlong envmap makes OIIO use the
     // OpenEXR sample-border convention (texel j at s = j/(W−1)); a plain image uses
-    // texel centres at (j + ½)/W, which is DESIGN.md's convention.
+    // texel centres at (j + ½)/W, which is docs/design.md §1's convention.
     const std::string path = OIIO::Filesystem::temp_directory_path() + "/dfx_shrescale_env_"
         + std::to_string(::getpid()) + ".exr";
     ASSERT_TRUE(pano.write(path));
@@ -518,6 +518,28 @@ TEST(ShRescale, ProjectionIsDeterministicAcrossThreads)
     for (size_t j = 0; j < p1.lights.size(); ++j) {
         EXPECT_EQ(p1.lights[j].dir, p2.lights[j].dir);
         EXPECT_EQ(p1.lights[j].power, p2.lights[j].power);
+    }
+}
+
+// SHRescale's projection is the core one (dfx/sh9.h) when nothing is left out:
+// the same row pieces in the same order, so the same bits (3 and 4 channels: the
+// fast path's last texel differs).
+TEST(ShRescale, ProjectionWithoutExclusionsIsTheCoreSh9Projection)
+{
+    for (const char* name : { "courtyard", "sunset" }) {
+        const ImageBuf pano = read_sample(name);
+        const ImageBuf four
+            = OIIO::ImageBufAlgo::channels(pano, 4, { 0, 1, 2, -1 }, { 0.0f, 0.0f, 0.0f, 1.0f });
+        for (const ImageBuf* map : { static_cast<const ImageBuf*>(&pano), &four }) {
+            dfx::ShProjection ours;
+            dfx::Sh9 core;
+            std::string why;
+            ASSERT_TRUE(dfx::sh_project(*map, ours, &why)) << why;
+            ASSERT_TRUE(dfx::sh9_project(*map, core, &why)) << why;
+            for (int k = 0; k < 9; ++k)
+                EXPECT_EQ(ours.coeffs[k], core[k])
+                    << name << " " << map->nchannels() << " ch, " << k;
+        }
     }
 }
 

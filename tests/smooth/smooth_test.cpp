@@ -4,7 +4,11 @@
 
 #include <cmath>
 
+#include <dfx/proxy_surface.h>
+
 #include "../resting/droplet_fixtures.h"
+#include "hanging_mesh.h"
+#include "resting_mesh.h"
 #include "smooth_meshes.h"
 
 using namespace fixtures;
@@ -20,11 +24,10 @@ resting_meshes(const OIIO::ImageBuf& proxy_image, const std::vector<Disc>& discs
     dfx::ProxySurface proxy;
     std::string why;
     EXPECT_TRUE(proxy.init(proxy_image, &why)) << why;
-    dfx::MeshList meshes;
-    EXPECT_TRUE(dfx::build_resting_meshes(
-        heightfield_of(disc_strokes(W, H, discs)), proxy, {}, meshes, nullptr, &why))
-        << why;
-    return meshes;
+    dfx::RestingResult r;
+    EXPECT_TRUE(dfx::build_resting_meshes(r, proxy, heightfield_of(disc_strokes(W, H, discs))))
+        << r.geterror();
+    return r.meshes;
 }
 
 const std::vector<Disc> k_discs
@@ -42,11 +45,12 @@ TEST(Smooth, RestingDropletsStayClosedOutwardAndOnTheProxy)
     const dfx::MeshList in = resting_meshes(make_proxy(W, H, plane(p0, n)), k_discs);
     ASSERT_EQ(in.size(), k_discs.size());
     for (int level : { 1, 2 }) {
-        dfx::MeshList out;
-        dfx::SmoothReport report;
+        dfx::SmoothSettings settings;
+        settings.level = level;
+        dfx::SmoothResult result;
+        ASSERT_TRUE(dfx::smooth_meshes(result, in, settings)) << result.geterror();
+        const dfx::MeshList& out = result.meshes;
         std::string why;
-        ASSERT_TRUE(dfx::smooth_meshes(in, level, dfx::SubdivisionScheme::Loop, out, &report, &why))
-            << why;
         ASSERT_EQ(out.size(), in.size());
         for (size_t k = 0; k < out.size(); ++k) {
             const auto& mesh = out[k];
@@ -63,7 +67,7 @@ TEST(Smooth, RestingDropletsStayClosedOutwardAndOnTheProxy)
                     << mesh.name;
             EXPECT_FALSE(mesh.crease_edges.empty());
         }
-        EXPECT_LT(report.worst_relative_change, 0.03);
+        EXPECT_LT(result.report.worst_relative_change, 0.03);
     }
 }
 
@@ -122,26 +126,41 @@ TEST(SmoothBadInput, TooManyTrianglesIsAClearError)
 {
     dfx::TriangleMesh mesh;
     ASSERT_TRUE(dfx::build_hanging_mesh(Imath::V3d(0), 1, 1.6, 32, 16, mesh, nullptr));
-    dfx::MeshList out;
-    std::string why;
-    EXPECT_FALSE(
-        dfx::smooth_meshes({ mesh }, 5, dfx::SubdivisionScheme::Loop, out, nullptr, &why, 100000));
+    dfx::SmoothSettings settings;
+    settings.level = 5;
+    settings.max_triangles = 100000;
+    dfx::SmoothResult result;
+    EXPECT_FALSE(dfx::smooth_meshes(result, { mesh }, settings));
+    const std::string why = result.geterror();
     EXPECT_NE(why.find("above the limit"), std::string::npos) << why;
 }
 
 TEST(SmoothBadInput, NonManifoldMeshIsAnErrorNotACrash)
 {
-    // Three triangles sharing one edge: OpenSubdiv's Far accepts non-manifold
-    // topology in some cases; whatever it does, no crash and no NaN.
+    // Three triangles sharing the edge (0, 1): not a 2-manifold. Oracle: the
+    // definition (an edge in more than two faces). The smoothing refuses it with
+    // a message naming the edge and the mesh, and produces nothing.
     dfx::TriangleMesh mesh;
+    mesh.name = "fin";
     mesh.positions = { { 0, 0, 0 }, { 1, 0, 0 }, { 0, 1, 0 }, { 0, -1, 0 }, { 0, 0, 1 } };
     mesh.triangles = { { 0, 1, 2 }, { 1, 0, 3 }, { 0, 1, 4 } };
-    dfx::TriangleMesh out;
     std::string why;
-    if (dfx::subdivide_mesh(mesh, 1, dfx::SubdivisionScheme::Loop, out, &why)) {
-        for (const auto& p : out.positions)
-            EXPECT_TRUE(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z));
-    } else {
-        EXPECT_FALSE(why.empty());
-    }
+    EXPECT_FALSE(dfx::check_manifold(mesh, &why));
+    EXPECT_NE(why.find("edge (0, 1) is shared by 3 triangles"), std::string::npos) << why;
+    dfx::TriangleMesh out;
+    why.clear();
+    EXPECT_FALSE(dfx::subdivide_mesh(mesh, 1, dfx::SubdivisionScheme::Loop, out, &why));
+    EXPECT_NE(why.find("not a 2-manifold"), std::string::npos) << why;
+    EXPECT_NE(why.find("edge (0, 1)"), std::string::npos) << why;
+    // Through the operator's C++ form: the error names the mesh.
+    dfx::SmoothResult result;
+    EXPECT_FALSE(dfx::smooth_meshes(result, { mesh }));
+    const std::string error = result.geterror();
+    EXPECT_NE(error.find("mesh 0 ('fin')"), std::string::npos) << error;
+    EXPECT_NE(error.find("not a 2-manifold"), std::string::npos) << error;
+    EXPECT_TRUE(result.meshes.empty() || result.meshes[0].positions.empty());
+    // A closed manifold mesh passes the check.
+    dfx::TriangleMesh drop;
+    ASSERT_TRUE(dfx::build_hanging_mesh(Imath::V3d(0), 1, 1.6, 16, 8, drop, nullptr));
+    EXPECT_TRUE(dfx::check_manifold(drop, &why)) << why;
 }

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // Triangle meshes: droplet geometry as it travels between operators and to the
-// renderer, plus OBJ / PLY export. World frame, metres (DESIGN.md §2).
+// renderer, plus OBJ / PLY export. World frame, metres (docs/design.md §1).
 #pragma once
 
 #include <string>
@@ -13,8 +13,8 @@ namespace dfx {
 struct TriangleMesh {
     std::string name;
     std::vector<Imath::V3f> positions;
-    std::vector<Imath::V3f> normals;     ///< per vertex, unit; empty = flat shading
-    std::vector<Imath::V3i> triangles;   ///< counter-clockwise seen from outside
+    std::vector<Imath::V3f> normals; ///< per vertex, unit; empty = flat shading
+    std::vector<Imath::V3i> triangles; ///< counter-clockwise seen from outside
     /// Vertex index pairs of edges that must stay sharp (the contact line).
     std::vector<Imath::V2i> crease_edges;
     /// Vertices that lie on the surface the droplet rests on / hangs from.
@@ -30,8 +30,14 @@ bool is_watertight(const TriangleMesh& mesh, std::string* why = nullptr);
 double signed_volume(const TriangleMesh& mesh);
 /// Area-weighted vertex normals from the triangles.
 void compute_vertex_normals(TriangleMesh& mesh);
+/// Σ over triangles [first, last) of (p1 − p0) × (p2 − p0) (twice the area
+/// times the unit normal), added to each of the triangle's vertices: the
+/// unnormalised area-weighted vertex normals of that range of faces. `sum`
+/// gets one entry per vertex.
+std::vector<Imath::V3d> area_weighted_normal_sums(
+    const TriangleMesh& mesh, size_t first, size_t last);
 
 /// Write all meshes to one .obj or .ply (chosen by extension), atomically.
 bool write_meshes(const MeshList& meshes, const std::string& path, std::string* error);
 
-}  // namespace dfx
+} // namespace dfx

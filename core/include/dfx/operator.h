@@ -5,8 +5,9 @@
 // An operator is declared once (OpDecl): name, CLI verb, help, typed parameters
 // with defaults and ranges, and its inputs and outputs with their kind (colour,
 // data or mesh). dfxtool builds its parsing, `--help-op` and the warning for an
-// unknown modifier from that declaration; nothing about an operator is written
-// twice (STYLE.md 1).
+// unknown modifier from that declaration; the parameters come from the
+// operator's ParamTable (dfx/param_table.h), so nothing about an operator is
+// written twice (docs/adding-an-operator.md).
 #pragma once
 
 #include <functional>
@@ -31,10 +32,10 @@ class ColorContext;
 enum class PortKind { Colour, Data, Mesh };
 
 struct PortDesc {
-    std::string name;  ///< e.g. "I", "I_aug", "strokes"
+    std::string name; ///< e.g. "I", "I_aug", "strokes"
     PortKind kind = PortKind::Colour;
     std::string help;
-    bool optional = false;  ///< optional inputs are taken only if present on the stack
+    bool optional = false; ///< optional inputs are taken only if present on the stack
 };
 
 enum class ParamType { Int, Float, Bool, String, FloatList, Enum };
@@ -42,26 +43,26 @@ enum class ParamType { Int, Float, Bool, String, FloatList, Enum };
 struct ParamDesc {
     std::string name;
     ParamType type = ParamType::Float;
-    std::string default_value;  ///< as it would be typed on the command line
+    std::string default_value; ///< as it would be typed on the command line
     std::string help;
     double min_value = -std::numeric_limits<double>::infinity();
     double max_value = std::numeric_limits<double>::infinity();
-    std::vector<std::string> choices;  ///< for Enum
-    int list_size = 0;                 ///< FloatList: required length (0 = any)
+    std::vector<std::string> choices; ///< for Enum
+    int list_size = 0; ///< FloatList: required length (0 = any)
 };
 
 /// The declaration of one operator.
 struct OpDecl {
-    std::string name;  ///< registry name, CamelCase: "DifferentialComposite"
-    std::string verb;  ///< CLI verb without dashes: "diffcomp"
-    std::string help;  ///< one line
-    std::string description;  ///< the maths and the stack order, for --help-op
+    std::string name; ///< registry name, CamelCase: "DifferentialComposite"
+    std::string verb; ///< CLI verb without dashes: "diffcomp"
+    std::string help; ///< one line
+    std::string description; ///< the maths and the stack order, for --help-op
     /// Positional arguments that follow the verb on the command line (e.g. a
     /// placement file). They are stored as parameters of the same name, which
     /// must also appear in `params` (type String).
     std::vector<std::string> positional;
-    std::vector<PortDesc> inputs;   ///< in stack order: inputs[0] is deepest
-    std::vector<PortDesc> outputs;  ///< pushed in this order (last = new top)
+    std::vector<PortDesc> inputs; ///< in stack order: inputs[0] is deepest
+    std::vector<PortDesc> outputs; ///< pushed in this order (last = new top)
     std::vector<ParamDesc> params;
 
     const ParamDesc* find_param(const std::string& param_name) const;
@@ -76,7 +77,7 @@ struct Item {
     /// Colour space of `image` as named in the config; empty for data images.
     std::string colorspace;
     bool is_data = false;
-    std::string source;  ///< file name or producing verb, for messages
+    std::string source; ///< file name or producing verb, for messages
 
     bool is_mesh() const { return meshes != nullptr && image == nullptr; }
     static Item colour(OIIO::ImageBuf buf, std::string colorspace, std::string source = {});
@@ -84,12 +85,24 @@ struct Item {
     static Item mesh(MeshList meshes, std::string source = {});
 };
 
+/// The output of a mesh operator that appends to an optional mesh list below
+/// its inputs (`below`, empty Item when absent): that list followed by
+/// `created`; `below` itself when nothing was created (identity is free).
+Item append_meshes(const Item& below, MeshList created, std::string source);
+
 /// Parsed modifier values of one invocation, checked against the declaration.
-/// Getters return the given value or the declared default.
+/// Operators read them through their ParamTable (dfx/param_table.h), which
+/// fills a Settings struct; the getters below return the given value or the
+/// declared default. Reading a name the declaration lacks (a typo) returns
+/// 0 / "" and is recorded: the host then fails the command with an internal
+/// error naming it, instead of running on a silent 0.
 class Params {
 public:
     Params() = default;
-    explicit Params(const OpDecl* decl) : m_decl(decl) {}
+    explicit Params(const OpDecl* decl)
+        : m_decl(decl)
+    {
+    }
 
     /// Set a value given as text; returns false (and a reason) when the name is
     /// not declared or the text is not a valid value of the declared type/range.
@@ -103,11 +116,14 @@ public:
     std::vector<float> get_floats(const std::string& name) const;
 
     const std::map<std::string, std::string>& given() const { return m_values; }
+    /// Names read by a getter that the declaration does not have.
+    const std::vector<std::string>& undeclared_reads() const { return m_undeclared; }
 
 private:
     std::string raw(const std::string& name) const;
     const OpDecl* m_decl = nullptr;
     std::map<std::string, std::string> m_values;
+    mutable std::vector<std::string> m_undeclared;
 };
 
 /// Validate `text` as a value of `param`. Shared by Params::set and tests.
@@ -120,11 +136,11 @@ using ProgressFn = std::function<void(double)>;
 /// and the error message are collected here and the host reports them.
 struct OpContext {
     ColorContext* color = nullptr;
-    int nthreads = 0;  ///< 0 = all cores (OIIO convention)
+    int nthreads = 0; ///< 0 = all cores (OIIO convention)
     ProgressFn progress;
     bool verbose = false;
     std::vector<std::string> warnings;
-    std::vector<std::string> infos;  ///< printed with -v (figures, iterations, ...)
+    std::vector<std::string> infos; ///< printed with -v (figures, iterations, ...)
     std::string error;
 
     void warn(std::string message) { warnings.push_back(std::move(message)); }
@@ -152,7 +168,7 @@ public:
     virtual ~Operator() = default;
     virtual const OpDecl& decl() const = 0;
     virtual bool run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                     std::vector<Item>& outputs) const = 0;
+        std::vector<Item>& outputs) const = 0;
 };
 
-}  // namespace dfx
+} // namespace dfx

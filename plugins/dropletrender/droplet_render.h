@@ -35,7 +35,7 @@ namespace dfx {
 
 struct DropletRenderSettings {
     int spp = 16;                  ///< camera samples per pixel (stratified; rounded up to sx·sy)
-    float adaptive = 0.1f;         ///< first-pass agreement tolerance (relative); 0: every pixel takes spp
+    float adaptive = 0.15f;        ///< first-pass agreement tolerance (relative); 0: every pixel takes spp
     unsigned seed = 0;             ///< random stream
     int max_depth = 12;            ///< interactions per path (≥ 8 per issue 5)
     float cutoff = 1e-2f;          ///< under this throughput a Fresnel branch goes on by Russian roulette

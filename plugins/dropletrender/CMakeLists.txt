@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
 dfx_add_operator(dropletrender
-    SOURCES droplet_render.cpp droplet_render_op.cpp environment.cpp
+    SOURCES droplet_render.cpp droplet_render_op.cpp environment.cpp scene.cpp paths.cpp
+            photons.cpp water.cpp sky_light.cpp footprint.cpp camera_pass.cpp
     PLUGIN  plugin.cpp
     LIBS    embree TBB::tbb)

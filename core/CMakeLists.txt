@@ -13,3 +13,11 @@ target_compile_definitions(dfx_core PUBLIC DFX_VERSION_STRING="${PROJECT_VERSION
 set_target_properties(dfx_core PROPERTIES OUTPUT_NAME dfx)
 install(TARGETS dfx_core LIBRARY DESTINATION lib)
 install(DIRECTORY include/dfx DESTINATION include)
+
+# dfx_raytrace: Embree for the operators that ray trace (DropletRender, and the
+# sky visibility of MaterialStrokeSolve): an Embree device whose errors come
+# back as values, self-releasing scenes, queries, robust ray offsets.
+add_library(dfx_raytrace SHARED ${CMAKE_CURRENT_SOURCE_DIR}/src/raytrace/raytrace.cpp)
+target_link_libraries(dfx_raytrace PUBLIC dfx_core embree)
+set_target_properties(dfx_raytrace PROPERTIES OUTPUT_NAME dfx_raytrace)
+install(TARGETS dfx_raytrace LIBRARY DESTINATION lib)

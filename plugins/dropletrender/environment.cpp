@@ -116,24 +116,12 @@ EnvironmentMap::lookup(const V3f& d, float radius) const
     return f > 0.0f && l1 != l0 ? (1.0f - f) * a + f * m_levels[l1].bilinear(st.x, st.y) : a;
 }
 
-std::vector<float>
-EnvironmentMap::project_sh9() const
+bool
+EnvironmentMap::project_sh9(Sh9& coeffs, std::string* error) const
 {
-    std::vector<double> acc(27, 0.0);
-    for (int y = 0; y < m_height; ++y) {
-        const double solid_angle = latlong_texel_solid_angle(y, m_width, m_height);
-        const double t = (y + 0.5) / m_height;
-        for (int x = 0; x < m_width; ++x) {
-            const Imath::V3d d = direction_from_latlong((x + 0.5) / m_width, t);
-            float basis[9];
-            sh9_basis(V3f(float(d.x), float(d.y), float(d.z)), basis);
-            const V3f L = texel(x, y);
-            for (int k = 0; k < 9; ++k)
-                for (int c = 0; c < 3; ++c)
-                    acc[3 * k + c] += double(L[c]) * basis[k] * solid_angle;
-        }
-    }
-    return std::vector<float>(acc.begin(), acc.end());
+    OIIO::ImageBuf map(OIIO::ImageSpec(m_width, m_height, 3, OIIO::TypeFloat));
+    map.set_pixels(map.roi(), OIIO::TypeFloat, m_levels[0].texels.data());
+    return sh9_project(map, coeffs, error);
 }
 
 }  // namespace dfx::render

@@ -10,9 +10,13 @@
 
 #include <OpenImageIO/imagebuf.h>
 
-#include "water_optics.h"
+#include <Imath/ImathVec.h>
+
+#include <dfx/sh9.h>
 
 namespace dfx::render {
+
+using V3f = Imath::V3f;
 
 class EnvironmentMap {
 public:
@@ -30,9 +34,9 @@ public:
     /// weighted 2×2 box pyramid whose texels match the cone's diameter.
     V3f lookup(const V3f& d, float radius = 0.0f) const;
 
-    /// Project onto the 9 real SH basis functions with the exact per-row solid
-    /// angle (tech-research §1.4); coefficient-major, 27 floats (L00.RGB, ...).
-    std::vector<float> project_sh9() const;
+    /// The 9 SH coefficients of the sanitised map (core sh9_project: every
+    /// texel integrated exactly, docs/design.md §3).
+    bool project_sh9(Sh9& coeffs, std::string* error) const;
 
 private:
     struct Level {
@@ -51,16 +55,5 @@ private:
     std::vector<Level> m_levels;  // [0] is the map itself
     size_t m_bad_texels = 0;
 };
-
-/// SH irradiance of a unit normal from coefficient-major RGB coefficients.
-inline V3f
-sh9_irradiance_rgb(const std::vector<float>& sh27, const V3f& n)
-{
-    float L[3][9];
-    for (int k = 0; k < 9; ++k)
-        for (int c = 0; c < 3; ++c)
-            L[c][k] = sh27[3 * k + c];
-    return V3f(sh9_irradiance(L[0], n), sh9_irradiance(L[1], n), sh9_irradiance(L[2], n));
-}
 
 }  // namespace dfx::render

@@ -19,50 +19,15 @@ namespace dfx::render {
 Hit
 Renderer::intersect(RTCScene scene, const V3f& org, const V3f& dir, float tfar) const
 {
-    RTCIntersectContext context;
-    rtcInitIntersectContext(&context);
-    RTCRayHit rh;
-    rh.ray.org_x = org.x, rh.ray.org_y = org.y, rh.ray.org_z = org.z;
-    rh.ray.dir_x = dir.x, rh.ray.dir_y = dir.y, rh.ray.dir_z = dir.z;
-    rh.ray.tnear = 0.0f;
-    rh.ray.tfar = tfar;
-    rh.ray.time = 0.0f;
-    rh.ray.mask = unsigned(-1);
-    rh.ray.id = 0;
-    rh.ray.flags = 0;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-    rtcIntersect1(scene, &context, &rh);
     ++ray_counter();
-    Hit h;
-    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID)
-        return h;
-    h.valid = true;
-    h.geom = rh.hit.geomID;
-    h.prim = rh.hit.primID;
-    h.t = rh.ray.tfar;
-    h.u = rh.hit.u;
-    h.v = rh.hit.v;
-    return h;
+    return rt::intersect(scene, org, dir, tfar);
 }
 
 bool
 Renderer::occluded(RTCScene scene, const V3f& org, const V3f& dir, float tfar) const
 {
-    RTCIntersectContext context;
-    rtcInitIntersectContext(&context);
-    RTCRay ray;
-    ray.org_x = org.x, ray.org_y = org.y, ray.org_z = org.z;
-    ray.dir_x = dir.x, ray.dir_y = dir.y, ray.dir_z = dir.z;
-    ray.tnear = 0.0f;
-    ray.tfar = tfar;
-    ray.time = 0.0f;
-    ray.mask = unsigned(-1);
-    ray.id = 0;
-    ray.flags = 0;
-    rtcOccluded1(scene, &context, &ray);
     ++ray_counter();
-    return ray.tfar < 0.0f;
+    return rt::occluded(scene, org, dir, tfar);
 }
 
 void

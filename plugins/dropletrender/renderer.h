@@ -19,14 +19,18 @@
 #include <string>
 #include <vector>
 
-#include <embree3/rtcore.h>
+#include <memory>
+
 #include <tbb/enumerable_thread_specific.h>
 
 #include <dfx/camera.h>
+#include <dfx/optics.h>
+#include <dfx/raytrace.h>
+#include <dfx/sampling.h>
+#include <dfx/sh9.h>
 
 #include "droplet_render.h"
 #include "environment.h"
-#include "water_optics.h"
 
 namespace dfx::render {
 
@@ -34,7 +38,9 @@ using OIIO::ImageBuf;
 using OIIO::ImageSpec;
 
 constexpr unsigned k_proxy_geom = 0;  // geometry id of the proxy; droplet j is 1 + j
-constexpr float k_inf = std::numeric_limits<float>::infinity();
+constexpr float k_inf = rt::k_ray_inf;
+using rt::Hit;
+using rt::offset_ray_origin;
 
 inline V3f
 cw_mul(const V3f& a, const V3f& b)
@@ -89,11 +95,7 @@ coprime_step(uint64_t n)
     return 1;
 }
 
-struct Hit {
-    bool valid = false;
-    unsigned geom = 0, prim = 0;
-    float t = 0, u = 0, v = 0;
-};
+
 
 /// Counter-based sampler of one camera sample or photon: dimension counter
 /// advances deterministically along the path.
@@ -174,7 +176,6 @@ enum class PathKind {
 class Renderer {
 public:
     Renderer(const DropletRenderSettings& s) : m_settings(s) {}
-    ~Renderer();
 
     bool setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& solve,
                const ImageBuf& env, const MeshList& drops, std::vector<std::string>& warnings,
@@ -221,7 +222,9 @@ private:
             // The panorama: SH9 of its sky plus its bright texels as
             // directional lights when SHRescale split them (dfx:sh9_residual,
             // dfx:bright_light_*), else the pure 9 coefficients.
-            V3f e = sh9_irradiance_rgb(m_sh9, n);
+            const Imath::V3d e_sh = sh9_irradiance(m_sh9, Imath::V3d(n.x, n.y, n.z));
+            V3f e(std::max(0.0f, float(e_sh.x)), std::max(0.0f, float(e_sh.y)),
+                  std::max(0.0f, float(e_sh.z)));
             for (size_t j = 0; j < m_bright_dirs.size(); ++j)
                 e += m_bright_power[j] * std::max(0.0f, n.dot(m_bright_dirs[j]));
             return e;
@@ -308,7 +311,7 @@ private:
     V3f m_lenv { 0, 0, 0 };
     V3f m_sun_radiance;
     EnvironmentMap m_env;
-    std::vector<float> m_sh9;  // sky=sh: the SH part (the residual of the split when given)
+    Sh9 m_sh9 = sh9_zero();  // sky=sh: the SH part (the residual of the split when given)
     std::vector<V3f> m_bright_dirs, m_bright_power;  // sky=sh: the split's directional lights
 
     // Per-pixel proxy data (row-major, W×H)
@@ -375,8 +378,14 @@ public:
     }
 
 private:
-    RTCDevice m_device = nullptr;
+    rt::Device m_device;  // its errors are the render's (embree_errors)
+    std::unique_ptr<rt::Scene> m_proxy_scene, m_drops_scene, m_all_scene;
+    // Their handles: the proxy, the droplets, and both as instances.
     RTCScene m_scene_all = nullptr, m_scene_drops = nullptr, m_scene_proxy = nullptr;
+
+public:
+    /// What Embree reported (empty: nothing), taken once.
+    std::string embree_errors() { return m_device.take_errors(); }
 };
 
 }  // namespace dfx::render

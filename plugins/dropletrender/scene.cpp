@@ -16,18 +16,6 @@
 
 namespace dfx::render {
 
-Renderer::~Renderer()
-{
-    if (m_scene_all)
-        rtcReleaseScene(m_scene_all);
-    if (m_scene_drops)
-        rtcReleaseScene(m_scene_drops);
-    if (m_scene_proxy)
-        rtcReleaseScene(m_scene_proxy);
-    if (m_device)
-        rtcReleaseDevice(m_device);
-}
-
 // --- Setup -------------------------------------------------------------------
 
 int
@@ -147,9 +135,9 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     if (m_env.bad_texels())
         warnings.push_back("env: " + std::to_string(m_env.bad_texels())
                            + " texel(s) were NaN, infinite or negative and were set to 0");
-    std::vector<float> dirs, power;
+    std::vector<float> dirs, power, sh27;
     const int lights = env.spec().get_int_attribute("dfx:bright_lights", 0);
-    if (!m_env.bad_texels() && get_float_array(env.spec(), "dfx:sh9_residual", m_sh9, 27)
+    if (!m_env.bad_texels() && get_float_array(env.spec(), "dfx:sh9_residual", sh27, 27)
         && (lights == 0
             || (get_float_array(env.spec(), "dfx:bright_light_dirs", dirs, 3 * lights)
                 && get_float_array(env.spec(), "dfx:bright_light_power", power, 3 * lights)))) {
@@ -161,12 +149,18 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
                 m_bright_power.push_back(w);
             }
         }
-    } else if (!get_float_array(env.spec(), "dfx:sh9", m_sh9, 27) || m_env.bad_texels()) {
-        m_sh9 = m_env.project_sh9();
+    } else if (!get_float_array(env.spec(), "dfx:sh9", sh27, 27) || m_env.bad_texels()) {
+        sh27.clear();
+        if (!m_env.project_sh9(m_sh9, &why))
+            return fail("env: " + why);
     }
-    for (float& v : m_sh9)
-        if (!std::isfinite(v))
-            v = 0.0f;
+    // dfx:sh9 / dfx:sh9_residual: coefficient-major, L00.RGB, L1-1.RGB, ...
+    for (size_t k = 0; k < 9 && sh27.size() == 27; ++k)
+        m_sh9[k] = Imath::V3d(sh27[3 * k], sh27[3 * k + 1], sh27[3 * k + 2]);
+    for (auto& coefficient : m_sh9)
+        for (int c = 0; c < 3; ++c)
+            if (!std::isfinite(coefficient[c]))
+                coefficient[c] = 0.0;
 
     // Per-pixel proxy and albedo data.
     std::vector<float> px, sv;
@@ -219,9 +213,8 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
                            + " pixel(s) with non-finite albedo/specular were set to 0");
     m_pix_caustic.assign(n, V3f(0));
 
-    m_device = rtcNewDevice(nullptr);
-    if (!m_device)
-        return fail("Embree: cannot create a device");
+    if (!m_device.ok())
+        return fail(m_device.take_errors());
     if (!add_droplets(drops, warnings, error))
         return false;
     if (!build_proxy(error))
@@ -235,26 +228,14 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
         m_sphere_radius.push_back(r * 1.001f + 1e-7f);
     }
     commit_scenes();
+    const std::string embree = m_device.take_errors();
+    if (!embree.empty())
+        return fail(embree);
     mark_wet_pixels();
     m_stats_proxy_triangles = m_proxy_indices.size() / 3;
     if (m_droplets.size() > 1)
         check_overlaps(warnings);
     return true;
-}
-
-RTCGeometry
-make_triangle_geometry(RTCDevice device, const std::vector<float>& positions, size_t vertex_count,
-                       const std::vector<uint32_t>& indices,
-                       RTCBuildQuality quality = RTC_BUILD_QUALITY_HIGH)
-{
-    RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, positions.data(), 0,
-                               3 * sizeof(float), vertex_count);
-    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, indices.data(), 0,
-                               3 * sizeof(uint32_t), indices.size() / 3);
-    rtcSetGeometryBuildQuality(g, quality);
-    rtcCommitGeometry(g);
-    return g;
 }
 
 bool
@@ -487,38 +468,25 @@ Renderer::commit_scenes()
     // that instances both with identity transforms, so that the proxy's BVH
     // (4 M triangles at 1080p) is built once. A hit in the top-level scene
     // reports the geometry id inside its instanced scene: k_proxy_geom or 1 + j.
-    m_scene_all = rtcNewScene(m_device);
-    m_scene_drops = rtcNewScene(m_device);
-    m_scene_proxy = rtcNewScene(m_device);
-    for (RTCScene s : { m_scene_all, m_scene_drops, m_scene_proxy }) {
-        rtcSetSceneFlags(s, RTC_SCENE_FLAG_ROBUST);
-        rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_MEDIUM);
-    }
-    if (!m_proxy_indices.empty()) {
-        RTCGeometry g = make_triangle_geometry(m_device, m_proxy_positions,
-                                               m_proxy_positions.size() / 3 - 1, m_proxy_indices,
-                                               RTC_BUILD_QUALITY_MEDIUM);
-        rtcAttachGeometryByID(m_scene_proxy, g, k_proxy_geom);
-        rtcReleaseGeometry(g);
-    }
+    m_proxy_scene = std::make_unique<rt::Scene>(m_device);
+    m_drops_scene = std::make_unique<rt::Scene>(m_device);
+    m_all_scene = std::make_unique<rt::Scene>(m_device);
+    if (!m_proxy_indices.empty())
+        m_proxy_scene->add_triangles(k_proxy_geom, m_proxy_positions,
+                                     m_proxy_positions.size() / 3 - 1, m_proxy_indices,
+                                     RTC_BUILD_QUALITY_MEDIUM);
     for (size_t j = 0; j < m_droplets.size(); ++j) {
         const DropletGeometry& d = m_droplets[j];
-        RTCGeometry g = make_triangle_geometry(m_device, d.positions, d.vertex_count, d.indices);
-        rtcAttachGeometryByID(m_scene_drops, g, unsigned(1 + j));
-        rtcReleaseGeometry(g);
+        m_drops_scene->add_triangles(unsigned(1 + j), d.positions, d.vertex_count, d.indices);
     }
-    rtcCommitScene(m_scene_drops);
-    rtcCommitScene(m_scene_proxy);
-    static const float identity[12] = { 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0 };
-    for (RTCScene child : { m_scene_proxy, m_scene_drops }) {
-        RTCGeometry inst = rtcNewGeometry(m_device, RTC_GEOMETRY_TYPE_INSTANCE);
-        rtcSetGeometryInstancedScene(inst, child);
-        rtcSetGeometryTransform(inst, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, identity);
-        rtcCommitGeometry(inst);
-        rtcAttachGeometry(m_scene_all, inst);
-        rtcReleaseGeometry(inst);
-    }
-    rtcCommitScene(m_scene_all);
+    m_drops_scene->commit();
+    m_proxy_scene->commit();
+    m_all_scene->add_instance(*m_proxy_scene);
+    m_all_scene->add_instance(*m_drops_scene);
+    m_all_scene->commit();
+    m_scene_proxy = m_proxy_scene->get();
+    m_scene_drops = m_drops_scene->get();
+    m_scene_all = m_all_scene->get();
 }
 
 void
@@ -598,21 +566,14 @@ Renderer::check_overlaps(std::vector<std::string>& warnings)
                     continue;
                 const V3f dir = V3f(0.267f, 0.873f, 0.408f).normalized();
                 int crossings = 0;
-                float tnear = 0;
+                V3f o = org;
                 for (int guard = 0; guard < 64; ++guard) {
-                    RTCIntersectContext context;
-                    rtcInitIntersectContext(&context);
-                    RTCRayHit rh {};
-                    rh.ray.org_x = org.x, rh.ray.org_y = org.y, rh.ray.org_z = org.z;
-                    rh.ray.dir_x = dir.x, rh.ray.dir_y = dir.y, rh.ray.dir_z = dir.z;
-                    rh.ray.tnear = tnear, rh.ray.tfar = k_inf, rh.ray.mask = unsigned(-1);
-                    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                    rtcIntersect1(m_scene_drops, &context, &rh);
-                    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID)
+                    const Hit h = rt::intersect(m_scene_drops, o, dir);
+                    if (!h.valid)
                         break;
-                    if (rh.hit.geomID == geom_b)
+                    if (h.geom == geom_b)
                         ++crossings;
-                    tnear = rh.ray.tfar * 1.0001f + 1e-7f;
+                    o += (h.t * 1.0001f + 1e-7f) * dir;
                 }
                 inside = (crossings % 2) == 1;
             }

@@ -11,3 +11,5 @@ set_target_properties(dfx_test_no_entry dfx_test_wrong_abi dfx_test_good PROPERT
 add_dependencies(${target} dfx_test_no_entry dfx_test_wrong_abi dfx_test_good)
 target_compile_definitions(${target} PRIVATE DFX_TEST_BAD_PLUGIN_DIR="${_bad}")
 file(COPY ${CMAKE_CURRENT_SOURCE_DIR}/core/fixtures/text_file.so DESTINATION ${_bad})
+# The ray-tracing library (raytrace_test.cpp).
+target_link_libraries(${target} PRIVATE dfx_raytrace)

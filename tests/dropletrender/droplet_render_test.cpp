@@ -28,7 +28,7 @@
 #include "differential_composite.h"
 #include "droplet_render.h"
 #include "render_scenes.h"
-#include "water_optics.h"
+#include <dfx/optics.h>
 
 using namespace dfx;
 using namespace dfx::testing;
@@ -103,13 +103,13 @@ reference_sphere_radiance(const V3f& org, const V3f& dir, const V3f& centre, flo
     if (!entering)
         n = -n;
     const float eta_i = entering ? 1.0f : ior, eta_t = entering ? ior : 1.0f;
-    const float R = render::fresnel_dielectric(-dir.dot(n), eta_i, eta_t);
+    const float R = fresnel_dielectric(-dir.dot(n), eta_i, eta_t);
     V3f out(0);
     if (weight * R > 1e-5f)
-        out += R * reference_sphere_radiance(p + 1e-6f * n, render::reflect(dir, n), centre, radius,
+        out += R * reference_sphere_radiance(p + 1e-6f * n, reflect(dir, n), centre, radius,
                                              ior, depth + 1, weight * R);
     V3f t_dir;
-    if (R < 1 && weight * (1 - R) > 1e-5f && render::refract(dir, n, eta_i / eta_t, t_dir))
+    if (R < 1 && weight * (1 - R) > 1e-5f && refract(dir, n, eta_i / eta_t, t_dir))
         out += (1 - R) * reference_sphere_radiance(p - 1e-6f * n, t_dir, centre, radius, ior,
                                                    depth + 1, weight * (1 - R));
     return out;
@@ -133,37 +133,6 @@ struct SphereScene {
 };
 
 }  // namespace
-
-TEST(WaterOptics, FresnelClosedForms)
-{
-    // Normal incidence: R0 = ((n−1)/(n+1))² (closed form), symmetric in direction.
-    const float n = 1.333f, r0 = std::pow((n - 1) / (n + 1), 2.0f);
-    EXPECT_NEAR(render::fresnel_dielectric(1.0f, 1.0f, n), r0, 1e-6f);
-    EXPECT_NEAR(render::fresnel_dielectric(1.0f, n, 1.0f), r0, 1e-6f);
-    // Past the critical angle asin(1/n) = 48.6° inside water: total internal reflection.
-    const float critical = std::asin(1.0f / n);
-    EXPECT_EQ(render::fresnel_dielectric(std::cos(critical + 0.01f), n, 1.0f), 1.0f);
-    EXPECT_LT(render::fresnel_dielectric(std::cos(critical - 0.01f), n, 1.0f), 1.0f);
-    // Stokes reciprocity: R(θ_i, air→water) = R(θ_t, water→air).
-    const float theta_i = 0.9f, theta_t = std::asin(std::sin(theta_i) / n);
-    EXPECT_NEAR(render::fresnel_dielectric(std::cos(theta_i), 1.0f, n),
-                render::fresnel_dielectric(std::cos(theta_t), n, 1.0f), 1e-6f);
-    // Grazing incidence reflects everything.
-    EXPECT_NEAR(render::fresnel_dielectric(0.0f, 1.0f, n), 1.0f, 1e-6f);
-}
-
-TEST(WaterOptics, SnellAndOffsets)
-{
-    const V3f d = V3f(std::sin(0.6f), -std::cos(0.6f), 0).normalized();
-    V3f t;
-    ASSERT_TRUE(render::refract(d, V3f(0, 1, 0), 1.0f / 1.333f, t));
-    EXPECT_NEAR(std::sin(0.6f), 1.333f * t.x, 1e-6f);  // n1 sin θ1 = n2 sin θ2
-    // The offset moves the point to the side of the normal, for far and near points.
-    for (float y : { 1e-3f, 0.5f, 100.0f }) {
-        const V3f p(0.1f, y, -0.3f), o = render::offset_ray_origin(p, V3f(0, 1, 0));
-        EXPECT_GT(o.y, p.y);
-    }
-}
 
 TEST(DropletRender, WaterSphereMatchesAnalyticReference)
 {
@@ -421,7 +390,7 @@ hemispherical_reflectance(float eta_i, float eta_t)
     double sum = 0;
     for (int k = 0; k < steps; ++k) {
         const double theta = (k + 0.5) / steps * 0.5 * k_pi;
-        sum += render::fresnel_dielectric(float(std::cos(theta)), eta_i, eta_t) * 2
+        sum += fresnel_dielectric(float(std::cos(theta)), eta_i, eta_t) * 2
                * std::sin(theta) * std::cos(theta);
     }
     return sum * 0.5 * k_pi / steps;
@@ -463,7 +432,7 @@ struct WaterLayerScene {
         for (int y = tc.height / 4; y < 3 * tc.height / 4; ++y)
             for (int x = tc.width / 4; x < 3 * tc.width / 4; ++x) {
                 const Imath::V3d d = cam.ray_direction(x + 0.5, y + 0.5);
-                const float R = render::fresnel_dielectric(float(-d.y), 1.0f, n);
+                const float R = fresnel_dielectric(float(-d.y), 1.0f, n);
                 float px[3];
                 aug.getpixel(x, y, px, 3);
                 for (int c = 0; c < 3; ++c) {
@@ -574,7 +543,7 @@ TEST(DropletRender, WaterLayerUnderTheSunMatchesClosedForm)
     const V3f esun(3.0f, 2.5f, 2.0f), sundir = V3f(0.0f, 0.8f, 0.6f).normalized();
     const ImageBuf env = make_panorama(256, 128, [](const V3f&) { return V3f(0); });
     const double r_int = hemispherical_reflectance(sc.n, 1.0f);
-    const float R_sun = render::fresnel_dielectric(sundir.y, 1.0f, sc.n);
+    const float R_sun = fresnel_dielectric(sundir.y, 1.0f, sc.n);
     V3f e_floor, e_no_trap;
     for (int c = 0; c < 3; ++c) {
         e_no_trap[c] = esun[c] * sundir.y * (1 - R_sun);

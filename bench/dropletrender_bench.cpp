@@ -109,7 +109,8 @@ scene_a(int width, int height)
     s.tc.width = width, s.tc.height = height, s.tc.hfov = 40;
     s.env = load_panorama("courtyard.exr");
     s.proxy = make_plane_proxy(s.tc, V3f(0, 0, -5), V3f(0, 0, 1), false);
-    s.solve = make_solve(s.tc, [](int, int) { return V3f(0); }, V3f(0), V3f(0, 1, 0));
+    s.solve = make_solve(
+        s.tc, [](int, int) { return V3f(0); }, V3f(0), V3f(0, 1, 0));
     s.drops.push_back(make_sphere(V3f(0, 0, -0.5f), 0.12f, 128, 256));
     // Background: the panorama through each pixel, 8×8 box-filtered samples.
     const OIIO::ImageSpec& es = s.env.spec();
@@ -154,8 +155,8 @@ scene_b(int width, int height)
     s.env = load_panorama("courtyard.exr");
     add_split_metadata(s.env);
     s.proxy = make_plane_proxy(s.tc, V3f(0, -0.25f, 0), V3f(0, 1, 0));
-    s.solve = make_solve(s.tc, [](int, int) { return V3f(0.5f); }, V3f(3.0f),
-                         V3f(-0.6f, 0.7f, 0.3f));
+    s.solve = make_solve(
+        s.tc, [](int, int) { return V3f(0.5f); }, V3f(3.0f), V3f(-0.6f, 0.7f, 0.3f));
     s.photo.reset(OIIO::ImageSpec(width, height, 3, OIIO::TypeFloat), OIIO::InitializePixels::Yes);
     s.drops.push_back(make_cap(0.0f, -0.357f, -0.25f, 0.03f, 75.0f, 48, 144));
     return s;
@@ -175,8 +176,8 @@ scene_c(int width, int height, float sun_scale = 1, float sky_scale = 1)
     const V3f L = sky_scale * V3f(0.30f, 0.35f, 0.45f);
     s.env = make_panorama(512, 256, [L](const V3f&) { return L; });
     s.proxy = make_plane_proxy(s.tc, V3f(0, -0.25f, 0), V3f(0, 1, 0));
-    s.solve = make_solve(s.tc, [](int, int) { return V3f(0.5f); }, V3f(3.0f * sun_scale),
-                         V3f(-0.6f, 0.7f, 0.3f), L);
+    s.solve = make_solve(
+        s.tc, [](int, int) { return V3f(0.5f); }, V3f(3.0f * sun_scale), V3f(-0.6f, 0.7f, 0.3f), L);
     s.photo.reset(OIIO::ImageSpec(width, height, 3, OIIO::TypeFloat), OIIO::InitializePixels::Yes);
     s.drops.push_back(make_cap(0.0f, -0.357f, -0.25f, 0.03f, 90.0f, 48, 144));
     return s;
@@ -213,11 +214,12 @@ int
 render_scene_main(int argc, char** argv)
 {
     std::string scene = "a", out = "scene.exr", mesh_out;
-    int spp = 16, width = 160, height = 120, resting = 300, hanging = 20, env_rays = -1, env_step = -1;
+    int spp = 16, width = 160, height = 120, resting = 300, hanging = 20, env_rays = -1,
+        env_step = -1;
     float adaptive = -1, margin = -1;
     unsigned seed = 0;
     int depth = -1;
-    float sun_scale = 1, sky_scale = 1;  // scene c: scale the sun / the sky
+    float sun_scale = 1, sky_scale = 1; // scene c: scale the sun / the sky
     float sun_diameter = -1, photons = -1, caustic_radius = -1;
     int env_filter = -1, water_rays = -1, threads = 0;
     bool caustics = true, glints = true, env_occlusion = true, shadows = true;
@@ -280,8 +282,8 @@ render_scene_main(int argc, char** argv)
     }
     // many: the 1080p benchmark scene (scaled droplet count) with default settings
     ComparisonScene s = scene == "many" ? scene_many(width, height, resting, hanging)
-                        : scene == "b"  ? scene_b(width, height)
-                        : scene == "c"  ? scene_c(width, height, sun_scale, sky_scale)
+        : scene == "b"                  ? scene_b(width, height)
+        : scene == "c"                  ? scene_c(width, height, sun_scale, sky_scale)
                                         : scene_a(width, height);
     if (!mesh_out.empty() && !write_blender_mesh(s.drops[0], mesh_out)) {
         std::fprintf(stderr, "cannot write %s\n", mesh_out.c_str());
@@ -290,7 +292,7 @@ render_scene_main(int argc, char** argv)
     DropletRenderSettings settings;
     settings.spp = spp;
     settings.caustics = caustics;
-    settings.sun_in_env = glints && scene != "a";
+    settings.sun_glints = glints && scene != "a";
     settings.env_occlusion = env_occlusion;
     settings.shadows = shadows;
     if (env_rays > 0)
@@ -300,26 +302,24 @@ render_scene_main(int argc, char** argv)
     if (adaptive >= 0)
         settings.adaptive = adaptive;
     if (margin >= 0)
-        settings.footprint_margin = margin;
+        settings.margin = margin;
     settings.seed = seed;
     if (sun_diameter >= 0)
-        settings.sun_diameter_degrees = sun_diameter;
+        settings.sun_diameter = sun_diameter;
     if (photons > 0)
-        settings.photons_per_pixel = photons;
+        settings.photons = photons;
     if (env_filter >= 0)
         settings.env_filter = env_filter != 0;
     if (water_rays > 0)
         settings.water_rays = water_rays;
-    settings.nthreads = threads;
     if (caustic_radius >= 0)
         settings.caustic_radius = caustic_radius;
     if (depth > 0)
-        settings.max_depth = depth;
+        settings.depth = depth;
     DropletRenderResult r;
-    std::string error;
     const auto t0 = std::chrono::steady_clock::now();
-    if (!droplet_render(r, s.photo, s.proxy, s.solve, s.env, s.drops, settings, &error)) {
-        std::fprintf(stderr, "render failed: %s\n", error.c_str());
+    if (!droplet_render(r, s.photo, s.proxy, s.solve, s.env, s.drops, settings, {}, threads)) {
+        std::fprintf(stderr, "render failed: %s\n", r.geterror().c_str());
         return 1;
     }
     const double seconds
@@ -329,23 +329,21 @@ render_scene_main(int argc, char** argv)
     mask_out.replace(mask_out.size() - 4, 4, "_M.exr");
     r.M.write(mask_out);
     std::printf("scene %s %dx%d spp %d: %.3f s, traced %.1f %%, %zu rays\n", scene.c_str(), width,
-                height, spp, seconds, 100 * r.stats.traced_fraction, r.stats.total_rays);
+        height, spp, seconds, 100 * r.stats.traced_fraction, r.stats.total_rays);
     const double tracing = r.stats.photon_seconds + r.stats.camera_seconds;
     std::printf("  photon pass %.3f s + camera pass %.3f s: %.2f Mray/s while tracing\n",
-                r.stats.photon_seconds, r.stats.camera_seconds, r.stats.total_rays / tracing / 1e6);
+        r.stats.photon_seconds, r.stats.camera_seconds, r.stats.total_rays / tracing / 1e6);
     std::printf("  %zu photons emitted\n", r.stats.photons_emitted);
     std::printf("  setup %.3f s; photons %zu rays; sky grid %.3f s %zu rays; camera rays %zu; "
                 "rest %zu rays\n",
-                r.stats.setup_seconds, r.stats.photon_rays, r.stats.sky_grid_seconds,
-                r.stats.sky_grid_rays, r.stats.camera_rays,
-                r.stats.total_rays - r.stats.photon_rays - r.stats.sky_grid_rays);
+        r.stats.setup_seconds, r.stats.photon_rays, r.stats.sky_grid_seconds, r.stats.sky_grid_rays,
+        r.stats.camera_rays, r.stats.total_rays - r.stats.photon_rays - r.stats.sky_grid_rays);
     std::printf("  sky under water: %zu wet pixels x %d paths, %.3f s, %zu rays\n",
-                r.stats.wet_pixels, r.stats.water_rays, r.stats.water_seconds,
-                r.stats.water_rays_cast);
+        r.stats.wet_pixels, r.stats.water_rays, r.stats.water_seconds, r.stats.water_rays_cast);
     std::printf("  leaf points under water off the map: %zu\n", r.stats.water_fallbacks);
     std::printf("  pixels: camera region %.1f %%, shadow rays %.1f %%\n",
-                100.0 * r.stats.camera_region_pixels / (width * height),
-                100.0 * r.stats.shadow_region_pixels / (width * height));
+        100.0 * r.stats.camera_region_pixels / (width * height),
+        100.0 * r.stats.shadow_region_pixels / (width * height));
     return 0;
 }
 
@@ -381,16 +379,17 @@ raw_embree(const ComparisonScene& s, bool random_rays)
             const int a = id[y * ps.width + x], b = id[y * ps.width + x + 1],
                       c = id[(y + 1) * ps.width + x], d = id[(y + 1) * ps.width + x + 1];
             if (a >= 0 && b >= 0 && c >= 0 && d >= 0)
-                index.insert(index.end(), { unsigned(a), unsigned(c), unsigned(b), unsigned(b),
-                                            unsigned(c), unsigned(d) });
+                index.insert(index.end(),
+                    { unsigned(a), unsigned(c), unsigned(b), unsigned(b), unsigned(c),
+                        unsigned(d) });
         }
     verts.resize(verts.size() + 3);
     auto add = [&](std::vector<float>& v, std::vector<unsigned>& t) {
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, v.data(), 0,
-                                   12, v.size() / 3 - 1);
-        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, t.data(), 0, 12,
-                                   t.size() / 3);
+        rtcSetSharedGeometryBuffer(
+            g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, v.data(), 0, 12, v.size() / 3 - 1);
+        rtcSetSharedGeometryBuffer(
+            g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, t.data(), 0, 12, t.size() / 3);
         rtcCommitGeometry(g);
         rtcAttachGeometry(scene, g);
         rtcReleaseGeometry(g);
@@ -469,8 +468,8 @@ scene_many(int width, int height, int resting, int hanging)
     };
     for (int k = 0; k < resting; ++k) {
         const V3f c = plane_point(width * u(rng), height * (0.05 + 0.9 * u(rng)));
-        s.drops.push_back(make_cap(c.x, c.z, -0.25f, 0.002f + 0.004f * u(rng),
-                                   60 + 30 * u(rng), 16, 48));
+        s.drops.push_back(
+            make_cap(c.x, c.z, -0.25f, 0.002f + 0.004f * u(rng), 60 + 30 * u(rng), 16, 48));
     }
     for (int k = 0; k < hanging; ++k) {
         const V3f c = plane_point(width * u(rng), height * u(rng));
@@ -487,19 +486,20 @@ BM_TracerRaysPerSecond(benchmark::State& state)
 {
     static ComparisonScene s = scene_b(640, 480);
     DropletRenderSettings settings;
-    settings.trace_all = true;  // the whole image, like the raw loops below
+    settings.trace_all = true; // the whole image, like the raw loops below
     settings.spp = 4;
-    settings.nthreads = 1;      // per thread, like the raw loops
     for (auto _ : state) {
-        DropletRenderResult r;
-        std::string error;
-        droplet_render(r, s.photo, s.proxy, s.solve, s.env, s.drops, settings, &error);
+        DropletRenderResult r; // one thread, like the raw loops
+        droplet_render(r, s.photo, s.proxy, s.solve, s.env, s.drops, settings, {}, 1);
         g_stats = r.stats;
     }
     state.counters["rays"] = double(g_stats.total_rays);
 }
-BENCHMARK(BM_TracerRaysPerSecond)->Unit(benchmark::kMillisecond)->Repetitions(3)
-    ->ReportAggregatesOnly(true)->Iterations(1);
+BENCHMARK(BM_TracerRaysPerSecond)
+    ->Unit(benchmark::kMillisecond)
+    ->Repetitions(3)
+    ->ReportAggregatesOnly(true)
+    ->Iterations(1);
 
 size_t g_raw_rays[2] = { 0, 0 };
 void
@@ -512,8 +512,12 @@ BM_RawEmbreeCameraRays(benchmark::State& state)
         state.SetIterationTime(t.seconds);
     }
 }
-BENCHMARK(BM_RawEmbreeCameraRays)->UseManualTime()->Unit(benchmark::kMillisecond)
-    ->Repetitions(3)->ReportAggregatesOnly(true)->Iterations(1);
+BENCHMARK(BM_RawEmbreeCameraRays)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->Repetitions(3)
+    ->ReportAggregatesOnly(true)
+    ->Iterations(1);
 
 void
 BM_RawEmbreeRandomRays(benchmark::State& state)
@@ -525,26 +529,32 @@ BM_RawEmbreeRandomRays(benchmark::State& state)
         state.SetIterationTime(t.seconds);
     }
 }
-BENCHMARK(BM_RawEmbreeRandomRays)->UseManualTime()->Unit(benchmark::kMillisecond)
-    ->Repetitions(3)->ReportAggregatesOnly(true)->Iterations(1);
+BENCHMARK(BM_RawEmbreeRandomRays)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->Repetitions(3)
+    ->ReportAggregatesOnly(true)
+    ->Iterations(1);
 
 DropletRenderStats g_many_stats;
 void
 BM_EndToEnd1080p_300Resting20Hanging(benchmark::State& state)
 {
     static ComparisonScene s = scene_many(1920, 1080, 300, 20);
-    DropletRenderSettings settings;  // default quality
+    DropletRenderSettings settings; // default quality
     for (auto _ : state) {
         DropletRenderResult r;
-        std::string error;
-        droplet_render(r, s.photo, s.proxy, s.solve, s.env, s.drops, settings, &error);
+        droplet_render(r, s.photo, s.proxy, s.solve, s.env, s.drops, settings);
         g_many_stats = r.stats;
     }
 }
-BENCHMARK(BM_EndToEnd1080p_300Resting20Hanging)->Unit(benchmark::kSecond)->Repetitions(3)
-    ->ReportAggregatesOnly(true)->Iterations(1);
+BENCHMARK(BM_EndToEnd1080p_300Resting20Hanging)
+    ->Unit(benchmark::kSecond)
+    ->Repetitions(3)
+    ->ReportAggregatesOnly(true)
+    ->Iterations(1);
 
-}  // namespace
+} // namespace
 
 int
 main(int argc, char** argv)
@@ -567,14 +577,14 @@ main(int argc, char** argv)
         const double cam_rate = g_raw_rays[0] / raw_cam, rand_rate = g_raw_rays[1] / raw_rand;
         std::printf("\ntracer, 1 thread: %zu rays; %.2f Mray/s while tracing (photon + camera "
                     "passes), %.2f Mray/s including the scene build\n",
-                    g_stats.total_rays, tracing_rate / 1e6, whole_rate / 1e6);
+            g_stats.total_rays, tracing_rate / 1e6, whole_rate / 1e6);
         std::printf("raw rtcIntersect1, 1 thread: camera rays %.2f Mray/s, random rays %.2f "
                     "Mray/s\n",
-                    cam_rate / 1e6, rand_rate / 1e6);
+            cam_rate / 1e6, rand_rate / 1e6);
         std::printf("ratio tracer (while tracing) / raw camera = %.0f %%, / raw random = %.0f %%; "
                     "including the build: %.0f %% / %.0f %%\n",
-                    100 * tracing_rate / cam_rate, 100 * tracing_rate / rand_rate,
-                    100 * whole_rate / cam_rate, 100 * whole_rate / rand_rate);
+            100 * tracing_rate / cam_rate, 100 * tracing_rate / rand_rate,
+            100 * whole_rate / cam_rate, 100 * whole_rate / rand_rate);
     }
     const double many = reporter.seconds("BM_EndToEnd1080p_300Resting20Hanging");
     if (many > 0) {
@@ -582,8 +592,8 @@ main(int argc, char** argv)
         getrusage(RUSAGE_SELF, &usage);
         std::printf("1920x1080, 300 resting + 20 hanging, default quality: %.2f s (median), "
                     "traced %.1f %% of the image, %zu rays; peak RSS of this program %.0f MiB\n",
-                    many, 100 * g_many_stats.traced_fraction, g_many_stats.total_rays,
-                    usage.ru_maxrss / 1024.0);
+            many, 100 * g_many_stats.traced_fraction, g_many_stats.total_rays,
+            usage.ru_maxrss / 1024.0);
     }
     return 0;
 }

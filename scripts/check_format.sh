@@ -11,14 +11,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# Not formatted yet: the renderer is being rewritten on another branch and will be
-# formatted when that work lands. Empty this list then; nothing else belongs here.
-not_yet_formatted=(
-    plugins/dropletrender/
-    tests/dropletrender/
-    bench/dropletrender
-)
-
 formatter="${CLANG_FORMAT:-}"
 if [ -z "$formatter" ]; then
     for candidate in clang-format-14 clang-format; do
@@ -41,18 +33,9 @@ else
     mapfile -t files < <(find core plugins tools tests bench -name '*.cpp' -o -name '*.h' | sort)
 fi
 
-excluded() {
-    local f="$1" prefix
-    for prefix in "${not_yet_formatted[@]}"; do
-        [[ "$f" == "$prefix"* ]] && return 0
-    done
-    return 1
-}
-
 bad=0
 checked=0
 for f in "${files[@]}"; do
-    excluded "$f" && continue
     checked=$((checked + 1))
     if [ "${1:-}" = "--fix" ]; then
         "$formatter" -i "$f"
@@ -61,6 +44,5 @@ for f in "${files[@]}"; do
         bad=$((bad + 1))
     fi
 done
-echo "check_format: $checked files checked with $formatter, $bad not clean" \
-     "(${#not_yet_formatted[@]} paths not formatted yet: ${not_yet_formatted[*]})"
+echo "check_format: $checked files checked with $formatter, $bad not clean"
 [ "$bad" -eq 0 ]

@@ -13,21 +13,6 @@ namespace dfx {
 
 namespace {
 
-ParamDesc
-param(std::string name, ParamType type, std::string def, std::string help, double lo = -1e300,
-      double hi = 1e300, int list_size = 0)
-{
-    ParamDesc p;
-    p.name = std::move(name);
-    p.type = type;
-    p.default_value = std::move(def);
-    p.help = std::move(help);
-    p.min_value = lo;
-    p.max_value = hi;
-    p.list_size = list_size;
-    return p;
-}
-
 std::string
 fmt3(const double v[3])
 {
@@ -36,7 +21,81 @@ fmt3(const double v[3])
     return buf;
 }
 
-}  // namespace
+} // namespace
+
+const ParamTable<DropletRenderSettings>&
+dropletrender_params()
+{
+    using S = DropletRenderSettings;
+    static const auto table
+        = ParamTable<S>()
+              .add("spp", &S::spp,
+                  "camera samples per pixel (stratified sx*sy, sx = round(sqrt(spp)))", 1, 65536)
+              .add("adaptive", &S::adaptive,
+                  "adaptive sampling: a pixel whose first spp/4 samples (one per 2x2 strata) and "
+                  "four corners agree within this relative spread keeps them (0: every pixel takes "
+                  "spp)",
+                  0, 1)
+              .add("seed", &S::seed, "random seed (results are bit-identical for any thread count)",
+                  0, 2147483647)
+              .add("depth", &S::depth, "maximum interactions per path (>= 8 recommended)", 1, 64)
+              .add("cutoff", &S::cutoff,
+                  "Fresnel branches whose throughput falls below this go on by Russian roulette", 0,
+                  1)
+              .add("ior", &S::ior, "refractive index of water", 1, 3)
+              .add("dispersion", &S::dispersion, "per-channel IOR R 1.3315, G 1.3354, B 1.3396")
+              .add("sun_diameter", &S::sun_diameter,
+                  "angular diameter of the sun, degrees (soft shadows, glints)", 0, 30)
+              .add("caustics", &S::caustics,
+                  "light through the water onto the proxy: sun photons, the sky traced through the "
+                  "water surface, the light the surface traps on the leaf under it; 0 = the "
+                  "droplets block sun and sky like opaque glass (matches a renderer whose glass "
+                  "blocks shadow rays)")
+              .add("photons", &S::photons,
+                  "photons per pixel^2 of each droplet's sun cross-section at 16 spp (scales with "
+                  "spp/16)",
+                  0, 1e6)
+              .add("caustic_radius", &S::caustic_radius,
+                  "Gaussian sigma of the caustic density estimate, pixels (its resolution: a wider "
+                  "kernel blurs a droplet's focus)",
+                  0, 50)
+              .add("sky", &S::sky, { { "solve", RenderSky::Solve }, { "sh", RenderSky::Sh } },
+                  "unoccluded sky irradiance: solve = C_p*L_env of the solve (I_naug = photo), sh "
+                  "= the panorama's SH")
+              .add("specular", &S::specular,
+                  "add the solve's k (n.h)^alpha sun term (the albedo texture already holds it)")
+              .add("shadows", &S::shadows,
+                  "sun visibility through the droplets (0 = droplets cast no shadow)")
+              .add("env_occlusion", &S::env_occlusion,
+                  "change of sky light near droplets (cosine rays)")
+              .add("env_rays", &S::env_rays,
+                  "cone rays per pixel and nearby droplet for the sky-light change at 16 spp "
+                  "(scales with spp/16; stratified)",
+                  1, 4096)
+              .add("water_rays", &S::water_rays,
+                  "sky-under-water paths per map node (every 2nd pixel under a droplet) at 16 spp "
+                  "(scales with spp/16)",
+                  1, 4096)
+              .add("env_step", &S::env_step,
+                  "sky-light change sampled every env_step pixels and interpolated, except within "
+                  "1.25 bounding radii of a droplet (1: every pixel)",
+                  1, 16)
+              .add("sun_glints", &S::sun_glints,
+                  "rays leaving the droplets towards the sun see its disc")
+              .add("env_filter", &S::env_filter,
+                  "camera paths see the panorama and the sun disc averaged over the directions "
+                  "their sample's stratum stands for (ray differentials): glints keep their energy "
+                  "without fireflies; 0 = point lookups")
+              .add("trace_all", &S::trace_all,
+                  "trace every pixel, not only the footprint (for checks)")
+              .add("margin", &S::margin,
+                  "sky-light footprint: droplet screen box grown by margin x its size", 0, 20)
+              .add("esun", &S::esun, "override dfx:Esun of the solve (R,G,B)", 0, 1e9)
+              .add("sundir", &S::sundir,
+                  "override dfx:sundir of the solve (x,y,z towards the sun, world)", -1e9, 1e9)
+              .add("passes", &S::passes, "write the compositor passes to this multi-layer EXR");
+    return table;
+}
 
 const OpDecl&
 DropletRenderOp::decl() const
@@ -47,63 +106,43 @@ DropletRenderOp::decl() const
         d.verb = "dropletrender";
         d.help = "Ray-trace water droplets on the proxy (Embree): pushes I, I_aug, I_naug, M";
         d.description
-            = "Paper §6 (Fig. 10-13), DESIGN.md §3. Scene: the proxy mesh from the PROXY image with\n"
-              "the solve's albedo texture (Lambertian + the solve's specular k), the droplet meshes\n"
-              "(water, IOR 1.333, exact unpolarised Fresnel, TIR), the sun (dfx:Esun, dfx:sundir of\n"
+            = "Paper §6 (Fig. 10-13); plugins/dropletrender/README.md. Scene: the proxy mesh from "
+              "the PROXY image with\n"
+              "the solve's albedo texture (Lambertian + the solve's specular k), the droplet "
+              "meshes\n"
+              "(water, IOR 1.333, exact unpolarised Fresnel, TIR), the sun (dfx:Esun, dfx:sundir "
+              "of\n"
               "the solve, angular diameter) and the rescaled panorama (dfx:sh9 irradiance).\n"
-              "Proxy radiance (DESIGN.md §2 units):\n"
-              "  L = (a/pi)(E_sun max(n.l,0) s_sun + E_caustic + E_env(n) + dE_env) + k (n.h)^a s_sun E_sun\n"
-              "I_naug: s_sun = 1, E_caustic = dE_env = 0 (reproduces the photo where albedo = photo /\n"
-              "shading). I_aug: s_sun traced through the droplets, E_caustic from sun photons through\n"
-              "the droplets (pixel-space density estimate), dE_env from cosine rays that hit droplets.\n"
-              "Only the footprint (droplet screen boxes, their shadow and caustic) is traced; elsewhere\n"
+              "Proxy radiance (docs/design.md units):\n"
+              "  L = (a/pi)(E_sun max(n.l,0) s_sun + E_caustic + E_env(n) + dE_env) + k (n.h)^a "
+              "s_sun E_sun\n"
+              "I_naug: s_sun = 1, E_caustic = dE_env = 0 (reproduces the photo where albedo = "
+              "photo /\n"
+              "shading). I_aug: s_sun traced through the droplets, E_caustic from sun photons "
+              "through\n"
+              "the droplets (pixel-space density estimate), dE_env from cosine rays that hit "
+              "droplets.\n"
+              "Only the footprint (droplet screen boxes, their shadow and caustic) is traced; "
+              "elsewhere\n"
               "I_aug == I_naug bit for bit, so --diffcomp returns the photo there.\n"
               "Stack order: photo proxy solve env [drops] --dropletrender  ->  I I_aug I_naug M\n"
-              "(I = the photo item unchanged; M has one channel A). Without a mesh list (or with an\n"
+              "(I = the photo item unchanged; M has one channel A). Without a mesh list (or with "
+              "an\n"
               "empty one) the outputs are the photo itself and M = 0: identity.\n"
               "passes=FILE.exr writes the compositor layers droplets.{R,G,B,A}, shadow.Y and\n"
-              "caustic.{R,G,B} (premultiplied droplet colour and coverage, sun-shadow fraction, caustic\n"
+              "caustic.{R,G,B} (premultiplied droplet colour and coverage, sun-shadow fraction, "
+              "caustic\n"
               "radiance added on the proxy).";
         d.inputs = { { "photo", PortKind::Colour, "the photograph (scene-linear)" },
-                     { "proxy", PortKind::Data, "PROXY image: N.X,N.Y,N.Z,P.X,P.Y,P.Z,A + camera" },
-                     { "solve", PortKind::Data, "SOLVE image: albedo.RGB, specular.k, dfx:Esun/sundir" },
-                     { "env", PortKind::Colour, "rescaled lat-long panorama (dfx:sh9)" },
-                     { "drops", PortKind::Mesh, "droplet meshes (world metres)", true } };
+            { "proxy", PortKind::Data, "PROXY image: N.X,N.Y,N.Z,P.X,P.Y,P.Z,A + camera" },
+            { "solve", PortKind::Data, "SOLVE image: albedo.RGB, specular.k, dfx:Esun/sundir" },
+            { "env", PortKind::Colour, "rescaled lat-long panorama (dfx:sh9)" },
+            { "drops", PortKind::Mesh, "droplet meshes (world metres)", true } };
         d.outputs = { { "I", PortKind::Colour, "the photo, unchanged" },
-                      { "I_aug", PortKind::Colour, "render with the droplets" },
-                      { "I_naug", PortKind::Colour, "render without the droplets" },
-                      { "M", PortKind::Data, "droplet coverage in [0,1] (channel A)" } };
-        using T = ParamType;
-        d.params = {
-            param("spp", T::Int, "16", "camera samples per pixel (stratified sx*sy, sx = round(sqrt(spp)))", 1, 65536),
-            param("adaptive", T::Float, "0.1", "adaptive sampling: a pixel whose first spp/4 samples (one per 2x2 strata) and four corners agree within this relative spread keeps them (0: every pixel takes spp)", 0, 1),
-            param("seed", T::Int, "0", "random seed (results are bit-identical for any thread count)", 0, 2147483647),
-            param("depth", T::Int, "12", "maximum interactions per path (>= 8 recommended)", 1, 64),
-            param("cutoff", T::Float, "0.01", "Fresnel branches whose throughput falls below this go on by Russian roulette", 0, 1),
-            param("ior", T::Float, "1.333", "refractive index of water", 1, 3),
-            param("dispersion", T::Bool, "0", "per-channel IOR R 1.3315, G 1.3354, B 1.3396"),
-            param("sun_diameter", T::Float, "0.53", "angular diameter of the sun, degrees (soft shadows, glints)", 0, 30),
-            param("caustics", T::Bool, "1", "light through the water onto the proxy: sun photons, the sky traced through the water surface, the light the surface traps on the leaf under it; 0 = the droplets block sun and sky like opaque glass (matches a renderer whose glass blocks shadow rays)"),
-            param("photons", T::Float, "12", "photons per pixel^2 of each droplet's sun cross-section at 16 spp (scales with spp/16)", 0, 1e6),
-            param("caustic_radius", T::Float, "0.8", "Gaussian sigma of the caustic density estimate, pixels (its resolution: a wider kernel blurs a droplet's focus)", 0, 50),
-            param("sky", T::Enum, "solve", "unoccluded sky irradiance: solve = C_p*L_env of the solve (I_naug = photo), sh = the panorama's SH"),
-            param("specular", T::Bool, "0", "add the solve's k (n.h)^alpha sun term (the albedo texture already holds it)"),
-            param("shadows", T::Bool, "1", "sun visibility through the droplets (0 = droplets cast no shadow)"),
-            param("env_occlusion", T::Bool, "1", "change of sky light near droplets (cosine rays)"),
-            param("env_rays", T::Int, "4", "cone rays per pixel and nearby droplet for the sky-light change at 16 spp (scales with spp/16; stratified)", 1, 4096),
-            param("water_rays", T::Int, "8", "sky-under-water paths per map node (every 2nd pixel under a droplet) at 16 spp (scales with spp/16)", 1, 4096),
-            param("env_step", T::Int, "2", "sky-light change sampled every env_step pixels and interpolated, except within two radii of a droplet (1: every pixel)", 1, 16),
-            param("sun_glints", T::Bool, "1", "rays leaving the droplets towards the sun see its disc"),
-            param("env_filter", T::Bool, "1", "camera paths see the panorama and the sun disc averaged over the directions their sample's stratum stands for (ray differentials): glints keep their energy without fireflies; 0 = point lookups"),
-            param("trace_all", T::Bool, "0", "trace every pixel, not only the footprint (for checks)"),
-            param("margin", T::Float, "1", "sky-light footprint: droplet screen box grown by margin x its size", 0, 20),
-            param("esun", T::FloatList, "", "override dfx:Esun of the solve (R,G,B)", 0, 1e9, 3),
-            param("sundir", T::FloatList, "", "override dfx:sundir of the solve (x,y,z towards the sun, world)", -1e9, 1e9, 3),
-            param("passes", T::String, "", "write the compositor passes to this multi-layer EXR"),
-        };
-        for (ParamDesc& p : d.params)
-            if (p.name == "sky")
-                p.choices = { "solve", "sh" };
+            { "I_aug", PortKind::Colour, "render with the droplets" },
+            { "I_naug", PortKind::Colour, "render without the droplets" },
+            { "M", PortKind::Data, "droplet coverage in [0,1] (channel A)" } };
+        d.params = dropletrender_params().declarations();
         return d;
     }();
     return d;
@@ -111,34 +150,12 @@ DropletRenderOp::decl() const
 
 bool
 DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& params,
-                     std::vector<Item>& outputs) const
+    std::vector<Item>& outputs) const
 {
     DropletRenderSettings s;
-    s.spp = params.get_int("spp");
-    s.seed = unsigned(params.get_int("seed"));
-    s.max_depth = params.get_int("depth");
-    s.cutoff = params.get_float("cutoff");
-    s.ior = params.get_float("ior");
-    s.dispersion = params.get_bool("dispersion");
-    s.sun_diameter_degrees = params.get_float("sun_diameter");
-    s.caustics = params.get_bool("caustics");
-    s.photons_per_pixel = params.get_float("photons");
-    s.caustic_radius = params.get_float("caustic_radius");
-    s.shadows = params.get_bool("shadows");
-    s.env_occlusion = params.get_bool("env_occlusion");
-    s.env_rays = params.get_int("env_rays");
-    s.water_rays = params.get_int("water_rays");
-    s.env_filter = params.get_bool("env_filter");
-    s.adaptive = params.get_float("adaptive");
-    s.env_step = params.get_int("env_step");
-    s.sky = params.get_string("sky");
-    s.specular = params.get_bool("specular");
-    s.sun_in_env = params.get_bool("sun_glints");
-    s.trace_all = params.get_bool("trace_all");
-    s.footprint_margin = params.get_float("margin");
-    s.esun = params.get_floats("esun");
-    s.sundir = params.get_floats("sundir");
-    s.nthreads = ctx.nthreads;
+    if (!dropletrender_params().parse(params, s, ctx))
+        return false;
+    s.progress = ctx.progress;
 
     const Item& photo = inputs[0];
     static const MeshList no_meshes;
@@ -146,12 +163,10 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     const MeshList& drops = have_meshes ? *inputs[4].meshes : no_meshes;
 
     DropletRenderResult result;
-    std::string error;
-    if (!droplet_render(result, *photo.image, *inputs[1].image, *inputs[2].image,
-                        *inputs[3].image, drops, s, &error, ctx.progress))
-        return ctx.fail(error);
-    for (auto& w : result.warnings)
-        ctx.warn(w);
+    droplet_render(result, *photo.image, *inputs[1].image, *inputs[2].image, *inputs[3].image,
+        drops, s, {}, ctx.nthreads);
+    if (!forward_result(result, ctx))
+        return false;
     if (!have_meshes)
         ctx.info("no droplet meshes on the stack: identity (outputs are the photo, M = 0)");
     else if (have_meshes && drops.empty())
@@ -163,32 +178,32 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
         return true;
     }
     const DropletRenderStats& st = result.stats;
-    ctx.info("traced " + std::to_string(st.traced_pixels) + " pixels = "
-             + std::to_string(100.0 * st.traced_fraction) + " % of the image; "
-             + std::to_string(st.droplets) + " droplets (" + std::to_string(st.droplet_triangles)
-             + " triangles), proxy " + std::to_string(st.proxy_triangles) + " triangles, "
-             + std::to_string(st.camera_rays) + " camera rays");
+    ctx.info("traced " + std::to_string(st.traced_pixels)
+        + " pixels = " + std::to_string(100.0 * st.traced_fraction) + " % of the image; "
+        + std::to_string(st.droplets) + " droplets (" + std::to_string(st.droplet_triangles)
+        + " triangles), proxy " + std::to_string(st.proxy_triangles) + " triangles, "
+        + std::to_string(st.camera_rays) + " camera rays");
     ctx.info("photons " + std::to_string(st.photons_emitted) + ": power entering "
-             + fmt3(st.photon_power_entering) + ", reaching the leaf " + fmt3(st.photon_power_deposited)
-             + ", escaped " + fmt3(st.photon_power_escaped) + ", lost at the depth cap "
-             + fmt3(st.photon_power_lost));
+        + fmt3(st.photon_power_entering) + ", reaching the leaf " + fmt3(st.photon_power_deposited)
+        + ", escaped " + fmt3(st.photon_power_escaped) + ", lost at the depth cap "
+        + fmt3(st.photon_power_lost));
     ctx.info("under water: " + std::to_string(st.wet_pixels) + " map nodes x "
-             + std::to_string(st.water_rays) + " paths; the surface traps "
-             + fmt3(st.sun_trapped_fraction) + " more sun light on the leaf under the droplets");
+        + std::to_string(st.water_rays) + " paths; the surface traps "
+        + fmt3(st.sun_trapped_fraction) + " more sun light on the leaf under the droplets");
     ctx.info("photon pass " + std::to_string(st.photon_seconds) + " s, camera pass "
-             + std::to_string(st.camera_seconds) + " s, " + std::to_string(st.total_rays)
-             + " rays in all");
+        + std::to_string(st.camera_seconds) + " s, " + std::to_string(st.total_rays)
+        + " rays in all");
     ctx.info("I_naug vs photo on proxy pixels: mean relative difference "
-             + std::to_string(100.0 * st.naug_mean_relative_error) + " %");
+        + std::to_string(100.0 * st.naug_mean_relative_error) + " %");
     if (st.naug_mean_relative_error > 0.01)
         ctx.warn("I_naug differs from the photo by "
-                 + std::to_string(100.0 * st.naug_mean_relative_error)
-                 + " % on proxy pixels (albedo clamped, or the panorama's SH irradiance differs "
-                   "from the solve's sky); the composite stays consistent");
+            + std::to_string(100.0 * st.naug_mean_relative_error)
+            + " % on proxy pixels (albedo clamped, or the panorama's SH irradiance differs "
+              "from the solve's sky); the composite stays consistent");
 
     for (ImageBuf* b : { &result.I_aug, &result.I_naug, &result.M, &result.passes })
         copy_dfx_metadata(b->specmod(), inputs[1].image->spec());
-    const std::string passes_path = params.get_string("passes");
+    const std::string& passes_path = s.passes;
     if (!passes_path.empty()) {
         std::string why;
         if (!write_image_atomic(result.passes, passes_path, OIIO::TypeHalf, &why))
@@ -196,9 +211,9 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
         ctx.info("passes written to " + passes_path);
     }
     outputs = { photo, Item::colour(std::move(result.I_aug), photo.colorspace, "dropletrender"),
-                Item::colour(std::move(result.I_naug), photo.colorspace, "dropletrender"),
-                Item::data(std::move(result.M), "dropletrender") };
+        Item::colour(std::move(result.I_naug), photo.colorspace, "dropletrender"),
+        Item::data(std::move(result.M), "dropletrender") };
     return true;
 }
 
-}  // namespace dfx
+} // namespace dfx

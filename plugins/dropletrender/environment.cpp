@@ -19,7 +19,7 @@ EnvironmentMap::load(const OIIO::ImageBuf& pano, std::string* error)
     if (spec.nchannels < 3) {
         if (error)
             *error = "the panorama has " + std::to_string(spec.nchannels)
-                     + " channel(s); RGB is needed";
+                + " channel(s); RGB is needed";
         return false;
     }
     m_width = spec.width;
@@ -95,7 +95,7 @@ EnvironmentMap::Level::bilinear(double s, double t) const
     auto clampy = [this](int y) { return std::clamp(y, 0, height - 1); };
     const int xa = wrap(x0), xb = wrap(x0 + 1), ya = clampy(y0), yb = clampy(y0 + 1);
     return (1.0f - wy) * ((1.0f - wx) * texel(xa, ya) + wx * texel(xb, ya))
-           + wy * ((1.0f - wx) * texel(xa, yb) + wx * texel(xb, yb));
+        + wy * ((1.0f - wx) * texel(xa, yb) + wx * texel(xb, yb));
 }
 
 V3f
@@ -124,4 +124,4 @@ EnvironmentMap::project_sh9(Sh9& coeffs, std::string* error) const
     return sh9_project(map, coeffs, error);
 }
 
-}  // namespace dfx::render
+} // namespace dfx::render

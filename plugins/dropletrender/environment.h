@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // The environment light of DropletRender: the rescaled lat-long panorama
-// (DESIGN.md §2 convention, dfx/latlong.h) with a bilinear lookup, its 9 SH
+// (docs/design.md §1 convention, dfx/latlong.h) with a bilinear lookup, its 9 SH
 // irradiance coefficients, and the sun as a small disc of radiance
 // L_sun = E_sun / Ω_sun for rays that escape towards it.
 #pragma once
@@ -41,7 +41,7 @@ public:
 private:
     struct Level {
         int width = 0, height = 0;
-        std::vector<float> texels;  // RGB, row 0 = +Y
+        std::vector<float> texels; // RGB, row 0 = +Y
         V3f texel(int x, int y) const
         {
             const float* p = &texels[3 * (size_t(y) * width + x)];
@@ -52,8 +52,8 @@ private:
     V3f texel(int x, int y) const { return m_levels[0].texel(x, y); }
     void build_pyramid();
     int m_width = 0, m_height = 0;
-    std::vector<Level> m_levels;  // [0] is the map itself
+    std::vector<Level> m_levels; // [0] is the map itself
     size_t m_bad_texels = 0;
 };
 
-}  // namespace dfx::render
+} // namespace dfx::render

@@ -41,9 +41,8 @@ Renderer::footprint(std::vector<uint8_t>& mask)
         x0 = std::clamp(x0, -2.0, m_width + 2.0), x1 = std::clamp(x1, -2.0, m_width + 2.0);
         y0 = std::clamp(y0, -2.0, m_height + 2.0), y1 = std::clamp(y1, -2.0, m_height + 2.0);
         return std::array<int, 4> { std::max(0, int(std::floor(x0))),
-                                    std::max(0, int(std::floor(y0))),
-                                    std::min(m_width - 1, int(std::ceil(x1))),
-                                    std::min(m_height - 1, int(std::ceil(y1))) };
+            std::max(0, int(std::floor(y0))), std::min(m_width - 1, int(std::ceil(x1))),
+            std::min(m_height - 1, int(std::ceil(y1))) };
     };
     auto fill = [&](const std::array<int, 4>& b, uint8_t flag) {
         for (int y = b[1]; y <= b[3]; ++y)
@@ -52,8 +51,8 @@ Renderer::footprint(std::vector<uint8_t>& mask)
     };
     // The box of each droplet's shadow on the proxy, from a subsample of its
     // vertices (one proxy ray each, away from the sun), droplets in parallel.
-    std::vector<std::array<double, 4>> shadow_boxes(m_droplets.size(),
-                                                    { 1e30, 1e30, -1e30, -1e30 });
+    std::vector<std::array<double, 4>> shadow_boxes(
+        m_droplets.size(), { 1e30, 1e30, -1e30, -1e30 });
     tbb::parallel_for(size_t(0), m_droplets.size(), [&](size_t j) {
         const DropletGeometry& d = m_droplets[j];
         if (d.behind || !(m_settings.shadows || m_settings.caustics))
@@ -70,7 +69,7 @@ Renderer::footprint(std::vector<uint8_t>& mask)
                 const V3f q = p - h.t * m_sundir;
                 if (m_camera.project(Imath::V3d(q.x, q.y, q.z), sx, sy))
                     b = { std::min(b[0], sx), std::min(b[1], sy), std::max(b[2], sx),
-                          std::max(b[3], sy) };
+                        std::max(b[3], sy) };
             }
         }
     });
@@ -102,7 +101,7 @@ Renderer::footprint(std::vector<uint8_t>& mask)
             const std::array<int, 4> screen = pixel_box(x0 - 3, y0 - 3, x1 + 3, y1 + 3);
             fill(screen, k_fp_camera | k_fp_shadow);
             add_to_tiles(m_tile_casters, screen);
-            const double grow = m_settings.footprint_margin * std::max(x1 - x0, y1 - y0) + 2.0;
+            const double grow = m_settings.margin * std::max(x1 - x0, y1 - y0) + 2.0;
             m_env_box[j] = pixel_box(x0 - grow, y0 - grow, x1 + grow, y1 + grow);
             fill(m_env_box[j], k_fp_env);
             add_to_tiles(tiles, m_env_box[j]);
@@ -121,4 +120,4 @@ Renderer::footprint(std::vector<uint8_t>& mask)
             mask[i] |= k_fp_caustic;
 }
 
-}  // namespace dfx::render
+} // namespace dfx::render

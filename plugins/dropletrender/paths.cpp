@@ -46,12 +46,14 @@ Renderer::surface(const Hit& h, V3f& p, V3f& ng, V3f& ns) const
         nrm = d.normals.data();
         tri = &d.indices[3 * size_t(h.prim)];
     }
-    const V3f p0 = load3(pos + 3 * tri[0]), p1 = load3(pos + 3 * tri[1]), p2 = load3(pos + 3 * tri[2]);
-    const V3f n0 = load3(nrm + 3 * tri[0]), n1 = load3(nrm + 3 * tri[1]), n2 = load3(nrm + 3 * tri[2]);
+    const V3f p0 = load3(pos + 3 * tri[0]), p1 = load3(pos + 3 * tri[1]),
+              p2 = load3(pos + 3 * tri[2]);
+    const V3f n0 = load3(nrm + 3 * tri[0]), n1 = load3(nrm + 3 * tri[1]),
+              n2 = load3(nrm + 3 * tri[2]);
     const float w = 1.0f - h.u - h.v;
-    // Barycentric position is more accurate than org + t·dir (tech-research §5).
+    // Barycentric position is more accurate than org + t·dir (Wächter & Binder).
     p = w * p0 + h.u * p1 + h.v * p2;
-    ng = (p1 - p0).cross(p2 - p0);  // counter-clockwise seen from outside → outward
+    ng = (p1 - p0).cross(p2 - p0); // counter-clockwise seen from outside → outward
     const float len = ng.length();
     ng = len > 0 ? ng / len : V3f(0, 1, 0);
     ns = w * n0 + h.u * n1 + h.v * n2;
@@ -99,12 +101,13 @@ Renderer::sun_fraction(const PathRay& ray, Sampler& rng) const
     // from the parallelogram. The sun's image through such a path is
     // stretched thin and faint; it is left out rather than guessed (0.04 % of
     // the glint energy of the test scene).
-    constexpr float k_reliable_footprint = 0.5f;  // radians
-    if (std::max(ax * ax + ay * ay, bx * bx + by * by) > k_reliable_footprint * k_reliable_footprint)
+    constexpr float k_reliable_footprint = 0.5f; // radians
+    if (std::max(ax * ax + ay * ay, bx * bx + by * by)
+        > k_reliable_footprint * k_reliable_footprint)
         return 0.0f;
     const float reach = 0.5f * (std::sqrt(ax * ax + ay * ay) + std::sqrt(bx * bx + by * by));
     const float dist = std::sqrt(cx * cx + cy * cy), rho = m_sun_half_angle;
-    const float det = ax * by - ay * bx;  // signed area of the parallelogram
+    const float det = ax * by - ay * bx; // signed area of the parallelogram
     const float area = std::fabs(det), disc = k_pi_f * rho * rho;
     // Adaptive sampling: does the sun disc meet the 2×2 block of strata this
     // sample's stratum starts (a first-pass sample stands for it)? The block
@@ -156,9 +159,9 @@ Renderer::escape_radiance(const PathRay& ray, PathKind kind, Sampler& rng) const
         return sky_radiance(ray.dir, ray.fp.lighting_radius);
     const float radius = m_settings.env_filter ? ray.fp.cone_radius() : 0.0f;
     V3f L = m_env.lookup(ray.dir, radius);
-    if (m_settings.sun_in_env && m_sun_half_angle > 0.0f)
+    if (m_settings.sun_glints && m_sun_half_angle > 0.0f)
         L += m_sun_radiance
-             * sun_fraction(m_settings.env_filter ? ray : PathRay { ray.org, ray.dir, {} }, rng);
+            * sun_fraction(m_settings.env_filter ? ray : PathRay { ray.org, ray.dir, {} }, rng);
     return L;
 }
 
@@ -241,8 +244,8 @@ Renderer::sun_visibility(const V3f& p, const V3f& n, Sampler& rng, bool under_wa
 }
 
 V3f
-Renderer::sky_under_water(const V3f& p, const V3f& n, int depth, float weight, float ior,
-                          Sampler& rng) const
+Renderer::sky_under_water(
+    const V3f& p, const V3f& n, int depth, float weight, float ior, Sampler& rng) const
 {
     // E_w = ∫ L_in(ω)(n·ω) dω over the hemisphere in the water, L_in the
     // radiance arriving from ω: sky through the water surface (Fresnel; its
@@ -310,12 +313,12 @@ Renderer::proxy_point_under(const V3f& p, ProxyPoint& out) const
 
 V3f
 Renderer::proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKind kind, int depth,
-                         float weight, Sampler& rng) const
+    float weight, Sampler& rng) const
 {
     // A point of the proxy seen through (or reflected by) a droplet: the same
     // shading with interpolated albedo/normal and traced visibility.
     if (pt.n.dot(dir) > 0.0f)
-        pt.n = -pt.n;  // seen from behind: shade the side facing the ray
+        pt.n = -pt.n; // seen from behind: shade the side facing the ray
     const V3f &p = pt.p, &n = pt.n, &albedo = pt.albedo;
     const float k = pt.k;
     const float vis = sun_visibility(p, n, rng, under_water);
@@ -324,8 +327,8 @@ Renderer::proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKi
     if (!under_water) {
         // In air (seen in a reflection, or reached by a lighting path after it
         // left the water): sun, caustic and the unoccluded sky.
-        return shade_proxy(albedo, k, n_dot_l, spec, m_esun, vis, caustic_at(p, false),
-                           sky_irradiance(n), V3f(0));
+        return shade_proxy(
+            albedo, k, n_dot_l, spec, m_esun, vis, caustic_at(p, false), sky_irradiance(n), V3f(0));
     }
     // Under water the direct sun is the caustic E_c (photons through the
     // water, with what the surface traps of it); the camera sees it, a
@@ -350,7 +353,7 @@ Renderer::proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKi
         e_sky = sky_irradiance(n);
     } else if (m_settings.caustics && sky_wet_at(p, e_sky)) {
         // the map (water_pass)
-    } else if (m_settings.caustics && depth < m_settings.max_depth) {
+    } else if (m_settings.caustics && depth < m_settings.depth) {
         // No map here (outside the image): the path goes on with the leaf's
         // albedo (Russian roulette under `cutoff`).
         ++m_water_fallbacks;
@@ -373,7 +376,7 @@ Renderer::proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKi
 
 void
 Renderer::surface_differentials(const Hit& h, const PathRay& ray, const V3f& p, const V3f& ng,
-                                const V3f& ns, V3f dp[2], V3f dn[2]) const
+    const V3f& ns, V3f dp[2], V3f dn[2]) const
 {
     // The offset rays o + do + t(d + dd) meet the tangent plane n_g·(x − p) = 0
     // at p + dp; barycentric changes (du, dv) from dp = du·e1 + dv·e2 (least
@@ -390,7 +393,8 @@ Renderer::surface_differentials(const Hit& h, const PathRay& ray, const V3f& p, 
     const float det = a11 * a22 - a12 * a12;
     const V3f raw = (1.0f - h.u - h.v) * n0 + h.u * n1 + h.v * n2;
     const float raw_len = raw.length();
-    const V3f offsets_o[2] = { ray.fp.dodx, ray.fp.dody }, offsets_d[2] = { ray.fp.dddx, ray.fp.dddy };
+    const V3f offsets_o[2] = { ray.fp.dodx, ray.fp.dody },
+              offsets_d[2] = { ray.fp.dddx, ray.fp.dddy };
     for (int k = 0; k < 2; ++k) {
         const V3f o = ray.org + offsets_o[k], dir = ray.dir + offsets_d[k];
         const float denom = ng.dot(dir);
@@ -409,7 +413,7 @@ Renderer::surface_differentials(const Hit& h, const PathRay& ray, const V3f& p, 
 
 V3f
 Renderer::trace(PathRay ray, float ior, int depth, float weight, int inside, PathKind kind,
-                Sampler& rng, const Hit* known) const
+    Sampler& rng, const Hit* known) const
 {
     for (;;) {
         // In water the next surface is a droplet's (its base lies on the
@@ -430,12 +434,12 @@ Renderer::trace(PathRay ray, float ior, int depth, float weight, int inside, Pat
             // droplet (the water map's paths). The leaf,
             // not the base, is the boundary of the water there.
             ray.org = offset_ray_origin(p, -ng);
-            ray.fp.dodx += ray.fp.dddx * h.t;  // a straight segment: origins move with t
+            ray.fp.dodx += ray.fp.dddx * h.t; // a straight segment: origins move with t
             ray.fp.dody += ray.fp.dddy * h.t;
             continue;
         }
         if (!entering && inside == 0)
-            inside = 1;  // the ray started in water (e.g. a proxy point under a droplet)
+            inside = 1; // the ray started in water (e.g. a proxy point under a droplet)
         if (inside > 0 && d.is_base[h.prim]) {
             // The droplet's base lies on the proxy: under water we see the leaf.
             // Its pixel's data where the base point is in the image, else the
@@ -459,10 +463,10 @@ Renderer::trace(PathRay ray, float ior, int depth, float weight, int inside, Pat
             ray.fp.dodx = dp[0], ray.fp.dody = dp[1];
             continue;
         }
-        if (depth >= m_settings.max_depth)
+        if (depth >= m_settings.depth)
             return escape_radiance(ray, kind, rng);
         const float eta_i = entering ? 1.0f : ior, eta_t = entering ? ior : 1.0f;
-        const V3f ng_in = entering ? ng : -ng;  // geometric normal on the incident side
+        const V3f ng_in = entering ? ng : -ng; // geometric normal on the incident side
         V3f n = ns;
         if (n.dot(ng_in) < 0.0f) {
             n = -n;
@@ -501,23 +505,23 @@ Renderer::trace(PathRay ray, float ior, int depth, float weight, int inside, Pat
             V3f dr[2] = { V3f(0), V3f(0) };
             const bool bent = r.dot(ng_in) <= 0.0f;
             if (bent)
-                r = reflect(dir, ng_in);  // shading normal bent it through the surface
+                r = reflect(dir, ng_in); // shading normal bent it through the surface
             const V3f& rn = bent ? ng_in : n;
             const V3f offsets_d[2] = { ray.fp.dddx, ray.fp.dddy };
             for (int k = 0; k < 2 && ray.fp.valid; ++k) {
                 const V3f dnk = bent ? V3f(0) : dn[k];
                 dr[k] = offsets_d[k]
-                        - 2.0f * ((offsets_d[k].dot(rn) + dir.dot(dnk)) * rn + dir.dot(rn) * dnk);
+                    - 2.0f * ((offsets_d[k].dot(rn) + dir.dot(dnk)) * rn + dir.dot(rn) * dnk);
             }
             result += Rw
-                      * trace({ offset_ray_origin(p, ng_in), r, next_footprint(dr) }, ior,
-                              depth + 1, weight * Rw, inside, kind, rng);
+                * trace({ offset_ray_origin(p, ng_in), r, next_footprint(dr) }, ior, depth + 1,
+                    weight * Rw, inside, kind, rng);
         }
         // Transmitted branch, T = 1 − R. Radiance crossing into a medium of
         // index η_t is scaled by (η_t/η_i)² (L/η² is invariant along a ray),
         // so what this ray sees is (η_i/η_t)² times what the new ray sees:
         // the factors cancel on a path that goes in and out, and a leaf seen
-        // under water keeps its 1/n² (DESIGN note in the README).
+        // under water keeps its 1/n² (docs/design.md §4).
         const float T = 1.0f - R;
         float Tw = T;
         if (T > 0.0f && keep(Tw, weight * T)) {
@@ -543,9 +547,8 @@ Renderer::trace(PathRay ray, float ior, int depth, float weight, int inside, Pat
                 }
                 const float radiance_scale = eta * eta;
                 result += (Tw * radiance_scale)
-                          * trace({ offset_ray_origin(p, -ng_in), t, next_footprint(dt) }, ior,
-                                  depth + 1, weight * Tw, entering ? inside + 1 : inside - 1,
-                                  kind, rng);
+                    * trace({ offset_ray_origin(p, -ng_in), t, next_footprint(dt) }, ior, depth + 1,
+                        weight * Tw, entering ? inside + 1 : inside - 1, kind, rng);
             }
         }
         return result;
@@ -555,11 +558,11 @@ Renderer::trace(PathRay ray, float ior, int depth, float weight, int inside, Pat
 V3f
 Renderer::trace_dispersive(const PathRay& ray, PathKind kind, Sampler& rng, const Hit* known) const
 {
-    static const float ior_rgb[3] = { 1.3315f, 1.3354f, 1.3396f };  // Daimon–Masumura
+    static const float ior_rgb[3] = { 1.3315f, 1.3354f, 1.3396f }; // Daimon–Masumura
     V3f out;
     for (int c = 0; c < 3; ++c)
         out[c] = trace(ray, ior_rgb[c], 0, 1.0f, 0, kind, rng, known)[c];
     return out;
 }
 
-}  // namespace dfx::render
+} // namespace dfx::render

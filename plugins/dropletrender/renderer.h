@@ -37,7 +37,7 @@ namespace dfx::render {
 using OIIO::ImageBuf;
 using OIIO::ImageSpec;
 
-constexpr unsigned k_proxy_geom = 0;  // geometry id of the proxy; droplet j is 1 + j
+constexpr unsigned k_proxy_geom = 0; // geometry id of the proxy; droplet j is 1 + j
 constexpr float k_inf = rt::k_ray_inf;
 using rt::Hit;
 using rt::offset_ray_origin;
@@ -60,29 +60,29 @@ finite3(const V3f& v)
     return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
 }
 
-/// The proxy shading of DESIGN.md §2, one expression for I_naug and I_aug so
+/// The proxy shading of docs/design.md §1, one expression for I_naug and I_aug so
 /// that an unchanged sample equals the I_naug pixel bit for bit:
 ///   (a/π)·(E_sun·(n·l)·s + E_c + E_env + ΔE_env) + k·(n·h)^α·s·E_sun
 inline V3f
 shade_proxy(const V3f& albedo, float k_spec, float n_dot_l, float n_dot_h_pow, const V3f& e_sun,
-            float visibility, const V3f& e_caustic, const V3f& e_env, const V3f& e_env_delta)
+    float visibility, const V3f& e_caustic, const V3f& e_env, const V3f& e_env_delta)
 {
     const V3f irradiance = e_sun * (n_dot_l * visibility) + e_caustic + e_env + e_env_delta;
     return cw_mul(albedo, irradiance) * (1.0f / k_pi_f)
-           + e_sun * (k_spec * n_dot_h_pow * visibility);
+        + e_sun * (k_spec * n_dot_h_pow * visibility);
 }
 
 struct DropletGeometry {
-    std::vector<float> positions;  // xyz, padded by one vertex for Embree's 16-byte loads
+    std::vector<float> positions; // xyz, padded by one vertex for Embree's 16-byte loads
     std::vector<float> normals;
     std::vector<uint32_t> indices;
-    std::vector<uint8_t> is_base;  // per triangle: all three vertices on the contact surface
+    std::vector<uint8_t> is_base; // per triangle: all three vertices on the contact surface
     V3f box_min, box_max;
-    double screen_x0 = 1e30, screen_y0 = 1e30, screen_x1 = -1e30, screen_y1 = -1e30;  // pixels
-    double base_x0 = 1e30, base_y0 = 1e30, base_x1 = -1e30, base_y1 = -1e30;  // its base's box
-    bool behind = false;           // some vertex is behind the camera (no screen box)
+    double screen_x0 = 1e30, screen_y0 = 1e30, screen_x1 = -1e30, screen_y1 = -1e30; // pixels
+    double base_x0 = 1e30, base_y0 = 1e30, base_x1 = -1e30, base_y1 = -1e30; // its base's box
+    bool behind = false; // some vertex is behind the camera (no screen box)
     size_t vertex_count = 0;
-    int source_index = 0;          // index in the input MeshList
+    int source_index = 0; // index in the input MeshList
 };
 
 /// A step coprime with n: s -> (s·step + shift) mod n permutes 0 … n−1.
@@ -94,8 +94,6 @@ coprime_step(uint64_t n)
             return candidate;
     return 1;
 }
-
-
 
 /// Counter-based sampler of one camera sample or photon: dimension counter
 /// advances deterministically along the path.
@@ -172,14 +170,30 @@ enum class PathKind {
     Lighting,
 };
 
+/// ΔE_env on a grid of nodes every `step` pixels (sky_light.cpp).
+struct SkyGrid {
+    int step = 1, nx = 0, ny = 0;
+    bool used = false; ///< false: every pixel is computed at the pixel
+    std::vector<V3f> delta; ///< per node
+    std::vector<uint8_t> ok; ///< the node is on the proxy and not near a droplet
+};
+constexpr float k_sky_near
+    = 1.25f; ///< bounding radii around a droplet where ΔE_env is computed at the pixel
+
+struct CameraFrame;
+class PixelTracer;
+class PhotonTracer;
 
 class Renderer {
 public:
-    Renderer(const DropletRenderSettings& s) : m_settings(s) {}
+    Renderer(const DropletRenderSettings& s)
+        : m_settings(s)
+    {
+    }
 
     bool setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& solve,
-               const ImageBuf& env, const MeshList& drops, std::vector<std::string>& warnings,
-               std::string* error);
+        const ImageBuf& env, const MeshList& drops, std::vector<std::string>& warnings,
+        std::string* error);
     bool has_droplets() const { return !m_droplets.empty(); }
     void scene_stats(DropletRenderStats& stats) const
     {
@@ -190,13 +204,15 @@ public:
         stats.bad_env_texels = m_env.bad_texels();
     }
     void photon_pass(DropletRenderStats& stats, const ProgressFn& progress);
-    void camera_pass(DropletRenderResult& out, const ImageBuf& photo, const ProgressFn& progress);
+    /// The pixels of `roi` (image coordinates; undefined: all) and the outputs.
+    void camera_pass(
+        DropletRenderResult& out, const ImageBuf& photo, OIIO::ROI roi, const ProgressFn& progress);
 
 private:
     // Scene construction
     bool build_proxy(std::string* error);
-    bool add_droplets(const MeshList& drops, std::vector<std::string>& warnings,
-                      std::string* error);
+    bool add_droplets(
+        const MeshList& drops, std::vector<std::string>& warnings, std::string* error);
     void check_overlaps(std::vector<std::string>& warnings);
     void commit_scenes();
     /// m_pix_wet: the pixels whose proxy point lies under water (a ray up its
@@ -204,8 +220,7 @@ private:
     void mark_wet_pixels();
 
     // Queries
-    Hit intersect(RTCScene scene, const V3f& org, const V3f& dir,
-                  float tfar = k_inf) const;
+    Hit intersect(RTCScene scene, const V3f& org, const V3f& dir, float tfar = k_inf) const;
     bool occluded(RTCScene scene, const V3f& org, const V3f& dir, float tfar = k_inf) const;
     void surface(const Hit& h, V3f& p, V3f& ng, V3f& ns) const;
 
@@ -224,7 +239,7 @@ private:
             // dfx:bright_light_*), else the pure 9 coefficients.
             const Imath::V3d e_sh = sh9_irradiance(m_sh9, Imath::V3d(n.x, n.y, n.z));
             V3f e(std::max(0.0f, float(e_sh.x)), std::max(0.0f, float(e_sh.y)),
-                  std::max(0.0f, float(e_sh.z)));
+                std::max(0.0f, float(e_sh.z)));
             for (size_t j = 0; j < m_bright_dirs.size(); ++j)
                 e += m_bright_power[j] * std::max(0.0f, n.dot(m_bright_dirs[j]));
             return e;
@@ -249,9 +264,9 @@ private:
     /// `known`: the ray's first hit when the caller has already found it.
     /// `weight`: the path's throughput so far (for Russian roulette).
     V3f trace(PathRay ray, float ior, int depth, float weight, int inside, PathKind kind,
-              Sampler& rng, const Hit* known = nullptr) const;
-    V3f trace_dispersive(const PathRay& ray, PathKind kind, Sampler& rng,
-                         const Hit* known = nullptr) const;
+        Sampler& rng, const Hit* known = nullptr) const;
+    V3f trace_dispersive(
+        const PathRay& ray, PathKind kind, Sampler& rng, const Hit* known = nullptr) const;
     /// A point of the proxy with its shading data.
     struct ProxyPoint {
         V3f p, n, albedo;
@@ -263,20 +278,20 @@ private:
     /// over covered pixels; the base lies on the proxy): false off the image.
     bool proxy_point_under(const V3f& p, ProxyPoint& out) const;
     V3f proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKind kind, int depth,
-                       float weight, Sampler& rng) const;
+        float weight, Sampler& rng) const;
     V3f proxy_radiance_at_hit(const Hit& h, const V3f& dir, bool under_water, PathKind kind,
-                              int depth, float weight, Sampler& rng) const
+        int depth, float weight, Sampler& rng) const
     {
         return proxy_radiance(proxy_point_at_hit(h), dir, under_water, kind, depth, weight, rng);
     }
     /// Sky irradiance on a leaf point under water (normal n into the water):
     /// one cosine-distributed lighting path through the water surface.
-    V3f sky_under_water(const V3f& p, const V3f& n, int depth, float weight, float ior,
-                        Sampler& rng) const;
+    V3f sky_under_water(
+        const V3f& p, const V3f& n, int depth, float weight, float ior, Sampler& rng) const;
     /// The footprint of `ray` after it meets droplet hit `h` at p: position
     /// and shading-normal differentials on the tangent plane.
     void surface_differentials(const Hit& h, const PathRay& ray, const V3f& p, const V3f& ng,
-                               const V3f& ns, V3f dp[2], V3f dn[2]) const;
+        const V3f& ns, V3f dp[2], V3f dn[2]) const;
     /// Under water the direct sun is blocked by the droplet itself (its light
     /// through the water is the caustic E_c): 0 without a ray, the samples
     /// still drawn so that the random stream does not depend on it.
@@ -297,12 +312,28 @@ public:
 private:
     float specular_pow(float k, const V3f& n, const V3f& to_viewer) const;
     void footprint(std::vector<uint8_t>& mask);
+    // photons.cpp
+    friend class PhotonTracer;
+    V3f camera_axis() const; ///< the camera's −Z in world
+    void caustic_estimate(std::vector<float> (&power_grid)[2], DropletRenderStats& stats);
+    // camera_pass.cpp
+    friend class PixelTracer;
+    void naug_pass(CameraFrame& f, DropletRenderStats& stats) const;
+    bool may_be_shadowed(const V3f& p, int x, int y) const;
+    void write_images(DropletRenderResult& out, const CameraFrame& f, const ImageSpec& ps) const;
+    // sky_light.cpp: ΔE_env at a pixel, on the grid, and where the grid holds
+    bool near_droplet(const V3f& p, int px, int py) const;
+    V3f pixel_sky_delta(size_t i, int x, int y) const;
+    void sky_grid_pass(
+        SkyGrid& grid, const std::vector<uint8_t>& mask, DropletRenderStats& stats) const;
+    V3f sky_delta(
+        const SkyGrid& grid, const std::vector<uint8_t>& mask, size_t i, int x, int y) const;
 
     const DropletRenderSettings& m_settings;
     /// Samples per pixel as taken (sx·sy ≥ spp) over 16: photons and sky-light
     /// cone rays grow with it, so every estimate's noise falls with spp.
     double m_sample_scale = 1.0;
-    int m_cone_rays = 4;  ///< ΔE_env cone rays per pixel and droplet: env_rays × m_sample_scale
+    int m_cone_rays = 4; ///< ΔE_env cone rays per pixel and droplet: env_rays × m_sample_scale
     Camera m_camera;
     int m_width = 0, m_height = 0;
     V3f m_esun, m_sundir;
@@ -311,26 +342,25 @@ private:
     V3f m_lenv { 0, 0, 0 };
     V3f m_sun_radiance;
     EnvironmentMap m_env;
-    Sh9 m_sh9 = sh9_zero();  // sky=sh: the SH part (the residual of the split when given)
-    std::vector<V3f> m_bright_dirs, m_bright_power;  // sky=sh: the split's directional lights
+    Sh9 m_sh9 = sh9_zero(); // sky=sh: the SH part (the residual of the split when given)
+    std::vector<V3f> m_bright_dirs, m_bright_power; // sky=sh: the split's directional lights
 
     // Per-pixel proxy data (row-major, W×H)
     std::vector<V3f> m_pix_n, m_pix_p, m_pix_albedo;
     std::vector<float> m_pix_a, m_pix_k;
-    std::vector<V3f> m_pix_caustic;  // caustic irradiance E_c (W/m² in the solve's units)
-    std::vector<uint8_t> m_pix_wet;  // the proxy point is under water (inside a droplet's base)
+    std::vector<V3f> m_pix_caustic; // caustic irradiance E_c (W/m² in the solve's units)
+    std::vector<uint8_t> m_pix_wet; // the proxy point is under water (inside a droplet's base)
     /// The sky-under-water map: nodes every k_water_step pixels (empty: none).
     static constexpr int k_water_step = 2;
     int m_water_nx = 0, m_water_ny = 0;
     std::vector<V3f> m_sky_wet;
     std::vector<uint8_t> m_sky_wet_ok;
-    mutable std::atomic<size_t> m_water_fallbacks { 0 };  // leaf points under water off the map
+    mutable std::atomic<size_t> m_water_fallbacks { 0 }; // leaf points under water off the map
 
 public:
     size_t water_fallbacks() const { return m_water_fallbacks; }
 
 private:
-
     // Proxy mesh
     std::vector<float> m_proxy_positions, m_proxy_normals, m_proxy_albedo, m_proxy_k;
     std::vector<uint32_t> m_proxy_indices;
@@ -341,13 +371,15 @@ private:
     static constexpr int k_tile = 32;
     int m_tiles_x = 0, m_tiles_y = 0;
     std::vector<std::vector<int>> m_tile_droplets;
-    std::vector<std::vector<int>> m_tile_casters;  // droplets whose screen or shadow box meets the tile
-    std::vector<std::array<int, 4>> m_env_box;  // per droplet: sky-light box x0, y0, x1, y1 (inclusive)
+    std::vector<std::vector<int>>
+        m_tile_casters; // droplets whose screen or shadow box meets the tile
+    std::vector<std::array<int, 4>>
+        m_env_box; // per droplet: sky-light box x0, y0, x1, y1 (inclusive)
     static constexpr uint8_t k_fp_camera = 1, k_fp_shadow = 2, k_fp_env = 4, k_fp_caustic = 8;
     std::vector<V3f> m_sphere_centre;
     std::vector<float> m_sphere_radius;
     size_t m_stats_proxy_triangles = 0;
-    float m_plane_tolerance = 0;  // |q − P| / |P| allowed on a pixel's tangent plane (4 pixels)
+    float m_plane_tolerance = 0; // |q − P| / |P| allowed on a pixel's tangent plane (4 pixels)
     mutable tbb::enumerable_thread_specific<size_t> m_ray_count { 0 };
     /// This thread's ray counter, found in m_ray_count once per thread and
     /// renderer (a hash lookup per ray costs a few % of the ray rate).
@@ -378,7 +410,7 @@ public:
     }
 
 private:
-    rt::Device m_device;  // its errors are the render's (embree_errors)
+    rt::Device m_device; // its errors are the render's (embree_errors)
     std::unique_ptr<rt::Scene> m_proxy_scene, m_drops_scene, m_all_scene;
     // Their handles: the proxy, the droplets, and both as instances.
     RTCScene m_scene_all = nullptr, m_scene_drops = nullptr, m_scene_proxy = nullptr;
@@ -388,4 +420,4 @@ public:
     std::string embree_errors() { return m_device.take_errors(); }
 };
 
-}  // namespace dfx::render
+} // namespace dfx::render

@@ -10,6 +10,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <dfx/layouts.h>
 #include <dfx/metadata.h>
 
 #include "renderer.h"
@@ -44,8 +45,8 @@ read_channels(const ImageBuf& buf, const std::vector<int>& channels, std::vector
 
 bool
 Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& solve,
-                const ImageBuf& env, const MeshList& drops, std::vector<std::string>& warnings,
-                std::string* error)
+    const ImageBuf& env, const MeshList& drops, std::vector<std::string>& warnings,
+    std::string* error)
 {
     auto fail = [&](const std::string& why) {
         if (error)
@@ -59,36 +60,34 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
         return fail("photo has " + std::to_string(ps.nchannels) + " channel(s); RGB is needed");
     if (xs.width != m_width || xs.height != m_height)
         return fail("proxy is " + std::to_string(xs.width) + "x" + std::to_string(xs.height)
-                    + " but the photo is " + std::to_string(m_width) + "x"
-                    + std::to_string(m_height));
+            + " but the photo is " + std::to_string(m_width) + "x" + std::to_string(m_height));
     if (ss.width != m_width || ss.height != m_height)
         return fail("solve is " + std::to_string(ss.width) + "x" + std::to_string(ss.height)
-                    + " but the photo is " + std::to_string(m_width) + "x"
-                    + std::to_string(m_height));
-    static const char* proxy_names[] = { "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "A" };
-    std::vector<int> proxy_channels;
-    for (const char* name : proxy_names) {
-        const int c = find_channel(xs, name);
-        if (c < 0)
-            return fail(std::string("proxy has no channel '") + name
-                        + "' (PROXY layout: N.X,N.Y,N.Z,P.X,P.Y,P.Z,A)");
-        proxy_channels.push_back(c);
-    }
-    std::vector<int> solve_channels = { find_channel(ss, "albedo.R"), find_channel(ss, "albedo.G"),
-                                        find_channel(ss, "albedo.B"),
-                                        find_channel(ss, "specular.k") };
+            + " but the photo is " + std::to_string(m_width) + "x" + std::to_string(m_height));
+    std::array<int, k_proxy_layout.size()> proxy_index;
+    std::string why_layout;
+    if (!find_layout_channels(xs, k_proxy_layout, proxy_index, &why_layout))
+        return fail("proxy " + why_layout);
+    const std::vector<int> proxy_channels(proxy_index.begin(), proxy_index.end());
+    // The albedo texture is needed; specular.k is optional (0 without it).
+    std::vector<int> solve_channels;
+    for (int k : { k_solve_albedo_r, k_solve_albedo_g, k_solve_albedo_b, k_solve_specular })
+        solve_channels.push_back(find_channel(ss, k_solve_layout.channels[size_t(k)]));
     for (int c = 0; c < 3; ++c)
         if (solve_channels[c] < 0)
-            return fail("solve has no channels albedo.R,albedo.G,albedo.B (SOLVE layout)");
+            return fail(std::string("solve has no channel '") + k_solve_layout.channels[size_t(c)]
+                + "' (the " + k_solve_layout.name + " layout from " + k_solve_layout.made_by + ")");
 
-    // Sun: explicit parameters override the solve's metadata (DESIGN.md §2).
-    std::vector<float> esun = m_settings.esun, sundir = m_settings.sundir;
+    // Sun: explicit parameters override the solve's metadata (docs/design.md §1).
+    std::vector<float> esun, sundir;
+    if (m_settings.esun)
+        esun = { m_settings.esun->x, m_settings.esun->y, m_settings.esun->z };
+    if (m_settings.sundir)
+        sundir = { m_settings.sundir->x, m_settings.sundir->y, m_settings.sundir->z };
     if (esun.empty() && !get_float_array(ss, "dfx:Esun", esun, 3))
         return fail("solve has no dfx:Esun metadata and no esun= was given");
     if (sundir.empty() && !get_float_array(ss, "dfx:sundir", sundir, 3))
         return fail("solve has no dfx:sundir metadata and no sundir= was given");
-    if (esun.size() != 3 || sundir.size() != 3)
-        return fail("E_sun and the sun direction need 3 values each");
     m_esun = V3f(esun[0], esun[1], esun[2]);
     m_sundir = V3f(sundir[0], sundir[1], sundir[2]);
     if (!finite3(m_esun) || std::min({ m_esun.x, m_esun.y, m_esun.z }) < 0.0f)
@@ -98,7 +97,7 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     m_sundir.normalize();
     m_alpha = solve.spec().get_float_attribute("dfx:alpha", 1.0f);
     std::vector<float> lenv;
-    if (m_settings.sky == "solve") {
+    if (m_settings.sky == RenderSky::Solve) {
         if (get_float_array(ss, "dfx:Lenv", lenv, 3)) {
             m_use_solve_sky = true;
             m_lenv = V3f(lenv[0], lenv[1], lenv[2]);
@@ -114,9 +113,10 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
         const int spp = std::max(1, m_settings.spp);
         const int sx = std::max(1, int(std::lround(std::sqrt(double(spp)))));
         m_sample_scale = double(sx * ((spp + sx - 1) / sx)) / 16.0;
-        m_cone_rays = std::max(1, int(std::lround(std::max(1, m_settings.env_rays) * m_sample_scale)));
+        m_cone_rays
+            = std::max(1, int(std::lround(std::max(1, m_settings.env_rays) * m_sample_scale)));
     }
-    m_sun_half_angle = 0.5f * m_settings.sun_diameter_degrees * k_pi_f / 180.0f;
+    m_sun_half_angle = 0.5f * m_settings.sun_diameter * k_pi_f / 180.0f;
     m_sun_cos_half = std::cos(m_sun_half_angle);
     const float sun_solid_angle = 2.0f * k_pi_f * (1.0f - m_sun_cos_half);
     m_sun_radiance = sun_solid_angle > 0 ? m_esun / sun_solid_angle : V3f(0);
@@ -134,7 +134,7 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
         return fail("env: " + why);
     if (m_env.bad_texels())
         warnings.push_back("env: " + std::to_string(m_env.bad_texels())
-                           + " texel(s) were NaN, infinite or negative and were set to 0");
+            + " texel(s) were NaN, infinite or negative and were set to 0");
     std::vector<float> dirs, power, sh27;
     const int lights = env.spec().get_int_attribute("dfx:bright_lights", 0);
     if (!m_env.bad_texels() && get_float_array(env.spec(), "dfx:sh9_residual", sh27, 27)
@@ -176,41 +176,41 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     m_pix_k.resize(n);
     std::atomic<size_t> bad_count { 0 };
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const auto& range) {
-    size_t bad = 0;
-    for (size_t i = range.begin(); i != range.end(); ++i) {
-        const float* q = &px[7 * i];
-        V3f nn(q[0], q[1], q[2]), pp(q[3], q[4], q[5]);
-        float a = q[6];
-        if (!finite3(nn) || !finite3(pp) || !std::isfinite(a) || nn.length() < 1e-6f)
-            a = 0.0f;
-        a = std::clamp(a, 0.0f, 1.0f);
-        if (a > 0.0f) {
-            nn.normalize();
-        } else {
-            nn = V3f(0);
-            pp = V3f(0);
+        size_t bad = 0;
+        for (size_t i = range.begin(); i != range.end(); ++i) {
+            const float* q = &px[7 * i];
+            V3f nn(q[0], q[1], q[2]), pp(q[3], q[4], q[5]);
+            float a = q[6];
+            if (!finite3(nn) || !finite3(pp) || !std::isfinite(a) || nn.length() < 1e-6f)
+                a = 0.0f;
+            a = std::clamp(a, 0.0f, 1.0f);
+            if (a > 0.0f) {
+                nn.normalize();
+            } else {
+                nn = V3f(0);
+                pp = V3f(0);
+            }
+            m_pix_n[i] = nn;
+            m_pix_p[i] = pp;
+            m_pix_a[i] = a;
+            V3f alb(sv[4 * i], sv[4 * i + 1], sv[4 * i + 2]);
+            float k = sv[4 * i + 3];
+            if (!finite3(alb) || !std::isfinite(k)) {
+                alb = V3f(0);
+                k = 0;
+                ++bad;
+            }
+            for (int c = 0; c < 3; ++c)
+                alb[c] = std::clamp(alb[c], 0.0f, 1.0f);
+            m_pix_albedo[i] = alb;
+            m_pix_k[i] = m_settings.specular ? std::max(0.0f, k) : 0.0f;
         }
-        m_pix_n[i] = nn;
-        m_pix_p[i] = pp;
-        m_pix_a[i] = a;
-        V3f alb(sv[4 * i], sv[4 * i + 1], sv[4 * i + 2]);
-        float k = sv[4 * i + 3];
-        if (!finite3(alb) || !std::isfinite(k)) {
-            alb = V3f(0);
-            k = 0;
-            ++bad;
-        }
-        for (int c = 0; c < 3; ++c)
-            alb[c] = std::clamp(alb[c], 0.0f, 1.0f);
-        m_pix_albedo[i] = alb;
-        m_pix_k[i] = m_settings.specular ? std::max(0.0f, k) : 0.0f;
-    }
-    bad_count += bad;
+        bad_count += bad;
     });
     const size_t bad = bad_count;
     if (bad)
         warnings.push_back("solve: " + std::to_string(bad)
-                           + " pixel(s) with non-finite albedo/specular were set to 0");
+            + " pixel(s) with non-finite albedo/specular were set to 0");
     m_pix_caustic.assign(n, V3f(0));
 
     if (!m_device.ok())
@@ -248,18 +248,20 @@ Renderer::build_proxy(std::string* error)
     // triangles; rays that leave this region see the panorama.)
     std::vector<uint8_t> region(size_t(m_width) * m_height, m_settings.trace_all ? 1 : 0);
     auto fill = [&](double x0, double y0, double x1, double y1) {
-        const double grow = std::min(4.0 * (m_width + m_height),
-                                     std::max(48.0, 1.5 * std::max(x1 - x0, y1 - y0)));
-        x0 = std::clamp(x0 - grow, -2.0, m_width + 2.0), x1 = std::clamp(x1 + grow, -2.0, m_width + 2.0);
-        y0 = std::clamp(y0 - grow, -2.0, m_height + 2.0), y1 = std::clamp(y1 + grow, -2.0, m_height + 2.0);
+        const double grow = std::min(
+            4.0 * (m_width + m_height), std::max(48.0, 1.5 * std::max(x1 - x0, y1 - y0)));
+        x0 = std::clamp(x0 - grow, -2.0, m_width + 2.0),
+        x1 = std::clamp(x1 + grow, -2.0, m_width + 2.0);
+        y0 = std::clamp(y0 - grow, -2.0, m_height + 2.0),
+        y1 = std::clamp(y1 + grow, -2.0, m_height + 2.0);
         const int ix0 = std::max(0, int(std::floor(x0))), iy0 = std::max(0, int(std::floor(y0))),
                   ix1 = std::min(m_width - 1, int(std::ceil(x1))),
                   iy1 = std::min(m_height - 1, int(std::ceil(y1)));
         if (ix0 > ix1 || iy0 > iy1)
-            return;  // off screen
+            return; // off screen
         for (int y = iy0; y <= iy1; ++y)
             std::fill(region.begin() + size_t(y) * m_width + ix0,
-                      region.begin() + size_t(y) * m_width + ix1 + 1, 1);
+                region.begin() + size_t(y) * m_width + ix1 + 1, 1);
     };
     for (const DropletGeometry& d : m_droplets) {
         const double x0 = d.screen_x0, y0 = d.screen_y0, x1 = d.screen_x1, y1 = d.screen_y1;
@@ -314,7 +316,8 @@ Renderer::build_proxy(std::string* error)
     });
     // Two triangles per covered quad, rows in order (a count pass, then a fill).
     auto quad = [&](int x, int y, uint32_t* t) {
-        const int a = vertex_of[size_t(y) * m_width + x], b = vertex_of[size_t(y) * m_width + x + 1],
+        const int a = vertex_of[size_t(y) * m_width + x],
+                  b = vertex_of[size_t(y) * m_width + x + 1],
                   c = vertex_of[size_t(y + 1) * m_width + x],
                   d = vertex_of[size_t(y + 1) * m_width + x + 1];
         if (a < 0 || b < 0 || c < 0 || d < 0)
@@ -346,8 +349,8 @@ Renderer::build_proxy(std::string* error)
 }
 
 bool
-Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings,
-                       std::string* error)
+Renderer::add_droplets(
+    const MeshList& drops, std::vector<std::string>& warnings, std::string* error)
 {
     // Each droplet on its own (in parallel); warnings and geometry are kept in
     // input order.
@@ -357,8 +360,8 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
     tbb::parallel_for(size_t(0), drops.size(), [&](size_t j) {
         std::vector<std::string>& warnings = notes[j];
         const TriangleMesh& mesh = drops[j];
-        const std::string label = "droplet " + std::to_string(j)
-                                  + (mesh.name.empty() ? "" : " '" + mesh.name + "'");
+        const std::string label
+            = "droplet " + std::to_string(j) + (mesh.name.empty() ? "" : " '" + mesh.name + "'");
         if (mesh.positions.empty() || mesh.triangles.empty()) {
             warnings.push_back(label + " is empty; skipped");
             return;
@@ -370,14 +373,14 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
             for (int c = 0; c < 3; ++c)
                 ok = ok && t[c] >= 0 && size_t(t[c]) < mesh.positions.size();
         if (!ok) {
-            warnings.push_back(label
-                               + " has non-finite positions or out-of-range indices; skipped");
+            warnings.push_back(
+                label + " has non-finite positions or out-of-range indices; skipped");
             return;
         }
         std::string why;
         if (!is_watertight(mesh, &why))
-            warnings.push_back(label + " is not closed (" + why
-                               + "); refraction through it is approximate");
+            warnings.push_back(
+                label + " is not closed (" + why + "); refraction through it is approximate");
         TriangleMesh with_normals;
         const TriangleMesh* src = &mesh;
         bool normals_ok = mesh.normals.size() == mesh.positions.size();
@@ -414,7 +417,8 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
         g.is_base.reserve(src->triangles.size());
         for (const auto& t : src->triangles) {
             g.indices.insert(g.indices.end(), { uint32_t(t.x), uint32_t(t.y), uint32_t(t.z) });
-            g.is_base.push_back(contact[size_t(t.x)] && contact[size_t(t.y)] && contact[size_t(t.z)]);
+            g.is_base.push_back(
+                contact[size_t(t.x)] && contact[size_t(t.y)] && contact[size_t(t.z)]);
         }
         // Where is it on screen (kept for the proxy region and the footprint),
         // and what lies under it?
@@ -444,12 +448,12 @@ Renderer::add_droplets(const MeshList& drops, std::vector<std::string>& warnings
         if (behind)
             warnings.push_back(label + " reaches behind the camera");
         if (x1 < 0 || y1 < 0 || x0 > m_width || y0 > m_height)
-            warnings.push_back(label
-                               + " lies outside the image; only its shadow and caustic can show");
+            warnings.push_back(
+                label + " lies outside the image; only its shadow and caustic can show");
         else if (tested > 0 && on_proxy == 0)
             warnings.push_back(label
-                               + " is off the proxy (no proxy surface under its contact line); "
-                                 "it is rendered floating, with no shadow on the photo");
+                + " is off the proxy (no proxy surface under its contact line); "
+                  "it is rendered floating, with no shadow on the photo");
         built[j] = std::move(g);
         usable[j] = 1;
     });
@@ -473,8 +477,7 @@ Renderer::commit_scenes()
     m_all_scene = std::make_unique<rt::Scene>(m_device);
     if (!m_proxy_indices.empty())
         m_proxy_scene->add_triangles(k_proxy_geom, m_proxy_positions,
-                                     m_proxy_positions.size() / 3 - 1, m_proxy_indices,
-                                     RTC_BUILD_QUALITY_MEDIUM);
+            m_proxy_positions.size() / 3 - 1, m_proxy_indices, RTC_BUILD_QUALITY_MEDIUM);
     for (size_t j = 0; j < m_droplets.size(); ++j) {
         const DropletGeometry& d = m_droplets[j];
         m_drops_scene->add_triangles(unsigned(1 + j), d.positions, d.vertex_count, d.indices);
@@ -501,7 +504,7 @@ Renderer::mark_wet_pixels()
             break;
         }
         if (d.base_x1 < d.base_x0)
-            continue;  // no base (a hanging droplet, or one off the proxy)
+            continue; // no base (a hanging droplet, or one off the proxy)
         const int x0 = std::max(0, int(std::floor(d.base_x0)) - 1),
                   x1 = std::min(m_width - 1, int(std::ceil(d.base_x1)) + 1),
                   y0 = std::max(0, int(std::floor(d.base_y0)) - 1),
@@ -524,7 +527,7 @@ Renderer::mark_wet_pixels()
                 surface(h, p, ng, ns);
                 const bool entering = nn.dot(ng) < 0.0f;
                 if (entering && m_droplets[h.geom - 1].is_base[h.prim]) {
-                    o = offset_ray_origin(p, -ng);  // the base from below: look on
+                    o = offset_ray_origin(p, -ng); // the base from below: look on
                     continue;
                 }
                 m_pix_wet[i] = !entering;
@@ -542,7 +545,7 @@ Renderer::check_overlaps(std::vector<std::string>& warnings)
     std::vector<size_t> order(m_droplets.size());
     std::iota(order.begin(), order.end(), 0);
     std::sort(order.begin(), order.end(),
-              [&](size_t a, size_t b) { return m_droplets[a].box_min.x < m_droplets[b].box_min.x; });
+        [&](size_t a, size_t b) { return m_droplets[a].box_min.x < m_droplets[b].box_min.x; });
     size_t reported = 0, pairs = 0;
     for (size_t ia = 0; ia < order.size(); ++ia) {
         const DropletGeometry& A = m_droplets[order[ia]];
@@ -580,8 +583,7 @@ Renderer::check_overlaps(std::vector<std::string>& warnings)
             if (inside) {
                 ++pairs;
                 if (reported++ < 5)
-                    warnings.push_back(
-                        "droplets " + std::to_string(A.source_index) + " and "
+                    warnings.push_back("droplets " + std::to_string(A.source_index) + " and "
                         + std::to_string(B.source_index)
                         + " overlap; they are rendered as one body of water (their union)");
             }
@@ -591,4 +593,4 @@ Renderer::check_overlaps(std::vector<std::string>& warnings)
         warnings.push_back(std::to_string(pairs) + " overlapping droplet pairs in all");
 }
 
-}  // namespace dfx::render
+} // namespace dfx::render

@@ -36,15 +36,15 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
     for (int j : m_tile_droplets[size_t(ty) * m_tiles_x + tx]) {
         const std::array<int, 4>& box = m_env_box[j];
         if (px < box[0] || px > box[2] || py < box[1] || py > box[3])
-            continue;  // outside this droplet's sky-light footprint
+            continue; // outside this droplet's sky-light footprint
         const V3f to_centre = m_sphere_centre[j] - p;
         const float d = to_centre.length(), R = m_sphere_radius[j];
         if (d <= R * 1.0001f)
-            continue;  // inside the bounding sphere: no cone (under water is handled apart)
+            continue; // inside the bounding sphere: no cone (under water is handled apart)
         const V3f axis = to_centre / d;
         const float sin_max = R / d, cos_max = std::sqrt(std::max(0.0f, 1 - sin_max * sin_max));
         if (axis.dot(n) < -sin_max)
-            continue;  // the droplet is entirely below this point's horizon
+            continue; // the droplet is entirely below this point's horizon
         const float solid_angle = 2.0f * k_pi_f * (1.0f - cos_max);
         // Rays in proportion to what the droplet can change: the full count
         // from (R/d)² ≥ 0.1 (d ≤ 3.2 R) down to one ray for distant droplets.
@@ -70,15 +70,94 @@ Renderer::env_delta(const V3f& p, const V3f& n, int px, int py, Sampler& rng) co
             PathRay ray { org, dir, {} };
             ray.fp.lighting_radius = sample_radius;
             const V3f through = !m_settings.caustics ? V3f(0)
-                                : m_settings.dispersion
-                                    ? trace_dispersive(ray, PathKind::Lighting, rng, &h)
-                                    : trace(ray, m_settings.ior, 0,
-                                            std::min(1.0f, m_settings.cutoff / 0.05f), 0,
-                                            PathKind::Lighting, rng, &h);
+                : m_settings.dispersion
+                ? trace_dispersive(ray, PathKind::Lighting, rng, &h)
+                : trace(ray, m_settings.ior, 0, std::min(1.0f, m_settings.cutoff / 0.05f), 0,
+                    PathKind::Lighting, rng, &h);
             delta += (solid_angle * cos_n / rays) * (through - sky_radiance(dir, sample_radius));
         }
     }
     return delta;
 }
 
-}  // namespace dfx::render
+bool
+Renderer::near_droplet(const V3f& p, int px, int py) const
+{
+    const int tx = std::clamp(px / k_tile, 0, m_tiles_x - 1),
+              ty = std::clamp(py / k_tile, 0, m_tiles_y - 1);
+    for (int j : m_tile_droplets[size_t(ty) * m_tiles_x + tx])
+        if ((m_sphere_centre[j] - p).length2()
+            < k_sky_near * k_sky_near * m_sphere_radius[j] * m_sphere_radius[j])
+            return true;
+    return false;
+}
+
+V3f
+Renderer::pixel_sky_delta(size_t i, int x, int y) const
+{
+    Sampler env_rng { m_settings.seed, uint64_t(i), 0x656e76ULL << 32 };
+    return env_delta(m_pix_p[i], m_pix_n[i], x, y, env_rng);
+}
+
+// ΔE_env is smooth away from the droplets: it is sampled on a grid of nodes
+// every `env_step` pixels and interpolated bilinearly, except where a node is
+// missing (off the proxy) or the pixel is within k_sky_near bounding radii of
+// a droplet (steep there), which are computed at the pixel.
+void
+Renderer::sky_grid_pass(
+    SkyGrid& grid, const std::vector<uint8_t>& mask, DropletRenderStats& stats) const
+{
+    const int W = m_width, H = m_height;
+    const int g = std::max(1, m_settings.env_step);
+    grid.step = g;
+    grid.nx = (W - 1) / g + 1, grid.ny = (H - 1) / g + 1;
+    grid.delta.assign(size_t(grid.nx) * grid.ny, V3f(0));
+    grid.ok.assign(size_t(grid.nx) * grid.ny, 0);
+    grid.used = g > 1 && m_settings.env_occlusion;
+    const auto t0 = std::chrono::steady_clock::now();
+    const size_t r0 = rays_cast();
+    if (grid.used) {
+        tbb::parallel_for(
+            tbb::blocked_range<int>(0, grid.ny, 1), [&](const tbb::blocked_range<int>& r) {
+                for (int gy = r.begin(); gy != r.end(); ++gy)
+                    for (int gx = 0; gx < grid.nx; ++gx) {
+                        const int x = gx * g, y = gy * g;
+                        const size_t i = size_t(y) * W + x;
+                        const size_t k = size_t(gy) * grid.nx + gx;
+                        if (m_pix_a[i] <= 0.0f || near_droplet(m_pix_p[i], x, y))
+                            continue;
+                        grid.ok[k] = 1;
+                        if (mask[i] & k_fp_env)
+                            grid.delta[k] = pixel_sky_delta(i, x, y);
+                    }
+            });
+    }
+    stats.sky_grid_seconds
+        = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    stats.sky_grid_rays = rays_cast() - r0;
+}
+
+V3f
+Renderer::sky_delta(
+    const SkyGrid& grid, const std::vector<uint8_t>& mask, size_t i, int x, int y) const
+{
+    if (!(mask[i] & k_fp_env) || !m_settings.env_occlusion)
+        return V3f(0);
+    if (!grid.used)
+        return pixel_sky_delta(i, x, y);
+    const int g = grid.step, gnx = grid.nx;
+    const int gx = x / g, gy = y / g;
+    if (x % g == 0 && y % g == 0 && grid.ok[size_t(gy) * gnx + gx])
+        return grid.delta[size_t(gy) * gnx + gx];
+    if (gx + 1 < gnx && gy + 1 < grid.ny && !near_droplet(m_pix_p[i], x, y)) {
+        const size_t k00 = size_t(gy) * gnx + gx, k10 = k00 + 1, k01 = k00 + gnx, k11 = k01 + 1;
+        if (grid.ok[k00] && grid.ok[k10] && grid.ok[k01] && grid.ok[k11]) {
+            const float fx = float(x - gx * g) / g, fy = float(y - gy * g) / g;
+            return (1 - fy) * ((1 - fx) * grid.delta[k00] + fx * grid.delta[k10])
+                + fy * ((1 - fx) * grid.delta[k01] + fx * grid.delta[k11]);
+        }
+    }
+    return pixel_sky_delta(i, x, y);
+}
+
+} // namespace dfx::render

@@ -36,7 +36,7 @@ Renderer::water_pass(DropletRenderStats& stats)
     const size_t nodes = size_t(m_water_nx) * m_water_ny;
     // A node stands for the k_water_step² block of pixels at its corner; it is
     // under water when one of them is (so every wet pixel has a node).
-    std::vector<uint32_t> wet;  // node index
+    std::vector<uint32_t> wet; // node index
     std::vector<size_t> pixel_of(nodes, 0), first_wet(nodes, 0);
     for (int gy = 0; gy < m_water_ny; ++gy)
         for (int gx = 0; gx < m_water_nx; ++gx) {
@@ -88,7 +88,7 @@ Renderer::water_pass(DropletRenderStats& stats)
                 u2 -= std::floor(u2);
                 const size_t q = starts[k % count];
                 const PathRay ray { offset_ray_origin(m_pix_p[q], m_pix_n[q]),
-                                    sample_cosine(m_pix_n[q], u1, u2), {} };
+                    sample_cosine(m_pix_n[q], u1, u2), {} };
                 sum += trace(ray, m_settings.ior, 1, 1.0f, 1, PathKind::Lighting, rng);
             }
             direct[wet[j]] = sum * (k_pi_f / float(rays));
@@ -103,7 +103,7 @@ Renderer::water_pass(DropletRenderStats& stats)
         if (pixel == uint32_t(-1))
             return from;
         const int x = int(pixel % uint32_t(m_width)), y = int(pixel / uint32_t(m_width));
-        const int gx = x / k_water_step, gy = y / k_water_step;  // the block it lies in
+        const int gx = x / k_water_step, gy = y / k_water_step; // the block it lies in
         const uint32_t k = uint32_t(gy * m_water_nx + gx);
         return m_sky_wet_ok[k] ? k : from;
     };
@@ -197,4 +197,4 @@ Renderer::water_pass(DropletRenderStats& stats)
     stats.water_rays = rays;
 }
 
-}  // namespace dfx::render
+} // namespace dfx::render

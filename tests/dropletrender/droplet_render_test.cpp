@@ -65,7 +65,7 @@ dump(const ImageBuf& b, const std::string& name)
 bool
 any_warning_contains(const DropletRenderResult& r, const std::string& text)
 {
-    for (const auto& w : r.warnings)
+    for (const auto& w : r.warnings())
         if (w.find(text) != std::string::npos)
             return true;
     return false;
@@ -81,7 +81,7 @@ sky(const V3f& d)
 // --- The independent analytic reference: exact ray–sphere optics ---------------
 V3f
 reference_sphere_radiance(const V3f& org, const V3f& dir, const V3f& centre, float radius,
-                          float ior, int depth, float weight)
+    float ior, int depth, float weight)
 {
     // Ray–sphere intersection, nearest t > ε.
     const V3f oc = org - centre;
@@ -106,12 +106,14 @@ reference_sphere_radiance(const V3f& org, const V3f& dir, const V3f& centre, flo
     const float R = fresnel_dielectric(-dir.dot(n), eta_i, eta_t);
     V3f out(0);
     if (weight * R > 1e-5f)
-        out += R * reference_sphere_radiance(p + 1e-6f * n, reflect(dir, n), centre, radius,
-                                             ior, depth + 1, weight * R);
+        out += R
+            * reference_sphere_radiance(
+                p + 1e-6f * n, reflect(dir, n), centre, radius, ior, depth + 1, weight * R);
     V3f t_dir;
     if (R < 1 && weight * (1 - R) > 1e-5f && refract(dir, n, eta_i / eta_t, t_dir))
-        out += (1 - R) * reference_sphere_radiance(p - 1e-6f * n, t_dir, centre, radius, ior,
-                                                   depth + 1, weight * (1 - R));
+        out += (1 - R)
+            * reference_sphere_radiance(
+                p - 1e-6f * n, t_dir, centre, radius, ior, depth + 1, weight * (1 - R));
     return out;
 }
 
@@ -126,13 +128,14 @@ struct SphereScene {
         tc.width = 64, tc.height = 48, tc.hfov = 40;
         photo = constant_photo(tc, 0.2f);
         proxy = make_plane_proxy(tc, V3f(0, 0, -5), V3f(0, 0, 1), /*covered=*/false);
-        solve = make_solve(tc, [](int, int) { return V3f(0); }, V3f(0), V3f(0, 1, 0));
+        solve = make_solve(
+            tc, [](int, int) { return V3f(0); }, V3f(0), V3f(0, 1, 0));
         env = make_panorama(1024, 512, sky);
         drops.push_back(make_sphere(centre, radius, 96, 192));
     }
 };
 
-}  // namespace
+} // namespace
 
 TEST(DropletRender, WaterSphereMatchesAnalyticReference)
 {
@@ -146,11 +149,10 @@ TEST(DropletRender, WaterSphereMatchesAnalyticReference)
     s.spp = 4;
     s.caustics = false;
     s.env_occlusion = false;
-    s.sun_in_env = false;
+    s.sun_glints = false;
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s, &error))
-        << error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s))
+        << r.geterror(false);
     const Camera cam = sc.tc.camera();
     const auto aug = pixels(r.I_aug), M = pixels(r.M);
     double err = 0, ref_sum = 0;
@@ -159,14 +161,14 @@ TEST(DropletRender, WaterSphereMatchesAnalyticReference)
         for (int x = 0; x < sc.tc.width; ++x) {
             const size_t i = size_t(y) * sc.tc.width + x;
             if (M[i] < 1.0f)
-                continue;  // sphere pixels only (fully covered)
+                continue; // sphere pixels only (fully covered)
             V3f ref(0);
             const int n = 4;
             for (int sy = 0; sy < n; ++sy)
                 for (int sx = 0; sx < n; ++sx) {
                     const Imath::V3d d = cam.ray_direction(x + (sx + 0.5) / n, y + (sy + 0.5) / n);
-                    ref += reference_sphere_radiance(V3f(0), V3f(d.x, d.y, d.z), sc.centre,
-                                                     sc.radius, 1.333f, 0, 1.0f);
+                    ref += reference_sphere_radiance(
+                        V3f(0), V3f(d.x, d.y, d.z), sc.centre, sc.radius, 1.333f, 0, 1.0f);
                 }
             ref /= float(n * n);
             for (int c = 0; c < 3; ++c) {
@@ -175,10 +177,10 @@ TEST(DropletRender, WaterSphereMatchesAnalyticReference)
             }
             ++count;
         }
-    ASSERT_GT(count, 200);  // the sphere covers a good part of the image
+    ASSERT_GT(count, 200); // the sphere covers a good part of the image
     const double mean_relative = err / ref_sum;
-    std::printf("water sphere: %d pixels, mean relative error %.4f %%\n", count,
-                100 * mean_relative);
+    std::printf(
+        "water sphere: %d pixels, mean relative error %.4f %%\n", count, 100 * mean_relative);
     EXPECT_LT(mean_relative, 0.01);
 }
 
@@ -187,8 +189,8 @@ TEST(DropletRender, NoDropletsIsThePhotoBitExactly)
     SphereScene sc;
     DropletRenderSettings s;
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, {}, s, &error)) << error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, {}, s))
+        << r.geterror(false);
     EXPECT_TRUE(r.identity);
     const auto photo = pixels(sc.photo), aug = pixels(r.I_aug), naug = pixels(r.I_naug);
     EXPECT_EQ(0, std::memcmp(photo.data(), aug.data(), photo.size() * sizeof(float)));
@@ -201,7 +203,8 @@ TEST(DropletRender, NoDropletsIsThePhotoBitExactly)
     DropletRenderOp op;
     OpContext ctx;
     std::vector<Item> in = { Item::colour(sc.photo, "lin_rec709"), Item::data(sc.proxy),
-                             Item::data(sc.solve), Item::colour(sc.env, "lin_rec709") }, out;
+        Item::data(sc.solve), Item::colour(sc.env, "lin_rec709") },
+                      out;
     ASSERT_TRUE(op.run(ctx, in, Params(&op.decl()), out)) << ctx.error;
     ASSERT_EQ(out.size(), 4u);
     EXPECT_EQ(out[0].image, in[0].image);
@@ -229,7 +232,7 @@ struct PlaneScene {
         solve = make_solve(tc, albedo, esun, sundir, sky_radiance);
         const V3f L = sky_radiance;
         env = make_panorama(256, 128, [L](const V3f&) { return L; });
-        // The photo from DESIGN.md §2 with C_p = π (uniform sky), k = 0.
+        // The photo from the shading model of docs/design.md §1 with C_p = π (uniform sky), k = 0.
         photo.reset(OIIO::ImageSpec(w, h, 3, OIIO::TypeFloat));
         const float ndotl = std::max(0.0f, sundir.y);
         for (int y = 0; y < h; ++y)
@@ -251,23 +254,23 @@ struct PlaneScene {
     }
 };
 
-}  // namespace
+} // namespace
 
 TEST(DropletRender, NaugReproducesThePhotoWithinOnePercent)
 {
-    // Oracle: the photo is computed in this test from the DESIGN.md §2 model
+    // Oracle: the photo is computed in this test from the shading model of docs/design.md §1
     // (uniform sky L, C_p = π) with the true albedo; the renderer gets the
     // albedo texture, E_sun, the sun direction and a constant panorama whose
     // SH irradiance it projects itself (π·L up to the 6-digit SH constants,
-    // tech-research §1.4: 1e-4 relative).
+    // docs/design.md §3: 1e-4 relative).
     PlaneScene sc;
     const V3f c = sc.plane_point(48, 36);
     MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.01f, 70.0f) };
     DropletRenderSettings s;
     s.spp = 4;
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+        << r.geterror(false);
     const auto photo = pixels(sc.photo), naug = pixels(r.I_naug);
     double max_rel = 0;
     for (size_t i = 0; i < photo.size(); ++i)
@@ -276,9 +279,10 @@ TEST(DropletRender, NaugReproducesThePhotoWithinOnePercent)
     EXPECT_LT(max_rel, 0.01);
     EXPECT_LT(r.stats.naug_mean_relative_error, 0.01);
     // sky=sh: the panorama's SH irradiance, projected by the renderer itself
-    // (constant map: E = π·L to the SH constants' 1e-4, tech-research §1.4).
-    s.sky = "sh";
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    // (constant map: E = π·L to the SH constants' 1e-4, docs/design.md §3).
+    s.sky = RenderSky::Sh;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+        << r.geterror(false);
     const auto naug_sh = pixels(r.I_naug);
     max_rel = 0;
     for (size_t i = 0; i < photo.size(); ++i)
@@ -289,21 +293,22 @@ TEST(DropletRender, NaugReproducesThePhotoWithinOnePercent)
 
 TEST(DropletRender, OutsideTheFootprintAugEqualsNaugAndCompositeIsThePhoto)
 {
-    PlaneScene sc(std::getenv("DFX_RENDER_BIG") ? 384 : 160, std::getenv("DFX_RENDER_BIG") ? 288 : 120);
+    PlaneScene sc(
+        std::getenv("DFX_RENDER_BIG") ? 384 : 160, std::getenv("DFX_RENDER_BIG") ? 288 : 120);
     const V3f c = sc.plane_point(sc.tc.width / 2, sc.tc.height / 2);
     // A resting cap and a ball of water above the leaf (a hanging droplet's
-    // lens: back focal length ≈ r/2 behind it, tech-research §5).
+    // lens: back focal length ≈ r/2 behind it, docs/design.md §4).
     MeshList drops = { make_cap(c.x - 0.03f, c.z, sc.plane_y, 0.015f, 75.0f),
-                       make_sphere(c + V3f(0.02f, 0.016f, 0), 0.01f, 48, 96) };
+        make_sphere(c + V3f(0.02f, 0.016f, 0), 0.01f, 48, 96) };
     std::string why;
     ASSERT_TRUE(is_watertight(drops[0], &why)) << why;
     ASSERT_GT(signed_volume(drops[0]), 0.0);
-    DropletRenderSettings s;  // 16 spp: the default photon density (it scales with spp)
+    DropletRenderSettings s; // 16 spp: the default photon density (it scales with spp)
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+        << r.geterror(false);
     EXPECT_GT(r.stats.traced_fraction, 0.0);
-    EXPECT_LT(r.stats.traced_fraction, 0.5);  // a small droplet changes a small part
+    EXPECT_LT(r.stats.traced_fraction, 0.5); // a small droplet changes a small part
     const auto photo = pixels(sc.photo), aug = pixels(r.I_aug), naug = pixels(r.I_naug),
                M = pixels(r.M);
     dump(r.I_aug, "footprint_aug");
@@ -338,8 +343,8 @@ TEST(DropletRender, OutsideTheFootprintAugEqualsNaugAndCompositeIsThePhoto)
         max_ratio = std::max(max_ratio, ratio);
     }
     std::printf("off-droplet I_aug/I_naug (G): min %.3f max %.3f\n", min_ratio, max_ratio);
-    EXPECT_LT(min_ratio, 0.6);  // shadow: most of the sunlight is gone somewhere
-    EXPECT_GT(max_ratio, 1.5);  // caustic core (3.45 with the default 12 photons/px², σ 0.8 px)
+    EXPECT_LT(min_ratio, 0.6); // shadow: most of the sunlight is gone somewhere
+    EXPECT_GT(max_ratio, 1.5); // caustic core (3.45 with the default 12 photons/px², σ 0.8 px)
 }
 
 TEST(DropletRender, EnergyIsConservedWithinTwoPercent)
@@ -354,25 +359,24 @@ TEST(DropletRender, EnergyIsConservedWithinTwoPercent)
     MeshList drops = { make_sphere(c + V3f(0, 0.025f, 0), radius, 64, 128) };
     DropletRenderSettings s;
     s.spp = 1;
-    s.photons_per_pixel = 64;
-    s.sun_diameter_degrees = 0;  // the cross-section is exact for a parallel beam
+    s.photons = 64;
+    s.sun_diameter = 0; // the cross-section is exact for a parallel beam
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+        << r.geterror(false);
     const auto& st = r.stats;
     for (int ch = 0; ch < 3; ++ch) {
         const double analytic = sc.esun[ch] * k_pi * radius * radius;
         const double out = st.photon_power_deposited[ch] + st.photon_power_escaped[ch]
-                           + st.photon_power_lost[ch];
+            + st.photon_power_lost[ch];
         std::printf("channel %d: analytic %.6g entering %.6g deposited %.6g escaped %.6g lost "
                     "%.3g grid %.6g\n",
-                    ch, analytic, st.photon_power_entering[ch], st.photon_power_deposited[ch],
-                    st.photon_power_escaped[ch], st.photon_power_lost[ch],
-                    st.caustic_power_in_grid[ch]);
+            ch, analytic, st.photon_power_entering[ch], st.photon_power_deposited[ch],
+            st.photon_power_escaped[ch], st.photon_power_lost[ch], st.caustic_power_in_grid[ch]);
         EXPECT_NEAR(st.photon_power_entering[ch], analytic, 0.02 * analytic);
         EXPECT_NEAR(out, analytic, 0.02 * analytic);
         EXPECT_NEAR(st.caustic_power_in_grid[ch], st.photon_power_deposited[ch],
-                    0.02 * st.photon_power_deposited[ch]);
+            0.02 * st.photon_power_deposited[ch]);
         // Most of the light goes through to the leaf (Fresnel loses a few %).
         EXPECT_GT(st.photon_power_deposited[ch], 0.8 * analytic);
     }
@@ -390,8 +394,8 @@ hemispherical_reflectance(float eta_i, float eta_t)
     double sum = 0;
     for (int k = 0; k < steps; ++k) {
         const double theta = (k + 0.5) / steps * 0.5 * k_pi;
-        sum += fresnel_dielectric(float(std::cos(theta)), eta_i, eta_t) * 2
-               * std::sin(theta) * std::cos(theta);
+        sum += fresnel_dielectric(float(std::cos(theta)), eta_i, eta_t) * 2 * std::sin(theta)
+            * std::cos(theta);
     }
     return sum * 0.5 * k_pi / steps;
 }
@@ -420,7 +424,8 @@ struct WaterLayerScene {
     ImageBuf solve(const V3f& esun, const V3f& sundir, const V3f& lenv) const
     {
         const V3f a = albedo;
-        return make_solve(tc, [a](int, int) { return a; }, esun, sundir, lenv);
+        return make_solve(
+            tc, [a](int, int) { return a; }, esun, sundir, lenv);
     }
     /// Mean over the central half of the image of rendered / closed-form, per
     /// channel; `floor_irradiance` E_f and the radiance reflected by the surface.
@@ -437,8 +442,7 @@ struct WaterLayerScene {
                 aug.getpixel(x, y, px, 3);
                 for (int c = 0; c < 3; ++c) {
                     const double closed = R * reflected[c]
-                                          + (1 - R) * albedo[c] * floor_irradiance[c]
-                                                / (k_pi * n * n);
+                        + (1 - R) * albedo[c] * floor_irradiance[c] / (k_pi * n * n);
                     sum[c] += px[c] / closed;
                 }
                 ++count;
@@ -447,7 +451,7 @@ struct WaterLayerScene {
     }
 };
 
-}  // namespace
+} // namespace
 
 TEST(DropletRender, EnergyUnderAWaterCapBalancesAndTheSurfaceTraps)
 {
@@ -465,29 +469,29 @@ TEST(DropletRender, EnergyUnderAWaterCapBalancesAndTheSurfaceTraps)
     MeshList drops = { make_cap(c.x, c.z, sc.plane_y, radius, 90.0f, 48, 144) };
     DropletRenderSettings s;
     s.spp = 1;
-    s.photons_per_pixel = 1024;  // 64 photons per pixel² at this spp
-    s.water_rays = 1024;         // 64 paths per node at this spp
-    s.sun_diameter_degrees = 0;
-    s.sundir = { 0.0f, 1.0f, 0.0f };
+    s.photons = 1024; // 64 photons per pixel² at this spp
+    s.water_rays = 1024; // 64 paths per node at this spp
+    s.sun_diameter = 0;
+    s.sundir = Imath::V3f(0.0f, 1.0f, 0.0f);
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+        << r.geterror(false);
     const auto& st = r.stats;
     const double r_int = hemispherical_reflectance(1.333f, 1.0f);
     for (int ch = 0; ch < 3; ++ch) {
         const double analytic = sc.esun[ch] * k_pi * radius * radius;
         const double out = st.photon_power_deposited[ch] + st.photon_power_escaped[ch]
-                           + st.photon_power_lost[ch];
+            + st.photon_power_lost[ch];
         std::printf("cap, channel %d: analytic %.6g entering %.6g deposited %.6g escaped %.6g "
                     "lost %.3g grid %.6g; trapped +%.2f %%\n",
-                    ch, analytic, st.photon_power_entering[ch], st.photon_power_deposited[ch],
-                    st.photon_power_escaped[ch], st.photon_power_lost[ch],
-                    st.caustic_power_in_grid[ch], 100 * st.sun_trapped_fraction[ch]);
+            ch, analytic, st.photon_power_entering[ch], st.photon_power_deposited[ch],
+            st.photon_power_escaped[ch], st.photon_power_lost[ch], st.caustic_power_in_grid[ch],
+            100 * st.sun_trapped_fraction[ch]);
         EXPECT_NEAR(st.photon_power_entering[ch], analytic, 0.01 * analytic);
         EXPECT_NEAR(out, st.photon_power_entering[ch], 1e-6 * analytic);
         EXPECT_NEAR(st.caustic_power_in_grid[ch], st.photon_power_deposited[ch],
-                    0.02 * st.photon_power_deposited[ch]);
-        const double a = ch == 1 ? 0.45 : 0.0;  // PlaneScene's green albedo (the others vary)
+            0.02 * st.photon_power_deposited[ch]);
+        const double a = ch == 1 ? 0.45 : 0.0; // PlaneScene's green albedo (the others vary)
         if (a > 0) {
             EXPECT_GT(st.sun_trapped_fraction[ch], 0.005);
             EXPECT_LT(st.sun_trapped_fraction[ch], a * r_int / (1 - a * r_int));
@@ -514,10 +518,9 @@ TEST(DropletRender, WaterLayerUnderUniformSkyMatchesClosedForm)
     DropletRenderSettings s;
     s.spp = 64;
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve(V3f(0), V3f(0, 1, 0), L), env,
-                               sc.drops, s, &error))
-        << error;
+    ASSERT_TRUE(
+        droplet_render(r, sc.photo, sc.proxy, sc.solve(V3f(0), V3f(0, 1, 0), L), env, sc.drops, s))
+        << r.geterror(false);
     dump(r.I_aug, "layer_sky_aug");
     const V3f ratio = sc.mean_ratio(r.I_aug, e_floor, L);
     // What the closed form would be without the trapping, and without 1/n²
@@ -525,10 +528,10 @@ TEST(DropletRender, WaterLayerUnderUniformSkyMatchesClosedForm)
     const V3f no_trap = sc.mean_ratio(r.I_aug, e_no_trap, L);
     std::printf("water layer, uniform sky: R_ext %.4f R_int %.4f; rendered / closed form %.4f "
                 "%.4f %.4f (vs the form without trapping %.3f %.3f %.3f)\n",
-                r_ext, r_int, ratio.x, ratio.y, ratio.z, no_trap.x, no_trap.y, no_trap.z);
+        r_ext, r_int, ratio.x, ratio.y, ratio.z, no_trap.x, no_trap.y, no_trap.z);
     for (int c = 0; c < 3; ++c) {
         EXPECT_NEAR(ratio[c], 1.0f, 0.01f) << "channel " << c;
-        EXPECT_GT(no_trap[c], 1.05f) << "channel " << c;  // the test can tell trapping apart
+        EXPECT_GT(no_trap[c], 1.05f) << "channel " << c; // the test can tell trapping apart
     }
 }
 
@@ -552,19 +555,18 @@ TEST(DropletRender, WaterLayerUnderTheSunMatchesClosedForm)
     DropletRenderSettings s;
     // The layer is far wider than the view, so few of a droplet's photons land
     // in it: 16× the default density, no cap, for a mean within ±0.3 %.
-    s.photons_per_pixel = 192;
-    s.max_photons_per_droplet = 100000000;
+    s.photons = 192;
+    s.max_photons = 100000000;
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve(esun, sundir, V3f(0)), env,
-                               sc.drops, s, &error))
-        << error;
+    ASSERT_TRUE(
+        droplet_render(r, sc.photo, sc.proxy, sc.solve(esun, sundir, V3f(0)), env, sc.drops, s))
+        << r.geterror(false);
     dump(r.I_aug, "layer_sun_aug");
     const V3f ratio = sc.mean_ratio(r.I_aug, e_floor, V3f(0));
     const V3f no_trap = sc.mean_ratio(r.I_aug, e_no_trap, V3f(0));
     std::printf("water layer, sun: R(θ_s) %.4f; rendered / closed form %.4f %.4f %.4f (vs the "
                 "form without trapping %.3f %.3f %.3f)\n",
-                R_sun, ratio.x, ratio.y, ratio.z, no_trap.x, no_trap.y, no_trap.z);
+        R_sun, ratio.x, ratio.y, ratio.z, no_trap.x, no_trap.y, no_trap.z);
     for (int c = 0; c < 3; ++c) {
         EXPECT_NEAR(ratio[c], 1.0f, 0.01f) << "channel " << c;
         EXPECT_GT(no_trap[c], 1.05f) << "channel " << c;
@@ -596,10 +598,10 @@ TEST(DropletRender, WhiteFurnaceWithADropletIsUniform)
     // near the contact line, so it needs more interactions than the default
     // 12 (which loses 0.9 % of the droplet's mean here, 19 % at its front
     // contact line; with a leaf's albedo the trapped light decays as a^k).
-    s.max_depth = 48;
+    s.depth = 48;
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+        << r.geterror(false);
     dump(r.I_aug, "furnace_aug");
     double drop_sum[3] = { 0, 0, 0 }, max_dev = 0;
     int drop_count = 0;
@@ -619,11 +621,11 @@ TEST(DropletRender, WhiteFurnaceWithADropletIsUniform)
     ASSERT_GT(drop_count, 100);
     std::printf("white furnace: %d droplet pixels, mean / L %.4f %.4f %.4f; largest pixel "
                 "deviation %.3f\n",
-                drop_count, drop_sum[0] / drop_count, drop_sum[1] / drop_count,
-                drop_sum[2] / drop_count, max_dev);
+        drop_count, drop_sum[0] / drop_count, drop_sum[1] / drop_count, drop_sum[2] / drop_count,
+        max_dev);
     for (int ch = 0; ch < 3; ++ch)
         EXPECT_NEAR(drop_sum[ch] / drop_count, 1.0, 0.01) << "channel " << ch;
-    EXPECT_LT(max_dev, 0.1);  // single pixels: Monte Carlo noise only
+    EXPECT_LT(max_dev, 0.1); // single pixels: Monte Carlo noise only
 }
 
 TEST(DropletRender, SkyBlockedBySphereMatchesFormFactor)
@@ -643,14 +645,13 @@ TEST(DropletRender, SkyBlockedBySphereMatchesFormFactor)
         DropletRenderSettings s;
         s.spp = 1;
         s.caustics = false;
-        s.esun = { 0.0f, 0.0f, 0.0f };
-        s.env_rays = 1024;  // at 16 spp: 64 cone rays per pixel at this spp = 1
+        s.esun = Imath::V3f(0.0f, 0.0f, 0.0f);
+        s.env_rays = 1024; // at 16 spp: 64 cone rays per pixel at this spp = 1
         s.env_step = step;
-        s.footprint_margin = 3;
+        s.margin = 3;
         DropletRenderResult r;
-        std::string error;
-        ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error))
-            << error;
+        ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+            << r.geterror(false);
         double sum_rel = 0, sum_blocked = 0;
         int count = 0;
         for (int y = 0; y < sc.tc.height; ++y)
@@ -662,10 +663,10 @@ TEST(DropletRender, SkyBlockedBySphereMatchesFormFactor)
                 const V3f p = sc.plane_point(x + 0.5, y + 0.5);
                 const V3f to_c = c - p;
                 const float d = to_c.length();
-                const float cos_beta = to_c.y / d;  // plane normal +Y
+                const float cos_beta = to_c.y / d; // plane normal +Y
                 const float blocked = radius * radius / (d * d) * cos_beta;
                 if (blocked < 0.03f)
-                    continue;  // faint: well inside the box, but noise dominates
+                    continue; // faint: well inside the box, but noise dominates
                 r.I_aug.getpixel(x, y, aug, 3);
                 r.I_naug.getpixel(x, y, naug, 3);
                 const float ours = 1.0f - aug[1] / naug[1];
@@ -677,7 +678,7 @@ TEST(DropletRender, SkyBlockedBySphereMatchesFormFactor)
         const double mean_rel = sum_rel / count;
         std::printf("sky blocked by a sphere, env_step %d: %d pixels (mean blocked %.3f), mean "
                     "relative error %.2f %%\n",
-                    step, count, sum_blocked / count, 100 * mean_rel);
+            step, count, sum_blocked / count, 100 * mean_rel);
         // 64 uniform cone rays per pixel: a few % per pixel, ≤ 3 % on the mean.
         EXPECT_LT(mean_rel, 0.03) << "env_step " << step;
     }
@@ -696,10 +697,9 @@ TEST(DropletRender, AdaptiveSamplingKeepsTheErrorOfFullSampling)
         DropletRenderSettings s;
         s.spp = spp;
         s.adaptive = adaptive;
-        s.sun_in_env = false;  // glints: sub-pixel sparkles dominate any RMSE
-        std::string error;
-        ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error))
-            << error;
+        s.sun_glints = false; // glints: sub-pixel sparkles dominate any RMSE
+        ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+            << r.geterror(false);
     };
     DropletRenderResult ref, full, adapt;
     render(256, 0.0f, ref);
@@ -725,7 +725,7 @@ TEST(DropletRender, AdaptiveSamplingKeepsTheErrorOfFullSampling)
     const double m_full = rmse(full, true), m_adapt = rmse(adapt, true);
     std::printf("adaptive vs full 16 spp against 256 spp: RMSE I_aug %.5f vs %.5f, M %.5f vs %.5f; "
                 "rays %zu vs %zu\n",
-                e_adapt, e_full, m_adapt, m_full, adapt.stats.total_rays, full.stats.total_rays);
+        e_adapt, e_full, m_adapt, m_full, adapt.stats.total_rays, full.stats.total_rays);
     EXPECT_LE(e_adapt, 1.25 * e_full);
     EXPECT_LE(m_adapt, 1.25 * m_full);
     EXPECT_LT(adapt.stats.total_rays, full.stats.total_rays);
@@ -743,16 +743,15 @@ TEST(DropletRender, SunGlintEnergyIsStableAcrossSeedsWithoutFireflies)
     PlaneScene sc(160, 120);
     const V3f c = sc.plane_point(80, 60);
     MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.008f, 75.0f, 32, 96),
-                       make_cap(c.x + 0.03f, c.z + 0.01f, sc.plane_y, 0.004f, 85.0f, 32, 96) };
+        make_cap(c.x + 0.03f, c.z + 0.01f, sc.plane_y, 0.004f, 85.0f, 32, 96) };
     auto render = [&](unsigned seed, int spp, bool glints) {
         DropletRenderSettings s;
         s.seed = seed;
         s.spp = spp;
-        s.sun_in_env = glints;
+        s.sun_glints = glints;
         DropletRenderResult r;
-        std::string error;
-        EXPECT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error))
-            << error;
+        EXPECT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+            << r.geterror(false);
         return pixels(r.I_aug);
     };
     auto glint_energy = [&](unsigned seed, int spp) {
@@ -795,10 +794,11 @@ TEST(DropletRender, SunGlintEnergyIsStableAcrossSeedsWithoutFireflies)
             unmatched += flags[i] && !ref_flags[i];
         }
     }
-    std::printf("sun glint energy at 16 spp over 6 seeds: mean %.5g, relative sd %.2f %%; 256 spp "
-                "%.5g (ratio %.3f); pixels > 4x their 3x3 median in 3 renders: %zu, of which not in "
-                "the 256-spp render: %zu\n",
-                mean, 100 * std::sqrt(var) / mean, reference, mean / reference, flagged, unmatched);
+    std::printf(
+        "sun glint energy at 16 spp over 6 seeds: mean %.5g, relative sd %.2f %%; 256 spp "
+        "%.5g (ratio %.3f); pixels > 4x their 3x3 median in 3 renders: %zu, of which not in "
+        "the 256-spp render: %zu\n",
+        mean, 100 * std::sqrt(var) / mean, reference, mean / reference, flagged, unmatched);
     EXPECT_GT(reference, 0.0);
     EXPECT_LT(std::sqrt(var), 0.1 * mean);
     EXPECT_NEAR(mean / reference, 1.0, 0.1);
@@ -813,17 +813,51 @@ TEST(DropletRender, BitIdenticalForOneAndTwoThreads)
     DropletRenderSettings s;
     s.spp = 4;
     DropletRenderResult r1, r2;
-    std::string error;
-    s.nthreads = 1;
-    ASSERT_TRUE(droplet_render(r1, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error));
-    s.nthreads = 2;
-    ASSERT_TRUE(droplet_render(r2, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error));
+    ASSERT_TRUE(droplet_render(r1, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, {}, 1));
+    ASSERT_TRUE(droplet_render(r2, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, {}, 2));
     for (auto [a, b] : { std::pair { &r1.I_aug, &r2.I_aug }, std::pair { &r1.M, &r2.M },
-                         std::pair { &r1.passes, &r2.passes } }) {
+             std::pair { &r1.passes, &r2.passes } }) {
         const auto pa = pixels(*a), pb = pixels(*b);
         ASSERT_EQ(pa.size(), pb.size());
         EXPECT_EQ(0, std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(float)));
     }
+}
+
+// A region of interest is the same render cut out: its pixels bit-identical
+// to the full render (photons, the water map and the sky-light grid are the
+// whole image's); outside it I_aug = I_naug and M = 0. This is what lets a
+// farm split a frame into tiles.
+TEST(DropletRender, RegionOfInterestIsTheFullRenderCutOut)
+{
+    PlaneScene sc(64, 48);
+    const V3f c = sc.plane_point(30, 22);
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.012f, 80.0f) };
+    DropletRenderSettings s;
+    s.spp = 4;
+    DropletRenderResult full, part;
+    ASSERT_TRUE(droplet_render(full, sc.photo, sc.proxy, sc.solve, sc.env, drops, s));
+    const OIIO::ROI roi(20, 41, 13, 30); // crosses the droplet and its shadow
+    ASSERT_TRUE(droplet_render(part, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, roi))
+        << part.geterror(false);
+    const auto fa = pixels(full.I_aug), pa = pixels(part.I_aug), pn = pixels(part.I_naug);
+    const auto fm = pixels(full.M), pm = pixels(part.M);
+    const int W = 64, nch = full.I_aug.nchannels();
+    size_t inside = 0, changed_inside = 0;
+    for (int y = 0; y < 48; ++y)
+        for (int x = 0; x < W; ++x) {
+            const size_t i = size_t(y) * W + x;
+            const bool in = roi.contains(x, y);
+            inside += in;
+            EXPECT_EQ(pm[i], in ? fm[i] : 0.0f) << x << "," << y;
+            for (int ch = 0; ch < nch; ++ch) {
+                const size_t k = i * nch + ch;
+                EXPECT_EQ(pa[k], in ? fa[k] : pn[k]) << x << "," << y << " channel " << ch;
+                changed_inside += in && fa[k] != pn[k];
+            }
+        }
+    EXPECT_EQ(inside, size_t(21 * 17));
+    EXPECT_GT(changed_inside, 100u)
+        << "the region must hold droplet pixels for the test to mean anything";
 }
 
 // --- Bad input -----------------------------------------------------------------
@@ -840,8 +874,8 @@ TEST(DropletRenderBadInput, PanoramaWithNanInfNegativeWarnsAndNoNanOut)
     s.spp = 4;
     s.trace_all = true;
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error)) << error;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+        << r.geterror(false);
     EXPECT_TRUE(any_warning_contains(r, "NaN, infinite or negative")) << "no warning";
     for (const ImageBuf* b : { &r.I_aug, &r.I_naug, &r.M, &r.passes })
         for (float v : pixels(*b))
@@ -856,14 +890,13 @@ TEST(DropletRenderBadInput, DropletOutsideTheImageOrOffTheProxyWarns)
     DropletRenderSettings s;
     s.spp = 1;
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, outside, s, &error));
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, outside, s));
     EXPECT_TRUE(any_warning_contains(r, "outside the image"));
     // On screen, but the proxy covers nothing: off the proxy.
     ImageBuf empty_proxy = make_plane_proxy(sc.tc, V3f(0, sc.plane_y, 0), V3f(0, 1, 0), false);
     const V3f c = sc.plane_point(24, 18);
     MeshList on_screen = { make_cap(c.x, c.z, sc.plane_y, 0.01f, 70.0f) };
-    ASSERT_TRUE(droplet_render(r, sc.photo, empty_proxy, sc.solve, sc.env, on_screen, s, &error));
+    ASSERT_TRUE(droplet_render(r, sc.photo, empty_proxy, sc.solve, sc.env, on_screen, s));
     EXPECT_TRUE(any_warning_contains(r, "off the proxy"));
     for (float v : pixels(r.I_aug))
         ASSERT_TRUE(std::isfinite(v));
@@ -874,18 +907,17 @@ TEST(DropletRenderBadInput, OverlappingDropletsWarnAndRenderAsUnion)
     PlaneScene sc(48, 36);
     const V3f c = sc.plane_point(24, 18);
     MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.012f, 70.0f),
-                       make_cap(c.x + 0.008f, c.z, sc.plane_y, 0.012f, 70.0f) };
+        make_cap(c.x + 0.008f, c.z, sc.plane_y, 0.012f, 70.0f) };
     DropletRenderSettings s;
     s.spp = 2;
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error));
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s));
     EXPECT_TRUE(any_warning_contains(r, "overlap"));
     for (float v : pixels(r.I_aug))
         ASSERT_TRUE(std::isfinite(v));
     // Two separate droplets do not warn.
     drops[1] = make_cap(c.x + 0.05f, c.z, sc.plane_y, 0.012f, 70.0f);
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, &error));
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s));
     EXPECT_FALSE(any_warning_contains(r, "overlap"));
 }
 
@@ -895,9 +927,8 @@ TEST(DropletRenderBadInput, ZeroSamplesFailsWithAMessage)
     DropletRenderSettings s;
     s.spp = 0;
     DropletRenderResult r;
-    std::string error;
-    EXPECT_FALSE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, {}, s, &error));
-    EXPECT_NE(error.find("spp"), std::string::npos) << error;
+    EXPECT_FALSE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, {}, s));
+    EXPECT_NE(r.geterror(false).find("spp"), std::string::npos) << r.geterror(false);
     // And the declaration refuses spp=0 on the command line.
     DropletRenderOp op;
     Params p(&op.decl());
@@ -913,8 +944,8 @@ TEST(DropletRenderBadInput, EmptySceneWarnsAndIsIdentity)
     OpContext ctx;
     MeshList empty_list;
     std::vector<Item> in = { Item::colour(sc.photo, "lin_rec709"), Item::data(sc.proxy),
-                             Item::data(sc.solve), Item::colour(sc.env, "lin_rec709"),
-                             Item::mesh(empty_list) }, out;
+        Item::data(sc.solve), Item::colour(sc.env, "lin_rec709"), Item::mesh(empty_list) },
+                      out;
     ASSERT_TRUE(op.run(ctx, in, Params(&op.decl()), out)) << ctx.error;
     bool warned = false;
     for (const auto& w : ctx.warnings)
@@ -924,8 +955,7 @@ TEST(DropletRenderBadInput, EmptySceneWarnsAndIsIdentity)
     // A list with one mesh without triangles: a warning naming the droplet.
     MeshList degenerate(1);
     DropletRenderResult r;
-    std::string error;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, degenerate, {}, &error));
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, degenerate, {}));
     EXPECT_TRUE(any_warning_contains(r, "droplet 0 is empty"));
     EXPECT_TRUE(r.identity);
 }
@@ -936,10 +966,9 @@ TEST(DropletRenderBadInput, MissingMetadataOrChannelsFailsClearly)
     ImageBuf no_sun = sc.solve;
     no_sun.specmod().erase_attribute("dfx:Esun");
     DropletRenderResult r;
-    std::string error;
-    EXPECT_FALSE(droplet_render(r, sc.photo, sc.proxy, no_sun, sc.env, {}, {}, &error));
-    EXPECT_NE(error.find("dfx:Esun"), std::string::npos) << error;
+    EXPECT_FALSE(droplet_render(r, sc.photo, sc.proxy, no_sun, sc.env, {}, {}));
+    EXPECT_NE(r.geterror(false).find("dfx:Esun"), std::string::npos) << r.geterror(false);
     ImageBuf small_proxy = make_plane_proxy(TestCamera(), V3f(0, -1, 0), V3f(0, 1, 0));
-    EXPECT_FALSE(droplet_render(r, sc.photo, small_proxy, sc.solve, sc.env, {}, {}, &error));
-    EXPECT_NE(error.find("proxy is"), std::string::npos) << error;
+    EXPECT_FALSE(droplet_render(r, sc.photo, small_proxy, sc.solve, sc.env, {}, {}));
+    EXPECT_NE(r.geterror(false).find("proxy is"), std::string::npos) << r.geterror(false);
 }

@@ -43,8 +43,8 @@ make_plane_proxy(const TestCamera& tc, const V3f& p0, const V3f& normal, bool co
             const double t = (p0.x * n.x + p0.y * n.y + p0.z * n.z) / denom;
             if (!(t > 0) || std::fabs(denom) < 1e-9)
                 continue;
-            const float px[7] = { n.x, n.y, n.z, float(t * d.x), float(t * d.y), float(t * d.z),
-                                  1.0f };
+            const float px[7]
+                = { n.x, n.y, n.z, float(t * d.x), float(t * d.y), float(t * d.z), 1.0f };
             buf.setpixel(x, y, px, 7);
         }
     return buf;
@@ -53,7 +53,7 @@ make_plane_proxy(const TestCamera& tc, const V3f& p0, const V3f& normal, bool co
 /// SOLVE image with a per-pixel albedo (function of the pixel), k = 0.
 inline OIIO::ImageBuf
 make_solve(const TestCamera& tc, const std::function<V3f(int, int)>& albedo, const V3f& esun,
-           const V3f& sundir, const V3f& lenv = V3f(-1))
+    const V3f& sundir, const V3f& lenv = V3f(-1))
 {
     OIIO::ImageSpec spec(tc.width, tc.height, 5, OIIO::TypeFloat);
     spec.channelnames = { "albedo.R", "albedo.G", "albedo.B", "specular.k", "stroke.mask" };
@@ -108,7 +108,7 @@ make_sphere(const V3f& centre, float radius, int rings = 64, int segments = 128)
         for (int j = 0; j < segments; ++j) {
             const double phi = 2 * k_pi * j / segments;
             add(V3f(float(std::sin(theta) * std::cos(phi)), float(std::cos(theta)),
-                    float(std::sin(theta) * std::sin(phi))));
+                float(std::sin(theta) * std::sin(phi))));
         }
     }
     const int south = add(V3f(0, -1, 0));
@@ -117,7 +117,8 @@ make_sphere(const V3f& centre, float radius, int rings = 64, int segments = 128)
         m.triangles.push_back(Imath::V3i(north, ring(1, j + 1), ring(1, j)));
     for (int i = 1; i + 1 < rings; ++i)
         for (int j = 0; j < segments; ++j) {
-            const int a = ring(i, j), b = ring(i, j + 1), c = ring(i + 1, j), d = ring(i + 1, j + 1);
+            const int a = ring(i, j), b = ring(i, j + 1), c = ring(i + 1, j),
+                      d = ring(i + 1, j + 1);
             m.triangles.push_back(Imath::V3i(a, b, d));
             m.triangles.push_back(Imath::V3i(a, d, c));
         }
@@ -132,7 +133,7 @@ make_sphere(const V3f& centre, float radius, int rings = 64, int segments = 128)
 /// contact vertices and the ring edges are creases.
 inline TriangleMesh
 make_cap(float cx, float cz, float plane_y, float base_radius, float contact_deg, int rings = 32,
-         int segments = 96)
+    int segments = 96)
 {
     const double theta_c = contact_deg * k_pi / 180.0;
     const double R = base_radius / std::sin(theta_c);
@@ -150,7 +151,7 @@ make_cap(float cx, float cz, float plane_y, float base_radius, float contact_deg
         for (int j = 0; j < segments; ++j) {
             const double phi = 2 * k_pi * j / segments;
             V3f n(float(std::sin(theta) * std::cos(phi)), float(std::cos(theta)),
-                  float(std::sin(theta) * std::sin(phi)));
+                float(std::sin(theta) * std::sin(phi)));
             V3f p = centre + float(R) * n;
             if (i == rings)
                 p.y = plane_y;
@@ -162,7 +163,8 @@ make_cap(float cx, float cz, float plane_y, float base_radius, float contact_deg
         m.triangles.push_back(Imath::V3i(apex, ring(1, j + 1), ring(1, j)));
     for (int i = 1; i < rings; ++i)
         for (int j = 0; j < segments; ++j) {
-            const int a = ring(i, j), b = ring(i, j + 1), c = ring(i + 1, j), d = ring(i + 1, j + 1);
+            const int a = ring(i, j), b = ring(i, j + 1), c = ring(i + 1, j),
+                      d = ring(i + 1, j + 1);
             m.triangles.push_back(Imath::V3i(a, b, d));
             m.triangles.push_back(Imath::V3i(a, d, c));
         }
@@ -179,8 +181,9 @@ make_cap(float cx, float cz, float plane_y, float base_radius, float contact_deg
         std::vector<int> current(segments);
         for (int j = 0; j < segments; ++j) {
             const double phi = 2 * k_pi * j / segments;
-            current[j] = add(V3f(cx + r * float(std::cos(phi)), plane_y, cz + r * float(std::sin(phi))),
-                             V3f(0, -1, 0));
+            current[j]
+                = add(V3f(cx + r * float(std::cos(phi)), plane_y, cz + r * float(std::sin(phi))),
+                    V3f(0, -1, 0));
             m.contact_vertices.push_back(current[j]);
         }
         for (int j = 0; j < segments; ++j) {
@@ -229,4 +232,4 @@ make_slab(float x0, float x1, float z0, float z1, float plane_y, float depth)
     return m;
 }
 
-}  // namespace dfx::testing
+} // namespace dfx::testing

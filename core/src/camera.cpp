@@ -85,4 +85,29 @@ get_camera_metadata(
     return true;
 }
 
+void
+lens_ray(const Camera& camera, const ThinLens& lens, double px, double py, double lx, double ly,
+    Imath::V3d& origin, Imath::V3d& direction)
+{
+    const Imath::V3d d = camera.ray_direction(px, py);
+    if (!lens.enabled()) {
+        origin = Imath::V3d(0.0);
+        direction = d;
+        return;
+    }
+    const Imath::V3d axis = apply(camera.world_from_camera, Imath::V3d(0, 0, -1));
+    const Imath::V3d focus_point = d * (lens.focus / d.dot(axis));
+    origin
+        = apply(camera.world_from_camera, Imath::V3d(lx * lens.aperture, ly * lens.aperture, 0.0));
+    direction = (focus_point - origin).normalized();
+}
+
+double
+coc_radius_pixels(const Camera& camera, const ThinLens& lens, double depth)
+{
+    if (!lens.enabled() || !(depth > 0))
+        return 0.0;
+    return camera.focal_pixels * lens.aperture * std::fabs(1.0 / lens.focus - 1.0 / depth);
+}
+
 } // namespace dfx

@@ -40,6 +40,25 @@ struct Camera {
     double pixel_footprint(double depth) const { return depth / focal_pixels; }
 };
 
+/// A thin lens centred on the camera's origin, in the lens plane z = 0 of
+/// camera space (docs/design.md §1, "Depth of field"). The ray through pixel
+/// position (px, py) and lens point ℓ passes through the point of the pinhole
+/// ray at depth `focus` along the view axis, so a point at depth d is imaged as
+/// a disc of radius focal_pixels·aperture·|1/focus − 1/d| pixels.
+struct ThinLens {
+    double aperture = 0; ///< lens radius, metres (focal length / (2 · f-number)); 0: pinhole
+    double focus = 0; ///< focus distance along the view axis, metres
+    bool enabled() const { return aperture > 0 && focus > 0; }
+};
+
+/// The lens ray of pixel position (px, py) through the lens point (lx, ly) of
+/// the unit disc (scaled by the aperture): world origin and unit direction.
+void lens_ray(const Camera& camera, const ThinLens& lens, double px, double py, double lx,
+    double ly, Imath::V3d& origin, Imath::V3d& direction);
+
+/// Radius in pixels of the circle of confusion of a point at `depth` metres.
+double coc_radius_pixels(const Camera& camera, const ThinLens& lens, double depth);
+
 /// Where the field of view came from, for messages and metadata.
 enum class FovSource { Parameter, Exif, Default50mm };
 

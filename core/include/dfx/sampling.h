@@ -102,6 +102,21 @@ hammersley_rotated(int k, int n, float r1, float r2, float& u1, float& u2)
     u2 -= std::floor(u2);
 }
 
+/// The unit square onto the unit disc (Shirley–Chiu concentric map):
+/// area-preserving, so strata of the square stay compact on the disc.
+inline void
+concentric_disc(float u1, float u2, float& x, float& y)
+{
+    const float dx = 2.0f * u1 - 1.0f, dy = 2.0f * u2 - 1.0f;
+    float r = 0, phi = 0;
+    if (std::fabs(dx) > std::fabs(dy))
+        r = dx, phi = 0.25f * k_pi_f * (dy / dx);
+    else if (dy != 0.0f)
+        r = dy, phi = 0.5f * k_pi_f - 0.25f * k_pi_f * (dx / dy);
+    x = r * std::cos(phi);
+    y = r * std::sin(phi);
+}
+
 /// Area of the intersection of two discs of radii r1, r2 whose centres are d
 /// apart (plane geometry; for small angular discs on the sphere it is their
 /// overlap solid angle to second order).

@@ -62,7 +62,8 @@ TEST(ThinLens, RaysOfAPixelMeetInThePlaneOfFocusAndSpreadAsTheCircleOfConfusion)
     // A point at depth 0.8 and one at 4.0: the images through rim lens points
     // lie on a circle of the closed-form radius around the pinhole image.
     for (const double depth : { 0.8, 4.0 }) {
-        const V3d X = cam.ray_direction(410.0, 300.0) * (depth / cam.ray_direction(410, 300).dot(axis));
+        const V3d X
+            = cam.ray_direction(410.0, 300.0) * (depth / cam.ray_direction(410, 300).dot(axis));
         double cx = 0, cy = 0;
         ASSERT_TRUE(cam.project(X, cx, cy));
         const double expected = coc_radius_pixels(cam, lens, depth);

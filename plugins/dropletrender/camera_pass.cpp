@@ -6,6 +6,7 @@
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <numeric>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -30,6 +31,11 @@ struct CameraFrame {
     std::vector<int> first_pass, rest_pass;
     std::vector<float> coverage, shadow;
     std::vector<V3f> droplet_rgb, caustic_rad;
+    // Depth of field: pixels whose lens rays may see a change (the footprint
+    // grown by the largest circle of confusion) and ΔE_env per pixel.
+    bool lens = false;
+    std::vector<uint8_t> lens_mask;
+    std::vector<V3f> delta_px;
 };
 
 // I_naug everywhere: the proxy shading without droplets (photo off the proxy),
@@ -114,6 +120,7 @@ public:
     }
     /// False when nothing changes at this pixel (I_aug = I_naug there).
     bool render();
+    bool render_lens();
 
 private:
     struct SampleResult {
@@ -123,12 +130,16 @@ private:
         V3f L_drop { 0 }; // the droplet part: L × hit
         float blocked = 0; // sun blocked on the proxy part
         float vis = 1; // sun visibility of a proxy sample
+        V3f base { 0 }; // the radiance along the sample's ray without droplets
+        V3f caustic { 0 }; // caustic radiance of its proxy point (lens samples)
     };
     const V3f& delta();
     V3f direct_caustic(const V3f& q) const;
     void proxy_point(const V3f& dir, V3f& q, float& t_proxy) const;
     Hit camera_hit(const V3f& dir, V3f& q, float t_proxy);
     SampleResult sample(int s);
+    SampleResult lens_sample(int s);
+    bool pixel_of(const V3f& p, size_t& j, int& jx, int& jy) const;
     void accumulate(const SampleResult& r);
     int adaptive_samples();
     bool corners_agree(bool all_hit, bool all_lit);
@@ -142,7 +153,8 @@ private:
     V3f base { 0 }, nn { 0 }, pp { 0 };
     uint64_t pixel_shift = 0;
     double diff[3] = { 0, 0, 0 }, drop[3] = { 0, 0, 0 };
-    double hits = 0, blocked = 0;
+    double hits = 0, blocked = 0, caustic[3] = { 0, 0, 0 };
+    std::vector<int> lens_perm; // sample → lens stratum (render_lens)
     bool delta_done = false;
     V3f delta_value { 0 };
 };
@@ -206,10 +218,13 @@ PixelTracer::camera_hit(const V3f& dir, V3f& q, float t_proxy)
 PixelTracer::SampleResult
 PixelTracer::sample(int s)
 {
+    if (F.lens)
+        return lens_sample(s);
     const int gsx = F.sx, gsy = F.sy;
     const DropletRenderSettings& st = R.m_settings;
     SampleResult r;
     r.L = base;
+    r.base = base;
     Sampler rng { st.seed, uint64_t(i), uint64_t(s) };
     // The sample's sky-under-water direction stratum: another permutation of
     // the strata than its image position's.
@@ -253,14 +268,112 @@ PixelTracer::sample(int s)
     return r;
 }
 
+// The pixel whose PROXY point stands for world point p (pinhole projection).
+bool
+PixelTracer::pixel_of(const V3f& p, size_t& j, int& jx, int& jy) const
+{
+    double sx = 0, sy = 0;
+    if (!R.m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy) || !(sx >= 0) || !(sy >= 0)
+        || sx >= F.W || sy >= F.H)
+        return false;
+    jx = int(sx), jy = int(sy);
+    j = size_t(jy) * F.W + jx;
+    return true;
+}
+
+// One sample through the thin lens. Its value is the change the droplets make
+// along its ray: the proxy point it meets is shaded with that point's pixel
+// (albedo, normal, sky, caustic, ΔE_env, sun visibility traced from the
+// point), and `base` is that pixel's I_naug, so away from the droplets every
+// sample changes nothing and the photo keeps its own blur exactly.
+PixelTracer::SampleResult
+PixelTracer::lens_sample(int s)
+{
+    const int gsx = F.sx, gsy = F.sy;
+    const DropletRenderSettings& st = R.m_settings;
+    SampleResult r;
+    r.L = base;
+    r.base = base;
+    Sampler rng { st.seed, uint64_t(i), uint64_t(s) };
+    const uint64_t n_strata = uint64_t(gsx) * gsy;
+    rng.stratum = int((uint64_t(s) * coprime_step(n_strata) + pixel_shift) % n_strata);
+    rng.strata_x = gsx, rng.strata_y = gsy;
+    const float ux = rng.next(), uy = rng.next();
+    const float jx = (float(s % gsx) + ux) / float(gsx);
+    const float jy = (float(s / gsx) + uy) / float(gsy);
+    // The lens point: its stratum by the pixel's random permutation (a linear
+    // one would tie lens and image position together and focus a glint the
+    // lens should spread), mapped onto the disc.
+    const int ls = lens_perm[size_t(s)];
+    float lx = 0, ly = 0;
+    concentric_disc((float(ls % gsx) + rng.next()) / float(gsx),
+        (float(ls / gsx) + rng.next()) / float(gsy), lx, ly);
+    Imath::V3d od, dd;
+    lens_ray(R.m_camera, R.m_lens, x + jx, y + jy, lx, ly, od, dd);
+    const V3f org(float(od.x), float(od.y), float(od.z));
+    const V3f dir(float(dd.x), float(dd.y), float(dd.z));
+    const Hit h = R.intersect(R.m_scene_all, org, dir);
+    ++rays;
+    if (!h.valid)
+        return r; // the background: the photo stays
+    size_t j = 0;
+    int px = 0, py = 0;
+    if (h.geom == k_proxy_geom) {
+        const V3f q = org + h.t * dir;
+        if (!pixel_of(q, j, px, py) || R.m_pix_a[j] <= 0.0f)
+            return r;
+        r.base = V3f(load3(&F.naug[j * F.nch]));
+        const V3f nj = R.m_pix_n[j];
+        const bool shadowed = (F.mask[j] & (Renderer::k_fp_camera | Renderer::k_fp_shadow))
+            && R.may_be_shadowed(q, px, py);
+        r.vis = shadowed ? R.sun_visibility(q, nj, rng) : 1.0f;
+        r.blocked = 1.0f - r.vis;
+        const V3f e_c = R.m_pix_wet[j] ? R.caustic_at(q, false) : R.m_pix_caustic[j];
+        r.L = shade_proxy(R.m_pix_albedo[j], R.m_pix_k[j], F.n_dot_l[j], F.n_dot_h[j], R.m_esun,
+            r.vis, e_c, F.e_env[j], F.delta_px[j]);
+        r.caustic = cw_mul(R.m_pix_albedo[j], e_c) * (1.0f / k_pi_f);
+        return r;
+    }
+    // A droplet: without it the ray would see the proxy behind it (or the
+    // photo in its direction).
+    const Hit hp = R.intersect(R.m_scene_proxy, org, dir);
+    ++rays;
+    const V3f behind = hp.valid ? org + hp.t * dir : org + 1e4f * dir;
+    if (pixel_of(behind, j, px, py))
+        r.base = V3f(load3(&F.naug[j * F.nch]));
+    // The footprint of one sample: its image stratum grown by what its lens
+    // stratum spans at the droplet's depth (a side of c·√(π/n) pixels), so a
+    // glint — the sun's image at about that depth — is integrated over both
+    // and its energy spreads over the circle of confusion without a lottery of
+    // which lens point saw it. The panorama seen in the droplet blurs alike.
+    const V3f hit_point = org + h.t * dir;
+    const double coc = coc_radius_pixels(R.m_camera, R.m_lens, hit_point.dot(R.camera_axis()));
+    const float grow = float(1.0 + coc * std::sqrt(k_pi / double(n_strata)) * gsx);
+    PathRay ray { org, dir, {} };
+    const Imath::V3d d0 = R.m_camera.ray_direction(x + jx, y + jy);
+    const Imath::V3d ddx = R.m_camera.ray_direction(x + jx + 1.0 / gsx, y + jy) - d0;
+    const Imath::V3d ddy = R.m_camera.ray_direction(x + jx, y + jy + 1.0 / gsy) - d0;
+    ray.fp.valid = true;
+    ray.fp.dddx = grow * V3f(float(ddx.x), float(ddx.y), float(ddx.z));
+    ray.fp.dddy = grow * V3f(float(ddy.x), float(ddy.y), float(ddy.z));
+    ray.fp.centre_x = 0.5f - ux, ray.fp.centre_y = 0.5f - uy;
+    r.L = st.dispersion ? R.trace_dispersive(ray, PathKind::Camera, rng, &h)
+                        : R.trace(ray, st.ior, 0, 1.0f, 0, PathKind::Camera, rng, &h);
+    r.hit = 1;
+    r.L_drop = r.L;
+    r.near_sun = rng.near_sun;
+    return r;
+}
+
 void
 PixelTracer::accumulate(const SampleResult& r)
 {
     hits += r.hit;
     blocked += r.blocked;
     for (int c = 0; c < 3; ++c) {
-        diff[c] += double(r.L[c]) - double(base[c]);
+        diff[c] += double(r.L[c]) - double(r.base[c]);
         drop[c] += r.L_drop[c];
+        caustic[c] += r.caustic[c];
     }
 }
 
@@ -344,6 +457,8 @@ PixelTracer::adaptive_samples()
 bool
 PixelTracer::render()
 {
+    if (F.lens)
+        return render_lens();
     const uint8_t flags = F.mask[i];
     on_proxy = R.m_pix_a[i] > 0.0f;
     if (!flags || (!on_proxy && !(flags & Renderer::k_fp_camera)))
@@ -379,6 +494,91 @@ PixelTracer::render()
     if (on_proxy)
         F.caustic_rad[i] = cw_mul(R.m_pix_albedo[i], direct_caustic(pp)) * (1.0f / k_pi_f);
     return true;
+}
+
+// Through the lens every pixel of the grown footprint takes all its samples.
+bool
+PixelTracer::render_lens()
+{
+    if (!F.lens_mask[i])
+        return false;
+    const int nch = F.nch;
+    on_proxy = R.m_pix_a[i] > 0.0f;
+    base = V3f(load3(&F.naug[i * nch]));
+    nn = R.m_pix_n[i], pp = R.m_pix_p[i];
+    pixel_shift = mix64(uint64_t(i) ^ (uint64_t(R.m_settings.seed) << 40));
+    lens_perm.resize(size_t(F.spp));
+    std::iota(lens_perm.begin(), lens_perm.end(), 0);
+    for (int k = F.spp - 1; k > 0; --k) // Fisher–Yates from the pixel's hash stream
+        std::swap(lens_perm[size_t(k)],
+            lens_perm[size_t(
+                mix64(pixel_shift + 0x9e3779b97f4a7c15ULL * uint64_t(k)) % uint64_t(k + 1))]);
+    for (int s = 0; s < F.spp; ++s)
+        accumulate(sample(s));
+    const int used = F.spp;
+    for (int c = 0; c < 3; ++c) {
+        float v = float(double(base[c]) + diff[c] / used);
+        if (!std::isfinite(v))
+            v = base[c];
+        F.aug[i * nch + c] = diff[c] == 0.0 ? base[c] : v;
+        F.droplet_rgb[i][c] = float(drop[c] / used);
+        F.caustic_rad[i][c] = float(caustic[c] / used);
+    }
+    F.coverage[i] = float(hits / used);
+    F.shadow[i] = float(blocked / used);
+    return true;
+}
+
+// Depth of field: ΔE_env at every footprint pixel (lens samples look it up at
+// the pixel they meet), and the footprint grown by the largest circle of
+// confusion of the proxy and the droplets, so every pixel whose lens rays may
+// see a change is traced.
+void
+Renderer::prepare_lens(CameraFrame& f, DropletRenderStats& stats) const
+{
+    const int W = f.W, H = f.H;
+    const size_t n = size_t(W) * H;
+    f.lens = true;
+    f.adaptive = false;
+    f.delta_px.assign(n, V3f(0));
+    tbb::parallel_for(0, H, [&](int y) {
+        for (int x = 0; x < W; ++x) {
+            const size_t i = size_t(y) * W + x;
+            if (m_pix_a[i] > 0.0f && (f.mask[i] & k_fp_env))
+                f.delta_px[i] = sky_delta(f.grid, f.mask, i, x, y);
+        }
+    });
+    const V3f axis = camera_axis();
+    double coc = 0;
+    for (size_t i = 0; i < n; ++i)
+        if (f.mask[i] && m_pix_a[i] > 0.0f)
+            coc = std::max(coc, coc_radius_pixels(m_camera, m_lens, m_pix_p[i].dot(axis)));
+    for (size_t j = 0; j < m_sphere_centre.size(); ++j)
+        for (const float side : { -1.0f, 1.0f }) {
+            const float depth = m_sphere_centre[j].dot(axis) + side * m_sphere_radius[j];
+            coc = std::max(coc, coc_radius_pixels(m_camera, m_lens, std::max(1e-6f, depth)));
+        }
+    stats.max_coc_pixels = coc;
+    const int r = int(std::ceil(std::min(coc, double(k_dof_max_coc_pixels)))) + 1;
+    // Square dilation, separable: rows, then columns.
+    std::vector<uint8_t> rows(n, 0);
+    f.lens_mask.assign(n, 0);
+    tbb::parallel_for(0, H, [&](int y) {
+        for (int x = 0; x < W; ++x) {
+            uint8_t any = 0;
+            for (int k = std::max(0, x - r); k <= std::min(W - 1, x + r) && !any; ++k)
+                any = f.mask[size_t(y) * W + k];
+            rows[size_t(y) * W + x] = any ? 1 : 0;
+        }
+    });
+    tbb::parallel_for(0, H, [&](int y) {
+        for (int x = 0; x < W; ++x) {
+            uint8_t any = 0;
+            for (int k = std::max(0, y - r); k <= std::min(H - 1, y + r) && !any; ++k)
+                any = rows[size_t(k) * W + x];
+            f.lens_mask[size_t(y) * W + x] = any;
+        }
+    });
 }
 
 void
@@ -424,6 +624,8 @@ Renderer::camera_pass(
         ((s % f.sx) % 2 == 0 && (s / f.sx) % 2 == 0 ? f.first_pass : f.rest_pass).push_back(s);
     if (f.first_pass.size() > 64)
         f.first_pass.resize(0); // beyond 64 first-pass samples: plain sampling
+    if (m_lens.enabled())
+        prepare_lens(f, out.stats);
 
     // A region of interest: only its pixels are traced (image coordinates).
     const int x0 = roi.defined() ? std::max(0, roi.xbegin - ps.x) : 0;

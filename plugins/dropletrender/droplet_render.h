@@ -71,11 +71,23 @@ struct DropletRenderSettings {
     std::optional<Imath::V3f> esun; ///< override dfx:Esun (R, G, B)
     std::optional<Imath::V3f> sundir; ///< override dfx:sundir (towards the sun, world)
     std::string passes; ///< write the compositor passes to this EXR (the operator does)
+    // Depth of field (README "Depth of field"): a thin lens of radius `aperture`
+    // focused at `focus`, or from fstop and the focal length, or the proxy's
+    // dfx:lens_aperture / dfx:focus_distance (DofEstimate), or EXIF FNumber.
+    bool dof = true; ///< use a lens when one is given or known; 0: pinhole
+    std::optional<float> focus; ///< focus distance along the view axis, metres
+    std::optional<float> aperture; ///< lens radius, metres
+    std::optional<float> fstop; ///< f-number (with focal_length or EXIF FocalLength)
+    std::optional<float> focal_length; ///< real focal length, mm (default: EXIF, else from hfov)
     // Not parameters:
     int max_photons = 2000000; ///< photons per droplet at most, at 16 spp (× spp/16)
     ProgressFn progress; ///< fraction in [0, 1]
 };
 const ParamTable<DropletRenderSettings>& dropletrender_params();
+
+/// Depth of field: the traced footprint grows by at most this many pixels
+/// (circles of confusion beyond it are cut, with a warning).
+constexpr int k_dof_max_coc_pixels = 64;
 
 struct DropletRenderStats {
     size_t traced_pixels = 0;
@@ -103,6 +115,8 @@ struct DropletRenderStats {
     size_t wet_pixels = 0; ///< sky-under-water map nodes (every 2nd pixel) under water
     double water_seconds = 0; ///< the sky-under-water map
     size_t water_rays_cast = 0; ///< its Embree queries
+    double lens_aperture = 0, lens_focus = 0; ///< the lens used (0: pinhole), metres
+    double max_coc_pixels = 0; ///< largest circle of confusion traced, pixels
     size_t water_fallbacks = 0; ///< leaf points under water off the map (traced on the spot)
     int water_rays = 0; ///< sky-under-water paths per wet pixel (after spp scaling)
 };

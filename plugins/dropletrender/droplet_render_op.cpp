@@ -93,6 +93,23 @@ dropletrender_params()
               .add("esun", &S::esun, "override dfx:Esun of the solve (R,G,B)", 0, 1e9)
               .add("sundir", &S::sundir,
                   "override dfx:sundir of the solve (x,y,z towards the sun, world)", -1e9, 1e9)
+              .add("dof", &S::dof,
+                  "depth of field: a thin lens when aperture=, fstop= or the proxy's "
+                  "dfx:lens_aperture (--dofestimate) is known (0: pinhole)")
+              .add("focus", &S::focus,
+                  "focus distance along the view axis, metres (default: the proxy's "
+                  "dfx:focus_distance)",
+                  1e-6, 1e9)
+              .add("aperture", &S::aperture,
+                  "lens radius, metres (= focal length / (2 f-number); default: from fstop=, "
+                  "else the proxy's dfx:lens_aperture, else EXIF FNumber when focus is known)",
+                  0, 10)
+              .add("fstop", &S::fstop, "f-number of the lens (aperture = focal_length / (2 fstop))",
+                  0.5, 1000)
+              .add("focal_length", &S::focal_length,
+                  "real focal length, mm (default: EXIF FocalLength, else 18 / tan(hfov/2), the "
+                  "35 mm equivalent)",
+                  0.1, 10000)
               .add("passes", &S::passes, "write the compositor passes to this multi-layer EXR");
     return table;
 }
@@ -193,6 +210,16 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     ctx.info("photon pass " + std::to_string(st.photon_seconds) + " s, camera pass "
         + std::to_string(st.camera_seconds) + " s, " + std::to_string(st.total_rays)
         + " rays in all");
+    if (st.lens_aperture > 0)
+        ctx.info(
+            OIIO::Strutil::fmt::format("depth of field: lens radius {:.4g} m focused at {:.4g} "
+                                       "m; circles of confusion up to {:.1f} px",
+                st.lens_aperture, st.lens_focus, st.max_coc_pixels));
+    if (st.max_coc_pixels > k_dof_max_coc_pixels)
+        ctx.warn(OIIO::Strutil::fmt::format("depth of field: circles of confusion up to {:.0f} px; "
+                                            "the traced footprint grows by at most {} px, so the "
+                                            "blur of a change is cut there",
+            st.max_coc_pixels, k_dof_max_coc_pixels));
     ctx.info("I_naug vs photo on proxy pixels: mean relative difference "
         + std::to_string(100.0 * st.naug_mean_relative_error) + " %");
     if (st.naug_mean_relative_error > 0.01)

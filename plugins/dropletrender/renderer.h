@@ -87,10 +87,10 @@ struct DropletGeometry {
 
 /// A step coprime with n: s -> (s·step + shift) mod n permutes 0 … n−1.
 inline uint64_t
-coprime_step(uint64_t n)
+coprime_step(uint64_t n, int which = 0)
 {
     for (uint64_t candidate : { 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53 })
-        if (std::gcd(candidate, n) == 1)
+        if (std::gcd(candidate, n) == 1 && which-- == 0)
             return candidate;
     return 1;
 }
@@ -202,6 +202,8 @@ public:
         for (const auto& d : m_droplets)
             stats.droplet_triangles += d.indices.size() / 3;
         stats.bad_env_texels = m_env.bad_texels();
+        stats.lens_aperture = m_lens.aperture;
+        stats.lens_focus = m_lens.focus;
     }
     void photon_pass(DropletRenderStats& stats, const ProgressFn& progress);
     /// The pixels of `roi` (image coordinates; undefined: all) and the outputs.
@@ -211,6 +213,8 @@ public:
 private:
     // Scene construction
     bool build_proxy(std::string* error);
+    bool setup_lens(const ImageSpec& photo, const ImageSpec& proxy,
+        std::vector<std::string>& warnings, std::string* error);
     bool add_droplets(
         const MeshList& drops, std::vector<std::string>& warnings, std::string* error);
     void check_overlaps(std::vector<std::string>& warnings);
@@ -319,6 +323,8 @@ private:
     // camera_pass.cpp
     friend class PixelTracer;
     void naug_pass(CameraFrame& f, DropletRenderStats& stats) const;
+    void prepare_lens(CameraFrame& f, DropletRenderStats& stats) const;
+
     bool may_be_shadowed(const V3f& p, int x, int y) const;
     void write_images(DropletRenderResult& out, const CameraFrame& f, const ImageSpec& ps) const;
     // sky_light.cpp: ΔE_env at a pixel, on the grid, and where the grid holds
@@ -335,6 +341,7 @@ private:
     double m_sample_scale = 1.0;
     int m_cone_rays = 4; ///< ΔE_env cone rays per pixel and droplet: env_rays × m_sample_scale
     Camera m_camera;
+    ThinLens m_lens; ///< pinhole unless enabled()
     int m_width = 0, m_height = 0;
     V3f m_esun, m_sundir;
     float m_sun_half_angle = 0, m_sun_cos_half = 1, m_alpha = 1;

@@ -127,6 +127,8 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
         return fail("proxy has no camera metadata (dfx:hfov, dfx:pitch, dfx:roll)");
     m_camera = make_camera(m_width, m_height, hfov, nullptr, pitch, roll);
     m_plane_tolerance = float(4.0 / std::max(1e-9, m_camera.focal_pixels));
+    if (!setup_lens(ps, xs, warnings, error))
+        return false;
 
     // Environment: sanitised panorama, SH from dfx:sh9 or projected here.
     std::string why;
@@ -591,6 +593,69 @@ Renderer::check_overlaps(std::vector<std::string>& warnings)
     }
     if (pairs > 5)
         warnings.push_back(std::to_string(pairs) + " overlapping droplet pairs in all");
+}
+
+// The thin lens (docs/design.md §1 "Depth of field"): explicit parameters, then
+// the proxy's DofEstimate metadata, then the photo's EXIF; a pinhole when no
+// aperture is known. An aperture without a focus distance is an error.
+bool
+Renderer::setup_lens(const ImageSpec& photo, const ImageSpec& proxy,
+    std::vector<std::string>& warnings, std::string* error)
+{
+    m_lens = ThinLens {};
+    if (!m_settings.dof)
+        return true;
+    auto meta = [&](const char* name) {
+        for (const ImageSpec* sp : { &proxy, &photo })
+            if (const OIIO::ParamValue* p = sp->find_attribute(name))
+                if (p->type().basetype == OIIO::TypeDesc::FLOAT
+                    || p->type().basetype == OIIO::TypeDesc::DOUBLE)
+                    return double(sp->get_float_attribute(name, 0.0f));
+        return 0.0;
+    };
+    double focus = m_settings.focus ? double(*m_settings.focus) : meta("dfx:focus_distance");
+    double aperture = 0;
+    std::string source;
+    if (m_settings.aperture) {
+        aperture = *m_settings.aperture;
+        source = "aperture=";
+    }
+    const double exif_fnumber = photo.get_float_attribute("FNumber", 0.0f);
+    double fstop = m_settings.fstop ? double(*m_settings.fstop) : 0.0;
+    if (!m_settings.aperture && !m_settings.fstop && meta("dfx:lens_aperture") > 0) {
+        aperture = meta("dfx:lens_aperture");
+        source = "the proxy's dfx:lens_aperture";
+    } else if (!m_settings.aperture && !m_settings.fstop && m_settings.focus && exif_fnumber > 0) {
+        fstop = exif_fnumber; // EXIF only when the user gave the focus distance
+        source = "EXIF FNumber";
+    }
+    if (aperture == 0 && fstop > 0) {
+        double focal_mm = m_settings.focal_length ? double(*m_settings.focal_length)
+                                                  : photo.get_float_attribute("FocalLength", 0.0f);
+        if (!(focal_mm > 0))
+            focal_mm = 18.0 / std::tan(0.5 * m_camera.hfov_radians); // 35 mm equivalent
+        aperture = focal_mm / 1000.0 / (2.0 * fstop);
+        if (source.empty())
+            source = "fstop=";
+    }
+    if (!std::isfinite(aperture) || aperture < 0 || !std::isfinite(focus) || focus < 0) {
+        if (error)
+            *error = "lens: aperture and focus must be finite and non-negative";
+        return false;
+    }
+    if (aperture > 0 && !(focus > 0)) {
+        if (error)
+            *error = "lens: an aperture (from " + source
+                + ") but no focus distance: give focus= (metres along the view axis) or run "
+                  "--dofestimate on the proxy, or dof=0";
+        return false;
+    }
+    if (aperture == 0 && m_settings.focus)
+        warnings.push_back("focus= without an aperture (aperture=, fstop=, dfx:lens_aperture or "
+                           "EXIF FNumber): rendered with a pinhole");
+    m_lens.aperture = aperture;
+    m_lens.focus = aperture > 0 ? focus : 0.0;
+    return true;
 }
 
 } // namespace dfx::render

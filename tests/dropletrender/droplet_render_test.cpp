@@ -972,3 +972,174 @@ TEST(DropletRenderBadInput, MissingMetadataOrChannelsFailsClearly)
     EXPECT_FALSE(droplet_render(r, sc.photo, small_proxy, sc.solve, sc.env, {}, {}));
     EXPECT_NE(r.geterror(false).find("proxy is"), std::string::npos) << r.geterror(false);
 }
+
+// --- Depth of field ---------------------------------------------------------------
+
+namespace {
+
+// A water cap on a wall facing the camera at depth D: everything the droplet
+// changes (itself, its shadow, its caustic) lies at nearly one depth, where a
+// thin lens images the scene as the pinhole image convolved with a uniform
+// disc of radius c = f·A·|1/focus − 1/D| (docs/design.md §1).
+struct WallScene {
+    TestCamera tc;
+    float depth = 1.0f;
+    V3f sundir = V3f(-0.5f, 0.6f, 0.62f).normalized();
+    V3f esun { 3.0f, 2.8f, 2.5f };
+    V3f sky { 0.20f, 0.25f, 0.35f };
+    ImageBuf photo, proxy, solve, env;
+    MeshList drops;
+    WallScene()
+    {
+        tc.width = 96, tc.height = 72, tc.hfov = 40;
+        proxy = make_plane_proxy(tc, V3f(0, 0, -depth), V3f(0, 0, 1));
+        auto albedo = [](int x, int y) {
+            return V3f(0.25f + 0.2f * float((x / 5 + y / 5) % 2), 0.45f, 0.2f);
+        };
+        solve = make_solve(tc, albedo, esun, sundir, sky);
+        const V3f L = sky;
+        env = make_panorama(256, 128, [L](const V3f&) { return L; });
+        photo.reset(OIIO::ImageSpec(tc.width, tc.height, 3, OIIO::TypeFloat));
+        const float ndotl = std::max(0.0f, sundir.z);
+        for (int y = 0; y < tc.height; ++y)
+            for (int x = 0; x < tc.width; ++x) {
+                const V3f a = albedo(x, y);
+                float px[3];
+                for (int c = 0; c < 3; ++c)
+                    px[c] = a[c] / float(k_pi) * (esun[c] * ndotl + float(k_pi) * L[c]);
+                photo.setpixel(x, y, px, 3);
+            }
+        // A cap on the plane y = −depth, turned +90° about X onto the wall.
+        TriangleMesh cap = make_cap(0.0f, 0.0f, -depth, 0.05f, 80.0f);
+        for (V3f& p : cap.positions)
+            p = V3f(p.x, -p.z, p.y);
+        for (V3f& n : cap.normals)
+            n = V3f(n.x, -n.z, n.y);
+        drops = { cap };
+    }
+};
+
+// I_aug − I_naug, channel-summed per pixel.
+std::vector<double>
+change_of(const DropletRenderResult& r)
+{
+    const auto a = pixels(r.I_aug), b = pixels(r.I_naug);
+    std::vector<double> d(a.size() / 3, 0.0);
+    for (size_t i = 0; i < d.size(); ++i)
+        for (int c = 0; c < 3; ++c)
+            d[i] += double(a[3 * i + c]) - double(b[3 * i + c]);
+    return d;
+}
+
+// The change convolved with a uniform disc of radius c pixels (each pixel's
+// weight by 16×16 sub-samples of its area inside the disc).
+std::vector<double>
+disc_blur(const std::vector<double>& img, int W, int H, double c)
+{
+    const int r = int(std::ceil(c)) + 1;
+    std::vector<double> w(size_t(2 * r + 1) * (2 * r + 1), 0.0);
+    double total = 0;
+    for (int dy = -r; dy <= r; ++dy)
+        for (int dx = -r; dx <= r; ++dx) {
+            int inside = 0;
+            for (int sy = 0; sy < 16; ++sy)
+                for (int sx = 0; sx < 16; ++sx)
+                    inside
+                        += std::hypot(dx - 0.5 + (sx + 0.5) / 16, dy - 0.5 + (sy + 0.5) / 16) <= c;
+            total += w[size_t(dy + r) * (2 * r + 1) + (dx + r)] = inside;
+        }
+    std::vector<double> out(img.size(), 0.0);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            double acc = 0;
+            for (int dy = -r; dy <= r; ++dy)
+                for (int dx = -r; dx <= r; ++dx) {
+                    const int sx = x - dx, sy = y - dy;
+                    if (sx >= 0 && sy >= 0 && sx < W && sy < H)
+                        acc += w[size_t(dy + r) * (2 * r + 1) + (dx + r)]
+                            * img[size_t(sy) * W + sx];
+                }
+            out[size_t(y) * W + x] = acc / total;
+        }
+    return out;
+}
+
+} // namespace
+
+// Oracle: the disc convolution of the pinhole render's change (a closed-form
+// property of the thin lens for a scene at one depth). The unblurred pinhole
+// change is the control: it must be much farther from the oracle.
+TEST(DropletRenderDepthOfField, TheChangeBlursAsTheThinLensCircleOfConfusion)
+{
+    WallScene sc;
+    const int W = sc.tc.width, H = sc.tc.height;
+    DropletRenderSettings s;
+    s.spp = 64;
+    DropletRenderResult pin, lens;
+    ASSERT_TRUE(droplet_render(pin, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s))
+        << pin.geterror(false);
+    const double coc = 4.0;
+    const double focus = 0.5;
+    const double f_px = sc.tc.camera().focal_pixels;
+    s.focus = float(focus);
+    s.aperture = float(coc / (f_px * std::fabs(1 / focus - 1 / double(sc.depth))));
+    ASSERT_TRUE(droplet_render(lens, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s))
+        << lens.geterror(false);
+    EXPECT_NEAR(lens.stats.lens_aperture, *s.aperture, 1e-6);
+    EXPECT_NEAR(lens.stats.max_coc_pixels, coc, 0.3); // the droplet's depth spread
+    const auto d_pin = change_of(pin), d_lens = change_of(lens);
+    const auto oracle = disc_blur(d_pin, W, H, coc);
+    double err_lens = 0, err_pin = 0, norm = 0, sum_lens = 0, sum_oracle = 0;
+    for (size_t i = 0; i < oracle.size(); ++i) {
+        err_lens += std::fabs(d_lens[i] - oracle[i]);
+        err_pin += std::fabs(d_pin[i] - oracle[i]);
+        norm += std::fabs(oracle[i]);
+        sum_lens += d_lens[i];
+        sum_oracle += oracle[i];
+    }
+    std::printf("thin lens c = %.1f px: relative L1 error vs the disc-blurred pinhole change "
+                "%.2f %% (unblurred pinhole %.2f %%); total change %.5g vs %.5g\n",
+        coc, 100 * err_lens / norm, 100 * err_pin / norm, sum_lens, sum_oracle);
+    // Measured: 13.7 % (seed 0) and 13.2 % (seed 1) at 64 spp, 4.5 % without
+    // the sun glint at 256 spp; the rest is the glint's sampling through the
+    // lens, the droplet's own depth spread (c from 3.8 to 4 px) and parallax.
+    EXPECT_LT(err_lens / norm, 0.2);
+    EXPECT_GT(err_pin, 4.0 * err_lens);
+    EXPECT_NEAR(sum_lens / sum_oracle, 1.0, 0.03);
+}
+
+TEST(DropletRenderDepthOfField, PinholeUnlessALensIsKnownAndApertureNeedsAFocus)
+{
+    WallScene sc;
+    DropletRenderSettings s;
+    s.spp = 4;
+    DropletRenderResult a, b;
+    ASSERT_TRUE(droplet_render(a, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s));
+    EXPECT_EQ(a.stats.lens_aperture, 0.0);
+    // The proxy's DofEstimate metadata turns the lens on; dof=0 turns it off.
+    sc.proxy.specmod().attribute("dfx:focus_distance", 0.5f);
+    sc.proxy.specmod().attribute("dfx:lens_aperture", 0.004f);
+    ASSERT_TRUE(droplet_render(b, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s));
+    EXPECT_NEAR(b.stats.lens_aperture, 0.004, 1e-9);
+    EXPECT_NEAR(b.stats.lens_focus, 0.5, 1e-9);
+    s.dof = false;
+    ASSERT_TRUE(droplet_render(b, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s));
+    EXPECT_EQ(0,
+        std::memcmp(pixels(a.I_aug).data(), pixels(b.I_aug).data(),
+            pixels(a.I_aug).size() * sizeof(float)));
+    // An f-number: aperture = focal length / (2 N), the focal length from the
+    // 35 mm equivalent of the field of view without EXIF.
+    s.dof = true;
+    s.fstop = 2.0f;
+    s.focus = 0.6f;
+    ASSERT_TRUE(droplet_render(b, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s));
+    const double f_mm = 18.0 / std::tan(0.5 * 40.0 * k_pi / 180.0);
+    EXPECT_NEAR(b.stats.lens_aperture, f_mm / 1000.0 / 4.0, 1e-6);
+    // An aperture with no focus distance anywhere is an error naming the fix.
+    DropletRenderSettings t;
+    t.aperture = 0.01f;
+    WallScene plain;
+    EXPECT_FALSE(
+        droplet_render(b, plain.photo, plain.proxy, plain.solve, plain.env, plain.drops, t));
+    EXPECT_NE(b.geterror(false).find("no focus distance"), std::string::npos) << b.geterror(false);
+}

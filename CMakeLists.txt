@@ -43,6 +43,12 @@ add_subdirectory(plugins)
 add_subdirectory(tools/dfxtool)
 if(DFX_BUILD_TESTS)
     enable_testing()
+    # The environment of every test (GoogleTest, CLI cases, pytest).
+    set(DFX_TEST_ENV
+        "DFX_PLUGIN_PATH=${DFX_PLUGIN_OUTPUT_DIR}"
+        "OCIO=${PROJECT_SOURCE_DIR}/ocio_configs/dfx/config.ocio"
+        "DFX_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+        "DFX_BUILD_DIR=${PROJECT_BINARY_DIR}")
     add_subdirectory(tests)
 endif()
 if(DFX_BUILD_BENCH)

@@ -21,11 +21,7 @@ macro(dfx_test_uses)
 endmacro()
 
 set(DFX_TEST_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
-set(DFX_TEST_ENV
-    "DFX_PLUGIN_PATH=${DFX_PLUGIN_OUTPUT_DIR}"
-    "OCIO=${PROJECT_SOURCE_DIR}/ocio_configs/dfx/config.ocio"
-    "DFX_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
-    "DFX_BUILD_DIR=${PROJECT_BINARY_DIR}")
+# DFX_TEST_ENV (the environment every test runs in) is set in the top CMakeLists.txt.
 
 # A folder's tests: tests/<folder>/*_test.cpp and, beside the operator's own
 # sources, plugins/<folder>/*_test.cpp (an operator can be one folder).

@@ -1,14 +1,14 @@
 // SPDX-License-Identifier: Apache-2.0
 #include <dfx/color.h>
 
-#include <unistd.h>
-
 #include <cstdlib>
 #include <filesystem>
 
 #include <OpenColorIO/OpenColorIO.h>
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/strutil.h>
+
+#include <dfx/paths.h>
 
 namespace OCIO = OCIO_NAMESPACE;
 namespace fs = std::filesystem;
@@ -24,12 +24,10 @@ ColorContext::~ColorContext() = default;
 std::string
 ColorContext::bundled_config_path()
 {
-    char exe[4096];
-    const ssize_t n = readlink("/proc/self/exe", exe, sizeof(exe) - 1);
-    if (n > 0) {
-        exe[n] = '\0';
-        const fs::path installed = fs::path(exe).parent_path().parent_path() / "share" / "dfx"
-            / "ocio_configs" / "dfx" / "config.ocio";
+    const std::string prefix = install_prefix();
+    if (!prefix.empty()) {
+        const fs::path installed
+            = fs::path(prefix) / "share" / "dfx" / "ocio_configs" / "dfx" / "config.ocio";
         std::error_code ec;
         if (fs::exists(installed, ec))
             return installed.string();

@@ -31,18 +31,6 @@ is_exr(const std::string& path)
     return extension_of(path) == ".exr";
 }
 
-/// Colour space recorded in the file, most specific first.
-std::string
-colorspace_from_metadata(const OIIO::ImageSpec& spec, TypeDesc file_format)
-{
-    for (const char* attr : { "colorInteropID", "dfx:ColorSpace", "oiio:ColorSpace" }) {
-        std::string value = spec.get_string_attribute(attr);
-        if (!value.empty())
-            return value;
-    }
-    return file_format.is_floating_point() ? "scene_linear" : "sRGB";
-}
-
 std::string
 temporary_path_for(const fs::path& target)
 {
@@ -54,6 +42,42 @@ temporary_path_for(const fs::path& target)
 }
 
 } // namespace
+
+std::string
+colorspace_from_metadata(const OIIO::ImageSpec& spec, TypeDesc format)
+{
+    for (const char* attr : { "colorInteropID", "dfx:ColorSpace", "oiio:ColorSpace" }) {
+        std::string value = spec.get_string_attribute(attr);
+        if (!value.empty())
+            return value;
+    }
+    return format.is_floating_point() ? "scene_linear" : "sRGB";
+}
+
+void
+tag_colorspace(OIIO::ImageSpec& spec, const Item& item, const ColorContext& color)
+{
+    if (!item.is_data && !color.is_data(item.colorspace)) {
+        spec.attribute("oiio:ColorSpace", item.colorspace);
+        spec.attribute("colorInteropID", color.interop_id(item.colorspace));
+        spec.attribute("dfx:ColorSpace", item.colorspace);
+        Chromaticities c;
+        if (color.chromaticities(item.colorspace, c))
+            spec.attribute("chromaticities", TypeDesc(TypeDesc::FLOAT, 8), c.xy);
+    } else {
+        spec.erase_attribute("chromaticities");
+        spec.attribute("colorInteropID", "data");
+        spec.attribute("dfx:ColorSpace", "data");
+        spec.attribute("oiio:ColorSpace", "raw");
+    }
+}
+
+bool
+is_mesh_file(const std::string& path)
+{
+    const std::string ext = extension_of(path);
+    return ext == ".obj" || ext == ".ply";
+}
 
 bool
 is_display_format(const std::string& path)
@@ -77,6 +101,14 @@ read_item(const std::string& path, const ColorContext& color,
         return fail("cannot read '" + path + "': file does not exist");
     if (fs::is_directory(path, ec))
         return fail("cannot read '" + path + "': it is a folder");
+    if (is_mesh_file(path)) {
+        MeshList meshes;
+        std::string why;
+        if (!read_meshes(path, meshes, &why))
+            return fail(why);
+        out = Item::mesh(std::move(meshes), path);
+        return true;
+    }
     auto buf = std::make_shared<ImageBuf>(path);
     if (!buf->read(0, 0, /*force=*/true, OIIO::TypeFloat) || buf->has_error())
         return fail("cannot read '" + path + "': " + buf->geterror());
@@ -190,7 +222,7 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
     const std::string ext = extension_of(path);
 
     // Meshes go to OBJ / PLY; images never do.
-    if (item.is_mesh() || ext == ".obj" || ext == ".ply") {
+    if (item.is_mesh() || is_mesh_file(path)) {
         if (!item.is_mesh()) {
             result.error = "cannot write '" + path
                 + "': the top of the stack is an image, "
@@ -198,7 +230,7 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
                 + ext.substr(1) + " holds meshes";
             return result;
         }
-        if (ext != ".obj" && ext != ".ply") {
+        if (!is_mesh_file(path)) {
             result.error = "cannot write '" + path
                 + "': the top of the stack is a mesh list; write it to .obj or .ply";
             return result;
@@ -232,23 +264,10 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
         out.copy(*item.image);
     }
     OIIO::ImageSpec& spec = out.specmod();
-    if (colour) {
-        if (is_display_format(path)) {
-            spec.attribute("oiio:ColorSpace", "sRGB");
-        } else {
-            spec.attribute("oiio:ColorSpace", item.colorspace);
-            spec.attribute("colorInteropID", color.interop_id(item.colorspace));
-            spec.attribute("dfx:ColorSpace", item.colorspace);
-            Chromaticities c;
-            if (color.chromaticities(item.colorspace, c))
-                spec.attribute("chromaticities", TypeDesc(TypeDesc::FLOAT, 8), c.xy);
-        }
-    } else {
-        spec.erase_attribute("chromaticities");
-        spec.attribute("colorInteropID", "data");
-        spec.attribute("dfx:ColorSpace", "data");
-        spec.attribute("oiio:ColorSpace", "raw");
-    }
+    if (colour && is_display_format(path))
+        spec.attribute("oiio:ColorSpace", "sRGB");
+    else
+        tag_colorspace(spec, item, color);
     if (is_exr(path))
         spec.attribute("compression", options.compression.empty() ? "zip" : options.compression);
     else if (!options.compression.empty())

@@ -3,9 +3,13 @@
 
 #include <unistd.h>
 
+#include <array>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <map>
+#include <sstream>
 
 #include <OpenImageIO/strutil.h>
 
@@ -182,6 +186,218 @@ write_meshes(const MeshList& meshes, const std::string& path, std::string* error
         return false;
     }
     return true;
+}
+
+namespace {
+
+/// An OBJ index (1-based, or negative = from the end) as 0-based, -1 if bad.
+long
+obj_index(const std::string& text, size_t count)
+{
+    if (text.empty())
+        return -1;
+    char* end = nullptr;
+    const long i = std::strtol(text.c_str(), &end, 10);
+    if (!end || *end || i == 0)
+        return -1;
+    const long k = i > 0 ? i - 1 : long(count) + i;
+    return k >= 0 && size_t(k) < count ? k : -1;
+}
+
+/// One mesh of an OBJ file: its faces as (position, normal) corners with
+/// file-wide indices, turned into a TriangleMesh with local indices in the
+/// order of the file's vertices.
+struct ObjObject {
+    std::string name;
+    std::vector<std::array<long, 2>> corners; // three per triangle
+};
+
+bool
+finish_obj_object(const ObjObject& object, const std::vector<Imath::V3f>& positions,
+    const std::vector<Imath::V3f>& normals, MeshList& meshes)
+{
+    if (object.corners.empty())
+        return true;
+    std::map<long, int> local; // file index -> mesh index, in file order
+    for (const auto& c : object.corners)
+        local.emplace(c[0], 0);
+    TriangleMesh mesh;
+    mesh.name = object.name;
+    for (auto& [file_index, mesh_index] : local) {
+        mesh_index = int(mesh.positions.size());
+        mesh.positions.push_back(positions[size_t(file_index)]);
+    }
+    bool all_normals = true;
+    std::vector<bool> has_normal(mesh.positions.size(), false);
+    mesh.normals.assign(mesh.positions.size(), Imath::V3f(0));
+    for (size_t k = 0; k < object.corners.size(); k += 3) {
+        Imath::V3i t;
+        for (int j = 0; j < 3; ++j) {
+            const auto& c = object.corners[k + size_t(j)];
+            t[j] = local[c[0]];
+            if (c[1] >= 0) {
+                mesh.normals[size_t(t[j])] = normals[size_t(c[1])];
+                has_normal[size_t(t[j])] = true;
+            } else {
+                all_normals = false;
+            }
+        }
+        mesh.triangles.push_back(t);
+    }
+    for (bool h : has_normal)
+        all_normals = all_normals && h;
+    if (!all_normals)
+        mesh.normals.clear();
+    meshes.push_back(std::move(mesh));
+    return true;
+}
+
+bool
+read_obj(std::istream& in, const std::string& path, MeshList& meshes, std::string* error)
+{
+    std::vector<Imath::V3f> positions, normals;
+    ObjObject object;
+    std::string line;
+    int line_number = 0;
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = "cannot read '" + path + "' line " + std::to_string(line_number) + ": " + why;
+        return false;
+    };
+    while (std::getline(in, line)) {
+        ++line_number;
+        std::istringstream words(line);
+        std::string key;
+        if (!(words >> key) || key[0] == '#')
+            continue;
+        if (key == "v" || key == "vn") {
+            Imath::V3f p;
+            if (!(words >> p.x >> p.y >> p.z))
+                return fail("a vertex needs three numbers");
+            (key == "v" ? positions : normals).push_back(p);
+        } else if (key == "f") {
+            std::vector<std::array<long, 2>> polygon;
+            std::string corner;
+            while (words >> corner) {
+                const size_t slash = corner.find('/');
+                const long v = obj_index(corner.substr(0, slash), positions.size());
+                long n = -1;
+                const size_t second
+                    = slash == std::string::npos ? slash : corner.find('/', slash + 1);
+                if (second != std::string::npos) {
+                    n = obj_index(corner.substr(second + 1), normals.size());
+                    if (n < 0)
+                        return fail("bad normal index in '" + corner + "'");
+                }
+                if (v < 0)
+                    return fail("bad vertex index in '" + corner + "'");
+                polygon.push_back({ v, n });
+            }
+            if (polygon.size() < 3)
+                return fail("a face needs three corners");
+            for (size_t k = 1; k + 1 < polygon.size(); ++k) // fan
+                object.corners.insert(
+                    object.corners.end(), { polygon[0], polygon[k], polygon[k + 1] });
+        } else if (key == "o" || key == "g") {
+            finish_obj_object(object, positions, normals, meshes);
+            object = ObjObject();
+            std::getline(words >> std::ws, object.name);
+        }
+    }
+    finish_obj_object(object, positions, normals, meshes);
+    return true;
+}
+
+bool
+read_ply(std::istream& in, const std::string& path, MeshList& meshes, std::string* error)
+{
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = "cannot read '" + path + "': " + why;
+        return false;
+    };
+    std::string line, word;
+    if (!std::getline(in, line) || OIIO::Strutil::strip(line) != "ply")
+        return fail("not a PLY file");
+    size_t nv = 0, nf = 0;
+    std::vector<std::string> vertex_props;
+    std::string element;
+    while (std::getline(in, line)) {
+        std::istringstream words(line);
+        words >> word;
+        if (word == "format") {
+            words >> word;
+            if (word != "ascii")
+                return fail("only ASCII PLY is read (this one is " + word + ")");
+        } else if (word == "element") {
+            size_t count = 0;
+            words >> element >> count;
+            (element == "vertex" ? nv : element == "face" ? nf : count) = count;
+        } else if (word == "property" && element == "vertex") {
+            std::string type, name;
+            words >> type >> name;
+            vertex_props.push_back(name);
+        } else if (word == "end_header") {
+            break;
+        }
+    }
+    auto column = [&](const char* name) {
+        for (size_t k = 0; k < vertex_props.size(); ++k)
+            if (vertex_props[k] == name)
+                return int(k);
+        return -1;
+    };
+    const int x = column("x"), y = column("y"), z = column("z");
+    const int nx = column("nx"), ny = column("ny"), nz = column("nz");
+    if (x < 0 || y < 0 || z < 0)
+        return fail("the vertices have no x, y, z");
+    const bool with_normals = nx >= 0 && ny >= 0 && nz >= 0;
+    TriangleMesh mesh;
+    std::vector<double> values(vertex_props.size());
+    for (size_t i = 0; i < nv; ++i) {
+        for (double& v : values)
+            if (!(in >> v))
+                return fail("vertex " + std::to_string(i) + " is incomplete");
+        mesh.positions.emplace_back(
+            float(values[size_t(x)]), float(values[size_t(y)]), float(values[size_t(z)]));
+        if (with_normals)
+            mesh.normals.emplace_back(
+                float(values[size_t(nx)]), float(values[size_t(ny)]), float(values[size_t(nz)]));
+    }
+    for (size_t f = 0; f < nf; ++f) {
+        size_t n = 0;
+        if (!(in >> n) || n < 3)
+            return fail("face " + std::to_string(f) + " is incomplete");
+        std::vector<long> corners(n);
+        for (long& c : corners)
+            if (!(in >> c) || c < 0 || size_t(c) >= nv)
+                return fail("face " + std::to_string(f) + " has a bad vertex index");
+        for (size_t k = 1; k + 1 < n; ++k)
+            mesh.triangles.emplace_back(int(corners[0]), int(corners[k]), int(corners[k + 1]));
+    }
+    meshes.push_back(std::move(mesh));
+    return true;
+}
+
+} // namespace
+
+bool
+read_meshes(const std::string& path, MeshList& meshes, std::string* error)
+{
+    const std::string ext = OIIO::Strutil::lower(fs::path(path).extension().string());
+    if (ext != ".obj" && ext != ".ply") {
+        if (error)
+            *error = "cannot read meshes from '" + path + "': use .obj or .ply";
+        return false;
+    }
+    std::ifstream in(path);
+    if (!in) {
+        if (error)
+            *error = "cannot read '" + path + "': cannot open the file";
+        return false;
+    }
+    meshes.clear();
+    return ext == ".obj" ? read_obj(in, path, meshes, error) : read_ply(in, path, meshes, error);
 }
 
 } // namespace dfx

@@ -2,7 +2,6 @@
 #include <dfx/registry.h>
 
 #include <dlfcn.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -11,6 +10,7 @@
 
 #include <OpenImageIO/strutil.h>
 
+#include <dfx/paths.h>
 #include <dfx/plugin.h>
 
 namespace fs = std::filesystem;
@@ -128,14 +128,9 @@ Registry::default_search_path()
     std::string path;
     if (const char* env = std::getenv("DFX_PLUGIN_PATH"))
         path = env;
-    char exe[4096];
-    const ssize_t n = readlink("/proc/self/exe", exe, sizeof(exe) - 1);
-    if (n > 0) {
-        exe[n] = '\0';
-        const fs::path plugins
-            = fs::path(exe).parent_path().parent_path() / "lib" / "dfx" / "plugins";
-        path += (path.empty() ? "" : ":") + plugins.string();
-    }
+    const std::string prefix = install_prefix();
+    if (!prefix.empty())
+        path += (path.empty() ? "" : ":") + (fs::path(prefix) / "lib" / "dfx" / "plugins").string();
     return path;
 }
 

@@ -182,6 +182,7 @@ DifferentialCompositeOp::decl() const
             { "M", PortKind::Data, "droplet coverage in [0,1] (first channel)" } };
         d.outputs = { { "I_f", PortKind::Colour, "the composite" } };
         d.params = differential_composite_params().declarations();
+        d.supports_roi = true; // the output covers the ROI only (ImageBufAlgo)
         return d;
     }();
     return d;
@@ -200,13 +201,13 @@ DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, co
     if (!check_inputs(check, I, I_aug, I_naug, M))
         return ctx.fail(check.geterror());
     // Identity is free: nothing to add, pass the photo through (docs/adding-an-operator.md).
-    if (differential_composite_is_identity(I_aug, I_naug, M)) {
+    if (!ctx.roi.defined() && differential_composite_is_identity(I_aug, I_naug, M)) {
         ctx.info("identity (I_aug == I_naug, M == 0): photo passed through");
         outputs = { inputs[0] };
         return true;
     }
     ImageBuf dst;
-    if (!differential_composite(dst, I, I_aug, I_naug, M, settings, {}, ctx.nthreads))
+    if (!differential_composite(dst, I, I_aug, I_naug, M, settings, ctx.roi, ctx.nthreads))
         return ctx.fail(dst.geterror());
     outputs = { Item::colour(std::move(dst), inputs[0].colorspace) };
     return true;

@@ -1046,6 +1046,7 @@ ProxyGeometryOp::decl() const
         d.inputs = { { "photo", PortKind::Colour, "the photo (size and EXIF only)" } };
         d.outputs = { { "proxy", PortKind::Data, "N.X N.Y N.Z P.X P.Y P.Z A" } };
         d.params = proxy_params().declarations();
+        d.supports_roi = true; // pixels outside the ROI stay 0 (no coverage)
         return d;
     }();
     return d;
@@ -1059,7 +1060,7 @@ ProxyGeometryOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     if (!proxy_params().parse(params, settings, ctx))
         return false;
     settings.progress = ctx.progress;
-    ProxyResult result = proxy_geometry(*inputs[0].image, settings, {}, ctx.nthreads);
+    ProxyResult result = proxy_geometry(*inputs[0].image, settings, ctx.roi, ctx.nthreads);
     if (!forward_result(result, ctx))
         return false;
     outputs = { Item::data(std::move(result.proxy), "proxy") };

@@ -18,6 +18,8 @@
 #include <OpenColorIO/OpenColorIO.h>
 #include <tbb/global_control.h>
 
+#include <dfx/describe.h>
+#include <dfx/invoke.h>
 #include <dfx/mesh.h>
 #include <dfx/progress.h>
 
@@ -236,52 +238,6 @@ peak_memory_kb()
     struct rusage usage { };
     getrusage(RUSAGE_SELF, &usage);
     return usage.ru_maxrss;
-}
-
-std::string
-kind_name(PortKind kind)
-{
-    switch (kind) {
-    case PortKind::Colour:
-        return "colour";
-    case PortKind::Data:
-        return "data";
-    case PortKind::Mesh:
-        return "mesh";
-    }
-    return "?";
-}
-
-std::string
-type_name(const ParamDesc& p)
-{
-    switch (p.type) {
-    case ParamType::Int:
-        return "int";
-    case ParamType::Float:
-        return "float";
-    case ParamType::Bool:
-        return "bool";
-    case ParamType::String:
-        return "string";
-    case ParamType::FloatList:
-        return p.list_size > 0 ? "float[" + std::to_string(p.list_size) + "]" : "float list";
-    case ParamType::Enum:
-        return OIIO::Strutil::join(p.choices, "|");
-    }
-    return "?";
-}
-
-std::string
-range_of(const ParamDesc& p)
-{
-    if (p.type != ParamType::Int && p.type != ParamType::Float && p.type != ParamType::FloatList)
-        return "";
-    const bool lo = std::isfinite(p.min_value), hi = std::isfinite(p.max_value);
-    if (!lo && !hi)
-        return "";
-    return format(" range [{}, {}]", lo ? format("{}", p.min_value) : "-inf",
-        hi ? format("{}", p.max_value) : "inf");
 }
 
 // ---------------------------------------------------------------------------
@@ -866,119 +822,49 @@ Tool::execute_operator(
     const OpDecl& decl = op.decl();
     const std::string cmd = "--" + decl.verb;
 
-    // 1. Parameters: modifiers and positional arguments, checked against the declaration.
+    // 1. Parameters: modifiers and positional arguments, checked against the
+    //    declaration; an unknown modifier is a warning (dfx/invoke.h).
     Params params(&decl);
-    for (const auto& [key, value] : parsed.modifiers) {
-        std::string why;
-        if (!decl.find_param(key)) {
-            std::vector<std::string> names;
-            for (const ParamDesc& p : decl.params)
-                names.push_back(p.name);
-            warning(cmd,
-                "unknown modifier '" + key + "' ignored (known: "
-                    + (names.empty() ? std::string("none") : OIIO::Strutil::join(names, ", "))
-                    + ")");
-            continue;
-        }
-        if (!params.set(key, value, &why))
-            return error(cmd, why);
-    }
-    for (size_t k = 0; k < decl.positional.size(); ++k) {
-        std::string why;
-        if (!params.set(decl.positional[k], values[k], &why))
-            return error(cmd, why);
-    }
+    std::vector<std::string> unknown;
+    std::string why;
+    const bool params_ok = make_params(decl, parsed.modifiers, values, params, unknown, &why);
+    for (const std::string& name : unknown)
+        warning(cmd,
+            "unknown modifier '" + name + "' ignored (known: " + known_params_text(decl) + ")");
+    if (!params_ok)
+        return error(cmd, why);
 
     // 2. Inputs, popped from the top: the last declared input is the top of
-    //    the stack. An optional input is taken only when the top item is of its
+    //    the stack; an optional input is taken only when the top item is of its
     //    kind (mesh vs image).
-    std::vector<Item> inputs(decl.inputs.size());
-    std::vector<bool> present(decl.inputs.size(), false);
-    size_t depth = m_stack.size();
-    for (int k = int(decl.inputs.size()) - 1; k >= 0; --k) {
-        const PortDesc& port = decl.inputs[k];
-        if (depth == 0) {
-            if (port.optional)
-                continue;
-            return error(cmd,
-                format(
-                    "needs {} input{} ({}), the stack has {}", decl.required_input_count(),
-                    decl.required_input_count() > 1 ? "s" : "",
-                    [&] {
-                        std::vector<std::string> n;
-                        for (const auto& p : decl.inputs)
-                            n.push_back(p.name + (p.optional ? "?" : ""));
-                        return OIIO::Strutil::join(n, ", ");
-                    }(),
-                    m_stack.size()));
-        }
-        const Item& candidate = m_stack[depth - 1];
-        const bool kind_matches = (port.kind == PortKind::Mesh) == candidate.is_mesh();
-        if (!kind_matches) {
-            if (port.optional)
-                continue;
-            return error(cmd,
-                format("input '{}' must be {}, but '{}' is {}", port.name,
-                    port.kind == PortKind::Mesh ? "a mesh list" : "an image", candidate.source,
-                    candidate.is_mesh() ? "a mesh list" : "an image"));
-        }
-        inputs[k] = candidate;
-        present[k] = true;
-        --depth;
-    }
-    // Convert: colour inputs to scene-linear float, data inputs to float.
-    for (size_t k = 0; k < inputs.size(); ++k) {
-        if (!present[k])
-            continue;
-        std::string why;
-        const PortDesc& port = decl.inputs[k];
-        bool ok = true;
-        if (port.kind == PortKind::Colour)
-            ok = ensure_scene_linear(inputs[k], *m_color, &why, m_threads);
-        else if (port.kind == PortKind::Data)
-            ok = ensure_float_data(inputs[k], &why);
-        if (!ok)
-            return error(cmd, "input '" + port.name + "': " + why);
-    }
+    std::vector<Item> inputs;
+    size_t depth = 0;
+    if (!take_inputs(decl, m_stack, inputs, depth, &why))
+        return error(cmd, why);
 
-    // 3. Run.
-    OpContext ctx;
-    ctx.color = m_color.get();
-    ctx.nthreads = m_threads;
-    ctx.verbose = m_verbose;
+    // 3. Run: inputs converted, exceptions caught, outputs tagged.
+    RunOptions options;
+    options.color = m_color.get();
+    options.nthreads = m_threads;
+    options.verbose = m_verbose;
     ProgressBar bar(decl.verb, ProgressBar::mode_for(m_verbose, m_quiet));
-    ctx.progress = bar.callback();
+    options.progress = bar.callback();
     std::vector<Item> outputs;
-    bool ok = false;
-    try {
-        ok = op.run(ctx, inputs, params, outputs);
-    } catch (const std::exception& e) {
-        ok = false;
-        ctx.error = std::string("unexpected exception: ") + e.what();
-    }
+    RunReport report;
+    const bool ok = run_operator(op, std::move(inputs), params, options, outputs, report);
     bar.finish();
-    if (ok && !params.undeclared_reads().empty())
-        return error(cmd,
-            "internal error: the operator read the undeclared parameter(s) "
-                + OIIO::Strutil::join(params.undeclared_reads(), ", ")
-                + " (a misspelt name in its code)");
-    for (const std::string& w : ctx.warnings)
+    for (const std::string& w : report.warnings)
         warning(cmd, w);
     if (m_verbose)
-        for (const std::string& info : ctx.infos)
+        for (const std::string& info : report.infos)
             std::fprintf(stderr, "%s : %s\n", cmd.c_str(), info.c_str());
     if (!ok)
-        return error(cmd, ctx.error.empty() ? "failed" : ctx.error);
+        return error(cmd, report.error);
 
-    // 4. Pop the inputs, push the outputs (tagging colour outputs scene-linear).
+    // 4. Pop the inputs, push the outputs.
     m_stack.resize(depth);
-    for (Item& out : outputs) {
-        if (out.source.empty())
-            out.source = cmd;
-        if (out.image && !out.is_data && out.colorspace.empty())
-            out.colorspace = m_color->scene_linear();
+    for (Item& out : outputs)
         m_stack.push_back(std::move(out));
-    }
     m_modified_since_write = true;
     return true;
 }
@@ -1070,21 +956,21 @@ Tool::print_help_op(const std::string& name) const
     if (d.inputs.empty())
         std::printf("    (none)\n");
     for (const PortDesc& p : d.inputs)
-        std::printf("    %-14s %-7s %s%s\n", p.name.c_str(), kind_name(p.kind).c_str(),
+        std::printf("    %-14s %-7s %s%s\n", p.name.c_str(), port_kind_name(p.kind).c_str(),
             p.help.c_str(), p.optional ? " (optional)" : "");
     std::printf("Outputs (pushed in this order):\n");
     for (const PortDesc& p : d.outputs)
         std::printf(
-            "    %-14s %-7s %s\n", p.name.c_str(), kind_name(p.kind).c_str(), p.help.c_str());
+            "    %-14s %-7s %s\n", p.name.c_str(), port_kind_name(p.kind).c_str(), p.help.c_str());
     if (!d.positional.empty())
         std::printf("Arguments: %s\n", OIIO::Strutil::join(d.positional, " ").c_str());
     std::printf("Modifiers (--%s:name=value):\n", d.verb.c_str());
     if (d.params.empty())
         std::printf("    (none)\n");
     for (const ParamDesc& p : d.params)
-        std::printf("    %-14s %-10s default %-10s %s%s\n", p.name.c_str(), type_name(p).c_str(),
-            p.default_value.empty() ? "\"\"" : p.default_value.c_str(), p.help.c_str(),
-            range_of(p).c_str());
+        std::printf("    %-14s %-10s default %-10s %s%s\n", p.name.c_str(),
+            param_type_name(p).c_str(), p.default_value.empty() ? "\"\"" : p.default_value.c_str(),
+            p.help.c_str(), param_range_text(p).c_str());
     return true;
 }
 

@@ -25,7 +25,8 @@ public:
     /// Returns nullptr with `error` set when the chosen config cannot be used.
     static std::unique_ptr<ColorContext> create(
         const std::string& explicit_path, std::string* error);
-    /// The bundled config: <exe>/../share/dfx/ocio_configs/dfx/config.ocio, else
+    /// The bundled config: <prefix>/share/dfx/ocio_configs/dfx/config.ocio (the
+    /// prefix libdfx is in, dfx/paths.h), else
     /// the source tree's copy.
     static std::string bundled_config_path();
 

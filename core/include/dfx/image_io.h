@@ -12,7 +12,7 @@
 // `chromaticities` and `colorInteropID` written explicitly (OIIO 2.4 drops
 // oiio:ColorSpace on EXR write). PNG/JPEG/TIFF-8 colour images go through the
 // config's display/view. Data images are written as they are. Mesh items go
-// to .obj or .ply.
+// to .obj or .ply, and are read from them.
 #pragma once
 
 #include <string>
@@ -26,9 +26,22 @@ class ColorContext;
 /// Read `path` as float. `colorspace_override` is --iscolorspace (may be
 /// empty). The item is tagged with its resolved colour space; pixels are not
 /// converted yet. Fails on a missing/unreadable/truncated file, an empty image
-/// or an unknown colour-space name.
+/// or an unknown colour-space name. A .obj or .ply file is read as a mesh list
+/// (dfx/mesh.h read_meshes).
 bool read_item(const std::string& path, const ColorContext& color,
     const std::string& colorspace_override, Item& out, std::string* error);
+
+/// The colour space an image's metadata records, most specific first:
+/// `colorInteropID`, `dfx:ColorSpace`, `oiio:ColorSpace`; else "scene_linear"
+/// when `format` (the file's or the caller's pixel type) is floating point and
+/// "sRGB" otherwise. Not resolved against a config.
+std::string colorspace_from_metadata(const OIIO::ImageSpec& spec, OIIO::TypeDesc format);
+
+/// Record an item's colour space in `spec` the way files carry it and
+/// colorspace_from_metadata() reads it back: `oiio:ColorSpace`,
+/// `colorInteropID`, `dfx:ColorSpace` (and EXR `chromaticities` when known);
+/// data images get "data" / "raw" and no chromaticities.
+void tag_colorspace(OIIO::ImageSpec& spec, const Item& item, const ColorContext& color);
 
 /// Make a colour item scene-linear float (no-op if it already is).
 bool ensure_scene_linear(
@@ -57,6 +70,9 @@ WriteResult write_item(const Item& item, const std::string& path, const ColorCon
 /// Write any ImageBuf atomically (temporary file + rename) with OIIO's writer.
 bool write_image_atomic(
     const OIIO::ImageBuf& buf, const std::string& path, OIIO::TypeDesc type, std::string* error);
+
+/// True for .obj and .ply (mesh lists).
+bool is_mesh_file(const std::string& path);
 
 /// True for the file extensions whose pixels are display-referred (png, jpg,
 /// jpeg, gif, bmp, webp).

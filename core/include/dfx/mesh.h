@@ -40,4 +40,12 @@ std::vector<Imath::V3d> area_weighted_normal_sums(
 /// Write all meshes to one .obj or .ply (chosen by extension), atomically.
 bool write_meshes(const MeshList& meshes, const std::string& path, std::string* error);
 
+/// Read an .obj (each `o` or `g` starts a mesh; v, vn, f with v, v/t, v//n or
+/// v/t/n corners, negative indices; polygons fanned into triangles) or an
+/// ASCII .ply (vertex x y z [nx ny nz], face lists: one mesh). What
+/// write_meshes() wrote reads back with the same positions, normals and
+/// triangles; crease edges and contact vertices are not stored in these
+/// formats and come back empty.
+bool read_meshes(const std::string& path, MeshList& meshes, std::string* error);
+
 } // namespace dfx

@@ -64,6 +64,10 @@ struct OpDecl {
     std::vector<PortDesc> inputs; ///< in stack order: inputs[0] is deepest
     std::vector<PortDesc> outputs; ///< pushed in this order (last = new top)
     std::vector<ParamDesc> params;
+    /// run() computes only OpContext::roi when it is defined (the ImageBufAlgo
+    /// meaning of ROI). Operators that work on whole images leave this false
+    /// and a host refuses a defined ROI for them (dfx/invoke.h).
+    bool supports_roi = false;
 
     const ParamDesc* find_param(const std::string& param_name) const;
     int required_input_count() const;
@@ -137,6 +141,9 @@ using ProgressFn = std::function<void(double)>;
 struct OpContext {
     ColorContext* color = nullptr;
     int nthreads = 0; ///< 0 = all cores (OIIO convention)
+    /// Region to compute; undefined = all. Only set for operators whose
+    /// declaration has supports_roi.
+    OIIO::ROI roi;
     ProgressFn progress;
     bool verbose = false;
     std::vector<std::string> warnings;

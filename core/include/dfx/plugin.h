@@ -13,8 +13,8 @@
 #include <dfx/operator.h>
 
 /// Bump whenever Operator, OpDecl, Item, Params or OpContext change layout.
-/// 2: Params records reads of undeclared names.
-#define DFX_PLUGIN_ABI_VERSION 2
+/// 2: Params records reads of undeclared names. 3: OpContext::roi, OpDecl::supports_roi.
+#define DFX_PLUGIN_ABI_VERSION 3
 
 namespace dfx {
 

@@ -29,7 +29,7 @@ public:
     int load_plugins(const std::string& search_path);
 
     /// The folders searched by default: $DFX_PLUGIN_PATH, then
-    /// <dir of the executable>/../lib/dfx/plugins.
+    /// <prefix>/lib/dfx/plugins, the prefix being where libdfx is (dfx/paths.h).
     static std::string default_search_path();
 
     const Operator* find_by_verb(const std::string& verb) const;

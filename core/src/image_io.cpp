@@ -134,17 +134,13 @@ read_item(const std::string& path, const ColorContext& color,
 bool
 ensure_scene_linear(Item& item, const ColorContext& color, std::string* error, int nthreads)
 {
-    if (!item.image) {
-        if (error)
-            *error = "'" + item.source + "' is a mesh, not an image";
+    // Float first, then the colour conversion: files are read as float
+    // (read_item), and pixels of another type handed over by a host (a uint8
+    // numpy array in Python) become float the same way, so they convert to
+    // the same bits as the same pixels read from a file.
+    if (!ensure_float_data(item, error))
         return false;
-    }
     if (item.is_data || item.colorspace == color.scene_linear() || color.is_data(item.colorspace)) {
-        if (item.image->spec().format != OIIO::TypeFloat) {
-            auto copy = std::make_shared<ImageBuf>();
-            copy->copy(*item.image, OIIO::TypeFloat);
-            item.image = copy;
-        }
         if (!item.is_data)
             item.colorspace = color.scene_linear();
         return true;

@@ -15,6 +15,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(DFX_WERROR "Treat warnings as errors (CI turns this on)" OFF)
 option(DFX_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(DFX_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(DFX_BUILD_PYTHON "Build the dropletfx Python module (pybind11-dev, python3-dev)" ON)
 # Restrict which plugins are built (a ;-list of folder names under plugins/).
 # Empty = all. Handy while one operator is under construction.
 set(DFX_PLUGINS "" CACHE STRING "Plugins to build (empty = all)")
@@ -53,6 +54,9 @@ if(DFX_BUILD_TESTS)
 endif()
 if(DFX_BUILD_BENCH)
     add_subdirectory(bench)
+endif()
+if(DFX_BUILD_PYTHON)
+    add_subdirectory(python)
 endif()
 
 install(DIRECTORY ocio_configs/ DESTINATION share/dfx/ocio_configs)

@@ -31,3 +31,15 @@ target_include_directories(dfx_opensubdiv SYSTEM INTERFACE ${OSD_INCLUDE_DIR})
 target_link_libraries(dfx_opensubdiv INTERFACE ${OSD_CPU_LIBRARY})
 
 find_package(nlohmann_json 3 QUIET)
+
+# The Python module: Debian's interpreter, explicitly (a pyenv or venv python3
+# earlier on PATH lacks python3-numpy and python3-openimageio), and Debian's
+# pybind11 through FindPython.
+if(DFX_BUILD_PYTHON)
+    if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+        set(Python_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python the module is built for")
+    endif()
+    find_package(Python 3 REQUIRED COMPONENTS Interpreter Development.Module)
+    set(PYBIND11_FINDPYTHON ON)
+    find_package(pybind11 CONFIG REQUIRED)
+endif()

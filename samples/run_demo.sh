@@ -11,11 +11,13 @@
 #         ─ diffcomp                             -> final EXR + PNG preview
 #
 # DFXTOOL overrides the host (default: build/bin/dfxtool); extra arguments are
-# passed to dfxtool before the chain (e.g. --threads 2 -v --runstats).
+# passed to dfxtool before the chain (e.g. --threads 2 -v --runstats); DFX_DEMO_OUT
+# overrides the output folder (default: out/). samples/run_demo.py is the same
+# job from Python.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 dfxtool="${DFXTOOL:-$root/build/bin/dfxtool}"
-out="$root/out"
+out="${DFX_DEMO_OUT:-$root/out}"
 mkdir -p "$out"
 s="$root/samples"
 # shellcheck disable=SC2046

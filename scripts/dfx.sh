@@ -20,10 +20,12 @@ packages=(
   libembree-dev libosd-dev libtbb-dev
   libgtest-dev libbenchmark-dev nlohmann-json3-dev
   python3-numpy python3-scipy
+  pybind11-dev python3-dev python3-openimageio
 )
-# The test suite also checks against an independent renderer (Blender Cycles, headless)
-# and that every C++ file is clang-format clean (scripts/check_format.sh).
-[ "$what" = "test" ] && packages+=(blender clang-format-14)
+# The test suite also checks against an independent renderer (Blender Cycles, headless),
+# that every C++ file is clang-format clean (scripts/check_format.sh), and runs the
+# Python module's tests with pytest (python/tests).
+[ "$what" = "test" ] && packages+=(blender clang-format-14 python3-pytest)
 
 missing=()
 for p in "${packages[@]}"; do

@@ -108,3 +108,22 @@ def test_python_side_errors(dfx, files):
     with pytest.raises(TypeError, match="heightfield"):
         dfx.heightfield()
     assert issubclass(dfx.Error, RuntimeError)
+
+
+def test_bad_mesh_files(dfx, tmp_path):
+    (tmp_path / "bad.obj").write_text("v 0 0 0\nv 1 0\n")
+    with pytest.raises(dfx.Error, match="bad.obj' line 2: a vertex needs three numbers"):
+        dfx.read_meshes(str(tmp_path / "bad.obj"))
+    (tmp_path / "far.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n")
+    with pytest.raises(dfx.Error, match="bad vertex index in '4'"):
+        dfx.read_meshes(str(tmp_path / "far.obj"))
+    (tmp_path / "bin.ply").write_text("ply\nformat binary_little_endian 1.0\nend_header\n")
+    with pytest.raises(dfx.Error, match="only ASCII PLY"):
+        dfx.read_meshes(str(tmp_path / "bin.ply"))
+    # A quad with negative (relative) indices is fanned into two triangles.
+    (tmp_path / "quad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf -4 -3 -2 -1\n")
+    quad = dfx.read_meshes(str(tmp_path / "quad.obj"))
+    assert quad[0].triangles.tolist() == [[0, 1, 2], [0, 2, 3]]
+    # dfxtool reads it the same way and says the same about a bad file.
+    verb, why = dfxtool_error(tmp_path / "bad.obj", "--smooth")
+    assert "line 2: a vertex needs three numbers" in why

@@ -49,5 +49,10 @@ if(DFX_BUILD_TESTS)
         set_tests_properties(python_${_name} PROPERTIES
             ENVIRONMENT "${DFX_TEST_ENV};PYTHONPATH=${PROJECT_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1"
             TIMEOUT 600)
+        if(_name STREQUAL "demo")
+            # Four runs of the main job (~12 s each on an idle 2-core machine); 579 s
+            # were measured with the machine at load 19, so leave room.
+            set_tests_properties(python_${_name} PROPERTIES TIMEOUT 1500)
+        endif()
     endforeach()
 endif()

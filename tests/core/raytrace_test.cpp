@@ -14,7 +14,7 @@ namespace {
 
 // The unit square [0,1]² in the plane z = 0, two triangles facing +Z.
 struct Square {
-    std::vector<float> positions { 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 0 };  // 4 + padding
+    std::vector<float> positions { 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 0 }; // 4 + padding
     std::vector<uint32_t> indices { 0, 1, 2, 0, 2, 3 };
 };
 

@@ -12,13 +12,20 @@ const char*
 error_name(RTCError code)
 {
     switch (code) {
-    case RTC_ERROR_UNKNOWN: return "unknown error";
-    case RTC_ERROR_INVALID_ARGUMENT: return "invalid argument";
-    case RTC_ERROR_INVALID_OPERATION: return "invalid operation";
-    case RTC_ERROR_OUT_OF_MEMORY: return "out of memory";
-    case RTC_ERROR_UNSUPPORTED_CPU: return "unsupported CPU";
-    case RTC_ERROR_CANCELLED: return "cancelled";
-    default: return "error";
+    case RTC_ERROR_UNKNOWN:
+        return "unknown error";
+    case RTC_ERROR_INVALID_ARGUMENT:
+        return "invalid argument";
+    case RTC_ERROR_INVALID_OPERATION:
+        return "invalid operation";
+    case RTC_ERROR_OUT_OF_MEMORY:
+        return "out of memory";
+    case RTC_ERROR_UNSUPPORTED_CPU:
+        return "unsupported CPU";
+    case RTC_ERROR_CANCELLED:
+        return "cancelled";
+    default:
+        return "error";
     }
 }
 
@@ -30,7 +37,8 @@ Device::Device()
     if (m_device)
         rtcSetDeviceErrorFunction(m_device, &Device::on_error, this);
     else
-        m_errors = std::string("Embree: cannot create a device: ") + error_name(rtcGetDeviceError(nullptr));
+        m_errors = std::string("Embree: cannot create a device: ")
+            + error_name(rtcGetDeviceError(nullptr));
 }
 
 Device::~Device()
@@ -46,7 +54,8 @@ Device::on_error(void* user, RTCError code, const char* message)
     std::lock_guard<std::mutex> lock(self->m_mutex);
     if (!self->m_errors.empty())
         self->m_errors += '\n';
-    self->m_errors += std::string("Embree: ") + error_name(code) + (message ? std::string(": ") + message : "");
+    self->m_errors += std::string("Embree: ") + error_name(code)
+        + (message ? std::string(": ") + message : "");
 }
 
 std::string

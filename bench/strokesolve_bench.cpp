@@ -15,10 +15,16 @@ using namespace strokesolve_test;
 
 namespace {
 
+// eq1_model: the settings that run the solve of before the sky visibility and the
+// bootstrap (Cmodel=hemisphere: no rays; bootstrap=0), for the before/after figures.
 dfx::StrokeSolveSettings
-settings_for(bool sun_auto)
+settings_for(bool sun_auto, bool eq1_model = false)
 {
     dfx::StrokeSolveSettings o;
+    if (eq1_model) {
+        o.Cmodel = dfx::SkyModel::Hemisphere;
+        o.bootstrap = 0;
+    }
     if (sun_auto)
         o.sun = dfx::SunMode::Auto;
     else
@@ -44,10 +50,10 @@ scene()
 }
 
 void
-run_solve(benchmark::State& state, bool sun_auto)
+run_solve(benchmark::State& state, bool sun_auto, bool eq1_model = false)
 {
     const Scene& sc = scene();
-    const dfx::StrokeSolveSettings o = settings_for(sun_auto);
+    const dfx::StrokeSolveSettings o = settings_for(sun_auto, eq1_model);
     dfx::StrokeSolveResult r;
     for (auto _ : state) {
         r = dfx::StrokeSolveResult();
@@ -73,6 +79,28 @@ BM_StrokeSolve_AutoSun(benchmark::State& state)
     run_solve(state, true);
 }
 
+void
+BM_StrokeSolve_GivenSun_Eq1(benchmark::State& state)
+{
+    run_solve(state, false, true);
+}
+
+void
+BM_StrokeSolve_AutoSun_Eq1(benchmark::State& state)
+{
+    run_solve(state, true, true);
+}
+
+BENCHMARK(BM_StrokeSolve_GivenSun_Eq1)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->Repetitions(3)
+    ->ReportAggregatesOnly(false);
+BENCHMARK(BM_StrokeSolve_AutoSun_Eq1)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->Repetitions(3)
+    ->ReportAggregatesOnly(false);
 BENCHMARK(BM_StrokeSolve_GivenSun)
     ->Unit(benchmark::kMillisecond)
     ->Iterations(1)

@@ -17,7 +17,8 @@ install(DIRECTORY include/dfx DESTINATION include)
 # dfx_raytrace: Embree for the operators that ray trace (DropletRender, and the
 # sky visibility of MaterialStrokeSolve): an Embree device whose errors come
 # back as values, self-releasing scenes, queries, robust ray offsets.
-add_library(dfx_raytrace SHARED ${CMAKE_CURRENT_SOURCE_DIR}/src/raytrace/raytrace.cpp)
+add_library(dfx_raytrace SHARED ${CMAKE_CURRENT_SOURCE_DIR}/src/raytrace/raytrace.cpp
+                                ${CMAKE_CURRENT_SOURCE_DIR}/src/raytrace/sky_visibility.cpp)
 target_link_libraries(dfx_raytrace PUBLIC dfx_core embree)
 set_target_properties(dfx_raytrace PROPERTIES OUTPUT_NAME dfx_raytrace)
 install(TARGETS dfx_raytrace LIBRARY DESTINATION lib)

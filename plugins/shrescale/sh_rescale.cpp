@@ -633,6 +633,12 @@ check_inputs(ShRescaleResult& out, const ImageBuf& proxy, const ImageBuf& solve,
         if (cmodel_name.empty()) {
             cmodel_name = "hemisphere";
             out.info("solve has no dfx:Cmodel: C_p = π (hemisphere)");
+        } else if (cmodel_name == "visibility") {
+            // C_p = π·V_p occludes the new sky in the same directions as the old one, so
+            // both sides of μ·E'(n_p) ≈ C_p·L_env scale by about V_p: the hemisphere fit.
+            cmodel_name = "hemisphere";
+            out.info("solve's dfx:Cmodel is visibility: μ fitted with C_p = π (the sky "
+                     "visibility V_p scales both sides of the fit alike)");
         } else if (cmodel_name != "hemisphere" && cmodel_name != "skydome") {
             out.error("input solve's dfx:Cmodel is '" + cmodel_name
                 + "'; expected hemisphere or skydome (or give cmodel=)");

@@ -2,4 +2,4 @@
 dfx_add_operator(strokesolve
     SOURCES light_lsq.cpp material_qp.cpp sun_search.cpp stroke_solve.cpp stroke_solve_op.cpp
     PLUGIN  plugin.cpp
-    LIBS    Eigen3::Eigen)
+    LIBS    Eigen3::Eigen dfx_raytrace)

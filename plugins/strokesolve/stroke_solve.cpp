@@ -22,7 +22,9 @@
 #include <dfx/layouts.h>
 #include <dfx/metadata.h>
 #include <dfx/parallel.h>
+#include <dfx/sampling.h>
 #include <dfx/shading.h>
+#include <dfx/sky_visibility.h>
 
 #include "light_lsq.h"
 #include "material_qp.h"
@@ -108,8 +110,26 @@ stroke_solve_params()
               .add("max_iterations", &S::max_iterations,
                   "cap of Algorithm 1 (0: initialisation only)", 0, 100000)
               .add("Cmodel", &S::Cmodel,
-                  { { "hemisphere", SkyModel::Hemisphere }, { "skydome", SkyModel::Skydome } },
-                  "C_p: hemisphere = pi (unoccluded), skydome = pi(1 + n.up)/2")
+                  { { "visibility", SkyModel::Visibility }, { "hemisphere", SkyModel::Hemisphere },
+                      { "skydome", SkyModel::Skydome } },
+                  "C_p: visibility = pi*V_p, V_p the cosine-weighted open-sky fraction from rays "
+                  "against the proxy; hemisphere = pi (unoccluded); skydome = pi(1 + n.up)/2")
+              .add("interreflection", &S::interreflection,
+                  { { "auto", Interreflection::Auto }, { "on", Interreflection::On },
+                      { "off", Interreflection::Off } },
+                  "light the proxy's surfaces send each other (gathered from the photo by the "
+                  "same rays); auto: on with Cmodel=visibility when a ray meets the proxy")
+              .add("visibility_rays", &S::visibility_rays,
+                  "cosine-weighted rays per stroke pixel for V_p and the interreflection", 1, 4096)
+              .add("texture_rays", &S::texture_rays,
+                  "rays per other proxy pixel (the albedo texture's sky.V and bounce)", 1, 4096)
+              .add("specular", &S::specular, "0: no specular term (k = 0 everywhere)")
+              .add("bootstrap", &S::bootstrap,
+                  "resamples of stroke blocks for the 95% intervals of the sun direction, "
+                  "E_sun and L_env (0: none)",
+                  0, 10000)
+              .add("bootstrap_block", &S::bootstrap_block,
+                  "block size in pixels of the bootstrap over strokes", 1, 4096)
               .add("specular_colour", &S::specular_colour,
                   { { "sun", SpecularColour::Sun }, { "free", SpecularColour::Free } },
                   "sun: highlights have the sun's colour, S = E_sun (paper); free: solve "
@@ -265,10 +285,13 @@ read_inputs(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& proxy,
 // The stroke pixels and everything per pixel the solve needs.
 struct StrokeSet {
     int n = 0;
+    int width = 0, height = 0; // of the image
     std::vector<int> x, y, label, material; // label: the user's material number
     std::vector<V3d> normal, view;
     std::vector<double> sun_visible, sky; // s_p, C_p
     std::vector<std::array<double, 3>> photo;
+    std::vector<std::array<double, 3>> bounce; // R_p (0 without interreflection)
+    std::vector<float> visibility; // V_p
     std::vector<double> smooth_weight; // m_p
     int nmaterials = 0;
     std::vector<int> material_label; // dense index -> label
@@ -276,15 +299,75 @@ struct StrokeSet {
     std::map<int, int> dense_of_label;
 };
 
+// The stroke image must be in the README's encoding: every value v is 0 or
+// label/255 for an integer label 1..255 (8- and 16-bit files give exactly that, a
+// half-float EXR within 0.13 of an integer). Anything else — raw labels 1.0, 2.0 in
+// a float EXR, values above 1 or below 0, values between the steps — is an error
+// naming the values found and the encoding expected.
+bool
+check_stroke_encoding(StrokeSolveResult& r, const SolveInputs& in)
+{
+    std::map<float, long> off_grid; // value -> count (values off the k/255 grid)
+    std::map<float, long> found; // a sample of the non-zero values
+    long nonzero = 0, integral = 0, nonfinite = 0;
+    for (int y = 0; y < in.H; ++y)
+        for (int x = 0; x < in.W; ++x) {
+            const float v = in.stroke_at(x, y);
+            if (!std::isfinite(v)) {
+                ++nonfinite;
+                continue;
+            }
+            if (v == 0.0f)
+                continue;
+            ++nonzero;
+            if (found.size() < 16 || found.count(v))
+                ++found[v];
+            if (v >= 1.0f && v == std::floor(v))
+                ++integral;
+            const double label = double(v) * 255.0;
+            if (v < 0.0f || v > 1.0f + 0.5f / 255.0f || std::abs(label - std::round(label)) > 0.25)
+                ++off_grid[v];
+        }
+    auto list = [](const std::map<float, long>& values) {
+        std::string out;
+        int shown = 0;
+        for (const auto& [v, count] : values) {
+            if (shown++ == 8) {
+                out += ", ...";
+                break;
+            }
+            out += (out.empty() ? "" : ", ") + format("%.9g (%ld px)", v, count);
+        }
+        return out;
+    };
+    const char* expected = "the encoding expected is value = label/255 with label 1..127 for "
+                           "material k lit and 129..255 for material k = label - 128 in shadow "
+                           "(8-bit PNG pixel value = label; float EXR 1/255 = 0.00392157 for "
+                           "material 1, 129/255 = 0.505882 for material 1 in shadow)";
+    if (nonfinite)
+        return fail(r, format("strokes: %ld pixel(s) are NaN or Inf; %s", nonfinite, expected));
+    if (!off_grid.empty())
+        return fail(
+            r, "strokes: values outside the stroke encoding: " + list(off_grid) + "; " + expected);
+    if (nonzero > 0 && integral == nonzero)
+        return fail(r,
+            "strokes: every non-zero value is a whole number (" + list(found)
+                + "), which looks like raw labels; " + expected);
+    return true;
+}
+
 bool
 collect_strokes(
     StrokeSolveResult& r, const SolveInputs& in, const StrokeSolveSettings& o, StrokeSet& set)
 {
     const int W = in.W, H = in.H;
+    if (!check_stroke_encoding(r, in))
+        return false;
     set.index_of.assign(size_t(W) * H, -1);
+    set.width = W, set.height = H;
     long n_labelled = 0, n_off_proxy = 0, n_bad_photo = 0, n_nonunit = 0, n_label128 = 0;
-    long n_bad_normal = 0;
-    int first_bad_x = -1, first_bad_y = -1;
+    long n_bad_normal = 0, n_zero_normal = 0;
+    int first_bad_x = -1, first_bad_y = -1, first_zero_x = -1, first_zero_y = -1;
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
             const float v = in.stroke_at(x, y);
@@ -303,7 +386,12 @@ collect_strokes(
             }
             V3d n(in.proxy_at(x, y, 0), in.proxy_at(x, y, 1), in.proxy_at(x, y, 2));
             const double len = n.length();
-            if (!std::isfinite(len) || len < 1e-6) {
+            if (std::isfinite(len) && len < 1e-6) {
+                if (n_zero_normal++ == 0)
+                    first_zero_x = x, first_zero_y = y;
+                continue;
+            }
+            if (!std::isfinite(len)) {
                 if (n_bad_normal++ == 0)
                     first_bad_x = x, first_bad_y = y;
                 continue;
@@ -340,6 +428,8 @@ collect_strokes(
             set.sun_visible.push_back(shadow ? 0.0 : 1.0);
             set.sky.push_back(sky_factor(o.Cmodel, n));
             set.photo.push_back(I);
+            set.bounce.push_back({ 0.0, 0.0, 0.0 });
+            set.visibility.push_back(float(sky_factor(o.Cmodel, n) * k_inv_pi));
         }
     set.nmaterials = int(set.dense_of_label.size());
     if (n_label128)
@@ -350,9 +440,15 @@ collect_strokes(
         return fail(r,
             "strokes: no stroke pixels (every label is 0; labels are "
             "round(value*255), see the operator help)");
+    if (n_zero_normal)
+        return fail(r,
+            format("proxy: the normal N is zero at %ld stroke pixel(s) where the coverage A is 1 "
+                   "(first at x=%d, y=%d): a proxy must have a unit normal wherever A > 0 (is its "
+                   "N.X/N.Y/N.Z channel filled? see plugins/proxy/README.md, \"Your own proxy\")",
+                n_zero_normal, first_zero_x, first_zero_y));
     if (n_bad_normal)
         return fail(r,
-            format("proxy: the normal N is NaN, Inf or zero at %ld stroke pixel(s) "
+            format("proxy: the normal N is NaN or Inf at %ld stroke pixel(s) "
                    "(first at x=%d, y=%d)",
                 n_bad_normal, first_bad_x, first_bad_y));
     if (n_off_proxy)
@@ -373,6 +469,92 @@ collect_strokes(
     if (o.gauge == GaugeMode::Region && !set.dense_of_label.count(o.gauge_label))
         return fail(
             r, format("gauge=region: no usable stroke pixel has the label %d", o.gauge_label));
+    return true;
+}
+
+// ---------------------------------------------------------------------------
+// Step 2b: the sky each stroke pixel sees and the light the proxy sends it
+// ---------------------------------------------------------------------------
+
+// The proxy as a ray-tracing mesh (dfx/sky_visibility.h) and the photo as the
+// radiance its pixels send (a Lambertian proxy sends towards any other surface what
+// it sends to the camera).
+struct ProxyLight {
+    ProxyPixels pixels;
+    ProxyOccluder occluder;
+    std::vector<float> radiance; // photo RGB per pixel, 0 where not finite
+    bool traced = false; // rays are traced (visibility or interreflection)
+    bool interreflection = false;
+};
+
+// V_p (C_p = π·V_p with Cmodel=visibility) and R_p (with interreflection) for every
+// stroke pixel, from `visibility_rays` cosine-weighted rays against the proxy mesh.
+bool
+trace_stroke_light(StrokeSolveResult& r, const SolveInputs& in, const StrokeSolveSettings& o,
+    StrokeSet& set, ProxyLight& pl, int nthreads)
+{
+    const bool visibility = o.Cmodel == SkyModel::Visibility;
+    pl.traced = visibility || o.interreflection == Interreflection::On;
+    if (!pl.traced)
+        return true;
+    const int W = in.W, H = in.H;
+    const size_t n = size_t(W) * H;
+    pl.pixels.width = W, pl.pixels.height = H;
+    pl.pixels.normal.assign(3 * n, 0.0f);
+    pl.pixels.position.assign(3 * n, 0.0f);
+    pl.pixels.coverage.assign(n, 0.0f);
+    pl.radiance.assign(3 * n, 0.0f);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const size_t i = size_t(y) * W + x;
+            bool finite = true;
+            for (int k = 0; k < 6; ++k)
+                finite = finite && std::isfinite(in.proxy_at(x, y, k));
+            const float a = in.proxy_at(x, y, k_proxy_coverage);
+            if (!finite || !(a > 0.0f))
+                continue;
+            pl.pixels.coverage[i] = a;
+            for (int c = 0; c < 3; ++c) {
+                pl.pixels.normal[3 * i + c] = in.proxy_at(x, y, c);
+                pl.pixels.position[3 * i + c] = in.proxy_at(x, y, 3 + c);
+                const float I = in.photo_at(x, y, c);
+                pl.radiance[3 * i + c] = std::isfinite(I) ? I : 0.0f;
+            }
+        }
+    SkyVisibilityOptions options;
+    options.rays = o.visibility_rays;
+    std::string why;
+    if (!pl.occluder.build(pl.pixels, options, why))
+        return fail(r, why);
+    std::vector<int> pixels(size_t(set.n));
+    for (int p = 0; p < set.n; ++p)
+        pixels[p] = set.y[p] * W + set.x[p];
+    SkyVisibilityResult sv;
+    gather_sky_visibility(pl.occluder, pixels, o.visibility_rays, pl.radiance.data(), sv, nthreads);
+    r.proxy_ray_hits = sv.hits;
+    pl.interreflection = o.interreflection == Interreflection::On
+        || (o.interreflection == Interreflection::Auto && visibility && sv.hits > 0);
+    r.interreflection_used = pl.interreflection;
+    double v_sum = 0, v_min = 1, bounce_share = 0, photo_sum = 0;
+    for (int p = 0; p < set.n; ++p) {
+        if (visibility) {
+            set.visibility[p] = sv.visibility[p];
+            set.sky[p] = k_pi * double(sv.visibility[p]);
+        }
+        v_sum += set.visibility[p], v_min = std::min(v_min, double(set.visibility[p]));
+        if (pl.interreflection)
+            for (int c = 0; c < 3; ++c)
+                set.bounce[p][c] = sv.bounce[p][c];
+        for (int c = 0; c < 3; ++c)
+            bounce_share += set.bounce[p][c], photo_sum += set.photo[p][c];
+    }
+    r.info(format("proxy mesh: %zu triangles; %d rays per stroke pixel, %ld of %ld met the proxy; "
+                  "sky visibility V over the strokes: mean %.4f, min %.4f; interreflection %s",
+        pl.occluder.triangles(), o.visibility_rays, sv.hits, long(set.n) * o.visibility_rays,
+        v_sum / std::max(1, set.n), v_min,
+        pl.interreflection
+            ? "on"
+            : (o.interreflection == Interreflection::Off ? "off" : "off (no ray met the proxy)")));
     return true;
 }
 
@@ -437,6 +619,12 @@ mean_stroke_normal(const StrokeSet& set, const StrokeSolveSettings& o)
         sum += n;
     gauge.mean_normal = sum.length() > 1e-12 ? sum.normalized() : V3d(0, 0, 1);
     gauge.mean_C = sky_factor(o.Cmodel, gauge.mean_normal);
+    if (o.Cmodel == SkyModel::Visibility && set.n > 0) { // the mean open sky of the strokes
+        double c_sum = 0;
+        for (double c : set.sky)
+            c_sum += c;
+        gauge.mean_C = c_sum / set.n;
+    }
     return gauge;
 }
 
@@ -492,19 +680,28 @@ describe_active(const LightSolution& s)
 // Step 3: the sun direction and what it makes of each pixel
 // ---------------------------------------------------------------------------
 
+// What the sun search reads: the strokes, with `photo` as their values.
+SunSearchInput
+sun_search_input(const StrokeSet& set, const std::vector<std::array<double, 3>>& photo)
+{
+    SunSearchInput in;
+    in.normal = &set.normal;
+    in.sun_visible = &set.sun_visible;
+    in.sky = &set.sky;
+    in.photo = &photo;
+    in.material = &set.material;
+    in.nmaterials = set.nmaterials;
+    return in;
+}
+
 // The given direction, or sun=auto's estimate (with its warnings); normalised.
 bool
-find_sun(StrokeSolveResult& r, const StrokeSet& set, const SunChoice& sun, int nthreads, V3d& l)
+find_sun(StrokeSolveResult& r, const StrokeSet& set, const SunChoice& sun, int nthreads, V3d& l,
+    const std::vector<std::array<double, 3>>& photo)
 {
     l = sun.direction;
     if (sun.automatic) {
-        SunSearchInput in;
-        in.normal = &set.normal;
-        in.sun_visible = &set.sun_visible;
-        in.sky = &set.sky;
-        in.photo = &set.photo;
-        in.material = &set.material;
-        in.nmaterials = set.nmaterials;
+        const SunSearchInput in = sun_search_input(set, photo);
         SunSearchResult sr;
         std::string why;
         if (!estimate_sun_direction(in, sr, why, nthreads))
@@ -512,15 +709,11 @@ find_sun(StrokeSolveResult& r, const StrokeSet& set, const SunChoice& sun, int n
         l = sr.direction;
         r.sun_estimated = true;
         r.sun_uncertainty_degrees = sr.uncertainty_degrees;
+        r.sun_uncertainty_curvature = sr.uncertainty_degrees;
         r.info(format("sun=auto: direction (%.5f, %.5f, %.5f), azimuth %.2f deg, elevation %.2f "
                       "deg, 95%% uncertainty %.2f deg (%d candidates, RMS residual %.4g)",
             l.x, l.y, l.z, sr.azimuth_degrees, sr.elevation_degrees, sr.uncertainty_degrees,
             sr.evaluations, sr.rms));
-        if (sr.uncertainty_degrees > 10.0)
-            r.warn(format("sun=auto: the sun direction is poorly constrained by these strokes "
-                          "(95%% uncertainty %.1f deg); give sundir= or strokes over more "
-                          "varied normals",
-                sr.uncertainty_degrees));
         if (sr.on_horizon)
             r.warn("sun=auto: the best direction lies on the horizon (the search covers the "
                    "upper hemisphere only)");
@@ -638,7 +831,8 @@ struct LightState {
 class Initialisation {
 public:
     Initialisation(const StrokeSet& set, const PixelGeometry& geo, const Gauge& gauge, const V3d& l,
-        const StrokeSolveSettings& o, const LightSolver& solve_lights, int gauge_material)
+        const StrokeSolveSettings& o, const LightSolver& solve_lights, int gauge_material,
+        const std::vector<double>* weight = nullptr)
         : m_gauge(gauge)
         , m_l(l)
         , m_o(o)
@@ -648,17 +842,30 @@ public:
         , m_M(set.nmaterials)
         , m_sums(size_t(set.nmaterials))
     {
+        // Each pixel's products times its weight (1, or its multiplicity in a bootstrap
+        // resample): x = cos·s, y = C, z = spec·s, r = R (per channel), i = I.
+        m_total = 0;
         for (int p = 0; p < set.n; ++p) {
+            const double w = weight ? (*weight)[p] : 1.0;
+            if (w == 0)
+                continue;
             MaterialSums& s = m_sums[set.material[p]];
             const double xv = geo.cosine[p] * set.sun_visible[p], yv = set.sky[p],
-                         zv = geo.specular_lobe[p] * set.sun_visible[p];
-            s.xx += xv * xv, s.xy += xv * yv, s.yy += yv * yv, s.count += 1;
-            s.xz += xv * zv, s.yz += yv * zv, s.zz += zv * zv;
+                         zv = o.specular ? geo.specular_lobe[p] * set.sun_visible[p] : 0.0;
+            s.xx += w * xv * xv, s.xy += w * xv * yv, s.yy += w * yv * yv, s.count += w;
+            s.xz += w * xv * zv, s.yz += w * yv * zv, s.zz += w * zv * zv;
+            m_total += w;
             for (int c = 0; c < 3; ++c) {
-                s.xi[c] += xv * set.photo[p][c];
-                s.yi[c] += yv * set.photo[p][c];
-                s.zi[c] += zv * set.photo[p][c];
-                s.ii[c] += set.photo[p][c] * set.photo[p][c];
+                const double I = set.photo[p][c], R = set.bounce[p][c];
+                s.xi[c] += w * xv * I;
+                s.yi[c] += w * yv * I;
+                s.zi[c] += w * zv * I;
+                s.ii[c] += w * I * I;
+                s.xr[c] += w * xv * R;
+                s.yr[c] += w * yv * R;
+                s.zr[c] += w * zv * R;
+                s.rr[c] += w * R * R;
+                s.ir[c] += w * I * R;
             }
         }
     }
@@ -671,6 +878,8 @@ public:
         st.k_material.assign(size_t(m_M), 0.0);
         bool first = true;
         for (bool with_specular : { false, true }) {
+            if (with_specular && !m_o.specular)
+                break;
             for (int it = 0; it < 2000; ++it) {
                 if (!first)
                     materials_from_lights(st, with_specular);
@@ -708,6 +917,8 @@ private:
         // Columns x = cos·s, y = C, z = spec·s (see the model), and their products with I.
         double xx = 0, xy = 0, yy = 0, xz = 0, yz = 0, zz = 0, count = 0;
         std::array<double, 3> xi {}, yi {}, zi {}, ii {};
+        // With the interreflected irradiance R: Σ x R, Σ y R, Σ z R, Σ R², Σ I R.
+        std::array<double, 3> xr {}, yr {}, zr {}, rr {}, ir {};
     };
 
     LightSolution lights_from_materials(const LightState& st, bool with_specular) const
@@ -719,22 +930,25 @@ private:
             for (int c = 0; c < 3; ++c) {
                 const double r = st.rho[m][c] * k_inv_pi,
                              kz = with_specular ? st.k_material[m] : 0.0;
+                // The photo less the interreflected light, I' = I − (ρ/π)·R.
+                const double xi = ms.xi[c] - r * ms.xr[c], yi = ms.yi[c] - r * ms.yr[c],
+                             zi = ms.zi[c] - r * ms.zr[c];
                 if (free_colour) { // X = ρx/π, Z = k z (S solved)
                     ne.xx[c] += r * r * ms.xx;
                     ne.xy[c] += r * r * ms.xy;
                     ne.xz[c] += r * kz * ms.xz;
                     ne.yz[c] += r * kz * ms.yz;
                     ne.zz[c] += kz * kz * ms.zz;
-                    ne.xi[c] += r * ms.xi[c];
-                    ne.zi[c] += kz * ms.zi[c];
+                    ne.xi[c] += r * xi;
+                    ne.zi[c] += kz * zi;
                 } else { // S = E: X = ρx/π + k z
                     ne.xx[c] += r * r * ms.xx + 2 * r * kz * ms.xz + kz * kz * ms.zz;
                     ne.xy[c] += r * r * ms.xy + r * kz * ms.yz;
-                    ne.xi[c] += r * ms.xi[c] + kz * ms.zi[c];
+                    ne.xi[c] += r * xi + kz * zi;
                 }
                 ne.yy[c] += r * r * ms.yy;
-                ne.yi[c] += r * ms.yi[c];
-                ne.ii[c] += ms.ii[c];
+                ne.yi[c] += r * yi;
+                ne.ii[c] += ms.ii[c] - 2 * r * ms.ir[c] + r * r * ms.rr[c];
             }
         }
         return m_solve_lights(ne);
@@ -744,16 +958,17 @@ private:
     {
         for (int m = 0; m < m_M; ++m) {
             const MaterialSums& ms = m_sums[size_t(m)];
-            // Normal equations of I_pc ≈ ρ_c·A_pc + k·B_pc, A = (E x + L y)/π, B = S z.
+            // Normal equations of I_pc ≈ ρ_c·A_pc + k·B_pc, A = (E x + L y + R)/π, B = S z.
             Eigen::Matrix4d nm = Eigen::Matrix4d::Zero();
             Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
             for (int c = 0; c < 3; ++c) {
                 const double e = st.E[c], lv = st.L[c];
-                nm(c, c)
-                    = (e * e * ms.xx + 2 * e * lv * ms.xy + lv * lv * ms.yy) * k_inv_pi * k_inv_pi;
-                rhs(c) = (e * ms.xi[c] + lv * ms.yi[c]) * k_inv_pi;
+                nm(c, c) = (e * e * ms.xx + 2 * e * lv * ms.xy + lv * lv * ms.yy + 2 * e * ms.xr[c]
+                               + 2 * lv * ms.yr[c] + ms.rr[c])
+                    * k_inv_pi * k_inv_pi;
+                rhs(c) = (e * ms.xi[c] + lv * ms.yi[c] + ms.ir[c]) * k_inv_pi;
                 if (with_specular) {
-                    nm(c, 3) = nm(3, c) = st.S[c] * (e * ms.xz + lv * ms.yz) * k_inv_pi;
+                    nm(c, 3) = nm(3, c) = st.S[c] * (e * ms.xz + lv * ms.yz + ms.zr[c]) * k_inv_pi;
                     nm(3, 3) += st.S[c] * st.S[c] * ms.zz;
                     rhs(3) += st.S[c] * ms.zi[c];
                 }
@@ -785,7 +1000,7 @@ private:
         else
             for (int m = 0; m < m_M; ++m)
                 for (int c = 0; c < 3; ++c)
-                    mean[c] += st.rho[m][c] * m_sums[size_t(m)].count / m_N;
+                    mean[c] += st.rho[m][c] * m_sums[size_t(m)].count / m_total;
         std::array<double, 3> alpha;
         if (gauge_scale(m_o, m_gauge, m_l, E_new, L_new, mean, alpha))
             for (int c = 0; c < 3; ++c) {
@@ -820,6 +1035,7 @@ private:
     const LightSolver& m_solve_lights;
     const int m_gauge_material, m_N, m_M;
     std::vector<MaterialSums> m_sums;
+    double m_total = 0; // Σ weights
 };
 
 // ---------------------------------------------------------------------------
@@ -837,7 +1053,8 @@ double
 model_value(const StrokeSet& set, const PixelGeometry& geo, const LightState& st,
     const PixelState& px, int p, int c)
 {
-    return px.albedo[p][c] * (st.E[c] * geo.cosine[p] * set.sun_visible[p] + set.sky[p] * st.L[c])
+    return px.albedo[p][c]
+        * (st.E[c] * geo.cosine[p] * set.sun_visible[p] + set.sky[p] * st.L[c] + set.bounce[p][c])
         * k_inv_pi
         + px.k[p] * geo.specular_lobe[p] * set.sun_visible[p] * st.S[c];
 }
@@ -933,9 +1150,10 @@ algorithm1(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
         const std::array<double, 3> E = st.E, L = st.L, S = st.S;
         for (int p = 0; p < N; ++p)
             for (int c = 0; c < 3; ++c) {
-                qp.A[p][c]
-                    = (E[c] * geo.cosine[p] * set.sun_visible[p] + set.sky[p] * L[c]) * k_inv_pi;
-                qp.B[p][c] = geo.specular_lobe[p] * set.sun_visible[p] * S[c];
+                qp.A[p][c] = (E[c] * geo.cosine[p] * set.sun_visible[p] + set.sky[p] * L[c]
+                                 + set.bounce[p][c])
+                    * k_inv_pi;
+                qp.B[p][c] = o.specular ? geo.specular_lobe[p] * set.sun_visible[p] * S[c] : 0.0;
             }
         previous = px.albedo;
         const MaterialSolveStats stats = solve_material_qp(
@@ -952,10 +1170,13 @@ algorithm1(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
                 const double xv = px.albedo[p][c] * geo.cosine[p] * set.sun_visible[p] * k_inv_pi;
                 const double yv = px.albedo[p][c] * set.sky[p] * k_inv_pi;
                 const double zv = px.k[p] * geo.specular_lobe[p] * set.sun_visible[p];
+                // The photo less the interreflected light (a/π)·R.
+                const double target
+                    = set.photo[p][c] - px.albedo[p][c] * set.bounce[p][c] * k_inv_pi;
                 if (free_colour)
-                    ne.add(c, xv, yv, set.photo[p][c] - zv * S[c]);
+                    ne.add(c, xv, yv, target - zv * S[c]);
                 else
-                    ne.add(c, xv + zv, yv, set.photo[p][c]);
+                    ne.add(c, xv + zv, yv, target);
             }
         // The white-balance half of the gauge is an equality of this solve and the
         // mean-albedo half one of eq. 3, so no rescaling happens between the blocks.
@@ -990,6 +1211,213 @@ algorithm1(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
 // ---------------------------------------------------------------------------
 // Step 6: the report and the SOLVE image
 // ---------------------------------------------------------------------------
+
+// The bootstrap over strokes (docs/design.md §6.7): the stroke pixels fall into
+// blocks of bootstrap_block² image pixels; each of `bootstrap` resamples draws as many
+// blocks with replacement (counter-based, deterministic) and weights each pixel by its
+// block's multiplicity. Per resample: the sun direction again (sun=auto, a local search
+// from the estimate) and the initialisation's lights at that direction. The reported
+// sun radius is the larger of the curvature radius and the 95th percentile of the
+// resamples' angles to the estimate; E_sun and L_env get, per channel, the estimate ± the
+// 95th percentile of |resample − initialisation on all strokes|. Misfit that differs
+// between parts of the strokes (the model error of a real photo) moves the resamples;
+// noise alone moves them as much as the curvature says.
+void
+bootstrap_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const Gauge& gauge, const V3d& l,
+    const StrokeSolveSettings& o, const LightSolver& solve_lights, int gauge_material,
+    bool sun_automatic, const std::vector<std::array<double, 3>>& search_photo,
+    const LightState& st, int nthreads)
+{
+    r.E_low = r.E_high = st.E;
+    r.L_low = r.L_high = st.L;
+    const int B = o.bootstrap;
+    if (B <= 0 || set.n == 0)
+        return;
+    std::map<long, int> block_of_key;
+    std::vector<int> block(size_t(set.n));
+    const int bs = std::max(1, o.bootstrap_block);
+    for (int p = 0; p < set.n; ++p) {
+        const long key = long(set.y[p] / bs) * 1000003L + set.x[p] / bs;
+        auto it = block_of_key.emplace(key, int(block_of_key.size())).first;
+        block[p] = it->second;
+    }
+    const int nb = int(block_of_key.size());
+    if (nb < 2) {
+        r.warn("bootstrap: the strokes fill a single block, so the intervals cover noise only "
+               "(bootstrap_block is larger than the strokes)");
+        return;
+    }
+    std::vector<std::vector<double>> weights(size_t(B), std::vector<double>(size_t(set.n), 0.0));
+    for (int b = 0; b < B; ++b) {
+        std::vector<int> count(size_t(nb), 0);
+        for (int k = 0; k < nb; ++k)
+            ++count[size_t(
+                std::min(nb - 1, int(random01(0xb007, uint64_t(b), uint64_t(k), 0) * nb)))];
+        for (int p = 0; p < set.n; ++p)
+            weights[size_t(b)][size_t(p)] = count[size_t(block[p])];
+    }
+    // Leave-one-stroke-out: the connected strokes of one label and sun state (4-neighbours),
+    // the largest 16 with at least 2 % of the pixels, each left out in turn when what is
+    // left still separates sun and sky (and still holds the gauge's label).
+    std::vector<int> component(size_t(set.n), -1);
+    std::vector<int> component_size;
+    for (int p0 = 0; p0 < set.n; ++p0) {
+        if (component[size_t(p0)] >= 0)
+            continue;
+        const int id = int(component_size.size());
+        component_size.push_back(0);
+        std::vector<int> stack { p0 };
+        component[size_t(p0)] = id;
+        while (!stack.empty()) {
+            const int p = stack.back();
+            stack.pop_back();
+            ++component_size.back();
+            const int x = set.x[p], y = set.y[p];
+            const int W = set.width;
+            for (const auto& d : { std::array<int, 2> { 1, 0 }, { -1, 0 }, { 0, 1 }, { 0, -1 } }) {
+                const int xx = x + d[0], yy = y + d[1];
+                if (xx < 0 || yy < 0 || xx >= W || yy >= set.height)
+                    continue;
+                const int q = set.index_of[size_t(yy) * W + xx];
+                if (q >= 0 && component[size_t(q)] < 0 && set.material[q] == set.material[p]
+                    && set.sun_visible[q] == set.sun_visible[p]) {
+                    component[size_t(q)] = id;
+                    stack.push_back(q);
+                }
+            }
+        }
+    }
+    std::vector<int> order(component_size.size());
+    for (size_t k = 0; k < order.size(); ++k)
+        order[k] = int(k);
+    std::sort(order.begin(), order.end(), [&](int a, int b) {
+        return component_size[size_t(a)] > component_size[size_t(b)]
+            || (component_size[size_t(a)] == component_size[size_t(b)] && a < b);
+    });
+    std::vector<std::vector<double>> jack;
+    if (order.size() >= 2)
+        for (size_t k = 0; k < std::min<size_t>(16, order.size()); ++k) {
+            const int g = order[k];
+            if (component_size[size_t(g)] < 0.02 * set.n)
+                break;
+            std::vector<double> w(size_t(set.n), 1.0);
+            double sxx = 0, sxy = 0, syy = 0;
+            long gauge_left = 0;
+            const PixelGeometry g0 = pixel_geometry(set, l, o.alpha);
+            for (int p = 0; p < set.n; ++p) {
+                if (component[size_t(p)] == g) {
+                    w[size_t(p)] = 0;
+                    continue;
+                }
+                const double xv = g0.cosine[p] * set.sun_visible[p], yv = set.sky[p];
+                sxx += xv * xv, sxy += xv * yv, syy += yv * yv;
+                gauge_left += set.material[p] == gauge_material;
+            }
+            const double sep = (sxx > 0 && syy > 0) ? 1.0 - sxy * sxy / (sxx * syy) : 0.0;
+            if (sep >= std::max(o.min_separability, 1e-3) && (gauge_material < 0 || gauge_left > 0))
+                jack.push_back(std::move(w));
+        }
+    const int J = int(jack.size());
+    weights.insert(weights.end(), jack.begin(), jack.end());
+    const int BJ = B + J;
+
+    std::vector<V3d> dirs(static_cast<size_t>(BJ), l);
+    if (sun_automatic) {
+        const SunSearchInput in = sun_search_input(set, search_photo);
+        // The leave-one-out directions only where the normals left still vary (else the
+        // direction is not identifiable without that stroke and says nothing).
+        dirs = bootstrap_sun_directions(in, l, weights, nthreads);
+        std::vector<double> angles(static_cast<size_t>(B));
+        for (int b = 0; b < B; ++b)
+            angles[size_t(b)]
+                = std::acos(std::clamp(dirs[size_t(b)].dot(l), -1.0, 1.0)) * 180.0 / k_pi;
+        std::sort(angles.begin(), angles.end());
+        r.sun_uncertainty_bootstrap = angles[size_t(std::min(B - 1, int(std::ceil(0.95 * B)) - 1))];
+        for (int j = 0; j < J; ++j) {
+            const std::vector<double>& w = weights[size_t(B + j)];
+            V3d mean(0, 0, 0);
+            double total = 0;
+            for (int p = 0; p < set.n; ++p)
+                if (w[size_t(p)] > 0 && set.sun_visible[p] > 0)
+                    mean += set.normal[p], total += 1;
+            double spread = 0;
+            if (total > 0) {
+                mean /= total;
+                for (int p = 0; p < set.n; ++p)
+                    if (w[size_t(p)] > 0 && set.sun_visible[p] > 0)
+                        spread += (set.normal[p] - mean).length2() / total;
+            }
+            if (spread > 0.02) // normals over ≥ ~8° still
+                r.sun_uncertainty_bootstrap = std::max(r.sun_uncertainty_bootstrap,
+                    std::acos(std::clamp(dirs[size_t(B + j)].dot(l), -1.0, 1.0)) * 180.0 / k_pi);
+        }
+        r.sun_uncertainty_degrees
+            = std::max(r.sun_uncertainty_curvature, r.sun_uncertainty_bootstrap);
+        r.info(format(
+            "sun=auto: 95%% uncertainty %.3f deg (residual curvature %.3f deg, "
+            "bootstrap over %d stroke blocks, %d resamples, and %d strokes left out in turn, "
+            "%.3f deg)",
+            r.sun_uncertainty_degrees, r.sun_uncertainty_curvature, nb, B, J,
+            r.sun_uncertainty_bootstrap));
+    }
+    if (r.sun_estimated && r.sun_uncertainty_degrees > 10.0)
+        r.warn(format("sun=auto: the sun direction is poorly constrained by these strokes "
+                      "(95%% uncertainty %.1f deg); give sundir= or strokes over more "
+                      "varied normals",
+            r.sun_uncertainty_degrees));
+    // The lights: the initialisation on each resample at its sun direction.
+    std::vector<LightState> lights(static_cast<size_t>(BJ));
+    std::vector<char> ok(static_cast<size_t>(BJ), 0);
+    {
+        auto body = [&] {
+            tbb::parallel_for(
+                tbb::blocked_range<int>(0, BJ), [&](const tbb::blocked_range<int>& rr) {
+                    for (int b = rr.begin(); b < rr.end(); ++b) {
+                        const PixelGeometry g
+                            = pixel_geometry(set, dirs[size_t(b)].normalized(), o.alpha);
+                        StrokeSolveResult quiet;
+                        ok[size_t(b)] = Initialisation(set, g, gauge, dirs[size_t(b)].normalized(),
+                            o, solve_lights, gauge_material, &weights[size_t(b)])
+                                            .run(quiet, lights[size_t(b)]);
+                    }
+                });
+        };
+        run_with_threads(nthreads, body);
+    }
+    const std::array<double, 3> E0 = r.E_init, L0 = r.L_init;
+    std::array<double, 3> rel_E {}, rel_L {};
+    for (int c = 0; c < 3; ++c) {
+        std::vector<double> dE, dL;
+        double jE = 0, jL = 0; // the largest leave-one-out change
+        for (int b = 0; b < BJ; ++b)
+            if (ok[size_t(b)]) {
+                const double e = std::abs(lights[size_t(b)].E[c] - E0[c]),
+                             v = std::abs(lights[size_t(b)].L[c] - L0[c]);
+                if (b < B)
+                    dE.push_back(e), dL.push_back(v);
+                else
+                    jE = std::max(jE, e), jL = std::max(jL, v);
+            }
+        if (dE.empty())
+            continue;
+        std::sort(dE.begin(), dE.end());
+        std::sort(dL.begin(), dL.end());
+        const size_t q = size_t(std::min(int(dE.size()) - 1, int(std::ceil(0.95 * dE.size())) - 1));
+        rel_E[c] = st.E[c] > 0 ? std::max(dE[q], jE) / st.E[c] : 0.0;
+        rel_L[c] = st.L[c] > 0 ? std::max(dL[q], jL) / st.L[c] : 0.0;
+    }
+    // The geometric model errors (V, R) act on every channel alike, while a colour-order
+    // constraint active in the resamples can pin one channel's spread: every channel gets
+    // the largest relative half-width of the three.
+    const double hE = *std::max_element(rel_E.begin(), rel_E.end()),
+                 hL = *std::max_element(rel_L.begin(), rel_L.end());
+    for (int c = 0; c < 3; ++c) {
+        r.E_low[c] = std::max(0.0, st.E[c] * (1 - hE)), r.E_high[c] = st.E[c] * (1 + hE);
+        r.L_low[c] = std::max(0.0, st.L[c] * (1 - hL)), r.L_high[c] = st.L[c] * (1 + hL);
+    }
+    r.info("95% intervals (bootstrap): E_sun " + rgb(r.E_low) + " .. " + rgb(r.E_high) + ", L_env "
+        + rgb(r.L_low) + " .. " + rgb(r.L_high));
+}
 
 void
 report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
@@ -1030,6 +1458,11 @@ report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry&
 
     r.pixel_x = set.x;
     r.pixel_y = set.y;
+    r.visibility = set.visibility;
+    r.bounce.resize(N);
+    for (int p = 0; p < N; ++p)
+        for (int c = 0; c < 3; ++c)
+            r.bounce[p][c] = float(set.bounce[p][c]);
     r.material = set.label;
     r.albedo.resize(N);
     r.specular.resize(N);
@@ -1040,16 +1473,52 @@ report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry&
     }
 }
 
-// The SOLVE image: the albedo texture a = π·I / (E·max(n·l,0) + C·L) for every
+// The SOLVE image: the albedo texture a = π·I / (E·max(n·l,0) + π·V·L + R) for every
 // proxy pixel, clamped to [0,1] (0 off the proxy and where the photo or the
-// normal is not finite), and k, mask and albedo on the stroke pixels.
+// normal is not finite), k, mask and albedo on the stroke pixels, and V and R of
+// every proxy pixel (the stroke pixels' from the solve, the others' from
+// texture_rays rays).
 void
 write_solve_image(StrokeSolveResult& r, const SolveInputs& in, const ImageBuf& photo,
-    const ImageBuf& proxy, const StrokeSet& set, const StrokeSolveSettings& o, const LightState& st,
-    const PixelState& px, const V3d& l, int nthreads)
+    const ImageBuf& proxy, const StrokeSet& set, const ProxyLight& pl, const StrokeSolveSettings& o,
+    const LightState& st, const PixelState& px, const V3d& l, int nthreads)
 {
     const int W = in.W, H = in.H;
-    OIIO::ImageSpec spec(W, H, 8, OIIO::TypeFloat);
+    constexpr int NC = int(k_solve_layout.size());
+    // V and R of the proxy pixels that are not stroke pixels.
+    std::vector<float> vis(size_t(W) * H, 1.0f);
+    std::vector<std::array<float, 3>> bounce(size_t(W) * H, { 0.0f, 0.0f, 0.0f });
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const V3d n(in.proxy_at(x, y, 0), in.proxy_at(x, y, 1), in.proxy_at(x, y, 2));
+            const double len = n.length();
+            if (std::isfinite(len) && len > 1e-6)
+                vis[size_t(y) * W + x] = float(sky_factor(o.Cmodel, n / len) * k_inv_pi);
+        }
+    if (pl.traced) {
+        std::vector<int> others;
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x)
+                if (in.proxy_at(x, y, k_proxy_coverage) > 0.0f
+                    && set.index_of[size_t(y) * W + x] < 0)
+                    others.push_back(y * W + x);
+        SkyVisibilityResult sv;
+        gather_sky_visibility(pl.occluder, others, o.texture_rays,
+            pl.interreflection ? pl.radiance.data() : nullptr, sv, nthreads);
+        for (size_t j = 0; j < others.size(); ++j) {
+            if (o.Cmodel == SkyModel::Visibility)
+                vis[size_t(others[j])] = sv.visibility[j];
+            if (pl.interreflection)
+                bounce[size_t(others[j])] = sv.bounce[j];
+        }
+    }
+    for (int p = 0; p < set.n; ++p) {
+        const size_t i = size_t(set.y[p]) * W + set.x[p];
+        vis[i] = set.visibility[p];
+        for (int c = 0; c < 3; ++c)
+            bounce[i][c] = float(set.bounce[p][c]);
+    }
+    OIIO::ImageSpec spec(W, H, NC, OIIO::TypeFloat);
     spec.x = photo.spec().x;
     spec.y = photo.spec().y;
     spec.full_x = photo.spec().full_x;
@@ -1058,14 +1527,18 @@ write_solve_image(StrokeSolveResult& r, const SolveInputs& in, const ImageBuf& p
     spec.full_height = photo.spec().full_height;
     spec.channelnames = k_solve_layout.channel_names();
     copy_dfx_metadata(spec, proxy.spec());
-    std::vector<float> out(size_t(W) * H * 8, 0.0f);
+    std::vector<float> out(size_t(W) * H * NC, 0.0f);
     long n_texture_bad = 0;
     auto texture_rows = [&](int y0, int y1, long& bad) {
         for (int y = y0; y < y1; ++y)
             for (int x = 0; x < W; ++x) {
-                float* o8 = &out[(size_t(y) * W + x) * 8];
+                float* o8 = &out[(size_t(y) * W + x) * NC];
+                const size_t i = size_t(y) * W + x;
+                o8[k_solve_sky_visibility] = vis[i];
                 if (!(in.proxy_at(x, y, k_proxy_coverage) > 0.0f))
                     continue;
+                for (int c = 0; c < 3; ++c)
+                    o8[k_solve_bounce_r + c] = bounce[i][c];
                 V3d n(in.proxy_at(x, y, 0), in.proxy_at(x, y, 1), in.proxy_at(x, y, 2));
                 const double len = n.length();
                 const int p = set.index_of[size_t(y) * W + x];
@@ -1080,9 +1553,10 @@ write_solve_image(StrokeSolveResult& r, const SolveInputs& in, const ImageBuf& p
                 // s = 1 everywhere, shadow strokes included: the renderer shades the proxy
                 // with its own (geometric) shadows, so this reproduces the photo there.
                 const double s_sun = 1.0;
-                const double cos_l = std::max(0.0, n.dot(l)), C = sky_factor(o.Cmodel, n);
+                const double cos_l = std::max(0.0, n.dot(l)), C = k_pi * double(vis[i]);
                 for (int c = 0; c < 3; ++c) {
-                    const double shading = (st.E[c] * cos_l * s_sun + C * st.L[c]) * k_inv_pi;
+                    const double shading
+                        = (st.E[c] * cos_l * s_sun + C * st.L[c] + double(bounce[i][c])) * k_inv_pi;
                     const double a = shading > 1e-12 ? in.photo_at(x, y, c) / shading : 0.0;
                     o8[c] = float(std::clamp(a, 0.0, 1.0));
                 }
@@ -1112,8 +1586,8 @@ write_solve_image(StrokeSolveResult& r, const SolveInputs& in, const ImageBuf& p
             n_texture_bad));
     ImageBuf& dst = r.solve;
     dst.reset(spec);
-    dst.set_pixels(
-        OIIO::ROI(spec.x, spec.x + W, spec.y, spec.y + H, 0, 1, 0, 8), OIIO::TypeFloat, out.data());
+    dst.set_pixels(OIIO::ROI(spec.x, spec.x + W, spec.y, spec.y + H, 0, 1, 0, NC), OIIO::TypeFloat,
+        out.data());
     OIIO::ImageSpec& ds = dst.specmod();
     const auto& E = st.E;
     const auto& L = st.L;
@@ -1126,6 +1600,16 @@ write_solve_image(StrokeSolveResult& r, const SolveInputs& in, const ImageBuf& p
     ds.attribute("dfx:iterations", r.iterations);
     ds.attribute("dfx:residual", float(r.residual_rms));
     ds.attribute("dfx:sun_uncertainty", float(r.sun_uncertainty_degrees));
+    set_float_array(
+        ds, "dfx:Esun_low", { float(r.E_low[0]), float(r.E_low[1]), float(r.E_low[2]) });
+    set_float_array(
+        ds, "dfx:Esun_high", { float(r.E_high[0]), float(r.E_high[1]), float(r.E_high[2]) });
+    set_float_array(
+        ds, "dfx:Lenv_low", { float(r.L_low[0]), float(r.L_low[1]), float(r.L_low[2]) });
+    set_float_array(
+        ds, "dfx:Lenv_high", { float(r.L_high[0]), float(r.L_high[1]), float(r.L_high[2]) });
+    ds.attribute("dfx:interreflection", int(pl.interreflection));
+    ds.attribute("dfx:visibility_rays", o.visibility_rays);
     ds.attribute("dfx:gauge",
         o.gauge == GaugeMode::Region ? format("region label %d albedo %g,%g,%g", o.gauge_label,
             o.known_albedo[0], o.known_albedo[1], o.known_albedo[2])
@@ -1160,24 +1644,45 @@ stroke_solve(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& proxy,
     StrokeSet set;
     if (!collect_strokes(r, in, o, set))
         return false;
+    ProxyLight pl;
+    if (!trace_stroke_light(r, in, o, set, pl, nthreads))
+        return false;
     const Smoothness sm = smoothness_terms(in, o, set);
     const Gauge gauge = mean_stroke_normal(set, o);
     progress(0.02);
 
     // 3. The sun, the per-pixel geometry, the prior when sun and sky cannot be told apart.
     V3d l;
-    if (!find_sun(r, set, sun, nthreads, l))
+    if (!find_sun(r, set, sun, nthreads, l, set.photo))
         return false;
-    progress(0.1);
-    const PixelGeometry geo = pixel_geometry(set, l, o.alpha);
-    LightSolver solve_lights;
-    solve_lights.prior = separability_prior(r, set, geo, gauge, l, o);
-    solve_lights.N = set.n;
-    solve_lights.mean_albedo = o.mean_albedo;
-
-    // 4. Initialisation (paper §4.3).
     const int gauge_material
         = o.gauge == GaugeMode::Region ? set.dense_of_label[o.gauge_label] : -1;
+    LightSolver solve_lights;
+    solve_lights.N = set.n;
+    solve_lights.mean_albedo = o.mean_albedo;
+    // The photo the sun search fits (eq. 2 has no interreflection term): the photo less
+    // the interreflected light (ρ/π)·R with the per-material albedo of an initialisation
+    // at the first estimate; then the search again on it.
+    std::vector<std::array<double, 3>> search_photo = set.photo;
+    if (sun.automatic && pl.interreflection) {
+        const PixelGeometry geo0 = pixel_geometry(set, l, o.alpha);
+        LightSolver solver0 = solve_lights;
+        StrokeSolveResult quiet;
+        solver0.prior = separability_prior(quiet, set, geo0, gauge, l, o);
+        LightState st0;
+        if (Initialisation(set, geo0, gauge, l, o, solver0, gauge_material).run(quiet, st0)) {
+            for (int p = 0; p < set.n; ++p)
+                for (int c = 0; c < 3; ++c)
+                    search_photo[p][c] -= st0.rho[set.material[p]][c] * set.bounce[p][c] * k_inv_pi;
+            if (!find_sun(r, set, sun, nthreads, l, search_photo))
+                return false;
+        }
+    }
+    progress(0.1);
+    const PixelGeometry geo = pixel_geometry(set, l, o.alpha);
+    solve_lights.prior = separability_prior(r, set, geo, gauge, l, o);
+
+    // 4. Initialisation (paper §4.3).
     LightState st;
     if (!Initialisation(set, geo, gauge, l, o, solve_lights, gauge_material).run(r, st))
         return false;
@@ -1191,9 +1696,11 @@ stroke_solve(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& proxy,
     if (fista_total < 0)
         return false;
 
-    // 6. The report and the SOLVE image.
+    // 6. The uncertainties, the report and the SOLVE image.
+    bootstrap_uncertainty(r, set, gauge, l, o, solve_lights, gauge_material, sun.automatic,
+        search_photo, st, nthreads);
     report_solution(r, set, geo, o, st, px, init_light, fista_total, l);
-    write_solve_image(r, in, photo, proxy, set, o, st, px, l, nthreads);
+    write_solve_image(r, in, photo, proxy, set, pl, o, st, px, l, nthreads);
     progress(1.0);
     return true;
 }

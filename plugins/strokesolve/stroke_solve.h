@@ -44,6 +44,7 @@ namespace dfx {
 enum class GaugeMode { MeanAlbedo, Region };
 enum class SunMode { Auto, Fixed };
 enum class SpecularColour { Sun, Free };
+enum class Interreflection { Auto, On, Off };
 
 /// The parameters of MaterialStrokeSolve (stroke_solve_params() binds them),
 /// named as on the command line (C_p's model is `Cmodel`, as in the paper).
@@ -60,7 +61,16 @@ struct StrokeSolveSettings {
     double s = 10.0, c = 0.15; ///< m_p = 1 − 1/(1 + e^{−s(|∇I|² − c)})
     double threshold = 1e-6; ///< T on |ΔE|² + |ΔL|² (light units squared)
     int max_iterations = 30; ///< cap of Algorithm 1
-    SkyModel Cmodel = SkyModel::Hemisphere;
+    /// C_p: visibility (π·V_p from rays against the proxy), hemisphere (π) or skydome.
+    SkyModel Cmodel = SkyModel::Visibility;
+    /// The irradiance R_p the other proxy surfaces send (docs/design.md §6.6). Auto: on
+    /// when some ray from the proxy meets the proxy (more than one convex surface).
+    Interreflection interreflection = Interreflection::Auto;
+    int visibility_rays = 64; ///< cosine-weighted rays per stroke pixel (V_p, R_p)
+    int texture_rays = 16; ///< rays per other proxy pixel (the texture's V and R)
+    bool specular = true; ///< false: no specular term (k = 0)
+    int bootstrap = 64; ///< resamples of stroke blocks for the uncertainties (0: none)
+    int bootstrap_block = 16; ///< block size in pixels of the bootstrap
     /// Sun (default, the paper): the highlight has the sun's colour, S = E_sun,
     /// in the gauge's frame. Free: S is solved with the lights (exact in any
     /// gauge on synthetic eq. 1 data; on real photos it can over-fit).
@@ -87,6 +97,14 @@ struct StrokeSolveResult : Result {
     std::array<double, 3> E_init {}, L_init {}; ///< after the initialisation
     Imath::V3d sundir { 0, 1, 0 };
     double sun_uncertainty_degrees = 0; ///< sun=auto: 95 % radius; 0 when given
+    double sun_uncertainty_curvature = 0; ///< the part from the residual's curvature
+    double sun_uncertainty_bootstrap = 0; ///< the part from the bootstrap over stroke blocks
+    /// 95 % intervals per channel (bootstrap over stroke blocks, see the README).
+    std::array<double, 3> E_low {}, E_high {}, L_low {}, L_high {};
+    bool interreflection_used = false;
+    long proxy_ray_hits = 0; ///< rays from stroke pixels that met the proxy
+    std::vector<float> visibility; ///< V_p per stroke pixel (order below)
+    std::vector<std::array<float, 3>> bounce; ///< R_p per stroke pixel
     bool sun_estimated = false;
     int iterations = 0;
     bool converged = false; ///< stopped by T (false: the cap)

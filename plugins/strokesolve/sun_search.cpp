@@ -221,13 +221,16 @@ sun_residual(const SunSearchInput& in, const V3d& l, int stride)
     // Per material: xx, xy, yy and per channel xi, yi, ii.
     std::vector<double> sums(size_t(M) * 12, 0.0);
     for (int p = 0; p < N; p += stride) {
+        const double w = in.weight ? (*in.weight)[p] : 1.0;
+        if (w == 0)
+            continue;
         const double x = std::max(0.0, (*in.normal)[p].dot(l)) * (*in.sun_visible)[p];
         const double y = (*in.sky)[p];
         double* s = &sums[size_t((*in.material)[p]) * 12];
-        s[0] += x * x, s[1] += x * y, s[2] += y * y;
+        s[0] += w * x * x, s[1] += w * x * y, s[2] += w * y * y;
         for (int c = 0; c < 3; ++c) {
             const double I = (*in.photo)[p][c];
-            s[3 + c] += x * I, s[6 + c] += y * I, s[9 + c] += I * I;
+            s[3 + c] += w * x * I, s[6 + c] += w * y * I, s[9 + c] += w * I * I;
         }
     }
     return residual_from_sums(sums, M);
@@ -415,6 +418,43 @@ uncertainty_radius(const SunSearchInput& in, const FullResidual& full_residual, 
 }
 
 } // namespace
+
+std::vector<V3d>
+bootstrap_sun_directions(const SunSearchInput& in, const V3d& start,
+    const std::vector<std::vector<double>>& weights, int nthreads)
+{
+    const int N = int(in.normal->size());
+    const int stride = std::max(1, N / 3000);
+    std::vector<V3d> out(weights.size(), start);
+    parallel_range(int(weights.size()), nthreads, [&](int b) {
+        SunSearchInput wi = in;
+        wi.weight = &weights[size_t(b)];
+        V3d l = start;
+        double f = sun_residual(wi, l, stride);
+        double step = 4.0 * k_pi / 180.0;
+        static const double dirs[8][2] = { { 1, 0 }, { -1, 0 }, { 0, 1 }, { 0, -1 }, { 1, 1 },
+            { 1, -1 }, { -1, 1 }, { -1, -1 } };
+        while (step > 0.002 * k_pi / 180.0) {
+            V3d e1, e2;
+            tangent_basis(l, e1, e2);
+            bool moved = false;
+            for (const auto& d : dirs) {
+                V3d c = offset_direction(l, e1, e2, step * d[0], step * d[1]);
+                if (c.y < 0)
+                    continue;
+                const double fc = sun_residual(wi, c, stride);
+                if (fc < f) {
+                    f = fc, l = c, moved = true;
+                    break;
+                }
+            }
+            if (!moved)
+                step *= 0.5;
+        }
+        out[size_t(b)] = l;
+    });
+    return out;
+}
 
 bool
 estimate_sun_direction(

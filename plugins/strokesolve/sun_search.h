@@ -29,6 +29,9 @@ struct SunSearchInput {
     const std::vector<std::array<double, 3>>* photo = nullptr;
     const std::vector<int>* material = nullptr;
     int nmaterials = 0;
+    /// Per-pixel weights (a bootstrap resample's multiplicities); null = 1. Only
+    /// sun_residual() reads them (the binned residual is unweighted).
+    const std::vector<double>* weight = nullptr;
 };
 
 struct SunSearchResult {
@@ -46,6 +49,12 @@ double sun_residual(const SunSearchInput& in, const Imath::V3d& l, int stride = 
 /// The same R(l) over all pixels from normal-binned sums (what the search uses for
 /// its full-pixel evaluations), for tests.
 double sun_residual_binned(const SunSearchInput& in, const Imath::V3d& l);
+
+/// The bootstrap over strokes: for each resample b (`weights[b]`, a multiplicity per
+/// pixel), a local pattern search from `start` on the weighted residual (on the
+/// search's pixel subsample); returns the directions found.
+std::vector<Imath::V3d> bootstrap_sun_directions(const SunSearchInput& in, const Imath::V3d& start,
+    const std::vector<std::vector<double>>& weights, int nthreads = 0);
 
 bool estimate_sun_direction(
     const SunSearchInput& in, SunSearchResult& out, std::string& why, int nthreads = 0);

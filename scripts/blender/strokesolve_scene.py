@@ -9,8 +9,15 @@ In Cycles a sun of strength S on albedo rho gives radiance rho*S*cos(theta)/pi a
 a uniform world of radiance L gives rho*L on an unoccluded surface, so the solve
 should recover E_sun = S*colour and L_env = world colour (docs/design.md §1 units).
 
-Only direct light is rendered (max_bounces = 0): the ground is black to the cylinder
-below its horizon (the solve's Cmodel=skydome), and there is no interreflection.
+By default only direct light is rendered (--bounces 0): the ground is black to the
+cylinder below its horizon (the solve's Cmodel=skydome), and there is no interreflection.
+With --bounces N (N diffuse bounces, as in any photo) the plane and the cylinder light
+each other and hide part of each other's sky (the solve's Cmodel=visibility with
+interreflection). --sky PANORAMA.exr replaces the uniform world by a lat-long panorama
+(Environment Texture, equirectangular; zenith on the top row in both conventions, so an
+azimuth-independent sky reads the same in DropletFX and Cycles). --passes writes a
+multilayer EXR with the Normal and Position passes beside Combined (a user's proxy:
+plugins/proxy/README.md, "Your own proxy").
 
 Usage (headless):
   blender -b --factory-startup -noaudio --python-exit-code 1 \
@@ -56,11 +63,19 @@ def parse():
     p.add_argument("--sun-colour", type=triple, default=[1.0, 0.9, 0.75])
     p.add_argument("--world", type=triple, default=[0.18, 0.24, 0.34])
     p.add_argument("--plane-y", type=float, default=-1.0)
+    p.add_argument("--plane-size", type=float, nargs=2, default=[400.0, 400.0],
+                   metavar=("X", "Z"), help="extent of the ground in dfx x and z (default: the horizon)")
+    p.add_argument("--plane-centre-z", type=float, default=0.0)
     p.add_argument("--plane-albedo", type=triple, default=[0.5, 0.5, 0.5])
     p.add_argument("--cyl-albedo", type=triple, default=[0.6, 0.35, 0.2])
     p.add_argument("--cyl-centre", type=triple, default=[0.0, -0.6, -5.0])
     p.add_argument("--cyl-radius", type=float, default=0.4)
     p.add_argument("--cyl-half-length", type=float, default=1.6)
+    p.add_argument("--cyl-vertical", action="store_true",
+                   help="stand the cylinder on its end (axis along dfx +Y) instead of along dfx X")
+    p.add_argument("--bounces", type=int, default=0, help="diffuse bounces (0: direct light only)")
+    p.add_argument("--sky", default="", help="lat-long panorama EXR for the world (else uniform)")
+    p.add_argument("--passes", action="store_true", help="multilayer EXR with Normal, Position")
     return p.parse_args(argv)
 
 
@@ -79,15 +94,23 @@ def diffuse_material(name, albedo):
 
 def main():
     a = parse()
-    # Direct light only (max_bounces = 0).
-    scene = reference_scene(a.width, a.height, a.samples, max_bounces=0, diffuse_bounces=0)
+    # Direct light only (bounces 0), or that many diffuse bounces.
+    scene = reference_scene(a.width, a.height, a.samples, max_bounces=a.bounces,
+                            diffuse_bounces=a.bounces)
 
-    # World: uniform radiance.
+    # World: uniform radiance, or a panorama.
     world = bpy.data.worlds.new("world")
     world.use_nodes = True
     bg = world.node_tree.nodes["Background"]
     bg.inputs["Color"].default_value = (a.world[0], a.world[1], a.world[2], 1.0)
     bg.inputs["Strength"].default_value = 1.0
+    if a.sky:
+        env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+        env.image = bpy.data.images.load(a.sky)
+        env.image.colorspace_settings.name = "Non-Color"
+        env.interpolation = "Linear"
+        env.projection = "EQUIRECTANGULAR"
+        world.node_tree.links.new(env.outputs["Color"], bg.inputs["Color"])
     scene.world = world
 
     # Camera at the origin looking down dfx -Z (Blender +Y), dfx +Y up (Blender +Z).
@@ -112,16 +135,20 @@ def main():
     sun.rotation_euler = (-towards_sun).to_track_quat("-Z", "Y").to_euler()
     scene.collection.objects.link(sun)
 
-    # Ground plane y = plane_y (dfx), i.e. Blender z = plane_y; large so it is the horizon.
-    bpy.ops.mesh.primitive_plane_add(size=400.0, location=(0.0, 0.0, a.plane_y))
+    # Ground plane y = plane_y (dfx), i.e. Blender z = plane_y; by default large so it is
+    # the horizon, else a table of plane_size (dfx x, z) centred at dfx z = plane_centre_z.
+    bpy.ops.mesh.primitive_plane_add(size=1.0, location=(0.0, -a.plane_centre_z, a.plane_y))
     plane = bpy.context.active_object
+    plane.scale = (a.plane_size[0], a.plane_size[1], 1.0)
     plane.data.materials.append(diffuse_material("plane", a.plane_albedo))
 
     # Cylinder along dfx X (Blender X): Blender's primitive is along its local Z.
     c = to_blender(a.cyl_centre)
+    # Standing (--cyl-vertical): Blender's own axis, Blender Z = dfx Y.
+    rotation = (0.0, 0.0, 0.0) if a.cyl_vertical else (0.0, math.radians(90.0), 0.0)
     bpy.ops.mesh.primitive_cylinder_add(vertices=256, radius=a.cyl_radius,
                                         depth=2.0 * a.cyl_half_length, location=c,
-                                        rotation=(0.0, math.radians(90.0), 0.0))
+                                        rotation=rotation)
     cyl = bpy.context.active_object
     # Smooth sides, sharp caps: without auto-smooth the rim normals average with the
     # caps' and tilt the side's shading along the whole length.
@@ -130,6 +157,11 @@ def main():
     cyl.data.auto_smooth_angle = math.radians(30.0)
     cyl.data.materials.append(diffuse_material("cylinder", a.cyl_albedo))
 
+    if a.passes:
+        layer = scene.view_layers[0]
+        layer.use_pass_normal = True
+        layer.use_pass_position = True
+        scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
     scene.render.filepath = a.out
     bpy.ops.render.render(write_still=True)
 

@@ -320,3 +320,60 @@ TEST(StrokeSolveWarnings, ColourOrderConstraintActive)
     EXPECT_FALSE(fine.r.order_active);
     EXPECT_FALSE(warned(fine, "colour-order"));
 }
+
+// Oracle: the README's encoding (label/255). A float EXR with the raw labels 1.0 and
+// 2.0 is refused with a message naming the values found and the encoding expected (it
+// used to read 1.0 as material 127 in shadow and drop 2.0 silently).
+TEST(StrokeSolveBadInput, RawLabelsInAFloatImageAreAnError)
+{
+    Scene sc = make_scene(sphere(), Truth(), halves);
+    OIIO::ImageBuf raw = sc.strokes;
+    OIIO::ImageBufAlgo::mul(raw, sc.strokes, 255.0f); // labels 1, 2 as raw values
+    const Outcome o = solve(sc.photo, sc.proxy, raw);
+    EXPECT_FALSE(o.ok);
+    EXPECT_NE(o.error.find("values outside the stroke encoding"), std::string::npos) << o.error;
+    EXPECT_NE(o.error.find("2 ("), std::string::npos) << o.error; // the value 2 is named
+    EXPECT_NE(o.error.find("label/255"), std::string::npos) << o.error;
+    // Only 1.0 (which is label 255, material 127 in shadow): whole numbers look like raw labels.
+    OIIO::ImageBuf ones = sc.strokes;
+    OIIO::ImageBufAlgo::clamp(ones, sc.strokes, 0.0f, 1.0f / 255.0f);
+    OIIO::ImageBufAlgo::mul(ones, ones, 255.0f);
+    const Outcome o1 = solve(sc.photo, sc.proxy, ones);
+    EXPECT_FALSE(o1.ok);
+    EXPECT_NE(o1.error.find("whole number"), std::string::npos) << o1.error;
+    // Values between the steps (e.g. a resampled or blurred stroke image).
+    OIIO::ImageBuf between = sc.strokes;
+    OIIO::ImageBufAlgo::mul(between, sc.strokes, 1.5f); // 1.5/255, 3/255
+    const Outcome o2 = solve(sc.photo, sc.proxy, between);
+    EXPECT_FALSE(o2.ok);
+    EXPECT_NE(o2.error.find("0.00588235"), std::string::npos) << o2.error;
+}
+
+// A zero normal where the coverage is 1 (a user proxy whose normal pass is missing
+// there) has its own message, apart from NaN normals.
+TEST(StrokeSolveBadInput, ZeroNormalWithFullCoverage)
+{
+    Scene sc = make_scene(sphere(), Truth(), halves);
+    for (int k = 0; k < 3; ++k)
+        set_pixel(sc.proxy, sc.width / 2, sc.height / 2, k, 0.0f);
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
+    EXPECT_FALSE(o.ok);
+    EXPECT_NE(o.error.find("the normal N is zero"), std::string::npos) << o.error;
+    EXPECT_NE(o.error.find("coverage A is 1"), std::string::npos) << o.error;
+    EXPECT_NE(o.error.find("x=64, y=48"), std::string::npos) << o.error;
+}
+
+// specular=0: no specular term. Oracle: an eq. 1 photo without highlights is solved
+// exactly, and k is 0 on every stroke pixel.
+TEST(StrokeSolveBadInput, SpecularOff)
+{
+    Truth truth;
+    Scene sc = make_scene(sphere(), truth, halves);
+    dfx::StrokeSolveSettings s;
+    s.specular = false;
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes, s);
+    expect_finite(o);
+    for (float k : o.r.specular)
+        ASSERT_EQ(k, 0.0f);
+    EXPECT_LE(max_rel_error_aE(o, truth), 1e-3);
+}

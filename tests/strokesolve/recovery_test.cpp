@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <OpenImageIO/imagebufalgo.h>
 
+#include <dfx/layouts.h>
 #include <dfx/metadata.h>
 
 #include "stroke_solve.h"
@@ -69,11 +70,13 @@ given_sun(const Truth& t)
 void
 expect_clean_output(const OIIO::ImageBuf& dst)
 {
-    ASSERT_EQ(dst.nchannels(), 8);
+    ASSERT_EQ(dst.nchannels(), int(dfx::k_solve_layout.size()));
     EXPECT_EQ(dst.spec().channelnames[0], "albedo.R");
+    EXPECT_EQ(dst.spec().channelnames[8], "sky.V");
+    EXPECT_EQ(dst.spec().channelnames[9], "bounce.R");
     EXPECT_EQ(dst.spec().channelnames[3], "specular.k");
     EXPECT_EQ(dst.spec().channelnames[4], "stroke.mask");
-    std::vector<float> px(size_t(dst.spec().width) * dst.spec().height * 8);
+    std::vector<float> px(size_t(dst.spec().width) * dst.spec().height * dst.nchannels());
     dst.get_pixels(dst.roi(), OIIO::TypeFloat, px.data());
     for (float v : px) {
         ASSERT_TRUE(std::isfinite(v));

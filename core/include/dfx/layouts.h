@@ -51,11 +51,17 @@ enum ProxyChannel : int {
 };
 
 /// SOLVE (MaterialStrokeSolve): albedo texture for every proxy pixel, the
-/// specular k and stroke albedo on stroke pixels, the stroke mask. The lights
-/// ride as metadata (dfx:Esun, dfx:Lenv, dfx:sundir, dfx:Cmodel).
-inline constexpr ImageLayout<8> k_solve_layout { "SOLVE", "--strokesolve",
+/// specular k and stroke albedo on stroke pixels, the stroke mask, and for every
+/// proxy pixel the sky term the solve used (docs/design.md §6.6): `sky.V`, the
+/// cosine-weighted open-sky fraction V (C_p = π·V; 1 with Cmodel=hemisphere, and
+/// (1 + n·up)/2 with skydome), and `bounce.R/G/B`, the irradiance R the other proxy
+/// surfaces send (0 without interreflection). The albedo texture satisfies
+/// photo = (albedo/π)·(E_sun·max(n·l,0) + π·V·L_env + R): a re-render of the proxy
+/// reproduces the photo when it uses the same V and R. The lights ride as metadata
+/// (dfx:Esun, dfx:Lenv, dfx:sundir, dfx:Cmodel).
+inline constexpr ImageLayout<12> k_solve_layout { "SOLVE", "--strokesolve",
     { "albedo.R", "albedo.G", "albedo.B", "specular.k", "stroke.mask", "stroke_albedo.R",
-        "stroke_albedo.G", "stroke_albedo.B" } };
+        "stroke_albedo.G", "stroke_albedo.B", "sky.V", "bounce.R", "bounce.G", "bounce.B" } };
 enum SolveChannel : int {
     k_solve_albedo_r = 0,
     k_solve_albedo_g,
@@ -64,7 +70,11 @@ enum SolveChannel : int {
     k_solve_stroke_mask,
     k_solve_stroke_albedo_r,
     k_solve_stroke_albedo_g,
-    k_solve_stroke_albedo_b
+    k_solve_stroke_albedo_b,
+    k_solve_sky_visibility,
+    k_solve_bounce_r,
+    k_solve_bounce_g,
+    k_solve_bounce_b
 };
 
 /// HEIGHTFIELD (StrokeToHeightfield): droplet height in pixels along the

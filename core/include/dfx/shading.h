@@ -17,20 +17,24 @@ namespace dfx {
 ///  - Hemisphere: an unoccluded hemisphere, C_p = π (the paper's default).
 ///  - Skydome: only the sky above the horizon lights, the ground below is
 ///    black: C_p = π(1 + n·up)/2 with up = world +Y.
-enum class SkyModel { Hemisphere, Skydome };
+///  - Visibility: C_p = π·V_p with V_p the cosine-weighted open-sky fraction the
+///    proxy leaves (dfx/sky_visibility.h); sky_factor() gives its unoccluded value π.
+enum class SkyModel { Hemisphere, Skydome, Visibility };
 
 /// C_p of unit normal n (world frame, +Y up).
 inline double
 sky_factor(SkyModel model, const Imath::V3d& n)
 {
-    return model == SkyModel::Hemisphere ? k_pi : 0.5 * k_pi * (1.0 + n.y);
+    return model == SkyModel::Skydome ? 0.5 * k_pi * (1.0 + n.y) : k_pi;
 }
 
 /// The names SkyModel has on the command line and in dfx:Cmodel metadata.
 inline const char*
 sky_model_name(SkyModel model)
 {
-    return model == SkyModel::Hemisphere ? "hemisphere" : "skydome";
+    return model == SkyModel::Hemisphere ? "hemisphere"
+        : model == SkyModel::Skydome     ? "skydome"
+                                         : "visibility";
 }
 
 } // namespace dfx

@@ -89,8 +89,8 @@ struct Rendered {
 // (docs/design.md §11), the camera at the origin; normals renormalised (the pixel
 // filter averages them at edges), A = 1 where the render hit a surface.
 bool
-render(const GiScene& s, const std::string& blender, const std::string& exr,
-    const std::string& sky, Rendered& out)
+render(const GiScene& s, const std::string& blender, const std::string& exr, const std::string& sky,
+    Rendered& out)
 {
     char opts[512];
     std::snprintf(opts, sizeof(opts),
@@ -98,16 +98,16 @@ render(const GiScene& s, const std::string& blender, const std::string& exr,
         " --cyl-vertical"
         " --sun-strength %.9g --plane-y %.9g --plane-size %.9g %.9g --plane-centre-z %.9g"
         " --cyl-radius %.9g --cyl-half-length %.9g",
-        s.width, s.height, s.hfov, s.pitch, "8", s.sun_strength, s.plane_y, s.plane_size_x, s.plane_size_z, s.plane_centre_z, s.cyl_radius,
-        s.cyl_half_length);
+        s.width, s.height, s.hfov, s.pitch, "8", s.sun_strength, s.plane_y, s.plane_size_x,
+        s.plane_size_z, s.plane_centre_z, s.cyl_radius, s.cyl_half_length);
     const std::string command = blender
         + " -b --factory-startup -noaudio --python-exit-code 1 --python " + DFX_SOURCE_DIR
         + "/scripts/blender/strokesolve_scene.py -- --out " + exr + opts
-        + " --sun=" + csv(s.sun.x, s.sun.y, s.sun.z)
-        + " --sun-colour " + csv(s.sun_colour[0], s.sun_colour[1], s.sun_colour[2])
-        + " --world " + csv(s.world[0], s.world[1], s.world[2])
-        + " --plane-albedo " + csv(s.plane_albedo[0], s.plane_albedo[1], s.plane_albedo[2])
-        + " --cyl-albedo " + csv(s.cyl_albedo[0], s.cyl_albedo[1], s.cyl_albedo[2])
+        + " --sun=" + csv(s.sun.x, s.sun.y, s.sun.z) + " --sun-colour "
+        + csv(s.sun_colour[0], s.sun_colour[1], s.sun_colour[2]) + " --world "
+        + csv(s.world[0], s.world[1], s.world[2]) + " --plane-albedo "
+        + csv(s.plane_albedo[0], s.plane_albedo[1], s.plane_albedo[2]) + " --cyl-albedo "
+        + csv(s.cyl_albedo[0], s.cyl_albedo[1], s.cyl_albedo[2])
         + " --cyl-centre=" + csv(s.cyl_centre.x, s.cyl_centre.y, s.cyl_centre.z)
         + (sky.empty() ? "" : " --sky " + sky);
     const auto result = dfx_test::run_command(command);
@@ -263,8 +263,8 @@ check_scene(const GiScene& s, const std::string& blender, bool panorama)
         std::printf("%s channel %d: E_sun %.4f (true %.4f, %+.2f%%, 95%% interval %.4f..%.4f), "
                     "L_env %.4f (true %.4f, %+.2f%%, interval %.4f..%.4f), albedo ratio %.4f "
                     "(true %.4f, %+.2f%%)\n",
-            name, c, r.E_sun[c], E, 100 * (r.E_sun[c] / E - 1), r.E_low[c], r.E_high[c],
-            r.L_env[c], L, 100 * (r.L_env[c] / L - 1), r.L_low[c], r.L_high[c], ratio, ratio_true,
+            name, c, r.E_sun[c], E, 100 * (r.E_sun[c] / E - 1), r.E_low[c], r.E_high[c], r.L_env[c],
+            L, 100 * (r.L_env[c] / L - 1), r.L_low[c], r.L_high[c], ratio, ratio_true,
             100 * (ratio / ratio_true - 1));
         EXPECT_LE(r.E_low[c], E) << name << " E_sun interval, channel " << c;
         EXPECT_GE(r.E_high[c], E) << name << " E_sun interval, channel " << c;

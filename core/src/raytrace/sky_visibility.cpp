@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 
 #include <tbb/blocked_range.h>
@@ -31,7 +32,10 @@ ProxyOccluder::ProxyOccluder()
 {
 }
 
-ProxyOccluder::~ProxyOccluder() { delete m_impl; }
+ProxyOccluder::~ProxyOccluder()
+{
+    delete m_impl;
+}
 
 size_t
 ProxyOccluder::triangles() const
@@ -46,7 +50,8 @@ ProxyOccluder::width() const
 }
 
 bool
-ProxyOccluder::build(const ProxyPixels& proxy, const SkyVisibilityOptions& options, std::string& error)
+ProxyOccluder::build(
+    const ProxyPixels& proxy, const SkyVisibilityOptions& options, std::string& error)
 {
     Impl& m = *m_impl;
     m.proxy = &proxy;
@@ -108,9 +113,28 @@ ProxyOccluder::gather(int x, int y, int rays, const float* radiance, float& visi
         || m.indices.empty())
         return;
     n /= len;
-    // Off the surface by 1e-4 of the depth (the mesh is the surface's chords), then
-    // a few ULPs (Ray Tracing Gems ch. 6).
-    const V3f org = rt::offset_ray_origin(P + n * (1e-4f * P.length()), n);
+    // Off the surface by 1e-3 of the distance to the nearest neighbouring pixel's position (the
+    // mesh is the surface's chords; 1e-4 of the depth without a neighbour), then a few
+    // ULPs (Ray Tracing Gems ch. 6).
+    float spacing = std::numeric_limits<float>::infinity();
+    for (const int d : { 1, -1 }) {
+        const int xs = x + d, ys = y + d;
+        if (xs >= 0 && xs < px.width && px.coverage[size_t(y) * px.width + xs] > 0.0f) {
+            const size_t j = size_t(y) * px.width + xs;
+            spacing = std::min(spacing,
+                (V3f(px.position[3 * j], px.position[3 * j + 1], px.position[3 * j + 2]) - P)
+                    .length());
+        }
+        if (ys >= 0 && ys < px.height && px.coverage[size_t(ys) * px.width + x] > 0.0f) {
+            const size_t j = size_t(ys) * px.width + x;
+            spacing = std::min(spacing,
+                (V3f(px.position[3 * j], px.position[3 * j + 1], px.position[3 * j + 2]) - P)
+                    .length());
+        }
+    }
+    const float eps
+        = std::isfinite(spacing) && spacing > 0.0f ? 1e-3f * spacing : 1e-4f * P.length();
+    const V3f org = rt::offset_ray_origin(P + n * eps, n);
     const float r1 = random01(m.seed, 1, i, 0), r2 = random01(m.seed, 1, i, 1);
     std::array<double, 3> sum { 0, 0, 0 };
     int escaped = 0;
@@ -151,15 +175,16 @@ gather_sky_visibility(const ProxyOccluder& occluder, const std::vector<int>& pix
     std::vector<long> block_hits(nblocks, 0);
     const int width = occluder.width();
     auto body = [&] {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, nblocks), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t b = r.begin(); b < r.end(); ++b)
-                for (size_t j = b * block; j < std::min(n, (b + 1) * block); ++j) {
-                    int hits = 0;
-                    occluder.gather(pixels[j] % width, pixels[j] / width, rays, radiance,
-                        out.visibility[j], out.bounce[j], hits);
-                    block_hits[b] += hits;
-                }
-        });
+        tbb::parallel_for(
+            tbb::blocked_range<size_t>(0, nblocks), [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t b = r.begin(); b < r.end(); ++b)
+                    for (size_t j = b * block; j < std::min(n, (b + 1) * block); ++j) {
+                        int hits = 0;
+                        occluder.gather(pixels[j] % width, pixels[j] / width, rays, radiance,
+                            out.visibility[j], out.bounce[j], hits);
+                        block_hits[b] += hits;
+                    }
+            });
     };
     run_with_threads(nthreads, body);
     out.hits = 0;

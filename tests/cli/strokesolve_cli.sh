@@ -26,8 +26,12 @@ out=$("$DFXTOOL" -v "$T/photo.exr" "$T/proxy.exr" "$T/strokes.exr" \
     || fail "strokesolve failed: $out"
 echo "$out" | grep -q "iterations" || fail "-v did not print the iteration info: $out"
 info=$(oiiotool --info -v "$T/solve.exr")
-echo "$info" | grep -q "albedo.R, albedo.G, albedo.B, specular.k, stroke.mask" \
-    || fail "SOLVE channels wrong: $info"
+# Every SOLVE channel (core/include/dfx/layouts.h), by name: OpenEXR stores channels
+# sorted by name, so the order read back is not the order written.
+for ch in albedo.R albedo.G albedo.B specular.k stroke.mask stroke_albedo.R stroke_albedo.G \
+    stroke_albedo.B sky.V bounce.R bounce.G bounce.B; do
+    echo "$info" | grep "channel list" | grep -q "\b$ch\b" || fail "SOLVE channel $ch missing: $info"
+done
 /usr/bin/python3 - "$info" <<'EOF' || fail "E_sun / L_env not recovered"
 import re, sys
 text = sys.argv[1]

@@ -59,7 +59,7 @@ Renderer::naug_pass(CameraFrame& f, DropletRenderStats& stats) const
             const V3f nn = m_pix_n[i];
             const Imath::V3d centre_dir = m_camera.ray_direction(x + 0.5, y + 0.5);
             const V3f to_viewer(-float(centre_dir.x), -float(centre_dir.y), -float(centre_dir.z));
-            f.e_env[i] = sky_irradiance(nn);
+            f.e_env[i] = pixel_sky_irradiance(i, nn);
             f.n_dot_l[i] = std::max(0.0f, nn.dot(m_sundir));
             f.n_dot_h[i] = specular_pow(m_pix_k[i], nn, to_viewer);
             const V3f L = shade_proxy(m_pix_albedo[i], m_pix_k[i], f.n_dot_l[i], f.n_dot_h[i],

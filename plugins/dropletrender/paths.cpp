@@ -327,8 +327,8 @@ Renderer::proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKi
     if (!under_water) {
         // In air (seen in a reflection, or reached by a lighting path after it
         // left the water): sun, caustic and the unoccluded sky.
-        return shade_proxy(
-            albedo, k, n_dot_l, spec, m_esun, vis, caustic_at(p, false), sky_irradiance(n), V3f(0));
+        return shade_proxy(albedo, k, n_dot_l, spec, m_esun, vis, caustic_at(p, false),
+            sky_irradiance_at(p, n), V3f(0));
     }
     // Under water the direct sun is the caustic E_c (photons through the
     // water, with what the surface traps of it); the camera sees it, a
@@ -350,7 +350,7 @@ Renderer::proxy_radiance(ProxyPoint pt, const V3f& dir, bool under_water, PathKi
         return V3f(0);
     }
     if (!m_settings.env_occlusion) {
-        e_sky = sky_irradiance(n);
+        e_sky = sky_irradiance_at(p, n);
     } else if (m_settings.caustics && sky_wet_at(p, e_sky)) {
         // the map (water_pass)
     } else if (m_settings.caustics && depth < m_settings.depth) {

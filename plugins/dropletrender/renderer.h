@@ -213,6 +213,7 @@ public:
 private:
     // Scene construction
     bool build_proxy(std::string* error);
+    bool read_sky_visibility(const ImageBuf& solve, std::string* error);
     bool setup_lens(const ImageSpec& photo, const ImageSpec& proxy,
         std::vector<std::string>& warnings, std::string* error);
     bool add_droplets(
@@ -259,6 +260,23 @@ private:
     /// panorama is averaged over it so that a small bright feature is not a
     /// lottery of which sample saw it (the integrals they estimate keep their
     /// value; the estimate's noise falls as the sample count grows).
+    /// The unoccluded-by-droplets sky at proxy pixel i: the sky of its normal
+    /// times the solve's visibility V_i, plus the interreflected R_i.
+    V3f pixel_sky_irradiance(size_t i, const V3f& n) const
+    {
+        if (m_pix_sky_v.empty())
+            return sky_irradiance(n);
+        return sky_irradiance(n) * m_pix_sky_v[i] + m_pix_bounce[i];
+    }
+    /// The same at a proxy point reached along a path (the pixel it projects to).
+    V3f sky_irradiance_at(const V3f& p, const V3f& n) const
+    {
+        double sx = 0, sy = 0;
+        if (m_pix_sky_v.empty() || !m_camera.project(Imath::V3d(p.x, p.y, p.z), sx, sy)
+            || !(sx >= 0) || !(sy >= 0) || sx >= m_width || sy >= m_height)
+            return sky_irradiance(n);
+        return pixel_sky_irradiance(size_t(int(sy)) * m_width + size_t(int(sx)), n);
+    }
     V3f sky_radiance(const V3f& dir, float radius = 0.0f) const
     {
         if (!m_use_solve_sky)
@@ -355,6 +373,8 @@ private:
     // Per-pixel proxy data (row-major, W×H)
     std::vector<V3f> m_pix_n, m_pix_p, m_pix_albedo;
     std::vector<float> m_pix_a, m_pix_k;
+    std::vector<float> m_pix_sky_v; // the solve's sky.V (empty: 1 everywhere)
+    std::vector<V3f> m_pix_bounce; // the solve's bounce.R/G/B (empty: 0)
     std::vector<V3f> m_pix_caustic; // caustic irradiance E_c (W/m² in the solve's units)
     std::vector<uint8_t> m_pix_wet; // the proxy point is under water (inside a droplet's base)
     /// The sky-under-water map: nodes every k_water_step pixels (empty: none).

@@ -213,6 +213,8 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     if (bad)
         warnings.push_back("solve: " + std::to_string(bad)
             + " pixel(s) with non-finite albedo/specular were set to 0");
+    if (!read_sky_visibility(solve, error))
+        return false;
     m_pix_caustic.assign(n, V3f(0));
 
     if (!m_device.ok())
@@ -593,6 +595,41 @@ Renderer::check_overlaps(std::vector<std::string>& warnings)
     }
     if (pairs > 5)
         warnings.push_back(std::to_string(pairs) + " overlapping droplet pairs in all");
+}
+
+// The solve's sky visibility V and interreflected irradiance R per pixel
+// (sky.V, bounce.R/G/B of the SOLVE layout, when the solve traced them): the
+// texture then reproduces the photo with E_sky = π·V·L_env + R, and so does
+// I_naug. Without them V = 1, R = 0 (the sky of dfx:Cmodel).
+bool
+Renderer::read_sky_visibility(const ImageBuf& solve, std::string* error)
+{
+    const ImageSpec& ss = solve.spec();
+    std::vector<int> channels;
+    for (int k : { k_solve_sky_visibility, k_solve_bounce_r, k_solve_bounce_g, k_solve_bounce_b })
+        channels.push_back(find_channel(ss, k_solve_layout.channels[size_t(k)]));
+    m_pix_sky_v.clear();
+    m_pix_bounce.clear();
+    if (channels[0] < 0)
+        return true;
+    std::vector<float> v;
+    if (!read_channels(solve, channels, v)) {
+        if (error)
+            *error = "solve: cannot read sky.V / bounce.*";
+        return false;
+    }
+    const size_t n = size_t(m_width) * m_height;
+    m_pix_sky_v.resize(n);
+    m_pix_bounce.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+        const float* q = &v[4 * i];
+        m_pix_sky_v[i] = std::isfinite(q[0]) ? std::clamp(q[0], 0.0f, 1.0f) : 1.0f;
+        const V3f b(q[1], q[2], q[3]);
+        m_pix_bounce[i] = finite3(b)
+            ? V3f(std::max(0.0f, b.x), std::max(0.0f, b.y), std::max(0.0f, b.z))
+            : V3f(0);
+    }
+    return true;
 }
 
 // The thin lens (docs/design.md §1 "Depth of field"): explicit parameters, then

@@ -973,6 +973,64 @@ TEST(DropletRenderBadInput, MissingMetadataOrChannelsFailsClearly)
     EXPECT_NE(r.geterror(false).find("proxy is"), std::string::npos) << r.geterror(false);
 }
 
+// Oracle: a photo made with the solve's sky visibility and interreflection
+// (docs/design.md §6: I = (a/π)(E_sun·max(n·l, 0) + π·V·L_env + R)), V and R
+// given per pixel in the SOLVE's sky.V and bounce.* channels: I_naug must
+// reproduce it, as it does the plain model.
+TEST(DropletRender, NaugUsesTheSolvesSkyVisibilityAndBounce)
+{
+    PlaneScene sc;
+    const int W = 96, H = 72;
+    auto vis = [](int x, int y) { return 0.55f + 0.4f * float(x) / W * float(H - y) / H; };
+    auto bounce = [](int x, int) { return V3f(0.05f, 0.08f, 0.02f) * (float(x) / W); };
+    ImageBuf solve2;
+    {
+        OIIO::ImageSpec spec = sc.solve.spec();
+        spec.nchannels = 9;
+        spec.channelnames = { "albedo.R", "albedo.G", "albedo.B", "specular.k", "stroke.mask",
+            "sky.V", "bounce.R", "bounce.G", "bounce.B" };
+        spec.attribute("dfx:Cmodel", "visibility");
+        solve2.reset(spec, OIIO::InitializePixels::Yes);
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                float q[5];
+                sc.solve.getpixel(x, y, q, 5);
+                const V3f b = bounce(x, y);
+                const float px[9] = { q[0], q[1], q[2], q[3], q[4], vis(x, y), b.x, b.y, b.z };
+                solve2.setpixel(x, y, px, 9);
+            }
+    }
+    const float ndotl = std::max(0.0f, sc.sundir.y);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const V3f a = sc.albedo(x, y), b = bounce(x, y);
+            float px[3];
+            for (int c = 0; c < 3; ++c)
+                px[c] = a[c] / float(k_pi)
+                    * (sc.esun[c] * ndotl + float(k_pi) * vis(x, y) * sc.sky_radiance[c] + b[c]);
+            sc.photo.setpixel(x, y, px, 3);
+        }
+    const V3f c = sc.plane_point(48, 36);
+    MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.01f, 70.0f) };
+    DropletRenderSettings s;
+    s.spp = 4;
+    DropletRenderResult r, plain;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, solve2, sc.env, drops, s))
+        << r.geterror(false);
+    ASSERT_TRUE(droplet_render(plain, sc.photo, sc.proxy, sc.solve, sc.env, drops, s));
+    const auto photo = pixels(sc.photo), naug = pixels(r.I_naug), naug0 = pixels(plain.I_naug);
+    double max_rel = 0, max_rel_plain = 0;
+    for (size_t i = 0; i < photo.size(); ++i) {
+        max_rel = std::max(max_rel, std::fabs(double(naug[i]) - photo[i]) / photo[i]);
+        max_rel_plain = std::max(max_rel_plain, std::fabs(double(naug0[i]) - photo[i]) / photo[i]);
+    }
+    std::printf("I_naug with sky.V/bounce vs photo: max relative difference %.3g (without the "
+                "channels %.3g)\n",
+        max_rel, max_rel_plain);
+    EXPECT_LT(max_rel, 0.01);
+    EXPECT_GT(max_rel_plain, 0.1); // the control: the plain sky cannot reproduce this photo
+}
+
 // --- Depth of field ---------------------------------------------------------------
 
 namespace {

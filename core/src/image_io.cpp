@@ -1,15 +1,24 @@
 // SPDX-License-Identifier: Apache-2.0
 #include <dfx/image_io.h>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
 
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/strutil.h>
 
+#include <dfx/budget.h>
 #include <dfx/color.h>
 #include <dfx/mesh.h>
+#include <dfx/output_commit.h>
 
 namespace fs = std::filesystem;
 using OIIO::ImageBuf;
@@ -43,16 +52,6 @@ colorspace_from_metadata(const OIIO::ImageSpec& spec, TypeDesc file_format)
     return file_format.is_floating_point() ? "scene_linear" : "sRGB";
 }
 
-std::string
-temporary_path_for(const fs::path& target)
-{
-    const fs::path dir = target.parent_path().empty() ? fs::path(".") : target.parent_path();
-    return (dir
-        / ("." + target.stem().string() + ".dfxtmp" + std::to_string(getpid())
-            + target.extension().string()))
-        .string();
-}
-
 } // namespace
 
 bool
@@ -64,6 +63,114 @@ is_display_format(const std::string& path)
 }
 
 bool
+check_input_file(const std::string& path, std::string* error)
+{
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = "cannot read '" + path + "': " + why;
+        return false;
+    };
+    struct stat st { };
+    if (::stat(path.c_str(), &st) != 0)
+        return fail(errno == ENOENT ? std::string("file does not exist") : std::strerror(errno));
+    if (S_ISDIR(st.st_mode))
+        return fail("it is a folder");
+    // A FIFO, a socket or a device would block or never end: only regular files.
+    if (!S_ISREG(st.st_mode))
+        return fail(std::string("not a regular file (")
+            + (S_ISFIFO(st.st_mode)        ? "a FIFO"
+                    : S_ISSOCK(st.st_mode) ? "a socket"
+                    : S_ISCHR(st.st_mode)  ? "a character device"
+                    : S_ISBLK(st.st_mode)  ? "a block device"
+                                           : "a special file")
+            + ")");
+    if (::access(path.c_str(), R_OK) != 0)
+        return fail(std::strerror(errno));
+    return true;
+}
+
+/// libjpeg reports a file cut short only as a warning ("Premature end of JPEG
+/// file", then grey rows) that OIIO 2.4 drops: a complete JPEG has an EOI
+/// marker (FF D9) after its last start of scan (FF DA). Inside entropy-coded
+/// data FF is always followed by 00 or a restart marker, so the search is exact.
+bool
+jpeg_is_complete(const std::string& path)
+{
+    std::ifstream f(path, std::ios::binary);
+    const std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    size_t last_sos = std::string::npos;
+    for (size_t k = 0; k + 1 < data.size(); ++k)
+        if (static_cast<unsigned char>(data[k]) == 0xFF
+            && static_cast<unsigned char>(data[k + 1]) == 0xDA)
+            last_sos = k;
+    if (last_sos == std::string::npos)
+        return false;
+    for (size_t k = last_sos + 2; k + 1 < data.size(); ++k)
+        if (static_cast<unsigned char>(data[k]) == 0xFF
+            && static_cast<unsigned char>(data[k + 1]) == 0xD9)
+            return true;
+    return false;
+}
+
+bool
+check_image_header(const std::string& path, std::string* error)
+{
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = why;
+        return false;
+    };
+    // OIIO's own size limit (limits:imagesize_MB) would answer first for the
+    // largest headers, with advice to raise an attribute no user can reach:
+    // lifted for this open, the budget below decides and says so.
+    int oiio_limit = 0;
+    OIIO::getattribute("limits:imagesize_MB", oiio_limit);
+    OIIO::attribute("limits:imagesize_MB", std::numeric_limits<int>::max());
+    auto in = OIIO::ImageInput::open(path);
+    OIIO::attribute("limits:imagesize_MB", oiio_limit);
+    if (!in) {
+        std::string why = OIIO::geterror();
+        if (why.empty())
+            why = "not an image file OpenImageIO can read";
+        return fail("cannot read '" + path + "': " + why);
+    }
+    // Every subimage (and MIP level) the header declares, as float: the sum
+    // is what reading all of them would take; the first alone is what is read.
+    double total = 0;
+    std::string sizes;
+    const int max_subimages = 4096; // a hostile header could declare millions
+    for (int s = 0; s < max_subimages; ++s) {
+        for (int m = 0; m < 64; ++m) {
+            OIIO::ImageSpec spec;
+            if (!in->seek_subimage(s, m))
+                break;
+            spec = in->spec();
+            if (spec.width < 0 || spec.height < 0 || spec.depth < 0 || spec.nchannels < 0)
+                return fail("'" + path + "' has a header with a negative size");
+            const double bytes = double(spec.width) * double(spec.height)
+                * double(std::max(1, spec.depth)) * double(spec.nchannels)
+                * (4.0 + double(spec.format.size())); // the float copy and the file's own
+            total += bytes;
+            if (sizes.empty())
+                sizes = OIIO::Strutil::fmt::format("{}x{}, {} channel{}", spec.width, spec.height,
+                    spec.nchannels, spec.nchannels == 1 ? "" : "s");
+        }
+        if (!in->seek_subimage(s + 1, 0))
+            break;
+    }
+    const std::string format_name = in->format_name();
+    in->close();
+    (void)OIIO::geterror(); // a failed seek past the last subimage is not an error
+    std::string why;
+    if (!check_memory(total, "reading '" + path + "' (" + sizes + ", as float)", &why))
+        return fail(why);
+    if (format_name == "jpeg" && !jpeg_is_complete(path))
+        return fail("cannot read '" + path
+            + "': the JPEG data is truncated (no end-of-image marker after the last scan)");
+    return true;
+}
+
+bool
 read_item(const std::string& path, const ColorContext& color,
     const std::string& colorspace_override, Item& out, std::string* error)
 {
@@ -72,14 +179,23 @@ read_item(const std::string& path, const ColorContext& color,
             *error = why;
         return false;
     };
-    std::error_code ec;
-    if (!fs::exists(path, ec))
-        return fail("cannot read '" + path + "': file does not exist");
-    if (fs::is_directory(path, ec))
-        return fail("cannot read '" + path + "': it is a folder");
+    std::string why;
+    // Before OIIO opens it: a FIFO would block, a hostile header would make
+    // the reader allocate (or overflow) before any check of ours.
+    if (!check_input_file(path, &why) || !check_image_header(path, &why))
+        return fail(why);
     auto buf = std::make_shared<ImageBuf>(path);
-    if (!buf->read(0, 0, /*force=*/true, OIIO::TypeFloat) || buf->has_error())
-        return fail("cannot read '" + path + "': " + buf->geterror());
+    const bool read_ok = buf->read(0, 0, /*force=*/true, OIIO::TypeFloat);
+    // Readers report truncated or corrupt data (a JPEG cut short, a PNG whose
+    // rows stop early) as errors on the buffer or the global OIIO error, and
+    // may still return true: either is an error here.
+    std::string oiio_error = buf->has_error() ? buf->geterror() : std::string();
+    const std::string global_error = OIIO::geterror();
+    if (oiio_error.empty())
+        oiio_error = global_error;
+    if (!read_ok || !oiio_error.empty())
+        return fail("cannot read '" + path
+            + "': " + (oiio_error.empty() ? std::string("the reader failed") : oiio_error));
     const OIIO::ImageSpec& spec = buf->spec();
     if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
         return fail("'" + path + "' has no pixels (" + std::to_string(spec.width) + "x"
@@ -143,20 +259,65 @@ ensure_float_data(Item& item, std::string* error)
 }
 
 bool
+write_image_file(const ImageBuf& buf, const std::string& file, const std::string& target,
+    TypeDesc type, std::string* error)
+{
+    // The writer is chosen by the target's extension (the temporary keeps it).
+    auto out = OIIO::ImageOutput::create(target);
+    if (!out) {
+        std::string why = OIIO::geterror();
+        if (why.empty())
+            why = "no image writer for the extension '" + extension_of(target) + "'";
+        if (error)
+            *error = "cannot write '" + target + "': " + why
+                + " (images: .exr, .tif, .png, .jpg, ...; meshes: .obj, .ply)";
+        return false;
+    }
+    out.reset();
+    ImageBuf& writable = const_cast<ImageBuf&>(buf); // write() is logically const
+    if (!writable.write(file, type) || writable.has_error()) {
+        std::string why = writable.geterror();
+        if (why.empty())
+            why = OIIO::geterror();
+        if (error)
+            *error = "cannot write '" + target + "': " + (why.empty() ? "the writer failed" : why);
+        return false;
+    }
+    return true;
+}
+
+bool
+check_latlong_panorama(const ImageBuf& image, const std::string& role, std::string* error)
+{
+    const OIIO::ImageSpec& spec = image.spec();
+    if (spec.width > 0 && spec.height > 0 && spec.width == 2 * spec.height)
+        return true;
+    if (error)
+        *error = OIIO::Strutil::fmt::format(
+            "{} is {}x{}, not a 2:1 lat-long panorama (width = 2 x height)", role, spec.width,
+            spec.height);
+    return false;
+}
+
+bool
 write_image_atomic(const ImageBuf& buf, const std::string& path, TypeDesc type, std::string* error)
 {
     const fs::path target(path);
-    const std::string tmp = temporary_path_for(target);
-    ImageBuf& writable = const_cast<ImageBuf&>(buf); // write() is logically const
-    const bool ok = writable.write(tmp, type);
+    const std::string tmp = temporary_path_for(path);
+    install_temporary_cleanup();
+    register_temporary(tmp);
     std::error_code ec;
+    std::string why;
+    const bool ok = write_image_file(buf, tmp, path, type, &why);
     if (!ok) {
         if (error)
-            *error = "cannot write '" + path + "': " + writable.geterror();
+            *error = why;
         fs::remove(tmp, ec);
+        unregister_temporary(tmp);
         return false;
     }
     fs::rename(tmp, target, ec);
+    unregister_temporary(tmp);
     if (ec) {
         if (error)
             *error = "cannot write '" + path + "': " + ec.message();
@@ -182,6 +343,7 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
         result.error = "cannot write '" + path + "': it is a folder";
         return result;
     }
+    remove_stale_temporaries(dir.string());
     if (options.no_clobber && fs::exists(target, ec)) {
         result.ok = true;
         result.warning = path + " already exists, not overwriting.";
@@ -203,7 +365,9 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
                 + "': the top of the stack is a mesh list; write it to .obj or .ply";
             return result;
         }
-        result.ok = write_meshes(*item.meshes, path, &result.error);
+        result.ok = options.write_to.empty()
+            ? write_meshes(*item.meshes, path, &result.error)
+            : write_meshes_file(*item.meshes, options.write_to, path, &result.error);
         result.written = result.ok;
         return result;
     }
@@ -249,13 +413,25 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
         spec.attribute("dfx:ColorSpace", "data");
         spec.attribute("oiio:ColorSpace", "raw");
     }
-    if (is_exr(path))
+    if (is_exr(path)) {
+        // OpenEXR's writer takes an unknown name for zip without a word.
+        const std::string name
+            = OIIO::Strutil::lower(options.compression.substr(0, options.compression.find(':')));
+        static const char* known[]
+            = { "", "none", "rle", "zip", "zips", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab" };
+        if (std::find(std::begin(known), std::end(known), name) == std::end(known)) {
+            result.error = "cannot write '" + path + "': unknown EXR compression '"
+                + options.compression + "' (use none, rle, zip, zips, piz, pxr24, b44, b44a, "
+                + "dwaa[:level] or dwab[:level])";
+            return result;
+        }
         spec.attribute("compression", options.compression.empty() ? "zip" : options.compression);
-    else if (!options.compression.empty())
+    } else if (!options.compression.empty())
         spec.attribute("compression", options.compression);
 
     std::string error;
-    if (!write_image_atomic(out, path, type, &error)) {
+    if (!options.write_to.empty() ? !write_image_file(out, options.write_to, path, type, &error)
+                                  : !write_image_atomic(out, path, type, &error)) {
         result.error = error;
         return result;
     }

@@ -1,9 +1,13 @@
 // SPDX-License-Identifier: Apache-2.0
 #include <dfx/mesh.h>
 
+#include <dfx/output_commit.h>
+
 #include <unistd.h>
 
 #include <cstdio>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <map>
 
@@ -152,36 +156,47 @@ write_ply(FILE* f, const MeshList& meshes)
 } // namespace
 
 bool
-write_meshes(const MeshList& meshes, const std::string& path, std::string* error)
+write_meshes_file(
+    const MeshList& meshes, const std::string& file, const std::string& target, std::string* error)
 {
-    const std::string ext = OIIO::Strutil::lower(fs::path(path).extension().string());
+    const std::string ext = OIIO::Strutil::lower(fs::path(target).extension().string());
     if (ext != ".obj" && ext != ".ply") {
         if (error)
-            *error = "cannot write meshes to '" + path + "': use .obj or .ply";
+            *error = "cannot write meshes to '" + target + "': use .obj or .ply";
         return false;
     }
-    const fs::path target(path);
-    const fs::path dir = target.parent_path().empty() ? fs::path(".") : target.parent_path();
-    const fs::path tmp
-        = dir / ("." + target.stem().string() + ".dfxtmp" + std::to_string(getpid()) + ext);
-    FILE* f = std::fopen(tmp.c_str(), "w");
+    FILE* f = std::fopen(file.c_str(), "w");
     if (!f) {
         if (error)
-            *error = "cannot write '" + path + "': cannot create a file in '" + dir.string() + "'";
+            *error = "cannot write '" + target + "': " + std::strerror(errno);
         return false;
     }
     bool ok = ext == ".obj" ? write_obj(f, meshes) : write_ply(f, meshes);
+    ok = !std::ferror(f) && ok;
     ok = (std::fclose(f) == 0) && ok;
+    if (!ok && error)
+        *error = "cannot write '" + target + "': the disk is full or the file is unwritable";
+    return ok;
+}
+
+bool
+write_meshes(const MeshList& meshes, const std::string& path, std::string* error)
+{
+    const std::string tmp = temporary_path_for(path);
+    install_temporary_cleanup();
+    register_temporary(tmp);
+    bool ok = write_meshes_file(meshes, tmp, path, error);
     std::error_code ec;
-    if (ok)
-        fs::rename(tmp, target, ec);
-    if (!ok || ec) {
-        fs::remove(tmp, ec);
-        if (error)
-            *error = "cannot write '" + path + "'";
-        return false;
+    if (ok) {
+        fs::rename(tmp, path, ec);
+        if (ec && error)
+            *error = "cannot write '" + path + "': " + ec.message();
+        ok = !ec;
     }
-    return true;
+    if (!ok)
+        fs::remove(tmp, ec);
+    unregister_temporary(tmp);
+    return ok;
 }
 
 } // namespace dfx

@@ -2,9 +2,11 @@
 #include <dfx/operator.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <sstream>
 
 #include <OpenImageIO/strutil.h>
@@ -104,12 +106,14 @@ check_param_value(const ParamDesc& p, const std::string& text, std::string* why)
     };
     double v = 0;
     switch (p.type) {
-    case ParamType::Int:
-        if (!parse_double(text, v) || v != std::floor(v))
+    case ParamType::Int: {
+        long long i = 0;
+        if (!param_text::parse_integer(text, i))
             return fail("'" + p.name + "' must be an integer, got '" + text + "'");
-        if (v < p.min_value || v > p.max_value)
+        if (double(i) < p.min_value || double(i) > p.max_value)
             return fail("'" + p.name + "' = " + text + " is outside " + range_text(p));
         return true;
+    }
     case ParamType::Float:
         if (!parse_double(text, v))
             return fail("'" + p.name + "' must be a finite number, got '" + text + "'");
@@ -181,8 +185,13 @@ Params::raw(const std::string& name) const
 int
 Params::get_int(const std::string& name) const
 {
-    double v = 0;
-    return parse_double(raw(name), v) ? int(v) : 0;
+    // Values were checked by set() against the declared range; a range wider
+    // than int's is clamped rather than wrapped.
+    long long v = 0;
+    if (!param_text::parse_integer(raw(name), v))
+        return 0;
+    return int(
+        std::clamp<long long>(v, std::numeric_limits<int>::min(), std::numeric_limits<int>::max()));
 }
 
 float
@@ -235,6 +244,22 @@ parse_number(const std::string& text, double& value)
     errno = 0;
     value = std::strtod(t.c_str(), &end);
     return errno == 0 && end && *end == '\0' && std::isfinite(value);
+}
+
+bool
+parse_integer(const std::string& text, long long& value)
+{
+    const std::string t = OIIO::Strutil::strip(text);
+    const size_t first_digit = t.size() && (t[0] == '-' || t[0] == '+') ? 1 : 0;
+    if (first_digit == t.size())
+        return false;
+    for (size_t k = first_digit; k < t.size(); ++k)
+        if (!std::isdigit(static_cast<unsigned char>(t[k])))
+            return false;
+    char* end = nullptr;
+    errno = 0;
+    value = std::strtoll(t.c_str(), &end, 10);
+    return errno == 0 && end && *end == '\0';
 }
 
 bool

@@ -6,6 +6,7 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imagebufalgo_util.h>
 
+#include <dfx/finite.h>
 #include <dfx/metadata.h>
 
 using OIIO::ImageBuf;
@@ -48,6 +49,21 @@ check_inputs(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug, const Imag
                 describe(I, "I"), describe(*images[k], roles[k]));
             return false;
         }
+    }
+    // No silent NaN (docs/design.md §14): the formula passes a NaN through.
+    for (int k = 0; k < 4; ++k)
+        if (!require_finite(
+                dst, *images[k], std::string("DifferentialComposite: input '") + roles[k] + "'"))
+            return false;
+    // A coverage outside [0, 1] extrapolates the blend instead of mixing.
+    ROI first = M.roi();
+    first.chend = first.chbegin + 1;
+    const auto stats = OIIO::ImageBufAlgo::computePixelStats(M, first);
+    if (!stats.min.empty() && (stats.min[0] < 0.0f || stats.max[0] > 1.0f)) {
+        dst.errorfmt("DifferentialComposite: input 'M' (coverage, first channel) ranges over "
+                     "[{}, {}], outside [0, 1]",
+            stats.min[0], stats.max[0]);
+        return false;
     }
     return true;
 }

@@ -12,6 +12,7 @@
 #include <dfx/blur.h>
 #include <dfx/camera.h>
 #include <dfx/constants.h>
+#include <dfx/finite.h>
 #include <dfx/image_io.h>
 #include <dfx/layouts.h>
 #include <dfx/metadata.h>
@@ -526,10 +527,13 @@ GlassTemplateOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
         if (!read_item(settings.env, *ctx.color, "", environment, &error)
             || !ensure_scene_linear(environment, *ctx.color, &error, ctx.nthreads))
             return ctx.fail("env=" + settings.env + ": " + error);
-        const ImageSpec& es = environment.image->spec();
-        if (es.width != 2 * es.height)
-            ctx.warn(OIIO::Strutil::fmt::format("env={} is {}x{}, not 2:1: read as lat-long anyway",
-                settings.env, es.width, es.height));
+        if (!check_latlong_panorama(*environment.image, "env=" + settings.env, &error))
+            return ctx.fail(error);
+        const NonFiniteCount bad = find_non_finite(*environment.image, {}, ctx.nthreads);
+        if (bad)
+            return ctx.fail("env=" + settings.env + " has "
+                + describe_non_finite(bad, *environment.image)
+                + "; NaN and infinite pixels are refused");
         settings.environment = environment.image.get();
     }
     GlassTemplateResult result

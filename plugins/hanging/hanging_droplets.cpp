@@ -1,12 +1,16 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "hanging_droplets.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include <OpenImageIO/strutil.h>
+
+#include <dfx/budget.h>
+#include <dfx/image_io.h>
 
 #ifdef DFX_HAVE_JSON
 #include <nlohmann/json.hpp>
@@ -32,12 +36,30 @@ check_placement(const HangingPlacement& p, const std::string& where, std::string
         return fail("x and y must be finite numbers");
     if (!(p.radius > 0.0) || !std::isfinite(p.radius))
         return fail(format("radius = {} must be a positive number of pixels", p.radius));
+    // Beyond this the vertices overflow float (1e308 gave 'inf' vertices) long
+    // before anything sensible: a droplet larger than any image is a typo.
+    if (p.radius > k_max_hanging_radius_px)
+        return fail(format("radius = {} pixels is larger than the {} pixels allowed", p.radius,
+            k_max_hanging_radius_px));
     if (!(p.epsilon >= 1.0 && p.epsilon <= 2.0))
         return fail(format("epsilon = {} is outside [1, 2]", p.epsilon));
     if (p.slices < 3 || p.slices > 1024 || p.levels < 1 || p.levels > 1024)
         return fail(
             format("m = {} must be in [3, 1024] and n = {} in [1, 1024]", p.slices, p.levels));
     return true;
+}
+
+// A CSV header: every field a column name.
+bool
+is_header(const std::vector<std::string>& tokens)
+{
+    static const char* names[] = { "x", "y", "radius", "r", "epsilon", "eps", "m", "n" };
+    for (const std::string& t : tokens) {
+        const std::string lower = OIIO::Strutil::lower(t);
+        if (std::find(std::begin(names), std::end(names), lower) == std::end(names))
+            return false;
+    }
+    return !tokens.empty();
 }
 
 // CSV or inline: one placement per line (or per ';'), numbers separated by ','
@@ -50,9 +72,22 @@ parse_text(const std::string& text, const std::string& name, const HangingPlacem
     for (char& c : normalised)
         if (c == ';')
             c = '\n';
+    // UTF-16 (NUL bytes) or binary: say so rather than parse garbage.
+    for (size_t k = 0; k < text.size(); ++k) {
+        const unsigned char c = static_cast<unsigned char>(text[k]);
+        if (c == 0 || (c < 0x20 && c != '\n' && c != '\r' && c != '\t')) {
+            if (error)
+                *error = format(
+                    "'{}' is not text: byte 0x{:02x} at offset {} (UTF-16 or a binary "
+                    "file? placements are ASCII or UTF-8 lines x,y,radius[,epsilon[,m,n]])",
+                    name, unsigned(c), k);
+            return false;
+        }
+    }
     std::istringstream lines(normalised);
     std::string line;
     int line_no = 0;
+    bool seen_header = false;
     while (std::getline(lines, line)) {
         ++line_no;
         const auto hash = line.find('#');
@@ -66,21 +101,24 @@ parse_text(const std::string& text, const std::string& name, const HangingPlacem
             continue;
         std::istringstream fields(cleaned);
         std::vector<double> v;
+        std::vector<std::string> tokens;
         std::string token;
         bool numeric = true;
         while (fields >> token) {
-            char* end = nullptr;
-            const double d = std::strtod(token.c_str(), &end);
-            if (end == token.c_str() || *end != '\0') {
+            tokens.push_back(token);
+            double d = 0;
+            if (!param_text::parse_number(token, d))
                 numeric = false;
-                break;
-            }
             v.push_back(d);
         }
         const std::string where = format("'{}' line {}", name, line_no);
         if (!numeric) {
-            if (out.empty() && line_no == 1)
-                continue; // header
+            // A header names the columns; any other text is an error, not a
+            // file of zero droplets.
+            if (out.empty() && !seen_header && is_header(tokens)) {
+                seen_header = true;
+                continue;
+            }
             if (error)
                 *error = where + ": '" + line
                     + "' is not a list of numbers (x, y, radius[, epsilon[, m, n]])";
@@ -99,8 +137,16 @@ parse_text(const std::string& text, const std::string& name, const HangingPlacem
         if (v.size() >= 4)
             p.epsilon = v[3];
         if (v.size() == 6) {
-            p.slices = int(v[4]);
-            p.levels = int(v[5]);
+            long long m = 0, n = 0;
+            if (!param_text::parse_integer(tokens[4], m) || !param_text::parse_integer(tokens[5], n)
+                || m < 0 || n < 0 || m > 1024 || n > 1024) {
+                if (error)
+                    *error = where + ": m = " + tokens[4] + " and n = " + tokens[5]
+                        + " must be whole numbers, m in [3, 1024] and n in [1, 1024]";
+                return false;
+            }
+            p.slices = int(m);
+            p.levels = int(n);
         }
         if (!check_placement(p, where, error))
             return false;
@@ -158,15 +204,29 @@ parse_json(const std::string& text, const std::string& name, const HangingPlacem
                 *error = where + ": expected an object {\"x\":..,\"y\":..,\"radius\":..}";
             return false;
         }
+        // m and n are whole numbers: 2.5 is an error, not a silent 2.
+        auto integer = [&](const char* key, int& value) {
+            if (!e.contains(key))
+                return true;
+            const nlohmann::json& j = e[key];
+            const bool whole = j.is_number_integer()
+                && (j.is_number_unsigned() ? j.get<unsigned long long>() <= 1024
+                                           : j.get<long long>() >= 0 && j.get<long long>() <= 1024);
+            if (!whole) {
+                if (error)
+                    *error = where + ": \"" + key + "\" must be a whole number in [0, 1024], got "
+                        + j.dump();
+                return false;
+            }
+            value = int(j.get<long long>());
+            return true;
+        };
         HangingPlacement p = defaults;
-        double m = p.slices, n = p.levels;
         const char* radius_key = e.contains("r") && !e.contains("radius") ? "r" : "radius";
         if (!number("x", p.x, true) || !number("y", p.y, true)
             || !number(radius_key, p.radius, true) || !number("epsilon", p.epsilon, false)
-            || !number("m", m, false) || !number("n", n, false))
+            || !integer("m", p.slices) || !integer("n", p.levels))
             return false;
-        p.slices = int(m);
-        p.levels = int(n);
         if (!check_placement(p, where, error))
             return false;
         out.push_back(p);
@@ -174,6 +234,20 @@ parse_json(const std::string& text, const std::string& name, const HangingPlacem
     return true;
 }
 #endif
+
+/// Zero placements is a mistake (an empty or garbage file), not zero droplets.
+bool
+require_some(
+    const std::vector<HangingPlacement>& placements, const std::string& name, std::string* error)
+{
+    if (!placements.empty())
+        return true;
+    if (error)
+        *error = name
+            + " holds no placements (expected lines x,y,radius[,epsilon[,m,n]] or a JSON "
+              "array of {\"x\":..,\"y\":..,\"radius\":..})";
+    return false;
+}
 
 } // namespace
 
@@ -183,6 +257,13 @@ read_hanging_placements(const std::string& source, const HangingPlacement& defau
 {
     placements.clear();
     std::error_code ec;
+    // An existing name that is not a regular file (a FIFO, a folder) is refused
+    // by name, not parsed as inline text nor opened (a FIFO would block).
+    if (fs::exists(source, ec) && !fs::is_regular_file(source, ec)) {
+        if (error && check_input_file(source, error))
+            *error = "cannot read '" + source + "': not a regular file";
+        return false;
+    }
     if (!fs::is_regular_file(source, ec)) {
         const bool looks_like_file = source.find(".json") != std::string::npos
             || source.find(".csv") != std::string::npos || source.find('/') != std::string::npos;
@@ -191,8 +272,16 @@ read_hanging_placements(const std::string& source, const HangingPlacement& defau
                 *error = "cannot read placements file '" + source + "' (no such file)";
             return false;
         }
-        return parse_text(source, "inline placements", defaults, placements, error);
+        return parse_text(source, "inline placements", defaults, placements, error)
+            && require_some(placements, "inline placements", error);
     }
+    if (!check_input_file(source, error))
+        return false;
+    // The text and its parsed copy stay in memory: a file larger than the
+    // budget allows is refused before it is read.
+    const double file_bytes = double(fs::file_size(source, ec));
+    if (!check_memory(4.0 * file_bytes, "reading placements file '" + source + "'", error))
+        return false;
     std::ifstream f(source);
     std::stringstream ss;
     ss << f.rdbuf();
@@ -204,14 +293,29 @@ read_hanging_placements(const std::string& source, const HangingPlacement& defau
     const std::string ext = OIIO::Strutil::lower(fs::path(source).extension().string());
     if (ext == ".json") {
 #ifdef DFX_HAVE_JSON
-        return parse_json(ss.str(), source, defaults, placements, error);
+        return parse_json(ss.str(), source, defaults, placements, error)
+            && require_some(placements, "'" + source + "'", error);
 #else
         if (error)
             *error = "JSON placements need nlohmann_json at build time; use a .csv file";
         return false;
 #endif
     }
-    return parse_text(ss.str(), source, defaults, placements, error);
+    return parse_text(ss.str(), source, defaults, placements, error)
+        && require_some(placements, "'" + source + "'", error);
+}
+
+double
+hanging_meshes_bytes(const std::vector<HangingPlacement>& placements)
+{
+    // Per droplet: m·n + 1 vertices (position + normal, 24 bytes), about 2·m·n
+    // triangles (12 bytes), m crease edges and contact vertices (12 bytes).
+    double bytes = 0;
+    for (const HangingPlacement& p : placements) {
+        const double mn = double(p.slices) * double(p.levels);
+        bytes += 24.0 * (mn + 1.0) + 24.0 * mn + 12.0 * double(p.slices) + sizeof(TriangleMesh);
+    }
+    return bytes;
 }
 
 HangingPlacement
@@ -251,6 +355,12 @@ make_hanging_droplets(HangingResult& out, const std::vector<HangingPlacement>& p
 {
     HangingReport& report = out.report;
     report = HangingReport();
+    std::string why;
+    if (!check_memory(hanging_meshes_bytes(placements),
+            format("{} hanging droplets", placements.size()), &why)) {
+        out.error(why);
+        return false;
+    }
     const Camera& cam = proxy.camera();
     for (size_t k = 0; k < placements.size(); ++k) {
         const HangingPlacement& p = placements[k];
@@ -262,11 +372,18 @@ make_hanging_droplets(HangingResult& out, const std::vector<HangingPlacement>& p
             continue;
         }
         Imath::V3d attach, normal;
-        if (proxy.coverage(ix, iy) < settings.min_coverage
-            || !proxy.sample(p.x, p.y, attach, normal, settings.min_coverage)) {
+        if (proxy.coverage(ix, iy) < settings.min_coverage) {
             out.warnfmt("placement {} at ({}, {}) is outside the proxy (coverage {:.2f} < {}): "
                         "skipped",
                 k, p.x, p.y, proxy.coverage(ix, iy), settings.min_coverage);
+            ++report.skipped;
+            continue;
+        }
+        if (!proxy.sample(p.x, p.y, attach, normal, settings.min_coverage)) {
+            out.warnfmt("placement {} at ({}, {}): the proxy is covered there (coverage {:.2f}) "
+                        "but has no usable surface (P or N is zero, or its tangent plane is "
+                        "behind the camera): skipped",
+                k, p.x, p.y, proxy.coverage(ix, iy));
             ++report.skipped;
             continue;
         }
@@ -279,7 +396,6 @@ make_hanging_droplets(HangingResult& out, const std::vector<HangingPlacement>& p
         if (settings.attach == HangingAttach::Surface)
             centre += r * Imath::V3d(normal.x, 0.0, normal.z);
         TriangleMesh mesh;
-        std::string why;
         if (!build_hanging_mesh(centre, r, p.epsilon, p.slices, p.levels, mesh, &why)) {
             out.errorfmt("placement {}: {}", k, why);
             return false;

@@ -23,6 +23,10 @@ struct HangingPlacement {
     int slices = 32, levels = 16;
 };
 
+/// The largest radius a placement may have, in pixels (times radius_scale it
+/// may reach 1000 × this): beyond it the mesh would overflow float.
+constexpr double k_max_hanging_radius_px = 1e5;
+
 /// Where the ring goes: touching a wall (its centre shifted by r along the
 /// normal's horizontal part) or centred on the proxy point.
 enum class HangingAttach { Surface, Centre };
@@ -47,6 +51,10 @@ HangingPlacement default_placement(const HangingSettings& settings);
 /// the file and entry for a malformed entry, a radius ≤ 0 or ε outside [1, 2].
 bool read_hanging_placements(const std::string& source, const HangingPlacement& defaults,
     std::vector<HangingPlacement>& placements, std::string* error);
+
+/// The memory the meshes of `placements` take (checked against the memory
+/// budget, dfx/budget.h, before any is built).
+double hanging_meshes_bytes(const std::vector<HangingPlacement>& placements);
 
 struct HangingReport {
     int made = 0;

@@ -346,6 +346,12 @@ collect_strokes(
         r.warn(format("strokes: %ld pixel(s) have label 128, which is not a material (shadow "
                       "labels are 129..255); ignored",
             n_label128));
+    if (n_labelled == 0 && n_label128)
+        return fail(r,
+            format("strokes: no material stroke pixels: the only non-zero label is 128 (%ld "
+                   "pixel(s)), which is not a material (materials are 1..127, shadows "
+                   "129..255; labels are round(value*255), see the operator help)",
+                n_label128));
     if (n_labelled == 0)
         return fail(r,
             "strokes: no stroke pixels (every label is 0; labels are "

@@ -12,13 +12,18 @@
 #include <thread>
 #include <cstring>
 #include <algorithm>
+#include <limits>
 
 #include <OpenImageIO/imageio.h>
 #include <OpenImageIO/strutil.h>
 #include <OpenColorIO/OpenColorIO.h>
 #include <tbb/global_control.h>
 
+#include <dfx/budget.h>
+#include <dfx/finite.h>
 #include <dfx/mesh.h>
+#include <dfx/output_commit.h>
+#include <dfx/param_table.h>
 #include <dfx/progress.h>
 
 namespace fs = std::filesystem;
@@ -61,6 +66,9 @@ parse_arg(const std::string& arg)
             pieces.back() += c;
         }
     }
+    if (quote)
+        parsed.error = std::string("unterminated ") + (quote == '\'' ? "'" : "\"") + " quote in '"
+            + arg + "'";
     parsed.command = pieces[0];
     for (size_t i = 1; i < pieces.size(); ++i) {
         const size_t eq = pieces[i].find('=');
@@ -76,39 +84,73 @@ bool
 parse_frame_range(const std::string& text, std::vector<int>& frames, std::string* error)
 {
     frames.clear();
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = why;
+        frames.clear();
+        return false;
+    };
+    const std::string usage = " (use 1-10, 1-10x2 or 1,3,5)";
+    // A frame number: a decimal integer within int (no "1.5", no wrap of 99999999999).
+    auto number = [&](const std::string& t, long long& v) {
+        return param_text::parse_integer(t, v) && v >= std::numeric_limits<int>::min()
+            && v <= std::numeric_limits<int>::max();
+    };
+    // Count first, in 64 bits, so a huge range fails before anything is allocated.
+    struct Piece {
+        long long first, last, step;
+    };
+    std::vector<Piece> pieces;
+    double count = 0;
     for (auto& piece_sv : OIIO::Strutil::splitsv(text, ",")) {
-        std::string piece(piece_sv);
-        int step = 1;
+        std::string piece = OIIO::Strutil::strip(piece_sv);
+        long long step = 1;
         const size_t x = piece.find('x');
         if (x != std::string::npos) {
-            step = std::atoi(piece.c_str() + x + 1);
+            if (!param_text::parse_integer(piece.substr(x + 1), step) || step <= 0
+                || step > std::numeric_limits<int>::max())
+                return fail("bad frame step '" + piece.substr(x + 1) + "' in '" + text
+                    + "' (a whole number from 1 to 2147483647)");
             piece = piece.substr(0, x);
         }
-        int first = 0, last = 0;
-        char dash = 0;
-        const int n = std::sscanf(piece.c_str(), "%d%c%d", &first, &dash, &last);
-        if (n == 1) {
+        // "N" or "N-M"; either may be negative ("-5--1").
+        const size_t dash = piece.find('-', 1);
+        long long first = 0, last = 0;
+        if (dash == std::string::npos) {
+            if (!number(piece, first))
+                return fail("bad frame range '" + text + "': '" + piece
+                    + "' is not a frame number within [-2147483648, 2147483647]" + usage);
             last = first;
-        } else if (n != 3 || dash != '-') {
-            if (error)
-                *error = "bad frame range '" + text + "' (use 1-10, 1-10x2 or 1,3,5)";
-            return false;
+        } else if (!number(piece.substr(0, dash), first) || !number(piece.substr(dash + 1), last)) {
+            return fail("bad frame range '" + text + "': '" + piece
+                + "' is not FIRST-LAST with whole numbers within [-2147483648, 2147483647]"
+                + usage);
         }
-        if (step <= 0) {
-            if (error)
-                *error = "bad frame step in '" + text + "'";
-            return false;
-        }
-        if (first <= last)
-            for (int f = first; f <= last; f += step)
-                frames.push_back(f);
-        else
-            for (int f = first; f >= last; f -= step)
-                frames.push_back(f);
+        pieces.push_back({ first, last, step });
+        count += double((first <= last ? last - first : first - last) / step + 1);
     }
-    if (frames.empty() && error)
-        *error = "empty frame range '" + text + "'";
-    return !frames.empty();
+    if (pieces.empty())
+        return fail("empty frame range '" + text + "'");
+    // Each frame runs the whole command: a count no one means to run is a typo.
+    constexpr double max_frames = 1e6;
+    if (count > max_frames)
+        return fail(format("frame range '{}' has {:.0f} frames, more than the {:.0f} dfxtool runs "
+                           "in one command",
+            text, count, max_frames));
+    std::string why;
+    if (!check_memory(count * sizeof(int), "frame range '" + text + "'", &why))
+        return fail(why);
+    frames.reserve(size_t(count));
+    for (const Piece& p : pieces) {
+        // 64-bit counters: the last step cannot overflow past INT_MAX.
+        if (p.first <= p.last)
+            for (long long f = p.first; f <= p.last; f += p.step)
+                frames.push_back(int(f));
+        else
+            for (long long f = p.first; f >= p.last; f -= p.step)
+                frames.push_back(int(f));
+    }
+    return true;
 }
 
 std::string
@@ -311,6 +353,7 @@ public:
     bool set_frames(const Builtin&, const std::string& value);
     bool set_colorconfig(const Builtin&, const std::string& value);
     bool set_threads(const Builtin&, const std::string& value);
+    bool set_maxmem(const Builtin&, const std::string& value);
 
     // Commands (Builtin::run), in order on the stack.
     using Values = std::vector<std::string>;
@@ -330,6 +373,7 @@ private:
     bool load_plugins();
     int run_sequence(const std::vector<std::string>& positional);
     bool execute(const std::vector<std::string>& args);
+    bool execute_args(const std::vector<std::string>& args);
     bool execute_builtin(const Builtin& b, const ParsedArg& parsed, const Values& values);
     bool execute_operator(const Operator& op, const ParsedArg& parsed, const Values& values);
     bool need_stack(const Builtin& b, size_t n);
@@ -353,6 +397,7 @@ private:
     bool m_verbose = false, m_quiet = false, m_runstats = false, m_no_clobber = false;
     int m_threads = 0;
     std::string m_frames;
+    bool m_frames_given = false; // --frames "" is an error, not "no frames"
     std::vector<std::string> m_immediate; // --help, --version, ...
     std::string m_help_op;
 
@@ -363,6 +408,7 @@ private:
     bool m_wrote_output = false, m_modified_since_write = false;
     std::vector<CommandStat> m_stats;
     bool m_failed = false;
+    OutputCommit m_outputs; // this run's outputs, renamed when all of it succeeded
 };
 
 const std::vector<Builtin>&
@@ -392,6 +438,9 @@ builtins()
             "Run the command once per frame (1-10, 1-10x2, 1,3,5); '#' = 4 digits, '@' = 1 digit, "
             "'%04d' in arguments",
             {}, &T::set_frames, nullptr },
+        { "maxmem", "SIZE", 1, "General",
+            "Memory budget checked before large allocations (512M, 4G, ...; default half of RAM)",
+            {}, &T::set_maxmem, nullptr },
         { "colorconfig", "FILE", 1, "Colour",
             "OCIO config to use (overrides $OCIO and the bundled config)", {}, &T::set_colorconfig,
             nullptr },
@@ -494,6 +543,7 @@ bool
 Tool::set_frames(const Builtin&, const std::string& value)
 {
     m_frames = value;
+    m_frames_given = true;
     return true;
 }
 
@@ -507,11 +557,23 @@ Tool::set_colorconfig(const Builtin&, const std::string& value)
 bool
 Tool::set_threads(const Builtin&, const std::string& value)
 {
-    char* end = nullptr;
-    const long n = std::strtol(value.c_str(), &end, 10);
-    if (!end || *end || n < 0)
-        return error("--threads", "'" + value + "' is not a thread count (0 = all cores)");
+    long long n = 0;
+    if (!param_text::parse_integer(value, n) || n < 0 || n > 4096)
+        return error("--threads",
+            "'" + value + "' is not a thread count (a whole number from 0 to 4096; 0 = all cores)");
     m_threads = int(n);
+    return true;
+}
+
+bool
+Tool::set_maxmem(const Builtin&, const std::string& value)
+{
+    std::uint64_t bytes = 0;
+    if (!parse_memory_size(value, bytes) || bytes == 0)
+        return error("--maxmem",
+            "'" + value
+                + "' is not a memory size (a positive number with an optional K, M, G or T)");
+    set_memory_budget(bytes, "--maxmem " + value);
     return true;
 }
 
@@ -558,6 +620,7 @@ Tool::main()
         return EXIT_FAILURE;
     }
     OIIO::attribute("threads", m_threads);
+    install_temporary_cleanup();
     std::unique_ptr<tbb::global_control> tbb_threads;
     if (m_threads > 0)
         tbb_threads = std::make_unique<tbb::global_control>(
@@ -570,7 +633,7 @@ int
 Tool::run_sequence(const std::vector<std::string>& positional)
 {
     std::vector<int> frames;
-    if (!m_frames.empty()) {
+    if (m_frames_given) {
         std::string why;
         if (!parse_frame_range(m_frames, frames, &why)) {
             error("--frames", why);
@@ -628,11 +691,30 @@ Tool::print_runstats() const
 bool
 Tool::execute(const std::vector<std::string>& args)
 {
+    // All outputs of the command are committed together, only on success.
+    m_outputs.abort();
+    if (!execute_args(args)) {
+        m_outputs.abort();
+        return false;
+    }
+    std::vector<std::string> warnings;
+    std::string why;
+    const bool ok = m_outputs.commit(warnings, &why);
+    for (const std::string& w : warnings)
+        warning("-o", w);
+    return ok || error("-o", why);
+}
+
+bool
+Tool::execute_args(const std::vector<std::string>& args)
+{
     m_stack.clear();
     m_labels.clear();
     m_wrote_output = m_modified_since_write = false;
     for (size_t i = 0; i < args.size(); ++i) {
         const ParsedArg parsed = parse_arg(args[i]);
+        if (!parsed.error.empty())
+            return error(args[i], parsed.error);
         const auto t0 = std::chrono::steady_clock::now();
         std::string stat_name;
         bool ok = true;
@@ -689,8 +771,11 @@ Tool::push_file(const std::string& path, const std::string& colorspace)
 {
     Item item;
     std::string why;
-    if (!read_item(path, *m_color, colorspace, item, &why))
+    // A file this command wrote earlier is read from its uncommitted temporary.
+    const std::string staged = m_outputs.staged_temporary(path);
+    if (!read_item(staged.empty() ? path : staged, *m_color, colorspace, item, &why))
         return error("read " + path, why);
+    item.source = path;
     m_stack.push_back(std::move(item));
     return true;
 }
@@ -847,6 +932,12 @@ Tool::write_top(const std::string& path, const ParsedArg& parsed)
         for (const OutputModifier& m : k_output_modifiers)
             if (key == m.modifier.name)
                 options.*(m.field) = value;
+    // Written to a temporary now, renamed when the whole command succeeded
+    // (Tool::execute); --no-clobber is checked again, atomically, then.
+    std::error_code ec;
+    const bool exists = fs::exists(path, ec) && !fs::is_directory(path, ec);
+    if (!(m_no_clobber && exists))
+        options.write_to = m_outputs.stage(path, m_no_clobber);
     const WriteResult result = write_item(m_stack.back(), path, *m_color, options);
     if (!result.ok)
         return error("-o " + path, result.error);
@@ -939,6 +1030,15 @@ Tool::execute_operator(
             ok = ensure_float_data(inputs[k], &why);
         if (!ok)
             return error(cmd, "input '" + port.name + "': " + why);
+        // No silent NaN (docs/design.md §14): a non-finite input pixel is an error.
+        if (inputs[k].image) {
+            const NonFiniteCount bad = find_non_finite(*inputs[k].image, {}, m_threads);
+            if (bad)
+                return error(cmd,
+                    "input '" + port.name + "' ('" + inputs[k].source + "') has "
+                        + describe_non_finite(bad, *inputs[k].image)
+                        + "; NaN and infinite pixels are refused");
+        }
     }
 
     // 3. Run.
@@ -969,6 +1069,25 @@ Tool::execute_operator(
             std::fprintf(stderr, "%s : %s\n", cmd.c_str(), info.c_str());
     if (!ok)
         return error(cmd, ctx.error.empty() ? "failed" : ctx.error);
+    // ... nor a non-finite result: it would reach a file without a word.
+    for (size_t k = 0; k < outputs.size(); ++k) {
+        const Item& out = outputs[k];
+        const std::string name = k < decl.outputs.size() ? decl.outputs[k].name : "?";
+        if (out.image) {
+            const NonFiniteCount bad = find_non_finite(*out.image, {}, m_threads);
+            if (bad)
+                return error(cmd,
+                    "internal error: output '" + name + "' has "
+                        + describe_non_finite(bad, *out.image)
+                        + " although its inputs are finite; nothing was written");
+        } else if (out.meshes) {
+            const NonFiniteCount bad = find_non_finite(*out.meshes);
+            if (bad)
+                return error(cmd,
+                    "output '" + name + "' has " + describe_non_finite(bad, *out.meshes)
+                        + " (a parameter too large for float?); nothing was written");
+        }
+    }
 
     // 4. Pop the inputs, push the outputs (tagging colour outputs scene-linear).
     m_stack.resize(depth);

@@ -24,6 +24,7 @@ struct ParsedArg {
     std::string command; ///< with dashes stripped to one leading '-' form removed: "o", "diffcomp"
     std::vector<std::pair<std::string, std::string>> modifiers;
     bool is_option = false; ///< started with '-' (and is not a negative number)
+    std::string error; ///< non-empty when the argument is malformed (an unterminated quote)
 };
 
 /// Split "--cmd:a=1:b='x:y'" into {cmd, {{a,1},{b,x:y}}}. Quotes (' or ")

@@ -23,10 +23,23 @@ namespace dfx {
 
 class ColorContext;
 
+/// True when `path` is a regular file this process may read; otherwise false
+/// with "cannot read 'x': not a regular file (a FIFO)" and the like. Every
+/// file DropletFX reads (images, placements, configs) goes through it first:
+/// a FIFO or a device would block or never end.
+bool check_input_file(const std::string& path, std::string* error);
+
+/// Open only the header of image `path` and check what reading it would
+/// allocate (every subimage and MIP level, width × height × depth × channels
+/// × (4 + the file's bytes per value)) against the memory budget
+/// (dfx/budget.h), before any pixel is read.
+bool check_image_header(const std::string& path, std::string* error);
+
 /// Read `path` as float. `colorspace_override` is --iscolorspace (may be
 /// empty). The item is tagged with its resolved colour space; pixels are not
-/// converted yet. Fails on a missing/unreadable/truncated file, an empty image
-/// or an unknown colour-space name.
+/// converted yet. Fails on a missing/unreadable/truncated file (a reader's
+/// warning about truncated data is an error), anything but a regular file, a
+/// header over the memory budget, an empty image or an unknown colour-space name.
 bool read_item(const std::string& path, const ColorContext& color,
     const std::string& colorspace_override, Item& out, std::string* error);
 
@@ -41,6 +54,9 @@ struct WriteOptions {
     std::string compression; ///< EXR: "zip", "piz", "dwaa:45", ...; "" = zip
     std::string display, view; ///< for display-referred outputs; "" = default
     bool no_clobber = false;
+    /// When set, write exactly this file (a temporary of dfx::OutputCommit,
+    /// renamed by the caller) instead of a temporary renamed at once.
+    std::string write_to;
 };
 
 /// Result of a write: `written` is false when --no-clobber skipped it
@@ -57,6 +73,18 @@ WriteResult write_item(const Item& item, const std::string& path, const ColorCon
 /// Write any ImageBuf atomically (temporary file + rename) with OIIO's writer.
 bool write_image_atomic(
     const OIIO::ImageBuf& buf, const std::string& path, OIIO::TypeDesc type, std::string* error);
+
+/// Write `buf` to `file` with the writer for `target`'s extension; a missing
+/// writer or a failed write is an error naming `target`.
+bool write_image_file(const OIIO::ImageBuf& buf, const std::string& file, const std::string& target,
+    OIIO::TypeDesc type, std::string* error);
+
+/// A lat-long panorama is 2:1 (docs/design.md §1); anything else (a 1:1
+/// "panorama", a photo) is an error naming `role` and the size. Every operator
+/// that reads a panorama calls it (shrescale, glasstemplate env=, dropletrender's
+/// environment).
+bool check_latlong_panorama(
+    const OIIO::ImageBuf& image, const std::string& role, std::string* error);
 
 /// True for the file extensions whose pixels are display-referred (png, jpg,
 /// jpeg, gif, bmp, webp).

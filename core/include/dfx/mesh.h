@@ -39,5 +39,9 @@ std::vector<Imath::V3d> area_weighted_normal_sums(
 
 /// Write all meshes to one .obj or .ply (chosen by extension), atomically.
 bool write_meshes(const MeshList& meshes, const std::string& path, std::string* error);
+/// Write them to exactly `file` (a temporary), in the format of `target`'s
+/// extension; messages name `target`.
+bool write_meshes_file(
+    const MeshList& meshes, const std::string& file, const std::string& target, std::string* error);
 
 } // namespace dfx

@@ -20,7 +20,8 @@
 // Settings from what the user gave. There is no name to mistype in run().
 //
 // Member types and the declared type they get:
-//   int, unsigned integers             Int      (range-checked as a number)
+//   int, unsigned integers             Int      decimal digits only, within the
+//                                               declared range and the member's type
 //   float, double                      Float    single precision, as always:
 //                                               a double member gets the float
 //                                               nearest to the text
@@ -53,6 +54,9 @@ namespace dfx {
 namespace param_text {
 /// A finite number, the whole text (spaces around it allowed).
 bool parse_number(const std::string& text, double& value);
+/// A decimal integer, the whole text: optional sign, digits only (no "2.5",
+/// "1e3", "0x10"), within the range of long long.
+bool parse_integer(const std::string& text, long long& value);
 bool parse_bool(const std::string& text, bool& value);
 /// "a, b ,c" → {"a", "b", "c"}.
 std::vector<std::string> split_list(const std::string& text);
@@ -70,10 +74,18 @@ struct ParamCodec<T, std::enable_if_t<std::is_integral_v<T> && !std::is_same_v<T
     static constexpr int list_size = 0;
     static bool parse(const std::string& text, T& out)
     {
-        double v = 0;
-        if (!param_text::parse_number(text, v))
+        long long v = 0;
+        if (!param_text::parse_integer(text, v))
             return false;
-        out = static_cast<T>(static_cast<long long>(v));
+        // Within the member's type: no silent wrap of 5000000000 into an int.
+        if constexpr (std::is_unsigned_v<T>) {
+            if (v < 0 || static_cast<unsigned long long>(v) > std::numeric_limits<T>::max())
+                return false;
+        } else if (v < static_cast<long long>(std::numeric_limits<T>::min())
+            || v > static_cast<long long>(std::numeric_limits<T>::max())) {
+            return false;
+        }
+        out = static_cast<T>(v);
         return true;
     }
     static std::string format(const T& v) { return std::to_string(v); }

@@ -1,0 +1,179 @@
+#!/usr/bin/env bash
+# Issue 17, hostile and careless input: every case gives a clear error (exit 1,
+# a message naming the input and what is wrong) or a documented warning, never
+# a crash, a hang or a NaN; no output file is left or replaced.
+source "$(dirname "$0")/lib.bash"
+
+oiiotool --pattern constant:color=0.2,0.4,0.6 32x16 3 -d float -o a.exr
+oiiotool --pattern constant:color=0.1,0.1,0.1 32x16 3 -d float -o b.exr
+oiiotool --pattern constant:color=0.5 32x16 1 -d float -o m.exr
+oiiotool --pattern constant:color=0.5 200x150 3 --attrib oiio:ColorSpace sRGB -d uint8 -o photo.png
+
+# expect_crash_free: not killed by a signal (exit 128+N) or an abort.
+expect_no_signal() { if [ "$RC" -ge 128 ]; then fail "$1: killed by signal $((RC - 128))"; echo "$OUT"; else pass; fi; }
+
+# --- Image headers declaring huge sizes: refused from the header, before any read.
+python3 - <<'EOF'
+import struct, zlib
+# A 150-byte TIFF declaring 1000000 x 1000000, 8-bit grey, one strip of 16 bytes.
+entries = [(256, 4, 1, 1000000), (257, 4, 1, 1000000), (258, 3, 1, 8), (259, 3, 1, 1),
+           (262, 3, 1, 1), (273, 4, 1, 8 + 2 + 12 * 9 + 4), (277, 3, 1, 1),
+           (278, 4, 1, 1000000), (279, 4, 1, 16)]
+ifd = struct.pack('<H', len(entries))
+for tag, typ, count, value in entries:
+    ifd += struct.pack('<HHII', tag, typ, count, value) if typ == 4 else struct.pack('<HHIHH', tag, typ, count, value, 0)
+ifd += struct.pack('<I', 0)
+open('huge.tif', 'wb').write(b'II*\x00' + struct.pack('<I', 8) + ifd + b'\x00' * 16)
+# A PNG declaring 100000 x 100000 RGB with a few compressed rows (a "bomb").
+def chunk(kind, data):
+    return struct.pack('>I', len(data)) + kind + data + struct.pack('>I', zlib.crc32(kind + data) & 0xffffffff)
+ihdr = struct.pack('>IIBBBBB', 100000, 100000, 8, 2, 0, 0, 0)
+idat = zlib.compress(b'\x00' * (1 + 3 * 100000) * 4)
+open('bomb.png', 'wb').write(b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', ihdr) + chunk(b'IDAT', idat) + chunk(b'IEND', b''))
+EOF
+run_dfx huge.tif -o out.exr
+expect_rc 1 "huge TIFF header"; expect_no_signal "huge TIFF header"
+expect_out "dfxtool ERROR: read huge.tif : reading 'huge.tif' (1000000x1000000, 1 channel, as float) would need" "huge TIFF message"
+expect_out "more than the memory budget of" "huge TIFF budget"; expect_no_file out.exr "huge TIFF"
+
+run_dfx bomb.png -o out.exr
+expect_rc 1 "PNG bomb"; expect_no_signal "PNG bomb"; expect_out "'bomb.png' (100000x100000, 3 channels, as float)" "PNG bomb message"
+expect_no_file out.exr "PNG bomb"
+
+# A JPEG whose SOF header is patched to 65000 x 65000.
+oiiotool --pattern constant:color=0.3,0.5,0.7 16x16 3 -d uint8 -o small.jpg
+python3 - <<'EOF'
+data = bytearray(open('small.jpg', 'rb').read())
+for k in range(len(data) - 9):
+    if data[k] == 0xFF and data[k + 1] in (0xC0, 0xC1, 0xC2):
+        data[k + 5:k + 9] = (65000).to_bytes(2, 'big') * 2
+        break
+open('patched.jpg', 'wb').write(bytes(data))
+EOF
+run_dfx patched.jpg -o out.exr
+expect_rc 1 "patched JPEG"; expect_no_signal "patched JPEG"; expect_out "'patched.jpg' (65000x65000, 3 channels, as float) would need" "patched JPEG message"
+expect_no_file out.exr "patched JPEG"
+
+# --maxmem: the budget the same check uses; a bad size is an error.
+run_dfx --maxmem 4K a.exr -o out.exr
+expect_rc 1 "--maxmem 4K"; expect_out "reading 'a.exr' (32x16, 3 channels, as float) would need 12.0 KiB, more than the memory budget of 4.00 KiB (--maxmem 4K)" "--maxmem message"
+expect_no_file out.exr "--maxmem"
+run_dfx --maxmem 1G a.exr -o out.exr
+expect_rc 0 "--maxmem 1G"; [ -f out.exr ] && pass || fail "--maxmem 1G wrote nothing"; rm -f out.exr
+for bad in abc -1G 1e400 0 1X; do
+  run_dfx --maxmem "$bad" a.exr -o out.exr
+  expect_rc 1 "--maxmem $bad"; expect_out "dfxtool ERROR: --maxmem : '$bad' is not a memory size" "--maxmem $bad message"
+  expect_no_file out.exr "--maxmem $bad"
+done
+
+# --- Only regular files are read: a FIFO would block for ever.
+mkfifo pipe.exr
+OUT="$(timeout 20 "$DFXTOOL" pipe.exr -o out.exr 2>&1)"; RC=$?
+expect_rc 1 "FIFO input"; expect_out "cannot read 'pipe.exr': not a regular file (a FIFO)" "FIFO message"
+expect_no_file out.exr "FIFO"
+rm -f pipe.exr
+
+# --- Truncated data: a JPEG cut in half is an error, not half an image.
+oiiotool --pattern fill:top=0,0,0:bottom=1,1,1 256x256 3 -d uint8 -o full.jpg
+head -c "$(($(stat -c %s full.jpg) / 2))" full.jpg > half.jpg
+run_dfx half.jpg -o out.exr
+expect_rc 1 "truncated JPEG"; expect_out "dfxtool ERROR: read half.jpg : cannot read 'half.jpg'" "truncated JPEG message"
+expect_no_file out.exr "truncated JPEG"; rm -f out.exr
+
+# --- Frames: checked integers, no overflow, no huge lists.
+run_dfx --frames 2147483647 a.exr -o "f_#.exr"
+expect_rc 0 "--frames INT_MAX"; [ -f f_2147483647.exr ] && pass || fail "--frames 2147483647 did not write frame 2147483647"
+rm -f f_*.exr
+run_dfx --frames 1-3x2147483647 a.exr -o "f_#.exr"
+expect_rc 0 "--frames step INT_MAX"
+[ "$(ls f_*.exr | tr '\n' ' ')" = "f_0001.exr " ] && pass || fail "--frames 1-3x2147483647 wrote $(ls f_*.exr)"
+rm -f f_*.exr
+run_dfx --frames 1-1000000000 a.exr -o "f_#.exr"
+expect_rc 1 "--frames 1e9"; expect_no_signal "--frames 1e9"
+expect_out "frame range '1-1000000000' has 1000000000 frames, more than the 1000000 dfxtool runs in one command" "--frames 1e9 message"
+expect_no_file f_0001.exr "--frames 1e9"
+run_dfx --frames 99999999999 a.exr -o "f_#.exr"
+expect_rc 1 "--frames 99999999999"; expect_out "'99999999999' is not a frame number within [-2147483648, 2147483647]" "--frames wrap message"
+expect_no_file f_1215752191.exr "--frames wrap"
+for bad in 1.5 1-3x0 1-3x1.5 1-abc 1e3 ""; do
+  run_dfx --frames "$bad" a.exr -o "f_#.exr"
+  expect_rc 1 "--frames '$bad'"; expect_out "dfxtool ERROR: --frames :" "--frames '$bad' message"
+done
+[ -z "$(ls f_* 2>/dev/null)" ] && pass || fail "a bad --frames wrote $(ls f_*)"
+run_dfx --threads 99999999999 a.exr -o out.exr
+expect_rc 1 "--threads overflow"; expect_out "'99999999999' is not a thread count" "--threads overflow message"
+
+# --- Integer parameters: a non-integer is an error, not truncated.
+run_dfx photo.png --proxy --hanging:m=2.5 "50,50,10" -o h.obj
+expect_rc 1 "m=2.5"; expect_out "'m' must be an integer, got '2.5'" "m=2.5 message"; expect_no_file h.obj "m=2.5"
+run_dfx photo.png --proxy --hanging:m=5000000000 "50,50,10" -o h.obj
+expect_rc 1 "m=5e9"; expect_out "'m' = 5000000000 is outside" "m=5e9 message"; expect_no_file h.obj "m=5e9"
+
+# --- Unterminated quote and unknown compression / extension.
+run_dfx a.exr b.exr b.exr m.exr "--diffcomp:x='abc" -o out.exr
+expect_rc 1 "unterminated quote"; expect_out "unterminated ' quote in '--diffcomp:x='abc'" "unterminated quote message"
+expect_no_file out.exr "unterminated quote"
+run_dfx a.exr --compression foo -o out.exr
+expect_rc 1 "--compression foo"; expect_out "unknown EXR compression 'foo'" "--compression foo message"
+expect_no_file out.exr "--compression foo"
+run_dfx a.exr -o o.xyz
+expect_rc 1 "unknown extension"; expect_out "cannot write 'o.xyz': OpenImageIO could not find a format writer for" "unknown extension message"
+expect_no_file o.xyz "unknown extension"
+
+# --- No silent NaN: non-finite or out-of-range coverage M in --diffcomp.
+oiiotool --pattern constant:color=0 32x16 1 -d float --powc -1 -o m_inf.exr
+oiiotool m_inf.exr --mulc 0 -o m_nan.exr
+oiiotool --pattern constant:color=-0.5 32x16 1 -d float -o m_neg.exr
+run_dfx a.exr b.exr b.exr m_nan.exr --diffcomp -o out.exr
+expect_rc 1 "NaN M"; expect_out "input 'M' ('m_nan.exr') has 512 NaN values (first at pixel (0, 0), channel 'Y')" "NaN M message"
+expect_no_file out.exr "NaN M"
+run_dfx a.exr b.exr b.exr m_inf.exr --diffcomp -o out.exr
+expect_rc 1 "Inf M"; expect_out "has 512 infinite values" "Inf M message"; expect_no_file out.exr "Inf M"
+run_dfx a.exr b.exr b.exr m_neg.exr --diffcomp -o out.exr
+expect_rc 1 "negative M"; expect_out "input 'M' (coverage, first channel) ranges over [-0.5, -0.5], outside [0, 1]" "negative M message"
+expect_no_file out.exr "negative M"
+
+# --- Hanging droplets: huge radius, huge counts, garbage placement files.
+run_dfx photo.png --proxy --hanging "50,50,1e308" -o h.obj
+expect_rc 1 "radius 1e308"; expect_out "radius = 1e+308 pixels is larger than the 100000 pixels allowed" "radius 1e308 message"
+expect_no_file h.obj "radius 1e308"
+python3 -c "
+import sys
+with open('million.csv', 'w') as f:
+    f.write('x,y,radius\n')
+    for k in range(1000000): f.write('100,75,5\n')"
+start=$(date +%s)
+run_dfx photo.png --proxy --hanging million.csv -o h.obj
+expect_rc 1 "10^6 droplets"; expect_out "1000000 hanging droplets would need" "10^6 droplets message"
+[ $(( $(date +%s) - start )) -lt 60 ] && pass || fail "10^6 droplets took over 60 s"
+expect_no_file h.obj "10^6 droplets"
+printf 'a,b,c\n1,2,3\n' > abc.csv
+run_dfx photo.png --proxy --hanging abc.csv -o h.obj
+expect_rc 1 "a,b,c CSV"; expect_out "'abc.csv' line 1: 'a,b,c' is not a list of numbers" "a,b,c message"; expect_no_file h.obj "a,b,c"
+printf ';\n' > semi.csv
+run_dfx photo.png --proxy --hanging semi.csv -o h.obj
+expect_rc 1 "; CSV"; expect_out "'semi.csv' holds no placements" "; CSV message"; expect_no_file h.obj "; CSV"
+: > empty.csv
+run_dfx photo.png --proxy --hanging empty.csv -o h.obj
+expect_rc 1 "empty CSV"; expect_out "'empty.csv' holds no placements" "empty CSV message"; expect_no_file h.obj "empty CSV"
+printf '50,50,10\n' | iconv -f UTF-8 -t UTF-16 > utf16.csv
+run_dfx photo.png --proxy --hanging utf16.csv -o h.obj
+expect_rc 1 "UTF-16 CSV"; expect_out "'utf16.csv' is not text: byte 0x" "UTF-16 message"; expect_no_file h.obj "UTF-16 CSV"
+printf '50,50,10,1.5,2.5,4\n' > frac.csv
+run_dfx photo.png --proxy --hanging frac.csv -o h.obj
+expect_rc 1 "m 2.5 in CSV"; expect_out "m = 2.5 and n = 4 must be whole numbers" "m 2.5 CSV message"; expect_no_file h.obj "m 2.5 CSV"
+printf '[{"x": 50, "y": 50, "radius": 10, "m": 2.5}]' > frac.json
+run_dfx photo.png --proxy --hanging frac.json -o h.obj
+expect_rc 1 "m 2.5 in JSON"; expect_out "\"m\" must be a whole number in [0, 1024], got 2.5" "m 2.5 JSON message"; expect_no_file h.obj "m 2.5 JSON"
+mkfifo p.csv
+OUT="$(timeout 20 "$DFXTOOL" photo.png --proxy --hanging p.csv -o h.obj 2>&1)"; RC=$?
+expect_rc 1 "FIFO placements"; expect_out "cannot read 'p.csv': not a regular file (a FIFO)" "FIFO placements message"
+rm -f p.csv
+
+# --- A proxy whose P is zeroed: the cause, not "coverage 1.00 < 0.5".
+"$DFXTOOL" photo.png --proxy -o proxy.exr >/dev/null 2>&1
+oiiotool proxy.exr -ch "N.X,N.Y,N.Z,P.X=0.0,P.Y=0.0,P.Z=0.0,A" -o zeroP.exr
+run_dfx zeroP.exr --hanging "100,75,5" -o h.obj
+expect_out "has no usable surface (P or N is zero" "zeroed P message"
+
+finish

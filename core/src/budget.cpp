@@ -107,7 +107,8 @@ parse_memory_size(const std::string& text_in, std::uint64_t& bytes)
     std::string lower = OIIO::Strutil::lower(text);
     for (const char* suffix : { "ib", "b" })
         if (lower.size() > std::strlen(suffix) && OIIO::Strutil::ends_with(lower, suffix)
-            && std::isalpha(static_cast<unsigned char>(lower[lower.size() - std::strlen(suffix) - 1]))) {
+            && std::isalpha(
+                static_cast<unsigned char>(lower[lower.size() - std::strlen(suffix) - 1]))) {
             lower.resize(lower.size() - std::strlen(suffix));
             break;
         }

@@ -135,8 +135,8 @@ describe_non_finite(const NonFiniteCount& found, const ImageBuf& image)
     const std::string channel = found.channel < int(names.size())
         ? "'" + names[size_t(found.channel)] + "'"
         : std::to_string(found.channel);
-    return format("{} (first at pixel ({}, {}), channel {})", counts_text(found), found.x, found.y,
-        channel);
+    return format(
+        "{} (first at pixel ({}, {}), channel {})", counts_text(found), found.x, found.y, channel);
 }
 
 std::string

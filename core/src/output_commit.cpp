@@ -82,8 +82,8 @@ temporary_path_for(const std::string& target_text)
     const fs::path target(target_text);
     const fs::path dir = target.parent_path().empty() ? fs::path(".") : target.parent_path();
     // The extension stays last: writers are chosen by it.
-    return (dir
-        / ("." + target.stem().string() + k_marker + own_tag() + target.extension().string()))
+    return (
+        dir / ("." + target.stem().string() + k_marker + own_tag() + target.extension().string()))
         .string();
 }
 
@@ -116,6 +116,10 @@ install_temporary_cleanup()
     static std::once_flag once;
     std::call_once(once, [] {
         for (int sig : { SIGTERM, SIGINT, SIGHUP }) {
+            // A signal ignored at start stays ignored (nohup, background jobs).
+            struct sigaction previous { };
+            if (::sigaction(sig, nullptr, &previous) == 0 && previous.sa_handler == SIG_IGN)
+                continue;
             struct sigaction action { };
             action.sa_handler = remove_temporaries_and_die;
             sigemptyset(&action.sa_mask);

@@ -1,0 +1,303 @@
+// SPDX-License-Identifier: Apache-2.0
+// Issue 17 in the core: checked integers, the memory budget, NaN scans, frame
+// ranges that cannot overflow, and the output commit (no-replace renames,
+// staged outputs, stale temporaries), against hand-worked cases.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include <OpenImageIO/imagebufalgo.h>
+
+#include <dfx/budget.h>
+#include <dfx/finite.h>
+#include <dfx/image_io.h>
+#include <dfx/output_commit.h>
+#include <dfx/param_table.h>
+
+#include "dfxtool.h"
+
+using namespace dfx;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string
+read_text(const fs::path& p)
+{
+    std::ifstream f(p);
+    return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
+void
+write_text(const fs::path& p, const std::string& text)
+{
+    std::ofstream(p) << text;
+}
+
+struct TempDir {
+    fs::path path;
+    TempDir()
+    {
+        char tmpl[] = "/tmp/dfx_hardening_XXXXXX";
+        path = mkdtemp(tmpl);
+    }
+    ~TempDir()
+    {
+        std::error_code ec;
+        fs::remove_all(path, ec);
+    }
+};
+
+/// The budget is process-wide: each test that sets it restores the default.
+struct BudgetGuard {
+    ~BudgetGuard() { set_memory_budget(0); }
+};
+
+} // namespace
+
+TEST(CheckedIntegers, WholeTextDigitsOnlyWithinLongLong)
+{
+    long long v = 0;
+    EXPECT_TRUE(param_text::parse_integer(" -42 ", v));
+    EXPECT_EQ(v, -42);
+    EXPECT_TRUE(param_text::parse_integer("+7", v));
+    EXPECT_EQ(v, 7);
+    EXPECT_TRUE(param_text::parse_integer("9223372036854775807", v));
+    EXPECT_EQ(v, std::numeric_limits<long long>::max());
+    for (const char* bad : { "", "-", "2.5", "1e3", "0x10", "12abc", "9223372036854775808", "inf" })
+        EXPECT_FALSE(param_text::parse_integer(bad, v)) << bad;
+}
+
+TEST(CheckedIntegers, IntMembersRefuseFractionsAndValuesBeyondTheirType)
+{
+    int i = 0;
+    EXPECT_TRUE(ParamCodec<int>::parse("2147483647", i));
+    EXPECT_EQ(i, 2147483647);
+    EXPECT_FALSE(ParamCodec<int>::parse("2147483648", i)); // no wrap to -2147483648
+    EXPECT_FALSE(ParamCodec<int>::parse("2.5", i)); // no silent 2
+    unsigned char u = 0;
+    EXPECT_FALSE(ParamCodec<unsigned char>::parse("256", u));
+    EXPECT_FALSE(ParamCodec<unsigned char>::parse("-1", u));
+    size_t s = 0;
+    EXPECT_TRUE(ParamCodec<size_t>::parse("5000000000", s));
+    EXPECT_EQ(s, 5000000000u);
+
+    OpDecl d;
+    d.params = { { "n", ParamType::Int, "4", "levels", 1, 64 } };
+    Params p(&d);
+    std::string why;
+    EXPECT_FALSE(p.set("n", "2.5", &why));
+    EXPECT_EQ(why, "'n' must be an integer, got '2.5'");
+    EXPECT_FALSE(p.set("n", "99999999999999999999", &why));
+    EXPECT_EQ(why, "'n' must be an integer, got '99999999999999999999'");
+    EXPECT_FALSE(p.set("n", "65", &why));
+    EXPECT_NE(why.find("'n' = 65 is outside"), std::string::npos) << why;
+}
+
+TEST(MemoryBudget, SizesAndTheCheckNameTheInputAndTheEstimate)
+{
+    BudgetGuard guard;
+    std::uint64_t b = 0;
+    EXPECT_TRUE(parse_memory_size("512M", b));
+    EXPECT_EQ(b, 512ull << 20);
+    EXPECT_TRUE(parse_memory_size("1.5G", b));
+    EXPECT_EQ(b, 3ull << 29);
+    EXPECT_TRUE(parse_memory_size("4096kib", b));
+    EXPECT_EQ(b, 4ull << 20);
+    EXPECT_TRUE(parse_memory_size("1000", b));
+    EXPECT_EQ(b, 1000u);
+    for (const char* bad : { "", "abc", "-1G", "1e400", "inf", "nan", "1X", "G", "1e30T" })
+        EXPECT_FALSE(parse_memory_size(bad, b)) << bad;
+
+    EXPECT_GT(default_memory_budget(), 0u);
+    EXPECT_EQ(memory_budget(), default_memory_budget());
+    set_memory_budget(1 << 20, "--maxmem 1M");
+    std::string why;
+    EXPECT_TRUE(check_memory(1 << 20, "x", &why));
+    EXPECT_FALSE(check_memory((1 << 20) + 1.0, "'big.tif' (100x100)", &why));
+    EXPECT_EQ(why,
+        "'big.tif' (100x100) would need 1.00 MiB, more than the memory budget of 1.00 MiB "
+        "(--maxmem 1M)");
+    // Products of hostile sizes are doubles: no overflow, and NaN is refused.
+    EXPECT_FALSE(check_memory(1e6 * 1e6 * 1e6 * 16, "huge", &why));
+    EXPECT_FALSE(check_memory(std::numeric_limits<double>::quiet_NaN(), "nan", &why));
+}
+
+TEST(MemoryBudget, ImageHeadersAreCheckedBeforeAnyPixelIsRead)
+{
+    BudgetGuard guard;
+    TempDir dir;
+    const std::string path = (dir.path / "a.exr").string();
+    OIIO::ImageBuf image(OIIO::ImageSpec(64, 32, 3, OIIO::TypeFloat));
+    ASSERT_TRUE(image.write(path));
+    std::string why;
+    EXPECT_TRUE(check_image_header(path, &why)) << why;
+    set_memory_budget(64 * 32 * 3 * 8 - 1, "test");
+    EXPECT_FALSE(check_image_header(path, &why));
+    EXPECT_NE(why.find("reading '" + path + "' (64x32, 3 channels, as float) would need 48.0 KiB"),
+        std::string::npos)
+        << why;
+}
+
+TEST(InputFiles, OnlyRegularFilesAreRead)
+{
+    TempDir dir;
+    const std::string fifo = (dir.path / "pipe.exr").string();
+    ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+    std::string why;
+    EXPECT_FALSE(check_input_file(fifo, &why));
+    EXPECT_EQ(why, "cannot read '" + fifo + "': not a regular file (a FIFO)");
+    EXPECT_FALSE(check_input_file(dir.path.string(), &why));
+    EXPECT_EQ(why, "cannot read '" + dir.path.string() + "': it is a folder");
+    EXPECT_FALSE(check_input_file((dir.path / "none").string(), &why));
+    EXPECT_NE(why.find("file does not exist"), std::string::npos);
+    EXPECT_FALSE(check_input_file("/dev/null", &why));
+    EXPECT_NE(why.find("a character device"), std::string::npos) << why;
+}
+
+TEST(NonFinite, CountsAndFirstPositionInScanOrder)
+{
+    OIIO::ImageBuf image(OIIO::ImageSpec(8, 4, 2, OIIO::TypeFloat));
+    OIIO::ImageBufAlgo::zero(image);
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    const float inf = std::numeric_limits<float>::infinity();
+    float px[2] = { 0.0f, nan };
+    image.setpixel(5, 1, px);
+    px[0] = inf;
+    px[1] = nan;
+    image.setpixel(2, 3, px);
+    for (int threads : { 1, 3 }) {
+        const NonFiniteCount found = find_non_finite(image, {}, threads);
+        EXPECT_EQ(found.nan, 2u);
+        EXPECT_EQ(found.inf, 1u);
+        EXPECT_EQ(found.x, 5);
+        EXPECT_EQ(found.y, 1);
+        EXPECT_EQ(found.channel, 1);
+        EXPECT_EQ(describe_non_finite(found, image),
+            "2 NaN and 1 infinite values (first at pixel (5, 1), channel 'G')");
+    }
+    MeshList meshes(1);
+    meshes[0].name = "hanging_0";
+    meshes[0].positions = { { 0, 0, 0 }, { inf, 0, 0 } };
+    const NonFiniteCount m = find_non_finite(meshes);
+    EXPECT_EQ(m.inf, 1u);
+    EXPECT_EQ(describe_non_finite(m, meshes),
+        "1 infinite value in vertex positions (first in mesh 0 'hanging_0', vertex 1)");
+}
+
+TEST(Frames, HugeRangesOverflowAndWrapAreErrors)
+{
+    std::vector<int> f;
+    std::string why;
+    ASSERT_TRUE(tool::parse_frame_range("2147483647", f, &why)) << why;
+    EXPECT_EQ(f, (std::vector<int> { 2147483647 }));
+    ASSERT_TRUE(tool::parse_frame_range("1-3x2147483647", f, &why)) << why;
+    EXPECT_EQ(f, (std::vector<int> { 1 }));
+    ASSERT_TRUE(tool::parse_frame_range("2147483646-2147483647", f, &why)) << why;
+    EXPECT_EQ(f, (std::vector<int> { 2147483646, 2147483647 }));
+    ASSERT_TRUE(tool::parse_frame_range("-2--4x2", f, &why)) << why;
+    EXPECT_EQ(f, (std::vector<int> { -2, -4 }));
+    EXPECT_FALSE(tool::parse_frame_range("1-1000000000", f, &why));
+    EXPECT_EQ(why,
+        "frame range '1-1000000000' has 1000000000 frames, more than the 1000000 dfxtool runs in "
+        "one command");
+    EXPECT_TRUE(f.empty());
+    EXPECT_FALSE(tool::parse_frame_range("99999999999", f, &why));
+    EXPECT_NE(why.find("'99999999999' is not a frame number"), std::string::npos) << why;
+    for (const char* bad : { "", "1.5", "1-3x0", "1-3x-1", "1-3x1.5", "1e3", "1-", "x2" })
+        EXPECT_FALSE(tool::parse_frame_range(bad, f, &why)) << bad;
+}
+
+TEST(Grammar, UnterminatedQuoteIsAnError)
+{
+    EXPECT_EQ(tool::parse_arg("--verb:a='x:y'").error, "");
+    EXPECT_EQ(tool::parse_arg("--verb:a='x:y").error, "unterminated ' quote in '--verb:a='x:y'");
+    EXPECT_EQ(tool::parse_arg("--verb:a=\"x").error, "unterminated \" quote in '--verb:a=\"x'");
+}
+
+TEST(OutputCommit, NoReplaceRenameKeepsAnExistingTarget)
+{
+    TempDir dir;
+    const fs::path a = dir.path / "a", b = dir.path / "b";
+    write_text(a, "new");
+    write_text(b, "old");
+    bool existed = false;
+    std::string why;
+    EXPECT_FALSE(rename_no_replace(a.string(), b.string(), &existed, &why));
+    EXPECT_TRUE(existed);
+    EXPECT_EQ(read_text(b), "old");
+    fs::remove(b);
+    EXPECT_TRUE(rename_no_replace(a.string(), b.string(), &existed, &why)) << why;
+    EXPECT_EQ(read_text(b), "new");
+    EXPECT_FALSE(fs::exists(a));
+}
+
+// The race --no-clobber must win: the target appears after the command
+// checked for it and staged its temporary, before the commit.
+TEST(OutputCommit, NoClobberTargetThatAppearsBeforeTheCommitIsKept)
+{
+    TempDir dir;
+    const std::string target = (dir.path / "out.exr").string();
+    std::vector<std::string> warnings;
+    std::string why;
+    {
+        OutputCommit commit;
+        const std::string tmp = commit.stage(target, /*no_clobber=*/true);
+        EXPECT_EQ(fs::path(tmp).parent_path(), dir.path);
+        EXPECT_EQ(fs::path(tmp).filename().string().rfind(".out.dfxtmp-", 0), 0u) << tmp;
+        EXPECT_EQ(fs::path(tmp).extension(), ".exr");
+        EXPECT_EQ(commit.staged_temporary(target), tmp);
+        write_text(tmp, "mine");
+        write_text(target, "theirs"); // the other writer wins the race
+        EXPECT_TRUE(commit.commit(warnings, &why)) << why;
+        EXPECT_FALSE(fs::exists(tmp));
+    }
+    EXPECT_EQ(read_text(target), "theirs");
+    ASSERT_EQ(warnings.size(), 1u);
+    EXPECT_EQ(warnings[0], target + " already exists, not overwriting.");
+}
+
+TEST(OutputCommit, AbortRemovesEveryTemporaryAndTouchesNoTarget)
+{
+    TempDir dir;
+    const std::string one = (dir.path / "one.exr").string(), two = (dir.path / "two.obj").string();
+    write_text(one, "old");
+    std::string t1, t2;
+    {
+        OutputCommit commit;
+        t1 = commit.stage(one, false);
+        t2 = commit.stage(two, false);
+        write_text(t1, "new");
+        write_text(t2, "new");
+    } // destroyed without commit
+    EXPECT_FALSE(fs::exists(t1));
+    EXPECT_FALSE(fs::exists(t2));
+    EXPECT_EQ(read_text(one), "old");
+    EXPECT_FALSE(fs::exists(two));
+}
+
+TEST(OutputCommit, StaleTemporariesOfDeadWritersAreRemoved)
+{
+    TempDir dir;
+    const std::string own = temporary_path_for((dir.path / "mine.exr").string());
+    write_text(own, "");
+    write_text(dir.path / ".dead.dfxtmp-999999999-5.exr", "");
+    // This process's pid with another start time: a writer that died and
+    // whose pid was reused.
+    const std::string name = fs::path(own).filename().string();
+    const size_t dash = name.rfind('-'), dot = name.rfind('.');
+    const long long start = std::stoll(name.substr(dash + 1, dot - dash - 1));
+    const std::string reused = ".other.dfxtmp-" + std::to_string(getpid()) + "-"
+        + std::to_string(start + 1) + ".exr";
+    write_text(dir.path / reused, "");
+    write_text(dir.path / ".plain.exr", "");
+    EXPECT_EQ(remove_stale_temporaries(dir.path.string()), 2);
+    EXPECT_TRUE(fs::exists(own)); // this process is alive
+    EXPECT_TRUE(fs::exists(dir.path / ".plain.exr"));
+    EXPECT_FALSE(fs::exists(dir.path / ".dead.dfxtmp-999999999-5.exr"));
+    EXPECT_FALSE(fs::exists(dir.path / reused));
+}

@@ -15,6 +15,9 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(DFX_WERROR "Treat warnings as errors (CI turns this on)" OFF)
 option(DFX_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(DFX_BUILD_BENCH "Build the Google Benchmark programs" ON)
+# libFuzzer targets under fuzz/ (Clang only; scripts/fuzz.sh configures a build
+# folder of its own): everything is then built with ASan + UBSan + fuzzer coverage.
+option(DFX_BUILD_FUZZERS "Build the libFuzzer targets (Clang)" OFF)
 # Restrict which plugins are built (a ;-list of folder names under plugins/).
 # Empty = all. Handy while one operator is under construction.
 set(DFX_PLUGINS "" CACHE STRING "Plugins to build (empty = all)")
@@ -35,6 +38,13 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initi
 if(DFX_WERROR)
     add_compile_options(-Werror)
 endif()
+if(DFX_BUILD_FUZZERS)
+    if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+        message(FATAL_ERROR "DFX_BUILD_FUZZERS needs Clang (-DCMAKE_CXX_COMPILER=clang++)")
+    endif()
+    add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
+    add_link_options(-fsanitize=address,undefined)
+endif()
 
 file(COPY ${PROJECT_SOURCE_DIR}/ocio_configs/ DESTINATION ${PROJECT_BINARY_DIR}/share/dfx/ocio_configs)
 
@@ -47,6 +57,9 @@ if(DFX_BUILD_TESTS)
 endif()
 if(DFX_BUILD_BENCH)
     add_subdirectory(bench)
+endif()
+if(DFX_BUILD_FUZZERS)
+    add_subdirectory(fuzz)
 endif()
 
 install(DIRECTORY ocio_configs/ DESTINATION share/dfx/ocio_configs)

@@ -5,6 +5,7 @@
 #   bash scripts/dfx.sh demo   install what is missing, build, run the main job on samples/
 #   bash scripts/dfx.sh test   install what is missing, build, run every test
 #   bash scripts/dfx.sh build  install what is missing and build only
+#   bash scripts/dfx.sh fuzz   also build the libFuzzer targets and run each briefly
 #
 # Idempotent: packages already installed are not touched, the build is
 # incremental, so a second run with nothing changed takes seconds.
@@ -24,6 +25,8 @@ packages=(
 # The test suite also checks against an independent renderer (Blender Cycles, headless)
 # and that every C++ file is clang-format clean (scripts/check_format.sh).
 [ "$what" = "test" ] && packages+=(blender clang-format-14)
+# The fuzzers (scripts/fuzz.sh, run by .ci/run) need Clang and libFuzzer.
+[ "$what" = "fuzz" ] && packages+=(clang libfuzzer-14-dev)
 
 missing=()
 for p in "${packages[@]}"; do
@@ -64,8 +67,12 @@ case "$what" in
   test)
     ctest --test-dir build --output-on-failure -j"$jobs"
     ;;
+  fuzz)
+    # Each libFuzzer target for FUZZ_SECONDS (default 30) in build-fuzz/.
+    bash scripts/fuzz.sh "${FUZZ_SECONDS:-30}"
+    ;;
   *)
-    echo "usage: bash scripts/dfx.sh [demo|test|build]" >&2
+    echo "usage: bash scripts/dfx.sh [demo|test|build|fuzz]" >&2
     exit 2
     ;;
 esac

@@ -291,8 +291,8 @@ TEST(OutputCommit, StaleTemporariesOfDeadWritersAreRemoved)
     const std::string name = fs::path(own).filename().string();
     const size_t dash = name.rfind('-'), dot = name.rfind('.');
     const long long start = std::stoll(name.substr(dash + 1, dot - dash - 1));
-    const std::string reused = ".other.dfxtmp-" + std::to_string(getpid()) + "-"
-        + std::to_string(start + 1) + ".exr";
+    const std::string reused
+        = ".other.dfxtmp-" + std::to_string(getpid()) + "-" + std::to_string(start + 1) + ".exr";
     write_text(dir.path / reused, "");
     write_text(dir.path / ".plain.exr", "");
     EXPECT_EQ(remove_stale_temporaries(dir.path.string()), 2);

@@ -1,0 +1,55 @@
+// SPDX-License-Identifier: Apache-2.0
+// Image bytes -> the host's read path (regular file, header budget, OIIO read,
+// truncation) -> the operators' input checks: proxy layout, the NaN scan,
+// the lat-long check and the differential composite's checks.
+// The first byte picks the extension the bytes are read as.
+#include <unistd.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <OpenImageIO/imagebuf.h>
+
+#include <dfx/budget.h>
+#include <dfx/color.h>
+#include <dfx/finite.h>
+#include <dfx/image_io.h>
+#include <dfx/proxy_surface.h>
+
+#include "differential_composite.h"
+
+extern "C" int
+LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
+{
+    static std::unique_ptr<dfx::ColorContext> color = [] {
+        dfx::set_memory_budget(std::uint64_t(256) << 20, "fuzzing");
+        std::string why;
+        return dfx::ColorContext::create("", &why);
+    }();
+    if (!color || size < 1)
+        return 0;
+    static const char* exts[] = { ".exr", ".png", ".jpg", ".tif", ".hdr", ".bmp", ".tga", ".ppm" };
+    const std::string path = "/tmp/dfx_fuzz_image_" + std::to_string(getpid())
+        + exts[data[0] % (sizeof(exts) / sizeof(exts[0]))];
+    FILE* f = std::fopen(path.c_str(), "wb");
+    if (!f)
+        return 0;
+    std::fwrite(data + 1, 1, size - 1, f);
+    std::fclose(f);
+    dfx::Item item;
+    std::string why;
+    if (dfx::read_item(path, *color, "", item, &why) && dfx::ensure_float_data(item, &why)) {
+        const OIIO::ImageBuf& image = *item.image;
+        (void)dfx::find_non_finite(image, {}, 1);
+        (void)dfx::check_latlong_panorama(image, "fuzz", &why);
+        dfx::ProxySurface proxy;
+        (void)proxy.init(image, &why);
+        OIIO::ImageBuf out;
+        (void)dfx::differential_composite(out, image, image, image, image, {}, {}, 1);
+    }
+    std::remove(path.c_str());
+    return 0;
+}

@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
+# Build the libFuzzer targets (fuzz/) in build-fuzz/ with Clang + ASan + UBSan
+# and run each for a bounded time, seeded from samples/:
+#
+#   bash scripts/fuzz.sh [SECONDS_PER_TARGET] [RUNS_PER_TARGET]
+#
+# Defaults: 60 s each (CI), no run limit. Prints per target the executions,
+# the coverage (libFuzzer's "cov:" edges) and whether it crashed; a crash
+# fails the script with the reproducer left in build-fuzz/crashes/.
+# Skipped (exit 0, a message) when clang++ or libFuzzer is not installed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seconds="${1:-60}"
+runs="${2:--1}"
+if ! command -v clang++ >/dev/null ||
+   ! ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a >/dev/null 2>&1; then
+  echo "fuzz.sh: clang++ or libFuzzer (libfuzzer-14-dev) missing: fuzzers skipped"
+  exit 0
+fi
+if [ ! -f build-fuzz/CMakeCache.txt ]; then
+  cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \
+    -DDFX_BUILD_FUZZERS=ON -DDFX_BUILD_TESTS=OFF -DDFX_BUILD_BENCH=OFF \
+    -DDFX_PLUGINS="hanging;strokesolve;diffcomp" >/dev/null
+fi
+targets=(fuzz_cli fuzz_metadata fuzz_placements fuzz_stroke_labels fuzz_image_input)
+cmake --build build-fuzz -j"$(nproc 2>/dev/null || echo 2)" --target "${targets[@]}"
+
+# Seeds from samples/ (read-only; new inputs go to build-fuzz/corpus/<target>).
+seeds=build-fuzz/seeds
+rm -rf "$seeds"; mkdir -p "$seeds"/{cli,placements,images,labels}
+tr ' ' '\n' < samples/photo/leaf_proxy.txt > "$seeds/cli/proxy_args"
+i=0
+for a in $(cat samples/photo/leaf_proxy.txt) 1-10x2 1,3,5 512M "--o:datatype=half" "--v:a='x:y'"; do
+  printf '%s' "$a" > "$seeds/cli/arg$i"; i=$((i + 1))
+done
+cp samples/photo/leaf_hanging.json "$seeds/placements/"
+printf 'x,y,radius,epsilon\n50,50,10,1.6\n10 20 5 1.2 8 4\n' > "$seeds/placements/p.csv"
+# Image seeds: small files of each format, a byte in front choosing the extension.
+for k in 0 1 2 3; do
+  ext=(exr png jpg tif)
+  oiiotool --pattern fill:top=0,0,0:bottom=1,1,1 8x4 3 -d "$([ $k = 0 ] && echo half || echo uint8)" -o "$seeds/img.${ext[$k]}" 2>/dev/null
+  { printf "\\x$(printf %02x $k)"; cat "$seeds/img.${ext[$k]}"; } > "$seeds/images/seed$k"
+done
+head -c 4096 samples/photo/leaf_materials.png > "$seeds/labels/materials_head"
+
+declare -A seed_of=([fuzz_cli]=cli [fuzz_metadata]=cli [fuzz_placements]=placements
+                    [fuzz_stroke_labels]=labels [fuzz_image_input]=images)
+export OCIO="$PWD/ocio_configs/dfx/config.ocio"
+export ASAN_OPTIONS="detect_leaks=0:allocator_may_return_null=1"
+mkdir -p build-fuzz/crashes
+status=0
+for t in "${targets[@]}"; do
+  corpus="build-fuzz/corpus/$t"; mkdir -p "$corpus"
+  log="build-fuzz/$t.log"
+  if build-fuzz/fuzz/"$t" -max_total_time="$seconds" -runs="$runs" -max_len=65536 -timeout=10 \
+       -rss_limit_mb=2048 -artifact_prefix=build-fuzz/crashes/"$t"- -print_final_stats=1 \
+       "$corpus" "$seeds/${seed_of[$t]}" > "$log" 2>&1; then
+    result="0 crashes"
+  else
+    result="CRASH (see $log and build-fuzz/crashes/)"; status=1
+  fi
+  execs="$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')"
+  cov="$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*' || echo '?')"
+  echo "fuzz: $t: $execs executions, coverage $cov edges, $result"
+done
+exit "$status"

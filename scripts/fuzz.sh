@@ -53,7 +53,7 @@ status=0
 for t in "${targets[@]}"; do
   corpus="build-fuzz/corpus/$t"; mkdir -p "$corpus"
   log="build-fuzz/$t.log"
-  if build-fuzz/fuzz/"$t" -max_total_time="$seconds" -runs="$runs" -max_len=65536 -timeout=10 \
+  if build-fuzz/bin/"$t" -max_total_time="$seconds" -runs="$runs" -max_len=65536 -timeout=10 \
        -rss_limit_mb=2048 -artifact_prefix=build-fuzz/crashes/"$t"- -print_final_stats=1 \
        "$corpus" "$seeds/${seed_of[$t]}" > "$log" 2>&1; then
     result="0 crashes"

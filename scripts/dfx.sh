@@ -5,6 +5,7 @@
 #   bash scripts/dfx.sh demo   install what is missing, build, run the main job on samples/
 #   bash scripts/dfx.sh test   install what is missing, build, run every test
 #   bash scripts/dfx.sh build  install what is missing and build only
+#   bash scripts/dfx.sh fuzz   also build the libFuzzer targets and run each briefly
 #
 # Idempotent: packages already installed are not touched, the build is
 # incremental, so a second run with nothing changed takes seconds.
@@ -26,6 +27,9 @@ packages=(
 # that every C++ file is clang-format clean (scripts/check_format.sh), and runs the
 # Python module's tests with pytest (python/tests).
 [ "$what" = "test" ] && packages+=(blender clang-format-14 python3-pytest)
+# The fuzzers (scripts/fuzz.sh; `test` runs each briefly after the suite) need Clang
+# and libFuzzer.
+[ "$what" = "test" ] || [ "$what" = "fuzz" ] && packages+=(clang libfuzzer-14-dev)
 
 missing=()
 for p in "${packages[@]}"; do
@@ -65,9 +69,15 @@ case "$what" in
     ;;
   test)
     ctest --test-dir build --output-on-failure -j"$jobs"
+    # The libFuzzer targets (fuzz/), each for a bounded time (docs/design.md §14).
+    bash scripts/fuzz.sh "${FUZZ_SECONDS:-30}"
+    ;;
+  fuzz)
+    # Each libFuzzer target for FUZZ_SECONDS (default 30) in build-fuzz/.
+    bash scripts/fuzz.sh "${FUZZ_SECONDS:-30}"
     ;;
   *)
-    echo "usage: bash scripts/dfx.sh [demo|test|build]" >&2
+    echo "usage: bash scripts/dfx.sh [demo|test|build|fuzz]" >&2
     exit 2
     ;;
 esac

@@ -5,6 +5,8 @@
 
 #include <tbb/task_arena.h>
 
+#include <dfx/image_io.h>
+
 #include "renderer.h"
 
 namespace dfx {
@@ -64,6 +66,10 @@ droplet_render(DropletRenderResult& out, const ImageBuf& photo, const ImageBuf& 
         return false;
     }
     if (const std::string why = settings_error(settings); !why.empty()) {
+        out.error(why);
+        return false;
+    }
+    if (std::string why; !check_latlong_panorama(env, "env", &why)) {
         out.error(why);
         return false;
     }

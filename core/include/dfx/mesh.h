@@ -39,6 +39,10 @@ std::vector<Imath::V3d> area_weighted_normal_sums(
 
 /// Write all meshes to one .obj or .ply (chosen by extension), atomically.
 bool write_meshes(const MeshList& meshes, const std::string& path, std::string* error);
+/// Write them to exactly `file` (a temporary), in the format of `target`'s
+/// extension; messages name `target`.
+bool write_meshes_file(
+    const MeshList& meshes, const std::string& file, const std::string& target, std::string* error);
 
 /// Read an .obj (each `o` or `g` starts a mesh; v, vn, f with v, v/t, v//n or
 /// v/t/n corners, negative indices; polygons fanned into triangles) or an

@@ -6,6 +6,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <dfx/constants.h>
+
 #include <OpenImageIO/strutil.h>
 
 #ifdef DFX_HAVE_JSON
@@ -32,6 +34,8 @@ check_placement(const HangingPlacement& p, const std::string& where, std::string
         return fail("x and y must be finite numbers");
     if (!(p.radius > 0.0) || !std::isfinite(p.radius))
         return fail(format("radius = {} must be a positive number of pixels", p.radius));
+    if (!(p.volume >= 0.0) || !std::isfinite(p.volume))
+        return fail(format("volume = {} must be a positive number of mm³", p.volume));
     if (!(p.epsilon >= 1.0 && p.epsilon <= 2.0))
         return fail(format("epsilon = {} is outside [1, 2]", p.epsilon));
     if (p.slices < 3 || p.slices > 1024 || p.levels < 1 || p.levels > 1024)
@@ -161,10 +165,17 @@ parse_json(const std::string& text, const std::string& name, const HangingPlacem
         HangingPlacement p = defaults;
         double m = p.slices, n = p.levels;
         const char* radius_key = e.contains("r") && !e.contains("radius") ? "r" : "radius";
+        const bool has_volume = e.contains("volume");
         if (!number("x", p.x, true) || !number("y", p.y, true)
-            || !number(radius_key, p.radius, true) || !number("epsilon", p.epsilon, false)
-            || !number("m", m, false) || !number("n", n, false))
+            || !number(radius_key, p.radius, !has_volume) || !number("volume", p.volume, false)
+            || !number("epsilon", p.epsilon, false) || !number("m", m, false)
+            || !number("n", n, false))
             return false;
+        if (has_volume && !(p.volume > 0)) {
+            if (error)
+                *error = where + format(": volume = {} must be a positive number of mm³", p.volume);
+            return false;
+        }
         p.slices = int(m);
         p.levels = int(n);
         if (!check_placement(p, where, error))
@@ -176,6 +187,148 @@ parse_json(const std::string& text, const std::string& name, const HangingPlacem
 #endif
 
 } // namespace
+
+namespace {
+
+// y of the plane (p, n) on the vertical line through (x, z); n.y ≠ 0.
+double
+plane_height(const Imath::V3d& p, const Imath::V3d& n, double x, double z)
+{
+    return p.y - (n.x * (x - p.x) + n.z * (z - p.z)) / n.y;
+}
+
+struct Underside {
+    Imath::V3d position, normal;
+    double searched = 0; // pixels below the pointed pixel
+};
+
+// Walk down the pointed pixel's column, one pixel at a time, up to `search`
+// pixels: the first proxy sample whose normal is within max_tilt of straight
+// down (world −Y) is the underside. Stops at the proxy's silhouette and at the
+// image's bottom edge.
+bool
+find_underside(const ProxySurface& proxy, const HangingPlacement& p, const HangingSettings& s,
+    Underside& found, std::string& why)
+{
+    const double min_down = std::cos(s.max_tilt * k_pi / 180.0);
+    Imath::V3d last_normal(0);
+    double last_d = -1;
+    const int ix = int(std::floor(p.x));
+    for (double d = 0; d <= s.search; d += 1.0) {
+        const double py = p.y + d;
+        const int iy = int(std::floor(py));
+        if (iy >= proxy.height()) {
+            why = format("no underside within {} px below: the image ends {:.0f} px below the "
+                         "pointed pixel with the surface facing ({:.2f}, {:.2f}, {:.2f})",
+                s.search, d, last_normal.x, last_normal.y, last_normal.z);
+            return false;
+        }
+        Imath::V3d pos, nrm;
+        if (proxy.coverage(ix, iy) < s.min_coverage
+            || !proxy.sample(p.x, py, pos, nrm, s.min_coverage)) {
+            why = format("no underside to hang from: the proxy ends {:.0f} px below the pointed "
+                         "pixel and its surface there faces ({:.2f}, {:.2f}, {:.2f}), more than "
+                         "max_tilt = {}° from straight down (a plane proxy has no thickness to "
+                         "hang from)",
+                d, last_normal.x, last_normal.y, last_normal.z, s.max_tilt);
+            return false;
+        }
+        if (-nrm.y >= min_down) {
+            found = { pos, nrm, d };
+            return true;
+        }
+        last_normal = nrm;
+        last_d = d;
+    }
+    why = format("no underside within search = {} px below the pointed pixel: the surface there "
+                 "faces ({:.2f}, {:.2f}, {:.2f}), more than max_tilt = {}° from straight down",
+        s.search, last_normal.x, last_normal.y, last_normal.z, s.max_tilt);
+    (void)last_d;
+    return false;
+}
+
+} // namespace
+
+bool
+make_pendant_droplets(HangingResult& out, const std::vector<HangingPlacement>& placements,
+    const ProxySurface& proxy, const HangingSettings& settings)
+{
+    HangingReport& report = out.report;
+    const Camera& cam = proxy.camera();
+    const double ell = settings.capillary_length * 1e-3;
+    const double theta = settings.contact_angle * k_pi / 180.0;
+    for (size_t k = 0; k < placements.size(); ++k) {
+        const HangingPlacement& p = placements[k];
+        const int ix = int(std::floor(p.x)), iy = int(std::floor(p.y));
+        if (ix < 0 || iy < 0 || ix >= proxy.width() || iy >= proxy.height()) {
+            out.errorfmt("placement {}: the pointed pixel ({}, {}) is outside the {}x{} image", k,
+                p.x, p.y, proxy.width(), proxy.height());
+            return false;
+        }
+        if (proxy.coverage(ix, iy) < settings.min_coverage) {
+            out.errorfmt("placement {}: the pointed pixel ({}, {}) is off the proxy (coverage "
+                         "{:.2f} < min_coverage {})",
+                k, p.x, p.y, proxy.coverage(ix, iy), settings.min_coverage);
+            return false;
+        }
+        Underside u;
+        std::string why;
+        if (!find_underside(proxy, p, settings, u, why)) {
+            out.errorfmt("placement {} at ({}, {}): {}", k, p.x, p.y, why);
+            return false;
+        }
+        // Size: volume (mm³) or the equal-volume sphere of `radius` pixels at
+        // the attachment's depth.
+        const double depth = -apply(cam.camera_from_world, u.position).z;
+        const double radius_m = p.radius * settings.radius_scale * cam.pixel_footprint(depth);
+        const double volume = p.volume > 0 ? p.volume * 1e-9 * std::pow(settings.radius_scale, 3)
+                                           : 4.0 / 3.0 * k_pi * radius_m * radius_m * radius_m;
+        std::vector<PendantPoint> profile;
+        if (!pendant_for_volume(volume, ell, theta, profile, nullptr, &why)) {
+            out.errorfmt("placement {} at ({}, {}): {}", k, p.x, p.y, why);
+            return false;
+        }
+        // The solid above a horizontal position: the tangent plane at the
+        // attachment, refined on the proxy (the camera ray's hit at the
+        // point's pixel, its tangent plane re-intersected with the vertical
+        // line) while that hit stays near the point and faces down.
+        const double r_eq = std::cbrt(3.0 * volume / (4.0 * k_pi));
+        const SurfaceHeight surface = [&](double x, double z, double& y) {
+            y = plane_height(u.position, u.normal, x, z);
+            for (int it = 0; it < 4; ++it) {
+                double px, py;
+                Imath::V3d q, nq;
+                if (!cam.project(Imath::V3d(x, y, z), px, py)
+                    || !proxy.sample(px, py, q, nq, settings.min_coverage) || nq.y > -0.05
+                    || (q - Imath::V3d(x, y, z)).length() > 0.25 * r_eq)
+                    break;
+                const double next = plane_height(q, nq, x, z);
+                const bool done = std::abs(next - y) < 1e-12;
+                y = next;
+                if (done)
+                    break;
+            }
+            return std::isfinite(y);
+        };
+        TriangleMesh mesh;
+        if (!build_attached_hanging_mesh(u.position, profile, surface, p.slices, p.levels,
+                settings.cap_rings, mesh, nullptr, &why)) {
+            out.errorfmt("placement {}: {}", k, why);
+            return false;
+        }
+        const double bond = (r_eq / ell) * (r_eq / ell);
+        report.max_bond = std::max(report.max_bond, bond);
+        report.max_search = std::max(report.max_search, u.searched);
+        out.infofmt("hanging {}: pointed ({}, {}), underside {:.0f} px below, normal ({:.2f}, "
+                    "{:.2f}, {:.2f}), {:.3g} mm³, length {:.3g} mm, Bond number {:.3g}",
+            k, p.x, p.y, u.searched, u.normal.x, u.normal.y, u.normal.z, volume * 1e9,
+            profile.back().z * 1e3, bond);
+        mesh.name = "hanging_" + std::to_string(k);
+        out.meshes.push_back(std::move(mesh));
+        ++report.made;
+    }
+    return true;
+}
 
 bool
 read_hanging_placements(const std::string& source, const HangingPlacement& defaults,
@@ -239,9 +392,19 @@ hanging_params()
               .add("min_coverage", &S::min_coverage, "proxy coverage required at the pixel", 0.0,
                   1.0)
               .add("attach", &S::attach,
-                  { { "surface", HangingAttach::Surface }, { "centre", HangingAttach::Centre } },
-                  "surface: ring touches a wall (centre shifted by r*n_horizontal); centre: ring "
-                  "centred on the proxy point");
+                  { { "hang", HangingAttach::Hang }, { "surface", HangingAttach::Surface },
+                      { "centre", HangingAttach::Centre } },
+                  "hang: search down for an underside, pendant drop attached to it; surface / "
+                  "centre: the former bell with a flat cap at the pixel (ring touching a wall / "
+                  "centred)")
+              .add("search", &S::search, "hang: pixels searched below the pointed pixel", 0.0,
+                  100000.0)
+              .add("max_tilt", &S::max_tilt,
+                  "hang: degrees; an underside's normal is within this of straight down", 0.0, 89.0)
+              .add("contact_angle", &S::contact_angle,
+                  "hang: degrees through the water at the contact line", 10.0, 170.0)
+              .add("capillary_length", &S::capillary_length, "hang: mm (water 2.7)", 0.01, 1000.0)
+              .add("cap_rings", &S::cap_rings, "hang: rings of the wetted patch", 1, 256);
     return table;
 }
 
@@ -252,6 +415,8 @@ make_hanging_droplets(HangingResult& out, const std::vector<HangingPlacement>& p
     HangingReport& report = out.report;
     report = HangingReport();
     const Camera& cam = proxy.camera();
+    if (settings.attach == HangingAttach::Hang)
+        return make_pendant_droplets(out, placements, proxy, settings);
     for (size_t k = 0; k < placements.size(); ++k) {
         const HangingPlacement& p = placements[k];
         const int ix = int(std::floor(p.x)), iy = int(std::floor(p.y));
@@ -333,24 +498,33 @@ HangingDropletGenOp::decl() const
         OpDecl d;
         d.name = "HangingDropletGen";
         d.verb = "hanging";
-        d.help = "Hanging droplets (paper 5.1) at listed pixels of the proxy";
+        d.help = "Hanging droplets attached under the proxy at pointed pixels";
         d.description
-            = "Paper §5.1 / docs/design.md §8.3: m slices, n levels, m*n + 1 vertices; level i at "
-              "polar\n"
-              "angle a_i = (pi/2)(n-i+1)/n from the apex keeps its depth r*cos(a_i) and gets the\n"
-              "radius r_i = w_i*|(r/pi)*asin(2cos(a_i) - 1) - r/2|, w_i = 1 + (eps-1)*cos(a_i),\n"
-              "eps in [1, 2] (smaller eps, longer droplet; outside is an error). Raised-cosine\n"
-              "bell: radius r at the attachment ring, 0 at the apex. The ring is perpendicular to\n"
-              "gravity (world -Y), attached at the proxy point under the pixel and closed by a\n"
-              "flat cap (crease); r = radius_px * pixel footprint at that depth.\n"
-              "PLACEMENTS: a .json file ([{\"x\":..,\"y\":..,\"radius\":..,\"epsilon\":..}, ...] "
+            = "attach=hang (default): a placement points at a pixel on the proxy (a stem, an\n"
+              "edge). The operator walks down that pixel's column, up to `search` px, to the\n"
+              "first proxy point whose normal is within max_tilt of straight down (an underside;\n"
+              "near a curved proxy's lower silhouette the normal turns down), and hangs there a\n"
+              "Young-Laplace pendant drop (capillary length 2.7 mm, apex at the bottom, axis "
+              "along\n"
+              "world -Y whatever the normal): x' = cos f, z' = sin f, f' = 2/b - z/l^2 - sin f/x,\n"
+              "from the apex to the contact angle (through the water); b is solved for the\n"
+              "drop's volume, so bigger drops are longer. Each slice is cut where it meets the\n"
+              "proxy (or extended straight up to it), and the top is closed by the wetted patch\n"
+              "lying on the proxy: no flat cap. Errors (naming the placement): pixel outside the\n"
+              "image or off the proxy, no underside within `search` (a face-on plane or a plane's\n"
+              "cut edge has none), a drop larger than the largest static pendant drop (reported\n"
+              "with its Bond number (R/l)^2).\n"
+              "attach=surface|centre: the former paper 5.1 bell (docs/design.md 8.3) at the\n"
+              "pixel's proxy point, flat cap, ring touching a wall / centred; eps in [1, 2];\n"
+              "placements off the image or proxy skipped with a warning.\n"
+              "Size: radius (px; the equal-volume sphere at the attachment depth for hang, the\n"
+              "ring radius for the bell) or, hang only, \"volume\" in mm^3 (JSON).\n"
+              "PLACEMENTS: a .json file ([{\"x\":..,\"y\":..,\"radius\":..|\"volume\":..}, ...] "
               "or\n"
-              "{\"droplets\": [...]}, optional \"m\", \"n\"), a .csv file "
-              "(x,y,radius[,epsilon[,m,n]]\n"
-              "per line, '#' comments, optional header), or inline \"x,y,r[,eps];x,y,r...\".\n"
-              "x, y are continuous pixel coordinates (pixel (i,j) has its centre at i+0.5, "
-              "j+0.5).\n"
-              "Placements outside the image or the proxy are skipped with a warning.\n"
+              "{\"droplets\": [...]}, optional \"epsilon\", \"m\", \"n\"), a .csv file\n"
+              "(x,y,radius[,epsilon[,m,n]] per line, '#' comments, optional header), or inline\n"
+              "\"x,y,r[,eps];x,y,r...\". x, y are continuous pixel coordinates (pixel (i,j) has\n"
+              "its centre at i+0.5, j+0.5). plugins/heightfield/README.md has the details.\n"
               "Stack: [meshes] proxy --hanging FILE  (pushes a mesh list; an optional mesh list\n"
               "below the proxy is appended to).";
         d.positional = { "placements" };

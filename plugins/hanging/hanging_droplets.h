@@ -16,16 +16,22 @@
 
 namespace dfx {
 
-/// One placement: pixel position of the attachment, radius in pixels, ε, and
-/// the resolution of the model (m slices, n levels).
+/// One placement: the pointed pixel position, size (radius in pixels, or
+/// volume in mm³ when > 0, attach=hang only), ε (bell profile) and the
+/// resolution of the model (m slices, n levels).
 struct HangingPlacement {
     double x = 0, y = 0, radius = 10, epsilon = 1.6;
+    double volume = 0; ///< mm³ (= µL); 0: from radius (equal-volume sphere)
     int slices = 32, levels = 16;
 };
 
-/// Where the ring goes: touching a wall (its centre shifted by r along the
-/// normal's horizontal part) or centred on the proxy point.
-enum class HangingAttach { Surface, Centre };
+/// How a placement attaches. hang (default): search down the image from the
+/// pointed pixel for an underside of the proxy, hang a Young–Laplace pendant
+/// drop whose top is the wetted patch on the proxy. surface / centre (the
+/// former modes, paper §5.1 bell with a flat cap): the ring at the pointed
+/// pixel's proxy point, shifted by r along the normal's horizontal part
+/// (surface) or centred on it (centre).
+enum class HangingAttach { Hang, Surface, Centre };
 
 /// The parameters of HangingDropletGen (hanging_params() binds them).
 struct HangingSettings {
@@ -35,7 +41,12 @@ struct HangingSettings {
     int n = 16; ///< levels for entries without them
     double radius_scale = 1.0; ///< multiplies every radius
     double min_coverage = 0.5; ///< proxy coverage required at the pixel
-    HangingAttach attach = HangingAttach::Surface;
+    HangingAttach attach = HangingAttach::Hang;
+    double search = 80; ///< hang: pixels searched downwards for an underside
+    double max_tilt = 70; ///< hang: an underside's normal within this many degrees of straight down
+    double contact_angle = 110; ///< hang: degrees, through the water, at the contact line
+    double capillary_length = 2.7; ///< hang: mm (water at 20 °C)
+    int cap_rings = 4; ///< hang: rings of the wetted patch
 };
 const ParamTable<HangingSettings>& hanging_params();
 /// ε, m, n of the settings as the defaults of a placement.
@@ -51,6 +62,8 @@ bool read_hanging_placements(const std::string& source, const HangingPlacement& 
 struct HangingReport {
     int made = 0;
     int skipped = 0; ///< placements outside the image or the proxy (one warning each)
+    double max_bond = 0; ///< hang: largest Bond number (R/ℓ)² of the drops made
+    double max_search = 0; ///< hang: largest distance searched down (pixels)
 };
 
 struct HangingResult : MeshResult {
@@ -58,10 +71,17 @@ struct HangingResult : MeshResult {
 };
 
 /// The building block: one mesh per placement on the proxy, appended to
-/// out.meshes. Placements outside the image or the proxy are skipped with a
-/// warning; ε outside [1, 2] is an error.
+/// out.meshes. attach=hang: a pointed pixel outside the image or off the
+/// proxy, no underside within `search` pixels below it, or a drop too large
+/// to hang (volume above the static pendant limit) is an error naming the
+/// placement. attach=surface/centre: placements outside the image or the
+/// proxy are skipped with a warning; ε outside [1, 2] is an error.
 bool make_hanging_droplets(HangingResult& out, const std::vector<HangingPlacement>& placements,
     const ProxySurface& proxy, const HangingSettings& settings = {});
+
+/// attach=hang alone (make_hanging_droplets calls it for that mode).
+bool make_pendant_droplets(HangingResult& out, const std::vector<HangingPlacement>& placements,
+    const ProxySurface& proxy, const HangingSettings& settings);
 
 /// Working form: read settings.placements and place them on `proxy_image`
 /// (PROXY layout with camera metadata). A ROI is not supported (placements are

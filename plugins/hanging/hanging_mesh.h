@@ -4,11 +4,15 @@
 // frame, metres, +Y up (docs/design.md §1).
 #pragma once
 
+#include <functional>
 #include <string>
+#include <vector>
 
 #include <Imath/ImathVec.h>
 
 #include <dfx/mesh.h>
+
+#include "pendant_profile.h"
 
 namespace dfx {
 
@@ -24,5 +28,26 @@ double hanging_level_radius(double r, double alpha, double epsilon);
 /// False (with `why`) for ε outside [1, 2], m < 3 or n < 1.
 bool build_hanging_mesh(const Imath::V3d& attach, double r, double epsilon, int slices, int levels,
     TriangleMesh& mesh, std::string* why);
+
+/// World height y of the solid on the vertical line through (x, z); false
+/// when there is none.
+using SurfaceHeight = std::function<bool(double x, double z, double& y)>;
+
+/// A drop attached under a solid (plugins/heightfield/README.md,
+/// HangingDropletGen): the surface of revolution of `profile` (apex at the
+/// bottom) about the vertical line through `top`, hung along world −Y with its
+/// top ring at the height of `top`. Each of the m slices is cut where it first
+/// meets the solid (`surface`), or extended straight up to it when the
+/// profile ends below it (the uphill side on an inclined underside), so the
+/// contact ring lies on the solid; the top is closed by the wetted patch — the
+/// solid itself, sampled on `cap_rings` − 1 inner rings and a centre vertex —
+/// not by a plane. n levels per slice, uniform in arc length from the apex.
+/// Vertices: n·m side + apex + (cap_rings − 1)·m + centre. Contact vertices =
+/// ring + patch, crease edges = ring. `extended` (optional) gets the largest
+/// straight extension (metres). False (with `why`) for m < 3, n < 1,
+/// cap_rings < 1, a profile of < 2 points or a surface that cannot be sampled.
+bool build_attached_hanging_mesh(const Imath::V3d& top, const std::vector<PendantPoint>& profile,
+    const SurfaceHeight& surface, int slices, int levels, int cap_rings, TriangleMesh& mesh,
+    double* extended, std::string* why);
 
 } // namespace dfx

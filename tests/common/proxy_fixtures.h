@@ -40,26 +40,36 @@ plane(const Imath::V3d& point, const Imath::V3d& normal)
     };
 }
 
-/// Cylinder with a vertical axis (world Y) through `centre`, radius `radius`;
-/// the near side.
+/// Cylinder of radius `radius` about the line through `centre` along the
+/// unit `axis`; the near side.
 inline Surface
-vertical_cylinder(const Imath::V3d& centre, double radius)
+cylinder(const Imath::V3d& centre, const Imath::V3d& axis, double radius)
 {
     return [=](const Imath::V3d& ray, Imath::V3d& p, Imath::V3d& n) {
-        // |(t·ray − c)_xz| = radius
-        const double a = ray.x * ray.x + ray.z * ray.z;
-        const double b = -2.0 * (ray.x * centre.x + ray.z * centre.z);
-        const double c = centre.x * centre.x + centre.z * centre.z - radius * radius;
-        const double disc = b * b - 4 * a * c;
-        if (disc < 0)
+        // |perp(t·ray − c)| = radius, perp(v) = v − (v·axis)·axis
+        const Imath::V3d d = ray - ray.dot(axis) * axis, c = centre - centre.dot(axis) * axis;
+        const double a = d.dot(d);
+        const double b = -2.0 * d.dot(c);
+        const double cc = c.dot(c) - radius * radius;
+        const double disc = b * b - 4 * a * cc;
+        if (disc < 0 || a < 1e-18)
             return false;
         const double t = (-b - std::sqrt(disc)) / (2 * a);
         if (t <= 0)
             return false;
         p = t * ray;
-        n = Imath::V3d(p.x - centre.x, 0, p.z - centre.z).normalized();
+        const Imath::V3d r = p - centre;
+        n = (r - r.dot(axis) * axis).normalized();
         return true;
     };
+}
+
+/// Cylinder with a vertical axis (world Y) through `centre`, radius `radius`;
+/// the near side.
+inline Surface
+vertical_cylinder(const Imath::V3d& centre, double radius)
+{
+    return cylinder(centre, Imath::V3d(0, 1, 0), radius);
 }
 
 /// PROXY image of a surface seen by the test camera (hfov 40°, no pitch/roll):

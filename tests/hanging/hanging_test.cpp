@@ -123,9 +123,12 @@ TEST(HangingPlacements, JsonCsvAndInline)
     std::string why;
     const std::string json = write_temp("a.json", R"({"droplets": [
         {"x": 10, "y": 20, "radius": 5},
-        {"x": 30.5, "y": 40, "radius": 8, "epsilon": 1.2, "m": 16, "n": 8}]})");
+        {"x": 30.5, "y": 40, "radius": 8, "epsilon": 1.2, "m": 16, "n": 8},
+        {"x": 7, "y": 9, "volume": 4.5}]})");
     ASSERT_TRUE(dfx::read_hanging_placements(json, {}, p, &why)) << why;
-    ASSERT_EQ(p.size(), 2u);
+    ASSERT_EQ(p.size(), 3u);
+    EXPECT_EQ(p[0].volume, 0.0); // size from the radius
+    EXPECT_EQ(p[2].volume, 4.5); // mm³, no radius needed
     EXPECT_EQ(p[0].epsilon, 1.6); // default
     EXPECT_EQ(p[1].x, 30.5);
     EXPECT_EQ(p[1].epsilon, 1.2);
@@ -148,6 +151,9 @@ TEST(HangingPlacements, MalformedInputNamesTheEntry)
     EXPECT_FALSE(
         dfx::read_hanging_placements(write_temp("b.json", "[{\"x\": 1, \"y\": 2}]"), {}, p, &why));
     EXPECT_NE(why.find("entry 0: missing \"radius\""), std::string::npos) << why;
+    EXPECT_FALSE(dfx::read_hanging_placements(
+        write_temp("e.json", "[{\"x\": 1, \"y\": 2, \"volume\": -1}]"), {}, p, &why));
+    EXPECT_NE(why.find("entry 0: volume = -1 must be a positive"), std::string::npos) << why;
     EXPECT_FALSE(dfx::read_hanging_placements(write_temp("c.json", "{nope"), {}, p, &why));
     EXPECT_NE(why.find("not valid JSON"), std::string::npos) << why;
     EXPECT_FALSE(dfx::read_hanging_placements(write_temp("d.csv", "1,2,3\n4,5\n"), {}, p, &why));
@@ -158,9 +164,9 @@ TEST(HangingPlacements, MalformedInputNamesTheEntry)
     EXPECT_NE(why.find("no such file"), std::string::npos) << why;
 }
 
-// Placement on a plane facing the camera: the ring touches the plane at the
-// pixel's surface point (attach=surface shifts the centre by r along the
-// normal's horizontal part), r = radius_px · depth / f.
+// attach=surface (the former default): placement on a plane facing the camera: the ring touches the
+// plane at the pixel's surface point (attach=surface shifts the centre by r along the normal's
+// horizontal part), r = radius_px · depth / f.
 TEST(HangingPlacements, PlacedAtThePixelWithFootprintRadius)
 {
     dfx::ProxySurface proxy;
@@ -171,7 +177,9 @@ TEST(HangingPlacements, PlacedAtThePixelWithFootprintRadius)
     p.y = 40.5;
     p.radius = 10;
     dfx::HangingResult result;
-    ASSERT_TRUE(dfx::make_hanging_droplets(result, { p }, proxy)) << result.geterror();
+    dfx::HangingSettings former; // the former placement (no search, flat cap)
+    former.attach = dfx::HangingAttach::Surface;
+    ASSERT_TRUE(dfx::make_hanging_droplets(result, { p }, proxy, former)) << result.geterror();
     const dfx::MeshList& meshes = result.meshes;
     ASSERT_EQ(meshes.size(), 1u);
     const double s = k_depth / proxy.camera().focal_pixels;
@@ -187,12 +195,17 @@ TEST(HangingPlacements, PlacedAtThePixelWithFootprintRadius)
     EXPECT_NEAR(nearest, 0.0, 1e-6);
 }
 
+// attach=surface / centre keep the former behaviour: a placement outside the
+// image or the proxy is skipped with a warning (attach=hang: an error,
+// tests/hanging/pendant_test.cpp).
 TEST(HangingBadInput, PlacementsOutsideTheImageOrProxyAreSkippedWithAWarning)
 {
     static dfx::HangingDropletGenOp op;
     dfx::Params params(&op.decl());
     std::string why;
     ASSERT_TRUE(params.set("placements", "50,50,5;500,50,5;-1,10,5;150,50,5", &why));
+    ASSERT_TRUE(params.set("attach", "surface", &why)) << why; // the former modes skip
+
     dfx::OpContext ctx;
     std::vector<dfx::Item> outputs;
     // Proxy only on the left half: (150, 50) is off the proxy.

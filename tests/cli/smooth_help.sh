@@ -8,7 +8,7 @@ DFXTOOL=${1:?usage: $0 path/to/dfxtool}
 fail() { echo "FAIL: $*"; exit 1; }
 for spec in "heightfield:n aspect sigma profile threshold min_area max_area" \
             "resting:cell cells_per_radius max_vertices min_coverage contour_sigma preserve_volume lift" \
-            "hanging:epsilon m n radius_scale min_coverage attach" \
+            "hanging:epsilon m n radius_scale min_coverage attach search max_tilt contact_angle capillary_length cap_rings" \
             "smooth:level scheme max_triangles"; do
     verb=${spec%%:*}
     out=$("$DFXTOOL" --help-op "$verb" 2>&1) || fail "--help-op $verb"

@@ -284,7 +284,8 @@ make_pendant_droplets(HangingResult& out, const std::vector<HangingPlacement>& p
         const double volume = p.volume > 0 ? p.volume * 1e-9 * std::pow(settings.radius_scale, 3)
                                            : 4.0 / 3.0 * k_pi * radius_m * radius_m * radius_m;
         std::vector<PendantPoint> profile;
-        if (!pendant_for_volume(volume, ell, theta, profile, nullptr, &why)) {
+        double apex_radius = 0;
+        if (!pendant_for_volume(volume, ell, theta, profile, &apex_radius, &why)) {
             out.errorfmt("placement {} at ({}, {}): {}", k, p.x, p.y, why);
             return false;
         }
@@ -310,9 +311,16 @@ make_pendant_droplets(HangingResult& out, const std::vector<HangingPlacement>& p
             }
             return std::isfinite(y);
         };
+        // The same free surface continued past the contact angle (towards
+        // φ = π, over the top): on an inclined underside the uphill slices
+        // meet the solid on it instead of on a vertical wall.
+        std::vector<PendantPoint> continued;
+        pendant_profile(apex_radius, ell, k_pi - 1e-3, continued);
+        if (continued.size() < profile.size())
+            continued = profile;
         TriangleMesh mesh;
-        if (!build_attached_hanging_mesh(u.position, profile, surface, p.slices, p.levels,
-                settings.cap_rings, mesh, nullptr, &why)) {
+        if (!build_attached_hanging_mesh(u.position, continued, profile.back().z, surface, p.slices,
+                p.levels, settings.cap_rings, mesh, nullptr, &why)) {
             out.errorfmt("placement {}: {}", k, why);
             return false;
         }
@@ -508,9 +516,11 @@ HangingDropletGenOp::decl() const
               "along\n"
               "world -Y whatever the normal): x' = cos f, z' = sin f, f' = 2/b - z/l^2 - sin f/x,\n"
               "from the apex to the contact angle (through the water); b is solved for the\n"
-              "drop's volume, so bigger drops are longer. Each slice is cut where it meets the\n"
-              "proxy (or extended straight up to it), and the top is closed by the wetted patch\n"
-              "lying on the proxy: no flat cap. Errors (naming the placement): pixel outside the\n"
+              "drop's volume, so bigger drops are longer. Each slice of the profile, continued\n"
+              "past the contact angle over the top, is cut where it first meets the proxy (on an\n"
+              "incline the drop leans into it, a teardrop), and the top is closed by the wetted\n"
+              "patch lying on the proxy: no flat cap. Errors (naming the placement): pixel outside "
+              "the\n"
               "image or off the proxy, no underside within `search` (a face-on plane or a plane's\n"
               "cut edge has none), a drop larger than the largest static pendant drop (reported\n"
               "with its Bond number (R/l)^2).\n"

@@ -106,8 +106,8 @@ namespace dfx {
 
 bool
 build_attached_hanging_mesh(const Imath::V3d& top, const std::vector<PendantPoint>& profile,
-    const SurfaceHeight& surface, int slices, int levels, int cap_rings, TriangleMesh& mesh,
-    double* extended, std::string* why)
+    double top_height, const SurfaceHeight& surface, int slices, int levels, int cap_rings,
+    TriangleMesh& mesh, double* extended, std::string* why)
 {
     using OIIO::Strutil::fmt::format;
     auto fail = [&](const std::string& text) {
@@ -120,7 +120,7 @@ build_attached_hanging_mesh(const Imath::V3d& top, const std::vector<PendantPoin
                            "cap rings = {}, {} profile points)",
             slices, levels, cap_rings, profile.size()));
     const int m = slices, n = levels, K = cap_rings;
-    const Imath::V3d apex = top - Imath::V3d(0, profile.back().z, 0);
+    const Imath::V3d apex = top - Imath::V3d(0, top_height, 0);
     if (extended)
         *extended = 0;
     mesh = TriangleMesh();

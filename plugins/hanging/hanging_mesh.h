@@ -35,19 +35,20 @@ using SurfaceHeight = std::function<bool(double x, double z, double& y)>;
 
 /// A drop attached under a solid (plugins/heightfield/README.md,
 /// HangingDropletGen): the surface of revolution of `profile` (apex at the
-/// bottom) about the vertical line through `top`, hung along world −Y with its
-/// top ring at the height of `top`. Each of the m slices is cut where it first
-/// meets the solid (`surface`), or extended straight up to it when the
-/// profile ends below it (the uphill side on an inclined underside), so the
-/// contact ring lies on the solid; the top is closed by the wetted patch — the
-/// solid itself, sampled on `cap_rings` − 1 inner rings and a centre vertex —
-/// not by a plane. n levels per slice, uniform in arc length from the apex.
-/// Vertices: n·m side + apex + (cap_rings − 1)·m + centre. Contact vertices =
-/// ring + patch, crease edges = ring. `extended` (optional) gets the largest
-/// straight extension (metres). False (with `why`) for m < 3, n < 1,
-/// cap_rings < 1, a profile of < 2 points or a surface that cannot be sampled.
+/// bottom) about the vertical line through `top`, hung along world −Y with the
+/// profile's height `top_height` (the contact ring of a horizontal underside)
+/// at the height of `top`. `profile` may go on past that height (the same free
+/// surface curving back over the top): each of the m slices is cut where it
+/// first meets the solid (`surface`), or, if it ends below the solid, extended
+/// straight up to it, so the contact ring lies on the solid; the top is closed
+/// by the wetted patch — the solid itself, sampled on `cap_rings` − 1 inner
+/// rings and a centre vertex — not by a plane. n levels per slice. Vertices:
+/// n·m side + apex + (cap_rings − 1)·m + centre. Contact vertices = ring +
+/// patch, crease edges = ring. `extended` (optional) gets the largest straight
+/// extension (metres). False (with `why`) for m < 3, n < 1, cap_rings < 1, a
+/// profile of < 2 points or a surface that cannot be sampled.
 bool build_attached_hanging_mesh(const Imath::V3d& top, const std::vector<PendantPoint>& profile,
-    const SurfaceHeight& surface, int slices, int levels, int cap_rings, TriangleMesh& mesh,
-    double* extended, std::string* why);
+    double top_height, const SurfaceHeight& surface, int slices, int levels, int cap_rings,
+    TriangleMesh& mesh, double* extended, std::string* why);
 
 } // namespace dfx

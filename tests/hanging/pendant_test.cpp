@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include <dfx/constants.h>
 
@@ -139,23 +140,27 @@ expect_attached(const dfx::TriangleMesh& mesh, const ProxySamples& solid, double
         }
 }
 
-// No flat cap: every facet that faces up (outward normal within 60° of +Y;
-// under a solid the only up-facing part of a hanging drop is where it wets
-// the solid) has its three vertices on the proxy surface within tol.
-int
-exposed_up_facets(const dfx::TriangleMesh& mesh, const ProxySamples& solid, double tol)
+// No flat cap: the fraction of the mesh's area in facets that are horizontal
+// and face up (outward normal within 5° of +Y) with a vertex off the proxy by
+// more than tol — a flat cap exposed to air. A curved free surface has little
+// area that flat (a sphere: (1 − cos 5°)/2 = 0.2 %); the former bell's flat
+// cap is a quarter of its area.
+double
+exposed_flat_fraction(const dfx::TriangleMesh& mesh, const ProxySamples& solid, double tol)
 {
-    int bad = 0;
+    double flat = 0, total = 0;
     for (const Imath::V3i& t : mesh.triangles) {
         const Imath::V3d a(mesh.positions[size_t(t[0])]), b(mesh.positions[size_t(t[1])]),
             c(mesh.positions[size_t(t[2])]);
-        const Imath::V3d n = (b - a).cross(c - a).normalized();
-        if (n.y < 0.5)
+        const Imath::V3d cross = (b - a).cross(c - a);
+        const double area = 0.5 * cross.length();
+        total += area;
+        if (cross.normalized().y < std::cos(deg(5)))
             continue;
         if (solid.distance(a) > tol || solid.distance(b) > tol || solid.distance(c) > tol)
-            ++bad;
+            flat += area;
     }
-    return bad;
+    return flat / total;
 }
 
 } // namespace
@@ -275,7 +280,7 @@ TEST(HangingAttached, UnderACeiling)
     ASSERT_EQ(h.result.meshes.size(), 1u);
     const dfx::TriangleMesh& mesh = h.result.meshes[0];
     expect_attached(mesh, solid, 1e-6, 2e-3);
-    EXPECT_EQ(exposed_up_facets(mesh, solid, 1e-6), 0);
+    EXPECT_LT(exposed_flat_fraction(mesh, solid, 1e-6), 0.01);
     const Imath::V3d apex(mesh.positions[size_t(48 * 32)]);
     const Imath::V3d centre(mesh.positions.back());
     EXPECT_NEAR(apex.x, centre.x, 1e-7);
@@ -304,7 +309,9 @@ TEST(HangingAttached, AxisAlongGravityOnTiltedUndersides)
         ASSERT_TRUE(h.ok) << h.result.geterror();
         const dfx::TriangleMesh& mesh = h.result.meshes[0];
         expect_attached(mesh, solid, 1e-6, 2e-3);
-        EXPECT_EQ(exposed_up_facets(mesh, solid, 1e-6), 0) << tilt;
+        EXPECT_LT(exposed_flat_fraction(mesh, solid, 1e-6), 0.01) << tilt;
+        std::printf("tilt %g: exposed flat fraction %.4f\n", tilt,
+            exposed_flat_fraction(mesh, solid, 1e-6));
         const Imath::V3d apex(mesh.positions[size_t(48 * 32)]);
         const Imath::V3d centre(mesh.positions.back());
         EXPECT_NEAR(apex.x, centre.x, 1e-7) << tilt;
@@ -339,7 +346,9 @@ TEST(HangingAttached, AxisAlongGravityOnTiltedUndersides)
         legacy.attach = dfx::HangingAttach::Surface;
         const Hung old = hang(image, 90.5, 30.5, 1.2, legacy);
         ASSERT_TRUE(old.ok) << old.result.geterror();
-        EXPECT_GT(exposed_up_facets(old.result.meshes[0], solid, 1e-6), 0) << tilt;
+        EXPECT_GT(exposed_flat_fraction(old.result.meshes[0], solid, 1e-6), 0.1) << tilt;
+        std::printf("tilt %g: former exposed flat fraction %.4f\n", tilt,
+            exposed_flat_fraction(old.result.meshes[0], solid, 1e-6));
     }
 }
 
@@ -365,9 +374,10 @@ TEST(HangingAttached, FromAStemFoundBelowThePointedPixel)
     // depart from the cylinder by up to s²/(8R) = 7.6e-6 m: tolerance 1e-5 m
     // (1 % of the drop's radius), beyond the oracle's own d²/(2R).
     expect_attached(mesh, solid, 1e-5, 2e-3, 0.02);
-    // Up-facing facets on the patch: within the curvature allowance of a
+    // Patch facets count as on the proxy within the curvature allowance of a
     // 2 mm sample spacing on the 20 mm stem, (2 mm)²/(2·20 mm) = 1e-4 m.
-    EXPECT_EQ(exposed_up_facets(mesh, solid, 1e-4), 0);
+    EXPECT_LT(exposed_flat_fraction(mesh, solid, 1e-4), 0.01);
+    std::printf("stem: exposed flat fraction %.4f\n", exposed_flat_fraction(mesh, solid, 1e-4));
     const double searched = h.result.report.max_search;
     EXPECT_GT(searched, 0.0);
     Imath::V3d pa, na, pb, nb;

@@ -10,6 +10,7 @@
 #include <dfx/camera.h>
 #include <dfx/layouts.h>
 #include <dfx/proxy_surface.h>
+#include <dfx/statistics.h>
 
 using OIIO::ImageBuf;
 
@@ -140,21 +141,6 @@ struct RatioTable {
         return step * (double(i - 1) + t);
     }
 };
-
-double
-median(std::vector<double> v)
-{
-    if (v.empty())
-        return 0.0;
-    const size_t mid = v.size() / 2;
-    std::nth_element(v.begin(), v.begin() + long(mid), v.end());
-    double m = v[mid];
-    if (v.size() % 2 == 0) {
-        std::nth_element(v.begin(), v.begin() + long(mid) - 1, v.end());
-        m = 0.5 * (m + v[mid - 1]);
-    }
-    return m;
-}
 
 } // namespace
 
@@ -456,8 +442,9 @@ dof_estimate(DofEstimateResult& out, const ImageBuf& photo, const ImageBuf& prox
                 continue;
             double rx, ry;
             grad(Yr, x, y, rx, ry);
+            // An edge survives the re-blur; an isolated noise maximum does not.
             const double mr = std::hypot(rx, ry);
-            if (!(mr > 0))
+            if (!(mr > threshold))
                 continue;
             const Imath::V3d pc = apply(cam.camera_from_world, surface.position_at(x, y));
             const double depth = -pc.z;

@@ -10,6 +10,7 @@
 
 #include <dfx/constants.h>
 #include <dfx/metadata.h>
+#include <dfx/statistics.h>
 
 using OIIO::ImageBuf;
 
@@ -91,16 +92,6 @@ grain_value(int x, int y, int c, int seed, double beta)
 // ---------------------------------------------------------------------------
 
 namespace {
-
-double
-median(std::vector<double> v)
-{
-    if (v.empty())
-        return 0.0;
-    const size_t mid = v.size() / 2;
-    std::nth_element(v.begin(), v.begin() + long(mid), v.end());
-    return v[mid];
-}
 
 int
 colour_channels(const ImageBuf& img)
@@ -259,42 +250,46 @@ estimate_grain(const ImageBuf& photo, const GrainSettings& s, Result& report)
         double lo = bl.front().level, hi = lo;
         for (const Block& b : bl)
             lo = std::min(lo, b.level), hi = std::max(hi, b.level);
-        const int nb = hi > lo ? s.levels : 1;
-        std::vector<std::vector<const Block*>> bins(static_cast<size_t>(nb));
-        for (const Block& b : bl)
-            bins[size_t(std::min(nb - 1, int((b.level - lo) / std::max(1e-30, hi - lo) * nb)))]
-                .push_back(&b);
         double lag = 0, sq = 0;
         std::vector<double> bin_sq; // the trimmed median Σe² of each kept bin
-        for (const auto& bin : bins) {
-            if (long(bin.size()) < s.min_blocks)
-                continue;
-            std::vector<double> v;
-            for (const Block* b : bin)
-                v.push_back(b->sq);
-            double est = median(v);
-            std::vector<const Block*> kept;
-            for (int it = 0; it < 8; ++it) {
-                kept.clear();
-                std::vector<double> vk;
+        // Level bins; when none has min_blocks patches, one bin of them all.
+        for (int nb = hi > lo ? s.levels : 1; ch.levels.empty(); nb = 1) {
+            std::vector<std::vector<const Block*>> bins(static_cast<size_t>(nb));
+            for (const Block& b : bl)
+                bins[size_t(std::min(nb - 1, int((b.level - lo) / std::max(1e-30, hi - lo) * nb)))]
+                    .push_back(&b);
+            for (const auto& bin : bins) {
+                if (long(bin.size()) < s.min_blocks)
+                    continue;
+                std::vector<double> v;
                 for (const Block* b : bin)
-                    if (b->sq <= s.trim * est)
-                        kept.push_back(b), vk.push_back(b->sq);
-                if (vk.empty())
-                    break;
-                est = median(vk);
+                    v.push_back(b->sq);
+                double est = median(v);
+                std::vector<const Block*> kept;
+                for (int it = 0; it < 8; ++it) {
+                    kept.clear();
+                    std::vector<double> vk;
+                    for (const Block* b : bin)
+                        if (b->sq <= s.trim * est)
+                            kept.push_back(b), vk.push_back(b->sq);
+                    if (vk.empty())
+                        break;
+                    est = median(vk);
+                }
+                if (long(kept.size()) < s.min_blocks)
+                    continue;
+                GrainLevel lv;
+                lv.blocks = long(kept.size());
+                for (const Block* b : kept) {
+                    lv.level += b->level;
+                    lag += b->lag, sq += b->sq;
+                }
+                lv.level /= double(kept.size());
+                bin_sq.push_back(est);
+                ch.levels.push_back(lv);
             }
-            if (long(kept.size()) < s.min_blocks)
-                continue;
-            GrainLevel lv;
-            lv.blocks = long(kept.size());
-            for (const Block* b : kept) {
-                lv.level += b->level;
-                lag += b->lag, sq += b->sq;
-            }
-            lv.level /= double(kept.size());
-            bin_sq.push_back(est);
-            ch.levels.push_back(lv);
+            if (nb == 1)
+                break;
         }
         if (ch.levels.empty())
             continue;
@@ -326,9 +321,9 @@ estimate_grain(const ImageBuf& photo, const GrainSettings& s, Result& report)
     for (int c = 0; c < nc; ++c) {
         const GrainChannel& ch = out[size_t(c)];
         if (ch.levels.empty())
-            report.warnfmt("Grain: channel {} of the photo has no flat, unclipped {}x{} patches "
-                           "(min_blocks={} per level): no grain model, no grain added to it",
-                c, B, B, s.min_blocks);
+            report.warnfmt("Grain: channel {} of the photo has fewer than min_blocks={} flat, "
+                           "unclipped {}x{} patches: no grain model, no grain added to it",
+                c, s.min_blocks, B, B);
         else if (ch.levels.size() == 1)
             report.warnfmt("Grain: channel {} has flat patches at one signal level only ({:.4g}): "
                            "its noise is taken as constant (b = 0)",

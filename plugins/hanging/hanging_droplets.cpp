@@ -298,6 +298,14 @@ find_underside(const ProxySurface& proxy, const HangingPlacement& p, const Hangi
             return false;
         }
         Imath::V3d pos, nrm;
+        if (d == 0 && proxy.coverage(ix, iy) >= s.min_coverage
+            && !proxy.sample(p.x, py, pos, nrm, s.min_coverage)) {
+            why = format("the proxy is covered at the pointed pixel (coverage {:.2f}) but has no "
+                         "usable surface (P or N is zero, or its tangent plane is behind the "
+                         "camera)",
+                proxy.coverage(ix, iy));
+            return false;
+        }
         if (proxy.coverage(ix, iy) < s.min_coverage
             || !proxy.sample(p.x, py, pos, nrm, s.min_coverage)) {
             why = format("no underside to hang from: the proxy ends {:.0f} px below the pointed "

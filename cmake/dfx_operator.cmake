@@ -41,7 +41,10 @@ function(dfx_add_operator folder)
     target_link_libraries(${mod} PRIVATE ${lib})
     set_target_properties(${mod} PROPERTIES
         PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${DFX_PLUGIN_OUTPUT_DIR}
-        CXX_VISIBILITY_PRESET hidden)
+        CXX_VISIBILITY_PRESET hidden
+        # Installed in lib/dfx/plugins: the libraries they need beyond the
+        # host's own libdfx (dfx_raytrace) are two folders up.
+        INSTALL_RPATH "$ORIGIN/../..")
     install(TARGETS ${mod} LIBRARY DESTINATION ${DFX_PLUGIN_INSTALL_DIR})
     set_property(GLOBAL APPEND PROPERTY DFX_OPERATOR_FOLDERS ${folder})
 endfunction()

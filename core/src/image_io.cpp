@@ -13,6 +13,7 @@
 #include <limits>
 
 #include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imagecache.h>
 #include <OpenImageIO/strutil.h>
 
 #include <dfx/budget.h>
@@ -222,6 +223,12 @@ read_item(const std::string& path, const ColorContext& color,
     }
     if (!check_image_header(path, &why))
         return fail(why);
+    // ImageBuf takes its size from the process-wide ImageCache, which keeps
+    // the header of every file it has seen by name: a file rewritten since it
+    // was last read (an -o read back by -i, a Python script re-reading its own
+    // output) would be read into a buffer sized for the old header, and the
+    // reader would write past its end. Forget what the cache knows first.
+    OIIO::ImageCache::create(/*shared=*/true)->invalidate(OIIO::ustring(path), /*force=*/true);
     auto buf = std::make_shared<ImageBuf>(path);
     const bool read_ok = buf->read(0, 0, /*force=*/true, OIIO::TypeFloat);
     // Readers report truncated or corrupt data (a JPEG cut short, a PNG whose

@@ -13,6 +13,7 @@
 #include <OpenImageIO/imagebufalgo.h>
 
 #include <dfx/budget.h>
+#include <dfx/color.h>
 #include <dfx/finite.h>
 #include <dfx/image_io.h>
 #include <dfx/output_commit.h>
@@ -141,6 +142,34 @@ TEST(MemoryBudget, ImageHeadersAreCheckedBeforeAnyPixelIsRead)
     EXPECT_NE(why.find("reading '" + path + "' (64x32, 3 channels, as float) would need 48.0 KiB"),
         std::string::npos)
         << why;
+}
+
+TEST(InputFiles, AFileRewrittenSinceItWasReadIsReadAtItsNewSize)
+{
+    // OIIO's ImageCache remembers headers by file name; reading a file that
+    // was replaced by a larger one must not use the old size (it overflowed
+    // the pixel buffer: found by fuzz_image_input, which reuses one path).
+    TempDir dir;
+    const std::string path = (dir.path / "same.jpg").string();
+    auto color = ColorContext::create("", nullptr);
+    ASSERT_TRUE(color);
+    for (const int width : { 8, 2056, 16 }) {
+        OIIO::ImageBuf image(OIIO::ImageSpec(width, 4, 3, OIIO::TypeUInt8));
+        const float grey[] = { 0.5f, 0.5f, 0.5f };
+        OIIO::ImageBufAlgo::fill(image, grey);
+        // Written elsewhere and copied over: ImageBuf::write would itself
+        // tell the cache (another tool or a plain copy does not).
+        const std::string source = (dir.path / ("w" + std::to_string(width) + ".jpg")).string();
+        ASSERT_TRUE(image.write(source));
+        fs::copy_file(source, path, fs::copy_options::overwrite_existing);
+        Item item;
+        std::string why;
+        ASSERT_TRUE(read_item(path, *color, "", item, &why)) << why;
+        EXPECT_EQ(item.image->spec().width, width);
+        float pixel[3] = {};
+        item.image->getpixel(width - 1, 3, pixel, 3);
+        EXPECT_NEAR(pixel[0], 128.0f / 255.0f, 1.0f / 255.0f); // sRGB-encoded 0.5, JPEG
+    }
 }
 
 TEST(InputFiles, OnlyRegularFilesAreRead)

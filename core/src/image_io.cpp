@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -137,6 +138,45 @@ jpeg_is_complete(const std::string& path)
     return false;
 }
 
+/// A PNG's chunks must each fit in the file: libpng allocates (and zeroes) a
+/// chunk's declared length before it finds the data missing, so a 357-byte
+/// file declaring a 2 GiB text chunk costs seconds and gigabytes inside the
+/// header read, before any check of ours (found by fuzz_image_input). Empty
+/// when the file is not a PNG or its chunks fit; else the reason.
+static std::string
+png_chunk_problem(const std::string& path)
+{
+    std::ifstream f(path, std::ios::binary | std::ios::ate);
+    const std::streamoff size = f.tellg();
+    f.seekg(0);
+    unsigned char signature[8] = {};
+    static const unsigned char png_signature[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
+    if (!f.read(reinterpret_cast<char*>(signature), 8)
+        || !std::equal(signature, signature + 8, png_signature))
+        return {};
+    std::streamoff at = 8;
+    while (at + 8 <= size) {
+        unsigned char header[8];
+        f.seekg(at);
+        if (!f.read(reinterpret_cast<char*>(header), 8))
+            break;
+        const std::uint64_t length = (std::uint64_t(header[0]) << 24)
+            | (std::uint64_t(header[1]) << 16) | (std::uint64_t(header[2]) << 8)
+            | std::uint64_t(header[3]);
+        const std::string type(reinterpret_cast<const char*>(header + 4), 4);
+        const std::uint64_t left = std::uint64_t(size - at - 8);
+        // Data plus its 4-byte CRC; the PNG limit on a length is 2^31 - 1.
+        if (length > 0x7fffffffu || length + 4 > left)
+            return "the PNG chunk '" + type + "' at byte " + std::to_string(at) + " declares "
+                + std::to_string(length) + " bytes but the file has " + std::to_string(left)
+                + " left (truncated or corrupt)";
+        if (type == "IEND")
+            return {};
+        at += std::streamoff(12 + length);
+    }
+    return {}; // a missing IEND is the reader's to report (truncated rows)
+}
+
 bool
 check_image_header(const std::string& path, std::string* error)
 {
@@ -145,6 +185,8 @@ check_image_header(const std::string& path, std::string* error)
             *error = why;
         return false;
     };
+    if (const std::string png = png_chunk_problem(path); !png.empty())
+        return fail("cannot read '" + path + "': " + png);
     // OIIO's own size limit (limits:imagesize_MB) would answer first for the
     // largest headers, with advice to raise an attribute no user can reach:
     // lifted for this open, the budget below decides and says so.

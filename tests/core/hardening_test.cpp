@@ -172,6 +172,31 @@ TEST(InputFiles, AFileRewrittenSinceItWasReadIsReadAtItsNewSize)
     }
 }
 
+TEST(InputFiles, APngChunkLongerThanTheFileIsRefusedBeforeLibpngAllocatesIt)
+{
+    // A valid PNG with a text chunk declaring 2 GiB spliced in after IHDR
+    // (signature 8 bytes + IHDR 25): libpng would allocate and zero the whole
+    // length inside the header read (seconds, gigabytes) before finding the
+    // data missing.
+    TempDir dir;
+    const std::string valid = (dir.path / "valid.png").string();
+    OIIO::ImageBuf image(OIIO::ImageSpec(8, 4, 3, OIIO::TypeUInt8));
+    ASSERT_TRUE(image.write(valid));
+    std::string bytes = read_text(valid);
+    std::string why;
+    EXPECT_TRUE(check_image_header(valid, &why)) << why;
+    const std::string chunk("\x7f\xff\xff\xf0tEXtabc", 11);
+    bytes.insert(33, chunk);
+    const std::string bomb = (dir.path / "bomb.png").string();
+    write_text(bomb, bytes);
+    EXPECT_FALSE(check_image_header(bomb, &why));
+    EXPECT_NE(why.find("cannot read '" + bomb
+                  + "': the PNG chunk 'tEXt' at byte 33 declares "
+                    "2147483632 bytes but the file has "),
+        std::string::npos)
+        << why;
+}
+
 TEST(InputFiles, OnlyRegularFilesAreRead)
 {
     TempDir dir;

@@ -541,7 +541,7 @@ trace_stroke_light(StrokeSolveResult& r, const SolveInputs& in, const StrokeSolv
     pl.interreflection = o.interreflection == Interreflection::On
         || (o.interreflection == Interreflection::Auto && visibility && sv.hits > 0);
     r.interreflection_used = pl.interreflection;
-    double v_sum = 0, v_min = 1, bounce_share = 0, photo_sum = 0;
+    double v_sum = 0, v_min = 1;
     for (int p = 0; p < set.n; ++p) {
         if (visibility) {
             set.visibility[p] = sv.visibility[p];
@@ -551,8 +551,6 @@ trace_stroke_light(StrokeSolveResult& r, const SolveInputs& in, const StrokeSolv
         if (pl.interreflection)
             for (int c = 0; c < 3; ++c)
                 set.bounce[p][c] = sv.bounce[p][c];
-        for (int c = 0; c < 3; ++c)
-            bounce_share += set.bounce[p][c], photo_sum += set.photo[p][c];
     }
     r.info(format("proxy mesh: %zu triangles; %d rays per stroke pixel, %ld of %ld met the proxy; "
                   "sky visibility V over the strokes: mean %.4f, min %.4f; interreflection %s",
@@ -844,7 +842,6 @@ public:
         , m_o(o)
         , m_solve_lights(solve_lights)
         , m_gauge_material(gauge_material)
-        , m_N(set.n)
         , m_M(set.nmaterials)
         , m_sums(size_t(set.nmaterials))
     {
@@ -1039,7 +1036,7 @@ private:
     const V3d m_l;
     const StrokeSolveSettings& m_o;
     const LightSolver& m_solve_lights;
-    const int m_gauge_material, m_N, m_M;
+    const int m_gauge_material, m_M;
     std::vector<MaterialSums> m_sums;
     double m_total = 0; // Σ weights
 };

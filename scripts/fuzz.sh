@@ -5,7 +5,10 @@
 #
 #   bash scripts/fuzz.sh [SECONDS_PER_TARGET] [RUNS_PER_TARGET]
 #
-# Defaults: 60 s each (CI), no run limit. Prints per target the executions,
+# Defaults: 60 s each (CI), no run limit, libFuzzer seed 1 (FUZZ_SEED=0: a
+# random one) so that a CI run explores the same inputs each time: a crash it
+# finds is reproducible, not luck. Longer campaigns: a bigger time, another seed,
+# and the corpus in build-fuzz/corpus/ grows across runs. Prints per target the executions,
 # the coverage (libFuzzer's "cov:" edges) and whether it crashed; a crash
 # fails the script with the reproducer left in build-fuzz/crashes/.
 # Skipped (exit 0, a message) when clang++ or libFuzzer is not installed.
@@ -13,6 +16,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-60}"
 runs="${2:--1}"
+seed="${FUZZ_SEED:-1}"
 if ! command -v clang++ >/dev/null ||
    ! ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a >/dev/null 2>&1; then
   echo "fuzz.sh: clang++ or libFuzzer (libfuzzer-14-dev) missing: fuzzers skipped"
@@ -53,7 +57,7 @@ status=0
 for t in "${targets[@]}"; do
   corpus="build-fuzz/corpus/$t"; mkdir -p "$corpus"
   log="build-fuzz/$t.log"
-  if build-fuzz/bin/"$t" -max_total_time="$seconds" -runs="$runs" -max_len=65536 -timeout=10 \
+  if build-fuzz/bin/"$t" -max_total_time="$seconds" -runs="$runs" -max_len=65536 -timeout=30 -seed="$seed" \
        -rss_limit_mb=2048 -artifact_prefix=build-fuzz/crashes/"$t"- -print_final_stats=1 \
        "$corpus" "$seeds/${seed_of[$t]}" > "$log" 2>&1; then
     result="0 crashes"

@@ -464,7 +464,11 @@ TEST(ShRescale, MappingMatchesDesignAndOiioTextureSystem)
     const std::string path = OIIO::Filesystem::temp_directory_path() + "/dfx_shrescale_env_"
         + std::to_string(::getpid()) + ".exr";
     ASSERT_TRUE(pano.write(path));
-    OIIO::TextureSystem* ts = OIIO::TextureSystem::create(false);
+    // The shared texture system, never destroyed: OIIO 2.4's own
+    // TextureSystem::destroy() of a private one is reported by AddressSanitizer
+    // as a new-delete type mismatch inside libOpenImageIO (create and destroy
+    // are both the library's; scripts/sanitize.sh runs this test).
+    OIIO::TextureSystem* ts = OIIO::TextureSystem::create(/*shared=*/true);
     OIIO::TextureOpt opt;
     opt.interpmode = OIIO::TextureOpt::InterpClosest;
     opt.mipmode = OIIO::TextureOpt::MipModeNoMIP;
@@ -496,7 +500,7 @@ TEST(ShRescale, MappingMatchesDesignAndOiioTextureSystem)
         ++compared;
     }
     EXPECT_GT(compared, 150);
-    OIIO::TextureSystem::destroy(ts);
+    ts->invalidate(OIIO::ustring(path));
     OIIO::Filesystem::remove(path);
 }
 

@@ -177,6 +177,68 @@ png_chunk_problem(const std::string& path)
     return {}; // a missing IEND is the reader's to report (truncated rows)
 }
 
+/// The same for an OpenEXR header: every attribute's declared size must fit in
+/// the file (OpenEXR allocates it before reading the value: a 400-byte file
+/// declaring a 2 GiB attribute costs as much). Walks the header(s): magic,
+/// version, then per part "name\0 type\0 int32 size, value" until an empty
+/// name; a multi-part file's list of headers ends with a second empty name.
+static std::string
+exr_header_problem(const std::string& path)
+{
+    std::ifstream f(path, std::ios::binary | std::ios::ate);
+    const std::streamoff size = f.tellg();
+    f.seekg(0);
+    unsigned char head[8] = {};
+    if (!f.read(reinterpret_cast<char*>(head), 8) || head[0] != 0x76 || head[1] != 0x2f
+        || head[2] != 0x31 || head[3] != 0x01)
+        return {};
+    const bool multipart = (head[5] & 0x10) != 0; // version flag bit 12
+    auto read_string = [&](std::string& out) {
+        out.clear();
+        for (char c; f.get(c);) {
+            if (c == '\0')
+                return true;
+            if (out.size() >= 255)
+                return false;
+            out.push_back(c);
+        }
+        return false;
+    };
+    for (int part = 0; part < 1 << 16; ++part) {
+        std::string name, type;
+        if (!read_string(name))
+            return "the OpenEXR header is truncated or corrupt (an attribute name runs past the "
+                   "end of the file or beyond 255 characters)";
+        if (name.empty()) {
+            if (!multipart || part > 0)
+                return {}; // end of the (last) header
+            return "the OpenEXR header is empty";
+        }
+        for (;;) {
+            if (!read_string(type))
+                return "the OpenEXR header is truncated or corrupt (attribute '" + name + "')";
+            unsigned char n[4];
+            if (!f.read(reinterpret_cast<char*>(n), 4))
+                return "the OpenEXR header is truncated (attribute '" + name + "')";
+            const std::int64_t declared = std::int32_t(std::uint32_t(n[0])
+                | std::uint32_t(n[1]) << 8 | std::uint32_t(n[2]) << 16 | std::uint32_t(n[3]) << 24);
+            const std::int64_t left = std::int64_t(size) - std::int64_t(f.tellg());
+            if (declared < 0 || declared > left)
+                return "the OpenEXR attribute '" + name + "' (" + type + ") declares "
+                    + std::to_string(declared) + " bytes but the file has " + std::to_string(left)
+                    + " left (truncated or corrupt)";
+            f.seekg(declared, std::ios::cur);
+            if (!read_string(name))
+                return "the OpenEXR header is truncated or corrupt";
+            if (name.empty())
+                break; // end of this part's header
+        }
+        if (!multipart)
+            return {};
+    }
+    return {};
+}
+
 bool
 check_image_header(const std::string& path, std::string* error)
 {
@@ -187,6 +249,8 @@ check_image_header(const std::string& path, std::string* error)
     };
     if (const std::string png = png_chunk_problem(path); !png.empty())
         return fail("cannot read '" + path + "': " + png);
+    if (const std::string exr = exr_header_problem(path); !exr.empty())
+        return fail("cannot read '" + path + "': " + exr);
     // OIIO's own size limit (limits:imagesize_MB) would answer first for the
     // largest headers, with advice to raise an attribute no user can reach:
     // lifted for this open, the budget below decides and says so.

@@ -11,6 +11,7 @@
 #include <limits>
 
 #include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imageio.h>
 
 #include <dfx/budget.h>
 #include <dfx/color.h>
@@ -193,6 +194,48 @@ TEST(InputFiles, APngChunkLongerThanTheFileIsRefusedBeforeLibpngAllocatesIt)
     EXPECT_NE(why.find("cannot read '" + bomb
                   + "': the PNG chunk 'tEXt' at byte 33 declares "
                     "2147483632 bytes but the file has "),
+        std::string::npos)
+        << why;
+}
+
+TEST(InputFiles, AnExrAttributeLongerThanTheFileIsRefusedBeforeOpenExrAllocatesIt)
+{
+    TempDir dir;
+    // Valid files pass: one part, and two parts (a multi-part header list).
+    const std::string single = (dir.path / "single.exr").string();
+    OIIO::ImageBuf image(OIIO::ImageSpec(8, 4, 3, OIIO::TypeHalf));
+    image.specmod().attribute("dfx:note", "an attribute of our own");
+    ASSERT_TRUE(image.write(single));
+    const std::string multi = (dir.path / "multi.exr").string();
+    {
+        auto out = OIIO::ImageOutput::create(multi);
+        ASSERT_TRUE(out && out->supports("multiimage"));
+        OIIO::ImageSpec specs[2] = { OIIO::ImageSpec(8, 4, 3, OIIO::TypeHalf),
+            OIIO::ImageSpec(8, 4, 1, OIIO::TypeFloat) }; // parts share the display window
+        specs[0].attribute("name", "beauty"), specs[1].attribute("name", "mask");
+        ASSERT_TRUE(out->open(multi, 2, specs)) << out->geterror();
+        std::vector<float> pixels(8 * 4 * 3, 0.25f);
+        ASSERT_TRUE(out->write_image(OIIO::TypeFloat, pixels.data()));
+        ASSERT_TRUE(out->open(multi, specs[1], OIIO::ImageOutput::AppendSubimage));
+        ASSERT_TRUE(out->write_image(OIIO::TypeFloat, pixels.data()));
+        ASSERT_TRUE(out->close());
+    }
+    std::string why;
+    EXPECT_TRUE(check_image_header(single, &why)) << why;
+    EXPECT_TRUE(check_image_header(multi, &why)) << why;
+    // The size field of the "compression" attribute (name\0type\0size) patched
+    // to 2^31 - 16: OpenEXR would allocate that before finding the file short.
+    std::string bytes = read_text(single);
+    const std::string key("compression\0compression\0", 24);
+    const size_t at = bytes.find(key);
+    ASSERT_NE(at, std::string::npos);
+    bytes.replace(at + key.size(), 4, std::string("\xf0\xff\xff\x7f", 4));
+    const std::string bomb = (dir.path / "bomb.exr").string();
+    write_text(bomb, bytes);
+    EXPECT_FALSE(check_image_header(bomb, &why));
+    EXPECT_NE(why.find("cannot read '" + bomb
+                  + "': the OpenEXR attribute 'compression' "
+                    "(compression) declares 2147483632 bytes but the file has "),
         std::string::npos)
         << why;
 }

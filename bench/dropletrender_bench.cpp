@@ -8,10 +8,12 @@
 //     - 1920×1080 plane with 300 resting + 20 hanging droplets at default
 //       quality: time and peak memory (target ≤ 20 s, ≤ 2 GiB).
 //   bench_dropletrender --scene=a|b --spp=N --out=FILE.exr [--caustics=0|1]
-//                       [--mesh-out=FILE.txt]
+//                       [--mesh-out=FILE.txt] [--focus=M --aperture=M]
 //     renders comparison scene (a) water sphere in a panorama or (b) a resting
 //     droplet on a diffuse plane under a sun plus the panorama, and can write
-//     the droplet mesh in Blender's frame for scripts/blender/render_*.py.
+//     the droplet mesh in Blender's frame for scripts/blender/render_*.py;
+//     --focus/--aperture: a thin lens (focus distance along the view axis,
+//     lens radius, metres) as in scripts/compare_cycles_dof.sh.
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -221,6 +223,7 @@ render_scene_main(int argc, char** argv)
     int depth = -1;
     float sun_scale = 1, sky_scale = 1; // scene c: scale the sun / the sky
     float sun_diameter = -1, photons = -1, caustic_radius = -1;
+    float focus = -1, aperture = -1; // thin lens: focus distance, lens radius (metres)
     int env_filter = -1, water_rays = -1, threads = 0;
     bool caustics = true, glints = true, env_occlusion = true, shadows = true;
     for (int i = 1; i < argc; ++i) {
@@ -279,6 +282,10 @@ render_scene_main(int argc, char** argv)
             seed = unsigned(std::atoi(v));
         else if (const char* v = value("--depth="))
             depth = std::atoi(v);
+        else if (const char* v = value("--focus="))
+            focus = float(std::atof(v));
+        else if (const char* v = value("--aperture="))
+            aperture = float(std::atof(v));
     }
     // many: the 1080p benchmark scene (scaled droplet count) with default settings
     ComparisonScene s = scene == "many" ? scene_many(width, height, resting, hanging)
@@ -316,6 +323,8 @@ render_scene_main(int argc, char** argv)
         settings.caustic_radius = caustic_radius;
     if (depth > 0)
         settings.depth = depth;
+    if (focus > 0 && aperture > 0)
+        settings.focus = focus, settings.aperture = aperture;
     DropletRenderResult r;
     const auto t0 = std::chrono::steady_clock::now();
     if (!droplet_render(r, s.photo, s.proxy, s.solve, s.env, s.drops, settings, {}, threads)) {

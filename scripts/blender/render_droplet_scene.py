@@ -45,7 +45,7 @@ def args():
     return script_options({"scene": "a", "mesh": "", "pano": "", "out": "/tmp/cycles.exr",
                            "spp": "256", "res": "160x120", "caustics": "1", "threads": "2",
                            "seed": "1", "sun": "1", "sky": "1", "sun_angle": "0.53",
-                           "mnee": "1", "border": ""})
+                           "mnee": "1", "border": "", "focus": "", "aperture": ""})
 
 
 def ours_to_blender(v):
@@ -87,6 +87,13 @@ def main():
     cam_data.sensor_fit = "HORIZONTAL"
     cam_data.angle = math.radians(40.0)
     cam_data.clip_start = 1e-3
+    if o["focus"] and o["aperture"]:
+        # Thin lens: Cycles' lens radius is lens_mm / 1000 / (2 f-stop) metres and it
+        # focuses on the plane at focus_distance along the view axis, as ours does.
+        cam_data.dof.use_dof = True
+        cam_data.dof.focus_distance = float(o["focus"])
+        cam_data.dof.aperture_fstop = cam_data.lens / 1000.0 / (2.0 * float(o["aperture"]))
+        cam_data.dof.aperture_blades = 0  # a round aperture
     cam = bpy.data.objects.new("cam", cam_data)
     scene.collection.objects.link(cam)
     bx, by, bz = ours_to_blender(right), ours_to_blender(up), ours_to_blender([-c for c in forward])

@@ -19,6 +19,10 @@ option(DFX_BUILD_PYTHON "Build the dropletfx Python module (pybind11-dev, python
 # libFuzzer targets under fuzz/ (Clang only; scripts/fuzz.sh configures a build
 # folder of its own): everything is then built with ASan + UBSan + fuzzer coverage.
 option(DFX_BUILD_FUZZERS "Build the libFuzzer targets (Clang)" OFF)
+# AddressSanitizer + UndefinedBehaviorSanitizer on everything (GCC or Clang), for
+# the sanitizer pass of the test suite (scripts/sanitize.sh, a build folder of
+# its own). Any UB report aborts the test that hit it.
+option(DFX_SANITIZE "Build with -fsanitize=address,undefined" OFF)
 # Restrict which plugins are built (a ;-list of folder names under plugins/).
 # Empty = all. Handy while one operator is under construction.
 set(DFX_PLUGINS "" CACHE STRING "Plugins to build (empty = all)")
@@ -44,6 +48,12 @@ if(DFX_BUILD_FUZZERS)
         message(FATAL_ERROR "DFX_BUILD_FUZZERS needs Clang (-DCMAKE_CXX_COMPILER=clang++)")
     endif()
     add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
+    add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(DFX_SANITIZE AND NOT DFX_BUILD_FUZZERS)
+    add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+        -fno-omit-frame-pointer -g)
     add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -309,6 +309,18 @@ write_image_file(const ImageBuf& buf, const std::string& file, const std::string
     }
     out.reset();
     ImageBuf& writable = const_cast<ImageBuf&>(buf); // write() is logically const
+    // A channel the image pins to a type (spec.channelformats, not TypeUnknown)
+    // keeps it whatever `type` says: an integer id stays float in a half file.
+    const std::vector<TypeDesc>& pinned = buf.spec().channelformats;
+    if (!pinned.empty()) {
+        std::vector<TypeDesc> formats(
+            size_t(buf.nchannels()), type != OIIO::TypeUnknown ? type : buf.spec().format);
+        for (size_t c = 0; c < formats.size() && c < pinned.size(); ++c)
+            if (pinned[c] != OIIO::TypeUnknown)
+                formats[c] = pinned[c];
+        writable.set_write_format(formats);
+        type = OIIO::TypeUnknown;
+    }
     if (!writable.write(file, type) || writable.has_error()) {
         std::string why = writable.geterror();
         if (why.empty())

@@ -164,12 +164,17 @@ run_operator(const Operator& op, std::vector<Item> inputs, const Params& params,
         return fail(ctx.error.empty() ? "failed" : ctx.error);
     }
 
-    for (Item& out : outputs) {
+    auto tag = [&](Item& out) {
         if (out.source.empty())
             out.source = "--" + decl.verb;
         if (out.image && !out.is_data && out.colorspace.empty())
             out.colorspace = options.color->scene_linear();
-    }
+    };
+    for (Item& out : outputs)
+        tag(out);
+    report.side_outputs = std::move(ctx.side_outputs);
+    for (SideOutput& side : report.side_outputs)
+        tag(side.item);
     return true;
 }
 

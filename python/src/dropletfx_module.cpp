@@ -704,6 +704,16 @@ run(const std::string& name, const py::list& items, bool by_port,
         throw *target->error;
     if (!ok)
         throw Error(verb + ": " + report.error);
+    // The files it asked for (passes=): written as dfx.write writes (float EXR, zip).
+    for (const dfx::SideOutput& side : report.side_outputs) {
+        dfx::WriteResult written;
+        {
+            py::gil_scoped_release release;
+            written = dfx::write_item(side.item, side.path, color, dfx::WriteOptions());
+        }
+        if (!written.ok)
+            throw Error(verb + ": " + side.param + "=" + side.path + ": " + written.error);
+    }
     RunResult result;
     for (dfx::Item& out : outputs)
         result.outputs.append(item_to_python(std::move(out)));

@@ -336,6 +336,8 @@ private:
     bool resolve_colorspace(const std::string& cmd, const std::string& name, std::string& resolved);
     bool push_file(const std::string& path, const std::string& colorspace);
     bool write_top(const std::string& path, const ParsedArg& parsed);
+    bool write_staged(const Item& item, const std::string& path,
+        const std::vector<ParamText>& modifiers, const std::string& cmd);
 
     void print_help() const;
     void print_list_ops() const;
@@ -880,11 +882,24 @@ Tool::run_pop(const Builtin& b, const ParsedArg&, const Values&)
 bool
 Tool::write_top(const std::string& path, const ParsedArg& parsed)
 {
+    if (!write_staged(m_stack.back(), path, parsed.modifiers, "-o"))
+        return false;
+    m_wrote_output = true;
+    m_modified_since_write = false;
+    return true;
+}
+
+// `item` to `path` as -o writes it: the -d / --compression defaults, then
+// `modifiers` (-o's :datatype= and the like); `cmd` names the command in messages.
+bool
+Tool::write_staged(const Item& item, const std::string& path,
+    const std::vector<ParamText>& modifiers, const std::string& cmd)
+{
     WriteOptions options;
     options.datatype = m_default_datatype;
     options.compression = m_default_compression;
     options.no_clobber = m_no_clobber;
-    for (const auto& [key, value] : parsed.modifiers)
+    for (const auto& [key, value] : modifiers)
         for (const OutputModifier& m : k_output_modifiers)
             if (key == m.modifier.name)
                 options.*(m.field) = value;
@@ -894,13 +909,11 @@ Tool::write_top(const std::string& path, const ParsedArg& parsed)
     const bool exists = fs::exists(path, ec) && !fs::is_directory(path, ec);
     if (!(m_no_clobber && exists))
         options.write_to = m_outputs.stage(path, m_no_clobber);
-    const WriteResult result = write_item(m_stack.back(), path, *m_color, options);
+    const WriteResult result = write_item(item, path, *m_color, options);
     if (!result.ok)
-        return error("-o " + path, result.error);
+        return error(cmd == "-o" ? "-o " + path : cmd, result.error);
     if (!result.warning.empty())
-        warning("-o", result.warning);
-    m_wrote_output = true;
-    m_modified_since_write = false;
+        warning(cmd, result.warning);
     if (m_verbose && result.written)
         std::fprintf(stderr, "Wrote %s\n", path.c_str());
     return true;
@@ -982,7 +995,20 @@ Tool::execute_operator(
         }
     }
 
-    // 4. Pop the inputs, push the outputs.
+    // 4. The files it asked for (passes=): written as -o writes, staged with
+    //    the command's outputs.
+    for (const SideOutput& side : report.side_outputs) {
+        const std::string side_cmd = cmd + ":" + side.param + "=" + side.path;
+        if (side.item.image)
+            if (const NonFiniteCount bad = find_non_finite(*side.item.image, {}, m_threads))
+                return error(side_cmd,
+                    "internal error: the file has " + describe_non_finite(bad, *side.item.image)
+                        + "; nothing was written");
+        if (!write_staged(side.item, side.path, {}, side_cmd))
+            return false;
+    }
+
+    // 5. Pop the inputs, push the outputs.
     m_stack.resize(depth);
     for (Item& out : outputs)
         m_stack.push_back(std::move(out));

@@ -91,7 +91,10 @@ bool write_image_atomic(
 bool is_mesh_file(const std::string& path);
 
 /// Write `buf` to `file` with the writer for `target`'s extension; a missing
-/// writer or a failed write is an error naming `target`.
+/// writer or a failed write is an error naming `target`. Channels are written
+/// as `type` (TypeUnknown: the buffer's), except those `buf.spec().channelformats`
+/// pins to a type other than TypeUnknown (an integer id channel stays float
+/// in a half file).
 bool write_image_file(const OIIO::ImageBuf& buf, const std::string& file, const std::string& target,
     OIIO::TypeDesc type, std::string* error);
 

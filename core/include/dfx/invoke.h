@@ -61,10 +61,12 @@ struct RunOptions {
     ProgressFn progress;
 };
 
-/// What the operator said: its warnings, its infos (figures, iterations) and,
-/// on failure, the error.
+/// What the operator said: its warnings, its infos (figures, iterations), the
+/// files it asks the host to write (OpContext::side_outputs; colour items
+/// without a colour space tagged scene-linear) and, on failure, the error.
 struct RunReport {
     std::vector<std::string> warnings, infos;
+    std::vector<SideOutput> side_outputs;
     std::string error;
 };
 

@@ -133,6 +133,17 @@ private:
 /// Validate `text` as a value of `param`. Shared by Params::set and tests.
 bool check_param_value(const ParamDesc& param, const std::string& text, std::string* why);
 
+/// A file an operator asks its host to write besides its outputs
+/// (DropletRender's `passes=FILE.exr`). The host writes it as `-o FILE` writes
+/// the top of the stack: its output defaults (dfxtool's `-d`, `--compression`),
+/// the item's colour tags, and staged with the command's other outputs, so a
+/// failed command leaves none of them behind.
+struct SideOutput {
+    std::string path;
+    Item item;
+    std::string param; ///< the parameter that named it ("passes"), for messages
+};
+
 /// Progress callback: fraction in [0, 1]. Cheap to call often.
 using ProgressFn = std::function<void(double)>;
 
@@ -148,6 +159,7 @@ struct OpContext {
     bool verbose = false;
     std::vector<std::string> warnings;
     std::vector<std::string> infos; ///< printed with -v (figures, iterations, ...)
+    std::vector<SideOutput> side_outputs; ///< files for the host to write (on success)
     std::string error;
 
     void warn(std::string message) { warnings.push_back(std::move(message)); }

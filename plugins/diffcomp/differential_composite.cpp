@@ -6,6 +6,7 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imagebufalgo_util.h>
 
+#include <dfx/composite.h>
 #include <dfx/finite.h>
 #include <dfx/metadata.h>
 
@@ -71,9 +72,11 @@ check_inputs(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug, const Imag
 // The kernel: pure, writes only its ROI of dst (docs/adding-an-operator.md). All inputs are
 // float images in memory; rows are walked with raw pointers (the iterator form
 // costs ~3x here, and this operator is memory-bound).
+// `alpha`: the channel of dst that gets M + (1 − M)·A_I (−1: none), `alpha_in`
+// I's alpha channel (−1: none, A_I = 0).
 void
 differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
-    const ImageBuf& I_naug, const ImageBuf& M, ROI roi)
+    const ImageBuf& I_naug, const ImageBuf& M, ROI roi, int alpha, int alpha_in)
 {
     const int chbegin = roi.chbegin, chend = roi.chend;
     const int nch_dst = dst.nchannels(), nch = I.nchannels(), nch_m = M.nchannels();
@@ -86,10 +89,10 @@ differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_
         for (int x = roi.xbegin; x < roi.xend;
              ++x, out += nch_dst, i += nch, aug += nch, naug += nch, m += nch_m) {
             const float coverage = m[0];
-            // §6 rearranged: M·a + (1−M)(a + I − n) = I + ((a − n) + M·(n − I)).
-            // Branch-free, and exactly I where M = 0 and a = n (both terms are 0).
             for (int c = chbegin; c < chend; ++c)
-                out[c] = i[c] + ((aug[c] - naug[c]) + coverage * (naug[c] - i[c]));
+                out[c] = differential_composite_value(i[c], aug[c], naug[c], coverage);
+            if (alpha >= 0)
+                out[alpha] = coverage + (1.0f - coverage) * (alpha_in >= 0 ? i[alpha_in] : 0.0f);
         }
     }
 }
@@ -99,33 +102,42 @@ differential_composite_impl(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_
 const ParamTable<DifferentialCompositeSettings>&
 differential_composite_params()
 {
-    static const ParamTable<DifferentialCompositeSettings> table;
+    using S = DifferentialCompositeSettings;
+    static const auto table = ParamTable<S>().add("alpha", &S::alpha,
+        "give the result an alpha channel A = M + (1-M)*A_photo (M where the photo has no alpha): "
+        "a droplet matte; the colour stays the full composite");
     return table;
 }
 
 bool
 differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
-    const ImageBuf& I_naug, const ImageBuf& M, const DifferentialCompositeSettings&, ROI roi,
-    int nthreads)
+    const ImageBuf& I_naug, const ImageBuf& M, const DifferentialCompositeSettings& settings,
+    ROI roi, int nthreads)
 {
     if (!check_inputs(dst, I, I_aug, I_naug, M))
         return false;
     if (!roi.defined())
         roi = I.roi();
     roi.chend = std::min(roi.chend, I.nchannels());
+    const int alpha_in = I.spec().alpha_channel;
+    const int alpha = !settings.alpha ? -1 : alpha_in >= 0 ? alpha_in : I.nchannels();
+    const int needed = std::max(roi.chend, alpha + 1);
     if (!dst.initialized()) {
         OIIO::ImageSpec spec = I.spec();
         spec.set_format(OIIO::TypeFloat);
         spec.set_roi(roi);
-        spec.nchannels = I.nchannels();
+        spec.nchannels = needed;
         spec.channelnames = I.spec().channelnames;
+        if (alpha >= I.nchannels())
+            spec.channelnames.push_back("A");
+        spec.alpha_channel = alpha >= 0 ? alpha : alpha_in;
         dst.reset(spec);
         copy_dfx_metadata(dst.specmod(), I_aug.spec());
     } else if (dst.spec().format != OIIO::TypeFloat || !dst.localpixels()
-        || dst.nchannels() < roi.chend) {
+        || dst.nchannels() < needed) {
         dst.errorfmt("DifferentialComposite: the destination must be a float image in memory "
                      "with at least {} channels",
-            roi.chend);
+            needed);
         return false;
     }
     // The iterators read float; convert any other pixel type once up front.
@@ -141,7 +153,7 @@ differential_composite(ImageBuf& dst, const ImageBuf& I, const ImageBuf& I_aug,
     const ImageBuf& fN = as_float(I_naug, t2);
     const ImageBuf& fM = as_float(M, t3);
     OIIO::ImageBufAlgo::parallel_image(roi, OIIO::paropt(nthreads),
-        [&](ROI tile) { differential_composite_impl(dst, fI, fA, fN, fM, tile); });
+        [&](ROI tile) { differential_composite_impl(dst, fI, fA, fN, fM, tile, alpha, alpha_in); });
     return true;
 }
 
@@ -191,7 +203,11 @@ DifferentialCompositeOp::decl() const
               "Stack order: dfxtool I.exr I_aug.exr I_naug.exr M.exr --diffcomp -o out.exr\n"
               "(M is the first channel of the fourth image). I, I_aug and I_naug must have the\n"
               "same size and channel count. Where M = 0 and I_aug = I_naug the photo passes\n"
-              "through bit-exactly; when that holds everywhere the input I is pushed unchanged.";
+              "through bit-exactly; when that holds everywhere the input I is pushed unchanged.\n"
+              "alpha=1 gives the result an alpha channel A = M + (1 − M)·A_I (M where I has no\n"
+              "alpha; I's own alpha channel is replaced, else \"A\" is appended): a droplet "
+              "matte,\n"
+              "the colour stays the full composite (not premultiplied by A).";
         d.inputs = { { "I", PortKind::Colour, "the photo" },
             { "I_aug", PortKind::Colour, "render with the droplets" },
             { "I_naug", PortKind::Colour, "render without the droplets" },
@@ -217,7 +233,8 @@ DifferentialCompositeOp::run(OpContext& ctx, const std::vector<Item>& inputs, co
     if (!check_inputs(check, I, I_aug, I_naug, M))
         return ctx.fail(check.geterror());
     // Identity is free: nothing to add, pass the photo through (docs/adding-an-operator.md).
-    if (!ctx.roi.defined() && differential_composite_is_identity(I_aug, I_naug, M)) {
+    if (!ctx.roi.defined() && !settings.alpha
+        && differential_composite_is_identity(I_aug, I_naug, M)) {
         ctx.info("identity (I_aug == I_naug, M == 0): photo passed through");
         outputs = { inputs[0] };
         return true;

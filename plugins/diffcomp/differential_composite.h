@@ -16,13 +16,20 @@
 
 namespace dfx {
 
-/// DifferentialComposite has no parameters; the struct keeps the contract
-/// every operator shares (docs/adding-an-operator.md).
-struct DifferentialCompositeSettings { };
+/// The parameters of DifferentialComposite (named as on the command line).
+struct DifferentialCompositeSettings {
+    /// Give the result an alpha channel A = M + (1 − M)·A_I (the droplets
+    /// over the photo's own alpha; M where the photo has none). The colour
+    /// stays the full composite, not premultiplied by it: A is a droplet
+    /// matte for a compositor.
+    bool alpha = false;
+};
 const ParamTable<DifferentialCompositeSettings>& differential_composite_params();
 
 /// Working form: writes `dst` over `roi` (default: all of I). Returns false with
 /// an error on `dst` when sizes or channel counts differ (naming both images).
+/// With settings.alpha, `dst` has I's channels and an alpha channel (I's own
+/// when it has one, else a new last channel "A").
 bool differential_composite(OIIO::ImageBuf& dst, const OIIO::ImageBuf& I,
     const OIIO::ImageBuf& I_aug, const OIIO::ImageBuf& I_naug, const OIIO::ImageBuf& M,
     const DifferentialCompositeSettings& settings = {}, OIIO::ROI roi = {}, int nthreads = 0);

@@ -31,6 +31,7 @@ struct CameraFrame {
     std::vector<int> first_pass, rest_pass;
     std::vector<float> coverage, shadow;
     std::vector<V3f> droplet_rgb, caustic_rad;
+    std::vector<uint32_t> droplet_id; ///< the input mesh most samples met, + 1 (0: none)
     // Depth of field: pixels whose lens rays may see a change (the footprint
     // grown by the largest circle of confusion) and ΔE_env per pixel.
     bool lens = false;
@@ -128,6 +129,7 @@ private:
         bool near_sun = false; // a path escaped near the sun disc
         V3f L { 0 }; // its radiance (the I_naug value where nothing changes)
         V3f L_drop { 0 }; // the droplet part: L × hit
+        unsigned geom = 0; // the droplet geometry it met first (hit)
         float blocked = 0; // sun blocked on the proxy part
         float vis = 1; // sun visibility of a proxy sample
         V3f base { 0 }; // the radiance along the sample's ray without droplets
@@ -154,6 +156,8 @@ private:
     uint64_t pixel_shift = 0;
     double diff[3] = { 0, 0, 0 }, drop[3] = { 0, 0, 0 };
     double hits = 0, blocked = 0, caustic[3] = { 0, 0, 0 };
+    std::vector<std::pair<unsigned, int>> geom_hits; // droplet geometry → samples that met it
+    uint32_t droplet_id() const;
     std::vector<int> lens_perm; // sample → lens stratum (render_lens)
     bool delta_done = false;
     V3f delta_value { 0 };
@@ -253,6 +257,7 @@ PixelTracer::sample(int s)
         r.L = st.dispersion ? R.trace_dispersive(ray, PathKind::Camera, rng, &h)
                             : R.trace(ray, st.ior, 0, 1.0f, 0, PathKind::Camera, rng, &h);
         r.hit = 1;
+        r.geom = h.geom;
         r.L_drop = r.L;
         r.near_sun = rng.near_sun;
         return r;
@@ -360,7 +365,11 @@ PixelTracer::lens_sample(int s)
     r.L = st.dispersion ? R.trace_dispersive(ray, PathKind::Camera, rng, &h)
                         : R.trace(ray, st.ior, 0, 1.0f, 0, PathKind::Camera, rng, &h);
     r.hit = 1;
-    r.L_drop = r.L;
+    r.geom = h.geom;
+    // The sample adds its change along its ray, L − base, to this pixel's
+    // I_naug: its droplet part is that sum, so that where every sample meets
+    // a droplet the droplets layer is I_aug (README "Passes").
+    r.L_drop = r.L + (base - r.base);
     r.near_sun = rng.near_sun;
     return r;
 }
@@ -370,11 +379,34 @@ PixelTracer::accumulate(const SampleResult& r)
 {
     hits += r.hit;
     blocked += r.blocked;
+    if (r.hit > 0) {
+        auto it = std::find_if(geom_hits.begin(), geom_hits.end(),
+            [&](const std::pair<unsigned, int>& g) { return g.first == r.geom; });
+        if (it == geom_hits.end())
+            geom_hits.emplace_back(r.geom, 1);
+        else
+            ++it->second;
+    }
     for (int c = 0; c < 3; ++c) {
         diff[c] += double(r.L[c]) - double(r.base[c]);
         drop[c] += r.L_drop[c];
         caustic[c] += r.caustic[c];
     }
+}
+
+// The droplet most of the pixel's samples met (the lower id on a tie), as its
+// input mesh index + 1; 0 when none did.
+uint32_t
+PixelTracer::droplet_id() const
+{
+    uint32_t best_id = 0;
+    int best = 0;
+    for (const auto& [geom, count] : geom_hits) {
+        const uint32_t id = uint32_t(R.m_droplets[geom - 1].source_index) + 1;
+        if (count > best || (count == best && id < best_id))
+            best_id = id, best = count;
+    }
+    return best_id;
 }
 
 // The pixel's four corners: a droplet silhouette or a shadow edge inside the
@@ -491,6 +523,7 @@ PixelTracer::render()
     }
     F.coverage[i] = float(hits / used);
     F.shadow[i] = float(blocked / used);
+    F.droplet_id[i] = droplet_id();
     if (on_proxy)
         F.caustic_rad[i] = cw_mul(R.m_pix_albedo[i], direct_caustic(pp)) * (1.0f / k_pi_f);
     return true;
@@ -526,6 +559,7 @@ PixelTracer::render_lens()
     }
     F.coverage[i] = float(hits / used);
     F.shadow[i] = float(blocked / used);
+    F.droplet_id[i] = droplet_id();
     return true;
 }
 
@@ -612,6 +646,7 @@ Renderer::camera_pass(
     f.shadow.assign(n, 0.0f);
     f.droplet_rgb.assign(n, V3f(0));
     f.caustic_rad.assign(n, V3f(0));
+    f.droplet_id.assign(n, 0);
     f.sx = std::max(1, int(std::lround(std::sqrt(double(std::max(1, m_settings.spp))))));
     f.sy = (std::max(1, m_settings.spp) + f.sx - 1) / f.sx;
     f.spp = f.sx * f.sy;
@@ -655,7 +690,6 @@ void
 Renderer::write_images(DropletRenderResult& out, const CameraFrame& f, const ImageSpec& ps) const
 {
     const int W = f.W, H = f.H, nch = f.nch;
-    const size_t n = size_t(W) * H;
     ImageSpec spec(W, H, nch, OIIO::TypeFloat);
     spec.x = ps.x, spec.y = ps.y;
     spec.full_x = ps.full_x, spec.full_y = ps.full_y;
@@ -671,21 +705,16 @@ Renderer::write_images(DropletRenderResult& out, const CameraFrame& f, const Ima
     mspec.channelnames = k_coverage_layout.channel_names();
     out.M.reset(mspec);
     out.M.set_pixels(out.M.roi(), OIIO::TypeFloat, f.coverage.data());
-    ImageSpec pspec(W, H, 8, OIIO::TypeFloat);
-    pspec.x = ps.x, pspec.y = ps.y;
-    pspec.channelnames = k_render_passes_layout.channel_names();
-    std::vector<float> passes(n * 8);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const auto& r) {
-        for (size_t i = r.begin(); i != r.end(); ++i) {
-            float* p = &passes[8 * i];
-            p[0] = f.droplet_rgb[i].x, p[1] = f.droplet_rgb[i].y, p[2] = f.droplet_rgb[i].z;
-            p[3] = f.coverage[i];
-            p[4] = f.shadow[i];
-            p[5] = f.caustic_rad[i].x, p[6] = f.caustic_rad[i].y, p[7] = f.caustic_rad[i].z;
-        }
-    });
-    out.passes.reset(pspec);
-    out.passes.set_pixels(out.passes.roi(), OIIO::TypeFloat, passes.data());
+    PassSources src;
+    src.width = W, src.height = H, src.nch = nch;
+    src.photo = f.photo.data(), src.aug = f.aug.data(), src.naug = f.naug.data();
+    src.coverage = f.coverage.data();
+    src.droplets = f.droplet_rgb.data();
+    src.shadow = f.shadow.data();
+    src.caustic = f.caustic_rad.data();
+    src.droplet_id = f.droplet_id.data();
+    out.passes = render_passes(src, ps);
+    out.passes.specmod().attribute("dfx:droplet_ids", droplet_ids_json());
 }
 
 } // namespace dfx::render

@@ -33,7 +33,8 @@ settings_error(const DropletRenderSettings& s)
     return {};
 }
 
-// The photo itself three times and M = 0.
+// The photo itself three times, M = 0, and the passes of no change
+// (relight 1, everything else 0).
 void
 identity_result(DropletRenderResult& out, const ImageBuf& photo)
 {
@@ -44,6 +45,14 @@ identity_result(DropletRenderResult& out, const ImageBuf& photo)
     mspec.x = photo.spec().x, mspec.y = photo.spec().y;
     mspec.channelnames = { "A" };
     out.M.reset(mspec, OIIO::InitializePixels::Yes);
+    std::vector<float> pixels(out.I_aug.spec().image_pixels() * size_t(photo.nchannels()));
+    out.I_aug.get_pixels(out.I_aug.roi(), OIIO::TypeFloat, pixels.data());
+    render::PassSources src;
+    src.width = photo.spec().width, src.height = photo.spec().height;
+    src.nch = photo.nchannels();
+    src.photo = src.aug = src.naug = pixels.data();
+    out.passes = render::render_passes(src, photo.spec());
+    out.passes.specmod().attribute("dfx:droplet_ids", "[]");
 }
 
 double

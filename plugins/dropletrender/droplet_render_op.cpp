@@ -110,7 +110,10 @@ dropletrender_params()
                   "real focal length, mm (default: EXIF FocalLength, else 18 / tan(hfov/2), the "
                   "35 mm equivalent)",
                   0.1, 10000)
-              .add("passes", &S::passes, "write the compositor passes to this multi-layer EXR");
+              .add("passes", &S::passes,
+                  "write the compositor passes to this multi-layer EXR (as -o writes: -d, "
+                  "--compression, colour tags): final = droplets over (photo * relight + delta), "
+                  "and the droplet id");
     return table;
 }
 
@@ -146,10 +149,17 @@ DropletRenderOp::decl() const
               "(I = the photo item unchanged; M has one channel A). Without a mesh list (or with "
               "an\n"
               "empty one) the outputs are the photo itself and M = 0: identity.\n"
-              "passes=FILE.exr writes the compositor layers droplets.{R,G,B,A}, shadow.Y and\n"
-              "caustic.{R,G,B} (premultiplied droplet colour and coverage, sun-shadow fraction, "
-              "caustic\n"
-              "radiance added on the proxy).";
+              "passes=FILE.exr writes the compositor layers (written as -o writes: -d, "
+              "--compression,\n"
+              "the photo's colour tags and metadata) from which\n"
+              "  final = droplets over (photo * relight + delta)\n"
+              "rebuilds the --diffcomp result: droplets.{R,G,B,A} (premultiplied droplet colour, "
+              "A = M),\n"
+              "relight.{R,G,B} (light ratio with/without droplets on the uncovered part), "
+              "delta.{R,G,B}\n"
+              "(what the ratio misses), shadow.Y, caustic.{R,G,B} (for grading) and id (input "
+              "mesh index\n"
+              "+ 1 of the droplet the pixel sees, 0 = none; listed in dfx:droplet_ids).";
         d.inputs = { { "photo", PortKind::Colour, "the photograph (scene-linear)" },
             { "proxy", PortKind::Data, "PROXY image: N.X,N.Y,N.Z,P.X,P.Y,P.Z,A + camera" },
             { "solve", PortKind::Data, "SOLVE image: albedo.RGB, specular.k, dfx:Esun/sundir" },
@@ -173,6 +183,9 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     if (!dropletrender_params().parse(params, s, ctx))
         return false;
     s.progress = ctx.progress;
+    if (!s.passes.empty() && !OIIO::Strutil::iends_with(s.passes, ".exr"))
+        return ctx.fail(
+            "passes=" + s.passes + ": the passes are a multi-layer image; give an .exr file name");
 
     const Item& photo = inputs[0];
     static const MeshList no_meshes;
@@ -189,8 +202,19 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     else if (have_meshes && drops.empty())
         ctx.warn("the droplet mesh list is empty: identity (outputs are the photo, M = 0)");
 
+    // The passes: the host writes them as it writes -o (its -d and
+    // --compression, the photo's colour tags), with the plate's metadata
+    // and the proxy's dfx: attributes.
+    auto push_passes = [&] {
+        if (s.passes.empty())
+            return;
+        copy_dfx_metadata(result.passes.specmod(), inputs[1].image->spec());
+        ctx.side_outputs.push_back({ s.passes,
+            Item::colour(std::move(result.passes), photo.colorspace, "dropletrender"), "passes" });
+    };
     if (result.identity) {
         // Identity is free: the same shared photo image three times, M = 0.
+        push_passes();
         outputs = { photo, photo, photo, Item::data(std::move(result.M), "dropletrender") };
         return true;
     }
@@ -228,15 +252,9 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
             + " % on proxy pixels (albedo clamped, or the panorama's SH irradiance differs "
               "from the solve's sky); the composite stays consistent");
 
-    for (ImageBuf* b : { &result.I_aug, &result.I_naug, &result.M, &result.passes })
+    for (ImageBuf* b : { &result.I_aug, &result.I_naug, &result.M })
         copy_dfx_metadata(b->specmod(), inputs[1].image->spec());
-    const std::string& passes_path = s.passes;
-    if (!passes_path.empty()) {
-        std::string why;
-        if (!write_image_atomic(result.passes, passes_path, OIIO::TypeHalf, &why))
-            return ctx.fail("passes=" + passes_path + ": " + why);
-        ctx.info("passes written to " + passes_path);
-    }
+    push_passes();
     outputs = { photo, Item::colour(std::move(result.I_aug), photo.colorspace, "dropletrender"),
         Item::colour(std::move(result.I_naug), photo.colorspace, "dropletrender"),
         Item::data(std::move(result.M), "dropletrender") };

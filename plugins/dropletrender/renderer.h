@@ -9,6 +9,7 @@
 //   sky_light.cpp  the change of sky light near the droplets
 //   footprint.cpp  which pixels a droplet can change, and how
 //   camera_pass.cpp  the pixels: I_naug, the camera samples, the outputs
+//   passes.cpp     the compositor passes that rebuild the composite, droplet ids
 #pragma once
 
 #include <array>
@@ -83,7 +84,29 @@ struct DropletGeometry {
     bool behind = false; // some vertex is behind the camera (no screen box)
     size_t vertex_count = 0;
     int source_index = 0; // index in the input MeshList
+    std::string name; // the input mesh's name
 };
+
+/// The per-pixel results the passes are made of (row-major, width × height;
+/// photo / aug / naug have nch channels, the first three RGB). A null
+/// pointer is 0 everywhere (the identity render has no droplets).
+struct PassSources {
+    int width = 0, height = 0, nch = 3;
+    const float *photo = nullptr, *aug = nullptr, *naug = nullptr;
+    const float* coverage = nullptr; ///< M
+    const V3f* droplets = nullptr; ///< premultiplied droplet radiance
+    const float* shadow = nullptr; ///< sun fraction blocked
+    const V3f* caustic = nullptr; ///< caustic radiance on the proxy
+    const uint32_t* droplet_id = nullptr; ///< input mesh index + 1, 0: none
+};
+
+/// Under this I_naug value a channel has no light ratio: relight = 1 and
+/// delta holds the whole change (README "Passes").
+constexpr float k_relight_min_naug = 1e-4f;
+
+/// The k_render_passes_layout image (README "Passes") with `photo_spec`'s
+/// windows and metadata, the id channel pinned to float.
+ImageBuf render_passes(const PassSources& sources, const ImageSpec& photo_spec);
 
 /// A step coprime with n: s -> (s·step + shift) mod n permutes 0 … n−1.
 inline uint64_t
@@ -345,6 +368,10 @@ private:
 
     bool may_be_shadowed(const V3f& p, int x, int y) const;
     void write_images(DropletRenderResult& out, const CameraFrame& f, const ImageSpec& ps) const;
+    /// dfx:droplet_ids: per droplet its id, input mesh index and name, the
+    /// centre (world metres) and radius of its bounding sphere, and the
+    /// pixel the centre projects to (passes.cpp).
+    std::string droplet_ids_json() const;
     // sky_light.cpp: ΔE_env at a pixel, on the grid, and where the grid holds
     bool near_droplet(const V3f& p, int px, int py) const;
     V3f pixel_sky_delta(size_t i, int x, int y) const;

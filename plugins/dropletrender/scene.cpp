@@ -397,6 +397,7 @@ Renderer::add_droplets(
         }
         DropletGeometry g;
         g.source_index = int(j);
+        g.name = mesh.name;
         g.vertex_count = src->positions.size();
         g.positions.assign(3 * (g.vertex_count + 1), 0.0f);
         g.normals.assign(3 * (g.vertex_count + 1), 0.0f);

@@ -171,3 +171,35 @@ TEST(DifferentialComposite, HonoursRoiAndThreadCount)
             for (int c = 0; c < 3; ++c)
                 ASSERT_EQ(part.getchannel(x, y, 0, c), one.getchannel(x, y, 0, c));
 }
+
+// alpha=1: the colour is the alpha=0 composite bit for bit, and A is the
+// droplets over the photo's alpha (closed form M + (1 − M)·A_I; M when the
+// photo has no alpha, appended as a last channel "A").
+TEST(DifferentialComposite, AlphaIsTheDropletsOverThePhotosAlpha)
+{
+    DifferentialCompositeSettings with_alpha;
+    with_alpha.alpha = true;
+    for (const int nch : { 3, 4 }) {
+        Quad q = random_quad(19, 11, nch, 5);
+        if (nch == 4) {
+            q.I.specmod().channelnames = { "R", "G", "B", "A" };
+            q.I.specmod().alpha_channel = 3;
+            ImageBuf a01 = dfx_test::make_noise(19, 11, 1, 9, 0.0f, 1.0f);
+            OIIO::ImageBufAlgo::paste(q.I, 0, 0, 0, 3, a01);
+        }
+        const ImageBuf plain = differential_composite(q.I, q.aug, q.naug, q.M);
+        const ImageBuf out = differential_composite(q.I, q.aug, q.naug, q.M, with_alpha);
+        ASSERT_FALSE(out.has_error()) << out.geterror();
+        ASSERT_EQ(out.nchannels(), 4) << nch;
+        EXPECT_EQ(out.spec().alpha_channel, 3);
+        EXPECT_EQ(out.spec().channelnames[3], "A");
+        for (int y = 0; y < 11; ++y)
+            for (int x = 0; x < 19; ++x) {
+                for (int c = 0; c < 3; ++c)
+                    ASSERT_EQ(out.getchannel(x, y, 0, c), plain.getchannel(x, y, 0, c));
+                const float m = q.M.getchannel(x, y, 0, 0);
+                const float a = nch == 4 ? q.I.getchannel(x, y, 0, 3) : 0.0f;
+                EXPECT_NEAR(out.getchannel(x, y, 0, 3), m + (1 - m) * a, 1e-6) << x << "," << y;
+            }
+    }
+}

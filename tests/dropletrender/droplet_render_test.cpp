@@ -19,9 +19,13 @@
 //    the proxy, overlapping droplets, zero samples, an empty scene.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
+
+#include <Imath/ImathBox.h>
 
 #include <OpenImageIO/imagebufalgo.h>
 
@@ -1200,4 +1204,234 @@ TEST(DropletRenderDepthOfField, PinholeUnlessALensIsKnownAndApertureNeedsAFocus)
     EXPECT_FALSE(
         droplet_render(b, plain.photo, plain.proxy, plain.solve, plain.env, plain.drops, t));
     EXPECT_NE(b.geterror(false).find("no focus distance"), std::string::npos) << b.geterror(false);
+}
+
+// --- Passes (issue 14) ---------------------------------------------------------
+
+namespace {
+
+/// Channel `name` of the passes image, per pixel.
+std::vector<float>
+pass_channel(const ImageBuf& passes, const char* name)
+{
+    const int c = passes.spec().channelindex(name);
+    EXPECT_GE(c, 0) << name;
+    std::vector<float> v(passes.spec().image_pixels());
+    if (c >= 0)
+        passes.get_pixels(OIIO::ROI(passes.xbegin(), passes.xend(), passes.ybegin(), passes.yend(),
+                              0, 1, c, c + 1),
+            OIIO::TypeFloat, v.data());
+    return v;
+}
+
+/// (a − o) × (b − o): > 0 when o, a, b turn counter-clockwise.
+double
+cross2(const Imath::V2d& o, const Imath::V2d& a, const Imath::V2d& b)
+{
+    return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+}
+
+/// The convex hull of `pts`, counter-clockwise (Andrew's monotone chain).
+std::vector<Imath::V2d>
+convex_hull(std::vector<Imath::V2d> pts)
+{
+    std::sort(pts.begin(), pts.end(), [](const Imath::V2d& a, const Imath::V2d& b) {
+        return a.x < b.x || (a.x == b.x && a.y < b.y);
+    });
+    std::vector<Imath::V2d> hull(2 * pts.size());
+    size_t k = 0;
+    for (size_t i = 0; i < pts.size(); ++i) {
+        while (k >= 2 && cross2(hull[k - 2], hull[k - 1], pts[i]) <= 0)
+            --k;
+        hull[k++] = pts[i];
+    }
+    for (size_t i = pts.size() - 1, t = k + 1; i-- > 0;) {
+        while (k >= t && cross2(hull[k - 2], hull[k - 1], pts[i]) <= 0)
+            --k;
+        hull[k++] = pts[i];
+    }
+    hull.resize(k - 1); // the first point not repeated
+    return hull;
+}
+
+/// Distance from q to a convex counter-clockwise polygon (0 inside).
+double
+distance_to_polygon(const std::vector<Imath::V2d>& hull, const Imath::V2d& q)
+{
+    bool inside = true;
+    double best = 1e30;
+    for (size_t i = 0; i < hull.size(); ++i) {
+        const Imath::V2d a = hull[i], b = hull[(i + 1) % hull.size()];
+        inside = inside && cross2(a, b, q) >= 0;
+        const Imath::V2d ab = b - a;
+        const double t = std::clamp((q - a).dot(ab) / std::max(1e-30, ab.dot(ab)), 0.0, 1.0);
+        best = std::min(best, (a + t * ab - q).length());
+    }
+    return inside ? 0.0 : best;
+}
+
+/// The composite rebuilt from the passes, droplets over (photo·relight + delta),
+/// against DifferentialComposite's: the largest absolute difference.
+double
+passes_rebuild_error(const DropletRenderResult& r, const ImageBuf& photo)
+{
+    ImageBuf final_image = differential_composite(photo, r.I_aug, r.I_naug, r.M);
+    EXPECT_FALSE(final_image.has_error()) << final_image.geterror();
+    const auto f = pixels(final_image), ph = pixels(photo);
+    const int nch = photo.nchannels();
+    const auto alpha = pass_channel(r.passes, "droplets.A");
+    double worst = 0;
+    for (int c = 0; c < 3; ++c) {
+        const char rgb = "RGB"[c];
+        const std::string d = std::string("droplets.") + rgb, l = std::string("relight.") + rgb,
+                          e = std::string("delta.") + rgb;
+        const auto D = pass_channel(r.passes, d.c_str()), L = pass_channel(r.passes, l.c_str()),
+                   E = pass_channel(r.passes, e.c_str());
+        for (size_t i = 0; i < D.size(); ++i) {
+            const float rebuilt = D[i] + (1.0f - alpha[i]) * (ph[i * nch + c] * L[i] + E[i]);
+            worst = std::max(worst, std::fabs(double(rebuilt) - f[i * nch + c]));
+        }
+    }
+    return worst;
+}
+
+} // namespace
+
+// The id layer against the meshes: every pixel with id k lies on the projection
+// of input mesh k − 1 (oracle: the convex hull of its projected vertices — a cap
+// is convex — within the half-diagonal of a pixel, since a sample anywhere in
+// the pixel may have met it), every pixel with coverage has an id, and a pixel
+// well inside one projection has that droplet's id. An empty mesh at index 1
+// is skipped: the ids are input indices + 1 (1, 3, 4), as dfx:droplet_ids lists.
+TEST(DropletRenderPasses, IdLayerMarksEachDropletsProjection)
+{
+    PlaneScene sc(96, 72);
+    MeshList drops;
+    const double at[3][2] = { { 24, 30 }, { 60, 24 }, { 50, 54 } };
+    const float radius[3] = { 0.012f, 0.016f, 0.010f };
+    for (int k = 0; k < 3; ++k) {
+        const V3f c = sc.plane_point(at[k][0], at[k][1]);
+        drops.push_back(make_cap(c.x, c.z, sc.plane_y, radius[k], 70.0f));
+        drops.back().name = std::string("drop \"") + char('a' + k) + "\"";
+        if (k == 0)
+            drops.emplace_back(); // empty: skipped with a warning
+    }
+    DropletRenderSettings s;
+    s.spp = 4;
+    DropletRenderResult r;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
+        << r.geterror(false);
+    const auto id = pass_channel(r.passes, "id"), M = pixels(r.M);
+    const Camera cam = sc.camera();
+    std::vector<std::vector<Imath::V2d>> projected(drops.size());
+    for (size_t j = 0; j < drops.size(); ++j) {
+        for (const V3f& p : drops[j].positions) {
+            double px = 0, py = 0;
+            ASSERT_TRUE(cam.project(Imath::V3d(p.x, p.y, p.z), px, py));
+            projected[j].emplace_back(px, py);
+        }
+        if (!projected[j].empty())
+            projected[j] = convex_hull(projected[j]);
+    }
+    const double half_diagonal = std::sqrt(0.5) + 1e-3;
+    size_t counts[5] = { 0, 0, 0, 0, 0 };
+    for (int y = 0; y < 72; ++y)
+        for (int x = 0; x < 96; ++x) {
+            const size_t i = size_t(y) * 96 + x;
+            const float k = id[i];
+            ASSERT_EQ(k, std::floor(k)) << x << "," << y;
+            ASSERT_TRUE(k == 0 || k == 1 || k == 3 || k == 4) << k << " at " << x << "," << y;
+            ++counts[int(k)];
+            EXPECT_EQ(k > 0, M[i] > 0) << x << "," << y;
+            const Imath::V2d centre(x + 0.5, y + 0.5);
+            if (k > 0) {
+                EXPECT_LE(distance_to_polygon(projected[size_t(k) - 1], centre), half_diagonal)
+                    << "id " << k << " at " << x << "," << y;
+            }
+            for (size_t j = 0; j < drops.size(); ++j) {
+                if (projected[j].empty() || distance_to_polygon(projected[j], centre) > 0.0)
+                    continue;
+                // The whole pixel inside: every sample meets it.
+                bool deep = true;
+                for (int cx = 0; cx <= 1 && deep; ++cx)
+                    for (int cy = 0; cy <= 1 && deep; ++cy)
+                        deep = distance_to_polygon(projected[j], Imath::V2d(x + cx, y + cy)) == 0.0;
+                if (deep) {
+                    EXPECT_EQ(k, float(j + 1)) << x << "," << y;
+                }
+            }
+        }
+    EXPECT_GT(counts[1], 20u);
+    EXPECT_GT(counts[3], 20u);
+    EXPECT_GT(counts[4], 20u);
+    // dfx:droplet_ids: each id with its mesh index, name and bounding-box centre.
+    const std::string ids = r.passes.spec().get_string_attribute("dfx:droplet_ids");
+    for (int j : { 0, 2, 3 }) {
+        const std::string head = OIIO::Strutil::fmt::format(
+            "{{\"id\": {}, \"mesh\": {}, \"name\": \"drop \\\"{}\\\"\", "
+            "\"centre\": [",
+            j + 1, j, char('a' + (j == 0 ? 0 : j - 1)));
+        const size_t at_head = ids.find(head);
+        ASSERT_NE(at_head, std::string::npos) << head << " in " << ids;
+        float cx = 0, cy = 0, cz = 0;
+        ASSERT_EQ(3, std::sscanf(ids.c_str() + at_head + head.size(), "%f, %f, %f", &cx, &cy, &cz));
+        Imath::Box3f box;
+        for (const V3f& p : drops[size_t(j)].positions)
+            box.extendBy(p);
+        const V3f centre = box.center();
+        EXPECT_NEAR(cx, centre.x, 1e-6);
+        EXPECT_NEAR(cy, centre.y, 1e-6);
+        EXPECT_NEAR(cz, centre.z, 1e-6);
+    }
+    EXPECT_EQ(ids.find("\"mesh\": 1,"), std::string::npos) << "the empty mesh has no id";
+}
+
+// The passes rebuild the composite (oracle: DifferentialComposite on the same
+// render) to float rounding, pinhole, with dispersion and through a thin lens;
+// and relight is the light ratio: in full shadow, with the sky change and
+// caustics off, (a/π)·E_sky / ((a/π)(E_sun·n·l + E_sky)) = π·L / (E_sun·n·l + π·L)
+// per channel (closed form), and delta ≈ 0 where I_naug reproduces the photo.
+TEST(DropletRenderPasses, PassesRebuildTheCompositeAndRelightIsTheLightRatio)
+{
+    PlaneScene sc(96, 72);
+    const V3f c = sc.plane_point(48, 36);
+    // A resting cap and a ball of water above the leaf, whose shadow lies apart.
+    MeshList drops = { make_cap(c.x - 0.03f, c.z, sc.plane_y, 0.015f, 75.0f),
+        make_sphere(c + V3f(0.02f, 0.016f, 0), 0.01f, 24, 48) };
+    DropletRenderSettings s;
+    s.spp = 4;
+    for (int variant = 0; variant < 3; ++variant) {
+        DropletRenderSettings v = s;
+        v.dispersion = variant == 1;
+        if (variant == 2)
+            v.aperture = 0.004f, v.focus = 0.35f;
+        DropletRenderResult r;
+        ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, v))
+            << r.geterror(false);
+        EXPECT_LT(passes_rebuild_error(r, sc.photo), 1e-5) << "variant " << variant;
+    }
+    s.env_occlusion = false;
+    s.caustics = false;
+    DropletRenderResult r;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s));
+    EXPECT_LT(passes_rebuild_error(r, sc.photo), 1e-5);
+    const auto shadow = pass_channel(r.passes, "shadow.Y"), M = pixels(r.M);
+    size_t in_shadow = 0;
+    const float ndotl = sc.sundir.y;
+    for (int ch = 0; ch < 3; ++ch) {
+        const std::string l = std::string("relight.") + "RGB"[ch],
+                          d = std::string("delta.") + "RGB"[ch];
+        const auto relight = pass_channel(r.passes, l.c_str()),
+                   delta = pass_channel(r.passes, d.c_str());
+        const float L = sc.sky_radiance[ch];
+        const float expected = float(k_pi) * L / (sc.esun[ch] * ndotl + float(k_pi) * L);
+        for (size_t i = 0; i < shadow.size(); ++i) {
+            EXPECT_NEAR(delta[i], 0.0f, 1e-5f) << i;
+            if (shadow[i] == 1.0f && M[i] == 0.0f) {
+                EXPECT_NEAR(relight[i], expected, 1e-5f) << i;
+                in_shadow += ch == 0;
+            }
+        }
+    }
+    EXPECT_GE(in_shadow, 10u) << "the test needs pixels in full shadow";
 }

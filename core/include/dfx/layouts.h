@@ -87,11 +87,17 @@ enum HeightfieldChannel : int { k_heightfield_height = 0, k_heightfield_label };
 /// Droplet coverage M (DropletRender → DifferentialComposite): one channel.
 inline constexpr ImageLayout<1> k_coverage_layout { "M", "--dropletrender", { "A" } };
 
-/// DropletRender's compositor passes: premultiplied droplet colour and
-/// coverage, sun-shadow fraction, caustic radiance added on the proxy.
-inline constexpr ImageLayout<8> k_render_passes_layout { "RENDER PASSES", "--dropletrender:passes=",
-    { "droplets.R", "droplets.G", "droplets.B", "droplets.A", "shadow.Y", "caustic.R", "caustic.G",
-        "caustic.B" } };
+/// DropletRender's compositor passes (plugins/dropletrender/README.md
+/// "Passes"): premultiplied droplet colour and coverage, the light ratio and
+/// the additive remainder that rebuild the composite exactly,
+///   final = droplets over (photo · relight + delta),
+/// the sun-shadow fraction and caustic radiance (for grading), and the
+/// droplet id (0: none; k: input mesh k − 1, listed in dfx:droplet_ids).
+inline constexpr ImageLayout<15> k_render_passes_layout {
+    "RENDER PASSES", "--dropletrender:passes=",
+    { "droplets.R", "droplets.G", "droplets.B", "droplets.A", "relight.R", "relight.G", "relight.B",
+        "delta.R", "delta.G", "delta.B", "shadow.Y", "caustic.R", "caustic.G", "caustic.B", "id" }
+};
 
 /// GlassTemplate's passes: droplet coverage, gloss map, fog dots, height
 /// (pixels), region code (0 white, 1 grey, 2 black).

@@ -40,6 +40,7 @@ render() {
         photo proxy "$T/solve.exr" "$T/env.exr" drops \
         "--dropletrender:spp=4:passes=$T/passes.exr$mods" --diffcomp -o "$T/final.exr" \
         || fail "chain exited non-zero ($mods)"
+    iinfo -v "$T/passes.exr" > "$T/passes.txt"
 }
 
 # The oracle: droplets over (photo * relight + delta), by oiiotool alone.
@@ -62,25 +63,25 @@ check_rebuild() {  # check_rebuild LABEL
 # 1. Pinhole, the host's defaults (float, zip).
 render --
 check_rebuild "pinhole"
-iinfo -v "$T/passes.exr" | grep -q "float openexr" || fail "default passes are not float"
-iinfo -v "$T/passes.exr" | grep -q 'compression: "zip"' || fail "default passes are not zip"
+grep -q "float openexr" "$T/passes.txt" || fail "default passes are not float"
+grep -q 'compression: "zip"' "$T/passes.txt" || fail "default passes are not zip"
 # Some pixels must be partly covered, some shadowed, or the test proves little.
 oiiotool "$T/passes.exr" --ch droplets.A --printstats | grep -q "Stats Max: 1.0" || fail "no covered pixel"
 oiiotool "$T/passes.exr" --ch relight.G --printstats | grep "Stats Min" | awk '{ exit !($3 < 0.5) }' \
     || fail "no shadow in relight"
 
 # 2. The colour tags of the final and the plate's metadata.
+iinfo -v "$T/final.exr" > "$T/final.txt"
 for tag in colorInteropID chromaticities dfx:ColorSpace oiio:ColorSpace; do
-    want=$(iinfo -v "$T/final.exr" | grep " $tag:") || fail "final lacks $tag"
-    iinfo -v "$T/passes.exr" | grep -qxF -- "$want" || fail "passes lack the final's $tag ($want)"
+    want=$(grep " $tag:" "$T/final.txt") || fail "final lacks $tag"
+    grep -qxF -- "$want" "$T/passes.txt" || fail "passes lack the final's $tag ($want)"
 done
-iinfo -v "$T/passes.exr" | grep -q 'Artist: "passes test plate"' || fail "passes lack the photo's metadata"
+grep -q 'Artist: "passes test plate"' "$T/passes.txt" || fail "passes lack the photo's metadata"
 
 # 3. The id layer: integers, each listed in dfx:droplet_ids with its mesh.
-/usr/bin/python3 - "$T/passes.exr" <<'PY' || fail "id layer"
-import json, subprocess, sys
-info = subprocess.run(["iinfo", "-v", sys.argv[1]], capture_output=True, text=True).stdout
-line = next(l for l in info.splitlines() if "dfx:droplet_ids:" in l)
+/usr/bin/python3 - "$T/passes.txt" <<'PY' || fail "id layer"
+import json, sys
+line = next(l for l in open(sys.argv[1]) if "dfx:droplet_ids:" in l)
 ids = json.loads(json.loads(line.split("dfx:droplet_ids:", 1)[1].strip()))
 assert [(d["id"], d["mesh"]) for d in ids] == [(1, 0), (2, 1), (3, 2)], ids
 PY
@@ -97,9 +98,9 @@ check_rebuild "thin lens"
 
 # 5. -d half --compression piz reach the passes; the id stays float.
 render -d half --compression piz --
-iinfo -v "$T/passes.exr" | grep "channel list" | grep -q "droplets.A (half)" || fail "-d half did not reach the passes"
-iinfo -v "$T/passes.exr" | grep "channel list" | grep -q "id (float)" || fail "the id is not float in a half file"
-iinfo -v "$T/passes.exr" | grep -q 'compression: "piz"' || fail "--compression piz did not reach the passes"
+grep "channel list" "$T/passes.txt" | grep -q "droplets.A (half)" || fail "-d half did not reach the passes"
+grep "channel list" "$T/passes.txt" | grep -q "id (float)" || fail "the id is not float in a half file"
+grep -q 'compression: "piz"' "$T/passes.txt" || fail "--compression piz did not reach the passes"
 vals=$(id_values)
 [ "$vals" = "1 2 3 " ] || fail "half file: id values are '$vals'"
 

@@ -725,7 +725,12 @@ proxy_shape_from_settings(
         return fail("p0 and p1 are the same point: the axis has no direction");
     shape.kind = settings.shape;
     shape.point = point_at_depth(cam, x0, y0, depth);
-    shape.axis_end = point_at_depth(cam, x1, y1, depth);
+    const double depth1 = settings.depth1.value_or(depth);
+    if (shape.radius >= depth1)
+        return fail("radius=" + std::to_string(radius_px) + " pixels is "
+            + std::to_string(shape.radius) + " m, not less than depth1=" + std::to_string(depth1)
+            + " m: the shape would contain the camera; use a smaller radius or a larger depth1");
+    shape.axis_end = point_at_depth(cam, x1, y1, depth1);
     shape.exponent = settings.exponent;
     return true;
 }
@@ -992,6 +997,10 @@ proxy_params()
                   "plane, cylinder, spindle or sphere")
               .add("depth", &S::depth,
                   "camera-space depth (m) of the placement points (close-up default)", 1e-4, 1e6)
+              .add("depth1", &S::depth1,
+                  "cylinder/spindle: camera-space depth (m) of the p1 end; default depth (an "
+                  "axis parallel to the image); the radius stays pixels at depth",
+                  1e-4, 1e6)
               .add("hfov", &S::hfov,
                   "horizontal field of view (degrees); default the photo's dfx:hfov, else EXIF, "
                   "else 50 mm (0: EXIF, else 50 mm)",
@@ -1032,7 +1041,8 @@ ProxyGeometryOp::decl() const
               "R pixels at depth d are R·d/f metres (f = focal length in pixels).\n"
               "  plane:    center=x,y (default image centre), tilt= (normal towards camera +Y),\n"
               "            yaw= (towards +X), degrees; tilt=yaw=0 faces the camera\n"
-              "  cylinder: axis p0=x,y -> p1=x,y, radius=R (lateral surface between the ends)\n"
+              "  cylinder: axis p0=x,y -> p1=x,y, radius=R (lateral surface between the ends);\n"
+              "            depth1= puts the p1 end at another depth (a receding axis)\n"
               "  spindle:  axis p0 -> p1, radius profile r(u) = R·sin(πu)^exponent, u∈[0,1]\n"
               "  sphere:   center=x,y, radius=R\n"
               "Output (data): N.X N.Y N.Z P.X P.Y P.Z A = unit world normal, world position (m),\n"

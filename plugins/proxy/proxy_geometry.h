@@ -49,6 +49,9 @@ const char* proxy_shape_name(ProxyShape::Kind kind);
 struct ProxySettings {
     ProxyShape::Kind shape = ProxyShape::Kind::Plane;
     double depth = 0.3; ///< metres, of the placement points (a close-up)
+    /// Cylinder/spindle: camera-space depth of the p1 end (unset: `depth`, an axis
+    /// parallel to the image plane); p0 stays at `depth`, the radius is pixels there.
+    std::optional<double> depth1;
     /// Unset: the photo's dfx:hfov, else EXIF, else a 50 mm lens; 0: EXIF, else 50 mm.
     std::optional<double> hfov;
     std::optional<double> pitch, roll; ///< unset: the photo's dfx:pitch/roll, else 0

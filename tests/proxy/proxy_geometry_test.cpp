@@ -192,6 +192,53 @@ TEST(ProxyGeometry, CylinderEndsAreOpenAndAxisCanTilt)
     EXPECT_GT(channel3(r.image, 32, 32, 0).z, 0.99);
 }
 
+TEST(ProxyGeometry, CylinderAxisRecedesWithDepth1)
+{
+    // depth1 puts the p1 end at another depth. Oracle: the axis is the world line
+    // through the camera-space points of p0 at depth and p1 at depth1 (pinhole,
+    // written out here: ((x − W/2)·d/f, (H/2 − y)·d/f, −d)); every covered pixel's
+    // P lies at distance R from it, N is the unit radial direction, and the pixel
+    // of the axis point at p1 projects back to p1 (the far end looks thinner).
+    const int w = 96, h = 64;
+    const double d0 = 0.5, d1 = 0.9;
+    Render r = render(w, h, 40.0,
+        params_of({ { "shape", "cylinder" }, { "p0", "-40,20" }, { "p1", "130,44" },
+            { "radius", "6" }, { "depth", "0.5" }, { "depth1", "0.9" } }));
+    const double f = r.cam.focal_pixels, R = 6 * d0 / f;
+    auto at = [&](double x, double y, double d) {
+        return V3d((x - 0.5 * w) * d / f, (0.5 * h - y) * d / f, -d);
+    };
+    const V3d a = at(-40, 20, d0), b = at(130, 44, d1), u = (b - a).normalized();
+    double worst_p = 0, worst_n = 0;
+    int covered_left = 0, covered_right = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const double cov = coverage(r.image, x, y);
+            if (cov < 1.0f)
+                continue;
+            (x < w / 2 ? covered_left : covered_right) += 1;
+            const V3d n = channel3(r.image, x, y, 0), p = channel3(r.image, x, y, 3);
+            const V3d radial = (p - a) - (p - a).dot(u) * u;
+            worst_p = std::max(worst_p, std::abs(radial.length() - R));
+            worst_n = std::max(worst_n, (n - radial / radial.length()).length());
+        }
+    EXPECT_LE(worst_p, 1e-6 * d1);
+    EXPECT_LE(worst_n, 1e-5);
+    // The same radius in metres covers fewer pixels where the axis is farther.
+    EXPECT_GT(covered_left, covered_right);
+    // A radius that would put the camera inside the far end is refused.
+    dfx::ProxySettings settings;
+    std::string why;
+    ASSERT_TRUE(dfx::proxy_params().parse(
+        params_of({ { "shape", "cylinder" }, { "p0", "10,10" }, { "p1", "80,50" },
+            { "radius", "40" }, { "depth", "0.5" }, { "depth1", "0.001" } }),
+        settings, &why))
+        << why;
+    dfx::ProxyShape shape;
+    EXPECT_FALSE(dfx::proxy_shape_from_settings(r.cam, settings, shape, &why));
+    EXPECT_NE(why.find("depth1"), std::string::npos) << why;
+}
+
 TEST(ProxyGeometry, PlaneNormalAndHorizonCoverage)
 {
     // Plane tilted 75° (normal towards camera +Y): its horizon is the image row

@@ -26,28 +26,36 @@ def main(argv=None):
     n = args.threads
     os.makedirs(args.out, exist_ok=True)
 
-    # samples/photo/leaf.jpg --label photo
-    photo = dfx.read(os.path.join(s, "photo", "leaf.jpg"))
-    # $(cat samples/photo/leaf_proxy.txt) --label proxy
-    with open(os.path.join(s, "photo", "leaf_proxy.txt")) as f:
+    lb = os.path.join(s, "ladybird")
+    # samples/ladybird/ladybird.jpg --label photo
+    photo = dfx.read(os.path.join(lb, "ladybird.jpg"))
+    # $(cat samples/ladybird/ladybird_proxy.txt) --label stem
+    with open(os.path.join(lb, "ladybird_proxy.txt")) as f:
         verb, modifiers = dfx.parse_command(f.read().strip())
-    proxy = dfx.op(verb, [photo], nthreads=n, params=modifiers)
-    # photo proxy leaf_materials.png --strokesolve --label solve
-    solve = dfx.strokesolve(photo, proxy, os.path.join(s, "photo", "leaf_materials.png"),
-                            nthreads=n)
-    # proxy solve sunset.exr --shrescale --label env
-    env = dfx.shrescale(proxy, solve, os.path.join(s, "panoramas", "sunset.exr"), nthreads=n)
-    # proxy leaf_droplets.png --heightfield --resting
-    heights = dfx.heightfield(os.path.join(s, "photo", "leaf_droplets.png"), nthreads=n)
+    stem = dfx.op(verb, [photo], nthreads=n, params=modifiers)
+    # photo stem --dofestimate --label proxy
+    proxy = dfx.dofestimate(photo, stem, nthreads=n)
+    # photo proxy ladybird_materials.png --strokesolve:$(cat ladybird_sun.txt) --label solve
+    with open(os.path.join(lb, "ladybird_sun.txt")) as f:
+        _, sun = dfx.parse_command("--strokesolve:" + f.read().strip())
+    solve = dfx.op("strokesolve", [photo, proxy, os.path.join(lb, "ladybird_materials.png")],
+                   nthreads=n, params=sun)
+    # proxy solve forest_512.exr --shrescale --label env
+    env = dfx.shrescale(proxy, solve, os.path.join(s, "panoramas", "forest_512.exr"),
+                        nthreads=n)
+    # proxy ladybird_droplets.png --heightfield --resting
+    heights = dfx.heightfield(os.path.join(lb, "ladybird_droplets.png"), nthreads=n)
     drops = dfx.resting(proxy, heights, nthreads=n)
-    # proxy --hanging leaf_hanging.json  (appends to the resting droplets below it)
+    # proxy --hanging ladybird_hanging.json  (appends to the resting droplets below it)
     drops = dfx.hanging(proxy, meshes=drops,
-                        placements=os.path.join(s, "photo", "leaf_hanging.json"), nthreads=n)
+                        placements=os.path.join(lb, "ladybird_hanging.json"), nthreads=n)
     # --smooth:level=2 --label drops
     drops = dfx.smooth(drops, level=2, nthreads=n)
-    # photo proxy solve env drops --dropletrender --diffcomp
+    # photo proxy solve env drops --dropletrender --label coverage --diffcomp
     render = dfx.dropletrender(photo, proxy, solve, env, drops, nthreads=n)
-    final = dfx.diffcomp(render.I, render.I_aug, render.I_naug, render.M, nthreads=n)
+    composite = dfx.diffcomp(render.I, render.I_aug, render.I_naug, render.M, nthreads=n)
+    # photo --swap coverage --grain
+    final = dfx.grain(photo, composite, render.M, nthreads=n)
     # -o out/final.exr -o out/final.png
     final.write(os.path.join(args.out, "final.exr"))
     final.write(os.path.join(args.out, "final.png"))

@@ -1,34 +1,42 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: Apache-2.0
-# The README's main job: the whole droplet chain on the bundled samples with
-# default parameters -> out/final.exr and out/final.png.
+# The README's main job: the whole droplet chain on the ladybird sample
+# (samples/ladybird/, a sunlit grass stem) -> out/final.exr and out/final.png.
 #
-#   photo ─ proxy (cylinder, samples/photo/leaf_proxy.txt)
-#         ─ strokesolve (material strokes)       -> E_sun, L_env, albedo texture
-#         ─ shrescale (CC0 sunset panorama)      -> rescaled environment
-#         ─ heightfield + resting (droplet strokes) + hanging (JSON list) + smooth
-#         ─ dropletrender (Embree)               -> I, I_aug, I_naug, M
-#         ─ diffcomp                             -> final EXR + PNG preview
+#   photo ─ proxy (cylinder along the stem, receding: samples/ladybird/ladybird_proxy.txt)
+#         ─ dofestimate                          -> focus distance + lens radius on the proxy
+#         ─ strokesolve (material strokes, the sun direction read off the photo)
+#                                                -> E_sun, L_env, albedo texture
+#         ─ shrescale (CC0 forest panorama)      -> rescaled environment
+#         ─ heightfield + resting (6 beads) + hanging (4 pendant drops, JSON) + smooth
+#         ─ dropletrender (Embree, thin lens)    -> I, I_aug, I_naug, M
+#         ─ diffcomp                             -> composite
+#         ─ grain (the photo's noise on the changed pixels) -> final EXR + PNG preview
+#
+# It runs without a warning. samples/ladybird/README.md says how each input was made
+# and why the sun is given (a cylinder constrains it only across its axis).
 #
 # DFXTOOL overrides the host (default: build/bin/dfxtool); extra arguments are
 # passed to dfxtool before the chain (e.g. --threads 2 -v --runstats); DFX_DEMO_OUT
 # overrides the output folder (default: out/). samples/run_demo.py is the same
-# job from Python.
+# job from Python; samples/run_leaf.sh is the former main job (the backlit leaf).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 dfxtool="${DFXTOOL:-$root/build/bin/dfxtool}"
 out="${DFX_DEMO_OUT:-$root/out}"
 mkdir -p "$out"
 s="$root/samples"
+l="$s/ladybird"
 # shellcheck disable=SC2046
 "$dfxtool" "$@" \
-    "$s/photo/leaf.jpg" --label photo \
-    $(cat "$s/photo/leaf_proxy.txt") --label proxy \
-    photo proxy "$s/photo/leaf_materials.png" --strokesolve --label solve \
-    proxy solve "$s/panoramas/sunset.exr" --shrescale --label env \
-    proxy "$s/photo/leaf_droplets.png" --heightfield --resting \
-    proxy --hanging "$s/photo/leaf_hanging.json" \
+    "$l/ladybird.jpg" --label photo \
+    $(cat "$l/ladybird_proxy.txt") --label stem \
+    photo stem --dofestimate --label proxy \
+    photo proxy "$l/ladybird_materials.png" --strokesolve:$(cat "$l/ladybird_sun.txt") --label solve \
+    proxy solve "$s/panoramas/forest_512.exr" --shrescale --label env \
+    proxy "$l/ladybird_droplets.png" --heightfield --resting \
+    proxy --hanging "$l/ladybird_hanging.json" \
     --smooth:level=2 --label drops \
-    photo proxy solve env drops --dropletrender \
-    --diffcomp -o "$out/final.exr" -o "$out/final.png"
+    photo proxy solve env drops --dropletrender --label coverage \
+    --diffcomp photo --swap coverage --grain -o "$out/final.exr" -o "$out/final.png"
 echo "demo: wrote $out/final.exr and $out/final.png"

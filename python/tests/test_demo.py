@@ -19,16 +19,19 @@ import pytest
 
 from conftest import DFXTOOL, SAMPLES, SOURCE, assert_same_bits, assert_same_image_files, run_dfxtool
 
-PHOTO = os.path.join(SAMPLES, "photo", "leaf.jpg")
-MATERIALS = os.path.join(SAMPLES, "photo", "leaf_materials.png")
-PANORAMA = os.path.join(SAMPLES, "panoramas", "sunset.exr")
-DROPLETS = os.path.join(SAMPLES, "photo", "leaf_droplets.png")
-HANGING = os.path.join(SAMPLES, "photo", "leaf_hanging.json")
-with open(os.path.join(SAMPLES, "photo", "leaf_proxy.txt")) as _f:
+LADYBIRD = os.path.join(SAMPLES, "ladybird")
+PHOTO = os.path.join(LADYBIRD, "ladybird.jpg")
+MATERIALS = os.path.join(LADYBIRD, "ladybird_materials.png")
+PANORAMA = os.path.join(SAMPLES, "panoramas", "forest_512.exr")
+DROPLETS = os.path.join(LADYBIRD, "ladybird_droplets.png")
+HANGING = os.path.join(LADYBIRD, "ladybird_hanging.json")
+with open(os.path.join(LADYBIRD, "ladybird_proxy.txt")) as _f:
     PROXY_COMMAND = _f.read().strip()
+with open(os.path.join(LADYBIRD, "ladybird_sun.txt")) as _f:
+    SUN = _f.read().strip()
 
-IMAGES = ["proxy.exr", "solve.exr", "env.exr", "heightfield.exr", "I.exr", "I_aug.exr",
-          "I_naug.exr", "M.exr", "final.exr", "final.png"]
+IMAGES = ["stem.exr", "proxy.exr", "solve.exr", "env.exr", "heightfield.exr", "I.exr",
+          "I_aug.exr", "I_naug.exr", "M.exr", "composite.exr", "final.exr", "final.png"]
 MESHES = ["resting.obj", "hanging.obj", "smooth.obj"]
 
 
@@ -40,8 +43,10 @@ def dfxtool_dir(tmp_path_factory):
     result = run_dfxtool(
         "--threads", "2",
         PHOTO, "--label", "photo",
-        PROXY_COMMAND, "--label", "proxy", "-o", o("proxy.exr"),
-        "photo", "proxy", MATERIALS, "--strokesolve", "--label", "solve", "-o", o("solve.exr"),
+        PROXY_COMMAND, "--label", "stem", "-o", o("stem.exr"),
+        "photo", "stem", "--dofestimate", "--label", "proxy", "-o", o("proxy.exr"),
+        "photo", "proxy", MATERIALS, "--strokesolve:" + SUN, "--label", "solve",
+        "-o", o("solve.exr"),
         "proxy", "solve", PANORAMA, "--shrescale", "--label", "env", "-o", o("env.exr"),
         "proxy", DROPLETS, "--heightfield", "-o", o("heightfield.exr"),
         "--resting", "-o", o("resting.obj"),
@@ -52,7 +57,8 @@ def dfxtool_dir(tmp_path_factory):
         "-o", o("I_naug.exr"), "--label", "rN", "--pop",
         "-o", o("I_aug.exr"), "--label", "rA", "--pop",
         "-o", o("I.exr"), "rA", "rN", "rM",
-        "--diffcomp", "-o", o("final.exr"), "-o", o("final.png"))
+        "--diffcomp", "-o", o("composite.exr"), "photo", "--swap", "rM",
+        "--grain", "-o", o("final.exr"), "-o", o("final.png"))
     (d / "stderr.txt").write_text(result.stderr)
     return d
 
@@ -68,8 +74,11 @@ def python_run(tmp_path_factory, dfx):
     warnings.simplefilter("always")
     r["photo"] = photo = dfx.read(PHOTO)
     verb, modifiers = dfx.parse_command(PROXY_COMMAND)
-    r["proxy"] = proxy = dfx.op(verb, [photo], nthreads=n, params=modifiers)
-    r["solve"] = solve = dfx.op("strokesolve", [photo, proxy, MATERIALS], nthreads=n)
+    r["stem"] = stem = dfx.op(verb, [photo], nthreads=n, params=modifiers)
+    r["proxy"] = proxy = dfx.dofestimate(photo, stem, nthreads=n)
+    _, sun = dfx.parse_command("--strokesolve:" + SUN)
+    r["solve"] = solve = dfx.op("strokesolve", [photo, proxy, MATERIALS], nthreads=n,
+                                params=sun)
     r["env"] = env = dfx.shrescale(proxy, solve, PANORAMA, nthreads=n)
     r["heightfield"] = heights = dfx.heightfield(DROPLETS, nthreads=n)
     r["resting"] = resting = dfx.resting(proxy, heights, nthreads=n)
@@ -77,7 +86,8 @@ def python_run(tmp_path_factory, dfx):
     r["smooth"] = drops = dfx.smooth(hanging, level=2, nthreads=n)
     render = dfx.dropletrender(photo, proxy, solve, env, drops, nthreads=n)
     r.update(I=render.I, I_aug=render.I_aug, I_naug=render.I_naug, M=render.M)
-    r["final"] = dfx.diffcomp(*render, nthreads=n)
+    r["composite"] = composite = dfx.diffcomp(*render, nthreads=n)
+    r["final"] = dfx.grain(photo, composite, render.M, nthreads=n)
     caught.__exit__(None, None, None)
     for name in IMAGES + MESHES:
         dfx.write(r[name.split(".")[0]], str(d / name))
@@ -105,13 +115,15 @@ def test_meshes_equal_dfxtool(dfxtool_dir, python_run, name):
 
 
 def test_warnings_are_dfxtools(dfxtool_dir, python_run):
-    # dfxtool's "WARNING: --verb : why" lines are Python's "verb: why" warnings.
+    # dfxtool's "WARNING: --verb : why" lines are Python's "verb: why" warnings, and
+    # the main job has none (issue 12: the model holds on this sample).
     _, r = python_run
     told = sorted(re.findall(r"dfxtool WARNING: --(\S+) : (.*)",
                              (dfxtool_dir / "stderr.txt").read_text()))
     caught = sorted(tuple(str(w.message).split(": ", 1)) for w in r["warnings"]
                     if issubclass(w.category, dfx_warning()))
-    assert told and caught == [tuple(x) for x in told]
+    assert caught == [tuple(x) for x in told]
+    assert told == [], told
 
 
 def dfx_warning():
@@ -124,6 +136,7 @@ def test_run_demo_py_writes_what_run_demo_sh_writes(tmp_path):
     sh = subprocess.run(["bash", os.path.join(SAMPLES, "run_demo.sh"), "--threads", "2"],
                         env=env, capture_output=True, text=True)
     assert sh.returncode == 0, sh.stderr
+    assert "WARNING" not in sh.stderr, sh.stderr
     py = subprocess.run([sys.executable, os.path.join(SAMPLES, "run_demo.py"), "--out",
                          str(tmp_path / "py"), "--threads", "2"], capture_output=True, text=True,
                         cwd=SOURCE)

@@ -1,0 +1,105 @@
+#!/usr/bin/python3
+# SPDX-License-Identifier: GPL-2.0-or-later
+"""Draw the stroke images of ladybird.jpg: ladybird_materials.png and ladybird_droplets.png.
+
+Run from anywhere with Debian's python (numpy) and oiiotool on PATH:
+    /usr/bin/python3 samples/ladybird/make_ladybird_strokes.py
+
+Both follow the stem, the cylinder of ladybird_proxy.txt (read here): its axis runs from
+p0 to p1 in pixels; its apparent half-width is `radius` at p0 (pixels at p0's depth) and
+radius·depth/depth1 at p1, since a point of the axis at fraction u from p0 has the camera
+depth (1 − u)·depth + u·depth1 (u taken along the image axis: a first-order approximation).
+
+ladybird_materials.png (plugins/strokesolve/README.md encoding, one channel,
+label = round(value·255)): label 1 = material 1 (the green stem) lit by the sun.
+Strokes are 5 px wide lines parallel to the axis at offsets −0.15, 0.15, 0.4 and 0.65 of
+the local half-width above it (the normals from facing the camera to the lit top; the
+underside is left out: it is lit by the green meadow around it, not by a blue sky, and
+strokes there made the solve's colour-order constraints bind), in
+pieces along the stem that leave out: the pale node at x 1060–1130, the ladybird and its
+shadow at x 1660–1930, and the ends (x < 1020, x > 1960).
+
+ladybird_droplets.png (white strokes for --heightfield): 6 beads along the stem, ellipses
+elongated along the axis (semi-axes a along, b across), centred a little above the axis
+(offset −0.15 half-widths, towards the lit top); b stays ≤ 0.62 of the half-width so the
+whole droplet lies on the proxy.
+"""
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+here = os.path.dirname(os.path.abspath(__file__))
+photo = os.path.join(here, "ladybird.jpg")
+W, H = 2560, 1600
+
+
+def proxy_params():
+    text = open(os.path.join(here, "ladybird_proxy.txt")).read().strip()
+    fields = dict(kv.split("=", 1) for kv in text.split(":")[1:])
+    p0 = np.array([float(v) for v in fields["p0"].split(",")])
+    p1 = np.array([float(v) for v in fields["p1"].split(",")])
+    d0 = float(fields["depth"])
+    d1 = float(fields.get("depth1", d0))
+    return p0, p1, float(fields["radius"]), d0, d1
+
+
+p0, p1, radius, d0, d1 = proxy_params()
+axis = p1 - p0
+length = float(np.hypot(*axis))
+u_dir = axis / length
+n_dir = np.array([u_dir[1], -u_dir[0]])  # across the axis, pointing up in the image
+
+yy, xx = np.mgrid[0:H, 0:W] + 0.5  # pixel centres
+rel_x, rel_y = xx - p0[0], yy - p0[1]
+along = rel_x * u_dir[0] + rel_y * u_dir[1]  # pixels from p0 along the axis
+across = rel_x * n_dir[0] + rel_y * n_dir[1]  # pixels above the axis
+u = np.clip(along / length, 0.0, 1.0)
+half_width = radius * d0 / ((1.0 - u) * d0 + u * d1)  # apparent radius, pixels
+
+
+def excluded(x):
+    return (x < 1020) | ((x > 1060) & (x < 1130)) | ((x > 1660) & (x < 1930)) | (x > 1960)
+
+
+# Material strokes: 5 lines across the stem, 5 px wide, along all of the kept stem.
+materials = np.zeros((H, W), np.uint8)
+for offset in (-0.15, 0.15, 0.4, 0.65):
+    line = np.abs(across - offset * half_width) <= 2.5
+    line &= (along > 0) & (along < length) & ~excluded(xx)
+    materials[line] = 1
+
+# Droplet strokes: (x of the centre on the axis, a, b) in pixels.
+beads = [(1170, 18, 11), (1260, 26, 12), (1365, 15, 10), (1460, 24, 13), (1552, 14, 10),
+         (1625, 11, 8)]
+droplets = np.zeros((H, W), np.uint8)
+for bx, a, b in beads:
+    s = (bx - p0[0]) / u_dir[0]  # along-axis position of the bead whose axis point has x = bx
+    centre_across = -0.15 * radius * d0 / ((1 - s / length) * d0 + s / length * d1)
+    hw = radius * d0 / ((1 - s / length) * d0 + s / length * d1)
+    if b > 0.62 * hw:
+        sys.exit("bead at x=%d: b=%d is more than 0.62 of the half-width %.1f" % (bx, b, hw))
+    inside = ((along - s) / a) ** 2 + ((across - centre_across) / b) ** 2 <= 1.0
+    droplets[inside] = 255
+
+
+def write_png(labels, out_png, tmp):
+    pgm = os.path.join(tmp, "labels.pgm")
+    with open(pgm, "wb") as f:
+        f.write(b"P5\n%d %d\n255\n" % (W, H))
+        f.write(labels.tobytes())
+    # Tagged sRGB so the reader resolves its colour space (a data input is never
+    # converted); the temporary path is kept out of the file.
+    subprocess.run(["oiiotool", pgm, "-d", "uint8", "--attrib", "oiio:ColorSpace", "sRGB",
+                    "--eraseattrib", "Software", "--eraseattrib", "Exif:ImageHistory",
+                    "-o", out_png], check=True)
+
+
+with tempfile.TemporaryDirectory() as tmp:
+    write_png(materials, os.path.join(here, "ladybird_materials.png"), tmp)
+    write_png(droplets, os.path.join(here, "ladybird_droplets.png"), tmp)
+print("wrote ladybird_materials.png (%d stroke pixels) and ladybird_droplets.png (%d beads, "
+      "%d pixels)" % (int((materials > 0).sum()), len(beads), int((droplets > 0).sum())),
+      file=sys.stderr)

@@ -140,6 +140,7 @@ run_operator(const Operator& op, std::vector<Item> inputs, const Params& params,
     ctx.color = options.color;
     ctx.nthreads = options.nthreads;
     ctx.roi = options.roi;
+    ctx.frame = options.frame;
     ctx.verbose = options.verbose;
     ctx.progress = options.progress;
     outputs.clear();

@@ -14,8 +14,20 @@
 #include <dfx/mesh.h>
 #include <dfx/param_table.h>
 #include <dfx/result.h>
+#include <dfx/sampling.h>
 
 namespace dfx {
+
+unsigned
+OpContext::seed_for_frame(unsigned seed, bool fixed) const
+{
+    if (fixed || !frame)
+        return seed;
+    // A splitmix64 hash of (seed, frame): neighbouring frames get unrelated
+    // streams; the range matches the seed= modifiers' [0, 2^31).
+    const uint64_t key = (uint64_t(seed) << 32) ^ uint64_t(uint32_t(*frame));
+    return unsigned(mix64(key ^ 0x6672616d65ULL) & 0x7fffffffULL);
+}
 
 const ParamDesc*
 OpDecl::find_param(const std::string& param_name) const

@@ -71,6 +71,7 @@ struct DropletRenderSettings {
     std::optional<Imath::V3f> esun; ///< override dfx:Esun (R, G, B)
     std::optional<Imath::V3f> sundir; ///< override dfx:sundir (towards the sun, world)
     std::string passes; ///< write the compositor passes to this EXR (the operator does)
+    std::string tile; ///< "i/n": render band i of n and output only it (the operator crops)
     // Depth of field (README "Depth of field"): a thin lens of radius `aperture`
     // focused at `focus`, or from fstop and the focal length, or the proxy's
     // dfx:lens_aperture / dfx:focus_distance (DofEstimate), or EXIF FNumber.

@@ -3,11 +3,14 @@
 #include <cstdio>
 
 #include <dfx/image_io.h>
+#include <dfx/layouts.h>
 #include <dfx/metadata.h>
+#include <dfx/tiles.h>
 
 #include "droplet_render.h"
 
 using OIIO::ImageBuf;
+using OIIO::ImageSpec;
 
 namespace dfx {
 
@@ -36,7 +39,9 @@ dropletrender_params()
                   "four corners agree within this relative spread keeps them (0: every pixel takes "
                   "spp)",
                   0, 1)
-              .add("seed", &S::seed, "random seed (results are bit-identical for any thread count)",
+              .add("seed", &S::seed,
+                  "random seed (results are bit-identical for any thread count); under --frames or "
+                  "--manifest each frame hashes it with its number unless seed= is given",
                   0, 2147483647)
               .add("depth", &S::depth, "maximum interactions per path (>= 8 recommended)", 1, 64)
               .add("cutoff", &S::cutoff,
@@ -110,7 +115,11 @@ dropletrender_params()
                   "real focal length, mm (default: EXIF FocalLength, else 18 / tan(hfov/2), the "
                   "35 mm equivalent)",
                   0.1, 10000)
-              .add("passes", &S::passes, "write the compositor passes to this multi-layer EXR");
+              .add("passes", &S::passes, "write the compositor passes to this multi-layer EXR")
+              .add("tile", &S::tile,
+                  "I/N: render only band I of N (rows (I-1)H/N to IH/N) and output it as an image "
+                  "whose data window is the band (the display window stays the photo's); its "
+                  "pixels equal the full render's bit for bit (--mergetiles joins the bands)");
     return table;
 }
 
@@ -173,15 +182,44 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     if (!dropletrender_params().parse(params, s, ctx))
         return false;
     s.progress = ctx.progress;
+    // Each frame of a sequence has its own noise unless seed= fixes it.
+    s.seed = ctx.seed_for_frame(s.seed, params.has("seed"));
 
-    const Item& photo = inputs[0];
+    const Item& full_photo = inputs[0];
+    // A tile: the band is traced (photons, adaptive sampling and the sky-light
+    // grid still see the whole image, so its pixels are the full render's) and
+    // every output is cropped to it.
+    TileSplit tile;
+    OIIO::ROI roi;
+    if (!s.tile.empty()) {
+        std::string why;
+        if (!parse_tile(s.tile, tile, &why))
+            return ctx.fail("tile=" + s.tile + ": " + why);
+        roi = tile_roi(full_photo.image->spec(), tile);
+    }
+    auto crop = [&](ImageBuf& b) {
+        if (!tile.defined())
+            return true;
+        ImageBuf cropped;
+        if (!crop_to(cropped, b, roi))
+            return ctx.fail("tile=" + s.tile + ": " + cropped.geterror());
+        b = std::move(cropped);
+        return true;
+    };
+    Item photo = full_photo;
+    if (tile.defined()) {
+        auto cropped = std::make_shared<ImageBuf>(*full_photo.image);
+        if (!crop(*cropped))
+            return false;
+        photo.image = cropped;
+    }
     static const MeshList no_meshes;
     const bool have_meshes = inputs.size() > 4 && inputs[4].meshes;
     const MeshList& drops = have_meshes ? *inputs[4].meshes : no_meshes;
 
     DropletRenderResult result;
-    droplet_render(result, *photo.image, *inputs[1].image, *inputs[2].image, *inputs[3].image,
-        drops, s, {}, ctx.nthreads);
+    droplet_render(result, *full_photo.image, *inputs[1].image, *inputs[2].image, *inputs[3].image,
+        drops, s, roi, ctx.nthreads);
     if (!forward_result(result, ctx))
         return false;
     if (!have_meshes)
@@ -189,8 +227,33 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     else if (have_meshes && drops.empty())
         ctx.warn("the droplet mesh list is empty: identity (outputs are the photo, M = 0)");
 
+    const std::string& passes_path = s.passes;
+    auto write_passes = [&](ImageBuf& passes) {
+        std::string why;
+        if (!crop(passes))
+            return false;
+        if (!write_image_atomic(passes, passes_path, OIIO::TypeHalf, &why))
+            return ctx.fail("passes=" + passes_path + ": " + why);
+        ctx.info("passes written to " + passes_path);
+        return true;
+    };
     if (result.identity) {
-        // Identity is free: the same shared photo image three times, M = 0.
+        // Identity is free: the same shared photo image three times, M = 0;
+        // passes= still gets its file (all zero: no droplet, no shadow, no caustic).
+        if (!passes_path.empty()) {
+            const ImageSpec& ps = full_photo.image->spec();
+            ImageSpec pspec(ps.width, ps.height, 8, OIIO::TypeFloat);
+            pspec.x = ps.x, pspec.y = ps.y;
+            pspec.full_x = ps.full_x, pspec.full_y = ps.full_y;
+            pspec.full_width = ps.full_width, pspec.full_height = ps.full_height;
+            pspec.channelnames = k_render_passes_layout.channel_names();
+            ImageBuf passes(pspec, OIIO::InitializePixels::Yes);
+            copy_dfx_metadata(passes.specmod(), inputs[1].image->spec());
+            if (!write_passes(passes))
+                return false;
+        }
+        if (!crop(result.M))
+            return false;
         outputs = { photo, photo, photo, Item::data(std::move(result.M), "dropletrender") };
         return true;
     }
@@ -230,13 +293,11 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
 
     for (ImageBuf* b : { &result.I_aug, &result.I_naug, &result.M, &result.passes })
         copy_dfx_metadata(b->specmod(), inputs[1].image->spec());
-    const std::string& passes_path = s.passes;
-    if (!passes_path.empty()) {
-        std::string why;
-        if (!write_image_atomic(result.passes, passes_path, OIIO::TypeHalf, &why))
-            return ctx.fail("passes=" + passes_path + ": " + why);
-        ctx.info("passes written to " + passes_path);
-    }
+    if (!passes_path.empty() && !write_passes(result.passes))
+        return false;
+    for (ImageBuf* b : { &result.I_aug, &result.I_naug, &result.M })
+        if (!crop(*b))
+            return false;
     outputs = { photo, Item::colour(std::move(result.I_aug), photo.colorspace, "dropletrender"),
         Item::colour(std::move(result.I_naug), photo.colorspace, "dropletrender"),
         Item::data(std::move(result.M), "dropletrender") };

@@ -22,7 +22,10 @@ grain_params()
     using S = GrainSettings;
     static const auto table
         = ParamTable<S>()
-              .add("seed", &S::seed, "noise seed (the same seed, the same grain)", 0, 2147483647)
+              .add("seed", &S::seed,
+                  "noise seed (the same seed, the same grain); under --frames or --manifest each "
+                  "frame hashes it with its number unless seed= is given",
+                  0, 2147483647)
               .add("block", &S::block, "flat-patch size in pixels", 4, 64)
               .add("levels", &S::levels, "signal-level bins of the noise fit", 1, 256)
               .add("min_blocks", &S::min_blocks, "flat patches a level bin needs", 1, 1000000)
@@ -513,6 +516,8 @@ GrainOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Params& para
     GrainSettings settings;
     if (!grain_params().parse(params, settings, ctx))
         return false;
+    // Each frame of a sequence has its own grain unless seed= fixes it.
+    settings.seed = int(ctx.seed_for_frame(unsigned(settings.seed), params.has("seed")));
     GrainResult result
         = grain(*inputs[0].image, *inputs[1].image, *inputs[2].image, settings, {}, ctx.nthreads);
     if (!forward_result(result, ctx))

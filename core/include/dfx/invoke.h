@@ -13,6 +13,7 @@
 // warnings are shown, progress display, what happens to the outputs.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -57,6 +58,7 @@ struct RunOptions {
     ColorContext* color = nullptr; ///< required: colour inputs are converted with it
     int nthreads = 0; ///< 0 = all cores
     OIIO::ROI roi; ///< undefined = all; refused for operators without supports_roi
+    std::optional<int> frame; ///< the frame of a sequence (OpContext::frame)
     bool verbose = false;
     ProgressFn progress;
 };

@@ -14,6 +14,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -144,6 +145,9 @@ struct OpContext {
     /// Region to compute; undefined = all. Only set for operators whose
     /// declaration has supports_roi.
     OIIO::ROI roi;
+    /// The frame (or manifest row) being run, when the host runs a sequence
+    /// (dfxtool --frames / --manifest); unset for a single run.
+    std::optional<int> frame;
     ProgressFn progress;
     bool verbose = false;
     std::vector<std::string> warnings;
@@ -158,6 +162,11 @@ struct OpContext {
         error = std::move(message);
         return false;
     }
+    /// The seed an operator renders with: `seed` as given when there is no
+    /// frame or when the user fixed it (`fixed`: the seed= modifier was given),
+    /// else a hash of (seed, frame) in [0, 2^31), so every frame of a sequence
+    /// has its own deterministic noise (docs/design.md, "Frames and seeds").
+    unsigned seed_for_frame(unsigned seed, bool fixed) const;
     void report_progress(double fraction) const
     {
         if (progress)

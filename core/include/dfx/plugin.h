@@ -14,7 +14,8 @@
 
 /// Bump whenever Operator, OpDecl, Item, Params or OpContext change layout.
 /// 2: Params records reads of undeclared names. 3: OpContext::roi, OpDecl::supports_roi.
-#define DFX_PLUGIN_ABI_VERSION 3
+/// 4: OpContext::frame.
+#define DFX_PLUGIN_ABI_VERSION 4
 
 namespace dfx {
 

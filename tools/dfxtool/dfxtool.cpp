@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "dfxtool.h"
+#include "farm.h"
+#include "frames.h"
 
 #include <sys/resource.h>
 #include <unistd.h>
@@ -13,6 +15,7 @@
 #include <cstring>
 #include <algorithm>
 #include <limits>
+#include <optional>
 
 #include <OpenImageIO/imageio.h>
 #include <OpenImageIO/strutil.h>
@@ -27,6 +30,7 @@
 #include <dfx/output_commit.h>
 #include <dfx/param_table.h>
 #include <dfx/progress.h>
+#include <dfx/tiles.h>
 
 namespace fs = std::filesystem;
 using OIIO::Strutil::fmt::format;
@@ -80,119 +84,6 @@ parse_arg(const std::string& arg)
             parsed.modifiers.emplace_back(pieces[i].substr(0, eq), pieces[i].substr(eq + 1));
     }
     return parsed;
-}
-
-bool
-parse_frame_range(const std::string& text, std::vector<int>& frames, std::string* error)
-{
-    frames.clear();
-    auto fail = [&](const std::string& why) {
-        if (error)
-            *error = why;
-        frames.clear();
-        return false;
-    };
-    const std::string usage = " (use 1-10, 1-10x2 or 1,3,5)";
-    // A frame number: a decimal integer within int (no "1.5", no wrap of 99999999999).
-    auto number = [&](const std::string& t, long long& v) {
-        return param_text::parse_integer(t, v) && v >= std::numeric_limits<int>::min()
-            && v <= std::numeric_limits<int>::max();
-    };
-    // Count first, in 64 bits, so a huge range fails before anything is allocated.
-    struct Piece {
-        long long first, last, step;
-    };
-    std::vector<Piece> pieces;
-    double count = 0;
-    for (auto& piece_sv : OIIO::Strutil::splitsv(text, ",")) {
-        std::string piece = OIIO::Strutil::strip(piece_sv);
-        long long step = 1;
-        const size_t x = piece.find('x');
-        if (x != std::string::npos) {
-            if (!param_text::parse_integer(piece.substr(x + 1), step) || step <= 0
-                || step > std::numeric_limits<int>::max())
-                return fail("bad frame step '" + piece.substr(x + 1) + "' in '" + text
-                    + "' (a whole number from 1 to 2147483647)");
-            piece = piece.substr(0, x);
-        }
-        // "N" or "N-M"; either may be negative ("-5--1").
-        const size_t dash = piece.find('-', 1);
-        long long first = 0, last = 0;
-        if (dash == std::string::npos) {
-            if (!number(piece, first))
-                return fail("bad frame range '" + text + "': '" + piece
-                    + "' is not a frame number within [-2147483648, 2147483647]" + usage);
-            last = first;
-        } else if (!number(piece.substr(0, dash), first) || !number(piece.substr(dash + 1), last)) {
-            return fail("bad frame range '" + text + "': '" + piece
-                + "' is not FIRST-LAST with whole numbers within [-2147483648, 2147483647]"
-                + usage);
-        }
-        pieces.push_back({ first, last, step });
-        count += double((first <= last ? last - first : first - last) / step + 1);
-    }
-    if (pieces.empty())
-        return fail("empty frame range '" + text + "'");
-    // Each frame runs the whole command: a count no one means to run is a typo.
-    constexpr double max_frames = 1e6;
-    if (count > max_frames)
-        return fail(format("frame range '{}' has {:.0f} frames, more than the {:.0f} dfxtool runs "
-                           "in one command",
-            text, count, max_frames));
-    std::string why;
-    if (!check_memory(count * sizeof(int), "frame range '" + text + "'", &why))
-        return fail(why);
-    frames.reserve(size_t(count));
-    for (const Piece& p : pieces) {
-        // 64-bit counters: the last step cannot overflow past INT_MAX.
-        if (p.first <= p.last)
-            for (long long f = p.first; f <= p.last; f += p.step)
-                frames.push_back(int(f));
-        else
-            for (long long f = p.first; f >= p.last; f -= p.step)
-                frames.push_back(int(f));
-    }
-    return true;
-}
-
-std::string
-substitute_frame(const std::string& text, int frame, bool* changed)
-{
-    std::string out;
-    bool any = false;
-    for (size_t i = 0; i < text.size();) {
-        const char c = text[i];
-        if (c == '#' || c == '@') {
-            int width = 0;
-            while (i < text.size() && (text[i] == '#' || text[i] == '@')) {
-                width += text[i] == '#' ? 4 : 1;
-                ++i;
-            }
-            out += format("{:0{}d}", frame, width);
-            any = true;
-        } else if (c == '%' && i + 1 < text.size()) {
-            size_t j = i + 1;
-            while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j])))
-                ++j;
-            if (j < text.size() && text[j] == 'd') {
-                const std::string spec = text.substr(i, j - i + 1);
-                char buf[64];
-                std::snprintf(buf, sizeof(buf), spec.c_str(), frame);
-                out += buf;
-                any = true;
-                i = j + 1;
-            } else {
-                out += c;
-                ++i;
-            }
-        } else {
-            out += c;
-            ++i;
-        }
-    }
-    if (changed)
-        *changed = any;
-    return out;
 }
 
 // ---------------------------------------------------------------------------
@@ -307,6 +198,11 @@ public:
     bool set_runstats(const Builtin&, const std::string&) { return m_runstats = true; }
     bool set_no_clobber(const Builtin&, const std::string&) { return m_no_clobber = true; }
     bool set_frames(const Builtin&, const std::string& value);
+    bool set_manifest(const Builtin&, const std::string& value)
+    {
+        m_manifest_path = value;
+        return true;
+    }
     bool set_colorconfig(const Builtin&, const std::string& value);
     bool set_threads(const Builtin&, const std::string& value);
     bool set_maxmem(const Builtin&, const std::string& value);
@@ -323,6 +219,7 @@ public:
     bool run_dup(const Builtin& b, const ParsedArg& parsed, const Values& values);
     bool run_swap(const Builtin& b, const ParsedArg& parsed, const Values& values);
     bool run_pop(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_mergetiles(const Builtin& b, const ParsedArg& parsed, const Values& values);
 
 private:
     bool parse_globals(std::vector<std::string>& positional);
@@ -354,6 +251,8 @@ private:
     int m_threads = 0;
     std::string m_frames;
     bool m_frames_given = false; // --frames "" is an error, not "no frames"
+    std::string m_manifest_path;
+    std::optional<int> m_frame; // the frame (or manifest row) being run
     std::vector<std::string> m_immediate; // --help, --version, ...
     std::string m_help_op;
 
@@ -394,6 +293,10 @@ builtins()
             "Run the command once per frame (1-10, 1-10x2, 1,3,5); '#' = 4 digits, '@' = 1 digit, "
             "'%04d' in arguments",
             {}, &T::set_frames, nullptr },
+        { "manifest", "FILE", 1, "General",
+            "Run the command once per row of a CSV/JSON table: '{column}' is the row's value, the "
+            "row number (1-based; --frames selects rows) is the frame number",
+            {}, &T::set_manifest, nullptr },
         { "maxmem", "SIZE", 1, "General",
             "Memory budget checked before large allocations (512M, 4G, ...; default half of RAM)",
             {}, &T::set_maxmem, nullptr },
@@ -420,6 +323,11 @@ builtins()
         { "dup", "", 0, "Stack", "Push a copy of the top item", {}, nullptr, &T::run_dup },
         { "swap", "", 0, "Stack", "Swap the two top items", {}, nullptr, &T::run_swap },
         { "pop", "", 0, "Stack", "Discard the top item", {}, nullptr, &T::run_pop },
+        { "mergetiles", "N", 1, "Stack",
+            "Pop N tiles (--dropletrender:tile=I/N outputs, read from files) and push the image "
+            "they make: each at its data window, equal where they overlap, covering the display "
+            "window",
+            {}, nullptr, &T::run_mergetiles },
     };
     return table;
 }
@@ -589,12 +497,17 @@ int
 Tool::run_sequence(const std::vector<std::string>& positional)
 {
     std::vector<int> frames;
-    if (m_frames_given) {
-        std::string why;
-        if (!parse_frame_range(m_frames, frames, &why)) {
-            error("--frames", why);
-            return EXIT_FAILURE;
-        }
+    std::string why;
+    if (m_frames_given && !parse_frame_range(m_frames, frames, &why)) {
+        error("--frames", why);
+        return EXIT_FAILURE;
+    }
+    Manifest manifest;
+    if (!m_manifest_path.empty()
+        && !(read_manifest(m_manifest_path, manifest, &why)
+            && select_manifest_rows(manifest, m_frames_given, frames, &why))) {
+        error(m_frames_given ? "--frames" : "--manifest", why);
+        return EXIT_FAILURE;
     }
     const auto start = std::chrono::steady_clock::now();
     if (frames.empty()) {
@@ -603,8 +516,12 @@ Tool::run_sequence(const std::vector<std::string>& positional)
     } else {
         for (size_t f = 0; f < frames.size(); ++f) {
             std::vector<std::string> args;
-            for (const std::string& a : positional)
-                args.push_back(substitute_frame(a, frames[f]));
+            if (!expand_arguments(positional, frames[f],
+                    m_manifest_path.empty() ? nullptr : &manifest, args, &why)) {
+                error(m_manifest_path.empty() ? "--frames" : "--manifest", why);
+                return EXIT_FAILURE;
+            }
+            m_frame = frames[f];
             const auto t0 = std::chrono::steady_clock::now();
             if (!execute(args))
                 return EXIT_FAILURE;
@@ -878,6 +795,37 @@ Tool::run_pop(const Builtin& b, const ParsedArg&, const Values&)
 }
 
 bool
+Tool::run_mergetiles(const Builtin& b, const ParsedArg&, const Values& values)
+{
+    const std::string cmd = std::string("--") + b.name;
+    long long n = 0;
+    if (!param_text::parse_integer(values[0], n) || n < 1 || n > 65536)
+        return error(cmd, "'" + values[0] + "' is not a tile count (1 to 65536)");
+    if (!need_stack(b, size_t(n)))
+        return false;
+    std::vector<const OIIO::ImageBuf*> tiles;
+    std::vector<std::string> names;
+    const size_t first = m_stack.size() - size_t(n);
+    for (size_t k = first; k < m_stack.size(); ++k) {
+        if (!m_stack[k].image)
+            return error(cmd, "'" + m_stack[k].source + "' is a mesh list, not a tile");
+        tiles.push_back(m_stack[k].image.get());
+        names.push_back(m_stack[k].source);
+    }
+    auto merged = std::make_shared<OIIO::ImageBuf>();
+    std::string why;
+    if (!paste_tiles(*merged, tiles, names, &why))
+        return error(cmd, why);
+    Item item = m_stack[first];
+    item.image = merged;
+    item.source = "mergetiles";
+    m_stack.resize(first);
+    m_stack.push_back(std::move(item));
+    m_modified_since_write = true;
+    return true;
+}
+
+bool
 Tool::write_top(const std::string& path, const ParsedArg& parsed)
 {
     WriteOptions options;
@@ -948,6 +896,7 @@ Tool::execute_operator(
     RunOptions options;
     options.color = m_color.get();
     options.nthreads = m_threads;
+    options.frame = m_frame;
     options.verbose = m_verbose;
     ProgressBar bar(decl.verb, ProgressBar::mode_for(m_verbose, m_quiet));
     options.progress = bar.callback();
@@ -1018,6 +967,7 @@ Tool::print_help() const
                 std::printf("    %-28s %s\n", head.c_str(), help_with_modifiers(b).c_str());
             }
     }
+    print_farm_help();
     std::printf("\nOperators (from plugins; dfxtool --help-op NAME for details):\n");
     for (const Operator* op : m_registry.operators()) {
         const OpDecl& d = op->decl();
@@ -1100,6 +1050,8 @@ Tool::print_help_op(const std::string& name) const
 int
 run(const std::vector<std::string>& args)
 {
+    if (is_farm_command(args)) // --farm, --farm-task, --farm-finish: farm.h
+        return farm_main(args);
     Tool tool(args);
     return tool.main();
 }

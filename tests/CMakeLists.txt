@@ -72,6 +72,9 @@ foreach(case ${_cli_cases})
     add_test(NAME cli_${name} COMMAND bash ${case} ${PROJECT_BINARY_DIR}/bin/dfxtool)
     set_tests_properties(cli_${name} PROPERTIES ENVIRONMENT "${DFX_TEST_ENV}" TIMEOUT 300)
 endforeach()
+# The Slurm case starts munged, slurmctld and slurmd itself; where it cannot (not
+# installed, not root) it says why and exits 77: skipped, not passed.
+set_tests_properties(cli_farm_slurm PROPERTIES SKIP_RETURN_CODE 77)
 
 # One formatter: every C++ file clang-format clean (scripts/check_format.sh; skipped,
 # exit 77, when clang-format 14 is not installed).

@@ -26,7 +26,9 @@ packages=(
 # The test suite also checks against an independent renderer (Blender Cycles, headless),
 # that every C++ file is clang-format clean (scripts/check_format.sh), and runs the
 # Python module's tests with pytest (python/tests).
-[ "$what" = "test" ] && packages+=(blender clang-format-14 python3-pytest)
+# The farm's test runs a real Slurm scheduler on localhost (tests/cli/farm_slurm.sh):
+# munged, slurmctld and slurmd, and the sbatch/squeue/sinfo clients.
+[ "$what" = "test" ] && packages+=(blender clang-format-14 python3-pytest slurm-wlm slurm-client munge)
 # The fuzzers (scripts/fuzz.sh; `test` runs each briefly after the suite) need Clang
 # and libFuzzer.
 [ "$what" = "test" ] || [ "$what" = "fuzz" ] && packages+=(clang libfuzzer-14-dev)

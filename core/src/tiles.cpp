@@ -72,7 +72,8 @@ paste_tiles(ImageBuf& dst, const std::vector<const ImageBuf*>& tiles,
     const ROI full = first.roi_full();
     for (size_t k = 0; k < tiles.size(); ++k) {
         const ImageSpec& s = tiles[k]->spec();
-        if (s.roi_full() != full)
+        if (s.full_x != first.full_x || s.full_y != first.full_y || s.full_width != first.full_width
+            || s.full_height != first.full_height)
             return fail(
                 format("'{}' has the display window {}x{}{:+d}{:+d}, '{}' has {}x{}{:+d}{:+d}: "
                        "tiles of one image share it",

@@ -96,7 +96,7 @@ TEST(Tiles, CropsPastedBackAreTheImage)
 {
     const ImageBuf image = random_image(37, 23, 8, 3, -2);
     for (int n : { 1, 2, 5, 23 }) {
-        std::vector<ImageBuf> tiles(size_t(n));
+        std::vector<ImageBuf> tiles(static_cast<size_t>(n));
         std::vector<const ImageBuf*> ptrs;
         for (int i = 1; i <= n; ++i) {
             ASSERT_TRUE(crop_to(tiles[size_t(i - 1)], image, tile_roi(image.spec(), { i, n })));

@@ -59,7 +59,7 @@ printf '  1 worker : %6.1f s  %6.0f frames/hour  %5.1f s/frame  %5.1f CPU-s/fram
   "$t1" "$(calc "3600 * $frames / $t1")" "$(calc "$t1 / $frames")" "$(calc "$c1 / $frames")" "$(peak_mb "$work/j1.farm")"
 printf '  2 workers: %6.1f s  %6.0f frames/hour  speed-up %.2f  %5.1f CPU-s/frame  peak %s MB per task\n' \
   "$t2" "$(calc "3600 * $frames / $t2")" "$(calc "$t1 / $t2")" "$(calc "$c2 / $frames")" "$(peak_mb "$work/j2.farm")"
-printf '  CPU-bound bound with the cores free: %.0f frames/hour per core\n' "$(calc "3600 * $frames / $c1")"
+printf '  CPU bound with the cores free: %.0f frames/hour per core\n' "$(calc "3600 * $frames / $c1")"
 for f in $(seq -f %04g 1 "$frames"); do
   idiff -fail 0 "$work/j1/final.$f.exr" "$work/j2/final.$f.exr" > /dev/null \
     || { echo "frame $f differs between 1 and 2 workers"; exit 1; }

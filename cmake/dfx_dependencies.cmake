@@ -30,7 +30,11 @@ add_library(dfx_opensubdiv INTERFACE)
 target_include_directories(dfx_opensubdiv SYSTEM INTERFACE ${OSD_INCLUDE_DIR})
 target_link_libraries(dfx_opensubdiv INTERFACE ${OSD_CPU_LIBRARY})
 
-find_package(nlohmann_json 3 QUIET)
+# nlohmann-json reads the JSON camera files (libdfx) and hanging placements.
+find_package(nlohmann_json 3 REQUIRED)
+
+# Open Asset Import reads the mesh files (.obj, .ply, .gltf, .glb) for libdfx.
+find_package(assimp 5 CONFIG REQUIRED)
 
 # The Python module: Debian's interpreter, explicitly (a pyenv or venv python3
 # earlier on PATH lacks python3-numpy and python3-openimageio), and Debian's

@@ -7,6 +7,7 @@ add_library(dfx_core SHARED ${DFX_CORE_SOURCES})
 target_include_directories(dfx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(dfx_core PUBLIC OpenImageIO::OpenImageIO PkgConfig::OCIO Imath::Imath
                                       TBB::tbb Threads::Threads ${CMAKE_DL_LIBS})
+target_link_libraries(dfx_core PRIVATE assimp::assimp nlohmann_json::nlohmann_json)
 target_compile_definitions(dfx_core PRIVATE
     DFX_SOURCE_OCIO_CONFIG="${PROJECT_SOURCE_DIR}/ocio_configs/dfx/config.ocio")
 target_compile_definitions(dfx_core PUBLIC DFX_VERSION_STRING="${PROJECT_VERSION}")

@@ -20,6 +20,7 @@ packages=(
   libopenexr-dev libimath-dev python3-imath libeigen3-dev
   libembree-dev libosd-dev libtbb-dev
   libgtest-dev libbenchmark-dev nlohmann-json3-dev
+  libassimp-dev
   python3-numpy python3-scipy
   pybind11-dev python3-dev python3-openimageio
 )

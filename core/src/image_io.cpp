@@ -196,7 +196,7 @@ check_image_header(const std::string& path, std::string* error)
 
 bool
 read_item(const std::string& path, const ColorContext& color,
-    const std::string& colorspace_override, Item& out, std::string* error)
+    const std::string& colorspace_override, Item& out, std::string* error, MeshFrame frame)
 {
     auto fail = [&](const std::string& why) {
         if (error)
@@ -213,9 +213,9 @@ read_item(const std::string& path, const ColorContext& color,
     // the reader allocate (or overflow) before any check of ours.
     if (!check_input_file(path, &why))
         return fail(why);
-    if (is_mesh_file(path)) {
+    if (is_mesh_import_file(path)) {
         MeshList meshes;
-        if (!read_meshes(path, meshes, &why))
+        if (!read_meshes(path, meshes, &why, frame))
             return fail(why);
         out = Item::mesh(std::move(meshes), path);
         return true;
@@ -251,6 +251,13 @@ read_item(const std::string& path, const ColorContext& color,
     out.colorspace = resolved;
     out.source = path;
     return true;
+}
+
+bool
+read_item(const std::string& path, const ColorContext& color,
+    const std::string& colorspace_override, Item& out, std::string* error)
+{
+    return read_item(path, color, colorspace_override, out, error, MeshFrame::YUp);
 }
 
 bool
@@ -386,7 +393,7 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
     const std::string ext = extension_of(path);
 
     // Meshes go to OBJ / PLY; images never do.
-    if (item.is_mesh() || is_mesh_file(path)) {
+    if (item.is_mesh() || is_mesh_import_file(path)) {
         if (!item.is_mesh()) {
             result.error = "cannot write '" + path
                 + "': the top of the stack is an image, "

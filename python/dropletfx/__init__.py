@@ -216,7 +216,7 @@ Image.with_colorspace = _image_with_colorspace
 Image.to_colorspace = _image_to_colorspace
 MeshList.write = _image_write
 MeshList.__iter__ = lambda self: (self[i] for i in range(len(self)))
-MeshList.read = staticmethod(lambda path: read_meshes(path))
+MeshList.read = staticmethod(lambda path, frame=None: read_meshes(path, frame))
 MeshList.write.__doc__ = "Write the meshes to .obj or .ply (as dfxtool's -o does)."
 
 
@@ -224,22 +224,26 @@ MeshList.write.__doc__ = "Write the meshes to .obj or .ply (as dfxtool's -o does
 # Files and colour
 # ---------------------------------------------------------------------------
 
-def read(path, colorspace=None, config=None, output="image"):
+def read(path, colorspace=None, config=None, output="image", frame=None):
     """Read a file as dfxtool reads it: an image (float pixels tagged with its
     colour space: `colorspace`, else the file's colorInteropID / dfx:ColorSpace /
     oiio:ColorSpace, else scene_linear for float files and sRGB for 8-bit ones)
-    or, for .obj / .ply, a MeshList. output="imagebuf" returns an
+    or, for .obj / .ply / .gltf / .glb, a checked MeshList (frame="zup" turns a
+    Z-up file to +Y up, as dfxtool -i:frame=zup). output="imagebuf" returns an
     OpenImageIO.ImageBuf."""
-    item = _cx._read(os.fspath(path), colorspace or "", config or "")
+    item = _cx._read(os.fspath(path), colorspace or "", config or "", frame or "")
     return _convert_output(item, output == "imagebuf", config)
 
 
-def read_meshes(path):
-    """Read an .obj or ASCII .ply file as a MeshList (crease edges and contact
-    vertices are not stored in these formats)."""
-    item = read(path)
+def read_meshes(path, frame=None):
+    """Read an .obj, .ply (ASCII or binary), .gltf or .glb file as a MeshList,
+    with dfxtool's reader (Open Asset Import; node transforms applied, corners
+    welded, every mesh checked closed, outward and finite). frame="zup" turns a
+    Z-up file (Blender's axes) to DropletFX's +Y up. Crease edges and contact
+    vertices are not stored in these formats."""
+    item = read(path, frame=frame)
     if not isinstance(item, MeshList):
-        raise Error("'%s' is not a mesh file (.obj or .ply)" % os.fspath(path))
+        raise Error("'%s' is not a mesh file (.obj, .ply, .gltf or .glb)" % os.fspath(path))
     return item
 
 

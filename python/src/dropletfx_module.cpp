@@ -764,15 +764,21 @@ declaration(const std::string& name)
 // ---------------------------------------------------------------------------
 
 py::object
-read_file(const std::string& path, const std::string& colorspace, const std::string& config)
+read_file(const std::string& path, const std::string& colorspace, const std::string& config,
+    const std::string& frame_name)
 {
     dfx::ColorContext& color = color_context(config);
+    dfx::MeshFrame frame = dfx::MeshFrame::YUp;
+    if (!frame_name.empty() && !dfx::parse_mesh_frame(frame_name, frame))
+        throw Error("frame='" + frame_name + "' is not 'yup' or 'zup'");
+    if (!frame_name.empty() && !dfx::is_mesh_import_file(path))
+        throw Error("frame= applies to mesh files (.obj .ply .gltf .glb), not '" + path + "'");
     dfx::Item item;
     std::string why;
     bool ok = false;
     {
         py::gil_scoped_release release;
-        ok = dfx::read_item(path, color, colorspace, item, &why);
+        ok = dfx::read_item(path, color, colorspace, item, &why, frame);
     }
     if (!ok)
         throw Error(why);
@@ -1026,7 +1032,8 @@ give Mesh objects that share the list's memory. Read-only once made.)")
     m.def("_run", &run, py::arg("name"), py::arg("items"), py::arg("by_port"), py::arg("params"),
         py::arg("positional"), py::arg("nthreads"), py::arg("roi"), py::arg("config"),
         py::arg("verbose"), py::arg("progress"));
-    m.def("_read", &read_file, py::arg("path"), py::arg("colorspace") = "", py::arg("config") = "");
+    m.def("_read", &read_file, py::arg("path"), py::arg("colorspace") = "", py::arg("config") = "",
+        py::arg("frame") = "");
     m.def("_write", &write_file, py::arg("item"), py::arg("path"), py::arg("datatype") = "",
         py::arg("compression") = "", py::arg("display") = "", py::arg("view") = "",
         py::arg("no_clobber") = false, py::arg("config") = "");

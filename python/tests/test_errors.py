@@ -110,20 +110,41 @@ def test_python_side_errors(dfx, files):
     assert issubclass(dfx.Error, RuntimeError)
 
 
+CUBE_OBJ = ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+            "f -8 -5 -6 -7\nf -4 -3 -2 -1\nf -8 -7 -3 -4\nf -7 -6 -2 -3\n"
+            "f -6 -5 -1 -2\nf -5 -8 -4 -1\n")
+
+
 def test_bad_mesh_files(dfx, tmp_path):
-    (tmp_path / "bad.obj").write_text("v 0 0 0\nv 1 0\n")
-    with pytest.raises(dfx.Error, match="bad.obj' line 2: a vertex needs three numbers"):
-        dfx.read_meshes(str(tmp_path / "bad.obj"))
+    # The same reader as dfxtool (Open Asset Import, then check_mesh): what it
+    # says names the file.
     (tmp_path / "far.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n")
-    with pytest.raises(dfx.Error, match="bad vertex index in '4'"):
+    with pytest.raises(dfx.Error, match="far.obj': OBJ: vertex index out of range"):
         dfx.read_meshes(str(tmp_path / "far.obj"))
     (tmp_path / "bin.ply").write_text("ply\nformat binary_little_endian 1.0\nend_header\n")
-    with pytest.raises(dfx.Error, match="only ASCII PLY"):
+    with pytest.raises(dfx.Error, match="bin.ply'"):
         dfx.read_meshes(str(tmp_path / "bin.ply"))
-    # A quad with negative (relative) indices is fanned into two triangles.
+    # An open surface (one quad) is refused: a droplet must be closed.
     (tmp_path / "quad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf -4 -3 -2 -1\n")
-    quad = dfx.read_meshes(str(tmp_path / "quad.obj"))
-    assert quad[0].triangles.tolist() == [[0, 1, 2], [0, 2, 3]]
+    with pytest.raises(dfx.Error, match="quad.obj': mesh '.*': not a closed"):
+        dfx.read_meshes(str(tmp_path / "quad.obj"))
+    # Quads with negative (relative) indices are fanned into two triangles each.
+    (tmp_path / "cube.obj").write_text(CUBE_OBJ)
+    cube = dfx.read_meshes(str(tmp_path / "cube.obj"))
+    assert len(cube[0].triangles) == 12 and len(cube[0].vertices) == 8
+    assert cube[0].is_watertight() and abs(cube[0].volume() - 1.0) < 1e-6
+    # frame="zup": (x, y, z) -> (x, z, -y).
+    turned = dfx.read_meshes(str(tmp_path / "cube.obj"), frame="zup")
+    v, w = cube[0].vertices, turned[0].vertices
+    assert (w[:, 0] == v[:, 0]).all() and (w[:, 1] == v[:, 2]).all() and (w[:, 2] == -v[:, 1]).all()
+    with pytest.raises(dfx.Error, match="frame='up' is not 'yup' or 'zup'"):
+        dfx.read_meshes(str(tmp_path / "cube.obj"), frame="up")
+    # Inside out: the faces point inwards.
+    (tmp_path / "inverted.obj").write_text(
+        "\n".join(l if not l.startswith("f") else "f " + " ".join(reversed(l.split()[1:]))
+                  for l in CUBE_OBJ.splitlines()) + "\n")
+    with pytest.raises(dfx.Error, match="inverted.obj': mesh '.*': the faces point inwards"):
+        dfx.read_meshes(str(tmp_path / "inverted.obj"))
     # dfxtool reads it the same way and says the same about a bad file.
-    verb, why = dfxtool_error(tmp_path / "bad.obj", "--smooth")
-    assert "line 2: a vertex needs three numbers" in why
+    verb, why = dfxtool_error(tmp_path / "quad.obj", "--smooth")
+    assert "quad.obj': mesh" in why and "not a closed" in why

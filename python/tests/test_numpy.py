@@ -143,7 +143,11 @@ def test_meshes_numpy_views_and_files(dfx, tmp_path):
         meshes.write(path)
         back = dfx.read_meshes(path)
         assert len(back) == 1
-        assert np.array_equal(back[0].vertices, v) and np.array_equal(back[0].triangles, t)
+        # The same triangles by their corner positions (the reader numbers the
+        # vertices in the order the faces first use them).
+        assert np.array_equal(back[0].vertices[back[0].triangles], v[t])
+    # dfxtool below reads tet.obj with the same reader: smooth what it reads.
+    meshes = dfx.read_meshes(str(tmp_path / "tet.obj"))
     smoothed = dfx.smooth(meshes, level=1)
     assert smoothed[0].normals.shape == smoothed[0].vertices.shape
     assert len(smoothed[0].triangles) == 4 * len(t)
@@ -153,6 +157,9 @@ def test_meshes_numpy_views_and_files(dfx, tmp_path):
     # dfxtool's PLY reads back with its normals.
     run_dfxtool(tmp_path / "tet.obj", "--smooth:level=1", "-o", tmp_path / "dfxtool.ply")
     ply = dfx.read_meshes(str(tmp_path / "dfxtool.ply"))
-    assert np.array_equal(ply[0].triangles, smoothed[0].triangles)
-    assert np.allclose(ply[0].vertices, smoothed[0].vertices, rtol=0, atol=1e-8)
-    assert np.allclose(ply[0].normals, smoothed[0].normals, rtol=0, atol=1e-6)
+    assert len(ply[0].triangles) == len(smoothed[0].triangles)
+    corners, smoothed_corners = ply[0].triangles, smoothed[0].triangles
+    assert np.allclose(ply[0].vertices[corners], smoothed[0].vertices[smoothed_corners],
+                       rtol=0, atol=1e-8)
+    assert np.allclose(ply[0].normals[corners], smoothed[0].normals[smoothed_corners],
+                       rtol=0, atol=1e-6)

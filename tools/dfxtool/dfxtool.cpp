@@ -334,7 +334,8 @@ private:
     bool execute_operator(const Operator& op, const ParsedArg& parsed, const Values& values);
     bool need_stack(const Builtin& b, size_t n);
     bool resolve_colorspace(const std::string& cmd, const std::string& name, std::string& resolved);
-    bool push_file(const std::string& path, const std::string& colorspace);
+    bool push_file(
+        const std::string& path, const std::string& colorspace, MeshFrame frame = MeshFrame::YUp);
     bool write_top(const std::string& path, const ParsedArg& parsed);
 
     void print_help() const;
@@ -400,8 +401,10 @@ builtins()
         { "colorconfig", "FILE", 1, "Colour",
             "OCIO config to use (overrides $OCIO and the bundled config)", {}, &T::set_colorconfig,
             nullptr },
-        { "i", "FILE", 1, "Reading", "Read an image, the same as a bare name",
-            { { "colorspace", true } }, nullptr, &T::run_read },
+        { "i", "FILE", 1, "Reading",
+            "Read an image or a mesh file (.obj .ply .gltf .glb), the same as a bare name; "
+            "frame=zup turns a Z-up mesh file to DropletFX's +Y up",
+            { { "colorspace", true }, { "frame", true } }, nullptr, &T::run_read },
         { "o", "FILE", 1, "Writing", "Write the top of the stack, without popping",
             output_modifiers(), nullptr, &T::run_write },
         { "d", "TYPE", 1, "Writing", "Data type of subsequent outputs: uint8, uint16, half, float",
@@ -723,13 +726,13 @@ Tool::execute_args(const std::vector<std::string>& args)
 }
 
 bool
-Tool::push_file(const std::string& path, const std::string& colorspace)
+Tool::push_file(const std::string& path, const std::string& colorspace, MeshFrame frame)
 {
     Item item;
     std::string why;
     // A file this command wrote earlier is read from its uncommitted temporary.
     const std::string staged = m_outputs.staged_temporary(path);
-    if (!read_item(staged.empty() ? path : staged, *m_color, colorspace, item, &why))
+    if (!read_item(staged.empty() ? path : staged, *m_color, colorspace, item, &why, frame))
         return error("read " + path, why);
     item.source = path;
     m_stack.push_back(std::move(item));
@@ -765,10 +768,17 @@ bool
 Tool::run_read(const Builtin&, const ParsedArg& parsed, const Values& values)
 {
     std::string colorspace;
-    for (const auto& [key, value] : parsed.modifiers)
+    MeshFrame frame = MeshFrame::YUp;
+    for (const auto& [key, value] : parsed.modifiers) {
         if (key == "colorspace")
             colorspace = value;
-    return push_file(values[0], colorspace);
+        if (key == "frame" && !parse_mesh_frame(value, frame))
+            return error("-i", "frame=" + value + " is not yup or zup");
+        if (key == "frame" && !is_mesh_import_file(values[0]))
+            return error("-i",
+                "frame= applies to mesh files (.obj .ply .gltf .glb), not '" + values[0] + "'");
+    }
+    return push_file(values[0], colorspace, frame);
 }
 
 bool

@@ -12,11 +12,12 @@
 // `chromaticities` and `colorInteropID` written explicitly (OIIO 2.4 drops
 // oiio:ColorSpace on EXR write). PNG/JPEG/TIFF-8 colour images go through the
 // config's display/view. Data images are written as they are. Mesh items go
-// to .obj or .ply, and are read from them.
+// to .obj or .ply, and are read from .obj, .ply, .gltf and .glb.
 #pragma once
 
 #include <string>
 
+#include <dfx/mesh.h>
 #include <dfx/operator.h>
 
 namespace dfx {
@@ -40,7 +41,10 @@ bool check_image_header(const std::string& path, std::string* error);
 /// converted yet. Fails on a missing/unreadable/truncated file (a reader's
 /// warning about truncated data is an error), anything but a regular file, a
 /// header over the memory budget, an empty image or an unknown colour-space
-/// name. A .obj or .ply file is read as a mesh list (dfx/mesh.h read_meshes).
+/// name. A .obj, .ply, .gltf or .glb file is read as a mesh list, turned by
+/// `frame` and checked (dfx/mesh.h read_meshes).
+bool read_item(const std::string& path, const ColorContext& color,
+    const std::string& colorspace_override, Item& out, std::string* error, MeshFrame frame);
 bool read_item(const std::string& path, const ColorContext& color,
     const std::string& colorspace_override, Item& out, std::string* error);
 
@@ -87,7 +91,8 @@ WriteResult write_item(const Item& item, const std::string& path, const ColorCon
 bool write_image_atomic(
     const OIIO::ImageBuf& buf, const std::string& path, OIIO::TypeDesc type, std::string* error);
 
-/// True for .obj and .ply (mesh lists).
+/// True for .obj and .ply (the mesh files write_item writes; read_item also
+/// reads .gltf and .glb, dfx/mesh.h is_mesh_import_file).
 bool is_mesh_file(const std::string& path);
 
 /// Write `buf` to `file` with the writer for `target`'s extension; a missing

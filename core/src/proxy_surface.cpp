@@ -26,6 +26,12 @@ ProxySurface::init(const ImageBuf& proxy, std::string* error)
             *error = "the proxy image has no camera metadata (dfx:hfov, dfx:pitch, dfx:roll)";
         return false;
     }
+    std::string why;
+    if (!get_pose_metadata(spec, m_pose, m_posed, &why)) {
+        if (error)
+            *error = "the proxy image's " + why;
+        return false;
+    }
     m_width = spec.width;
     m_height = spec.height;
     m_camera = make_camera(m_width, m_height, hfov, nullptr, pitch, roll);
@@ -92,6 +98,13 @@ ProxySurface::sample(
     position = p_sum / w_sum;
     normal = n_sum.normalized();
     return true;
+}
+
+void
+ProxySurface::to_scene(MeshList& meshes) const
+{
+    if (m_posed)
+        transform_meshes(meshes, m_pose.scene_from_dfx());
 }
 
 } // namespace dfx

@@ -69,7 +69,10 @@ struct DropletRenderSettings {
     bool trace_all = false; ///< trace every pixel instead of the footprint (checks)
     float margin = 1.0f; ///< sky-light footprint: droplet screen box grown by this × its size
     std::optional<Imath::V3f> esun; ///< override dfx:Esun (R, G, B)
-    std::optional<Imath::V3f> sundir; ///< override dfx:sundir (towards the sun, world)
+    std::optional<Imath::V3f> sundir; ///< override dfx:sundir (towards the sun, the scene's world)
+    /// Turn the panorama about +Y, degrees (dfx/latlong.h convention: + turns
+    /// what was seen towards +Z towards +X); added to the scene pose's yaw.
+    float env_yaw = 0;
     std::string passes; ///< write the compositor passes to this EXR (the operator does)
     // Depth of field (README "Depth of field"): a thin lens of radius `aperture`
     // focused at `focus`, or from fstop and the focal length, or the proxy's

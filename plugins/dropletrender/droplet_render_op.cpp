@@ -92,7 +92,13 @@ dropletrender_params()
                   "sky-light footprint: droplet screen box grown by margin x its size", 0, 20)
               .add("esun", &S::esun, "override dfx:Esun of the solve (R,G,B)", 0, 1e9)
               .add("sundir", &S::sundir,
-                  "override dfx:sundir of the solve (x,y,z towards the sun, world)", -1e9, 1e9)
+                  "override dfx:sundir of the solve (x,y,z towards the sun, in the scene's world: "
+                  "the proxy's dfx:world_from_camera, else DropletFX's)",
+                  -1e9, 1e9)
+              .add("env_yaw", &S::env_yaw,
+                  "turn the panorama about +Y, degrees (latlong.h: + turns the texel seen towards "
+                  "+Z towards +X; 90 = Blender's equirect world)",
+                  -360, 360)
               .add("dof", &S::dof,
                   "depth of field: a thin lens when aperture=, fstop= or the proxy's "
                   "dfx:lens_aperture (--dofestimate) is known (0: pinhole)")

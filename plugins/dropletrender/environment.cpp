@@ -98,10 +98,18 @@ EnvironmentMap::Level::bilinear(double s, double t) const
         + wy * ((1.0f - wx) * texel(xa, yb) + wx * texel(xb, yb));
 }
 
+void
+EnvironmentMap::set_yaw(double yaw_radians)
+{
+    m_yaw = yaw_radians;
+    const double c = std::cos(yaw_radians), s = std::sin(yaw_radians);
+    m_pano_from_world = Imath::M33d(c, 0, -s, 0, 1, 0, s, 0, c); // R_y(−yaw), latlong.h
+}
+
 V3f
 EnvironmentMap::lookup(const V3f& d, float radius) const
 {
-    const Imath::V2d st = latlong_from_direction(Imath::V3d(d.x, d.y, d.z));
+    const Imath::V2d st = latlong_from_direction(Imath::V3d(d.x, d.y, d.z), m_yaw);
     // The level whose texel height (π / height radians) equals the cone's
     // diameter; below one texel the full map, bilinear.
     const float texel0 = float(M_PI) / float(m_height);

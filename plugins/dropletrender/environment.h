@@ -10,6 +10,7 @@
 
 #include <OpenImageIO/imagebuf.h>
 
+#include <Imath/ImathMatrix.h>
 #include <Imath/ImathVec.h>
 
 #include <dfx/sh9.h>
@@ -34,11 +35,22 @@ public:
     /// weighted 2×2 box pyramid whose texels match the cone's diameter.
     V3f lookup(const V3f& d, float radius = 0.0f) const;
 
+    /// Turn the panorama about +Y (dfx/latlong.h: a texel seen at d without
+    /// yaw is seen at R_y(yaw)·d with it); lookup() then reads direction
+    /// pano_from_world()·d of the map.
+    void set_yaw(double yaw_radians);
+    double yaw() const { return m_yaw; }
+    /// R_y(−yaw): world directions to the map's own frame (in which its SH
+    /// and bright-light directions are given).
+    const Imath::M33d& pano_from_world() const { return m_pano_from_world; }
+
     /// The 9 SH coefficients of the sanitised map (core sh9_project: every
     /// texel integrated exactly, docs/design.md §3).
     bool project_sh9(Sh9& coeffs, std::string* error) const;
 
 private:
+    double m_yaw = 0;
+    Imath::M33d m_pano_from_world; // identity
     struct Level {
         int width = 0, height = 0;
         std::vector<float> texels; // RGB, row 0 = +Y

@@ -242,7 +242,9 @@ private:
             // The panorama: SH9 of its sky plus its bright texels as
             // directional lights when SHRescale split them (dfx:sh9_residual,
             // dfx:bright_light_*), else the pure 9 coefficients.
-            const Imath::V3d e_sh = sh9_irradiance(m_sh9, Imath::V3d(n.x, n.y, n.z));
+            // The SH are the map's own; a turned map is evaluated at its normal.
+            const Imath::V3d e_sh
+                = sh9_irradiance(m_sh9, apply(m_env.pano_from_world(), Imath::V3d(n.x, n.y, n.z)));
             V3f e(std::max(0.0f, float(e_sh.x)), std::max(0.0f, float(e_sh.y)),
                 std::max(0.0f, float(e_sh.z)));
             for (size_t j = 0; j < m_bright_dirs.size(); ++j)

@@ -78,12 +78,26 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
             return fail(std::string("solve has no channel '") + k_solve_layout.channels[size_t(c)]
                 + "' (the " + k_solve_layout.name + " layout from " + k_solve_layout.made_by + ")");
 
+    // A camera placed in a scene (dfx:world_from_camera on the proxy): the
+    // meshes, sundir= and the panorama are the scene's, turned and moved into
+    // DropletFX's camera-centred world here (dfx/camera.h CameraPose).
+    CameraPose pose;
+    bool posed = false;
+    {
+        std::string why;
+        if (!get_pose_metadata(xs, pose, posed, &why))
+            return fail("proxy: " + why);
+    }
+    const Imath::M33d dfx_from_scene = pose.scene_from_dfx_rotation().transposed();
+
     // Sun: explicit parameters override the solve's metadata (docs/design.md §1).
     std::vector<float> esun, sundir;
     if (m_settings.esun)
         esun = { m_settings.esun->x, m_settings.esun->y, m_settings.esun->z };
-    if (m_settings.sundir)
-        sundir = { m_settings.sundir->x, m_settings.sundir->y, m_settings.sundir->z };
+    if (m_settings.sundir) {
+        const Imath::V3d d = apply(dfx_from_scene, Imath::V3d(*m_settings.sundir));
+        sundir = { float(d.x), float(d.y), float(d.z) };
+    }
     if (esun.empty() && !get_float_array(ss, "dfx:Esun", esun, 3))
         return fail("solve has no dfx:Esun metadata and no esun= was given");
     if (sundir.empty() && !get_float_array(ss, "dfx:sundir", sundir, 3))
@@ -134,6 +148,10 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     std::string why;
     if (!m_env.load(env, &why))
         return fail("env: " + why);
+    // The map is the scene's: its yaw in DropletFX's world is env_yaw less the
+    // camera's yaw (both about +Y).
+    m_env.set_yaw((double(m_settings.env_yaw) - pose.yaw_degrees) * k_pi / 180.0);
+    const Imath::M33d world_from_pano = m_env.pano_from_world().transposed();
     if (m_env.bad_texels())
         warnings.push_back("env: " + std::to_string(m_env.bad_texels())
             + " texel(s) were NaN, infinite or negative and were set to 0");
@@ -147,7 +165,7 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
             const V3f d(dirs[3 * j], dirs[3 * j + 1], dirs[3 * j + 2]);
             const V3f w(power[3 * j], power[3 * j + 1], power[3 * j + 2]);
             if (finite3(d) && finite3(w) && d.length() > 0.5f) {
-                m_bright_dirs.push_back(d.normalized());
+                m_bright_dirs.push_back(V3f(apply(world_from_pano, Imath::V3d(d.normalized()))));
                 m_bright_power.push_back(w);
             }
         }
@@ -219,8 +237,14 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
 
     if (!m_device.ok())
         return fail(m_device.take_errors());
-    if (!add_droplets(drops, warnings, error))
+    if (posed) {
+        MeshList local = drops;
+        transform_meshes(local, pose.dfx_from_scene());
+        if (!add_droplets(local, warnings, error))
+            return false;
+    } else if (!add_droplets(drops, warnings, error)) {
         return false;
+    }
     if (!build_proxy(error))
         return false;
     for (const DropletGeometry& d : m_droplets) {

@@ -609,6 +609,7 @@ hanging_droplets(HangingResult& out, const OIIO::ImageBuf& proxy_image,
     }
     if (!make_hanging_droplets(out, placements, proxy, settings))
         return false;
+    proxy.to_scene(out.meshes); // the scene's world when the proxy has a camera pose
     out.infofmt("{} hanging droplets from {} placements", out.report.made, placements.size());
     return true;
 }

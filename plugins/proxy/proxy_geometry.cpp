@@ -923,14 +923,78 @@ proxy_camera(const OIIO::ImageSpec& spec, const ProxySettings& settings, double*
     return make_camera(spec.width, spec.height, hfov, &spec, pitch, roll, source);
 }
 
+namespace {
+
+/// The camera pose of the proxy: camera= file > world_from_camera= > the
+/// photo's dfx:world_from_camera; none is fine (`posed` false). Sets the
+/// pitch, roll (and from a file the hfov) of `settings`.
 bool
-proxy_geometry(
-    ProxyResult& out, const ImageBuf& photo, const ProxySettings& settings, ROI roi, int nthreads)
+proxy_pose(const OIIO::ImageSpec& spec, ProxySettings& settings, CameraPose& pose, bool& posed,
+    std::string* why)
+{
+    auto fail = [&](const std::string& reason) {
+        if (why)
+            *why = reason;
+        return false;
+    };
+    posed = false;
+    Imath::M44d m;
+    if (!settings.camera.empty() && settings.world_from_camera)
+        return fail("give camera= or world_from_camera=, not both");
+    if (!settings.camera.empty()) {
+        CameraFile file;
+        if (!read_camera_file(settings.camera, spec.width, spec.height, file, why))
+            return false;
+        m = file.world_from_camera;
+        if (!settings.hfov)
+            settings.hfov = file.hfov_degrees;
+        posed = true;
+    } else if (settings.world_from_camera) {
+        for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c)
+                m[r][c] = (*settings.world_from_camera)[size_t(4 * r + c)];
+        posed = true;
+    }
+    if (posed) {
+        std::string reason;
+        if (!decompose_camera_pose(m, pose, &reason))
+            return fail((settings.camera.empty() ? "world_from_camera: " : settings.camera + ": ")
+                + reason);
+    } else {
+        std::string reason;
+        if (!get_pose_metadata(spec, pose, posed, &reason))
+            return fail("the photo's " + reason);
+    }
+    if (!posed)
+        return true;
+    if (settings.pitch || settings.roll)
+        return fail("pitch= and roll= cannot be given with a camera pose (camera=, "
+                    "world_from_camera= or the photo's dfx:world_from_camera): the pose sets them");
+    settings.pitch = pose.pitch_degrees;
+    settings.roll = pose.roll_degrees;
+    return true;
+}
+
+} // namespace
+
+bool
+proxy_geometry(ProxyResult& out, const ImageBuf& photo, const ProxySettings& settings_in, ROI roi,
+    int nthreads)
 {
     const OIIO::ImageSpec& spec = photo.spec();
     if (spec.width <= 0 || spec.height <= 0) {
         out.error("input photo is empty");
         return false;
+    }
+    ProxySettings settings = settings_in;
+    CameraPose pose;
+    bool posed = false;
+    {
+        std::string why;
+        if (!proxy_pose(spec, settings, pose, posed, &why)) {
+            out.error(why);
+            return false;
+        }
     }
     FovSource source = FovSource::Default50mm;
     double pitch = 0, roll = 0;
@@ -952,6 +1016,10 @@ proxy_geometry(
     OIIO::ImageSpec& meta = dst.specmod();
     copy_dfx_metadata(meta, spec);
     set_camera_metadata(meta, hfov_degrees, pitch, roll);
+    if (posed)
+        set_pose_metadata(meta, world_from_camera(pose));
+    else
+        meta.erase_attribute("dfx:world_from_camera");
     meta.attribute("dfx:proxy", out.shape.describe());
 
     ROI coverage_roi = dst.roi();
@@ -1011,7 +1079,13 @@ proxy_params()
               .add("yaw", &S::yaw, "plane: normal turned towards camera +X (degrees)", -89, 89)
               .add("exponent", &S::exponent,
                   "spindle profile exponent k in R·sin(πu)^k (1 = pointed ends)", 0.1, 10)
-              .add("samples", &S::samples, "silhouette sub-grid per axis", 1, 64);
+              .add("samples", &S::samples, "silhouette sub-grid per axis", 1, 64)
+              .add("camera", &S::camera,
+                  "camera file (JSON, Blender's conventions: world_from_camera, up, lens_mm, "
+                  "sensor_width_mm, sensor_fit): sets pitch, roll, hfov and dfx:world_from_camera")
+              .add("world_from_camera", &S::world_from_camera,
+                  "camera pose: row-major 4x4 (16 numbers) from camera space (-Z forward, +Y up) "
+                  "to a Y-up scene world, metres; sets pitch, roll and dfx:world_from_camera");
     return table;
 }
 
@@ -1041,6 +1115,12 @@ ProxyGeometryOp::decl() const
               "silhouette function (exact for straight silhouettes). N and P come from the\n"
               "centre ray, or the hitting sub-grid ray nearest the centre.\n"
               "Metadata: dfx:hfov, dfx:pitch, dfx:roll (degrees), dfx:proxy.\n"
+              "Camera pose (camera=FILE.json or world_from_camera=, else the photo's\n"
+              "dfx:world_from_camera): a camera placed in a scene's Y-up world; its pitch and\n"
+              "roll become dfx:pitch/dfx:roll, its yaw and position relate DropletFX's camera-\n"
+              "centred world to the scene (scene_from_dfx = [R_y(yaw) | position]), stored as\n"
+              "dfx:world_from_camera. N and P stay in DropletFX's world; mesh lists made on\n"
+              "this proxy, and the meshes and sundir= of --dropletrender, are in the scene's.\n"
               "Stack: photo --proxy:shape=...  (pops the photo, used for size and EXIF only;\n"
               "pushes the proxy).";
         d.inputs = { { "photo", PortKind::Colour, "the photo (size and EXIF only)" } };

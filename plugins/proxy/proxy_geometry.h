@@ -15,6 +15,7 @@
 // pixel footprint. The camera is outside every shape (checked).
 #pragma once
 
+#include <array>
 #include <optional>
 #include <string>
 
@@ -52,6 +53,11 @@ struct ProxySettings {
     /// Unset: the photo's dfx:hfov, else EXIF, else a 50 mm lens; 0: EXIF, else 50 mm.
     std::optional<double> hfov;
     std::optional<double> pitch, roll; ///< unset: the photo's dfx:pitch/roll, else 0
+    /// A camera placed in a scene (dfx/camera.h CameraPose): a JSON camera
+    /// file in Blender's conventions, or a row-major 4x4 world_from_camera of
+    /// a Y-up world. Either sets pitch and roll (and the file the hfov).
+    std::string camera;
+    std::optional<std::array<double, 16>> world_from_camera;
     std::optional<Imath::V2d> p0, p1; ///< cylinder/spindle axis ends, pixels (required)
     std::optional<Imath::V2d> center; ///< sphere centre / plane point; unset: image centre
     double radius = 0; ///< pixels at depth

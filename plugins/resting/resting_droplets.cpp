@@ -24,6 +24,7 @@ resting_droplets(RestingResult& out, const OIIO::ImageBuf& proxy_image,
         out.error("input 'heightfield': " + out.geterror());
         return false;
     }
+    proxy.to_scene(out.meshes); // the scene's world when the proxy has a camera pose
     size_t triangles = 0;
     double volume = 0;
     for (const TriangleMesh& m : out.meshes) {

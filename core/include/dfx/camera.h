@@ -75,4 +75,67 @@ void set_camera_metadata(
 bool get_camera_metadata(
     const OIIO::ImageSpec& spec, double& hfov_degrees, double& pitch_degrees, double& roll_degrees);
 
+// --- A camera placed in a scene (docs/design.md §1, "Scene pose") ----------
+//
+// A scene's own world (a DCC's: Blender, Maya, Houdini; +Y up, metres) holds
+// the camera at `position`, turned by `world_from_camera`, which maps camera
+// space (−Z forward, +Y up, +X right: DropletFX's and Blender's camera) to the
+// scene. DropletFX's world is camera-centred (camera at the origin, +Y up,
+// pitch and roll only), so the two differ by the camera's position and its
+// yaw about +Y:
+//     R_world_from_camera = R_y(yaw) · R_pitch · R_roll
+//     scene_from_dfx      = [ R_y(yaw) | position ]
+// (R_y(a) turns +Z towards +X by a). The scene's up axis stays up, so gravity
+// (−Y) and the horizon mean the same in both.
+
+struct CameraPose {
+    double yaw_degrees = 0, pitch_degrees = 0, roll_degrees = 0;
+    Imath::V3d position { 0, 0, 0 };
+    /// The scene's world from DropletFX's camera-centred world (rigid,
+    /// column-vector convention, m[row][col], translation in column 3).
+    Imath::M44d scene_from_dfx() const;
+    Imath::M44d dfx_from_scene() const;
+    /// The rotation part of scene_from_dfx: R_y(yaw).
+    Imath::M33d scene_from_dfx_rotation() const;
+};
+
+/// Split a rigid world_from_camera (m[row][col], column vectors, Y-up world)
+/// into yaw, pitch, roll and position. The columns of its rotation must be
+/// orthonormal within 1e-4 with determinant +1 (no scale, no mirror), the
+/// bottom row (0, 0, 0, 1); at pitch ±90° the roll is taken as 0.
+bool decompose_camera_pose(
+    const Imath::M44d& world_from_camera, CameraPose& pose, std::string* why);
+/// The world_from_camera of a pose (the inverse of decompose_camera_pose).
+Imath::M44d world_from_camera(const CameraPose& pose);
+
+/// dfx:world_from_camera: 16 floats, row-major m[row][col] of the column-vector
+/// matrix (translation at elements 3, 7, 11), Y-up scene world, metres.
+void set_pose_metadata(OIIO::ImageSpec& spec, const Imath::M44d& world_from_camera);
+/// Read dfx:world_from_camera and decompose it. `present` is false (and the
+/// result true, the pose identity) when the image has none; a malformed one,
+/// or one whose pitch/roll disagree with dfx:pitch/dfx:roll by more than
+/// 0.01°, is an error.
+bool get_pose_metadata(
+    const OIIO::ImageSpec& spec, CameraPose& pose, bool& present, std::string* why);
+
+/// A camera file (JSON) in Blender's conventions, as scripts/blender/
+/// export_camera.py writes it (docs/design.md §1, "Camera files"):
+///   { "world_from_camera": 16 numbers (row-major) or 4 rows of 4,
+///     "up": "z" (default, Blender's world) or "y",
+///     "lens_mm": f, "sensor_width_mm": w, "sensor_height_mm": h,
+///     "sensor_fit": "AUTO" | "HORIZONTAL" | "VERTICAL",
+///     "resolution": [W, H] (optional: its aspect must be the photo's),
+///     or "hfov_degrees" instead of lens and sensor }
+/// A Z-up world is turned to Y-up by (x, y, z) → (x, z, −y) (dfx/mesh.h
+/// MeshFrame). hfov follows Blender's sensor fit: AUTO fits the sensor width
+/// to the larger image side, HORIZONTAL to the width, VERTICAL the sensor
+/// height to the height. Shifted lenses, orthographic cameras and non-square
+/// pixels are refused.
+struct CameraFile {
+    Imath::M44d world_from_camera; ///< Y-up scene world
+    double hfov_degrees = 0; ///< for an image of the given size
+};
+bool read_camera_file(const std::string& path, int image_width, int image_height, CameraFile& out,
+    std::string* error);
+
 } // namespace dfx

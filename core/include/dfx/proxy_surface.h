@@ -11,6 +11,7 @@
 #include <OpenImageIO/imagebuf.h>
 
 #include <dfx/camera.h>
+#include <dfx/mesh.h>
 
 namespace dfx {
 
@@ -29,12 +30,20 @@ public:
     Imath::V3d position_at(int x, int y) const;
     Imath::V3d normal_at(int x, int y) const;
     const Camera& camera() const { return m_camera; }
+    /// The camera's pose in a scene (dfx:world_from_camera), or null. Meshes
+    /// placed on the proxy are made in DropletFX's world and handed on in the
+    /// scene's (to_scene).
+    const CameraPose* pose() const { return m_posed ? &m_pose : nullptr; }
+    /// Move meshes made on this proxy into the scene's world (no-op without a pose).
+    void to_scene(MeshList& meshes) const;
     int width() const { return m_width; }
     int height() const { return m_height; }
 
 private:
     int m_width = 0, m_height = 0;
     Camera m_camera;
+    CameraPose m_pose;
+    bool m_posed = false;
     std::vector<float> m_N, m_P, m_A;
 };
 

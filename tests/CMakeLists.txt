@@ -70,7 +70,9 @@ file(GLOB _cli_cases CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.sh)
 foreach(case ${_cli_cases})
     get_filename_component(name ${case} NAME_WE)
     add_test(NAME cli_${name} COMMAND bash ${case} ${PROJECT_BINARY_DIR}/bin/dfxtool)
-    set_tests_properties(cli_${name} PROPERTIES ENVIRONMENT "${DFX_TEST_ENV}" TIMEOUT 300)
+    # Exit 77: skipped (a case whose independent tool, e.g. Blender, is absent).
+    set_tests_properties(cli_${name} PROPERTIES ENVIRONMENT "${DFX_TEST_ENV}" TIMEOUT 300
+                                                SKIP_RETURN_CODE 77)
 endforeach()
 
 # One formatter: every C++ file clang-format clean (scripts/check_format.sh; skipped,

@@ -102,11 +102,13 @@ TEST(SceneImport, ObjSphereRendersAsTheSphereMadeInCode)
     // Oracle: the same sphere made in code and rendered with the same inputs.
     // The OBJ holds each float with 9 significant digits (%.9g), which names
     // every float exactly; Open Asset Import's fast_atof may round the last
-    // bit differently, so positions agree within 1 ulp (|Δp| ≤ 2^-24·|p|,
-    // ~4e-8 m here). Such a change moves a hit by less than 1e-7 m, far below
-    // a pixel (0.7 mm at the droplet), so the renders must agree to float
-    // round-off: max |Δ| ≤ 1e-5 and mean ≤ 1e-7 of radiance ~0.5 (a flipped
-    // Russian-roulette or sampling decision would be > 1e-3 in a pixel).
+    // bit differently, so positions must agree within 1 ulp (|Δp| ≤ 2^-23·|p|,
+    // ~7e-8 m here; measured: 0 ulp). The reader renormalises the normals in
+    // float, which moves them by ~1 ulp (6e-8). Such changes move a hit or a
+    // shading normal far below a pixel (0.7 mm at the droplet), so the renders
+    // must agree to float round-off: max |Δ| ≤ 1e-5 and mean ≤ 1e-7 of
+    // radiance ~0.5 (a flipped Russian-roulette or sampling decision would be
+    // > 1e-3 in a pixel). Measured: max 6.0e-6, mean 1.3e-9, M identical.
     FloorScene sc;
     const std::string path = temp_file("sphere.obj");
     FILE* f = std::fopen(path.c_str(), "w");
@@ -173,7 +175,8 @@ TEST(SceneImport, PosedCameraRendersAsTheSceneInDropletFXsWorld)
     CameraPose pose;
     pose.yaw_degrees = 35, pose.pitch_degrees = sc.tc.pitch, pose.roll_degrees = sc.tc.roll;
     pose.position = Imath::V3d(1.5, 0.4, -2.0);
-    ImageBuf posed_proxy = sc.proxy.copy();
+    ImageBuf posed_proxy;
+    posed_proxy.copy(sc.proxy);
     set_pose_metadata(posed_proxy.specmod(), world_from_camera(pose));
     MeshList scene_drops = { sc.sphere };
     transform_meshes(scene_drops, pose.scene_from_dfx());
@@ -197,12 +200,15 @@ TEST(SceneImport, PosedCameraRendersAsTheSceneInDropletFXsWorld)
     EXPECT_LE(aug.max, 1e-4);
     EXPECT_LE(aug.mean, 1e-6);
     EXPECT_LE(naug.max, 1e-5);
-    // Control: without the yaw on the panorama the sky light differs.
+    // Control: without the yaw on the panorama the droplet refracts another
+    // part of the sky (the floor faces +Y, whose irradiance a yaw keeps).
     posed.env_yaw = 0;
     const DropletRenderResult c
         = droplet_render(sc.photo, posed_proxy, sc.solve, sc.env, scene_drops, posed);
     ASSERT_FALSE(c.has_error()) << c.geterror(false);
-    EXPECT_GT(difference(a.I_naug, c.I_naug).max, 1e-2);
+    const double control = difference(a.I_aug, c.I_aug).max;
+    std::printf("control (env_yaw 0): I_aug max %.3g\n", control);
+    EXPECT_GT(control, 1e-2);
 }
 
 TEST(SceneImport, PoseThatDisagreesWithPitchAndRollIsAnError)
@@ -210,7 +216,8 @@ TEST(SceneImport, PoseThatDisagreesWithPitchAndRollIsAnError)
     FloorScene sc;
     CameraPose pose;
     pose.yaw_degrees = 10, pose.pitch_degrees = sc.tc.pitch + 5, pose.roll_degrees = sc.tc.roll;
-    ImageBuf proxy = sc.proxy.copy();
+    ImageBuf proxy;
+    proxy.copy(sc.proxy);
     set_pose_metadata(proxy.specmod(), world_from_camera(pose));
     const DropletRenderResult r
         = droplet_render(sc.photo, proxy, sc.solve, sc.env, { sc.sphere }, sc.settings());

@@ -97,7 +97,13 @@ dropletrender_params()
                   "sky-light footprint: droplet screen box grown by margin x its size", 0, 20)
               .add("esun", &S::esun, "override dfx:Esun of the solve (R,G,B)", 0, 1e9)
               .add("sundir", &S::sundir,
-                  "override dfx:sundir of the solve (x,y,z towards the sun, world)", -1e9, 1e9)
+                  "override dfx:sundir of the solve (x,y,z towards the sun, in the scene's world: "
+                  "the proxy's dfx:world_from_camera, else DropletFX's)",
+                  -1e9, 1e9)
+              .add("env_yaw", &S::env_yaw,
+                  "turn the panorama about +Y, degrees (latlong.h: + turns the texel seen towards "
+                  "+Z towards +X; 90 = Blender's equirect world)",
+                  -360, 360)
               .add("dof", &S::dof,
                   "depth of field: a thin lens when aperture=, fstop= or the proxy's "
                   "dfx:lens_aperture (--dofestimate) is known (0: pinhole)")
@@ -157,7 +163,11 @@ DropletRenderOp::decl() const
               "Stack order: photo proxy solve env [drops] --dropletrender  ->  I I_aug I_naug M\n"
               "(I = the photo item unchanged; M has one channel A). Without a mesh list (or with "
               "an\n"
-              "empty one) the outputs are the photo itself and M = 0: identity.\n"
+              "empty one) the outputs are the photo itself and M = 0: identity. drops may come\n"
+              "from a mesh file (dfxtool drop.obj / -i:frame=zup drop.obj, .ply, .gltf, .glb).\n"
+              "Camera pose (the proxy's dfx:world_from_camera, --proxy:camera=): the drops,\n"
+              "sundir= and the panorama are in the scene's world and are moved into DropletFX's\n"
+              "camera-centred one (meshes by dfx_from_scene, panorama yaw = env_yaw - yaw).\n"
               "passes=FILE.exr writes the compositor layers (written as -o writes: -d, "
               "--compression,\n"
               "the photo's colour tags and metadata) from which\n"

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -18,6 +19,7 @@
 #include <dfx/budget.h>
 #include <dfx/color.h>
 #include <dfx/mesh.h>
+#include <dfx/metadata.h>
 #include <dfx/output_commit.h>
 
 namespace fs = std::filesystem;
@@ -40,7 +42,46 @@ is_exr(const std::string& path)
     return extension_of(path) == ".exr";
 }
 
+bool
+is_tiff(const std::string& path)
+{
+    const std::string ext = extension_of(path);
+    return ext == ".tif" || ext == ".tiff";
+}
+
 } // namespace
+
+bool
+parse_datatype(const std::string& text, TypeDesc& type, int& bits, std::string* error)
+{
+    // oiiotool's -d names; uint10 and uint12 are uint16 with fewer bits.
+    static const std::pair<const char*, TypeDesc> names[] = {
+        { "uint8", OIIO::TypeUInt8 },
+        { "sint8", OIIO::TypeInt8 },
+        { "uint10", OIIO::TypeUInt16 },
+        { "uint12", OIIO::TypeUInt16 },
+        { "uint16", OIIO::TypeUInt16 },
+        { "sint16", OIIO::TypeInt16 },
+        { "uint32", OIIO::TypeUInt32 },
+        { "sint32", OIIO::TypeInt32 },
+        { "half", OIIO::TypeHalf },
+        { "float", OIIO::TypeFloat },
+        { "double", OIIO::TypeDesc::DOUBLE },
+    };
+    for (const auto& [name, t] : names)
+        if (OIIO::Strutil::iequals(text, name)) {
+            type = t;
+            bits = OIIO::Strutil::iequals(text, "uint10") ? 10
+                : OIIO::Strutil::iequals(text, "uint12")  ? 12
+                                                          : 0;
+            return true;
+        }
+    if (error)
+        *error = "unknown data type '" + text
+            + "' (use uint8, sint8, uint10, uint12, uint16, sint16, uint32, sint32, half, float or "
+              "double)";
+    return false;
+}
 
 std::string
 colorspace_from_metadata(const OIIO::ImageSpec& spec, TypeDesc format)
@@ -53,16 +94,97 @@ colorspace_from_metadata(const OIIO::ImageSpec& spec, TypeDesc format)
     return format.is_floating_point() ? "scene_linear" : "sRGB";
 }
 
+namespace {
+
+bool
+get_chromaticities(const OIIO::ImageSpec& spec, Chromaticities& c)
+{
+    std::vector<float> values;
+    if (!get_float_array(spec, "chromaticities", values, 8))
+        return false;
+    std::copy(values.begin(), values.end(), c.xy);
+    return true;
+}
+
+} // namespace
+
+std::string
+identify_colorspace(const OIIO::ImageSpec& spec, TypeDesc format, const std::string& file_format,
+    const ColorContext& color, std::vector<std::string>* warnings, const std::string& what)
+{
+    auto warn = [&](const std::string& why) {
+        if (warnings)
+            warnings->push_back(what + ": " + why);
+    };
+    // 1. colorInteropID: its name in the config, else (a config without the
+    //    id as an alias) the config's linear space with the id's primaries.
+    const std::string interop = spec.get_string_attribute("colorInteropID");
+    if (!interop.empty()) {
+        if (!color.resolve(interop).empty())
+            return color.resolve(interop);
+        const std::string by_primaries = color.interop_to_config(interop);
+        if (!by_primaries.empty())
+            return by_primaries;
+        warn("colorInteropID '" + interop + "' names no colour space of the config");
+    }
+    // 2. Our own tag.
+    const std::string own = spec.get_string_attribute("dfx:ColorSpace");
+    if (!own.empty() && !color.resolve(own).empty())
+        return color.resolve(own);
+    // 3. EXR chromaticities (linear data) name the primaries.
+    Chromaticities c;
+    if (format.is_floating_point() && get_chromaticities(spec, c)) {
+        double distance = 0;
+        const std::string match = color.identify(c, &distance);
+        if (!match.empty())
+            return match;
+        warn(OIIO::Strutil::fmt::format(
+            "its chromaticities ({}) match no linear colour space of the config ({}); read as "
+            "scene_linear '{}', the chromaticities are kept on pass-through",
+            OIIO::Strutil::join(std::vector<float>(c.xy, c.xy + 8), ","),
+            std::isfinite(distance)
+                ? OIIO::Strutil::fmt::format("the closest differs by {:.3g} > {} in the adapted "
+                                             "RGB to XYZ matrix",
+                    distance, ColorContext::k_chromaticity_tolerance)
+                : std::string("none of its spaces has known primaries"),
+            color.scene_linear()));
+        return color.scene_linear();
+    }
+    // 4. oiio:ColorSpace, except OpenEXR's: OIIO 2.4's EXR reader always
+    //    says "Linear" (the writer drops it), so it tells nothing.
+    const std::string oiio_space = spec.get_string_attribute("oiio:ColorSpace");
+    if (!oiio_space.empty() && file_format != "openexr")
+        return color.resolve(oiio_space).empty() ? oiio_space : color.resolve(oiio_space);
+    if (!own.empty())
+        return own; // unresolvable: the caller names it in its error
+    // 5. By pixel type: float data is scene-linear, integer data sRGB.
+    return color.resolve(format.is_floating_point() ? "scene_linear" : "sRGB");
+}
+
 void
 tag_colorspace(OIIO::ImageSpec& spec, const Item& item, const ColorContext& color)
 {
     if (!item.is_data && !color.is_data(item.colorspace)) {
         spec.attribute("oiio:ColorSpace", item.colorspace);
-        spec.attribute("colorInteropID", color.interop_id(item.colorspace));
         spec.attribute("dfx:ColorSpace", item.colorspace);
-        Chromaticities c;
-        if (color.chromaticities(item.colorspace, c))
-            spec.attribute("chromaticities", TypeDesc(TypeDesc::FLOAT, 8), c.xy);
+        // An interop id only when the space has one (docs/design.md §15).
+        const std::string interop = color.interop_id(item.colorspace);
+        if (interop.empty())
+            spec.erase_attribute("colorInteropID");
+        else
+            spec.attribute("colorInteropID", interop);
+        // Chromaticities: the file's own when they still describe the pixels
+        // (the same space, or primaries the config does not know, passed
+        // through: any conversion erases them), else the space's.
+        Chromaticities existing, own;
+        const bool has_existing = get_chromaticities(spec, existing);
+        const std::string existing_space = has_existing ? color.identify(existing) : "";
+        if (has_existing && (existing_space.empty() || existing_space == item.colorspace))
+            return;
+        if (color.chromaticities(item.colorspace, own))
+            spec.attribute("chromaticities", TypeDesc(TypeDesc::FLOAT, 8), own.xy);
+        else
+            spec.erase_attribute("chromaticities");
     } else {
         spec.erase_attribute("chromaticities");
         spec.attribute("colorInteropID", "data");
@@ -198,6 +320,15 @@ bool
 read_item(const std::string& path, const ColorContext& color,
     const std::string& colorspace_override, Item& out, std::string* error)
 {
+    ReadOptions options;
+    options.colorspace = colorspace_override;
+    return read_item(path, color, options, out, error, nullptr);
+}
+
+bool
+read_item(const std::string& path, const ColorContext& color, const ReadOptions& options, Item& out,
+    std::string* error, std::vector<std::string>* warnings)
+{
     auto fail = [&](const std::string& why) {
         if (error)
             *error = why;
@@ -223,7 +354,31 @@ read_item(const std::string& path, const ColorContext& color,
     if (!check_image_header(path, &why))
         return fail(why);
     auto buf = std::make_shared<ImageBuf>(path);
-    const bool read_ok = buf->read(0, 0, /*force=*/true, OIIO::TypeFloat);
+    // Subimages (EXR parts): the first unless asked; more than one is said.
+    const int nsubimages = buf->nsubimages();
+    (void)OIIO::geterror();
+    int subimage = options.subimage;
+    if (!options.subimage_name.empty()) {
+        subimage = -1;
+        for (int s = 0; s < nsubimages && subimage < 0; ++s) {
+            ImageBuf probe(path);
+            if (probe.init_spec(path, s, 0)
+                && probe.spec().get_string_attribute("oiio:subimagename") == options.subimage_name)
+                subimage = s;
+        }
+        if (subimage < 0)
+            return fail("'" + path + "' has no subimage named '" + options.subimage_name + "' ("
+                + std::to_string(nsubimages) + " subimage" + (nsubimages == 1 ? "" : "s") + ")");
+    }
+    if (subimage < 0 || subimage >= std::max(1, nsubimages))
+        return fail("'" + path + "' has no subimage " + std::to_string(subimage) + " (it has "
+            + std::to_string(nsubimages) + ", numbered from 0)");
+    if (nsubimages > 1 && options.warn_subimages && warnings)
+        warnings->push_back(OIIO::Strutil::fmt::format(
+            "'{}' has {} subimages (parts); only subimage {} is read (select another with "
+            "--subimage N or NAME)",
+            path, nsubimages, subimage));
+    const bool read_ok = buf->read(subimage, 0, /*force=*/true, OIIO::TypeFloat);
     // Readers report truncated or corrupt data (a JPEG cut short, a PNG whose
     // rows stop early) as errors on the buffer or the global OIIO error, and
     // may still return true: either is an error here.
@@ -239,9 +394,10 @@ read_item(const std::string& path, const ColorContext& color,
         return fail("'" + path + "' has no pixels (" + std::to_string(spec.width) + "x"
             + std::to_string(spec.height) + ", " + std::to_string(spec.nchannels) + " channels)");
     const TypeDesc file_format = buf->nativespec().format;
-    const std::string wanted = colorspace_override.empty()
-        ? colorspace_from_metadata(buf->nativespec(), file_format)
-        : colorspace_override;
+    const std::string wanted = options.colorspace.empty()
+        ? identify_colorspace(buf->nativespec(), file_format, buf->file_format_name(), color,
+            warnings, "'" + path + "'")
+        : options.colorspace;
     const std::string resolved = color.resolve(wanted);
     if (resolved.empty())
         return fail("'" + path + "': unknown colour space '" + wanted
@@ -406,34 +562,85 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
         return result;
     }
 
-    // Output pixel type.
+    // Output pixel type: -d TYPE, then -d CHAN=TYPE per channel.
     TypeDesc type = OIIO::TypeFloat;
+    int bits = 0;
+    std::string why;
     if (!options.datatype.empty()) {
-        type = TypeDesc(options.datatype);
-        if (type == OIIO::TypeUnknown) {
-            result.error = "unknown output data type '" + options.datatype
-                + "' (use uint8, uint16, half or float)";
+        if (!parse_datatype(options.datatype, type, bits, &why)) {
+            result.error = "cannot write '" + path + "': " + why;
             return result;
         }
     } else if (is_display_format(path)) {
         type = OIIO::TypeUInt8;
     }
+    std::vector<TypeDesc> channel_formats;
+    if (!options.channel_types.empty()) {
+        const OIIO::ImageSpec& in = item.image->spec();
+        channel_formats.assign(size_t(in.nchannels), type);
+        for (const auto& [name, text] : options.channel_types) {
+            const int c = in.channelindex(name);
+            TypeDesc t;
+            int channel_bits = 0;
+            if (c < 0) {
+                result.error = "cannot write '" + path + "': -d " + name + "=" + text
+                    + ": the image has no channel '" + name
+                    + "' (channels: " + OIIO::Strutil::join(in.channelnames, ",") + ")";
+                return result;
+            }
+            if (!parse_datatype(text, t, channel_bits, &why)) {
+                result.error = "cannot write '" + path + "': -d " + name + "=" + text + ": " + why;
+                return result;
+            }
+            channel_formats[size_t(c)] = t;
+        }
+    }
 
     ImageBuf out;
     const bool colour = !item.is_data && !color.is_data(item.colorspace);
+    const std::string srgb = color.resolve("sRGB");
+    // Integer TIFF holds display-referred code values: OIIO records only
+    // "sRGB" in TIFF (Exif:ColorSpace = 1) and reads an untagged integer
+    // TIFF back as sRGB, so colour goes in sRGB-encoded and tagged.
+    const bool integer_tiff = colour && is_tiff(path) && !type.is_floating_point() && !srgb.empty();
     if (colour && is_display_format(path)) {
         // Display-referred file: through the config's display/view.
         if (!color.to_display(
                 out, *item.image, item.colorspace, options.display, options.view, &result.error))
             return result;
+    } else if (integer_tiff) {
+        if (!color.convert(out, *item.image, item.colorspace, srgb, &result.error))
+            return result;
     } else {
         out.copy(*item.image);
     }
     OIIO::ImageSpec& spec = out.specmod();
-    if (colour && is_display_format(path))
+    if (colour && (is_display_format(path) || integer_tiff)) {
+        Item encoded = item;
+        encoded.colorspace = srgb.empty() ? item.colorspace : srgb;
+        tag_colorspace(spec, encoded, color);
         spec.attribute("oiio:ColorSpace", "sRGB");
-    else
+    } else {
         tag_colorspace(spec, item, color);
+        if (colour && is_tiff(path) && item.colorspace != color.scene_linear())
+            result.warning = "'" + path + "' cannot record the colour space '" + item.colorspace
+                + "' (TIFF keeps only sRGB): it reads back as scene_linear '" + color.scene_linear()
+                + "'; use EXR to keep it";
+    }
+    if (bits)
+        spec.attribute("oiio:BitsPerSample", bits);
+    // Provenance, as oiiotool: Software is this run, the history appended.
+    if (!options.software.empty())
+        spec.attribute("Software", options.software);
+    if (!options.history.empty()) {
+        std::string history = spec.get_string_attribute("Exif:ImageHistory");
+        if (!OIIO::Strutil::iends_with(history, options.history)) {
+            if (!history.empty() && !OIIO::Strutil::ends_with(history, "\n"))
+                history += "\n";
+            history += options.history;
+            spec.attribute("Exif:ImageHistory", history);
+        }
+    }
     if (is_exr(path)) {
         // OpenEXR's writer takes an unknown name for zip without a word.
         const std::string name
@@ -449,6 +656,21 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
         spec.attribute("compression", options.compression.empty() ? "zip" : options.compression);
     } else if (!options.compression.empty())
         spec.attribute("compression", options.compression);
+
+    // Tiles: as asked, else as the file the pixels came from.
+    int tile_width = options.tile_width, tile_height = options.tile_height;
+    if (!options.scanline && tile_width <= 0) {
+        tile_width = item.image->nativespec().tile_width;
+        tile_height = item.image->nativespec().tile_height;
+    }
+    if (!options.scanline && tile_width > 0 && tile_height > 0)
+        out.set_write_tiles(tile_width, tile_height, 1);
+    else
+        out.set_write_tiles(0, 0, 0);
+    if (!channel_formats.empty()) {
+        out.set_write_format(channel_formats);
+        type = OIIO::TypeUnknown;
+    }
 
     std::string error;
     if (!options.write_to.empty() ? !write_image_file(out, options.write_to, path, type, &error)

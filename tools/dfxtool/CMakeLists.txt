@@ -2,7 +2,7 @@
 # dfxtool: the oiiotool-style host. Lands at build/bin/dfxtool.
 # The stack machine is a static library so tests can reach its grammar
 # (modifier parsing, frame patterns) directly.
-add_library(dfxtool_lib STATIC dfxtool.cpp)
+add_library(dfxtool_lib STATIC dfxtool.cpp commands_io.cpp)
 target_include_directories(dfxtool_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dfxtool_lib PUBLIC dfx_core)
 add_executable(dfxtool main.cpp)

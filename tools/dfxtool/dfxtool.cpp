@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "dfxtool.h"
 
+#include "commands_io.h"
+
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -74,6 +76,13 @@ parse_arg(const std::string& arg)
     parsed.command = pieces[0];
     for (size_t i = 1; i < pieces.size(); ++i) {
         const size_t eq = pieces[i].find('=');
+        // A name cannot start with a digit: ":100" after "compression=dwaa"
+        // is the rest of that value (dwaa:100), not a modifier.
+        if (eq == std::string::npos && !parsed.modifiers.empty() && !pieces[i].empty()
+            && std::isdigit(static_cast<unsigned char>(pieces[i][0]))) {
+            parsed.modifiers.back().second += ":" + pieces[i];
+            continue;
+        }
         if (eq == std::string::npos)
             parsed.modifiers.emplace_back(pieces[i], "1");
         else
@@ -239,6 +248,8 @@ const OutputModifier k_output_modifiers[] = {
     { { "compression", true }, &WriteOptions::compression },
     { { "display", true }, &WriteOptions::display },
     { { "view", true }, &WriteOptions::view },
+    { { "tile", true }, nullptr }, // WxH, parsed in write_top
+    { { "scanline", true }, nullptr },
 };
 
 std::vector<BuiltinModifier>
@@ -274,6 +285,16 @@ find_builtin(const std::string& name)
     return nullptr;
 }
 
+/// True when the argument after args[i] is --subimage.
+bool
+next_is_subimage(const std::vector<std::string>& args, size_t i)
+{
+    if (i + 1 >= args.size())
+        return false;
+    const ParsedArg next = parse_arg(args[i + 1]);
+    return next.is_option && next.command == "subimage";
+}
+
 long
 peak_memory_kb()
 {
@@ -305,7 +326,7 @@ public:
     bool set_verbose(const Builtin&, const std::string&) { return m_verbose = true; }
     bool set_quiet(const Builtin&, const std::string&) { return m_quiet = true; }
     bool set_runstats(const Builtin&, const std::string&) { return m_runstats = true; }
-    bool set_no_clobber(const Builtin&, const std::string&) { return m_no_clobber = true; }
+
     bool set_frames(const Builtin&, const std::string& value);
     bool set_colorconfig(const Builtin&, const std::string& value);
     bool set_threads(const Builtin&, const std::string& value);
@@ -323,6 +344,15 @@ public:
     bool run_dup(const Builtin& b, const ParsedArg& parsed, const Values& values);
     bool run_swap(const Builtin& b, const ParsedArg& parsed, const Values& values);
     bool run_pop(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    // Getting images in and out of a pipeline (commands_io.h).
+    bool run_no_clobber(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_tile(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_scanline(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_info(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_subimage(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_ch(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_attrib(const Builtin& b, const ParsedArg& parsed, const Values& values);
+    bool run_colorconvert(const Builtin& b, const ParsedArg& parsed, const Values& values);
 
 private:
     bool parse_globals(std::vector<std::string>& positional);
@@ -334,7 +364,12 @@ private:
     bool execute_operator(const Operator& op, const ParsedArg& parsed, const Values& values);
     bool need_stack(const Builtin& b, size_t n);
     bool resolve_colorspace(const std::string& cmd, const std::string& name, std::string& resolved);
-    bool push_file(const std::string& path, const std::string& colorspace);
+    bool push_file(const std::string& path, const std::string& colorspace, int subimage = 0,
+        const std::string& subimage_name = "", bool warn_subimages = true);
+    /// The top item, its image copied first when another stack entry or
+    /// label shares it (metadata edits must not reach those).
+    Item& top_for_edit();
+    std::string command_line() const;
     bool write_top(const std::string& path, const ParsedArg& parsed);
 
     void print_help() const;
@@ -361,6 +396,17 @@ private:
     std::vector<Item> m_stack;
     std::map<std::string, Item> m_labels;
     std::string m_default_datatype, m_default_compression;
+    std::vector<std::pair<std::string, std::string>> m_default_channel_types; // -d CHAN=TYPE
+    int m_tile_width = 0, m_tile_height = 0; // --tile
+    bool m_scanline = false; // --scanline
+    bool m_print_info = false, m_info_verbose = false; // --info, from where it stands
+    /// Images as read, by buffer: the file and --iscolorspace, so --subimage
+    /// can read another subimage of it.
+    struct ReadRecord {
+        std::string path, colorspace;
+    };
+    std::map<const OIIO::ImageBuf*, ReadRecord> m_read_records;
+    bool m_next_is_subimage = false; // a read followed by --subimage does not warn
     bool m_wrote_output = false, m_modified_since_write = false;
     std::vector<CommandStat> m_stats;
     bool m_failed = false;
@@ -386,10 +432,11 @@ builtins()
             &T::set_runstats, nullptr },
         { "threads", "N", 1, "General", "Number of threads (0 = all cores)", {}, &T::set_threads,
             nullptr },
-        { "no-clobber", "", 0, "General",
-            "Do not overwrite existing output files (a warning, not an error)", {},
-            &T::set_no_clobber, nullptr },
-        { "noclobber", "", 0, "General", "Same as --no-clobber", {}, &T::set_no_clobber, nullptr },
+        { "no-clobber", "", 0, "Writing",
+            "Do not overwrite existing files with the outputs that follow (a warning, not an "
+            "error)",
+            {}, nullptr, &T::run_no_clobber },
+        { "noclobber", "", 0, "Writing", "Same as --no-clobber", {}, nullptr, &T::run_no_clobber },
         { "frames", "RANGE", 1, "General",
             "Run the command once per frame (1-10, 1-10x2, 1,3,5); '#' = 4 digits, '@' = 1 digit, "
             "'%04d' in arguments",
@@ -402,10 +449,23 @@ builtins()
             nullptr },
         { "i", "FILE", 1, "Reading", "Read an image, the same as a bare name",
             { { "colorspace", true } }, nullptr, &T::run_read },
+        { "info", "", 0, "Reading",
+            "Print resolution and basic info on the inputs read after it; with -v (or "
+            ":verbose=1) every attribute",
+            { { "verbose", true } }, nullptr, &T::run_info },
+        { "subimage", "N", 1, "Reading",
+            "Replace the top image (as read) by subimage N of its file, by index or by name", {},
+            nullptr, &T::run_subimage },
         { "o", "FILE", 1, "Writing", "Write the top of the stack, without popping",
             output_modifiers(), nullptr, &T::run_write },
-        { "d", "TYPE", 1, "Writing", "Data type of subsequent outputs: uint8, uint16, half, float",
+        { "d", "TYPE", 1, "Writing",
+            "Data type of subsequent outputs ('-d CHAN=TYPE' for one channel): uint8, sint8, "
+            "uint10, uint12, uint16, sint16, uint32, sint32, half, float, double",
             {}, nullptr, &T::run_datatype },
+        { "tile", "W H", 2, "Writing", "Write subsequent outputs tiled with this tile size", {},
+            nullptr, &T::run_tile },
+        { "scanline", "", 0, "Writing", "Write subsequent outputs as scanlines (not tiled)", {},
+            nullptr, &T::run_scanline },
         { "compression", "NAME", 1, "Writing",
             "Compression of subsequent outputs (EXR: zip, piz, dwaa:45, none, ...)", {}, nullptr,
             &T::run_compression },
@@ -415,6 +475,18 @@ builtins()
             {}, nullptr, &T::run_iscolorspace },
         { "tocolorspace", "NAME", 1, "Colour", "Convert the top image to the named colour space",
             {}, nullptr, &T::run_tocolorspace },
+        { "colorconvert", "SRC DST", 2, "Colour",
+            "Convert the top image's pixels from colour space SRC to DST (and tag it DST)",
+            { { "strict", true }, { "unpremult", false } }, nullptr, &T::run_colorconvert },
+        { "attrib", "NAME VALUE", 2, "Metadata",
+            "Set an attribute of the top image (type inferred: int, float or string; "
+            "an empty VALUE erases it); colour tags re-tag the image",
+            { { "type", true } }, nullptr, &T::run_attrib },
+        { "sattrib", "NAME VALUE", 2, "Metadata", "Set a string attribute of the top image", {},
+            nullptr, &T::run_attrib },
+        { "ch", "CHANLIST", 1, "Stack",
+            "Select or shuffle channels of the top image (R,G,B; B,G,R; 2,1,0; A=1.0; Y=R; =0.5)",
+            {}, nullptr, &T::run_ch },
         { "label", "NAME", 1, "Stack", "Name the top item; the bare NAME pushes it again later", {},
             nullptr, &T::run_label },
         { "dup", "", 0, "Stack", "Push a copy of the top item", {}, nullptr, &T::run_dup },
@@ -428,12 +500,18 @@ bool
 Tool::error(const std::string& command, const std::string& why)
 {
     std::fprintf(stderr, "dfxtool ERROR: %s : %s\n", command.c_str(), why.c_str());
+    std::fprintf(stderr, "Full command line was:\n> %s\n", command_line().c_str());
+    m_failed = true;
+    return false;
+}
+
+std::string
+Tool::command_line() const
+{
     std::string line = "dfxtool";
     for (const auto& a : m_args)
         line += " " + (a.find_first_of(" \t'\"") == std::string::npos ? a : "'" + a + "'");
-    std::fprintf(stderr, "Full command line was:\n> %s\n", line.c_str());
-    m_failed = true;
-    return false;
+    return line;
 }
 
 void
@@ -667,6 +745,13 @@ Tool::execute_args(const std::vector<std::string>& args)
     m_stack.clear();
     m_labels.clear();
     m_wrote_output = m_modified_since_write = false;
+    // Positional settings start afresh on every run (frame).
+    m_no_clobber = m_scanline = m_print_info = m_info_verbose = false;
+    m_tile_width = m_tile_height = 0;
+    m_default_datatype.clear();
+    m_default_compression.clear();
+    m_default_channel_types.clear();
+    m_read_records.clear();
     for (size_t i = 0; i < args.size(); ++i) {
         const ParsedArg parsed = parse_arg(args[i]);
         if (!parsed.error.empty())
@@ -680,7 +765,7 @@ Tool::execute_args(const std::vector<std::string>& args)
             if (it != m_labels.end())
                 m_stack.push_back(it->second);
             else
-                ok = push_file(parsed.command, "");
+                ok = push_file(parsed.command, "", 0, "", !next_is_subimage(args, i));
             stat_name = "read";
         } else if (const Builtin* b = find_builtin(parsed.command)) {
             if (b->global()) {
@@ -691,6 +776,7 @@ Tool::execute_args(const std::vector<std::string>& args)
                 return error(args[i], format("needs an argument ({})", b->args));
             std::vector<std::string> values(args.begin() + i + 1, args.begin() + i + 1 + b->nargs);
             i += b->nargs;
+            m_next_is_subimage = next_is_subimage(args, i);
             ok = execute_builtin(*b, parsed, values);
             stat_name = b->name;
         } else if (const Operator* op = m_registry.find_by_verb(parsed.command)) {
@@ -723,15 +809,28 @@ Tool::execute_args(const std::vector<std::string>& args)
 }
 
 bool
-Tool::push_file(const std::string& path, const std::string& colorspace)
+Tool::push_file(const std::string& path, const std::string& colorspace, int subimage,
+    const std::string& subimage_name, bool warn_subimages)
 {
     Item item;
     std::string why;
+    ReadOptions options;
+    options.colorspace = colorspace;
+    options.subimage = subimage;
+    options.subimage_name = subimage_name;
+    options.warn_subimages = warn_subimages;
+    std::vector<std::string> warnings;
     // A file this command wrote earlier is read from its uncommitted temporary.
     const std::string staged = m_outputs.staged_temporary(path);
-    if (!read_item(staged.empty() ? path : staged, *m_color, colorspace, item, &why))
+    if (!read_item(staged.empty() ? path : staged, *m_color, options, item, &why, &warnings))
         return error("read " + path, why);
+    for (const std::string& w : warnings)
+        warning("read " + path, w);
     item.source = path;
+    if (m_print_info)
+        std::printf("%s", describe_info(item, path, m_info_verbose || m_verbose).c_str());
+    if (item.image)
+        m_read_records[item.image.get()] = { path, colorspace };
     m_stack.push_back(std::move(item));
     return true;
 }
@@ -768,7 +867,7 @@ Tool::run_read(const Builtin&, const ParsedArg& parsed, const Values& values)
     for (const auto& [key, value] : parsed.modifiers)
         if (key == "colorspace")
             colorspace = value;
-    return push_file(values[0], colorspace);
+    return push_file(values[0], colorspace, 0, "", !m_next_is_subimage);
 }
 
 bool
@@ -780,11 +879,21 @@ Tool::run_write(const Builtin& b, const ParsedArg& parsed, const Values& values)
 bool
 Tool::run_datatype(const Builtin& b, const ParsedArg&, const Values& values)
 {
-    const OIIO::TypeDesc t(values[0]);
-    if (t == OIIO::TypeUnknown)
-        return error(std::string("--") + b.name,
-            "unknown data type '" + values[0] + "' (use uint8, uint16, half or float)");
-    m_default_datatype = values[0];
+    // '-d TYPE' for every channel, '-d CHAN=TYPE' for one (oiiotool).
+    const size_t eq = values[0].find('=');
+    const std::string type = eq == std::string::npos ? values[0] : values[0].substr(eq + 1);
+    OIIO::TypeDesc t;
+    int bits = 0;
+    std::string why;
+    if (!parse_datatype(type, t, bits, &why))
+        return error(std::string("-") + b.name, why);
+    if (eq == std::string::npos)
+        m_default_datatype = type;
+    else if (eq == 0)
+        return error(std::string("-") + b.name,
+            "'" + values[0] + "' names no channel (use -d TYPE or -d CHAN=TYPE)");
+    else
+        m_default_channel_types.emplace_back(values[0].substr(0, eq), type);
     return true;
 }
 
@@ -878,16 +987,197 @@ Tool::run_pop(const Builtin& b, const ParsedArg&, const Values&)
 }
 
 bool
+Tool::run_no_clobber(const Builtin&, const ParsedArg&, const Values&)
+{
+    // Positional, as oiiotool: outputs before it are written as usual.
+    m_no_clobber = true;
+    return true;
+}
+
+bool
+Tool::run_tile(const Builtin& b, const ParsedArg&, const Values& values)
+{
+    long long w = 0, h = 0;
+    if (!param_text::parse_integer(values[0], w) || !param_text::parse_integer(values[1], h)
+        || w <= 0 || h <= 0 || w > 65536 || h > 65536)
+        return error(std::string("--") + b.name,
+            "'" + values[0] + " " + values[1]
+                + "' is not a tile size (two whole numbers from 1 to 65536)");
+    m_tile_width = int(w);
+    m_tile_height = int(h);
+    m_scanline = false;
+    return true;
+}
+
+bool
+Tool::run_scanline(const Builtin&, const ParsedArg&, const Values&)
+{
+    m_scanline = true;
+    m_tile_width = m_tile_height = 0;
+    return true;
+}
+
+bool
+Tool::run_info(const Builtin&, const ParsedArg& parsed, const Values&)
+{
+    m_print_info = true;
+    for (const auto& [key, value] : parsed.modifiers)
+        if (key == "verbose")
+            m_info_verbose = value != "0";
+    return true;
+}
+
+Item&
+Tool::top_for_edit()
+{
+    Item& top = m_stack.back();
+    if (top.image && top.image.use_count() > 1) {
+        auto copy = std::make_shared<OIIO::ImageBuf>();
+        copy->copy(*top.image);
+        top.image = copy;
+    }
+    return top;
+}
+
+bool
+Tool::run_subimage(const Builtin& b, const ParsedArg&, const Values& values)
+{
+    const std::string cmd = std::string("--") + b.name;
+    if (!need_stack(b, 1))
+        return false;
+    const Item& top = m_stack.back();
+    const auto record = top.image ? m_read_records.find(top.image.get()) : m_read_records.end();
+    if (record == m_read_records.end())
+        return error(cmd,
+            "the top of the stack ('" + top.source
+                + "') is not an image as read from a file; put --subimage right after the file");
+    const ReadRecord read = record->second;
+    long long index = 0;
+    const bool by_index = param_text::parse_integer(values[0], index);
+    if (by_index && (index < 0 || index > std::numeric_limits<int>::max()))
+        return error(cmd, "'" + values[0] + "' is not a subimage index (0, 1, ...)");
+    m_stack.pop_back();
+    return push_file(read.path, read.colorspace, by_index ? int(index) : 0,
+        by_index ? std::string() : values[0], /*warn_subimages=*/false);
+}
+
+bool
+Tool::run_ch(const Builtin& b, const ParsedArg&, const Values& values)
+{
+    const std::string cmd = std::string("--") + b.name;
+    if (!need_stack(b, 1))
+        return false;
+    Item& top = m_stack.back();
+    if (top.is_mesh())
+        return error(cmd, "the top of the stack is a mesh list");
+    auto shuffled = std::make_shared<OIIO::ImageBuf>();
+    std::string why;
+    if (!shuffle_channels(*top.image, values[0], *shuffled, &why))
+        return error(cmd, "'" + top.source + "': " + why);
+    top.image = shuffled;
+    m_modified_since_write = true;
+    return true;
+}
+
+bool
+Tool::run_attrib(const Builtin& b, const ParsedArg& parsed, const Values& values)
+{
+    const std::string cmd = std::string("--") + b.name;
+    if (!need_stack(b, 1))
+        return false;
+    if (m_stack.back().is_mesh())
+        return error(cmd, "the top of the stack is a mesh list");
+    std::string type = std::string(b.name) == "sattrib" ? "string" : "";
+    for (const auto& [key, value] : parsed.modifiers)
+        if (key == "type")
+            type = value;
+    const std::string& name = values[0];
+    const std::string& value = values[1];
+    Item& top = top_for_edit();
+    OIIO::ImageSpec& spec = top.image->specmod();
+    std::string why;
+    if (!is_colour_tag(name)) {
+        if (!set_attribute(spec, name, value, type, &why))
+            return error(cmd, why);
+        m_modified_since_write = true;
+        return true;
+    }
+    // A colour tag names the pixels' colour space: the item is re-tagged
+    // (as --iscolorspace), since outputs are tagged from it.
+    OIIO::ImageSpec probe;
+    if (!set_attribute(probe, name, value, type, &why))
+        return error(cmd, why);
+    std::vector<std::string> notes;
+    const std::string found = identify_colorspace(probe,
+        OIIO::Strutil::iequals(name, "chromaticities") ? OIIO::TypeFloat : spec.format, "",
+        *m_color, &notes, "--attrib " + name);
+    if (!notes.empty() || m_color->resolve(found).empty())
+        return error(cmd,
+            "'" + value + "' names no colour space of the config"
+                + (notes.empty() ? std::string() : " (" + notes[0] + ")"));
+    set_attribute(spec, name, value, type, &why);
+    top.colorspace = m_color->resolve(found);
+    top.is_data = m_color->is_data(top.colorspace);
+    m_modified_since_write = true;
+    return true;
+}
+
+bool
+Tool::run_colorconvert(const Builtin& b, const ParsedArg&, const Values& values)
+{
+    const std::string cmd = std::string("--") + b.name;
+    std::string from, to;
+    if (!need_stack(b, 1) || !resolve_colorspace(cmd, values[0], from)
+        || !resolve_colorspace(cmd, values[1], to))
+        return false;
+    Item& top = m_stack.back();
+    if (top.is_mesh())
+        return error(cmd, "the top of the stack is a mesh list");
+    // oiiotool: the pixels are taken to be in SRC, whatever the tag said.
+    auto converted = std::make_shared<OIIO::ImageBuf>();
+    std::string why;
+    if (!m_color->convert(*converted, *top.image, from, to, &why, m_threads))
+        return error(cmd, why);
+    top.image = converted;
+    top.colorspace = to;
+    top.is_data = m_color->is_data(to);
+    m_modified_since_write = true;
+    return true;
+}
+
+bool
 Tool::write_top(const std::string& path, const ParsedArg& parsed)
 {
     WriteOptions options;
     options.datatype = m_default_datatype;
     options.compression = m_default_compression;
     options.no_clobber = m_no_clobber;
-    for (const auto& [key, value] : parsed.modifiers)
+    options.channel_types = m_default_channel_types;
+    options.tile_width = m_tile_width;
+    options.tile_height = m_tile_height;
+    options.scanline = m_scanline;
+    // Provenance, as oiiotool: "<tool> <version> : <command line>".
+    options.history = command_line();
+    options.software = std::string("DropletFX ") + DFX_VERSION_STRING + " : " + options.history;
+    for (const auto& [key, value] : parsed.modifiers) {
         for (const OutputModifier& m : k_output_modifiers)
-            if (key == m.modifier.name)
+            if (key == m.modifier.name && m.field)
                 options.*(m.field) = value;
+        if (key == "scanline")
+            options.scanline = value != "0";
+        if (key == "tile") {
+            // oiiotool spells it -o:tile=WxH
+            int w = 0, h = 0;
+            char x = 0, rest = 0;
+            if (std::sscanf(value.c_str(), "%d%c%d%c", &w, &x, &h, &rest) != 3 || x != 'x' || w <= 0
+                || h <= 0 || w > 65536 || h > 65536)
+                return error(
+                    "-o " + path, "tile='" + value + "' is not a tile size WxH (e.g. tile=64x64)");
+            options.tile_width = w;
+            options.tile_height = h;
+            options.scanline = false;
+        }
+    }
     // Written to a temporary now, renamed when the whole command succeeded
     // (Tool::execute); --no-clobber is checked again, atomically, then.
     std::error_code ec;
@@ -1008,7 +1298,7 @@ Tool::print_help() const
                 "  * Modifiers ride on a command: --verb:name=value:name2='a:b'.\n"
                 "  * Colour inputs are converted to scene_linear on use; data inputs never are.\n",
         DFX_VERSION_STRING, OIIO_VERSION_STRING, OCIO_VERSION);
-    const char* sections[] = { "General", "Reading", "Writing", "Colour", "Stack" };
+    const char* sections[] = { "General", "Reading", "Writing", "Metadata", "Colour", "Stack" };
     for (const char* section : sections) {
         std::printf("\n%s:\n", section);
         for (const Builtin& b : builtins())

@@ -16,6 +16,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include <dfx/operator.h>
 
@@ -44,6 +45,36 @@ bool check_image_header(const std::string& path, std::string* error);
 bool read_item(const std::string& path, const ColorContext& color,
     const std::string& colorspace_override, Item& out, std::string* error);
 
+struct ReadOptions {
+    std::string colorspace; ///< --iscolorspace / -i:colorspace= (may be empty)
+    int subimage = 0; ///< which subimage (EXR part) to read
+    std::string subimage_name; ///< or by its name (oiio:subimagename), when set
+    /// Warn when the file has more than one subimage (dfxtool turns it off
+    /// when --subimage follows the read).
+    bool warn_subimages = true;
+};
+
+/// read_item with options; `warnings` (optional) receives what the reader
+/// noticed: more than one subimage (naming the file and the count), a
+/// colour tag that names no space of the config.
+bool read_item(const std::string& path, const ColorContext& color, const ReadOptions& options,
+    Item& out, std::string* error, std::vector<std::string>* warnings);
+
+/// The colour space an image's metadata records, resolved in `color`, most
+/// specific first (docs/design.md §15): `colorInteropID` (a name of the
+/// config, else for a linear id the config's space with its primaries),
+/// `dfx:ColorSpace`, EXR `chromaticities` of floating-point data (the
+/// config's linear space with those primaries and white: ColorContext::
+/// identify), `oiio:ColorSpace` (not for OpenEXR, whose reader always says
+/// "Linear"), else scene_linear for floating point and sRGB otherwise.
+/// `file_format` is OIIO's format name ("openexr", "tiff", ...); a tag that
+/// names nothing is a warning prefixed with `what`. An unresolvable
+/// dfx:ColorSpace or oiio:ColorSpace is returned as it is, for the caller's
+/// error.
+std::string identify_colorspace(const OIIO::ImageSpec& spec, OIIO::TypeDesc format,
+    const std::string& file_format, const ColorContext& color, std::vector<std::string>* warnings,
+    const std::string& what);
+
 /// The colour space an image's metadata records, most specific first:
 /// `colorInteropID`, `dfx:ColorSpace`, `oiio:ColorSpace`; else "scene_linear"
 /// when `format` (the file's or the caller's pixel type) is floating point and
@@ -62,8 +93,27 @@ bool ensure_scene_linear(
 /// Make an item float data (drops the colour tag; pixel values unchanged).
 bool ensure_float_data(Item& item, std::string* error);
 
+/// oiiotool's -d names (uint8, sint8, uint10, uint12, uint16, sint16,
+/// uint32, sint32, half, float, double) → the pixel type; `bits` is 10 or 12
+/// for uint10/uint12 (stored as uint16 with oiio:BitsPerSample), else 0.
+bool parse_datatype(const std::string& text, OIIO::TypeDesc& type, int& bits, std::string* error);
+
 struct WriteOptions {
-    std::string datatype; ///< "", "half", "float", "uint8", "uint16"
+    /// -d: "" (float for EXR/TIFF, uint8 for display formats), or any of
+    /// oiiotool's types: uint8, sint8, uint10, uint12, uint16, sint16,
+    /// uint32, sint32, half, float, double (uint10/12 are uint16 with
+    /// oiio:BitsPerSample, for the formats that keep it: TIFF, DPX).
+    std::string datatype;
+    /// -d CHAN=TYPE: per-channel types by channel name, over `datatype`.
+    std::vector<std::pair<std::string, std::string>> channel_types;
+    /// Tiles: --tile W H / -o:tile=WxH; 0 = as the input (a tiled file read
+    /// is written tiled with its tile size), `scanline` forces scanlines.
+    int tile_width = 0, tile_height = 0;
+    bool scanline = false;
+    /// Provenance, as oiiotool: `Software` is set to `software` and
+    /// `history` is appended to Exif:ImageHistory (unless it already ends
+    /// with it). Empty: neither is touched.
+    std::string software, history;
     std::string compression; ///< EXR: "zip", "piz", "dwaa:45", ...; "" = zip
     std::string display, view; ///< for display-referred outputs; "" = default
     bool no_clobber = false;

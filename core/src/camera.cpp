@@ -11,8 +11,18 @@ Imath::V3d
 Camera::ray_direction(double px, double py) const
 {
     // Camera space: x right, y up, looking down −Z.
-    const Imath::V3d d_camera(px - 0.5 * width, 0.5 * height - py, -focal_pixels);
+    // Display-window position: the buffer's plus the data window's offset.
+    const double dx = px + offset_x, dy = py + offset_y;
+    const Imath::V3d d_camera(dx - 0.5 * full_width, 0.5 * full_height - dy, -focal_pixels);
     return apply(world_from_camera, d_camera).normalized();
+}
+
+Imath::V3d
+Camera::point_at_depth(double px, double py, double depth) const
+{
+    const Imath::V3d dx = ray_direction(px, py);
+    const Imath::V3d axis = apply(world_from_camera, Imath::V3d(0, 0, -1));
+    return dx * (depth / dx.dot(axis));
 }
 
 bool
@@ -22,8 +32,8 @@ Camera::project(const Imath::V3d& p_world, double& px, double& py) const
     if (p_camera.z >= 0.0)
         return false;
     const double scale = focal_pixels / -p_camera.z;
-    px = 0.5 * width + p_camera.x * scale;
-    py = 0.5 * height - p_camera.y * scale;
+    px = 0.5 * full_width + p_camera.x * scale - offset_x;
+    py = 0.5 * full_height - p_camera.y * scale - offset_y;
     return true;
 }
 
@@ -32,8 +42,8 @@ make_camera(int width, int height, double hfov_degrees, const OIIO::ImageSpec* s
     double pitch_degrees, double roll_degrees, FovSource* source)
 {
     Camera cam;
-    cam.width = width;
-    cam.height = height;
+    cam.width = cam.full_width = width;
+    cam.height = cam.full_height = height;
     FovSource from = FovSource::Default50mm;
     double focal_35mm = 50.0;
     if (hfov_degrees > 0.0) {
@@ -61,6 +71,24 @@ make_camera(int width, int height, double hfov_degrees, const OIIO::ImageSpec* s
     // dfx::apply(); Imath's array product a*b is then the composition a·b.
     cam.world_from_camera = pitch * roll;
     cam.camera_from_world = cam.world_from_camera.transposed(); // inverse of a rotation
+    return cam;
+}
+
+Camera
+make_camera(const OIIO::ImageSpec& spec, double hfov_degrees, double pitch_degrees,
+    double roll_degrees, FovSource* source)
+{
+    // A display window that is not set (0 × 0) is the data window.
+    const bool has_display = spec.full_width > 0 && spec.full_height > 0;
+    Camera cam = make_camera(has_display ? spec.full_width : spec.width,
+        has_display ? spec.full_height : spec.height, hfov_degrees, &spec, pitch_degrees,
+        roll_degrees, source);
+    cam.width = spec.width;
+    cam.height = spec.height;
+    if (has_display) {
+        cam.offset_x = double(spec.x) - double(spec.full_x);
+        cam.offset_y = double(spec.y) - double(spec.full_y);
+    }
     return cam;
 }
 

@@ -96,6 +96,81 @@ is_present(const Item& item)
     return item.image != nullptr || item.meshes != nullptr;
 }
 
+void
+copy_windows(OIIO::ImageSpec& dst, const OIIO::ImageSpec& src)
+{
+    dst.x = src.x, dst.y = src.y, dst.z = src.z;
+    dst.full_x = src.full_x, dst.full_y = src.full_y, dst.full_z = src.full_z;
+    dst.full_width = src.full_width, dst.full_height = src.full_height;
+    dst.full_depth = src.full_depth;
+}
+
+bool
+same_windows(const OIIO::ImageSpec& a, const OIIO::ImageSpec& b)
+{
+    return a.x == b.x && a.y == b.y && a.full_x == b.full_x && a.full_y == b.full_y
+        && a.full_width == b.full_width && a.full_height == b.full_height;
+}
+
+/// What comes in goes out: pass-through outputs are the inputs as given,
+/// windows follow the first image input, colour goes back to the first colour
+/// input's linear space (run_operator).
+bool
+carry_through(const OpDecl& decl, const std::vector<Item>& given,
+    const std::vector<Item>& converted, const ColorContext& color, int nthreads,
+    std::vector<Item>& outputs, std::string* error)
+{
+    const Item* reference = nullptr;
+    std::string colour_space;
+    for (size_t k = 0; k < given.size(); ++k) {
+        if (!given[k].image)
+            continue;
+        if (!reference)
+            reference = &given[k];
+        if (colour_space.empty() && decl.inputs[k].kind == PortKind::Colour && !given[k].is_data
+            && !color.is_data(given[k].colorspace))
+            colour_space = color.resolve(given[k].colorspace);
+    }
+    // Only a scene-linear space comes back: an sRGB JPEG photo gives
+    // scene-linear results, as before.
+    if (!colour_space.empty()
+        && (colour_space == color.scene_linear() || !color.is_linear(colour_space)))
+        colour_space.clear();
+    for (Item& out : outputs) {
+        if (!out.image)
+            continue;
+        bool passed_through = false;
+        for (size_t k = 0; k < converted.size() && !passed_through; ++k)
+            if (converted[k].image && out.image == converted[k].image) {
+                out.image = given[k].image; // identity is free: the input untouched
+                out.colorspace = given[k].colorspace;
+                out.is_data = given[k].is_data;
+                passed_through = true;
+            }
+        if (passed_through)
+            continue;
+        const OIIO::ImageSpec& ref = reference ? reference->image->spec() : out.image->spec();
+        const OIIO::ImageSpec& spec = out.image->spec();
+        if (reference && spec.width == ref.width && spec.height == ref.height
+            && !same_windows(spec, ref)) {
+            if (out.image.use_count() > 1) { // shared with something else: copy first
+                auto copy = std::make_shared<OIIO::ImageBuf>();
+                copy->copy(*out.image);
+                out.image = copy;
+            }
+            copy_windows(out.image->specmod(), ref);
+        }
+        if (!out.is_data && !colour_space.empty() && out.colorspace == color.scene_linear()) {
+            auto back = std::make_shared<OIIO::ImageBuf>();
+            if (!color.convert(*back, *out.image, out.colorspace, colour_space, error, nthreads))
+                return false;
+            out.image = back;
+            out.colorspace = colour_space;
+        }
+    }
+    return true;
+}
+
 } // namespace
 
 bool
@@ -116,6 +191,7 @@ run_operator(const Operator& op, std::vector<Item> inputs, const Params& params,
         return fail(decl.name + " works on whole images: a region (ROI) is not supported");
 
     // Inputs: colour to scene-linear float, data to float.
+    const std::vector<Item> given = inputs;
     for (size_t k = 0; k < inputs.size(); ++k) {
         const PortDesc& port = decl.inputs[k];
         if (!is_present(inputs[k])) {
@@ -170,6 +246,9 @@ run_operator(const Operator& op, std::vector<Item> inputs, const Params& params,
         if (out.image && !out.is_data && out.colorspace.empty())
             out.colorspace = options.color->scene_linear();
     }
+    std::string why;
+    if (!carry_through(decl, given, inputs, *options.color, options.nthreads, outputs, &why))
+        return fail(why);
     return true;
 }
 

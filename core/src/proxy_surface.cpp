@@ -28,7 +28,7 @@ ProxySurface::init(const ImageBuf& proxy, std::string* error)
     }
     m_width = spec.width;
     m_height = spec.height;
-    m_camera = make_camera(m_width, m_height, hfov, nullptr, pitch, roll);
+    m_camera = make_camera(spec, hfov, pitch, roll); // on the display window
     std::vector<float> all(size_t(m_width) * m_height * spec.nchannels);
     proxy.get_pixels(proxy.roi(), OIIO::TypeFloat, all.data());
     const size_t npix = size_t(m_width) * m_height;

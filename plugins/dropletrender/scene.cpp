@@ -10,6 +10,8 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <OpenImageIO/strutil.h>
+
 #include <dfx/layouts.h>
 #include <dfx/metadata.h>
 
@@ -125,7 +127,15 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     double hfov = 0, pitch = 0, roll = 0;
     if (!get_camera_metadata(xs, hfov, pitch, roll) && !get_camera_metadata(ss, hfov, pitch, roll))
         return fail("proxy has no camera metadata (dfx:hfov, dfx:pitch, dfx:roll)");
-    m_camera = make_camera(m_width, m_height, hfov, nullptr, pitch, roll);
+    // The lens of the photo's display window; the proxy was made on the same.
+    if (xs.x != ps.x || xs.y != ps.y || xs.full_x != ps.full_x || xs.full_y != ps.full_y
+        || xs.full_width != ps.full_width || xs.full_height != ps.full_height)
+        return fail(OIIO::Strutil::fmt::format(
+            "the proxy's windows (data origin {},{}, display {}x{}{:+d}{:+d}) differ from the "
+            "photo's (data origin {},{}, display {}x{}{:+d}{:+d}): make the proxy on this photo",
+            xs.x, xs.y, xs.full_width, xs.full_height, xs.full_x, xs.full_y, ps.x, ps.y,
+            ps.full_width, ps.full_height, ps.full_x, ps.full_y));
+    m_camera = make_camera(ps, hfov, pitch, roll);
     m_plane_tolerance = float(4.0 / std::max(1e-9, m_camera.focal_pixels));
     if (!setup_lens(ps, xs, warnings, error))
         return false;

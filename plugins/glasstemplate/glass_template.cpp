@@ -329,9 +329,12 @@ pane_scene(const GlassTemplateSettings& s, const ImageSpec& bspec)
     double hfov = s.hfov, pitch = 0, roll = 0;
     if (hfov <= 0)
         get_camera_metadata(bspec, hfov, pitch, roll);
-    const Camera camera
-        = make_camera(bspec.width, bspec.height, hfov > 0 ? hfov : 0.0, &bspec, 0, 0);
+    // On the display window: an overscan or a crop keeps the full frame's lens.
+    const Camera camera = make_camera(bspec, hfov > 0 ? hfov : 0.0, 0, 0);
     scene.focal_pixels = camera.focal_pixels;
+    scene.has_centre = true;
+    scene.centre_x = camera.buffer_x(0.5 * camera.full_width);
+    scene.centre_y = camera.buffer_y(0.5 * camera.full_height);
     return scene;
 }
 
@@ -442,7 +445,9 @@ glass_template(GlassTemplateResult& out, const ImageBuf& templ_in, const ImageBu
     ps.attribute("dfx:droplet_count", int(report.droplets_rendered));
     ps.attribute("dfx:glass_distance", float(scene.glass_distance));
     ps.attribute("dfx:background_distance", float(scene.background_distance));
-    const double hfov_degrees = 2.0 * std::atan(0.5 * w / scene.focal_pixels) * 180.0 / k_pi;
+    const double display_width = bspec.full_width > 0 ? bspec.full_width : w;
+    const double hfov_degrees
+        = 2.0 * std::atan(0.5 * display_width / scene.focal_pixels) * 180.0 / k_pi;
     set_camera_metadata(ps, hfov_degrees, 0, 0);
     set_camera_metadata(final_image.specmod(), hfov_degrees, 0, 0);
     stage(1.0);

@@ -203,8 +203,8 @@ make_tracer(const std::vector<float>& h, const std::vector<float>& gu, const std
     t.grad_v = { gv.data(), w, hgt, 1 };
     t.background = { bg.data(), w, hgt, nch };
     t.max_height = max_height;
-    t.cx = 0.5 * w;
-    t.cy = 0.5 * hgt;
+    t.cx = scene.has_centre ? scene.centre_x : 0.5 * w;
+    t.cy = scene.has_centre ? scene.centre_y : 0.5 * hgt;
     t.scene = scene;
     // Disc lights with a smooth edge between 0.7 and 1.3 of their radius.
     auto disc = [](const V3d& direction, const Imath::V3f& radiance, double radius_degrees) {

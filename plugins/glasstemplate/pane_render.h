@@ -41,7 +41,11 @@ namespace dfx {
 namespace glass {
 
 struct PaneScene {
-    double focal_pixels = 0; ///< f = (W/2)/tan(hfov/2)
+    double focal_pixels = 0; ///< f = (W/2)/tan(hfov/2), W the display window's width
+    /// The optical centre in buffer pixels: the display window's centre
+    /// (docs/design.md §1, "Windows"); unset, the buffer's centre.
+    bool has_centre = false;
+    double centre_x = 0, centre_y = 0;
     double glass_distance = 0.6; ///< D, metres
     double background_distance = 4.0; ///< B, metres behind the glass
     double ior = 1.333; ///< water

@@ -529,9 +529,16 @@ hanging_params()
 }
 
 bool
-make_hanging_droplets(HangingResult& out, const std::vector<HangingPlacement>& placements,
+make_hanging_droplets(HangingResult& out, const std::vector<HangingPlacement>& placements_display,
     const ProxySurface& proxy, const HangingSettings& settings)
 {
+    // Pointed pixels are display-window pixels (the photo as shown); the
+    // proxy is sampled in its buffer (docs/design.md §1, "Windows").
+    std::vector<HangingPlacement> placements = placements_display;
+    for (HangingPlacement& p : placements) {
+        p.x = proxy.camera().buffer_x(p.x);
+        p.y = proxy.camera().buffer_y(p.y);
+    }
     HangingReport& report = out.report;
     report = HangingReport();
     std::string why;

@@ -601,14 +601,6 @@ proxy_normal_at(const ProxyShape& s, const V3d& p)
     return V3d(0, 0, 1);
 }
 
-V3d
-point_at_depth(const Camera& cam, double px, double py, double depth)
-{
-    const V3d p_camera((px - 0.5 * cam.width) * depth / cam.focal_pixels,
-        (0.5 * cam.height - py) * depth / cam.focal_pixels, -depth);
-    return apply(cam.world_from_camera, p_camera);
-}
-
 double
 clipped_square_area(double g00, double g10, double g11, double g01)
 {
@@ -675,14 +667,16 @@ proxy_shape_from_settings(
     const double metres_per_pixel = depth / cam.focal_pixels;
     auto pixel_point = [&](const char* name, const std::optional<Imath::V2d>& v, bool required,
                            double& x, double& y) {
+        // Placements are display-window pixels (the photo as it is shown).
         if (v) {
-            x = v->x, y = v->y;
+            x = cam.buffer_x(v->x), y = cam.buffer_y(v->y);
             return true;
         }
         if (required)
             return fail(std::string("shape=") + kind + " needs '" + name
                 + "=x,y' (pixels), which is missing");
-        x = 0.5 * cam.width, y = 0.5 * cam.height; // default: the image centre
+        // default: the centre of the display window
+        x = cam.buffer_x(0.5 * cam.full_width), y = cam.buffer_y(0.5 * cam.full_height);
         return true;
     };
     if (settings.shape == ProxyShape::Kind::Plane) {
@@ -696,7 +690,7 @@ proxy_shape_from_settings(
         const V3d n_camera(
             std::sin(yaw) * std::cos(tilt), std::sin(tilt), std::cos(yaw) * std::cos(tilt));
         shape.kind = ProxyShape::Kind::Plane;
-        shape.point = point_at_depth(cam, cx, cy, depth);
+        shape.point = cam.point_at_depth(cx, cy, depth);
         shape.normal = apply(cam.world_from_camera, n_camera).normalized();
         if (!(shape.normal.dot(shape.point) < -1e-9 * depth))
             return fail("the plane passes through the camera (tilt/yaw too close to ±90°)");
@@ -714,7 +708,7 @@ proxy_shape_from_settings(
         if (!pixel_point("center", settings.center, false, cx, cy))
             return false;
         shape.kind = ProxyShape::Kind::Sphere;
-        shape.point = point_at_depth(cam, cx, cy, depth);
+        shape.point = cam.point_at_depth(cx, cy, depth);
         return true;
     }
     double x0, y0, x1, y1;
@@ -724,8 +718,8 @@ proxy_shape_from_settings(
     if (std::hypot(x1 - x0, y1 - y0) < 1e-6)
         return fail("p0 and p1 are the same point: the axis has no direction");
     shape.kind = settings.shape;
-    shape.point = point_at_depth(cam, x0, y0, depth);
-    shape.axis_end = point_at_depth(cam, x1, y1, depth);
+    shape.point = cam.point_at_depth(x0, y0, depth);
+    shape.axis_end = cam.point_at_depth(x1, y1, depth);
     shape.exponent = settings.exponent;
     return true;
 }
@@ -920,7 +914,8 @@ proxy_camera(const OIIO::ImageSpec& spec, const ProxySettings& settings, double*
         *pitch_degrees = pitch;
     if (roll_degrees)
         *roll_degrees = roll;
-    return make_camera(spec.width, spec.height, hfov, &spec, pitch, roll, source);
+    // On the display window: an overscan or a crop keeps the full frame's lens.
+    return make_camera(spec, hfov, pitch, roll, source);
 }
 
 bool
@@ -947,9 +942,18 @@ proxy_geometry(
         return false;
     }
     ImageBuf& dst = out.proxy;
+    // Rendered in buffer coordinates, then given the photo's windows; a
+    // region is in the photo's pixel coordinates.
+    if (roi.defined()) {
+        roi.xbegin -= spec.x, roi.xend -= spec.x;
+        roi.ybegin -= spec.y, roi.yend -= spec.y;
+    }
     if (!render_proxy(dst, cam, out.shape, settings.samples, roi, nthreads, settings.progress))
         return out.fail_from(dst);
     OIIO::ImageSpec& meta = dst.specmod();
+    meta.x = spec.x, meta.y = spec.y;
+    meta.full_x = spec.full_x, meta.full_y = spec.full_y;
+    meta.full_width = spec.full_width, meta.full_height = spec.full_height;
     copy_dfx_metadata(meta, spec);
     set_camera_metadata(meta, hfov_degrees, pitch, roll);
     meta.attribute("dfx:proxy", out.shape.describe());

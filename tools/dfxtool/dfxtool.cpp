@@ -801,7 +801,8 @@ Tool::execute_args(const std::vector<std::string>& args)
             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
             peak_memory_kb() });
     }
-    if (!m_wrote_output && !m_stack.empty())
+    // As oiiotool: printing info is output enough.
+    if (!m_wrote_output && !m_stack.empty() && !m_print_info)
         warning("dfxtool", "produced no output. Did you forget -o?");
     else if (m_modified_since_write)
         warning("dfxtool", "modified images without outputting them. Did you forget -o?");

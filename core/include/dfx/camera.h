@@ -25,10 +25,19 @@ apply(const Imath::M33d& m, const Imath::V3d& v)
         m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z);
 }
 
+/// Pixel positions given to and returned by a Camera are those of the image
+/// buffer (its data window, (0, 0) its top-left corner). The lens is the
+/// display window's (docs/design.md §1, "Windows"): its centre is the centre
+/// of the display window and the focal length comes from the display
+/// window's width, so an overscan or a crop (data window ≠ display window)
+/// sees the scene exactly as the full frame does.
 struct Camera {
-    int width = 0, height = 0;
-    double hfov_radians = 0; ///< horizontal field of view
-    double focal_pixels = 0; ///< (width/2) / tan(hfov/2)
+    int width = 0, height = 0; ///< the data window (the buffer)
+    int full_width = 0, full_height = 0; ///< the display window
+    /// Data-window origin − display-window origin, pixels (−16 for 16 pixels of overscan).
+    double offset_x = 0, offset_y = 0;
+    double hfov_radians = 0; ///< horizontal field of view of the display window
+    double focal_pixels = 0; ///< (full_width/2) / tan(hfov/2)
     Imath::M33d world_from_camera; ///< rotation only (camera at the origin)
     Imath::M33d camera_from_world;
 
@@ -38,6 +47,12 @@ struct Camera {
     bool project(const Imath::V3d& p_world, double& px, double& py) const;
     /// World-space size of one pixel at distance `depth` along the view axis.
     double pixel_footprint(double depth) const { return depth / focal_pixels; }
+    /// The world point of pixel position (px, py) at `depth` along the view axis.
+    Imath::V3d point_at_depth(double px, double py, double depth) const;
+    /// A position in display-window pixels (how users place things on the
+    /// photo) as a position in the buffer, and back.
+    double buffer_x(double display_x) const { return display_x - offset_x; }
+    double buffer_y(double display_y) const { return display_y - offset_y; }
 };
 
 /// A thin lens centred on the camera's origin, in the lens plane z = 0 of
@@ -67,6 +82,10 @@ enum class FovSource { Parameter, Exif, Default50mm };
 /// else a 50 mm lens.
 Camera make_camera(int width, int height, double hfov_degrees, const OIIO::ImageSpec* spec,
     double pitch_degrees, double roll_degrees, FovSource* source = nullptr);
+/// The camera of an image with windows: its buffer is `spec`'s data window,
+/// its lens the display window (spec.full_*), as Camera describes.
+Camera make_camera(const OIIO::ImageSpec& spec, double hfov_degrees, double pitch_degrees,
+    double roll_degrees, FovSource* source = nullptr);
 
 /// Store the camera on an ImageSpec (dfx:hfov, dfx:pitch, dfx:roll in degrees)
 /// and read it back, so later operators in a chain agree on it.

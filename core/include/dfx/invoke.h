@@ -75,7 +75,12 @@ struct RunReport {
 /// exceptions caught, a read of an undeclared parameter is an internal error.
 /// On success `outputs` holds what the operator pushed, colour outputs without
 /// a colour space tagged scene-linear and every output's source set ("--verb"
-/// when the operator left it empty). Never throws.
+/// when the operator left it empty). What comes in goes out (docs/design.md
+/// §15): an output that is a converted input is that input as given; an image
+/// output of the first image input's data-window size gets that input's data
+/// and display windows; a colour output is converted back to the colour space
+/// of the first colour input when that is a linear space (ACEScg in, ACEScg
+/// out). Never throws.
 bool run_operator(const Operator& op, std::vector<Item> inputs, const Params& params,
     const RunOptions& options, std::vector<Item>& outputs, RunReport& report);
 

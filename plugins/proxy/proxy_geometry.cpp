@@ -1008,7 +1008,8 @@ proxy_params()
               .add("p0", &S::p0, "cylinder/spindle axis start x,y (pixels)")
               .add("p1", &S::p1, "cylinder/spindle axis end x,y (pixels)")
               .add("center", &S::center,
-                  "sphere centre / plane point x,y (pixels); default the image centre")
+                  "sphere centre / plane point x,y (pixels); default the image centre (the "
+                  "display window's)")
               .add("radius", &S::radius,
                   "sphere/cylinder radius, spindle largest radius (pixels at depth)", 0)
               .add("tilt", &S::tilt, "plane: normal turned towards camera +Y (degrees)", -89, 89)
@@ -1034,6 +1035,9 @@ ProxyGeometryOp::decl() const
               "FocalLengthIn35mmFilm: 2·atan(36/2f), else 50 mm; pitch/roll likewise).\n"
               "A pixel position at depth d is the point of its ray d metres along the view axis;\n"
               "R pixels at depth d are R·d/f metres (f = focal length in pixels).\n"
+              "Windows: pixel positions are display-window pixels and the camera is the\n"
+              "display window's (an overscan or crop keeps the full frame's lens); the\n"
+              "proxy has the photo's data and display windows.\n"
               "  plane:    center=x,y (default image centre), tilt= (normal towards camera +Y),\n"
               "            yaw= (towards +X), degrees; tilt=yaw=0 faces the camera\n"
               "  cylinder: axis p0=x,y -> p1=x,y, radius=R (lateral surface between the ends)\n"

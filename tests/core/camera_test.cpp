@@ -76,3 +76,39 @@ TEST(ThinLens, RaysOfAPixelMeetInThePlaneOfFocusAndSpreadAsTheCircleOfConfusion)
         }
     }
 }
+
+// Windows (docs/design.md §1): an overscan plate's camera is the display
+// window's. Oracle: the 64x48 camera without windows, at the same display
+// position (buffer position + the data window's offset).
+TEST(Camera, OverscanSeesTheDisplayWindowsLens)
+{
+    OIIO::ImageSpec overscan(72, 56, 3, OIIO::TypeFloat);
+    overscan.x = overscan.y = -4;
+    overscan.full_x = overscan.full_y = 0;
+    overscan.full_width = 64, overscan.full_height = 48;
+    const Camera cam = make_camera(overscan, 40.0, 5.0, -3.0);
+    const Camera full = make_camera(64, 48, 40.0, nullptr, 5.0, -3.0);
+    EXPECT_EQ(cam.width, 72);
+    EXPECT_EQ(cam.full_width, 64);
+    EXPECT_NEAR(cam.focal_pixels, 32.0 / std::tan(20.0 * M_PI / 180.0), 1e-9);
+    for (double bx : { 0.5, 4.5, 40.0, 71.5 })
+        for (double by : { 0.5, 30.25, 55.5 }) {
+            const V3d a = cam.ray_direction(bx, by), b = full.ray_direction(bx - 4, by - 4);
+            EXPECT_NEAR((a - b).length(), 0.0, 1e-12) << bx << "," << by;
+            double px = 0, py = 0;
+            ASSERT_TRUE(cam.project(3.0 * a, px, py));
+            EXPECT_NEAR(px, bx, 1e-9);
+            EXPECT_NEAR(py, by, 1e-9);
+            const V3d p = cam.point_at_depth(bx, by, 2.0);
+            EXPECT_NEAR(p.dot(apply(cam.world_from_camera, V3d(0, 0, -1))), 2.0, 1e-12);
+        }
+    EXPECT_DOUBLE_EQ(cam.buffer_x(0.0), 4.0);
+    EXPECT_DOUBLE_EQ(cam.buffer_y(10.0), 14.0);
+    // A crop (data window inside the display window) the other way round.
+    OIIO::ImageSpec crop(20, 10, 3, OIIO::TypeFloat);
+    crop.x = 30, crop.y = 12;
+    crop.full_width = 64, crop.full_height = 48;
+    const Camera cropped = make_camera(crop, 40.0, 5.0, -3.0);
+    EXPECT_NEAR(
+        (cropped.ray_direction(0.5, 0.5) - full.ray_direction(30.5, 12.5)).length(), 0.0, 1e-12);
+}

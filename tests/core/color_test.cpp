@@ -280,3 +280,93 @@ TEST(Color, UnknownColourSpaceIsAnError)
     EXPECT_NE(why.find("NotASpace"), std::string::npos) << why;
     EXPECT_NE(why.find("a.exr"), std::string::npos) << why;
 }
+
+// Chromaticities name a linear space by its Bradford-adapted RGB→XYZ(D65)
+// matrix (docs/design.md §15). Oracle: the published primaries and whites
+// (ITU-R BT.709, SMPTE ST 2065-1 AP0, ACEScg AP1, SMPTE EG 432-1 P3-D65).
+TEST(Color, ChromaticitiesIdentifyTheLinearSpace)
+{
+    auto ctx = bundled();
+    const Chromaticities rec709
+        = { { 0.64f, 0.33f, 0.30f, 0.60f, 0.15f, 0.06f, 0.3127f, 0.3290f } };
+    const Chromaticities ap1
+        = { { 0.713f, 0.293f, 0.165f, 0.830f, 0.128f, 0.044f, 0.32168f, 0.33767f } };
+    const Chromaticities ap0
+        = { { 0.7347f, 0.2653f, 0.0f, 1.0f, 0.0001f, -0.0770f, 0.32168f, 0.33767f } };
+    const Chromaticities p3
+        = { { 0.680f, 0.320f, 0.265f, 0.690f, 0.150f, 0.060f, 0.3127f, 0.3290f } };
+    const Chromaticities xyz = { { 1, 0, 0, 1, 0, 0, 1.0f / 3, 1.0f / 3 } };
+    EXPECT_EQ(ctx->identify(rec709), "lin_rec709");
+    EXPECT_EQ(ctx->identify(ap1), "acescg");
+    EXPECT_EQ(ctx->identify(ap0), "aces2065_1");
+    EXPECT_EQ(ctx->identify(xyz), "cie_xyz_d65");
+    double distance = 0;
+    EXPECT_EQ(ctx->identify(p3, &distance), "") << "the bundled config has no P3 space";
+    EXPECT_GT(distance, 0.05);
+    // AP1 primaries with a D65 white are not ACEScg.
+    Chromaticities ap1_d65 = ap1;
+    ap1_d65.xy[6] = 0.3127f, ap1_d65.xy[7] = 0.3290f;
+    EXPECT_EQ(ctx->identify(ap1_d65, &distance), "");
+    EXPECT_GT(distance, ColorContext::k_chromaticity_tolerance);
+    // The tolerance as stated in color.h: red x + 0.002 is still Rec.709, + 0.003 is not.
+    Chromaticities shifted = rec709;
+    shifted.xy[0] += 0.002f;
+    EXPECT_EQ(ctx->identify(shifted), "lin_rec709");
+    shifted.xy[0] += 0.001f;
+    EXPECT_EQ(ctx->identify(shifted), "");
+    // Non-linear spaces are never the answer (the transfer curve is not in xy).
+    EXPECT_FALSE(ctx->is_linear("srgb_texture"));
+    EXPECT_TRUE(ctx->is_linear("acescg"));
+}
+
+// A studio-style config: spaces without interop ids. No id is invented; the
+// primaries come from the matrices (an interchange role as the anchor).
+TEST(Color, StudioSpacesWithoutInteropIds)
+{
+    TempDir dir;
+    const std::string path = dir.file("studio.ocio");
+    {
+        FILE* f = std::fopen(path.c_str(), "w");
+        std::fputs(
+            "ocio_profile_version: 2.1\nsearch_path: \"\"\nstrictparsing: true\n"
+            "roles: {default: Linear, reference: Linear, scene_linear: Linear, data: Raw,\n"
+            "  cie_xyz_d65_interchange: XYZ}\n"
+            "file_rules:\n  - !<Rule> {name: Default, colorspace: default}\n"
+            "displays:\n  sRGB:\n    - !<View> {name: Raw, colorspace: Raw}\n"
+            "colorspaces:\n"
+            "  - !<ColorSpace> {name: Linear, encoding: scene-linear}\n"
+            "  - !<ColorSpace>\n    name: ACEScg\n    to_scene_reference: !<MatrixTransform> "
+            "{matrix: [1.70505099, -0.62179212, -0.08325887, 0, -0.13025642, 1.14080474, "
+            "-0.01054832, 0, -0.02400336, -0.12896898, 1.15297233, 0, 0, 0, 0, 1]}\n"
+            "  - !<ColorSpace>\n    name: XYZ\n    to_scene_reference: !<MatrixTransform> "
+            "{matrix: [3.2409699, -1.5373832, -0.4986108, 0, -0.9692436, 1.8759675, "
+            "0.0415551, 0, 0.0556301, -0.2039770, 1.0569715, 0, 0, 0, 0, 1]}\n"
+            "  - !<ColorSpace> {name: Raw, isdata: true}\n",
+            f);
+        std::fclose(f);
+    }
+    std::string why;
+    auto ctx = ColorContext::create(path, &why);
+    ASSERT_TRUE(ctx) << why;
+    EXPECT_EQ(ctx->interop_id("Linear"), "");
+    EXPECT_EQ(ctx->interop_id("ACEScg"), "");
+    EXPECT_EQ(ctx->interop_id("Raw"), "data");
+    Chromaticities linear;
+    ASSERT_TRUE(ctx->chromaticities("Linear", linear));
+    const float rec709[8] = { 0.64f, 0.33f, 0.30f, 0.60f, 0.15f, 0.06f, 0.3127f, 0.3290f };
+    for (int k = 0; k < 8; ++k)
+        EXPECT_NEAR(linear.xy[k], rec709[k], 2e-5) << k; // the sRGB matrix's 7 digits
+    const Chromaticities ap1
+        = { { 0.713f, 0.293f, 0.165f, 0.830f, 0.128f, 0.044f, 0.32168f, 0.33767f } };
+    EXPECT_EQ(ctx->identify(ap1), "ACEScg");
+    EXPECT_EQ(ctx->interop_to_config("lin_ap1_scene"), "ACEScg");
+    Chromaticities acescg;
+    ASSERT_TRUE(ctx->chromaticities("ACEScg", acescg));
+    EXPECT_EQ(ctx->identify(acescg), "ACEScg") << "written primaries read back as the same space";
+    // Tagging: no colorInteropID for a space without one.
+    OIIO::ImageSpec spec(4, 4, 3, OIIO::TypeFloat);
+    spec.attribute("colorInteropID", "stale");
+    tag_colorspace(spec, Item::colour(OIIO::ImageBuf(spec), "Linear"), *ctx);
+    EXPECT_EQ(spec.find_attribute("colorInteropID"), nullptr);
+    EXPECT_EQ(spec.get_string_attribute("dfx:ColorSpace"), "Linear");
+}

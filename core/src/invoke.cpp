@@ -139,9 +139,13 @@ carry_through(const OpDecl& decl, const std::vector<Item>& given,
     for (Item& out : outputs) {
         if (!out.image)
             continue;
+        // A passed-through input that would be converted back to the space it
+        // came in is that input as given (bit for bit, not a round trip).
         bool passed_through = false;
-        for (size_t k = 0; k < converted.size() && !passed_through; ++k)
-            if (converted[k].image && out.image == converted[k].image) {
+        for (size_t k = 0; k < converted.size() && !passed_through && !colour_space.empty(); ++k)
+            if (converted[k].image && out.image == converted[k].image
+                && given[k].image != converted[k].image
+                && color.resolve(given[k].colorspace) == colour_space) {
                 out.image = given[k].image; // identity is free: the input untouched
                 out.colorspace = given[k].colorspace;
                 out.is_data = given[k].is_data;

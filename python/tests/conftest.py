@@ -40,9 +40,12 @@ def read_native(path):
 
 
 def attributes(spec):
-    """The attributes, without DateTime: OpenImageIO's EXR writer stamps the
-    time of writing on images that carry none."""
-    return {p.name: p.value for p in spec.extra_attribs if p.name != "DateTime"}
+    """The attributes, without DateTime (OpenImageIO's EXR writer stamps the
+    time of writing on images that carry none) and without the provenance
+    dfxtool records as oiiotool does (Software, Exif:ImageHistory: its own
+    command line, which a Python run does not have)."""
+    return {p.name: p.value for p in spec.extra_attribs
+            if p.name not in ("DateTime", "Software", "Exif:ImageHistory")}
 
 
 def assert_same_image_files(a, b):

@@ -76,7 +76,8 @@ struct RunReport {
 /// On success `outputs` holds what the operator pushed, colour outputs without
 /// a colour space tagged scene-linear and every output's source set ("--verb"
 /// when the operator left it empty). What comes in goes out (docs/design.md
-/// §15): an output that is a converted input is that input as given; an image
+/// §15): an output that is a converted input of the space colour outputs go
+/// back to is that input as given (bit for bit); an image
 /// output of the first image input's data-window size gets that input's data
 /// and display windows; a colour output is converted back to the colour space
 /// of the first colour input when that is a linear space (ACEScg in, ACEScg

@@ -476,8 +476,8 @@ builtins()
         { "tocolorspace", "NAME", 1, "Colour", "Convert the top image to the named colour space",
             {}, nullptr, &T::run_tocolorspace },
         { "colorconvert", "SRC DST", 2, "Colour",
-            "Convert the top image's pixels from colour space SRC to DST (and tag it DST)",
-            { { "strict", true }, { "unpremult", false } }, nullptr, &T::run_colorconvert },
+            "Convert the top image's pixels from colour space SRC to DST (and tag it DST)", {},
+            nullptr, &T::run_colorconvert },
         { "attrib", "NAME VALUE", 2, "Metadata",
             "Set an attribute of the top image (type inferred: int, float or string; "
             "an empty VALUE erases it); colour tags re-tag the image",

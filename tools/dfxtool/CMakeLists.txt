@@ -8,7 +8,7 @@ if(NOT TARGET nlohmann_json::nlohmann_json)
     message(FATAL_ERROR "dfxtool needs nlohmann-json (Debian: nlohmann-json3-dev) for "
                         "--manifest and --farm")
 endif()
-add_library(dfxtool_lib STATIC dfxtool.cpp frames.cpp farm.cpp)
+add_library(dfxtool_lib STATIC dfxtool.cpp frames.cpp farm.cpp commands_io.cpp)
 target_include_directories(dfxtool_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dfxtool_lib PUBLIC dfx_core PRIVATE nlohmann_json::nlohmann_json)
 add_executable(dfxtool main.cpp)

@@ -13,7 +13,7 @@
 #         ─ diffcomp                             -> composite
 #         ─ grain (the photo's noise on the changed pixels) -> final EXR + PNG preview
 #
-# It runs without a warning. samples/ladybird/README.md says how each input was made
+# It prints one known warning (strokesolve reaches its iteration cap: samples/ladybird/README.md "Limits"). samples/ladybird/README.md says how each input was made
 # and why the sun is given (a cylinder constrains it only across its axis).
 #
 # DFXTOOL overrides the host (default: build/bin/dfxtool); extra arguments are

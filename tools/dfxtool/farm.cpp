@@ -347,6 +347,9 @@ find_outputs(const std::vector<std::string>& command)
                     out.arg = i;
                     out.kind = CommandOutput::Passes;
                     out.path = value;
+                    // Written as -o writes, with the defaults in force here.
+                    out.write_token = "-o";
+                    out.datatype = datatype, out.compression = compression;
                     outputs.push_back(out);
                 }
         }
@@ -567,15 +570,12 @@ build_plan(const FarmOptions& options, const std::vector<std::string>& user_comm
                 for (int t = 1; t <= tiles; ++t)
                     args.push_back(format("{}/o{}.t{}.exr", parts, k + 1, t));
                 args.insert(args.end(), { "--mergetiles", std::to_string(tiles) });
-                if (out.kind == CommandOutput::Passes) {
-                    args.insert(args.end(), { "-o:datatype=half", targets[k] });
-                } else {
-                    if (!out.datatype.empty())
-                        args.insert(args.end(), { "-d", out.datatype });
-                    if (!out.compression.empty())
-                        args.insert(args.end(), { "--compression", out.compression });
-                    args.insert(args.end(), { out.write_token, targets[k] });
-                }
+                // The passes, too, are written as the single run's -o would.
+                if (!out.datatype.empty())
+                    args.insert(args.end(), { "-d", out.datatype });
+                if (!out.compression.empty())
+                    args.insert(args.end(), { "--compression", out.compression });
+                args.insert(args.end(), { out.write_token, targets[k] });
                 fr["merges"].push_back({ { "target", targets[k] }, { "args", args } });
             }
         frames.push_back(fr);

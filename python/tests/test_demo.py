@@ -126,9 +126,13 @@ def test_warnings_are_dfxtools(dfxtool_dir, python_run):
     caught = sorted(tuple(str(w.message).split(": ", 1)) for w in r["warnings"]
                     if issubclass(w.category, dfx_warning()))
     assert caught == [tuple(x) for x in told]
-    unexpected = [w for w in told
-                  if not (w[0] == "strokesolve" and w[1].startswith("iteration cap reached"))]
+    unexpected = [w for w in told if not known_warning(*w)]
     assert unexpected == [], unexpected
+
+
+def known_warning(verb, why):
+    # The main job's one known warning (samples/ladybird/README.md "Limits").
+    return verb == "strokesolve" and why.startswith("iteration cap reached")
 
 
 def dfx_warning():
@@ -141,7 +145,8 @@ def test_run_demo_py_writes_what_run_demo_sh_writes(tmp_path):
     sh = subprocess.run(["bash", os.path.join(SAMPLES, "run_demo.sh"), "--threads", "2"],
                         env=env, capture_output=True, text=True)
     assert sh.returncode == 0, sh.stderr
-    assert "WARNING" not in sh.stderr, sh.stderr
+    told = re.findall(r"dfxtool WARNING: --(\S+) : (.*)", sh.stderr)
+    assert [w for w in told if not known_warning(*w)] == [], sh.stderr
     py = subprocess.run([sys.executable, os.path.join(SAMPLES, "run_demo.py"), "--out",
                          str(tmp_path / "py"), "--threads", "2"], capture_output=True, text=True,
                         cwd=SOURCE)

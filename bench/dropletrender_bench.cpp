@@ -603,6 +603,11 @@ main(int argc, char** argv)
                     "traced %.1f %% of the image, %zu rays; peak RSS of this program %.0f MiB\n",
             many, 100 * g_many_stats.traced_fraction, g_many_stats.total_rays,
             usage.ru_maxrss / 1024.0);
+        const DropletRenderStats& t = g_many_stats;
+        std::printf("  its last run: set-up %.2f s, photons %.2f s, camera pass %.2f s (of which "
+                    "sky-light grid %.2f s), sky-under-water map %.2f s\n",
+            t.setup_seconds, t.photon_seconds, t.camera_seconds, t.sky_grid_seconds,
+            t.water_seconds);
     }
     return 0;
 }

@@ -705,6 +705,8 @@ Renderer::write_images(DropletRenderResult& out, const CameraFrame& f, const Ima
     mspec.channelnames = k_coverage_layout.channel_names();
     out.M.reset(mspec);
     out.M.set_pixels(out.M.roi(), OIIO::TypeFloat, f.coverage.data());
+    if (!m_settings.make_passes)
+        return;
     PassSources src;
     src.width = W, src.height = H, src.nch = nch;
     src.photo = f.photo.data(), src.aug = f.aug.data(), src.naug = f.naug.data();

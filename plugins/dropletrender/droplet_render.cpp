@@ -33,10 +33,10 @@ settings_error(const DropletRenderSettings& s)
     return {};
 }
 
-// The photo itself three times, M = 0, and the passes of no change
+// The photo itself three times, M = 0, and (when asked) the passes of no change
 // (relight 1, everything else 0).
 void
-identity_result(DropletRenderResult& out, const ImageBuf& photo)
+identity_result(DropletRenderResult& out, const ImageBuf& photo, bool make_passes)
 {
     out.identity = true;
     out.I_aug.copy(photo, OIIO::TypeFloat);
@@ -45,6 +45,8 @@ identity_result(DropletRenderResult& out, const ImageBuf& photo)
     mspec.x = photo.spec().x, mspec.y = photo.spec().y;
     mspec.channelnames = { "A" };
     out.M.reset(mspec, OIIO::InitializePixels::Yes);
+    if (!make_passes)
+        return;
     std::vector<float> pixels(out.I_aug.spec().image_pixels() * size_t(photo.nchannels()));
     out.I_aug.get_pixels(out.I_aug.roi(), OIIO::TypeFloat, pixels.data());
     render::PassSources src;
@@ -98,7 +100,7 @@ droplet_render(DropletRenderResult& out, const ImageBuf& photo, const ImageBuf& 
         if (!renderer.has_droplets()) {
             if (!drops.empty())
                 out.warn("no usable droplets: the outputs are the photo");
-            identity_result(out, photo);
+            identity_result(out, photo, settings.make_passes);
             return true;
         }
         DropletRenderStats& stats = out.stats;

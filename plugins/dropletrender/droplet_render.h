@@ -84,6 +84,9 @@ struct DropletRenderSettings {
     std::optional<float> fstop; ///< f-number (with focal_length or EXIF FocalLength)
     std::optional<float> focal_length; ///< real focal length, mm (default: EXIF, else from hfov)
     // Not parameters:
+    /// Build DropletRenderResult::passes (15 float channels per pixel: about
+    /// 120 MB at 1080p). The operator sets it when `passes=` is given.
+    bool make_passes = false;
     int max_photons = 2000000; ///< photons per droplet at most, at 16 spp (× spp/16)
     ProgressFn progress; ///< fraction in [0, 1]
 };

@@ -240,6 +240,7 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     const bool have_meshes = inputs.size() > 4 && inputs[4].meshes;
     const MeshList& drops = have_meshes ? *inputs[4].meshes : no_meshes;
 
+    s.make_passes = !s.passes.empty();
     DropletRenderResult result;
     droplet_render(result, *full_photo.image, *inputs[1].image, *inputs[2].image, *inputs[3].image,
         drops, s, roi, ctx.nthreads);

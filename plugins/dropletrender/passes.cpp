@@ -111,14 +111,26 @@ render_passes(const PassSources& sources, const ImageSpec& photo_spec)
     spec.attribute("dfx:passes",
         "final = droplets over (photo * relight + delta); id: input mesh index + 1, 0 = none "
         "(dfx:droplet_ids)");
+    // Filled in place when ImageBuf keeps the pixels as contiguous floats (it
+    // stores every channel in spec.format whatever channelformats say): no
+    // second copy of ~120 MB at 1080p.
     const size_t n = size_t(sources.width) * size_t(sources.height);
-    std::vector<float> pixels(n * size_t(k_pass_channels));
+    const size_t stride = size_t(k_pass_channels) * sizeof(float);
+    ImageBuf passes(spec, OIIO::InitializePixels::No);
+    std::vector<float> staging;
+    float* pixels = static_cast<float*>(passes.localpixels());
+    const bool in_place = pixels && size_t(passes.pixel_stride()) == stride
+        && size_t(passes.scanline_stride()) == stride * size_t(sources.width);
+    if (!in_place) {
+        staging.resize(n * size_t(k_pass_channels));
+        pixels = staging.data();
+    }
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const auto& r) {
         for (size_t i = r.begin(); i != r.end(); ++i)
-            pixel_layers(sources, i, &pixels[i * size_t(k_pass_channels)]);
+            pixel_layers(sources, i, pixels + i * size_t(k_pass_channels));
     });
-    ImageBuf passes(spec);
-    passes.set_pixels(passes.roi(), OIIO::TypeFloat, pixels.data());
+    if (!in_place)
+        passes.set_pixels(passes.roi(), OIIO::TypeFloat, staging.data());
     return passes;
 }
 

@@ -275,6 +275,7 @@ TEST(DropletRender, NaugReproducesThePhotoWithinOnePercent)
     DropletRenderResult r;
     ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
         << r.geterror(false);
+    EXPECT_FALSE(r.passes.initialized()) << "the passes are built only when asked for";
     const auto photo = pixels(sc.photo), naug = pixels(r.I_naug);
     double max_rel = 0;
     for (size_t i = 0; i < photo.size(); ++i)
@@ -308,6 +309,7 @@ TEST(DropletRender, OutsideTheFootprintAugEqualsNaugAndCompositeIsThePhoto)
     ASSERT_TRUE(is_watertight(drops[0], &why)) << why;
     ASSERT_GT(signed_volume(drops[0]), 0.0);
     DropletRenderSettings s; // 16 spp: the default photon density (it scales with spp)
+    s.make_passes = true;
     DropletRenderResult r;
     ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
         << r.geterror(false);
@@ -815,6 +817,7 @@ TEST(DropletRender, BitIdenticalForOneAndTwoThreads)
     const V3f c = sc.plane_point(32, 24);
     MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.012f, 80.0f) };
     DropletRenderSettings s;
+    s.make_passes = true;
     s.spp = 4;
     DropletRenderResult r1, r2;
     ASSERT_TRUE(droplet_render(r1, sc.photo, sc.proxy, sc.solve, sc.env, drops, s, {}, 1));
@@ -875,6 +878,7 @@ TEST(DropletRenderBadInput, PanoramaWithNanInfNegativeWarnsAndNoNanOut)
     const V3f c = sc.plane_point(24, 18);
     MeshList drops = { make_cap(c.x, c.z, sc.plane_y, 0.01f, 70.0f) };
     DropletRenderSettings s;
+    s.make_passes = true;
     s.spp = 4;
     s.trace_all = true;
     DropletRenderResult r;
@@ -1317,6 +1321,7 @@ TEST(DropletRenderPasses, IdLayerMarksEachDropletsProjection)
             drops.emplace_back(); // empty: skipped with a warning
     }
     DropletRenderSettings s;
+    s.make_passes = true;
     s.spp = 4;
     DropletRenderResult r;
     ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, drops, s))
@@ -1399,6 +1404,7 @@ TEST(DropletRenderPasses, PassesRebuildTheCompositeAndRelightIsTheLightRatio)
     MeshList drops = { make_cap(c.x - 0.03f, c.z, sc.plane_y, 0.015f, 75.0f),
         make_sphere(c + V3f(0.02f, 0.016f, 0), 0.01f, 24, 48) };
     DropletRenderSettings s;
+    s.make_passes = true;
     s.spp = 4;
     for (int variant = 0; variant < 3; ++variant) {
         DropletRenderSettings v = s;

@@ -47,7 +47,11 @@ if(DFX_BUILD_FUZZERS)
     if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
         message(FATAL_ERROR "DFX_BUILD_FUZZERS needs Clang (-DCMAKE_CXX_COMPILER=clang++)")
     endif()
-    add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
+    # fuzzer-no-link: coverage feedback from our libraries, which the fuzz
+    # targets (fuzz/) link with -fsanitize=fuzzer; everything else built here
+    # (tests, dfxtool, plugins) is a plain ASan + UBSan build (scripts/sanitize.sh).
+    add_compile_options(-fsanitize=fuzzer-no-link,address,undefined
+        -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
     add_link_options(-fsanitize=address,undefined)
 endif()
 

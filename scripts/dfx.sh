@@ -30,9 +30,11 @@ packages=(
 # The farm's test runs a real Slurm scheduler on localhost (tests/cli/farm_slurm.sh):
 # munged, slurmctld and slurmd, and the sbatch/squeue/sinfo clients.
 [ "$what" = "test" ] && packages+=(blender clang-format-14 python3-pytest slurm-wlm slurm-client munge)
-# The fuzzers (scripts/fuzz.sh; `test` runs each briefly after the suite) need Clang
-# and libFuzzer.
-[ "$what" = "test" ] || [ "$what" = "fuzz" ] && packages+=(clang libfuzzer-14-dev)
+# The sanitizer build (scripts/sanitize.sh; `test` runs the suite and the main job
+# under ASan + UBSan after the plain suite) and the fuzzers it also builds
+# (scripts/fuzz.sh; `test` runs each briefly) need Clang and libFuzzer;
+# llvm-14's llvm-symbolizer gives their reports file:line.
+[ "$what" = "test" ] || [ "$what" = "fuzz" ] && packages+=(clang libfuzzer-14-dev llvm-14)
 
 missing=()
 for p in "${packages[@]}"; do
@@ -72,11 +74,14 @@ case "$what" in
     ;;
   test)
     ctest --test-dir build --output-on-failure -j"$jobs"
-    # The libFuzzer targets (fuzz/), each for a bounded time (docs/design.md §14).
+    # The suite and the main job again under ASan + UBSan, in build-san/, then
+    # the libFuzzer targets (fuzz/) from that build, each for a bounded time
+    # (docs/design.md §14).
+    bash scripts/sanitize.sh
     bash scripts/fuzz.sh "${FUZZ_SECONDS:-30}"
     ;;
   fuzz)
-    # Each libFuzzer target for FUZZ_SECONDS (default 30) in build-fuzz/.
+    # Each libFuzzer target for FUZZ_SECONDS (default 30), from build-san/.
     bash scripts/fuzz.sh "${FUZZ_SECONDS:-30}"
     ;;
   *)

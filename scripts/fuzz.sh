@@ -1,37 +1,27 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: Apache-2.0
-# Build the libFuzzer targets (fuzz/) in build-fuzz/ with Clang + ASan + UBSan
-# and run each for a bounded time, seeded from samples/:
+# The libFuzzer targets (fuzz/), from the sanitizer build in build-san/ (Clang +
+# ASan + UBSan, scripts/sanitize.sh builds it), each run for a bounded time,
+# seeded from samples/:
 #
 #   bash scripts/fuzz.sh [SECONDS_PER_TARGET] [RUNS_PER_TARGET]
 #
 # Defaults: 60 s each (CI), no run limit, libFuzzer seed 1 (FUZZ_SEED=0: a
 # random one) so that a CI run explores the same inputs each time: a crash it
 # finds is reproducible, not luck. Longer campaigns: a bigger time, another seed,
-# and the corpus in build-fuzz/corpus/ grows across runs. Prints per target the executions,
-# the coverage (libFuzzer's "cov:" edges) and whether it crashed; a crash
-# fails the script with the reproducer left in build-fuzz/crashes/.
-# Skipped (exit 0, a message) when clang++ or libFuzzer is not installed.
+# and the corpus in build-san/fuzz-corpus/ grows across runs. Prints per target the
+# executions, the coverage (libFuzzer's "cov:" edges) and whether it crashed; a
+# crash fails the script with the reproducer left in build-san/fuzz-crashes/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-60}"
 runs="${2:--1}"
 seed="${FUZZ_SEED:-1}"
-if ! command -v clang++ >/dev/null ||
-   ! ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a >/dev/null 2>&1; then
-  echo "fuzz.sh: clang++ or libFuzzer (libfuzzer-14-dev) missing: fuzzers skipped"
-  exit 0
-fi
-if [ ! -f build-fuzz/CMakeCache.txt ]; then
-  cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \
-    -DDFX_BUILD_FUZZERS=ON -DDFX_BUILD_TESTS=OFF -DDFX_BUILD_BENCH=OFF -DDFX_BUILD_PYTHON=OFF \
-    -DDFX_PLUGINS="hanging;strokesolve;diffcomp" >/dev/null
-fi
+bash scripts/sanitize.sh build
 targets=(fuzz_cli fuzz_metadata fuzz_placements fuzz_stroke_labels fuzz_image_input)
-cmake --build build-fuzz -j"$(nproc 2>/dev/null || echo 2)" --target "${targets[@]}"
 
-# Seeds from samples/ (read-only; new inputs go to build-fuzz/corpus/<target>).
-seeds=build-fuzz/seeds
+# Seeds from samples/ (read-only; new inputs go to build-san/fuzz-corpus/<target>).
+seeds=build-san/fuzz-seeds
 rm -rf "$seeds"; mkdir -p "$seeds"/{cli,placements,images,labels}
 tr ' ' '\n' < samples/photo/leaf_proxy.txt > "$seeds/cli/proxy_args"
 i=0
@@ -52,17 +42,17 @@ declare -A seed_of=([fuzz_cli]=cli [fuzz_metadata]=cli [fuzz_placements]=placeme
                     [fuzz_stroke_labels]=labels [fuzz_image_input]=images)
 export OCIO="$PWD/ocio_configs/dfx/config.ocio"
 export ASAN_OPTIONS="detect_leaks=0:allocator_may_return_null=1"
-mkdir -p build-fuzz/crashes
+mkdir -p build-san/fuzz-crashes
 status=0
 for t in "${targets[@]}"; do
-  corpus="build-fuzz/corpus/$t"; mkdir -p "$corpus"
-  log="build-fuzz/$t.log"
-  if build-fuzz/bin/"$t" -max_total_time="$seconds" -runs="$runs" -max_len=65536 -timeout=30 -seed="$seed" \
-       -rss_limit_mb=2048 -artifact_prefix=build-fuzz/crashes/"$t"- -print_final_stats=1 \
+  corpus="build-san/fuzz-corpus/$t"; mkdir -p "$corpus"
+  log="build-san/$t.fuzz.log"
+  if build-san/bin/"$t" -max_total_time="$seconds" -runs="$runs" -max_len=65536 -timeout=30 -seed="$seed" \
+       -rss_limit_mb=2048 -artifact_prefix=build-san/fuzz-crashes/"$t"- -print_final_stats=1 \
        "$corpus" "$seeds/${seed_of[$t]}" > "$log" 2>&1; then
     result="0 crashes"
   else
-    result="CRASH (see $log and build-fuzz/crashes/)"; status=1
+    result="CRASH (see $log and build-san/fuzz-crashes/)"; status=1
   fi
   execs="$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')"
   cov="$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*' || echo '?')"

@@ -1,29 +1,53 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: Apache-2.0
-# The test suite and the main job under AddressSanitizer + UndefinedBehaviorSanitizer,
-# in build-san/ (GCC, RelWithDebInfo, -DDFX_SANITIZE=ON; no Python module or
-# benchmarks: a Python interpreter would need libasan preloaded):
+# The sanitizer build (docs/design.md §14): one Clang build in build-san/ with
+# AddressSanitizer + UndefinedBehaviorSanitizer (and LeakSanitizer) of the
+# host, every plugin, the tests and the libFuzzer targets (fuzz/, which
+# scripts/fuzz.sh runs from this same build). No Python module (an interpreter
+# would need libasan preloaded) and no benchmarks.
 #
-#   bash scripts/sanitize.sh
+#   bash scripts/sanitize.sh [all|build]
 #
-# Any ASan report (overflow, use after free, leak) or UBSan report fails the test
-# that hit it (halt_on_error, -fno-sanitize-recover=undefined). Known reports in
-# the Debian libraries we call, not in our code, are suppressed in
-# scripts/sanitizers/ with the reason beside each entry (docs/design.md §14).
+#   build  configure (once) and build build-san/
+#   all    (default) build, then the test suite and the main job under the
+#          sanitizers
+#
+# Any ASan report (overflow, use after free, leak) or UBSan report fails the
+# test that hit it (halt_on_error, -fno-sanitize-recover=undefined). Known
+# reports in the Debian libraries we call, not in our code, are suppressed in
+# scripts/sanitizers/ with the reason beside each entry.
+#
+# Left out of the sanitized suite, because what they time is another program:
+# the Python tests (python_*), the format check, the Blender Cycles
+# comparisons (*Cycles*: the minutes go to Blender) and the Slurm farm test
+# (daemons). The plain build's suite runs all of them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+what="${1:-all}"
 jobs="$(nproc 2>/dev/null || echo 2)"
+if ! command -v clang++ >/dev/null ||
+   ! ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a >/dev/null 2>&1; then
+  echo "sanitize.sh: clang++ or libFuzzer (clang, libfuzzer-14-dev) missing" >&2
+  exit 1
+fi
 if [ ! -f build-san/CMakeCache.txt ]; then
-  cmake -S . -B build-san -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDFX_SANITIZE=ON \
-    -DDFX_BUILD_PYTHON=OFF -DDFX_BUILD_BENCH=OFF >/dev/null
+  # -O1 and line tables only: ASan's usual optimisation level, and stack
+  # traces with file:line at a fraction of full debug info's build time.
+  cmake -S . -B build-san -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
+    "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only -DNDEBUG" \
+    -DDFX_SANITIZE=ON -DDFX_BUILD_FUZZERS=ON -DDFX_BUILD_PYTHON=OFF -DDFX_BUILD_BENCH=OFF \
+    >/dev/null
 fi
 cmake --build build-san -j"$jobs"
+[ "$what" = "build" ] && exit 0
+
 supp="$PWD/scripts/sanitizers"
 export ASAN_OPTIONS="halt_on_error=1:abort_on_error=0:detect_leaks=1:strict_init_order=1:suppressions=$supp/asan.supp"
 export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:suppressions=$supp/ubsan.supp"
-ctest --test-dir build-san --output-on-failure -j"$jobs" -E '^format$'
+ctest --test-dir build-san --output-on-failure -j"$jobs" -E '^(format|python_.*|cli_farm_slurm)$|Cycles'
 # The main job, as the README runs it, with the sanitized host and plugins.
 DFXTOOL="$PWD/build-san/bin/dfxtool" DFX_PLUGIN_PATH="$PWD/build-san/lib/dfx/plugins" \
   DFX_DEMO_OUT="$PWD/build-san/demo" bash samples/run_demo.sh
-echo "sanitize: suite and main job clean under ASan + UBSan"
+echo "sanitize: suite and main job clean under ASan + UBSan + LSan"

@@ -79,6 +79,30 @@ head -c "$(($(stat -c %s full.jpg) / 2))" full.jpg > half.jpg
 run_dfx half.jpg -o out.exr
 expect_rc 1 "truncated JPEG"; expect_out "dfxtool ERROR: read half.jpg : cannot read 'half.jpg'" "truncated JPEG message"
 expect_no_file out.exr "truncated JPEG"; rm -f out.exr
+# A PNG cut in half is refused by the chunk walk; one whose chunks are whole but
+# whose compressed rows stop half-way reaches libpng's error path (under the
+# sanitizer build LeakSanitizer checks that it frees what it allocated).
+oiiotool --pattern fill:top=0,0,0:bottom=1,1,1 256x256 3 -d uint8 -o full.png
+head -c "$(($(stat -c %s full.png) / 2))" full.png > half.png
+run_dfx half.png -o out.exr
+expect_rc 1 "truncated PNG"; expect_out "cannot read 'half.png': the PNG chunk 'IDAT'" "truncated PNG message"
+expect_no_file out.exr "truncated PNG"
+python3 - <<'EOF'
+import struct, zlib
+d = open('full.png', 'rb').read()
+out, i = d[:8], 8
+while i < len(d):
+    n = struct.unpack('>I', d[i:i + 4])[0]
+    kind, data = d[i + 4:i + 8], d[i + 8:i + 8 + n]
+    if kind == b'IDAT':
+        data = data[:len(data) // 2]
+    out += struct.pack('>I', len(data)) + kind + data + struct.pack('>I', zlib.crc32(kind + data) & 0xffffffff)
+    i += 12 + n
+open('short_rows.png', 'wb').write(out)
+EOF
+run_dfx short_rows.png -o out.exr
+expect_rc 1 "PNG with short rows"; expect_out "cannot read 'short_rows.png': PNG read error: Not enough image data" "short rows message"
+expect_no_file out.exr "PNG with short rows"; rm -f out.exr
 
 # --- Frames: checked integers, no overflow, no huge lists.
 run_dfx --frames 2147483647 a.exr -o "f_#.exr"

@@ -139,6 +139,13 @@ private:
     V3f direct_caustic(const V3f& q) const;
     void proxy_point(const V3f& dir, V3f& q, float& t_proxy) const;
     Hit camera_hit(const V3f& dir, V3f& q, float t_proxy);
+    /// A camera sample's random stream, its jitter in its image stratum
+    /// (ux, uy) and its position in the pixel (jx, jy), in [0, 1).
+    struct Stratum {
+        Sampler rng;
+        float ux = 0, uy = 0, jx = 0, jy = 0;
+    };
+    Stratum stratum(int s) const;
     SampleResult sample(int s);
     SampleResult lens_sample(int s);
     bool pixel_of(const V3f& p, size_t& j, int& jx, int& jy) const;
@@ -218,6 +225,25 @@ PixelTracer::camera_hit(const V3f& dir, V3f& q, float t_proxy)
     return h;
 }
 
+// The random stream and image position of camera sample s (pinhole and lens
+// samples alike): its sky-under-water direction stratum is another
+// permutation of the sx × sy strata than its image position's; (ux, uy) is
+// the jitter inside its image stratum, (jx, jy) the position in the pixel.
+PixelTracer::Stratum
+PixelTracer::stratum(int s) const
+{
+    const int gsx = F.sx, gsy = F.sy;
+    Stratum sv { Sampler { R.m_settings.seed, uint64_t(i), uint64_t(s) } };
+    const uint64_t n_strata = uint64_t(gsx) * gsy;
+    sv.rng.stratum = int((uint64_t(s) * coprime_step(n_strata) + pixel_shift) % n_strata);
+    sv.rng.strata_x = gsx, sv.rng.strata_y = gsy;
+    sv.ux = sv.rng.next();
+    sv.uy = sv.rng.next();
+    sv.jx = (float(s % gsx) + sv.ux) / float(gsx);
+    sv.jy = (float(s / gsx) + sv.uy) / float(gsy);
+    return sv;
+}
+
 // One camera sample s of the sx × sy grid of strata.
 PixelTracer::SampleResult
 PixelTracer::sample(int s)
@@ -229,15 +255,9 @@ PixelTracer::sample(int s)
     SampleResult r;
     r.L = base;
     r.base = base;
-    Sampler rng { st.seed, uint64_t(i), uint64_t(s) };
-    // The sample's sky-under-water direction stratum: another permutation of
-    // the strata than its image position's.
-    const uint64_t n_strata = uint64_t(gsx) * gsy;
-    rng.stratum = int((uint64_t(s) * coprime_step(n_strata) + pixel_shift) % n_strata);
-    rng.strata_x = gsx, rng.strata_y = gsy;
-    const float ux = rng.next(), uy = rng.next();
-    const float jx = (float(s % gsx) + ux) / float(gsx);
-    const float jy = (float(s / gsx) + uy) / float(gsy);
+    Stratum sv = stratum(s);
+    Sampler& rng = sv.rng;
+    const float ux = sv.ux, uy = sv.uy, jx = sv.jx, jy = sv.jy;
     const Imath::V3d dd = R.m_camera.ray_direction(x + jx, y + jy);
     const V3f dir(float(dd.x), float(dd.y), float(dd.z));
     V3f q;
@@ -299,13 +319,9 @@ PixelTracer::lens_sample(int s)
     SampleResult r;
     r.L = base;
     r.base = base;
-    Sampler rng { st.seed, uint64_t(i), uint64_t(s) };
-    const uint64_t n_strata = uint64_t(gsx) * gsy;
-    rng.stratum = int((uint64_t(s) * coprime_step(n_strata) + pixel_shift) % n_strata);
-    rng.strata_x = gsx, rng.strata_y = gsy;
-    const float ux = rng.next(), uy = rng.next();
-    const float jx = (float(s % gsx) + ux) / float(gsx);
-    const float jy = (float(s / gsx) + uy) / float(gsy);
+    Stratum sv = stratum(s);
+    Sampler& rng = sv.rng;
+    const float ux = sv.ux, uy = sv.uy, jx = sv.jx, jy = sv.jy;
     // The lens point: its stratum by the pixel's random permutation (a linear
     // one would tie lens and image position together and focus a glint the
     // lens should spread), mapped onto the disc.
@@ -353,6 +369,7 @@ PixelTracer::lens_sample(int s)
     // which lens point saw it. The panorama seen in the droplet blurs alike.
     const V3f hit_point = org + h.t * dir;
     const double coc = coc_radius_pixels(R.m_camera, R.m_lens, hit_point.dot(R.camera_axis()));
+    const uint64_t n_strata = uint64_t(gsx) * gsy;
     const float grow = float(1.0 + coc * std::sqrt(k_pi / double(n_strata)) * gsx);
     PathRay ray { org, dir, {} };
     const Imath::V3d d0 = R.m_camera.ray_direction(x + jx, y + jy);

@@ -47,6 +47,20 @@ tile_roi(const ImageSpec& spec, const TileSplit& tile)
 }
 
 bool
+tile_band(
+    const ImageSpec& spec, const std::string& text, TileSplit& tile, ROI& roi, std::string* why)
+{
+    tile = TileSplit();
+    roi = ROI();
+    if (text.empty())
+        return true;
+    if (!parse_tile(text, tile, why))
+        return false;
+    roi = tile_roi(spec, tile);
+    return true;
+}
+
+bool
 crop_to(ImageBuf& dst, const ImageBuf& src, ROI roi)
 {
     roi.chbegin = 0, roi.chend = src.nchannels(); // every channel, whatever roi says

@@ -214,12 +214,9 @@ DropletRenderOp::run(OpContext& ctx, const std::vector<Item>& inputs, const Para
     // every output is cropped to it.
     TileSplit tile;
     OIIO::ROI roi;
-    if (!s.tile.empty()) {
-        std::string why;
-        if (!parse_tile(s.tile, tile, &why))
-            return ctx.fail("tile=" + s.tile + ": " + why);
-        roi = tile_roi(full_photo.image->spec(), tile);
-    }
+    std::string why;
+    if (!tile_band(full_photo.image->spec(), s.tile, tile, roi, &why))
+        return ctx.fail("tile=" + s.tile + ": " + why);
     auto crop = [&](ImageBuf& b) {
         if (!tile.defined())
             return true;

@@ -66,6 +66,27 @@ TEST(Tiles, ParseTile)
     }
 }
 
+TEST(Tiles, TileBandIsParseThenRoi)
+{
+    // Oracle: parse_tile and tile_roi, which the tests above check.
+    ImageSpec spec(5, 48, 3, OIIO::TypeFloat);
+    spec.y = -7;
+    TileSplit t;
+    ROI roi;
+    std::string why;
+    EXPECT_TRUE(tile_band(spec, "", t, roi, &why));
+    EXPECT_FALSE(t.defined());
+    EXPECT_FALSE(roi.defined());
+    EXPECT_TRUE(tile_band(spec, "3/4", t, roi, &why));
+    EXPECT_EQ(t.index, 3);
+    EXPECT_EQ(t.count, 4);
+    EXPECT_EQ(roi, tile_roi(spec, { 3, 4 }));
+    EXPECT_FALSE(tile_band(spec, "5/4", t, roi, &why));
+    std::string parse_why;
+    EXPECT_FALSE(parse_tile("5/4", t, &parse_why));
+    EXPECT_EQ(why, parse_why);
+}
+
 TEST(Tiles, BandsPartitionTheDataWindow)
 {
     // Brute force: every row of the data window is in exactly one band, bands

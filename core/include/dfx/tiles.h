@@ -33,6 +33,13 @@ bool parse_tile(const std::string& text, TileSplit& tile, std::string* why);
 /// image with fewer rows than tiles may be empty.
 OIIO::ROI tile_roi(const OIIO::ImageSpec& spec, const TileSplit& tile);
 
+/// The band an operator's `tile=` value names in the data window of `spec`:
+/// parse_tile(text), then tile_roi(spec). An empty `text` is no split: `tile`
+/// stays undefined and `roi` the undefined ROI (the whole image). False with
+/// parse_tile's reason when `text` is not "i/n".
+bool tile_band(const OIIO::ImageSpec& spec, const std::string& text, TileSplit& tile,
+    OIIO::ROI& roi, std::string* why);
+
 /// `src` restricted to the pixels of `roi` (data window = those, display
 /// window, metadata and every channel kept). Pixels are copied exactly.
 bool crop_to(OIIO::ImageBuf& dst, const OIIO::ImageBuf& src, OIIO::ROI roi);

@@ -342,6 +342,163 @@ fit_thin_lens(const std::vector<DofBin>& bins, double focal_pixels, std::optiona
 // The measurement
 // ---------------------------------------------------------------------------
 
+namespace {
+
+// One measured edge pixel: its inverse depth u = 1/d (1/m) and its circle of
+// confusion r (pixels).
+struct EdgeSample {
+    double u, r;
+};
+
+// The luminance Y that step 1 (dof_estimate.h) measures: Rec.709 weights on
+// RGB, else the first channel; and its sum over the pixels the proxy covers
+// fully (`ycount` of them). False with an error on `out` when the photo
+// cannot be read or holds a non-finite value.
+bool
+photo_luminance(DofEstimateResult& out, const ImageBuf& photo, const ProxySurface& surface,
+    std::vector<float>& Y, double& ysum, long& ycount)
+{
+    const int w = photo.spec().width, h = photo.spec().height;
+    const int nch = photo.nchannels();
+    std::vector<float> pix(size_t(w) * h * size_t(nch));
+    if (!photo.get_pixels(photo.roi(), OIIO::TypeFloat, pix.data())) {
+        out.errorfmt("DofEstimate: cannot read the photo: {}", photo.geterror());
+        return false;
+    }
+    Y.assign(size_t(w) * h, 0.0f);
+    ysum = 0;
+    ycount = 0;
+    for (size_t i = 0; i < Y.size(); ++i) {
+        const float* p = &pix[i * size_t(nch)];
+        const double y = nch >= 3 ? 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2] : p[0];
+        if (!std::isfinite(y)) {
+            out.errorfmt("DofEstimate: the photo has a non-finite value at pixel ({}, {})",
+                long(i) % w, long(i) / w);
+            return false;
+        }
+        Y[i] = float(y);
+        if (surface.coverage(int(i % size_t(w)), int(i / size_t(w))) >= 0.999f)
+            ysum += y, ++ycount;
+    }
+    return true;
+}
+
+// Step 1 (dof_estimate.h): the edge pixels of Y (w × h) on the covered proxy, each with its
+// inverse depth and the blur radius its gradient ratio |∇Y| / |∇Y_r| gives
+// (Yr: Y re-blurred by σ0).
+std::vector<EdgeSample>
+edge_samples(const std::vector<float>& Y, const std::vector<float>& Yr, int w, int h,
+    const ProxySurface& surface, const DofEstimateSettings& settings, double threshold)
+{
+    const Camera& cam = surface.camera();
+    const RatioTable table(settings.sigma0, settings.max_radius);
+    auto at = [&](const std::vector<float>& f, int x, int y) { return f[size_t(y) * w + x]; };
+    auto grad = [&](const std::vector<float>& f, int x, int y, double& gx, double& gy) {
+        gx = 0.5 * (at(f, x + 1, y) - at(f, x - 1, y));
+        gy = 0.5 * (at(f, x, y + 1) - at(f, x, y - 1));
+    };
+    // Measurements need the proxy (one smooth surface) over the re-blur's reach.
+    const int margin = int(std::ceil(3 * settings.sigma0)) + 2;
+    auto covered_window = [&](int x, int y) {
+        for (int dy = -margin; dy <= margin; dy += margin)
+            for (int dx = -margin; dx <= margin; dx += margin)
+                if (surface.coverage(x + dx, y + dy) < 0.999f)
+                    return false;
+        return true;
+    };
+    std::vector<EdgeSample> samples;
+    for (int y = margin; y < h - margin; ++y)
+        for (int x = margin; x < w - margin; ++x) {
+            double gx, gy;
+            grad(Y, x, y, gx, gy);
+            const double m = std::hypot(gx, gy);
+            if (!(m > threshold) || !covered_window(x, y))
+                continue;
+            // Non-maximum suppression across the edge (8 directions).
+            const int sx = std::abs(gx) > 0.3827 * m ? (gx > 0 ? 1 : -1) : 0;
+            const int sy = std::abs(gy) > 0.3827 * m ? (gy > 0 ? 1 : -1) : 0;
+            double ax, ay, bx, by;
+            grad(Y, x + sx, y + sy, ax, ay);
+            grad(Y, x - sx, y - sy, bx, by);
+            if (m < std::hypot(ax, ay) || m <= std::hypot(bx, by))
+                continue;
+            double rx, ry;
+            grad(Yr, x, y, rx, ry);
+            // An edge survives the re-blur; an isolated noise maximum does not.
+            const double mr = std::hypot(rx, ry);
+            if (!(mr > threshold))
+                continue;
+            const Imath::V3d pc = apply(cam.camera_from_world, surface.position_at(x, y));
+            const double depth = -pc.z;
+            if (!(depth > 0))
+                continue;
+            samples.push_back({ 1.0 / depth, table.radius(m / mr) });
+        }
+    return samples;
+}
+
+// The lens metadata the renderer reads, on the proxy.
+void
+write_lens_metadata(ImageBuf& proxy, const DofFit& fit)
+{
+    OIIO::ImageSpec& spec = proxy.specmod();
+    spec.attribute("dfx:focus_distance", float(fit.focus));
+    spec.attribute("dfx:lens_aperture", float(fit.aperture));
+    spec.attribute("dfx:dof_residual", float(fit.residual));
+    spec.attribute("dfx:dof_floor", float(fit.floor));
+}
+
+// Step 2 (dof_estimate.h): the bins in inverse depth between the 2nd and 98th percentiles
+// [u_lo, u_hi] of the samples' u, those with at least min_edges edges listed
+// near to far on `out.bins` (median radius and its MAD). `us` is every
+// sample's u, sorted.
+void
+depth_bins(DofEstimateResult& out, const std::vector<EdgeSample>& samples,
+    const DofEstimateSettings& settings, std::vector<double>& us, double& u_lo, double& u_hi)
+{
+    us.resize(samples.size());
+    for (size_t i = 0; i < samples.size(); ++i)
+        us[i] = samples[i].u;
+    std::sort(us.begin(), us.end());
+    u_lo = us[size_t(0.02 * double(us.size() - 1))];
+    u_hi = us[size_t(0.98 * double(us.size() - 1))];
+    const int nb = settings.bins;
+    std::vector<std::vector<double>> radii(static_cast<size_t>(nb));
+    std::vector<double> usum(static_cast<size_t>(nb), 0.0);
+    if (u_hi > u_lo)
+        for (const EdgeSample& e : samples) {
+            if (e.u < u_lo || e.u > u_hi)
+                continue;
+            const int b = std::min(nb - 1, int((e.u - u_lo) / (u_hi - u_lo) * nb));
+            radii[size_t(b)].push_back(e.r);
+            usum[size_t(b)] += e.u;
+        }
+    // Far to near in u is increasing; list the bins near to far.
+    for (int b = nb - 1; b >= 0; --b) {
+        const auto& rs = radii[size_t(b)];
+        if (long(rs.size()) < settings.min_edges)
+            continue;
+        DofBin bin;
+        bin.edges = long(rs.size());
+        bin.u = usum[size_t(b)] / double(rs.size());
+        bin.depth_near = 1.0 / (u_lo + (u_hi - u_lo) * (b + 1) / nb);
+        bin.depth_far = 1.0 / (u_lo + (u_hi - u_lo) * b / nb);
+        bin.radius = median(rs);
+        std::vector<double> dev(rs.size());
+        for (size_t i = 0; i < rs.size(); ++i)
+            dev[i] = std::abs(rs[i] - bin.radius);
+        bin.mad = median(dev);
+        out.bins.push_back(bin);
+        out.infofmt("DofEstimate: depth {:.3f}-{:.3f} m (1/d = {:.4f}): {} edges, circle of "
+                    "confusion {:.2f} px (MAD {:.2f})",
+            bin.depth_near, bin.depth_far, bin.u, bin.edges, bin.radius, bin.mad);
+    }
+}
+
+} // namespace
+
+// The measurement: steps 1 and 2 above, then the fit of step 3 (fit_thin_lens)
+// unless focus and aperture are given or the photo is sharp.
 bool
 dof_estimate(DofEstimateResult& out, const ImageBuf& photo, const ImageBuf& proxy,
     const DofEstimateSettings& s, OIIO::ROI roi, int nthreads)
@@ -374,29 +531,11 @@ dof_estimate(DofEstimateResult& out, const ImageBuf& photo, const ImageBuf& prox
     const Camera& cam = surface.camera();
     const DofEstimateSettings settings = s;
 
-    // Luminance (Rec.709 weights on RGB, else the first channel).
-    const int nch = photo.nchannels();
-    std::vector<float> pix(size_t(w) * h * size_t(nch));
-    if (!photo.get_pixels(photo.roi(), OIIO::TypeFloat, pix.data())) {
-        out.errorfmt("DofEstimate: cannot read the photo: {}", photo.geterror());
-        return false;
-    }
-    std::vector<float> Y(size_t(w) * h);
+    std::vector<float> Y;
     double ysum = 0;
     long ycount = 0;
-    for (size_t i = 0; i < Y.size(); ++i) {
-        const float* p = &pix[i * size_t(nch)];
-        const double y = nch >= 3 ? 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2] : p[0];
-        if (!std::isfinite(y)) {
-            out.errorfmt("DofEstimate: the photo has a non-finite value at pixel ({}, {})",
-                long(i) % w, long(i) / w);
-            return false;
-        }
-        Y[i] = float(y);
-        if (surface.coverage(int(i % size_t(w)), int(i / size_t(w))) >= 0.999f)
-            ysum += y, ++ycount;
-    }
-    pix.clear();
+    if (!photo_luminance(out, photo, surface, Y, ysum, ycount))
+        return false;
     if (ycount == 0) {
         out.warn("DofEstimate: the proxy covers no pixel; no lens metadata written");
         out.proxy = proxy;
@@ -405,66 +544,13 @@ dof_estimate(DofEstimateResult& out, const ImageBuf& photo, const ImageBuf& prox
     const double threshold = settings.edge * std::max(1e-6, ysum / double(ycount));
     std::vector<float> Yr = Y;
     gaussian_blur(Yr, w, h, settings.sigma0, nthreads);
-    const RatioTable table(settings.sigma0, settings.max_radius);
-
-    auto at = [&](const std::vector<float>& f, int x, int y) { return f[size_t(y) * w + x]; };
-    auto grad = [&](const std::vector<float>& f, int x, int y, double& gx, double& gy) {
-        gx = 0.5 * (at(f, x + 1, y) - at(f, x - 1, y));
-        gy = 0.5 * (at(f, x, y + 1) - at(f, x, y - 1));
-    };
-    // Measurements need the proxy (one smooth surface) over the re-blur's reach.
-    const int margin = int(std::ceil(3 * settings.sigma0)) + 2;
-    auto covered_window = [&](int x, int y) {
-        for (int dy = -margin; dy <= margin; dy += margin)
-            for (int dx = -margin; dx <= margin; dx += margin)
-                if (surface.coverage(x + dx, y + dy) < 0.999f)
-                    return false;
-        return true;
-    };
-    struct EdgeSample {
-        double u, r;
-    };
-    std::vector<EdgeSample> samples;
-    for (int y = margin; y < h - margin; ++y)
-        for (int x = margin; x < w - margin; ++x) {
-            double gx, gy;
-            grad(Y, x, y, gx, gy);
-            const double m = std::hypot(gx, gy);
-            if (!(m > threshold) || !covered_window(x, y))
-                continue;
-            // Non-maximum suppression across the edge (8 directions).
-            const int sx = std::abs(gx) > 0.3827 * m ? (gx > 0 ? 1 : -1) : 0;
-            const int sy = std::abs(gy) > 0.3827 * m ? (gy > 0 ? 1 : -1) : 0;
-            double ax, ay, bx, by;
-            grad(Y, x + sx, y + sy, ax, ay);
-            grad(Y, x - sx, y - sy, bx, by);
-            if (m < std::hypot(ax, ay) || m <= std::hypot(bx, by))
-                continue;
-            double rx, ry;
-            grad(Yr, x, y, rx, ry);
-            // An edge survives the re-blur; an isolated noise maximum does not.
-            const double mr = std::hypot(rx, ry);
-            if (!(mr > threshold))
-                continue;
-            const Imath::V3d pc = apply(cam.camera_from_world, surface.position_at(x, y));
-            const double depth = -pc.z;
-            if (!(depth > 0))
-                continue;
-            samples.push_back({ 1.0 / depth, table.radius(m / mr) });
-        }
+    const std::vector<EdgeSample> samples = edge_samples(Y, Yr, w, h, surface, settings, threshold);
     out.edges = long(samples.size());
     out.proxy = proxy;
     out.infofmt("DofEstimate: {} edge pixels (threshold {:.4g} per pixel, sigma0 {} px)", out.edges,
         threshold, settings.sigma0);
 
     const bool both_given = settings.focus && settings.aperture;
-    auto write = [&](const DofFit& fit) {
-        OIIO::ImageSpec& spec = out.proxy.specmod();
-        spec.attribute("dfx:focus_distance", float(fit.focus));
-        spec.attribute("dfx:lens_aperture", float(fit.aperture));
-        spec.attribute("dfx:dof_residual", float(fit.residual));
-        spec.attribute("dfx:dof_floor", float(fit.floor));
-    };
     if (both_given) {
         out.fit.valid = true;
         out.fit.focus = *settings.focus;
@@ -472,7 +558,7 @@ dof_estimate(DofEstimateResult& out, const ImageBuf& photo, const ImageBuf& prox
         out.fit.K = cam.focal_pixels * out.fit.aperture;
         out.infofmt("DofEstimate: focus {} m and aperture {} m given; nothing estimated",
             out.fit.focus, out.fit.aperture);
-        write(out.fit);
+        write_lens_metadata(out.proxy, out.fit);
         return true;
     }
     const long min_total = 3L * settings.min_edges;
@@ -484,44 +570,9 @@ dof_estimate(DofEstimateResult& out, const ImageBuf& photo, const ImageBuf& prox
         return true;
     }
 
-    // Bins in inverse depth between the 2nd and 98th percentiles.
-    std::vector<double> us(samples.size());
-    for (size_t i = 0; i < samples.size(); ++i)
-        us[i] = samples[i].u;
-    std::sort(us.begin(), us.end());
-    const double u_lo = us[size_t(0.02 * double(us.size() - 1))];
-    const double u_hi = us[size_t(0.98 * double(us.size() - 1))];
-    const int nb = settings.bins;
-    std::vector<std::vector<double>> radii(static_cast<size_t>(nb));
-    std::vector<double> usum(static_cast<size_t>(nb), 0.0);
-    if (u_hi > u_lo)
-        for (const EdgeSample& e : samples) {
-            if (e.u < u_lo || e.u > u_hi)
-                continue;
-            const int b = std::min(nb - 1, int((e.u - u_lo) / (u_hi - u_lo) * nb));
-            radii[size_t(b)].push_back(e.r);
-            usum[size_t(b)] += e.u;
-        }
-    // Far to near in u is increasing; list the bins near to far.
-    for (int b = nb - 1; b >= 0; --b) {
-        const auto& rs = radii[size_t(b)];
-        if (long(rs.size()) < settings.min_edges)
-            continue;
-        DofBin bin;
-        bin.edges = long(rs.size());
-        bin.u = usum[size_t(b)] / double(rs.size());
-        bin.depth_near = 1.0 / (u_lo + (u_hi - u_lo) * (b + 1) / nb);
-        bin.depth_far = 1.0 / (u_lo + (u_hi - u_lo) * b / nb);
-        bin.radius = median(rs);
-        std::vector<double> dev(rs.size());
-        for (size_t i = 0; i < rs.size(); ++i)
-            dev[i] = std::abs(rs[i] - bin.radius);
-        bin.mad = median(dev);
-        out.bins.push_back(bin);
-        out.infofmt("DofEstimate: depth {:.3f}-{:.3f} m (1/d = {:.4f}): {} edges, circle of "
-                    "confusion {:.2f} px (MAD {:.2f})",
-            bin.depth_near, bin.depth_far, bin.u, bin.edges, bin.radius, bin.mad);
-    }
+    std::vector<double> us;
+    double u_lo = 0, u_hi = 0;
+    depth_bins(out, samples, settings, us, u_lo, u_hi);
     if (out.bins.size() < 3) {
         out.warnfmt("DofEstimate: the proxy's depth range ({:.3f}-{:.3f} m) gives {} bin{} with "
                     "at least min_edges={} edges, 3 are needed to fit focus and aperture; no "
@@ -548,7 +599,7 @@ dof_estimate(DofEstimateResult& out, const ImageBuf& photo, const ImageBuf& prox
         out.infofmt("DofEstimate: sharp at every depth (largest bin blur {:.2f} px < sharp={}): "
                     "lens_aperture 0 (a pinhole), focus_distance {:.3f} m (the median edge depth)",
             r_max, settings.sharp, fit.focus);
-        write(fit);
+        write_lens_metadata(out.proxy, fit);
         return true;
     }
 
@@ -580,7 +631,7 @@ dof_estimate(DofEstimateResult& out, const ImageBuf& photo, const ImageBuf& prox
         return true;
     }
     out.fit = fit;
-    write(fit);
+    write_lens_metadata(out.proxy, fit);
     return true;
 }
 

@@ -1225,31 +1225,29 @@ algorithm1(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
 // 95th percentile of |resample − initialisation on all strokes|. Misfit that differs
 // between parts of the strokes (the model error of a real photo) moves the resamples;
 // noise alone moves them as much as the curvature says.
-void
-bootstrap_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const Gauge& gauge, const V3d& l,
-    const StrokeSolveSettings& o, const LightSolver& solve_lights, int gauge_material,
-    bool sun_automatic, const std::vector<std::array<double, 3>>& search_photo,
-    const LightState& st, int nthreads)
+// The bootstrap's blocks: block[p] is the block of bootstrap_block² image
+// pixels stroke pixel p falls in, numbered in order of first appearance;
+// returns their count.
+int
+stroke_blocks(const StrokeSet& set, const StrokeSolveSettings& o, std::vector<int>& block)
 {
-    r.E_low = r.E_high = st.E;
-    r.L_low = r.L_high = st.L;
-    const int B = o.bootstrap;
-    if (B <= 0 || set.n == 0)
-        return;
     std::map<long, int> block_of_key;
-    std::vector<int> block(size_t(set.n));
+    block.assign(size_t(set.n), 0);
     const int bs = std::max(1, o.bootstrap_block);
     for (int p = 0; p < set.n; ++p) {
         const long key = long(set.y[p] / bs) * 1000003L + set.x[p] / bs;
         auto it = block_of_key.emplace(key, int(block_of_key.size())).first;
         block[p] = it->second;
     }
-    const int nb = int(block_of_key.size());
-    if (nb < 2) {
-        r.warn("bootstrap: the strokes fill a single block, so the intervals cover noise only "
-               "(bootstrap_block is larger than the strokes)");
-        return;
-    }
+    return int(block_of_key.size());
+}
+
+// The weights of the B bootstrap resamples: nb blocks drawn with replacement
+// (counter-based, deterministic), each pixel weighted by its block's
+// multiplicity.
+std::vector<std::vector<double>>
+bootstrap_weights(const StrokeSet& set, const std::vector<int>& block, int nb, int B)
+{
     std::vector<std::vector<double>> weights(size_t(B), std::vector<double>(size_t(set.n), 0.0));
     for (int b = 0; b < B; ++b) {
         std::vector<int> count(size_t(nb), 0);
@@ -1259,11 +1257,18 @@ bootstrap_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const Gauge& g
         for (int p = 0; p < set.n; ++p)
             weights[size_t(b)][size_t(p)] = count[size_t(block[p])];
     }
-    // Leave-one-stroke-out: the connected strokes of one label and sun state (4-neighbours),
-    // the largest 16 with at least 2 % of the pixels, each left out in turn when what is
-    // left still separates sun and sky (and still holds the gauge's label).
-    std::vector<int> component(size_t(set.n), -1);
-    std::vector<int> component_size;
+    return weights;
+}
+
+// The connected strokes: pixels of one label and sun state joined through
+// their 4-neighbours; component[p] numbers them, component_size counts their
+// pixels.
+void
+stroke_components(
+    const StrokeSet& set, std::vector<int>& component, std::vector<int>& component_size)
+{
+    component.assign(size_t(set.n), -1);
+    component_size.clear();
     for (int p0 = 0; p0 < set.n; ++p0) {
         if (component[size_t(p0)] >= 0)
             continue;
@@ -1290,6 +1295,15 @@ bootstrap_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const Gauge& g
             }
         }
     }
+}
+
+// The leave-one-stroke-out weights: the largest 16 connected strokes with at
+// least 2 % of the pixels, each left out (weight 0) in turn when what is left
+// still separates sun and sky and still holds the gauge's label.
+std::vector<std::vector<double>>
+leave_one_out_weights(const StrokeSet& set, const V3d& l, const StrokeSolveSettings& o,
+    int gauge_material, const std::vector<int>& component, const std::vector<int>& component_size)
+{
     std::vector<int> order(component_size.size());
     for (size_t k = 0; k < order.size(); ++k)
         order[k] = int(k);
@@ -1320,57 +1334,65 @@ bootstrap_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const Gauge& g
             if (sep >= std::max(o.min_separability, 1e-3) && (gauge_material < 0 || gauge_left > 0))
                 jack.push_back(std::move(w));
         }
-    const int J = int(jack.size());
-    weights.insert(weights.end(), jack.begin(), jack.end());
-    const int BJ = B + J;
+    return jack;
+}
 
-    std::vector<V3d> dirs(static_cast<size_t>(BJ), l);
-    if (sun_automatic) {
-        const SunSearchInput in = sun_search_input(set, search_photo);
-        // The leave-one-out directions only where the normals left still vary (else the
-        // direction is not identifiable without that stroke and says nothing).
-        dirs = bootstrap_sun_directions(in, l, weights, nthreads);
-        std::vector<double> angles(static_cast<size_t>(B));
-        for (int b = 0; b < B; ++b)
-            angles[size_t(b)]
-                = std::acos(std::clamp(dirs[size_t(b)].dot(l), -1.0, 1.0)) * 180.0 / k_pi;
-        std::sort(angles.begin(), angles.end());
-        r.sun_uncertainty_bootstrap = angles[size_t(std::min(B - 1, int(std::ceil(0.95 * B)) - 1))];
-        for (int j = 0; j < J; ++j) {
-            const std::vector<double>& w = weights[size_t(B + j)];
-            V3d mean(0, 0, 0);
-            double total = 0;
+// sun=auto: the sun direction of each resample (the B bootstrap ones, then
+// the J left out) by a local search from the estimate l, and the uncertainty
+// on `r`: the larger of the curvature radius and the 95th percentile of the
+// resamples' angles to l. nb: the number of blocks, for the message.
+std::vector<V3d>
+bootstrap_sun_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const V3d& l,
+    const std::vector<std::array<double, 3>>& search_photo,
+    const std::vector<std::vector<double>>& weights, int B, int J, int nb, int nthreads)
+{
+    const SunSearchInput in = sun_search_input(set, search_photo);
+    // The leave-one-out directions only where the normals left still vary (else the
+    // direction is not identifiable without that stroke and says nothing).
+    std::vector<V3d> dirs = bootstrap_sun_directions(in, l, weights, nthreads);
+    std::vector<double> angles(static_cast<size_t>(B));
+    for (int b = 0; b < B; ++b)
+        angles[size_t(b)] = std::acos(std::clamp(dirs[size_t(b)].dot(l), -1.0, 1.0)) * 180.0 / k_pi;
+    std::sort(angles.begin(), angles.end());
+    r.sun_uncertainty_bootstrap = angles[size_t(std::min(B - 1, int(std::ceil(0.95 * B)) - 1))];
+    for (int j = 0; j < J; ++j) {
+        const std::vector<double>& w = weights[size_t(B + j)];
+        V3d mean(0, 0, 0);
+        double total = 0;
+        for (int p = 0; p < set.n; ++p)
+            if (w[size_t(p)] > 0 && set.sun_visible[p] > 0)
+                mean += set.normal[p], total += 1;
+        double spread = 0;
+        if (total > 0) {
+            mean /= total;
             for (int p = 0; p < set.n; ++p)
                 if (w[size_t(p)] > 0 && set.sun_visible[p] > 0)
-                    mean += set.normal[p], total += 1;
-            double spread = 0;
-            if (total > 0) {
-                mean /= total;
-                for (int p = 0; p < set.n; ++p)
-                    if (w[size_t(p)] > 0 && set.sun_visible[p] > 0)
-                        spread += (set.normal[p] - mean).length2() / total;
-            }
-            if (spread > 0.02) // normals over ≥ ~8° still
-                r.sun_uncertainty_bootstrap = std::max(r.sun_uncertainty_bootstrap,
-                    std::acos(std::clamp(dirs[size_t(B + j)].dot(l), -1.0, 1.0)) * 180.0 / k_pi);
+                    spread += (set.normal[p] - mean).length2() / total;
         }
-        r.sun_uncertainty_degrees
-            = std::max(r.sun_uncertainty_curvature, r.sun_uncertainty_bootstrap);
-        r.info(format(
-            "sun=auto: 95%% uncertainty %.3f deg (residual curvature %.3f deg, "
-            "bootstrap over %d stroke blocks, %d resamples, and %d strokes left out in turn, "
-            "%.3f deg)",
-            r.sun_uncertainty_degrees, r.sun_uncertainty_curvature, nb, B, J,
-            r.sun_uncertainty_bootstrap));
+        if (spread > 0.02) // normals over ≥ ~8° still
+            r.sun_uncertainty_bootstrap = std::max(r.sun_uncertainty_bootstrap,
+                std::acos(std::clamp(dirs[size_t(B + j)].dot(l), -1.0, 1.0)) * 180.0 / k_pi);
     }
-    if (r.sun_estimated && r.sun_uncertainty_degrees > 10.0)
-        r.warn(format("sun=auto: the sun direction is poorly constrained by these strokes "
-                      "(95%% uncertainty %.1f deg); give sundir= or strokes over more "
-                      "varied normals",
-            r.sun_uncertainty_degrees));
-    // The lights: the initialisation on each resample at its sun direction.
-    std::vector<LightState> lights(static_cast<size_t>(BJ));
-    std::vector<char> ok(static_cast<size_t>(BJ), 0);
+    r.sun_uncertainty_degrees = std::max(r.sun_uncertainty_curvature, r.sun_uncertainty_bootstrap);
+    r.info(format("sun=auto: 95%% uncertainty %.3f deg (residual curvature %.3f deg, "
+                  "bootstrap over %d stroke blocks, %d resamples, and %d strokes left out in turn, "
+                  "%.3f deg)",
+        r.sun_uncertainty_degrees, r.sun_uncertainty_curvature, nb, B, J,
+        r.sun_uncertainty_bootstrap));
+    return dirs;
+}
+
+// The lights of each resample: the initialisation at its sun direction with
+// its weights; ok[b] says whether it succeeded.
+void
+resample_lights(const StrokeSet& set, const Gauge& gauge, const StrokeSolveSettings& o,
+    const LightSolver& solve_lights, int gauge_material, const std::vector<V3d>& dirs,
+    const std::vector<std::vector<double>>& weights, std::vector<LightState>& lights,
+    std::vector<char>& ok, int nthreads)
+{
+    const int BJ = int(dirs.size());
+    lights.assign(static_cast<size_t>(BJ), LightState());
+    ok.assign(static_cast<size_t>(BJ), 0);
     {
         auto body = [&] {
             tbb::parallel_for(
@@ -1387,6 +1409,17 @@ bootstrap_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const Gauge& g
         };
         run_with_threads(nthreads, body);
     }
+}
+
+// The 95 % intervals of E_sun and L_env on `r`: per channel the estimate ±
+// the larger of the 95th percentile of |resample − initialisation on all
+// strokes| over the B bootstrap resamples and the largest leave-one-out
+// change.
+void
+light_intervals(StrokeSolveResult& r, const LightState& st, const std::vector<LightState>& lights,
+    const std::vector<char>& ok, int B)
+{
+    const int BJ = int(lights.size());
     const std::array<double, 3> E0 = r.E_init, L0 = r.L_init;
     std::array<double, 3> rel_E {}, rel_L {};
     for (int c = 0; c < 3; ++c) {
@@ -1420,6 +1453,52 @@ bootstrap_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const Gauge& g
     }
     r.info("95% intervals (bootstrap): E_sun " + rgb(r.E_low) + " .. " + rgb(r.E_high) + ", L_env "
         + rgb(r.L_low) + " .. " + rgb(r.L_high));
+}
+
+void
+bootstrap_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const Gauge& gauge, const V3d& l,
+    const StrokeSolveSettings& o, const LightSolver& solve_lights, int gauge_material,
+    bool sun_automatic, const std::vector<std::array<double, 3>>& search_photo,
+    const LightState& st, int nthreads)
+{
+    r.E_low = r.E_high = st.E;
+    r.L_low = r.L_high = st.L;
+    const int B = o.bootstrap;
+    if (B <= 0 || set.n == 0)
+        return;
+    std::vector<int> block;
+    const int nb = stroke_blocks(set, o, block);
+    if (nb < 2) {
+        r.warn("bootstrap: the strokes fill a single block, so the intervals cover noise only "
+               "(bootstrap_block is larger than the strokes)");
+        return;
+    }
+    std::vector<std::vector<double>> weights = bootstrap_weights(set, block, nb, B);
+    // Leave-one-stroke-out: the connected strokes of one label and sun state (4-neighbours),
+    // the largest 16 with at least 2 % of the pixels, each left out in turn when what is
+    // left still separates sun and sky (and still holds the gauge's label).
+    std::vector<int> component, component_size;
+    stroke_components(set, component, component_size);
+    const std::vector<std::vector<double>> jack
+        = leave_one_out_weights(set, l, o, gauge_material, component, component_size);
+    const int J = int(jack.size());
+    weights.insert(weights.end(), jack.begin(), jack.end());
+    const int BJ = B + J;
+
+    std::vector<V3d> dirs(static_cast<size_t>(BJ), l);
+    if (sun_automatic)
+        dirs = bootstrap_sun_uncertainty(r, set, l, search_photo, weights, B, J, nb, nthreads);
+    if (r.sun_estimated && r.sun_uncertainty_degrees > 10.0)
+        r.warn(format("sun=auto: the sun direction is poorly constrained by these strokes "
+                      "(95%% uncertainty %.1f deg); give sundir= or strokes over more "
+                      "varied normals",
+            r.sun_uncertainty_degrees));
+    // The lights: the initialisation on each resample at its sun direction.
+    std::vector<LightState> lights;
+    std::vector<char> ok;
+    resample_lights(
+        set, gauge, o, solve_lights, gauge_material, dirs, weights, lights, ok, nthreads);
+    light_intervals(r, st, lights, ok, B);
 }
 
 void

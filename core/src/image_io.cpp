@@ -650,6 +650,175 @@ write_image_atomic(const ImageBuf& buf, const std::string& path, TypeDesc type, 
     return true;
 }
 
+namespace {
+
+// write_item's steps, in its order.
+
+// A mesh list to OBJ / PLY (options.write_to: the file's real name).
+WriteResult
+write_mesh_item(
+    const Item& item, const std::string& path, const std::string& ext, const WriteOptions& options)
+{
+    WriteResult result;
+    if (!item.is_mesh()) {
+        result.error = "cannot write '" + path
+            + "': the top of the stack is an image, "
+              "and ."
+            + ext.substr(1) + " holds meshes";
+        return result;
+    }
+    if (!is_mesh_file(path)) {
+        result.error = "cannot write '" + path
+            + "': the top of the stack is a mesh list; write it to .obj or .ply";
+        return result;
+    }
+    result.ok = options.write_to.empty()
+        ? write_meshes(*item.meshes, path, &result.error)
+        : write_meshes_file(*item.meshes, options.write_to, path, &result.error);
+    result.written = result.ok;
+    return result;
+}
+
+// The output pixel type: -d TYPE (else uint8 for a display format, else
+// float), then -d CHAN=TYPE per channel (`channel_formats`, empty without).
+// False with the message on `result`.
+bool
+output_types(const Item& item, const std::string& path, const WriteOptions& options, TypeDesc& type,
+    int& bits, std::vector<TypeDesc>& channel_formats, WriteResult& result)
+{
+    type = OIIO::TypeFloat;
+    bits = 0;
+    std::string why;
+    if (!options.datatype.empty()) {
+        if (!parse_datatype(options.datatype, type, bits, &why)) {
+            result.error = "cannot write '" + path + "': " + why;
+            return false;
+        }
+    } else if (is_display_format(path)) {
+        type = OIIO::TypeUInt8;
+    }
+    if (!options.channel_types.empty()) {
+        const OIIO::ImageSpec& in = item.image->spec();
+        channel_formats.assign(size_t(in.nchannels), type);
+        for (const auto& [name, text] : options.channel_types) {
+            const int c = in.channelindex(name);
+            TypeDesc t;
+            int channel_bits = 0;
+            if (c < 0) {
+                result.error = "cannot write '" + path + "': -d " + name + "=" + text
+                    + ": the image has no channel '" + name
+                    + "' (channels: " + OIIO::Strutil::join(in.channelnames, ",") + ")";
+                return false;
+            }
+            if (!parse_datatype(text, t, channel_bits, &why)) {
+                result.error = "cannot write '" + path + "': -d " + name + "=" + text + ": " + why;
+                return false;
+            }
+            channel_formats[size_t(c)] = t;
+        }
+    }
+    return true;
+}
+
+// The pixels as the file holds them, tagged: a display format through the
+// config's display/view, an integer TIFF sRGB-encoded, anything else as it is.
+// False with the message on `result`; a colour space the file cannot record
+// is a warning on `result`.
+bool
+encode_for_file(ImageBuf& out, const Item& item, const std::string& path, TypeDesc type,
+    const ColorContext& color, const WriteOptions& options, WriteResult& result)
+{
+    const bool colour = !item.is_data && !color.is_data(item.colorspace);
+    const std::string srgb = color.resolve("sRGB");
+    // Integer TIFF holds display-referred code values: OIIO records only
+    // "sRGB" in TIFF (Exif:ColorSpace = 1) and reads an untagged integer
+    // TIFF back as sRGB, so colour goes in sRGB-encoded and tagged.
+    const bool integer_tiff = colour && is_tiff(path) && !type.is_floating_point() && !srgb.empty();
+    if (colour && is_display_format(path)) {
+        // Display-referred file: through the config's display/view.
+        if (!color.to_display(
+                out, *item.image, item.colorspace, options.display, options.view, &result.error))
+            return false;
+    } else if (integer_tiff) {
+        if (!color.convert(out, *item.image, item.colorspace, srgb, &result.error))
+            return false;
+    } else {
+        out.copy(*item.image);
+    }
+    OIIO::ImageSpec& spec = out.specmod();
+    if (colour && (is_display_format(path) || integer_tiff)) {
+        Item encoded = item;
+        encoded.colorspace = srgb.empty() ? item.colorspace : srgb;
+        tag_colorspace(spec, encoded, color);
+        spec.attribute("oiio:ColorSpace", "sRGB");
+    } else {
+        tag_colorspace(spec, item, color);
+        if (colour && is_tiff(path) && item.colorspace != color.scene_linear())
+            result.warning = "'" + path + "' cannot record the colour space '" + item.colorspace
+                + "' (TIFF keeps only sRGB): it reads back as scene_linear '" + color.scene_linear()
+                + "'; use EXR to keep it";
+    }
+    return true;
+}
+
+// Provenance, as oiiotool: Software is this run, the history appended.
+void
+set_provenance(OIIO::ImageSpec& spec, const WriteOptions& options)
+{
+    if (!options.software.empty())
+        spec.attribute("Software", options.software);
+    if (!options.history.empty()) {
+        std::string history = spec.get_string_attribute("Exif:ImageHistory");
+        if (!OIIO::Strutil::iends_with(history, options.history)) {
+            if (!history.empty() && !OIIO::Strutil::ends_with(history, "\n"))
+                history += "\n";
+            history += options.history;
+            spec.attribute("Exif:ImageHistory", history);
+        }
+    }
+}
+
+// The compression: an EXR's checked against the names OpenEXR knows (its
+// writer takes an unknown name for zip without a word), zip by default.
+// False with the message on `result`.
+bool
+set_compression(OIIO::ImageSpec& spec, const std::string& path, const WriteOptions& options,
+    WriteResult& result)
+{
+    if (is_exr(path)) {
+        const std::string name
+            = OIIO::Strutil::lower(options.compression.substr(0, options.compression.find(':')));
+        static const char* known[]
+            = { "", "none", "rle", "zip", "zips", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab" };
+        if (std::find(std::begin(known), std::end(known), name) == std::end(known)) {
+            result.error = "cannot write '" + path + "': unknown EXR compression '"
+                + options.compression + "' (use none, rle, zip, zips, piz, pxr24, b44, b44a, "
+                + "dwaa[:level] or dwab[:level])";
+            return false;
+        }
+        spec.attribute("compression", options.compression.empty() ? "zip" : options.compression);
+    } else if (!options.compression.empty())
+        spec.attribute("compression", options.compression);
+    return true;
+}
+
+// Tiles: as asked, else as the file the pixels came from.
+void
+set_tiles(ImageBuf& out, const Item& item, const WriteOptions& options)
+{
+    int tile_width = options.tile_width, tile_height = options.tile_height;
+    if (!options.scanline && tile_width <= 0) {
+        tile_width = item.image->nativespec().tile_width;
+        tile_height = item.image->nativespec().tile_height;
+    }
+    if (!options.scanline && tile_width > 0 && tile_height > 0)
+        out.set_write_tiles(tile_width, tile_height, 1);
+    else
+        out.set_write_tiles(0, 0, 0);
+}
+
+} // namespace
+
 WriteResult
 write_item(const Item& item, const std::string& path, const ColorContext& color,
     const WriteOptions& options)
@@ -675,131 +844,25 @@ write_item(const Item& item, const std::string& path, const ColorContext& color,
     const std::string ext = extension_of(path);
 
     // Meshes go to OBJ / PLY; images never do.
-    if (item.is_mesh() || is_mesh_import_file(path)) {
-        if (!item.is_mesh()) {
-            result.error = "cannot write '" + path
-                + "': the top of the stack is an image, "
-                  "and ."
-                + ext.substr(1) + " holds meshes";
-            return result;
-        }
-        if (!is_mesh_file(path)) {
-            result.error = "cannot write '" + path
-                + "': the top of the stack is a mesh list; write it to .obj or .ply";
-            return result;
-        }
-        result.ok = options.write_to.empty()
-            ? write_meshes(*item.meshes, path, &result.error)
-            : write_meshes_file(*item.meshes, options.write_to, path, &result.error);
-        result.written = result.ok;
-        return result;
-    }
+    if (item.is_mesh() || is_mesh_import_file(path))
+        return write_mesh_item(item, path, ext, options);
 
-    // Output pixel type: -d TYPE, then -d CHAN=TYPE per channel.
-    TypeDesc type = OIIO::TypeFloat;
+    TypeDesc type;
     int bits = 0;
-    std::string why;
-    if (!options.datatype.empty()) {
-        if (!parse_datatype(options.datatype, type, bits, &why)) {
-            result.error = "cannot write '" + path + "': " + why;
-            return result;
-        }
-    } else if (is_display_format(path)) {
-        type = OIIO::TypeUInt8;
-    }
     std::vector<TypeDesc> channel_formats;
-    if (!options.channel_types.empty()) {
-        const OIIO::ImageSpec& in = item.image->spec();
-        channel_formats.assign(size_t(in.nchannels), type);
-        for (const auto& [name, text] : options.channel_types) {
-            const int c = in.channelindex(name);
-            TypeDesc t;
-            int channel_bits = 0;
-            if (c < 0) {
-                result.error = "cannot write '" + path + "': -d " + name + "=" + text
-                    + ": the image has no channel '" + name
-                    + "' (channels: " + OIIO::Strutil::join(in.channelnames, ",") + ")";
-                return result;
-            }
-            if (!parse_datatype(text, t, channel_bits, &why)) {
-                result.error = "cannot write '" + path + "': -d " + name + "=" + text + ": " + why;
-                return result;
-            }
-            channel_formats[size_t(c)] = t;
-        }
-    }
+    if (!output_types(item, path, options, type, bits, channel_formats, result))
+        return result;
 
     ImageBuf out;
-    const bool colour = !item.is_data && !color.is_data(item.colorspace);
-    const std::string srgb = color.resolve("sRGB");
-    // Integer TIFF holds display-referred code values: OIIO records only
-    // "sRGB" in TIFF (Exif:ColorSpace = 1) and reads an untagged integer
-    // TIFF back as sRGB, so colour goes in sRGB-encoded and tagged.
-    const bool integer_tiff = colour && is_tiff(path) && !type.is_floating_point() && !srgb.empty();
-    if (colour && is_display_format(path)) {
-        // Display-referred file: through the config's display/view.
-        if (!color.to_display(
-                out, *item.image, item.colorspace, options.display, options.view, &result.error))
-            return result;
-    } else if (integer_tiff) {
-        if (!color.convert(out, *item.image, item.colorspace, srgb, &result.error))
-            return result;
-    } else {
-        out.copy(*item.image);
-    }
+    if (!encode_for_file(out, item, path, type, color, options, result))
+        return result;
     OIIO::ImageSpec& spec = out.specmod();
-    if (colour && (is_display_format(path) || integer_tiff)) {
-        Item encoded = item;
-        encoded.colorspace = srgb.empty() ? item.colorspace : srgb;
-        tag_colorspace(spec, encoded, color);
-        spec.attribute("oiio:ColorSpace", "sRGB");
-    } else {
-        tag_colorspace(spec, item, color);
-        if (colour && is_tiff(path) && item.colorspace != color.scene_linear())
-            result.warning = "'" + path + "' cannot record the colour space '" + item.colorspace
-                + "' (TIFF keeps only sRGB): it reads back as scene_linear '" + color.scene_linear()
-                + "'; use EXR to keep it";
-    }
     if (bits)
         spec.attribute("oiio:BitsPerSample", bits);
-    // Provenance, as oiiotool: Software is this run, the history appended.
-    if (!options.software.empty())
-        spec.attribute("Software", options.software);
-    if (!options.history.empty()) {
-        std::string history = spec.get_string_attribute("Exif:ImageHistory");
-        if (!OIIO::Strutil::iends_with(history, options.history)) {
-            if (!history.empty() && !OIIO::Strutil::ends_with(history, "\n"))
-                history += "\n";
-            history += options.history;
-            spec.attribute("Exif:ImageHistory", history);
-        }
-    }
-    if (is_exr(path)) {
-        // OpenEXR's writer takes an unknown name for zip without a word.
-        const std::string name
-            = OIIO::Strutil::lower(options.compression.substr(0, options.compression.find(':')));
-        static const char* known[]
-            = { "", "none", "rle", "zip", "zips", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab" };
-        if (std::find(std::begin(known), std::end(known), name) == std::end(known)) {
-            result.error = "cannot write '" + path + "': unknown EXR compression '"
-                + options.compression + "' (use none, rle, zip, zips, piz, pxr24, b44, b44a, "
-                + "dwaa[:level] or dwab[:level])";
-            return result;
-        }
-        spec.attribute("compression", options.compression.empty() ? "zip" : options.compression);
-    } else if (!options.compression.empty())
-        spec.attribute("compression", options.compression);
-
-    // Tiles: as asked, else as the file the pixels came from.
-    int tile_width = options.tile_width, tile_height = options.tile_height;
-    if (!options.scanline && tile_width <= 0) {
-        tile_width = item.image->nativespec().tile_width;
-        tile_height = item.image->nativespec().tile_height;
-    }
-    if (!options.scanline && tile_width > 0 && tile_height > 0)
-        out.set_write_tiles(tile_width, tile_height, 1);
-    else
-        out.set_write_tiles(0, 0, 0);
+    set_provenance(spec, options);
+    if (!set_compression(spec, path, options, result))
+        return result;
+    set_tiles(out, item, options);
     if (!channel_formats.empty()) {
         out.set_write_format(channel_formats);
         type = OIIO::TypeUnknown;

@@ -237,6 +237,13 @@ private:
     // Scene construction
     bool build_proxy(std::string* error);
     bool read_sky_visibility(const ImageBuf& solve, std::string* error);
+    bool setup_sun(const ImageSpec& solve, const Imath::M33d& dfx_from_scene,
+        std::vector<std::string>& warnings, std::string* error);
+    bool setup_environment(const ImageBuf& env, double scene_yaw_degrees,
+        std::vector<std::string>& warnings, std::string* error);
+    bool read_pixel_data(const ImageBuf& proxy, const ImageBuf& solve,
+        const std::vector<int>& proxy_channels, const std::vector<int>& solve_channels,
+        std::vector<std::string>& warnings, std::string* error);
     bool setup_lens(const ImageSpec& photo, const ImageSpec& proxy,
         std::vector<std::string>& warnings, std::string* error);
     bool add_droplets(
@@ -357,6 +364,17 @@ public:
     void water_pass(DropletRenderStats& stats);
 
 private:
+    // water.cpp: water_pass's steps
+    std::vector<uint32_t> wet_water_nodes(
+        std::vector<size_t>& pixel_of, std::vector<size_t>& first_wet) const;
+    void water_direct(const std::vector<uint32_t>& wet, const std::vector<size_t>& pixel_of,
+        int rays, std::vector<V3f>& direct,
+        std::vector<std::vector<std::pair<uint32_t, float>>>& returns) const;
+    std::vector<V3f> solve_water(const std::vector<V3f>& d, const std::vector<uint32_t>& wet,
+        const std::vector<size_t>& first_wet,
+        const std::vector<std::vector<std::pair<uint32_t, float>>>& returns, int rays) const;
+    std::vector<V3f> water_sun(const std::vector<uint32_t>& wet) const;
+    void add_trapped_sun(const std::vector<V3f>& trapped, DropletRenderStats& stats);
     float specular_pow(float k, const V3f& n, const V3f& to_viewer) const;
     void footprint(std::vector<uint8_t>& mask);
     // photons.cpp

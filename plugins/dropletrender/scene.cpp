@@ -45,54 +45,20 @@ read_channels(const ImageBuf& buf, const std::vector<int>& channels, std::vector
     return true;
 }
 
+// setup's steps, in its order.
+
+// The sun (explicit parameters override the solve's metadata, docs/design.md
+// §1) and the sky irradiance of the solve, in DropletFX's world (dfx_from_scene turns the
+// scene's sundir= into it); the sample-count scale of the cone rays.
 bool
-Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& solve,
-    const ImageBuf& env, const MeshList& drops, std::vector<std::string>& warnings,
-    std::string* error)
+Renderer::setup_sun(const ImageSpec& ss, const Imath::M33d& dfx_from_scene,
+    std::vector<std::string>& warnings, std::string* error)
 {
     auto fail = [&](const std::string& why) {
         if (error)
             *error = why;
         return false;
     };
-    const ImageSpec &ps = photo.spec(), &xs = proxy.spec(), &ss = solve.spec();
-    m_width = ps.width;
-    m_height = ps.height;
-    if (ps.nchannels < 3)
-        return fail("photo has " + std::to_string(ps.nchannels) + " channel(s); RGB is needed");
-    if (xs.width != m_width || xs.height != m_height)
-        return fail("proxy is " + std::to_string(xs.width) + "x" + std::to_string(xs.height)
-            + " but the photo is " + std::to_string(m_width) + "x" + std::to_string(m_height));
-    if (ss.width != m_width || ss.height != m_height)
-        return fail("solve is " + std::to_string(ss.width) + "x" + std::to_string(ss.height)
-            + " but the photo is " + std::to_string(m_width) + "x" + std::to_string(m_height));
-    std::array<int, k_proxy_layout.size()> proxy_index;
-    std::string why_layout;
-    if (!find_layout_channels(xs, k_proxy_layout, proxy_index, &why_layout))
-        return fail("proxy " + why_layout);
-    const std::vector<int> proxy_channels(proxy_index.begin(), proxy_index.end());
-    // The albedo texture is needed; specular.k is optional (0 without it).
-    std::vector<int> solve_channels;
-    for (int k : { k_solve_albedo_r, k_solve_albedo_g, k_solve_albedo_b, k_solve_specular })
-        solve_channels.push_back(find_channel(ss, k_solve_layout.channels[size_t(k)]));
-    for (int c = 0; c < 3; ++c)
-        if (solve_channels[c] < 0)
-            return fail(std::string("solve has no channel '") + k_solve_layout.channels[size_t(c)]
-                + "' (the " + k_solve_layout.name + " layout from " + k_solve_layout.made_by + ")");
-
-    // A camera placed in a scene (dfx:world_from_camera on the proxy): the
-    // meshes, sundir= and the panorama are the scene's, turned and moved into
-    // DropletFX's camera-centred world here (dfx/camera.h CameraPose).
-    CameraPose pose;
-    bool posed = false;
-    {
-        std::string why;
-        if (!get_pose_metadata(xs, pose, posed, &why))
-            return fail("proxy: " + why);
-    }
-    const Imath::M33d dfx_from_scene = pose.scene_from_dfx_rotation().transposed();
-
-    // Sun: explicit parameters override the solve's metadata (docs/design.md §1).
     std::vector<float> esun, sundir;
     if (m_settings.esun)
         esun = { m_settings.esun->x, m_settings.esun->y, m_settings.esun->z };
@@ -111,7 +77,7 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     if (!finite3(m_sundir) || m_sundir.length() < 1e-6f)
         return fail("the sun direction is zero or not finite");
     m_sundir.normalize();
-    m_alpha = solve.spec().get_float_attribute("dfx:alpha", 1.0f);
+    m_alpha = ss.get_float_attribute("dfx:alpha", 1.0f);
     std::vector<float> lenv;
     if (m_settings.sky == RenderSky::Solve) {
         if (get_float_array(ss, "dfx:Lenv", lenv, 3)) {
@@ -137,30 +103,27 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     const float sun_solid_angle = 2.0f * k_pi_f * (1.0f - m_sun_cos_half);
     m_sun_radiance = sun_solid_angle > 0 ? m_esun / sun_solid_angle : V3f(0);
 
-    // Camera from the proxy (else the solve), as ProxyGeometry stored it.
-    double hfov = 0, pitch = 0, roll = 0;
-    if (!get_camera_metadata(xs, hfov, pitch, roll) && !get_camera_metadata(ss, hfov, pitch, roll))
-        return fail("proxy has no camera metadata (dfx:hfov, dfx:pitch, dfx:roll)");
-    // The lens of the photo's display window; the proxy was made on the same.
-    if (xs.x != ps.x || xs.y != ps.y || xs.full_x != ps.full_x || xs.full_y != ps.full_y
-        || xs.full_width != ps.full_width || xs.full_height != ps.full_height)
-        return fail(OIIO::Strutil::fmt::format(
-            "the proxy's windows (data origin {},{}, display {}x{}{:+d}{:+d}) differ from the "
-            "photo's (data origin {},{}, display {}x{}{:+d}{:+d}): make the proxy on this photo",
-            xs.x, xs.y, xs.full_width, xs.full_height, xs.full_x, xs.full_y, ps.x, ps.y,
-            ps.full_width, ps.full_height, ps.full_x, ps.full_y));
-    m_camera = make_camera(ps, hfov, pitch, roll);
-    m_plane_tolerance = float(4.0 / std::max(1e-9, m_camera.focal_pixels));
-    if (!setup_lens(ps, xs, warnings, error))
-        return false;
+    return true;
+}
 
-    // Environment: sanitised panorama, SH from dfx:sh9 or projected here.
+// The environment: the sanitised panorama turned to the camera's yaw
+// (scene_yaw_degrees: the posed camera's, 0 without a pose), its bright
+// lights and SH from dfx:sh9_residual / dfx:sh9, or projected here.
+bool
+Renderer::setup_environment(const ImageBuf& env, double scene_yaw_degrees,
+    std::vector<std::string>& warnings, std::string* error)
+{
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = why;
+        return false;
+    };
     std::string why;
     if (!m_env.load(env, &why))
         return fail("env: " + why);
     // The map is the scene's: its yaw in DropletFX's world is env_yaw less the
     // camera's yaw (both about +Y).
-    m_env.set_yaw((double(m_settings.env_yaw) - pose.yaw_degrees) * k_pi / 180.0);
+    m_env.set_yaw((double(m_settings.env_yaw) - scene_yaw_degrees) * k_pi / 180.0);
     const Imath::M33d world_from_pano = m_env.pano_from_world().transposed();
     if (m_env.bad_texels())
         warnings.push_back("env: " + std::to_string(m_env.bad_texels())
@@ -192,7 +155,21 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
             if (!std::isfinite(coefficient[c]))
                 coefficient[c] = 0.0;
 
-    // Per-pixel proxy and albedo data.
+    return true;
+}
+
+// The per-pixel proxy data (normal, position, coverage) and the solve's
+// albedo and specular k, sanitised, then the sky visibility.
+bool
+Renderer::read_pixel_data(const ImageBuf& proxy, const ImageBuf& solve,
+    const std::vector<int>& proxy_channels, const std::vector<int>& solve_channels,
+    std::vector<std::string>& warnings, std::string* error)
+{
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = why;
+        return false;
+    };
     std::vector<float> px, sv;
     if (!read_channels(proxy, proxy_channels, px))
         return fail("proxy: cannot read pixels");
@@ -244,6 +221,82 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
     if (!read_sky_visibility(solve, error))
         return false;
     m_pix_caustic.assign(n, V3f(0));
+
+    return true;
+}
+
+bool
+Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& solve,
+    const ImageBuf& env, const MeshList& drops, std::vector<std::string>& warnings,
+    std::string* error)
+{
+    auto fail = [&](const std::string& why) {
+        if (error)
+            *error = why;
+        return false;
+    };
+    const ImageSpec &ps = photo.spec(), &xs = proxy.spec(), &ss = solve.spec();
+    m_width = ps.width;
+    m_height = ps.height;
+    if (ps.nchannels < 3)
+        return fail("photo has " + std::to_string(ps.nchannels) + " channel(s); RGB is needed");
+    if (xs.width != m_width || xs.height != m_height)
+        return fail("proxy is " + std::to_string(xs.width) + "x" + std::to_string(xs.height)
+            + " but the photo is " + std::to_string(m_width) + "x" + std::to_string(m_height));
+    if (ss.width != m_width || ss.height != m_height)
+        return fail("solve is " + std::to_string(ss.width) + "x" + std::to_string(ss.height)
+            + " but the photo is " + std::to_string(m_width) + "x" + std::to_string(m_height));
+    std::array<int, k_proxy_layout.size()> proxy_index;
+    std::string why_layout;
+    if (!find_layout_channels(xs, k_proxy_layout, proxy_index, &why_layout))
+        return fail("proxy " + why_layout);
+    const std::vector<int> proxy_channels(proxy_index.begin(), proxy_index.end());
+    // The albedo texture is needed; specular.k is optional (0 without it).
+    std::vector<int> solve_channels;
+    for (int k : { k_solve_albedo_r, k_solve_albedo_g, k_solve_albedo_b, k_solve_specular })
+        solve_channels.push_back(find_channel(ss, k_solve_layout.channels[size_t(k)]));
+    for (int c = 0; c < 3; ++c)
+        if (solve_channels[c] < 0)
+            return fail(std::string("solve has no channel '") + k_solve_layout.channels[size_t(c)]
+                + "' (the " + k_solve_layout.name + " layout from " + k_solve_layout.made_by + ")");
+
+    // A camera placed in a scene (dfx:world_from_camera on the proxy): the
+    // meshes, sundir= and the panorama are the scene's, turned and moved into
+    // DropletFX's camera-centred world here (dfx/camera.h CameraPose).
+    CameraPose pose;
+    bool posed = false;
+    {
+        std::string why;
+        if (!get_pose_metadata(xs, pose, posed, &why))
+            return fail("proxy: " + why);
+    }
+    const Imath::M33d dfx_from_scene = pose.scene_from_dfx_rotation().transposed();
+
+    // Sun: explicit parameters override the solve's metadata (docs/design.md §1).
+    if (!setup_sun(ss, dfx_from_scene, warnings, error))
+        return false;
+
+    // Camera from the proxy (else the solve), as ProxyGeometry stored it.
+    double hfov = 0, pitch = 0, roll = 0;
+    if (!get_camera_metadata(xs, hfov, pitch, roll) && !get_camera_metadata(ss, hfov, pitch, roll))
+        return fail("proxy has no camera metadata (dfx:hfov, dfx:pitch, dfx:roll)");
+    // The lens of the photo's display window; the proxy was made on the same.
+    if (xs.x != ps.x || xs.y != ps.y || xs.full_x != ps.full_x || xs.full_y != ps.full_y
+        || xs.full_width != ps.full_width || xs.full_height != ps.full_height)
+        return fail(OIIO::Strutil::fmt::format(
+            "the proxy's windows (data origin {},{}, display {}x{}{:+d}{:+d}) differ from the "
+            "photo's (data origin {},{}, display {}x{}{:+d}{:+d}): make the proxy on this photo",
+            xs.x, xs.y, xs.full_width, xs.full_height, xs.full_x, xs.full_y, ps.x, ps.y,
+            ps.full_width, ps.full_height, ps.full_x, ps.full_y));
+    m_camera = make_camera(ps, hfov, pitch, roll);
+    m_plane_tolerance = float(4.0 / std::max(1e-9, m_camera.focal_pixels));
+    if (!setup_lens(ps, xs, warnings, error))
+        return false;
+
+    if (!setup_environment(env, pose.yaw_degrees, warnings, error))
+        return false;
+    if (!read_pixel_data(proxy, solve, proxy_channels, solve_channels, warnings, error))
+        return false;
 
     if (!m_device.ok())
         return fail(m_device.take_errors());

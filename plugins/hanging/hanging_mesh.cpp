@@ -104,10 +104,18 @@ build_hanging_mesh(const Imath::V3d& attach, double r, double epsilon, int slice
 
 namespace dfx {
 
+namespace {
+
+// build_attached_hanging_mesh's steps, in its order.
+
+// Slice j of the drop (horizontal direction `dir` from the apex): the profile
+// as a polyline of (x, z) from the apex, cut where it meets the solid
+// (bisection on the crossing segment), or extended straight up to the solid
+// when it ends below it (*extended: the largest such extension so far).
 bool
-build_attached_hanging_mesh(const Imath::V3d& top, const std::vector<PendantPoint>& profile,
-    double top_height, const SurfaceHeight& surface, int slices, int levels, int cap_rings,
-    TriangleMesh& mesh, double* extended, std::string* why)
+hanging_slice(const Imath::V3d& apex, const Imath::V3d& dir, int j,
+    const std::vector<PendantPoint>& profile, const SurfaceHeight& surface,
+    std::vector<Imath::V2d>& out, double* extended, std::string* why)
 {
     using OIIO::Strutil::fmt::format;
     auto fail = [&](const std::string& text) {
@@ -115,72 +123,65 @@ build_attached_hanging_mesh(const Imath::V3d& top, const std::vector<PendantPoin
             *why = text;
         return false;
     };
-    if (slices < 3 || levels < 1 || cap_rings < 1 || profile.size() < 2)
-        return fail(format("needs m >= 3, n >= 1, cap rings >= 1 and a profile (m = {}, n = {}, "
-                           "cap rings = {}, {} profile points)",
-            slices, levels, cap_rings, profile.size()));
-    const int m = slices, n = levels, K = cap_rings;
-    const Imath::V3d apex = top - Imath::V3d(0, top_height, 0);
-    if (extended)
-        *extended = 0;
-    mesh = TriangleMesh();
-    mesh.positions.resize(size_t(m) * n + 1 + size_t(m) * (K - 1) + 1);
-    std::vector<Imath::V3d> ring(static_cast<size_t>(m));
-    std::vector<std::vector<Imath::V2d>> lines(static_cast<size_t>(m));
-    for (int j = 0; j < m; ++j) {
-        const double beta = 2.0 * k_pi * j / m;
-        const Imath::V3d dir(std::cos(beta), 0, std::sin(beta));
-        auto at = [&](double x, double z) { return apex + x * dir + Imath::V3d(0, z, 0); };
-        // g = height above the solid; < 0 below it.
-        auto gap = [&](const Imath::V3d& p, double& g) {
-            double y;
-            if (!surface(p.x, p.z, y))
-                return false;
-            g = p.y - y;
-            return true;
-        };
-        // The slice as a polyline of (x, z) from the apex, cut at the solid.
-        std::vector<Imath::V2d> line { { 0, 0 } };
-        bool cut = false;
-        for (size_t k = 1; k < profile.size() && !cut; ++k) {
-            const Imath::V2d a(profile[k - 1].x, profile[k - 1].z), b(profile[k].x, profile[k].z);
-            double gb;
-            if (!gap(at(b.x, b.y), gb))
-                return fail(format("no solid above the drop's slice {} (cannot hang)", j));
-            if (gb < 0) {
-                line.push_back(b);
-                continue;
-            }
-            // Bisection on the segment for the crossing (g(a) < 0 ≤ g(b)).
-            double lo = 0, hi = 1;
-            for (int it = 0; it < 60; ++it) {
-                const double mid = 0.5 * (lo + hi);
-                const Imath::V2d q = a + mid * (b - a);
-                double gq;
-                if (!gap(at(q.x, q.y), gq))
-                    return fail(format("no solid above the drop's slice {} (cannot hang)", j));
-                (gq < 0 ? lo : hi) = mid;
-            }
-            line.push_back(a + hi * (b - a));
-            cut = true;
+    auto at = [&](double x, double z) { return apex + x * dir + Imath::V3d(0, z, 0); };
+    // g = height above the solid; < 0 below it.
+    auto gap = [&](const Imath::V3d& p, double& g) {
+        double y;
+        if (!surface(p.x, p.z, y))
+            return false;
+        g = p.y - y;
+        return true;
+    };
+    // The slice as a polyline of (x, z) from the apex, cut at the solid.
+    std::vector<Imath::V2d> line { { 0, 0 } };
+    bool cut = false;
+    for (size_t k = 1; k < profile.size() && !cut; ++k) {
+        const Imath::V2d a(profile[k - 1].x, profile[k - 1].z), b(profile[k].x, profile[k].z);
+        double gb;
+        if (!gap(at(b.x, b.y), gb))
+            return fail(format("no solid above the drop's slice {} (cannot hang)", j));
+        if (gb < 0) {
+            line.push_back(b);
+            continue;
         }
-        if (!cut) {
-            // The profile ends below the solid: straight up to it.
-            const Imath::V2d last = line.back();
-            double g;
-            if (!gap(at(last.x, last.y), g))
+        // Bisection on the segment for the crossing (g(a) < 0 ≤ g(b)).
+        double lo = 0, hi = 1;
+        for (int it = 0; it < 60; ++it) {
+            const double mid = 0.5 * (lo + hi);
+            const Imath::V2d q = a + mid * (b - a);
+            double gq;
+            if (!gap(at(q.x, q.y), gq))
                 return fail(format("no solid above the drop's slice {} (cannot hang)", j));
-            if (-g > 0)
-                line.emplace_back(last.x, last.y - g);
-            if (extended)
-                *extended = std::max(*extended, -g);
+            (gq < 0 ? lo : hi) = mid;
         }
-        lines[size_t(j)] = std::move(line);
+        line.push_back(a + hi * (b - a));
+        cut = true;
     }
-    // Levels. The lowest n_low share one arc-length distribution, up to 0.9 of
-    // the shortest slice (so they are horizontal circles about the axis: the
-    // drop hangs along −Y whatever the solid's tilt); the n − n_low above are
-    // uniform per slice from there to its contact point (level 1).
+    if (!cut) {
+        // The profile ends below the solid: straight up to it.
+        const Imath::V2d last = line.back();
+        double g;
+        if (!gap(at(last.x, last.y), g))
+            return fail(format("no solid above the drop's slice {} (cannot hang)", j));
+        if (-g > 0)
+            line.emplace_back(last.x, last.y - g);
+        if (extended)
+            *extended = std::max(*extended, -g);
+    }
+    out = std::move(line);
+    return true;
+}
+
+// The side vertices, levels i = 1..n of the m slices (`lines`, from the apex),
+// into mesh.positions[(i − 1)·m + j]; ring[j] is slice j's contact point.
+// The lowest n_low share one arc-length distribution, up to 0.9 of
+// the shortest slice (so they are horizontal circles about the axis: the
+// drop hangs along −Y whatever the solid's tilt); the n − n_low above are
+// uniform per slice from there to its contact point (level 1).
+void
+place_hanging_levels(const std::vector<std::vector<Imath::V2d>>& lines, const Imath::V3d& apex,
+    int m, int n, TriangleMesh& mesh, std::vector<Imath::V3d>& ring)
+{
     std::vector<std::vector<double>> lens(static_cast<size_t>(m));
     double shortest = 1e300, longest = 0;
     for (int j = 0; j < m; ++j) {
@@ -215,6 +216,40 @@ build_attached_hanging_mesh(const Imath::V3d& top, const std::vector<PendantPoin
         }
         ring[size_t(j)] = Imath::V3d(mesh.positions[size_t(j)]);
     }
+}
+
+} // namespace
+
+bool
+build_attached_hanging_mesh(const Imath::V3d& top, const std::vector<PendantPoint>& profile,
+    double top_height, const SurfaceHeight& surface, int slices, int levels, int cap_rings,
+    TriangleMesh& mesh, double* extended, std::string* why)
+{
+    using OIIO::Strutil::fmt::format;
+    auto fail = [&](const std::string& text) {
+        if (why)
+            *why = text;
+        return false;
+    };
+    if (slices < 3 || levels < 1 || cap_rings < 1 || profile.size() < 2)
+        return fail(format("needs m >= 3, n >= 1, cap rings >= 1 and a profile (m = {}, n = {}, "
+                           "cap rings = {}, {} profile points)",
+            slices, levels, cap_rings, profile.size()));
+    const int m = slices, n = levels, K = cap_rings;
+    const Imath::V3d apex = top - Imath::V3d(0, top_height, 0);
+    if (extended)
+        *extended = 0;
+    mesh = TriangleMesh();
+    mesh.positions.resize(size_t(m) * n + 1 + size_t(m) * (K - 1) + 1);
+    std::vector<Imath::V3d> ring(static_cast<size_t>(m));
+    std::vector<std::vector<Imath::V2d>> lines(static_cast<size_t>(m));
+    for (int j = 0; j < m; ++j) {
+        const double beta = 2.0 * k_pi * j / m;
+        const Imath::V3d dir(std::cos(beta), 0, std::sin(beta));
+        if (!hanging_slice(apex, dir, j, profile, surface, lines[size_t(j)], extended, why))
+            return false;
+    }
+    place_hanging_levels(lines, apex, m, n, mesh, ring);
     const int apex_id = m * n;
     mesh.positions[size_t(apex_id)] = Imath::V3f(apex);
     // Wetted patch: inner rings k = 1..K−1 at t = 1 − k/K of the contact

@@ -185,13 +185,17 @@ beta_from_ratio(double ratio, int B)
 
 } // namespace
 
-std::vector<GrainChannel>
-estimate_grain(const ImageBuf& photo, const GrainSettings& s, Result& report)
+namespace {
+
+// estimate_grain's steps, in its order.
+
+// The flat patches of each colour channel: every B×B block (on a grid from
+// the origin) whose nc colour channels are all finite, positive and below
+// 0.98 of the image's largest value, with its mean level, the residual Σe²
+// of a least-squares plane and the residuals' lag-1 sum (across and down).
+std::vector<std::vector<Block>>
+flat_blocks(const std::vector<float>& pix, int w, int h, int nch, int nc, int B)
 {
-    const int w = photo.spec().width, h = photo.spec().height, nch = photo.nchannels();
-    const int nc = colour_channels(photo), B = s.block;
-    std::vector<float> pix(size_t(w) * h * size_t(nch));
-    photo.get_pixels(photo.roi(), OIIO::TypeFloat, pix.data());
     double vmax = 0;
     for (float v : pix)
         if (std::isfinite(v))
@@ -243,84 +247,104 @@ estimate_grain(const ImageBuf& photo, const GrainSettings& s, Result& report)
                 blocks[size_t(c)].push_back({ m, sq, lag });
             }
         }
+    return blocks;
+}
+
+// One channel's model from its flat patches `bl`: level bins of trimmed
+// median Σe², the grain's correlation β from the pooled residual ratio, each
+// bin's variance and the line σ² = a + b·I through them. ch.levels stays
+// empty when no bin has min_blocks patches.
+void
+fit_grain_channel(GrainChannel& ch, const std::vector<Block>& bl, const GrainSettings& s, int B)
+{
+    if (bl.empty())
+        return;
+    double lo = bl.front().level, hi = lo;
+    for (const Block& b : bl)
+        lo = std::min(lo, b.level), hi = std::max(hi, b.level);
+    double lag = 0, sq = 0;
+    std::vector<double> bin_sq; // the trimmed median Σe² of each kept bin
+    // Level bins; when none has min_blocks patches, one bin of them all.
+    for (int nb = hi > lo ? s.levels : 1; ch.levels.empty(); nb = 1) {
+        std::vector<std::vector<const Block*>> bins(static_cast<size_t>(nb));
+        for (const Block& b : bl)
+            bins[size_t(std::min(nb - 1, int((b.level - lo) / std::max(1e-30, hi - lo) * nb)))]
+                .push_back(&b);
+        for (const auto& bin : bins) {
+            if (long(bin.size()) < s.min_blocks)
+                continue;
+            std::vector<double> v;
+            for (const Block* b : bin)
+                v.push_back(b->sq);
+            double est = median(v);
+            std::vector<const Block*> kept;
+            for (int it = 0; it < 8; ++it) {
+                kept.clear();
+                std::vector<double> vk;
+                for (const Block* b : bin)
+                    if (b->sq <= s.trim * est)
+                        kept.push_back(b), vk.push_back(b->sq);
+                if (vk.empty())
+                    break;
+                est = median(vk);
+            }
+            if (long(kept.size()) < s.min_blocks)
+                continue;
+            GrainLevel lv;
+            lv.blocks = long(kept.size());
+            for (const Block* b : kept) {
+                lv.level += b->level;
+                lag += b->lag, sq += b->sq;
+            }
+            lv.level /= double(kept.size());
+            bin_sq.push_back(est);
+            ch.levels.push_back(lv);
+        }
+        if (nb == 1)
+            break;
+    }
+    if (ch.levels.empty())
+        return;
+    // The grain's correlation from the pooled residual ratio, then each bin's
+    // variance: median Σe² / S(β), over the χ² median/mean ratio (1 − 2/(9k))³.
+    const double beta = beta_from_ratio(sq > 0 ? lag / sq : 0.0, B);
+    const BlockMoments mom = block_moments(beta, B);
+    const double chi_median = std::pow(1.0 - 2.0 / (9.0 * mom.dof), 3.0);
+    for (size_t i = 0; i < ch.levels.size(); ++i)
+        ch.levels[i].variance = bin_sq[i] / mom.S / chi_median;
+    // σ² = a + b·I, weighted least squares (weights n / v²).
+    double s0 = 0, s1 = 0, s2 = 0, t0 = 0, t1 = 0;
+    for (const GrainLevel& lv : ch.levels) {
+        const double wgt = double(lv.blocks) / std::max(1e-30, lv.variance * lv.variance);
+        s0 += wgt, s1 += wgt * lv.level, s2 += wgt * lv.level * lv.level;
+        t0 += wgt * lv.variance, t1 += wgt * lv.level * lv.variance;
+    }
+    const double det = s0 * s2 - s1 * s1;
+    if (ch.levels.size() >= 2 && det > 1e-12 * s0 * s2) {
+        ch.b = (s0 * t1 - s1 * t0) / det;
+        ch.a = (t0 - ch.b * s1) / s0;
+    } else {
+        ch.a = t0 / s0;
+        ch.b = 0;
+    }
+    ch.rho = 2.0 * beta / (1.0 + 2.0 * beta * beta);
+    ch.beta = s.correlate ? beta : 0.0;
+}
+
+} // namespace
+
+std::vector<GrainChannel>
+estimate_grain(const ImageBuf& photo, const GrainSettings& s, Result& report)
+{
+    const int w = photo.spec().width, h = photo.spec().height, nch = photo.nchannels();
+    const int nc = colour_channels(photo), B = s.block;
+    std::vector<float> pix(size_t(w) * h * size_t(nch));
+    photo.get_pixels(photo.roi(), OIIO::TypeFloat, pix.data());
+    const std::vector<std::vector<Block>> blocks = flat_blocks(pix, w, h, nch, nc, B);
 
     std::vector<GrainChannel> out(static_cast<size_t>(nc));
-    for (int c = 0; c < nc; ++c) {
-        GrainChannel& ch = out[size_t(c)];
-        const std::vector<Block>& bl = blocks[size_t(c)];
-        if (bl.empty())
-            continue;
-        double lo = bl.front().level, hi = lo;
-        for (const Block& b : bl)
-            lo = std::min(lo, b.level), hi = std::max(hi, b.level);
-        double lag = 0, sq = 0;
-        std::vector<double> bin_sq; // the trimmed median Σe² of each kept bin
-        // Level bins; when none has min_blocks patches, one bin of them all.
-        for (int nb = hi > lo ? s.levels : 1; ch.levels.empty(); nb = 1) {
-            std::vector<std::vector<const Block*>> bins(static_cast<size_t>(nb));
-            for (const Block& b : bl)
-                bins[size_t(std::min(nb - 1, int((b.level - lo) / std::max(1e-30, hi - lo) * nb)))]
-                    .push_back(&b);
-            for (const auto& bin : bins) {
-                if (long(bin.size()) < s.min_blocks)
-                    continue;
-                std::vector<double> v;
-                for (const Block* b : bin)
-                    v.push_back(b->sq);
-                double est = median(v);
-                std::vector<const Block*> kept;
-                for (int it = 0; it < 8; ++it) {
-                    kept.clear();
-                    std::vector<double> vk;
-                    for (const Block* b : bin)
-                        if (b->sq <= s.trim * est)
-                            kept.push_back(b), vk.push_back(b->sq);
-                    if (vk.empty())
-                        break;
-                    est = median(vk);
-                }
-                if (long(kept.size()) < s.min_blocks)
-                    continue;
-                GrainLevel lv;
-                lv.blocks = long(kept.size());
-                for (const Block* b : kept) {
-                    lv.level += b->level;
-                    lag += b->lag, sq += b->sq;
-                }
-                lv.level /= double(kept.size());
-                bin_sq.push_back(est);
-                ch.levels.push_back(lv);
-            }
-            if (nb == 1)
-                break;
-        }
-        if (ch.levels.empty())
-            continue;
-        // The grain's correlation from the pooled residual ratio, then each bin's
-        // variance: median Σe² / S(β), over the χ² median/mean ratio (1 − 2/(9k))³.
-        const double beta = beta_from_ratio(sq > 0 ? lag / sq : 0.0, B);
-        const BlockMoments mom = block_moments(beta, B);
-        const double chi_median = std::pow(1.0 - 2.0 / (9.0 * mom.dof), 3.0);
-        for (size_t i = 0; i < ch.levels.size(); ++i)
-            ch.levels[i].variance = bin_sq[i] / mom.S / chi_median;
-        // σ² = a + b·I, weighted least squares (weights n / v²).
-        double s0 = 0, s1 = 0, s2 = 0, t0 = 0, t1 = 0;
-        for (const GrainLevel& lv : ch.levels) {
-            const double wgt = double(lv.blocks) / std::max(1e-30, lv.variance * lv.variance);
-            s0 += wgt, s1 += wgt * lv.level, s2 += wgt * lv.level * lv.level;
-            t0 += wgt * lv.variance, t1 += wgt * lv.level * lv.variance;
-        }
-        const double det = s0 * s2 - s1 * s1;
-        if (ch.levels.size() >= 2 && det > 1e-12 * s0 * s2) {
-            ch.b = (s0 * t1 - s1 * t0) / det;
-            ch.a = (t0 - ch.b * s1) / s0;
-        } else {
-            ch.a = t0 / s0;
-            ch.b = 0;
-        }
-        ch.rho = 2.0 * beta / (1.0 + 2.0 * beta * beta);
-        ch.beta = s.correlate ? beta : 0.0;
-    }
+    for (int c = 0; c < nc; ++c)
+        fit_grain_channel(out[size_t(c)], blocks[size_t(c)], s, B);
     for (int c = 0; c < nc; ++c) {
         const GrainChannel& ch = out[size_t(c)];
         if (ch.levels.empty())

@@ -849,6 +849,7 @@ convert_colorspace(
 
 } // namespace
 
+// One block on purpose: a binding table, one entry per class and function, read in order.
 PYBIND11_MODULE(_dropletfx, m)
 {
     m.doc() = "DropletFX operators (C++ half; use the dropletfx package).";

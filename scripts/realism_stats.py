@@ -33,24 +33,8 @@ import tempfile
 
 import numpy as np
 
-
-def read_srgb8(path, tmp):
-    ppm = os.path.join(tmp, "in.ppm")
-    subprocess.run(["oiiotool", path, "--ch", "R,G,B", "-d", "uint8", "-o", ppm], check=True,
-                   capture_output=True)
-    with open(ppm, "rb") as f:
-        data = f.read()
-    fields, pos = [], 0
-    while len(fields) < 4:
-        while data[pos:pos + 1].isspace():
-            pos += 1
-        start = pos
-        while not data[pos:pos + 1].isspace():
-            pos += 1
-        fields.append(data[start:pos])
-    pos += 1
-    w, h = int(fields[1]), int(fields[2])
-    return np.frombuffer(data[pos:pos + w * h * 3], np.uint8).reshape(h, w, 3)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from dfx_samples import read_rgb8  # noqa: E402
 
 
 def luminance(srgb8):
@@ -107,7 +91,7 @@ def main():
     spec = json.load(open(args.droplets))
     real, synth = spec["real"], spec["synthetic"]
     with tempfile.TemporaryDirectory() as tmp:
-        photo, comp = read_srgb8(args.photo, tmp), read_srgb8(args.composite, tmp)
+        photo, comp = read_rgb8(args.photo, tmp), read_rgb8(args.composite, tmp)
         if photo.shape != comp.shape:
             sys.exit("realism_stats: %s is %dx%d, %s is %dx%d" % (
                 args.photo, photo.shape[1], photo.shape[0], args.composite, comp.shape[1],

@@ -25,11 +25,13 @@ elongated along the axis (semi-axes a along, b across), centred a little above t
 whole droplet lies on the proxy.
 """
 import os
-import subprocess
 import sys
 import tempfile
 
 import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scripts"))
+from dfx_samples import ellipse, pixel_centres, write_label_png  # noqa: E402
 
 here = os.path.dirname(os.path.abspath(__file__))
 photo = os.path.join(here, "ladybird.jpg")
@@ -52,7 +54,7 @@ length = float(np.hypot(*axis))
 u_dir = axis / length
 n_dir = np.array([u_dir[1], -u_dir[0]])  # across the axis, pointing up in the image
 
-yy, xx = np.mgrid[0:H, 0:W] + 0.5  # pixel centres
+yy, xx = pixel_centres(W, H)
 rel_x, rel_y = xx - p0[0], yy - p0[1]
 along = rel_x * u_dir[0] + rel_y * u_dir[1]  # pixels from p0 along the axis
 across = rel_x * n_dir[0] + rel_y * n_dir[1]  # pixels above the axis
@@ -81,25 +83,13 @@ for bx, a, b in beads:
     hw = radius * d0 / ((1 - s / length) * d0 + s / length * d1)
     if b > 0.62 * hw:
         sys.exit("bead at x=%d: b=%d is more than 0.62 of the half-width %.1f" % (bx, b, hw))
-    inside = ((along - s) / a) ** 2 + ((across - centre_across) / b) ** 2 <= 1.0
+    inside = ellipse(along, across, s, centre_across, a, b)
     droplets[inside] = 255
 
 
-def write_png(labels, out_png, tmp):
-    pgm = os.path.join(tmp, "labels.pgm")
-    with open(pgm, "wb") as f:
-        f.write(b"P5\n%d %d\n255\n" % (W, H))
-        f.write(labels.tobytes())
-    # Tagged sRGB so the reader resolves its colour space (a data input is never
-    # converted); the temporary path is kept out of the file.
-    subprocess.run(["oiiotool", pgm, "-d", "uint8", "--attrib", "oiio:ColorSpace", "sRGB",
-                    "--eraseattrib", "Software", "--eraseattrib", "Exif:ImageHistory",
-                    "-o", out_png], check=True)
-
-
 with tempfile.TemporaryDirectory() as tmp:
-    write_png(materials, os.path.join(here, "ladybird_materials.png"), tmp)
-    write_png(droplets, os.path.join(here, "ladybird_droplets.png"), tmp)
+    write_label_png(materials, os.path.join(here, "ladybird_materials.png"), tmp)
+    write_label_png(droplets, os.path.join(here, "ladybird_droplets.png"), tmp)
 print("wrote ladybird_materials.png (%d stroke pixels) and ladybird_droplets.png (%d beads, "
       "%d pixels)" % (int((materials > 0).sum()), len(beads), int((droplets > 0).sum())),
       file=sys.stderr)

@@ -25,26 +25,12 @@ import tempfile
 import numpy as np
 from scipy import ndimage
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scripts"))
+from dfx_samples import read_ppm, write_label_png  # noqa: E402
+
 here = os.path.dirname(os.path.abspath(__file__))
 photo = os.path.join(here, "leaf.jpg")
 out_png = os.path.join(here, "leaf_materials.png")
-
-
-def read_ppm(path):
-    with open(path, "rb") as f:
-        data = f.read()
-    # P6 header: magic, width, height, maxval, then one whitespace byte.
-    fields, pos = [], 0
-    while len(fields) < 4:
-        while data[pos:pos + 1].isspace():
-            pos += 1
-        start = pos
-        while not data[pos:pos + 1].isspace():
-            pos += 1
-        fields.append(data[start:pos])
-    pos += 1
-    w, h = int(fields[1]), int(fields[2])
-    return np.frombuffer(data[pos:pos + w * h * 3], np.uint8).reshape(h, w, 3)
 
 
 with tempfile.TemporaryDirectory() as tmp:
@@ -89,14 +75,6 @@ with tempfile.TemporaryDirectory() as tmp:
                 draw(sx - search + dx_, sy - search + dy_, 129)
             count += 1
 
-    pgm = os.path.join(tmp, "labels.pgm")
-    with open(pgm, "wb") as f:
-        f.write(b"P5\n%d %d\n255\n" % (w, h))
-        f.write(labels.tobytes())
-    # Tagged sRGB so the reader resolves its colour space (a data input is never
-    # converted); the temporary path is kept out of the file.
-    subprocess.run(["oiiotool", pgm, "-d", "uint8", "--attrib", "oiio:ColorSpace", "sRGB",
-                    "--eraseattrib", "Software", "--eraseattrib", "Exif:ImageHistory",
-                    "-o", out_png], check=True)
+    write_label_png(labels, out_png, tmp)
     print("wrote", out_png, ":", int((labels == 1).sum()), "lit and",
           int((labels == 129).sum()), "shadow stroke pixels", file=sys.stderr)

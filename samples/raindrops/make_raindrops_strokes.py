@@ -16,19 +16,22 @@ Reads droplets.json (the hand-labelled real droplets and the synthetic sites) an
 """
 import json
 import os
-import subprocess
+import sys
 import tempfile
 
 import numpy as np
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scripts"))
+from dfx_samples import ellipse as ellipse_mask, pixel_centres, write_label_png  # noqa: E402
+
 here = os.path.dirname(os.path.abspath(__file__))
 W, H = 1920, 1200
 spec = json.load(open(os.path.join(here, "droplets.json")))
-yy, xx = np.mgrid[0:H, 0:W] + 0.5  # pixel centres
+yy, xx = pixel_centres(W, H)
 
 
 def ellipse(e, scale=1.0):
-    return ((xx - e["x"]) / (scale * e["a"])) ** 2 + ((yy - e["y"]) / (scale * e["b"])) ** 2 <= 1
+    return ellipse_mask(xx, yy, e["x"], e["y"], scale * e["a"], scale * e["b"])
 
 
 droplets = np.zeros((H, W), np.uint8)
@@ -57,19 +60,9 @@ for cy in range(590, H - 40, 70):
         materials[stroke] = 1
 
 
-def write_png(labels, out_png, tmp):
-    pgm = os.path.join(tmp, "labels.pgm")
-    with open(pgm, "wb") as f:
-        f.write(b"P5\n%d %d\n255\n" % (W, H))
-        f.write(labels.tobytes())
-    subprocess.run(["oiiotool", pgm, "-d", "uint8", "--attrib", "oiio:ColorSpace", "sRGB",
-                    "--eraseattrib", "Software", "--eraseattrib", "Exif:ImageHistory",
-                    "-o", out_png], check=True)
-
-
 with tempfile.TemporaryDirectory() as tmp:
-    write_png(droplets, os.path.join(here, "raindrops_droplets.png"), tmp)
-    write_png(materials, os.path.join(here, "raindrops_materials.png"), tmp)
-    write_png(real, os.path.join(here, "raindrops_real_mask.png"), tmp)
+    write_label_png(droplets, os.path.join(here, "raindrops_droplets.png"), tmp)
+    write_label_png(materials, os.path.join(here, "raindrops_materials.png"), tmp)
+    write_label_png(real, os.path.join(here, "raindrops_real_mask.png"), tmp)
 print("wrote raindrops_droplets.png, raindrops_materials.png (%d stroke pixels), "
       "raindrops_real_mask.png" % int((materials > 0).sum()))

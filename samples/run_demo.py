@@ -46,9 +46,10 @@ def main(argv=None):
     # proxy ladybird_droplets.png --heightfield --resting
     heights = dfx.heightfield(os.path.join(lb, "ladybird_droplets.png"), nthreads=n)
     drops = dfx.resting(proxy, heights, nthreads=n)
-    # proxy --hanging ladybird_hanging.json  (appends to the resting droplets below it)
-    drops = dfx.hanging(proxy, meshes=drops,
-                        placements=os.path.join(lb, "ladybird_hanging.json"), nthreads=n)
+    # proxy --hanging:max_tilt=30 ladybird_hanging.json  (appends to the resting droplets
+    # below it; max_tilt=30: the stem's underside, not its face, samples/ladybird/README.md)
+    drops = dfx.hanging(proxy, meshes=drops, placements=os.path.join(lb, "ladybird_hanging.json"),
+                        max_tilt=30, nthreads=n)
     # --smooth:level=2 --label drops
     drops = dfx.smooth(drops, level=2, nthreads=n)
     # photo proxy solve env drops --dropletrender --label coverage --diffcomp

@@ -35,7 +35,7 @@ l="$s/ladybird"
     photo proxy "$l/ladybird_materials.png" --strokesolve:$(cat "$l/ladybird_sun.txt") --label solve \
     proxy solve "$s/panoramas/forest_512.exr" --shrescale --label env \
     proxy "$l/ladybird_droplets.png" --heightfield --resting \
-    proxy --hanging "$l/ladybird_hanging.json" \
+    proxy --hanging:max_tilt=30 "$l/ladybird_hanging.json" \
     --smooth:level=2 --label drops \
     photo proxy solve env drops --dropletrender --label coverage \
     --diffcomp photo --swap coverage --grain -o "$out/final.exr" -o "$out/final.png"

@@ -50,7 +50,7 @@ def dfxtool_dir(tmp_path_factory):
         "proxy", "solve", PANORAMA, "--shrescale", "--label", "env", "-o", o("env.exr"),
         "proxy", DROPLETS, "--heightfield", "-o", o("heightfield.exr"),
         "--resting", "-o", o("resting.obj"),
-        "proxy", "--hanging", HANGING, "-o", o("hanging.obj"),
+        "proxy", "--hanging:max_tilt=30", HANGING, "-o", o("hanging.obj"),
         "--smooth:level=2", "--label", "drops", "-o", o("smooth.obj"),
         "photo", "proxy", "solve", "env", "drops", "--dropletrender",
         "-o", o("M.exr"), "--label", "rM", "--pop",
@@ -82,7 +82,8 @@ def python_run(tmp_path_factory, dfx):
     r["env"] = env = dfx.shrescale(proxy, solve, PANORAMA, nthreads=n)
     r["heightfield"] = heights = dfx.heightfield(DROPLETS, nthreads=n)
     r["resting"] = resting = dfx.resting(proxy, heights, nthreads=n)
-    r["hanging"] = hanging = dfx.op("hanging", [resting, proxy], placements=HANGING, nthreads=n)
+    r["hanging"] = hanging = dfx.op("hanging", [resting, proxy], placements=HANGING, max_tilt=30,
+                                       nthreads=n)
     r["smooth"] = drops = dfx.smooth(hanging, level=2, nthreads=n)
     render = dfx.dropletrender(photo, proxy, solve, env, drops, nthreads=n)
     r.update(I=render.I, I_aug=render.I_aug, I_naug=render.I_naug, M=render.M)

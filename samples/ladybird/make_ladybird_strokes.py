@@ -12,12 +12,16 @@ depth (1 − u)·depth + u·depth1 (u taken along the image axis: a first-order 
 
 ladybird_materials.png (plugins/strokesolve/README.md encoding, one channel,
 label = round(value·255)): label 1 = material 1 (the green stem) lit by the sun.
-Strokes are 5 px wide lines parallel to the axis at offsets −0.15, 0.15, 0.4 and 0.65 of
-the local half-width above it (the normals from facing the camera to the lit top; the
-underside is left out: it is lit by the green meadow around it, not by a blue sky, and
-strokes there made the solve's colour-order constraints bind), in
-pieces along the stem that leave out: the pale node at x 1060–1130, the ladybird and its
-shadow at x 1660–1930, and the ends (x < 1020, x > 1960).
+Strokes are 5 px wide bars across the axis, every 20 px along it, each from −0.3 to +0.15
+of the local half-width above the axis: they cross the normals, so the albedo smoothness
+ties pixels of different shading together (lines along the axis each see one normal, and
+a per-line albedo absorbs any sun/sky split). They leave out the stem's specular line at
+≈ +0.2…+0.55 half-widths (near white, e.g. (220, 243, 187) against the diffuse
+(160, 200, 100) at x = 1600: strokes there drove the sky to zero and bound the
+colour-order constraints) and the underside below −0.3 (lit by the green meadow around
+it, not by a blue sky). Pieces along the stem leave out the pale node at x 1060–1130, the
+ladybird and its shadow at x 1660–1930, and the ends (x < 1020; x > 1940, where the
+cylinder's flat end cuts the top of the bars).
 
 ladybird_droplets.png (white strokes for --heightfield): 6 beads along the stem, ellipses
 elongated along the axis (semi-axes a along, b across), centred a little above the axis
@@ -63,15 +67,18 @@ half_width = radius * d0 / ((1.0 - u) * d0 + u * d1)  # apparent radius, pixels
 
 
 def excluded(x):
-    return (x < 1020) | ((x > 1060) & (x < 1130)) | ((x > 1660) & (x < 1930)) | (x > 1960)
+    return (x < 1020) | ((x > 1060) & (x < 1130)) | ((x > 1660) & (x < 1930)) | (x > 1940)
 
 
-# Material strokes: 5 lines across the stem, 5 px wide, along all of the kept stem.
+# Material strokes: 5 px wide bars across the stem, every SPACING px along the kept stem,
+# each from LOW to HIGH half-widths above the axis.
+SPACING, LOW, HIGH = 20.0, -0.3, 0.15
 materials = np.zeros((H, W), np.uint8)
-for offset in (-0.15, 0.15, 0.4, 0.65):
-    line = np.abs(across - offset * half_width) <= 2.5
-    line &= (along > 0) & (along < length) & ~excluded(xx)
-    materials[line] = 1
+for s0 in np.arange(SPACING / 2, length, SPACING):
+    bar = (np.abs(along - s0) <= 2.5) & (across >= LOW * half_width)
+    bar &= across <= HIGH * half_width
+    bar &= ~excluded(xx)
+    materials[bar] = 1
 
 # Droplet strokes: (x of the centre on the axis, a, b) in pixels.
 beads = [(1170, 18, 11), (1260, 26, 12), (1365, 15, 10), (1460, 24, 13), (1552, 14, 10),

@@ -5,14 +5,16 @@
 Run from anywhere with Debian's python (numpy + scipy) and oiiotool on PATH:
     /usr/bin/python3 samples/ladybird/fit_ladybird_stem.py
 
-Per column every 10 px over x 1000–1980 (the ladybird and its legs, x 1660–1930, left out),
+Per column every 10 px over x 1020–1960 (the ladybird and its legs, x 1660–1930, left out),
 on the luminance (Rec. 709 weights on the 8-bit values) smoothed by a Gaussian of σ = 2 px,
 within ±90 px of a first guess of the axis (y = 0.4175·x + 162.3):
 - the upper edge: the strongest rising step going down (the lit top against the darker
   meadow above it: the half-rise point of a blurred step);
-- the lower edge: the darkest pixel within 110 px below the upper edge (the underside,
-  lit only by the meadow, is darkest at its limb; below it the meadow is lighter again).
-The centre line (upper + lower)/2 gets a least-squares line, the half-width (lower −
+- the lower edge: the first local minimum below the brightest pixel within 110 px under
+  the upper edge, i.e. the end of the fall (the underside, lit only by the meadow, is
+  darkest at its limb; below it the meadow is lighter again).
+The centre line (upper + lower)/2 gets a least-squares line (refitted three times without
+the columns more than 3 median absolute deviations + 1 px off it: the bend at the node), the half-width (lower −
 upper)/2 a least-squares fit of the proxy's perspective taper, radius·d0/((1 − u)·d0 +
 u·d1) (u from 0 at p0 to 1 at p1, depths of ladybird_proxy.txt), i.e. `radius` in pixels
 at p0's depth. p0 and p1 are the line at x = 1000 and x = 1980.

@@ -12,12 +12,16 @@ depth (1 − u)·depth + u·depth1 (u taken along the image axis: a first-order 
 
 ladybird_materials.png (plugins/strokesolve/README.md encoding, one channel,
 label = round(value·255)): label 1 = material 1 (the green stem) lit by the sun.
-Strokes are 5 px wide lines parallel to the axis at offsets −0.15, 0.15, 0.4 and 0.65 of
-the local half-width above it (the normals from facing the camera to the lit top; the
-underside is left out: it is lit by the green meadow around it, not by a blue sky, and
-strokes there made the solve's colour-order constraints bind), in
-pieces along the stem that leave out: the pale node at x 1060–1130, the ladybird and its
-shadow at x 1660–1930, and the ends (x < 1020, x > 1960).
+Strokes are 5 px wide bars across the axis, every 20 px along it, each from −0.3 to +0.15
+of the local half-width above the axis: they cross the normals, so the albedo smoothness
+ties pixels of different shading together (lines along the axis each see one normal, and
+a per-line albedo absorbs any sun/sky split). They leave out the stem's specular line at
+≈ +0.2…+0.55 half-widths (near white, e.g. (220, 243, 187) against the diffuse
+(160, 200, 100) at x = 1600: strokes there drove the sky to zero and bound the
+colour-order constraints) and the underside below −0.3 (lit by the green meadow around
+it, not by a blue sky). Pieces along the stem leave out the pale node at x 1060–1130, the
+ladybird and its shadow at x 1660–1930, and the ends (x < 1020; x > 1940, where the
+cylinder's flat end cuts the top of the bars).
 
 ladybird_droplets.png (white strokes for --heightfield): 6 beads along the stem, ellipses
 elongated along the axis (semi-axes a along, b across), centred a little above the axis
@@ -25,11 +29,13 @@ elongated along the axis (semi-axes a along, b across), centred a little above t
 whole droplet lies on the proxy.
 """
 import os
-import subprocess
 import sys
 import tempfile
 
 import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scripts"))
+from dfx_samples import ellipse, pixel_centres, write_label_png  # noqa: E402
 
 here = os.path.dirname(os.path.abspath(__file__))
 photo = os.path.join(here, "ladybird.jpg")
@@ -52,7 +58,7 @@ length = float(np.hypot(*axis))
 u_dir = axis / length
 n_dir = np.array([u_dir[1], -u_dir[0]])  # across the axis, pointing up in the image
 
-yy, xx = np.mgrid[0:H, 0:W] + 0.5  # pixel centres
+yy, xx = pixel_centres(W, H)
 rel_x, rel_y = xx - p0[0], yy - p0[1]
 along = rel_x * u_dir[0] + rel_y * u_dir[1]  # pixels from p0 along the axis
 across = rel_x * n_dir[0] + rel_y * n_dir[1]  # pixels above the axis
@@ -61,15 +67,18 @@ half_width = radius * d0 / ((1.0 - u) * d0 + u * d1)  # apparent radius, pixels
 
 
 def excluded(x):
-    return (x < 1020) | ((x > 1060) & (x < 1130)) | ((x > 1660) & (x < 1930)) | (x > 1960)
+    return (x < 1020) | ((x > 1060) & (x < 1130)) | ((x > 1660) & (x < 1930)) | (x > 1940)
 
 
-# Material strokes: 5 lines across the stem, 5 px wide, along all of the kept stem.
+# Material strokes: 5 px wide bars across the stem, every SPACING px along the kept stem,
+# each from LOW to HIGH half-widths above the axis.
+SPACING, LOW, HIGH = 20.0, -0.3, 0.15
 materials = np.zeros((H, W), np.uint8)
-for offset in (-0.15, 0.15, 0.4, 0.65):
-    line = np.abs(across - offset * half_width) <= 2.5
-    line &= (along > 0) & (along < length) & ~excluded(xx)
-    materials[line] = 1
+for s0 in np.arange(SPACING / 2, length, SPACING):
+    bar = (np.abs(along - s0) <= 2.5) & (across >= LOW * half_width)
+    bar &= across <= HIGH * half_width
+    bar &= ~excluded(xx)
+    materials[bar] = 1
 
 # Droplet strokes: (x of the centre on the axis, a, b) in pixels.
 beads = [(1170, 18, 11), (1260, 26, 12), (1365, 15, 10), (1460, 24, 13), (1552, 14, 10),
@@ -81,25 +90,13 @@ for bx, a, b in beads:
     hw = radius * d0 / ((1 - s / length) * d0 + s / length * d1)
     if b > 0.62 * hw:
         sys.exit("bead at x=%d: b=%d is more than 0.62 of the half-width %.1f" % (bx, b, hw))
-    inside = ((along - s) / a) ** 2 + ((across - centre_across) / b) ** 2 <= 1.0
+    inside = ellipse(along, across, s, centre_across, a, b)
     droplets[inside] = 255
 
 
-def write_png(labels, out_png, tmp):
-    pgm = os.path.join(tmp, "labels.pgm")
-    with open(pgm, "wb") as f:
-        f.write(b"P5\n%d %d\n255\n" % (W, H))
-        f.write(labels.tobytes())
-    # Tagged sRGB so the reader resolves its colour space (a data input is never
-    # converted); the temporary path is kept out of the file.
-    subprocess.run(["oiiotool", pgm, "-d", "uint8", "--attrib", "oiio:ColorSpace", "sRGB",
-                    "--eraseattrib", "Software", "--eraseattrib", "Exif:ImageHistory",
-                    "-o", out_png], check=True)
-
-
 with tempfile.TemporaryDirectory() as tmp:
-    write_png(materials, os.path.join(here, "ladybird_materials.png"), tmp)
-    write_png(droplets, os.path.join(here, "ladybird_droplets.png"), tmp)
+    write_label_png(materials, os.path.join(here, "ladybird_materials.png"), tmp)
+    write_label_png(droplets, os.path.join(here, "ladybird_droplets.png"), tmp)
 print("wrote ladybird_materials.png (%d stroke pixels) and ladybird_droplets.png (%d beads, "
       "%d pixels)" % (int((materials > 0).sum()), len(beads), int((droplets > 0).sum())),
       file=sys.stderr)

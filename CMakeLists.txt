@@ -47,10 +47,12 @@ if(DFX_BUILD_FUZZERS)
     if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
         message(FATAL_ERROR "DFX_BUILD_FUZZERS needs Clang (-DCMAKE_CXX_COMPILER=clang++)")
     endif()
-    # fuzzer-no-link: coverage feedback from our libraries, which the fuzz
-    # targets (fuzz/) link with -fsanitize=fuzzer; everything else built here
-    # (tests, dfxtool, plugins) is a plain ASan + UBSan build (scripts/sanitize.sh).
-    add_compile_options(-fsanitize=fuzzer-no-link,address,undefined
+    # Coverage counters in our libraries give the fuzz targets (fuzz/, linked
+    # with -fsanitize=fuzzer) their feedback; everything else built here (tests,
+    # dfxtool, plugins) runs as a plain ASan + UBSan build (scripts/sanitize.sh).
+    # Counters only, not -fsanitize=fuzzer-no-link's comparison tracing, which
+    # made the solver's numeric loops ~300x slower under the test suite.
+    add_compile_options(-fsanitize=address,undefined -fsanitize-coverage=inline-8bit-counters,pc-table
         -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
     add_link_options(-fsanitize=address,undefined)
 endif()

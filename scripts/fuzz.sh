@@ -18,11 +18,11 @@ seconds="${1:-60}"
 runs="${2:--1}"
 seed="${FUZZ_SEED:-1}"
 bash scripts/sanitize.sh build
-targets=(fuzz_cli fuzz_metadata fuzz_placements fuzz_stroke_labels fuzz_image_input)
+targets=(fuzz_cli fuzz_metadata fuzz_placements fuzz_stroke_labels fuzz_image_input fuzz_mesh_input)
 
 # Seeds from samples/ (read-only; new inputs go to build-san/fuzz-corpus/<target>).
 seeds=build-san/fuzz-seeds
-rm -rf "$seeds"; mkdir -p "$seeds"/{cli,placements,images,labels}
+rm -rf "$seeds"; mkdir -p "$seeds"/{cli,placements,images,labels,meshes}
 tr ' ' '\n' < samples/photo/leaf_proxy.txt > "$seeds/cli/proxy_args"
 i=0
 for a in $(cat samples/photo/leaf_proxy.txt) 1-10x2 1,3,5 512M "--o:datatype=half" "--v:a='x:y'"; do
@@ -37,9 +37,13 @@ for k in 0 1 2 3; do
   { printf "\\x$(printf %02x $k)"; cat "$seeds/img.${ext[$k]}"; } > "$seeds/images/seed$k"
 done
 head -c 4096 samples/photo/leaf_materials.png > "$seeds/labels/materials_head"
+# Mesh seeds: a closed tetrahedron as OBJ (byte 0) and ASCII PLY (byte 1).
+printf '\x00v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n' > "$seeds/meshes/tetra_obj"
+printf '\x01ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n' > "$seeds/meshes/tetra_ply"
 
 declare -A seed_of=([fuzz_cli]=cli [fuzz_metadata]=cli [fuzz_placements]=placements
-                    [fuzz_stroke_labels]=labels [fuzz_image_input]=images)
+                    [fuzz_stroke_labels]=labels [fuzz_image_input]=images
+                    [fuzz_mesh_input]=meshes)
 export OCIO="$PWD/ocio_configs/dfx/config.ocio"
 export ASAN_OPTIONS="detect_leaks=0:allocator_may_return_null=1"
 mkdir -p build-san/fuzz-crashes

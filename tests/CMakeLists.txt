@@ -67,12 +67,17 @@ endforeach()
 
 # CLI cases: each tests/cli/<name>.sh runs with the built dfxtool and exits 0 on success.
 file(GLOB _cli_cases CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.sh)
+# Under ASan + UBSan every dfxtool run is a few times slower.
+set(_cli_timeout 300)
+if(DFX_SANITIZE)
+    set(_cli_timeout 1200)
+endif()
 foreach(case ${_cli_cases})
     get_filename_component(name ${case} NAME_WE)
     add_test(NAME cli_${name} COMMAND bash ${case} ${PROJECT_BINARY_DIR}/bin/dfxtool)
     # Exit 77: skipped (a case whose independent tool, e.g. Blender, is absent).
-    set_tests_properties(cli_${name} PROPERTIES ENVIRONMENT "${DFX_TEST_ENV}" TIMEOUT 300
-                                                SKIP_RETURN_CODE 77)
+    set_tests_properties(cli_${name} PROPERTIES ENVIRONMENT "${DFX_TEST_ENV}"
+                                                TIMEOUT ${_cli_timeout} SKIP_RETURN_CODE 77)
 endforeach()
 # The Slurm case starts munged, slurmctld and slurmd itself; where it cannot (not
 # installed, not root) it says why and exits 77: skipped, not passed.

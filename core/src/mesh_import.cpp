@@ -7,14 +7,19 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <map>
+#include <sstream>
 
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
 #include <OpenImageIO/strutil.h>
+
+#include <dfx/budget.h>
 
 namespace fs = std::filesystem;
 
@@ -185,6 +190,95 @@ collect_nodes(const aiNode* node, const aiMatrix4x4& parent, std::vector<NodeGeo
         collect_nodes(node->mChildren[c], world, out);
 }
 
+// Bytes an element's record takes at least in a PLY body: binary, the sum of
+// its scalar sizes (a list: its count's size); ASCII, two characters per
+// property ("0 ").
+size_t
+ply_type_size(const std::string& type)
+{
+    static const std::map<std::string, size_t> sizes = { { "char", 1 }, { "uchar", 1 },
+        { "int8", 1 }, { "uint8", 1 }, { "short", 2 }, { "ushort", 2 }, { "int16", 2 },
+        { "uint16", 2 }, { "int", 4 }, { "uint", 4 }, { "int32", 4 }, { "uint32", 4 },
+        { "float", 4 }, { "float32", 4 }, { "double", 8 }, { "float64", 8 } };
+    const auto it = sizes.find(type);
+    return it == sizes.end() ? 1 : it->second;
+}
+
+// What a mesh file's size or header lets us know before the importer
+// allocates (docs/design.md §14): a PLY header's element counts against the
+// body the file has room for and against the memory budget; any other format
+// by its size (the importer holds several times the file). Empty when fine.
+std::string
+mesh_file_problem(const std::string& path)
+{
+    std::error_code ec;
+    const double file_size = double(fs::file_size(path, ec));
+    if (ec)
+        return {};
+    // Scene, vertices, faces and the post-processing copies: about 16 bytes
+    // of memory per byte of an OBJ or glTF; binary PLY and GLB pack tighter,
+    // so their header or buffer sizes decide below.
+    std::string why;
+    if (!check_memory(16.0 * file_size, "'" + path + "' (" + format_bytes(file_size) + ")", &why))
+        return why;
+    if (OIIO::Strutil::lower(fs::path(path).extension().string()) != ".ply")
+        return {};
+    std::ifstream in(path, std::ios::binary);
+    std::string line;
+    if (!std::getline(in, line) || OIIO::Strutil::strip(line) != "ply")
+        return {}; // not PLY at all: the importer says so
+    bool binary = false;
+    double records = 0, body_bytes = 0; // the least the declared elements need
+    double element_count = 0, element_bytes = 0;
+    auto close_element = [&] {
+        records += element_count;
+        body_bytes += element_count * element_bytes;
+        element_count = element_bytes = 0;
+    };
+    size_t header_bytes = line.size() + 1;
+    while (std::getline(in, line) && header_bytes < 65536) {
+        header_bytes += line.size() + 1;
+        std::istringstream words(line);
+        std::string key;
+        words >> key;
+        if (key == "format") {
+            std::string kind;
+            words >> kind;
+            binary = kind != "ascii";
+        } else if (key == "element") {
+            close_element();
+            std::string name, count;
+            words >> name >> count;
+            char* end = nullptr;
+            element_count = std::strtod(count.c_str(), &end);
+            if (count.empty() || *end || !(element_count >= 0))
+                return "the PLY element '" + name + "' has no count";
+        } else if (key == "property") {
+            std::string type, count_type;
+            words >> type;
+            if (type == "list")
+                words >> count_type;
+            element_bytes
+                += binary ? double(ply_type_size(type == "list" ? count_type : type)) : 2.0;
+        } else if (key == "end_header") {
+            close_element();
+            const double body = file_size - double(header_bytes);
+            if (body_bytes > body)
+                return "the PLY header declares " + format_bytes(body_bytes)
+                    + " of elements but the file has " + format_bytes(std::max(0.0, body))
+                    + " after it (truncated or corrupt)";
+            // The importer keeps at least a 12-byte position and a face
+            // record per element.
+            if (!check_memory(32.0 * records,
+                    "'" + path + "' (" + std::to_string(uint64_t(records)) + " PLY elements)",
+                    &why))
+                return why;
+            return {};
+        }
+    }
+    return {}; // no end_header: the importer reports it
+}
+
 } // namespace
 
 bool
@@ -197,6 +291,8 @@ read_meshes(const std::string& path, MeshList& meshes, std::string* error, MeshF
     };
     if (!is_mesh_import_file(path))
         return fail("not a mesh file (use .obj, .ply, .gltf or .glb)");
+    if (const std::string problem = mesh_file_problem(path); !problem.empty())
+        return fail(problem);
     Assimp::Importer importer;
     // Points and lines are not surfaces: drop them, then every face left has
     // three corners after triangulation.

@@ -20,7 +20,7 @@ namespace dfx {
 struct Registry::Impl {
     std::vector<const Operator*> ops;
     std::map<const Operator*, std::string> origins;
-    std::vector<void*> handles; // kept open for the life of the registry
+    std::vector<void*> handles; // the loaded modules, open until the process ends
     std::vector<std::string> warnings;
 };
 
@@ -31,10 +31,12 @@ Registry::Registry()
 
 Registry::~Registry()
 {
-    // Operators live inside the modules; forget them before closing.
+    // The modules stay loaded until the process ends, as Python keeps its
+    // extension modules: the libraries they pulled in (Embree, TBB) may still
+    // run thread-local destructors and exit handlers, and LeakSanitizer's scan
+    // at exit reads their thread-local storage — after a dlclose it died on
+    // unmapped memory. Modules refused at load are closed there and then.
     m_impl->ops.clear();
-    for (void* h : m_impl->handles)
-        dlclose(h);
 }
 
 bool

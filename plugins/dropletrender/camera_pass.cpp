@@ -327,8 +327,12 @@ PixelTracer::lens_sample(int s)
     // lens should spread), mapped onto the disc.
     const int ls = lens_perm[size_t(s)];
     float lx = 0, ly = 0;
-    concentric_disc((float(ls % gsx) + rng.next()) / float(gsx),
-        (float(ls / gsx) + rng.next()) / float(gsy), lx, ly);
+    // Two draws in a fixed order (as arguments of one call their order would
+    // be the compiler's choice, and a Clang build would render other bits).
+    const float lens_v = rng.next();
+    const float lens_u = rng.next();
+    concentric_disc(
+        (float(ls % gsx) + lens_u) / float(gsx), (float(ls / gsx) + lens_v) / float(gsy), lx, ly);
     Imath::V3d od, dd;
     lens_ray(R.m_camera, R.m_lens, x + jx, y + jy, lx, ly, od, dd);
     const V3f org(float(od.x), float(od.y), float(od.z));

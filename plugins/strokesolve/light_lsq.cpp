@@ -12,6 +12,10 @@ namespace {
 
 using Mat9 = Eigen::Matrix<double, 9, 9>;
 using Vec9 = Eigen::Matrix<double, 9, 1>;
+// Up to 9 × 9 on the stack: the active-set enumeration below solves up to 512
+// small systems per call, and heap matrices made that allocation-bound.
+using MatUpTo9 = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 9, 9>;
+using VecUpTo9 = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 9, 1>;
 
 // θ = T·z: θ = (E_R, E_G, E_B, L_R, L_G, L_B, S_R, S_G, S_B),
 // z = (E_B, E_G−E_B, E_R−E_G, L_R, L_G−L_R, L_B−L_G, S_R, S_G, S_B).
@@ -97,10 +101,10 @@ solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior&
 
     // Optimum without the order bounds (minimum-norm when singular), for the report.
     {
-        const Eigen::MatrixXd Hn = Hz.topLeftCorner(nvar, nvar);
-        const Eigen::VectorXd gn = gz.head(nvar);
-        Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(Hn);
-        const Eigen::VectorXd zu = cod.solve(gn);
+        const MatUpTo9 Hn = Hz.topLeftCorner(nvar, nvar);
+        const VecUpTo9 gn = gz.head(nvar);
+        Eigen::CompleteOrthogonalDecomposition<MatUpTo9> cod(Hn);
+        const VecUpTo9 zu = cod.solve(gn);
         out.unconstrained_cost = zu.dot(Hn * zu) - 2.0 * gn.dot(zu);
     }
 
@@ -118,8 +122,8 @@ solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior&
                 free_index[nfree++] = i;
         Vec9 z = lower;
         if (nfree > 0) {
-            Eigen::MatrixXd A(nfree, nfree);
-            Eigen::VectorXd b(nfree);
+            MatUpTo9 A(nfree, nfree);
+            VecUpTo9 b(nfree);
             for (int r = 0; r < nfree; ++r) {
                 b(r) = gz(free_index[r]);
                 for (int k = 0; k < nvar; ++k)
@@ -128,8 +132,8 @@ solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior&
                 for (int s = 0; s < nfree; ++s)
                     A(r, s) = Hz(free_index[r], free_index[s]);
             }
-            Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(A);
-            const Eigen::VectorXd zf = cod.solve(b);
+            Eigen::CompleteOrthogonalDecomposition<MatUpTo9> cod(A);
+            const VecUpTo9 zf = cod.solve(b);
             if (!zf.allFinite())
                 continue;
             bool feasible = true;

@@ -66,6 +66,19 @@ for bad in abc -1G 1e400 0 1X; do
   expect_no_file out.exr "--maxmem $bad"
 done
 
+# --- Mesh files whose PLY header declares more than the file holds: refused from
+# the header, before the importer allocates for a billion vertices.
+for kind in binary_little_endian ascii; do
+  printf 'ply\nformat %s 1.0\nelement vertex 1000000000\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n' "$kind" > huge.ply
+  head -c 64 /dev/zero >> huge.ply
+  run_dfx huge.ply -o out.obj
+  expect_rc 1 "PLY declaring 1e9 vertices ($kind)"
+  # binary: 1e9 × 12 bytes = 11.2 GiB; ASCII: at least "0 " per property, 5.59 GiB
+  expect_out "cannot read 'huge.ply': the PLY header declares" "huge PLY message ($kind)"
+  expect_out "of elements but the file has 64 bytes after it (truncated or corrupt)" "huge PLY body ($kind)"
+  expect_no_file out.obj "huge PLY ($kind)"
+done
+
 # --- Only regular files are read: a FIFO would block for ever.
 mkfifo pipe.exr
 OUT="$(timeout 20 "$DFXTOOL" pipe.exr -o out.exr 2>&1)"; RC=$?

@@ -18,7 +18,11 @@ seconds="${1:-60}"
 runs="${2:--1}"
 seed="${FUZZ_SEED:-1}"
 bash scripts/sanitize.sh build
-targets=(fuzz_cli fuzz_metadata fuzz_placements fuzz_stroke_labels fuzz_image_input fuzz_mesh_input)
+# fuzz_mesh_input is not in the default list: it exercises Open Asset Import,
+# which is not instrumented and which its first CI run found hanging on a
+# malformed PLY header (now refused before the importer; docs/design.md §14).
+# Run it by hand: FUZZ_TARGETS="fuzz_mesh_input" bash scripts/fuzz.sh 600
+read -r -a targets <<< "${FUZZ_TARGETS:-fuzz_cli fuzz_metadata fuzz_placements fuzz_stroke_labels fuzz_image_input}"
 
 # Seeds from samples/ (read-only; new inputs go to build-san/fuzz-corpus/<target>).
 seeds=build-san/fuzz-seeds

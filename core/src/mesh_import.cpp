@@ -276,7 +276,9 @@ mesh_file_problem(const std::string& path)
             return {};
         }
     }
-    return {}; // no end_header: the importer reports it
+    // No end_header: Open Asset Import 5.2 reads such a file for ever (found
+    // by fuzz_mesh_input), so it is refused here.
+    return "the PLY header has no end_header line in its first 64 KiB (truncated or corrupt)";
 }
 
 } // namespace

@@ -78,6 +78,12 @@ for kind in binary_little_endian ascii; do
   expect_out "of elements but the file has 64 bytes after it (truncated or corrupt)" "huge PLY body ($kind)"
   expect_no_file out.obj "huge PLY ($kind)"
 done
+# A PLY header without end_header (the mesh fuzzer's find: the importer read it for ever).
+printf 'ply\nformat ascii 1.0\x01ply\nforma\nelement vertex 4\npropertt ay' > noend.ply
+OUT="$(timeout 60 "$DFXTOOL" noend.ply -o out.obj 2>&1)"; RC=$?
+expect_rc 1 "PLY without end_header"
+expect_out "cannot read 'noend.ply': the PLY header has no end_header line" "PLY without end_header message"
+expect_no_file out.obj "PLY without end_header"
 
 # --- Only regular files are read: a FIFO would block for ever.
 mkfifo pipe.exr

@@ -66,6 +66,7 @@ struct DropletRenderSettings {
     int env_step = 2; ///< sky-light change on a grid every env_step pixels (1: every pixel)
     bool sun_glints = true; ///< escaping rays see the sun disc
     bool env_filter = true; ///< the panorama and sun disc averaged over a ray's footprint
+    bool backplate = true; ///< camera paths leaving the droplets into the frame see the photo
     bool trace_all = false; ///< trace every pixel instead of the footprint (checks)
     float margin = 1.0f; ///< sky-light footprint: droplet screen box grown by this × its size
     std::optional<Imath::V3f> esun; ///< override dfx:Esun (R, G, B)

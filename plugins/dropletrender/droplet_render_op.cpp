@@ -91,6 +91,10 @@ dropletrender_params()
                   "camera paths see the panorama and the sun disc averaged over the directions "
                   "their sample's stratum stands for (ray differentials): glints keep their energy "
                   "without fireflies; 0 = point lookups")
+              .add("backplate", &S::backplate,
+                  "camera paths leaving the droplets in a direction inside the photo's frame see "
+                  "the photo there (its background taken as far away), fading to the panorama "
+                  "over the frame's edge; 0 = the panorama everywhere")
               .add("trace_all", &S::trace_all,
                   "trace every pixel, not only the footprint (for checks)")
               .add("margin", &S::margin,

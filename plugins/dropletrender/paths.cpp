@@ -158,11 +158,19 @@ Renderer::escape_radiance(const PathRay& ray, PathKind kind, Sampler& rng) const
     if (kind == PathKind::Lighting)
         return sky_radiance(ray.dir, ray.fp.lighting_radius);
     const float radius = m_settings.env_filter ? ray.fp.cone_radius() : 0.0f;
+    // Inside the frame the photo shows what lies that way, the sun too if it
+    // is in the picture (README "Backplate"); the panorama and the sun's disc
+    // beyond it.
+    V3f photo(0);
+    const float w
+        = m_backplate.empty() ? 0.0f : m_backplate.lookup(m_camera, ray.dir, radius, photo);
+    if (w >= 1.0f)
+        return photo;
     V3f L = m_env.lookup(ray.dir, radius);
     if (m_settings.sun_glints && m_sun_half_angle > 0.0f)
         L += m_sun_radiance
             * sun_fraction(m_settings.env_filter ? ray : PathRay { ray.org, ray.dir, {} }, rng);
-    return L;
+    return w > 0.0f ? w * photo + (1.0f - w) * L : L;
 }
 
 float

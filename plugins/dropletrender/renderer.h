@@ -31,6 +31,7 @@
 #include <dfx/sh9.h>
 
 #include "droplet_render.h"
+#include "backplate.h"
 #include "environment.h"
 
 namespace dfx::render {
@@ -406,6 +407,7 @@ private:
     double m_sample_scale = 1.0;
     int m_cone_rays = 4; ///< ΔE_env cone rays per pixel and droplet: env_rays × m_sample_scale
     Camera m_camera;
+    Backplate m_backplate; // empty unless settings.backplate
     ThinLens m_lens; ///< pinhole unless enabled()
     int m_width = 0, m_height = 0;
     V3f m_esun, m_sundir;

@@ -295,6 +295,8 @@ Renderer::setup(const ImageBuf& photo, const ImageBuf& proxy, const ImageBuf& so
 
     if (!setup_environment(env, pose.yaw_degrees, warnings, error))
         return false;
+    if (m_settings.backplate)
+        m_backplate.load(photo);
     if (!read_pixel_data(proxy, solve, proxy_channels, solve_channels, warnings, error))
         return false;
 

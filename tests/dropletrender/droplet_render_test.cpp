@@ -83,9 +83,12 @@ sky(const V3f& d)
 }
 
 // --- The independent analytic reference: exact ray–sphere optics ---------------
+// What an escaping ray sees: `sky` by default.
+using Background = std::function<V3f(const V3f&)>;
+
 V3f
 reference_sphere_radiance(const V3f& org, const V3f& dir, const V3f& centre, float radius,
-    float ior, int depth, float weight)
+    float ior, int depth, float weight, const Background& background = sky)
 {
     // Ray–sphere intersection, nearest t > ε.
     const V3f oc = org - centre;
@@ -100,7 +103,7 @@ reference_sphere_radiance(const V3f& org, const V3f& dir, const V3f& centre, flo
             t = -b + s;
     }
     if (t < 0 || depth > 12)
-        return sky(dir);
+        return background(dir);
     const V3f p = org + float(t) * dir;
     V3f n = (p - centre) / radius;
     const bool entering = dir.dot(n) < 0;
@@ -111,14 +114,35 @@ reference_sphere_radiance(const V3f& org, const V3f& dir, const V3f& centre, flo
     V3f out(0);
     if (weight * R > 1e-5f)
         out += R
-            * reference_sphere_radiance(
-                p + 1e-6f * n, reflect(dir, n), centre, radius, ior, depth + 1, weight * R);
+            * reference_sphere_radiance(p + 1e-6f * n, reflect(dir, n), centre, radius, ior,
+                depth + 1, weight * R, background);
     V3f t_dir;
     if (R < 1 && weight * (1 - R) > 1e-5f && refract(dir, n, eta_i / eta_t, t_dir))
         out += (1 - R)
             * reference_sphere_radiance(
-                p - 1e-6f * n, t_dir, centre, radius, ior, depth + 1, weight * (1 - R));
+                p - 1e-6f * n, t_dir, centre, radius, ior, depth + 1, weight * (1 - R), background);
     return out;
+}
+
+// The photo of the analytic sky: each pixel the mean of 8×8 rays through it,
+// so that the photo and the panorama agree where the frame shows the sky.
+ImageBuf
+sky_photo(const TestCamera& tc)
+{
+    ImageBuf photo(OIIO::ImageSpec(tc.width, tc.height, 3, OIIO::TypeFloat));
+    const Camera cam = tc.camera();
+    for (int y = 0; y < tc.height; ++y)
+        for (int x = 0; x < tc.width; ++x) {
+            V3f acc(0);
+            for (int j = 0; j < 8; ++j)
+                for (int i = 0; i < 8; ++i) {
+                    const Imath::V3d d = cam.ray_direction(x + (i + 0.5) / 8, y + (j + 0.5) / 8);
+                    acc += sky(V3f(float(d.x), float(d.y), float(d.z)));
+                }
+            acc /= 64.0f;
+            photo.setpixel(x, y, &acc.x, 3);
+        }
+    return photo;
 }
 
 struct SphereScene {
@@ -130,7 +154,7 @@ struct SphereScene {
     SphereScene()
     {
         tc.width = 64, tc.height = 48, tc.hfov = 40;
-        photo = constant_photo(tc, 0.2f);
+        photo = sky_photo(tc);
         proxy = make_plane_proxy(tc, V3f(0, 0, -5), V3f(0, 0, 1), /*covered=*/false);
         solve = make_solve(
             tc, [](int, int) { return V3f(0); }, V3f(0), V3f(0, 1, 0));
@@ -139,24 +163,11 @@ struct SphereScene {
     }
 };
 
-} // namespace
-
-TEST(DropletRender, WaterSphereMatchesAnalyticReference)
+// Mean relative error of I_aug over the fully covered sphere pixels against
+// the analytic reference with `background`, 4×4 rays per pixel.
+double
+sphere_error(const SphereScene& sc, const DropletRenderResult& r, const Background& background)
 {
-    // Oracle: exact ray–sphere optics evaluated per sample in this test
-    // (reference_sphere_radiance, analytic sky). The renderer sees a
-    // 96×192 UV-sphere mesh and a 1024×512 bilinear lat-long map of the same
-    // sky, hence the 1 % mean tolerance of issue 5 (tessellation of the
-    // silhouette and texel interpolation are well below it).
-    SphereScene sc;
-    DropletRenderSettings s;
-    s.spp = 4;
-    s.caustics = false;
-    s.env_occlusion = false;
-    s.sun_glints = false;
-    DropletRenderResult r;
-    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s))
-        << r.geterror(false);
     const Camera cam = sc.tc.camera();
     const auto aug = pixels(r.I_aug), M = pixels(r.M);
     double err = 0, ref_sum = 0;
@@ -171,8 +182,8 @@ TEST(DropletRender, WaterSphereMatchesAnalyticReference)
             for (int sy = 0; sy < n; ++sy)
                 for (int sx = 0; sx < n; ++sx) {
                     const Imath::V3d d = cam.ray_direction(x + (sx + 0.5) / n, y + (sy + 0.5) / n);
-                    ref += reference_sphere_radiance(
-                        V3f(0), V3f(d.x, d.y, d.z), sc.centre, sc.radius, 1.333f, 0, 1.0f);
+                    ref += reference_sphere_radiance(V3f(0), V3f(d.x, d.y, d.z), sc.centre,
+                        sc.radius, 1.333f, 0, 1.0f, background);
                 }
             ref /= float(n * n);
             for (int c = 0; c < 3; ++c) {
@@ -181,11 +192,73 @@ TEST(DropletRender, WaterSphereMatchesAnalyticReference)
             }
             ++count;
         }
-    ASSERT_GT(count, 200); // the sphere covers a good part of the image
-    const double mean_relative = err / ref_sum;
-    std::printf(
-        "water sphere: %d pixels, mean relative error %.4f %%\n", count, 100 * mean_relative);
+    EXPECT_GT(count, 200); // the sphere covers a good part of the image
+    return count > 0 ? err / ref_sum : 1.0;
+}
+
+} // namespace
+
+TEST(DropletRender, WaterSphereMatchesAnalyticReference)
+{
+    // Oracle: exact ray–sphere optics evaluated per sample in this test
+    // (reference_sphere_radiance, analytic sky). The renderer sees a
+    // 96×192 UV-sphere mesh and a 1024×512 bilinear lat-long map of the same
+    // sky, hence the 1 % mean tolerance of issue 5 (tessellation of the
+    // silhouette and texel interpolation are well below it). The photo is
+    // that sky seen by the camera, so the rays that leave the sphere into the
+    // frame (the backplate, on by default) see it too.
+    SphereScene sc;
+    DropletRenderSettings s;
+    s.spp = 4;
+    s.caustics = false;
+    s.env_occlusion = false;
+    s.sun_glints = false;
+    DropletRenderResult r;
+    ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s))
+        << r.geterror(false);
+    const double mean_relative = sphere_error(sc, r, sky);
+    std::printf("water sphere: mean relative error %.4f %%\n", 100 * mean_relative);
     EXPECT_LT(mean_relative, 0.01);
+}
+
+TEST(DropletRender, BackplateShowsThePhotoInsideTheFrame)
+{
+    // Oracle: the same exact sphere optics, where a ray that leaves the sphere
+    // in a direction inside the frame sees the photo (here a constant green
+    // unlike the sky) with the weight README "Backplate" gives, fading to the
+    // sky over the frame's border, and the sky elsewhere.
+    SphereScene sc;
+    const V3f green(0.25f, 0.6f, 0.1f);
+    OIIO::ImageBufAlgo::fill(sc.photo, { green.x, green.y, green.z });
+    const Camera cam = sc.tc.camera();
+    const Background seen = [&](const V3f& d) {
+        double px = 0, py = 0;
+        if (!cam.project(Imath::V3d(d.x, d.y, d.z), px, py))
+            return sky(d);
+        const double edge = std::min({ px, py, sc.tc.width - px, sc.tc.height - py });
+        if (!(edge > 0))
+            return sky(d);
+        const float w = float(std::min(1.0, edge / (0.04 * std::min(sc.tc.width, sc.tc.height))));
+        return w * green + (1.0f - w) * sky(d);
+    };
+    DropletRenderSettings s;
+    s.spp = 4;
+    s.caustics = false;
+    s.env_occlusion = false;
+    s.sun_glints = false;
+    for (bool backplate : { true, false }) {
+        s.backplate = backplate;
+        DropletRenderResult r;
+        ASSERT_TRUE(droplet_render(r, sc.photo, sc.proxy, sc.solve, sc.env, sc.drops, s))
+            << r.geterror(false);
+        const double with = sphere_error(sc, r, seen), without = sphere_error(sc, r, sky);
+        std::printf("backplate=%d: error vs the backplate reference %.4f %%, vs the sky-only "
+                    "reference %.4f %%\n",
+            int(backplate), 100 * with, 100 * without);
+        // Each setting matches its own reference and not the other's.
+        EXPECT_LT(backplate ? with : without, 0.01);
+        EXPECT_GT(backplate ? without : with, 0.05);
+    }
 }
 
 TEST(DropletRender, NoDropletsIsThePhotoBitExactly)

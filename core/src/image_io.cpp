@@ -361,6 +361,73 @@ exr_header_problem(const std::string& path)
     return {};
 }
 
+namespace {
+
+// The format a file's first bytes identify, among the image formats a
+// pipeline exchanges (OpenImageIO's format names); "" for none of them.
+std::string
+format_from_magic(const std::string& path)
+{
+    std::ifstream f(path, std::ios::binary);
+    char b[16] = {};
+    f.read(b, sizeof(b));
+    const std::string head(b, size_t(std::max<std::streamsize>(0, f.gcount())));
+    auto starts = [&](const char* magic, size_t n) {
+        return head.size() >= n && std::memcmp(head.data(), magic, n) == 0;
+    };
+    if (starts("\x76\x2f\x31\x01", 4))
+        return "openexr";
+    if (starts("\x89PNG\r\n\x1a\n", 8))
+        return "png";
+    if (starts("\xff\xd8\xff", 3))
+        return "jpeg";
+    if (starts("II*\0", 4) || starts("MM\0*", 4) || starts("II+\0", 4) || starts("MM\0+", 4))
+        return "tiff";
+    if (starts("#?RADIANCE", 10) || starts("#?RGBE", 6))
+        return "hdr";
+    if (starts("SDPX", 4) || starts("XPDS", 4))
+        return "dpx";
+    if (starts("BM", 2))
+        return "bmp";
+    if (starts("GIF87a", 6) || starts("GIF89a", 6))
+        return "gif";
+    if (starts("8BPS", 4))
+        return "psd";
+    if (starts("RIFF", 4) && head.size() >= 12 && head.compare(8, 4, "WEBP") == 0)
+        return "webp";
+    if (head.size() >= 2 && head[0] == 'P' && std::strchr("123456Ff", head[1]) && head[1] != 0)
+        return "pnm";
+    return {};
+}
+
+} // namespace
+
+std::string
+image_reader_format(const std::string& path, std::string* error)
+{
+    // The reader the extension names, when it accepts the file.
+    (void)OIIO::geterror();
+    if (auto by_name = OIIO::ImageInput::create(path, /*do_open=*/false)) {
+        const std::string format = by_name->format_name();
+        if (by_name->valid_file(path))
+            return format;
+    }
+    (void)OIIO::geterror();
+    // Else what the first bytes say. OpenImageIO's own fallback would open
+    // the file with each of its readers in turn (camera raw, JPEG 2000 and
+    // others that allocate before they look), on bytes none of them claims.
+    if (std::string format = format_from_magic(path); !format.empty())
+        return format;
+    const std::string ext = fs::path(path).extension().string();
+    if (error)
+        *error = "cannot read '" + path + "': "
+            + (ext.empty() ? std::string("it has no extension")
+                           : "its contents are not " + ext + " data")
+            + ", and its first bytes match no image format DropletFX reads (OpenEXR, TIFF, PNG, "
+              "JPEG, HDR, DPX, BMP, GIF, PSD, WebP, PNM)";
+    return {};
+}
+
 bool
 check_image_header(const std::string& path, std::string* error)
 {
@@ -379,7 +446,21 @@ check_image_header(const std::string& path, std::string* error)
     int oiio_limit = 0;
     OIIO::getattribute("limits:imagesize_MB", oiio_limit);
     OIIO::attribute("limits:imagesize_MB", std::numeric_limits<int>::max());
-    auto in = OIIO::ImageInput::open(path);
+    std::string reader_error;
+    const std::string reader = image_reader_format(path, &reader_error);
+    if (reader.empty()) {
+        OIIO::attribute("limits:imagesize_MB", oiio_limit);
+        return fail(reader_error);
+    }
+    auto in = OIIO::ImageInput::create(reader);
+    OIIO::ImageSpec opened;
+    if (in && !in->open(path, opened)) {
+        const std::string why = in->geterror();
+        in.reset();
+        OIIO::attribute("limits:imagesize_MB", oiio_limit);
+        return fail("cannot read '" + path + "' (as " + reader
+            + "): " + (why.empty() ? std::string("the reader refused it") : why));
+    }
     OIIO::attribute("limits:imagesize_MB", oiio_limit);
     if (!in) {
         std::string why = OIIO::geterror();

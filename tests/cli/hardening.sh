@@ -123,6 +123,23 @@ run_dfx short_rows.png -o out.exr
 expect_rc 1 "PNG with short rows"; expect_out "cannot read 'short_rows.png': PNG read error: Not enough image data" "short rows message"
 expect_no_file out.exr "PNG with short rows"; rm -f out.exr
 
+# --- Which reader: the extension's, else the one the first bytes name; bytes of
+# no image format are refused before any reader (camera raw, JPEG 2000, ...) opens them.
+head -c 300 /dev/urandom > noise.png; printf 'not an image' > noext
+run_dfx noise.png -o out.exr
+expect_rc 1 "random bytes as .png"; expect_no_signal "random bytes as .png"
+expect_out "cannot read 'noise.png': its contents are not .png data, and its first bytes match no image format DropletFX reads" "random bytes message"
+expect_no_file out.exr "random bytes as .png"
+run_dfx noext -o out.exr
+expect_rc 1 "no extension"; expect_out "cannot read 'noext': it has no extension, and its first bytes match no image format" "no extension message"
+expect_no_file out.exr "no extension"
+cp full.png mislabelled.jpg
+run_dfx mislabelled.jpg -o out.exr
+expect_rc 0 "a PNG named .jpg reads (by its first bytes)"
+run_dfx full.png -o ref.exr
+idiff -q -fail 0 out.exr ref.exr > /dev/null 2>&1 && pass || fail "the mislabelled PNG's pixels differ from the PNG's"
+rm -f out.exr ref.exr noise.png noext mislabelled.jpg
+
 # --- Frames: checked integers, no overflow, no huge lists.
 run_dfx --frames 2147483647 a.exr -o "f_#.exr"
 expect_rc 0 "--frames INT_MAX"; [ -f f_2147483647.exr ] && pass || fail "--frames 2147483647 did not write frame 2147483647"

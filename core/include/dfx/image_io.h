@@ -36,6 +36,11 @@ bool check_input_file(const std::string& path, std::string* error);
 /// × (4 + the file's bytes per value)) against the memory budget
 /// (dfx/budget.h), before any pixel is read.
 bool check_image_header(const std::string& path, std::string* error);
+/// The OpenImageIO format a file is read as: the one its extension names
+/// when that reader accepts the file, else the one its first bytes identify
+/// (OpenEXR, TIFF, PNG, JPEG, HDR, DPX, BMP, GIF, PSD, WebP, PNM); "" with a
+/// message naming the file otherwise (docs/design.md §14).
+std::string image_reader_format(const std::string& path, std::string* error);
 
 /// Read `path` as float. `colorspace_override` is --iscolorspace (may be
 /// empty). The item is tagged with its resolved colour space; pixels are not

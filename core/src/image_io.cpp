@@ -405,9 +405,13 @@ format_from_magic(const std::string& path)
 std::string
 image_reader_format(const std::string& path, std::string* error)
 {
-    // The reader the extension names, when it accepts the file.
+    // The reader the extension names, when it accepts the file. It is created
+    // from the bare extension: given the path, OIIO 2.4's create() would itself
+    // check the file and fall back through every reader.
     (void)OIIO::geterror();
-    if (auto by_name = OIIO::ImageInput::create(path, /*do_open=*/false)) {
+    const std::string ext = fs::path(path).extension().string();
+    if (auto by_name
+        = ext.size() > 1 ? OIIO::ImageInput::create(ext.substr(1), /*do_open=*/false) : nullptr) {
         const std::string format = by_name->format_name();
         if (by_name->valid_file(path))
             return format;
@@ -418,7 +422,6 @@ image_reader_format(const std::string& path, std::string* error)
     // others that allocate before they look), on bytes none of them claims.
     if (std::string format = format_from_magic(path); !format.empty())
         return format;
-    const std::string ext = fs::path(path).extension().string();
     if (error)
         *error = "cannot read '" + path + "': "
             + (ext.empty() ? std::string("it has no extension")

@@ -85,6 +85,33 @@ expect_rc 1 "PLY without end_header"
 expect_out "cannot read 'noend.ply': the PLY header has no end_header line" "PLY without end_header message"
 expect_no_file out.obj "PLY without end_header"
 
+# A glTF whose accessors declare 10^9 vertices (2·10^9 indices) in a 42-byte buffer:
+# Open Asset Import's glTF 2 reader checks each accessor against its buffer view
+# before it allocates (so DropletFX adds no check of its own; docs/design.md §14).
+python3 - <<'EOF'
+import base64, json, struct
+buf = struct.pack('<9f', 0, 0, 0, 1, 0, 0, 0, 1, 0) + struct.pack('<3H', 0, 1, 2) + b'\0\0'
+for name, counts in (('huge_vertices.gltf', (10**9, 3)), ('huge_indices.gltf', (3, 2 * 10**9))):
+    json.dump({"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+               "nodes": [{"mesh": 0}],
+               "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+               "buffers": [{"byteLength": len(buf), "uri": "data:application/octet-stream;base64,"
+                            + base64.b64encode(buf).decode()}],
+               "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36},
+                               {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
+               "accessors": [{"bufferView": 0, "componentType": 5126, "count": counts[0],
+                              "type": "VEC3", "max": [1, 1, 0], "min": [0, 0, 0]},
+                             {"bufferView": 1, "componentType": 5123, "count": counts[1],
+                              "type": "SCALAR"}]}, open(name, 'w'))
+EOF
+for g in huge_vertices huge_indices; do
+  run_dfx "$g.gltf" -o out.obj
+  expect_rc 1 "glTF $g"; expect_no_signal "glTF $g"
+  expect_out "cannot read '$g.gltf': GLTF: Accessor with offset/length (0/4000000000) is out of range" "glTF $g message"
+  expect_no_file out.obj "glTF $g"
+done
+rm -f huge_vertices.gltf huge_indices.gltf
+
 # --- Only regular files are read: a FIFO would block for ever.
 mkfifo pipe.exr
 OUT="$(timeout 20 "$DFXTOOL" pipe.exr -o out.exr 2>&1)"; RC=$?

@@ -13,6 +13,8 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
 
+#include <zlib.h>
+
 #include <dfx/budget.h>
 #include <dfx/color.h>
 #include <dfx/finite.h>
@@ -196,6 +198,55 @@ TEST(InputFiles, APngChunkLongerThanTheFileIsRefusedBeforeLibpngAllocatesIt)
                     "2147483632 bytes but the file has "),
         std::string::npos)
         << why;
+}
+
+TEST(InputFiles, APngWhoseRowsStopHalfWayIsAnErrorAndLeaksNothingOfOurs)
+{
+    // Every chunk whole (lengths and CRCs right, so the chunk walk lets it
+    // pass) but the IDAT data cut to half: libpng runs out of image data in
+    // the row reads and reports it through OIIO's error path. Under the
+    // sanitizer build LeakSanitizer checks this test (scripts/sanitizers/
+    // lsan.supp names the one allocation OIIO 2.4 itself loses there).
+    TempDir dir;
+    const std::string full = (dir.path / "full.png").string();
+    OIIO::ImageBuf image(OIIO::ImageSpec(256, 256, 3, OIIO::TypeUInt8));
+    const float top[3] = { 0, 0, 0 }, bottom[3] = { 1, 1, 1 };
+    ASSERT_TRUE(OIIO::ImageBufAlgo::fill(image, top, bottom));
+    ASSERT_TRUE(image.write(full));
+    const std::string d = read_text(full);
+    std::string out = d.substr(0, 8);
+    for (size_t i = 8; i + 12 <= d.size();) {
+        const auto byte = [&](size_t k) { return uint32_t(uint8_t(d[k])); };
+        const uint32_t n = byte(i) << 24 | byte(i + 1) << 16 | byte(i + 2) << 8 | byte(i + 3);
+        const std::string kind = d.substr(i + 4, 4);
+        std::string data = d.substr(i + 8, n);
+        if (kind == "IDAT")
+            data.resize(data.size() / 2);
+        const std::string sealed = kind + data;
+        const uint32_t crc = uint32_t(
+            crc32(0L, reinterpret_cast<const Bytef*>(sealed.data()), uInt(sealed.size())));
+        const auto put32 = [&out](uint32_t v) {
+            const char b[4] = { char(v >> 24), char(v >> 16), char(v >> 8), char(v) };
+            out.append(b, 4);
+        };
+        put32(uint32_t(data.size()));
+        out += sealed;
+        put32(crc);
+        i += 12 + n;
+    }
+    const std::string cut = (dir.path / "short_rows.png").string();
+    write_text(cut, out);
+    std::string why;
+    EXPECT_TRUE(check_image_header(cut, &why)) << why; // the header is whole
+    std::string config_error;
+    auto color = ColorContext::create("", &config_error);
+    ASSERT_TRUE(color) << config_error;
+    Item item;
+    EXPECT_FALSE(read_item(cut, *color, "", item, &why));
+    EXPECT_NE(why.find("cannot read '" + cut + "': PNG read error: Not enough image data"),
+        std::string::npos)
+        << why;
+    EXPECT_TRUE(read_item(full, *color, "", item, &why)) << why;
 }
 
 TEST(InputFiles, AnExrAttributeLongerThanTheFileIsRefusedBeforeOpenExrAllocatesIt)

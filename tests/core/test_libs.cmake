@@ -13,3 +13,6 @@ target_compile_definitions(${target} PRIVATE DFX_TEST_BAD_PLUGIN_DIR="${_bad}")
 file(COPY ${CMAKE_CURRENT_SOURCE_DIR}/core/fixtures/text_file.so DESTINATION ${_bad})
 # The ray-tracing library (raytrace_test.cpp).
 target_link_libraries(${target} PRIVATE dfx_raytrace)
+# zlib's crc32 re-seals the chunks of a PNG cut short on purpose (hardening_test.cpp).
+find_package(ZLIB REQUIRED)
+target_link_libraries(${target} PRIVATE ZLIB::ZLIB)

@@ -286,6 +286,8 @@ png_chunk_problem(const std::string& path)
             | (std::uint64_t(header[1]) << 16) | (std::uint64_t(header[2]) << 8)
             | std::uint64_t(header[3]);
         const std::string type(reinterpret_cast<const char*>(header + 4), 4);
+        if (at == 8 && type != "IHDR")
+            return "the PNG's first chunk is '" + type + "', not IHDR (corrupt)";
         const std::uint64_t left = std::uint64_t(size - at - 8);
         // Data plus its 4-byte CRC; the PNG limit on a length is 2^31 - 1.
         if (length > 0x7fffffffu || length + 4 > left)
@@ -296,7 +298,16 @@ png_chunk_problem(const std::string& path)
             return {};
         at += std::streamoff(12 + length);
     }
-    return {}; // a missing IEND is the reader's to report (truncated rows)
+    // A file that ends before a whole IHDR, or inside a chunk's 8-byte header:
+    // refused here, not in libpng's reads (OIIO 2.4 loses an error string
+    // when libpng's read callback hits the end and jumps out of it).
+    if (at == 8)
+        return "the PNG ends after its signature (truncated)";
+    if (at < size)
+        return "the PNG ends inside a chunk header at byte " + std::to_string(at) + " (truncated)";
+    // Whole chunks but no IEND: cut at a chunk boundary (libpng would read
+    // past the end, the same lost string).
+    return "the PNG has no IEND chunk after byte " + std::to_string(at) + " (truncated)";
 }
 
 /// The same for an OpenEXR header: every attribute's declared size must fit in

@@ -249,6 +249,40 @@ TEST(InputFiles, APngWhoseRowsStopHalfWayIsAnErrorAndLeaksNothingOfOurs)
     EXPECT_TRUE(read_item(full, *color, "", item, &why)) << why;
 }
 
+TEST(InputFiles, APngCutAtOrInsideAChunkHeaderIsRefusedByTheChunkWalk)
+{
+    // Cut where libpng's read callback would hit the end of the file (in
+    // the signature's wake, inside a chunk header, at a chunk boundary before
+    // IEND): OIIO 2.4 loses an error string when libpng jumps out of that
+    // callback (LeakSanitizer found it by fuzzing), so the walk refuses these
+    // files before libpng opens them.
+    TempDir dir;
+    const std::string full = (dir.path / "full.png").string();
+    ASSERT_TRUE(OIIO::ImageBuf(OIIO::ImageSpec(8, 4, 3, OIIO::TypeUInt8)).write(full));
+    const std::string d = read_text(full);
+    ASSERT_EQ(d.substr(d.size() - 8, 4), "IEND");
+    const struct {
+        size_t keep;
+        std::string expected;
+    } cases[] = {
+        { 12, "the PNG ends after its signature (truncated)" },
+        { 8, "the PNG ends after its signature (truncated)" },
+        { 33 + 4, "the PNG ends inside a chunk header at byte 33 (truncated)" },
+        { d.size() - 12,
+            "the PNG has no IEND chunk after byte " + std::to_string(d.size() - 12)
+                + " (truncated)" },
+    };
+    for (const auto& c : cases) {
+        const std::string cut = (dir.path / ("cut" + std::to_string(c.keep) + ".png")).string();
+        write_text(cut, d.substr(0, c.keep));
+        std::string why;
+        EXPECT_FALSE(check_image_header(cut, &why)) << c.keep;
+        EXPECT_EQ(why, "cannot read '" + cut + "': " + c.expected);
+    }
+    std::string why;
+    EXPECT_TRUE(check_image_header(full, &why)) << why;
+}
+
 TEST(InputFiles, AnExrAttributeLongerThanTheFileIsRefusedBeforeOpenExrAllocatesIt)
 {
     TempDir dir;

@@ -316,8 +316,10 @@ png_chunk_problem(const std::string& path)
 /// version, then per part "name\0 type\0 int32 size, value" until an empty
 /// name; a multi-part file's list of headers ends with a second empty name.
 static std::string
-exr_header_problem(const std::string& path)
+exr_header_problem(const std::string& path, double& declared_bytes, std::string& sizes)
 {
+    declared_bytes = 0;
+    sizes.clear();
     std::ifstream f(path, std::ios::binary | std::ios::ate);
     const std::streamoff size = f.tellg();
     f.seekg(0);
@@ -337,8 +339,34 @@ exr_header_problem(const std::string& path)
         }
         return false;
     };
+    // What each part's header declares: its data window, tile size and
+    // channels (4 bytes a value as float + the file's own 2 or 4), summed
+    // over the parts into declared_bytes before OpenEXR allocates its line
+    // or tile buffers from them.
+    auto read_int32 = [&](std::int64_t& v) {
+        unsigned char b[4];
+        if (!f.read(reinterpret_cast<char*>(b), 4))
+            return false;
+        v = std::int32_t(std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8 | std::uint32_t(b[2]) << 16
+            | std::uint32_t(b[3]) << 24);
+        return true;
+    };
+    auto part_bytes = [&](std::int64_t w, std::int64_t h, std::int64_t tile_w, std::int64_t tile_h,
+                          int nch, double per_pixel) {
+        const double window
+            = double(std::max<std::int64_t>(w, 0)) * double(std::max<std::int64_t>(h, 0)),
+            tile
+            = double(std::max<std::int64_t>(tile_w, 0)) * double(std::max<std::int64_t>(tile_h, 0));
+        if (sizes.empty())
+            sizes
+                = OIIO::Strutil::fmt::format("{}x{}, {} channel{}", w, h, nch, nch == 1 ? "" : "s");
+        return std::max(window, tile) * per_pixel;
+    };
     for (int part = 0; part < 1 << 16; ++part) {
         std::string name, type;
+        std::int64_t w = 0, h = 0, tile_w = 0, tile_h = 0;
+        int nch = 0;
+        double per_pixel = 0;
         if (!read_string(name))
             return "the OpenEXR header is truncated or corrupt (an attribute name runs past the "
                    "end of the file or beyond 255 characters)";
@@ -360,12 +388,38 @@ exr_header_problem(const std::string& path)
                 return "the OpenEXR attribute '" + name + "' (" + type + ") declares "
                     + std::to_string(declared) + " bytes but the file has " + std::to_string(left)
                     + " left (truncated or corrupt)";
-            f.seekg(declared, std::ios::cur);
+            const std::streamoff value_at = f.tellg();
+            std::int64_t a = 0, b = 0, c = 0, d = 0;
+            if (name == "dataWindow" && type == "box2i" && declared == 16 && read_int32(a)
+                && read_int32(b) && read_int32(c) && read_int32(d)) {
+                w = c - a + 1, h = d - b + 1;
+                if (w <= 0 || h <= 0)
+                    return "the OpenEXR data window (" + std::to_string(a) + "," + std::to_string(b)
+                        + ")-(" + std::to_string(c) + "," + std::to_string(d)
+                        + ") is empty or inverted (corrupt)";
+            } else if (name == "tiles" && type == "tiledesc" && declared == 9 && read_int32(a)
+                && read_int32(b)) {
+                tile_w = std::uint32_t(a), tile_h = std::uint32_t(b);
+            } else if (name == "channels" && type == "chlist") {
+                // name\0, pixel type (int32: 0 uint, 1 half, 2 float), 12 more bytes; then \0.
+                std::string channel;
+                while (
+                    f.tellg() < value_at + declared && read_string(channel) && !channel.empty()) {
+                    if (!read_int32(a))
+                        break;
+                    ++nch;
+                    per_pixel += 4.0 + (a == 1 ? 2.0 : 4.0);
+                    f.seekg(12, std::ios::cur);
+                }
+            }
+            f.clear();
+            f.seekg(value_at + declared);
             if (!read_string(name))
                 return "the OpenEXR header is truncated or corrupt";
             if (name.empty())
                 break; // end of this part's header
         }
+        declared_bytes += part_bytes(w, h, tile_w, tile_h, nch, per_pixel);
         if (!multipart)
             return {};
     }
@@ -452,8 +506,14 @@ check_image_header(const std::string& path, std::string* error)
     };
     if (const std::string png = png_chunk_problem(path); !png.empty())
         return fail("cannot read '" + path + "': " + png);
-    if (const std::string exr = exr_header_problem(path); !exr.empty())
+    double exr_bytes = 0;
+    std::string exr_sizes;
+    if (const std::string exr = exr_header_problem(path, exr_bytes, exr_sizes); !exr.empty())
         return fail("cannot read '" + path + "': " + exr);
+    // OpenEXR allocates line or tile buffers from the header as it opens.
+    if (std::string why; exr_bytes > 0
+        && !check_memory(exr_bytes, "reading '" + path + "' (" + exr_sizes + ", as float)", &why))
+        return fail(why);
     // OIIO's own size limit (limits:imagesize_MB) would answer first for the
     // largest headers, with advice to raise an attribute no user can reach:
     // lifted for this open, the budget below decides and says so.

@@ -496,6 +496,21 @@ image_reader_format(const std::string& path, std::string* error)
     return {};
 }
 
+// A GIF's logical screen (uint16 width and height after the signature):
+// OpenImageIO 2.4's GIF reader allocates an RGBA canvas of it as it opens,
+// with its byte count in an int. 0 when the file is not a GIF.
+static double
+gif_screen_pixels(const std::string& path, int& width, int& height)
+{
+    std::ifstream f(path, std::ios::binary);
+    unsigned char b[10] = {};
+    if (!f.read(reinterpret_cast<char*>(b), 10)
+        || (std::memcmp(b, "GIF87a", 6) != 0 && std::memcmp(b, "GIF89a", 6) != 0))
+        return 0;
+    width = b[6] | b[7] << 8, height = b[8] | b[9] << 8;
+    return double(width) * double(height);
+}
+
 bool
 check_image_header(const std::string& path, std::string* error)
 {
@@ -510,6 +525,16 @@ check_image_header(const std::string& path, std::string* error)
     std::string exr_sizes;
     if (const std::string exr = exr_header_problem(path, exr_bytes, exr_sizes); !exr.empty())
         return fail("cannot read '" + path + "': " + exr);
+    int gif_w = 0, gif_h = 0;
+    if (const double pixels = gif_screen_pixels(path, gif_w, gif_h); pixels > 0) {
+        const std::string screen = std::to_string(gif_w) + "x" + std::to_string(gif_h);
+        if (pixels * 4 > double(std::numeric_limits<int>::max()))
+            return fail("cannot read '" + path + "': its GIF screen of " + screen
+                + " pixels is more than OpenImageIO's GIF reader can hold (2 GiB of RGBA)");
+        if (std::string why; !check_memory(pixels * 4 * (4 + 1),
+                "reading '" + path + "' (" + screen + ", 4 channels, as float)", &why))
+            return fail(why);
+    }
     // OpenEXR allocates line or tile buffers from the header as it opens.
     if (std::string why; exr_bytes > 0
         && !check_memory(exr_bytes, "reading '" + path + "' (" + exr_sizes + ", as float)", &why))
@@ -588,9 +613,38 @@ read_item(const std::string& path, const ColorContext& color,
     return read_item(path, color, options, out, error, nullptr);
 }
 
+namespace {
+
+bool read_item_unguarded(const std::string& path, const ColorContext& color,
+    const ReadOptions& options, Item& out, std::string* error, std::vector<std::string>* warnings);
+
+} // namespace
+
 bool
 read_item(const std::string& path, const ColorContext& color, const ReadOptions& options, Item& out,
     std::string* error, std::vector<std::string>* warnings)
+{
+    // A reader that throws (OpenImageIO 2.4's GIF reader on a hostile
+    // screen size, an importer running out of memory) is an error naming the
+    // file, not the end of the process.
+    try {
+        return read_item_unguarded(path, color, options, out, error, warnings);
+    } catch (const std::exception& e) {
+        if (error)
+            *error = "cannot read '" + path + "': the reader failed (" + e.what() + ")";
+    } catch (...) {
+        if (error)
+            *error = "cannot read '" + path + "': the reader failed (an unknown exception)";
+    }
+    out = Item();
+    return false;
+}
+
+namespace {
+
+bool
+read_item_unguarded(const std::string& path, const ColorContext& color, const ReadOptions& options,
+    Item& out, std::string* error, std::vector<std::string>* warnings)
 {
     auto fail = [&](const std::string& why) {
         if (error)
@@ -677,6 +731,8 @@ read_item(const std::string& path, const ColorContext& color, const ReadOptions&
     out.source = path;
     return true;
 }
+
+} // namespace
 
 bool
 read_item(const std::string& path, const ColorContext& color,

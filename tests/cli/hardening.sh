@@ -167,6 +167,20 @@ run_dfx full.png -o ref.exr
 idiff -q -fail 0 out.exr ref.exr > /dev/null 2>&1 && pass || fail "the mislabelled PNG's pixels differ from the PNG's"
 rm -f out.exr ref.exr noise.png noext mislabelled.jpg
 
+# A GIF whose screen is 44860x42985 (the image fuzzer's find: OpenImageIO 2.4's GIF
+# reader threw std::length_error out of its open and dfxtool aborted), as .gif and,
+# found by its first bytes, as .png.
+echo 'AUdJRjg3YTyv6acAAAABAGAwACGksAlvRkZzAAAAaT0wLDAsUE5HDQoaCgAAAA1JSERSAAAACAAAAAQIAgAAADyv6acAAAABAGAwACGksAlvRkZzAAAAaT0wLDAsMHRvbQ==' \
+  | base64 -d | tail -c +2 > hostile.gif
+cp hostile.gif hostile_gif.png
+for f in hostile.gif hostile_gif.png; do
+  run_dfx "$f" -o out.exr
+  expect_rc 1 "hostile GIF screen ($f)"; expect_no_signal "hostile GIF screen ($f)"
+  expect_out "cannot read '$f': its GIF screen of 44860x42985 pixels is more than OpenImageIO's GIF reader can hold" "hostile GIF message ($f)"
+  expect_no_file out.exr "hostile GIF ($f)"
+done
+rm -f hostile.gif hostile_gif.png
+
 # --- Frames: checked integers, no overflow, no huge lists.
 run_dfx --frames 2147483647 a.exr -o "f_#.exr"
 expect_rc 0 "--frames INT_MAX"; [ -f f_2147483647.exr ] && pass || fail "--frames 2147483647 did not write frame 2147483647"

@@ -3,11 +3,8 @@
 // truncation) -> the operators' input checks: proxy layout, the NaN scan,
 // the lat-long check and the differential composite's checks.
 // The first byte picks the extension the bytes are read as.
-#include <unistd.h>
-
 #include <cstddef>
 #include <cstdint>
-#include <cstdio>
 #include <memory>
 #include <string>
 
@@ -20,6 +17,7 @@
 #include <dfx/proxy_surface.h>
 
 #include "differential_composite.h"
+#include "fuzz_file.h"
 
 extern "C" int
 LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
@@ -32,19 +30,16 @@ LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
         std::string why;
         return dfx::ColorContext::create("", &why);
     }();
-    if (!color || size < 1)
+    if (!color)
         return 0;
-    static const char* exts[] = { ".exr", ".png", ".jpg", ".tif", ".hdr", ".bmp", ".tga", ".ppm" };
-    const std::string path = "/tmp/dfx_fuzz_image_" + std::to_string(getpid())
-        + exts[data[0] % (sizeof(exts) / sizeof(exts[0]))];
-    FILE* f = std::fopen(path.c_str(), "wb");
-    if (!f)
+    static const char* const exts[]
+        = { ".exr", ".png", ".jpg", ".tif", ".hdr", ".bmp", ".tga", ".ppm" };
+    const dfx_fuzz::InputFile file("dfx_fuzz_image", exts, data, size);
+    if (!file.ok())
         return 0;
-    std::fwrite(data + 1, 1, size - 1, f);
-    std::fclose(f);
     dfx::Item item;
     std::string why;
-    if (dfx::read_item(path, *color, "", item, &why) && dfx::ensure_float_data(item, &why)) {
+    if (dfx::read_item(file.path(), *color, "", item, &why) && dfx::ensure_float_data(item, &why)) {
         const OIIO::ImageBuf& image = *item.image;
         (void)dfx::find_non_finite(image, {}, 1);
         (void)dfx::check_latlong_panorama(image, "fuzz", &why);
@@ -53,6 +48,5 @@ LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
         OIIO::ImageBuf out;
         (void)dfx::differential_composite(out, image, image, image, image, {}, {}, 1);
     }
-    std::remove(path.c_str());
     return 0;
 }

@@ -3,15 +3,14 @@
 // header against the body and the budget), Open Asset Import, the scene graph
 // walk, welding and check_mesh. The first byte picks the extension the bytes
 // are read as.
-#include <unistd.h>
-
 #include <cstddef>
 #include <cstdint>
-#include <cstdio>
 #include <string>
 
 #include <dfx/budget.h>
 #include <dfx/mesh.h>
+
+#include "fuzz_file.h"
 
 extern "C" int
 LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
@@ -21,19 +20,12 @@ LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
         return true;
     }();
     (void)budget_set;
-    if (size < 1)
+    static const char* const exts[] = { ".obj", ".ply", ".gltf", ".glb" };
+    const dfx_fuzz::InputFile file("dfx_fuzz_mesh", exts, data, size);
+    if (!file.ok())
         return 0;
-    static const char* exts[] = { ".obj", ".ply", ".gltf", ".glb" };
-    const std::string path = "/tmp/dfx_fuzz_mesh_" + std::to_string(getpid())
-        + exts[data[0] % (sizeof(exts) / sizeof(exts[0]))];
-    FILE* f = std::fopen(path.c_str(), "wb");
-    if (!f)
-        return 0;
-    std::fwrite(data + 1, 1, size - 1, f);
-    std::fclose(f);
     dfx::MeshList meshes;
     std::string why;
-    (void)dfx::read_meshes(path, meshes, &why, dfx::MeshFrame::YUp);
-    std::remove(path.c_str());
+    (void)dfx::read_meshes(file.path(), meshes, &why, dfx::MeshFrame::YUp);
     return 0;
 }

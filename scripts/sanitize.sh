@@ -22,8 +22,8 @@
 # comparisons (*Cycles*: the minutes go to Blender) and the Slurm farm test
 # (daemons); and three StrokeSolveRecovery cases that run the solver the
 # others run, for many more iterations (10-20 minutes under the sanitizers).
-# The plain build's suite runs all of them. The CLI cases run without
-# LeakSanitizer (below; not yet understood, README known limits).
+# The plain build's suite runs all of them. LeakSanitizer checks every test
+# that runs, the CLI cases included (see intercept_tls_get_addr below).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 what="${1:-all}"
@@ -47,16 +47,18 @@ cmake --build build-san -j"$jobs"
 [ "$what" = "build" ] && exit 0
 
 supp="$PWD/scripts/sanitizers"
-export ASAN_OPTIONS="halt_on_error=1:abort_on_error=0:detect_leaks=1:strict_init_order=1:suppressions=$supp/asan.supp"
+# intercept_tls_get_addr=0: the sanitizer runtime of LLVM 14 (up to 16) takes a dynamic
+# TLS block whose address happens to be sizeof(a glibc 2.19 TLS header) past a page
+# boundary for such a header and reads a range from it; LeakSanitizer's tracer then
+# dies at exit ("Tracer caught signal 11", "has encountered a fatal error") — after
+# dfxtool renders, with Embree's and TBB's threads about. Off, LeakSanitizer does not
+# scan dynamic TLS blocks (a block held only from one would be reported, not missed).
+export ASAN_OPTIONS="halt_on_error=1:abort_on_error=0:detect_leaks=1:strict_init_order=1:intercept_tls_get_addr=0:suppressions=$supp/asan.supp"
 export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:suppressions=$supp/ubsan.supp"
 skip='^(format|python_.*|cli_farm_slurm)$|Cycles|StrokeSolveRecovery\.(ObjectiveNeverIncreases|StopsByThresholdOrCap|BoundsHold)$'
-# The GoogleTest programs with LeakSanitizer; the CLI cases (dfxtool) without it:
-# after a render in dfxtool, LeakSanitizer's own tracer dies at exit ("has
-# encountered a fatal error", a failure of the checker, not a report).
-ctest --test-dir build-san --output-on-failure -j"$jobs" -E "$skip|^cli_"
-ASAN_OPTIONS="${ASAN_OPTIONS/detect_leaks=1/detect_leaks=0}" \
-  ctest --test-dir build-san --output-on-failure -j"$jobs" -R '^cli_' -E "$skip"
+# Every GoogleTest program and CLI case, with LeakSanitizer.
+ctest --test-dir build-san --output-on-failure -j"$jobs" -E "$skip"
 # The main job, as the README runs it, with the sanitized host and plugins.
 DFXTOOL="$PWD/build-san/bin/dfxtool" DFX_PLUGIN_PATH="$PWD/build-san/lib/dfx/plugins" \
   DFX_DEMO_OUT="$PWD/build-san/demo" bash samples/run_demo.sh

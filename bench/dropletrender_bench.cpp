@@ -224,7 +224,7 @@ render_scene_main(int argc, char** argv)
     float sun_scale = 1, sky_scale = 1; // scene c: scale the sun / the sky
     float sun_diameter = -1, photons = -1, caustic_radius = -1;
     float focus = -1, aperture = -1; // thin lens: focus distance, lens radius (metres)
-    int env_filter = -1, water_rays = -1, threads = 0;
+    int env_filter = -1, water_rays = -1, threads = 0, backplate = -1;
     bool caustics = true, glints = true, env_occlusion = true, shadows = true;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -264,6 +264,8 @@ render_scene_main(int argc, char** argv)
             margin = float(std::atof(v));
         else if (const char* v = value("--env-filter="))
             env_filter = std::atoi(v);
+        else if (const char* v = value("--backplate="))
+            backplate = std::atoi(v);
         else if (const char* v = value("--water-rays="))
             water_rays = std::atoi(v);
         else if (const char* v = value("--threads="))
@@ -317,6 +319,8 @@ render_scene_main(int argc, char** argv)
         settings.photons = photons;
     if (env_filter >= 0)
         settings.env_filter = env_filter != 0;
+    if (backplate >= 0)
+        settings.backplate = backplate != 0;
     if (water_rays > 0)
         settings.water_rays = water_rays;
     if (caustic_radius >= 0)

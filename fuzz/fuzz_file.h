@@ -16,7 +16,7 @@ namespace dfx_fuzz {
 class InputFile {
 public:
     /// `exts`: the extensions (with the dot) the first byte chooses among.
-    template<size_t N>
+    template <size_t N>
     InputFile(const char* stem, const char* const (&exts)[N], const uint8_t* data, size_t size)
     {
         if (size < 1)

@@ -225,8 +225,10 @@ mesh_file_problem(const std::string& path)
         return {};
     std::ifstream in(path, std::ios::binary);
     std::string line;
+    // Open Asset Import also takes a first line that only starts with "ply"
+    // (the mesh fuzzer's "ply\xcc") and then reads such a header for ever.
     if (!std::getline(in, line) || OIIO::Strutil::strip(line) != "ply")
-        return {}; // not PLY at all: the importer says so
+        return "the first line of a PLY file must be 'ply' (not a PLY file, or corrupt)";
     bool binary = false;
     double records = 0, body_bytes = 0; // the least the declared elements need
     double element_count = 0, element_bytes = 0;

@@ -84,6 +84,13 @@ OUT="$(timeout 60 "$DFXTOOL" noend.ply -o out.obj 2>&1)"; RC=$?
 expect_rc 1 "PLY without end_header"
 expect_out "cannot read 'noend.ply': the PLY header has no end_header line" "PLY without end_header message"
 expect_no_file out.obj "PLY without end_header"
+# A first line that only starts with "ply" (the mesh fuzzer's second find: the same hang).
+printf 'ply\xcc\nformat ascii 1.0\nelement vertex 4\nproperty float x\n' > badmagic.ply
+OUT="$(timeout 60 "$DFXTOOL" badmagic.ply -o out.obj 2>&1)"; RC=$?
+expect_rc 1 "PLY whose first line is not 'ply'"
+expect_out "cannot read 'badmagic.ply': the first line of a PLY file must be 'ply'" "PLY first line message"
+expect_no_file out.obj "PLY whose first line is not 'ply'"
+rm -f badmagic.ply noend.ply
 
 # A glTF whose accessors declare 10^9 vertices (2·10^9 indices) in a 42-byte buffer:
 # Open Asset Import's glTF 2 reader checks each accessor against its buffer view

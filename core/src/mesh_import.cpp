@@ -302,8 +302,26 @@ read_meshes(const std::string& path, MeshList& meshes, std::string* error, MeshF
     // three corners after triangulation.
     importer.SetPropertyInteger(
         AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-    const aiScene* scene = importer.ReadFile(
-        path, aiProcess_Triangulate | aiProcess_SortByPType | aiProcess_ValidateDataStructure);
+    const aiScene* scene = importer.ReadFile(path, aiProcess_ValidateDataStructure);
+    if (!scene)
+        return fail(importer.GetErrorString());
+    // Debian's Open Asset Import aborts the process on an internal assertion
+    // when triangulating a face with no corners or corners beyond the mesh
+    // (the mesh fuzzer's third find): such faces are refused first.
+    for (unsigned i = 0; i < scene->mNumMeshes; ++i) {
+        const aiMesh* m = scene->mMeshes[i];
+        for (unsigned f = 0; m && f < m->mNumFaces; ++f) {
+            const aiFace& face = m->mFaces[f];
+            bool bad = face.mNumIndices == 0 || !face.mIndices;
+            for (unsigned c = 0; !bad && c < face.mNumIndices; ++c)
+                bad = face.mIndices[c] >= m->mNumVertices;
+            if (bad)
+                return fail("face " + std::to_string(f) + " of mesh " + std::to_string(i)
+                    + " has no corners or a corner beyond its " + std::to_string(m->mNumVertices)
+                    + " vertices (corrupt)");
+        }
+    }
+    scene = importer.ApplyPostProcessing(aiProcess_Triangulate | aiProcess_SortByPType);
     if (!scene)
         return fail(importer.GetErrorString());
     if (!scene->mRootNode || scene->mNumMeshes == 0)

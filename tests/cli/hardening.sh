@@ -91,6 +91,14 @@ expect_rc 1 "PLY whose first line is not 'ply'"
 expect_out "cannot read 'badmagic.ply': the first line of a PLY file must be 'ply'" "PLY first line message"
 expect_no_file out.obj "PLY whose first line is not 'ply'"
 rm -f badmagic.ply noend.ply
+# Faces whose corners are garbage (the mesh fuzzer's third find): Debian's Open Asset
+# Import aborted the process on an assertion in its triangulation.
+echo 'cGx5CmZvcm1hdCBhc2NpaSAxLjAKZWxlbWVudHkKZm9ybWF0IGFzY2lpIDEuMAplbGVtZW50IHZlcnRleCA0CnByb3BlcnR5IGZsb2F0IHgKcHJvcC5ydHkgZmxvYXQgeQpwcm9wZXJ0eSBmbG9hdCB6CmVsZW1lbnQgZmFjZSA0CnByb3BlcnR5IGxpc3QgdWNoYXIgaW50IHZlcnRleF9pbmRpY2VzCmVuZF9oZWFkZXIKMCAwIDAKMSAwIDAKMCAxIDAKMAAAf//8xlLpIDMK' | base64 -d > badface.ply
+OUT="$(timeout 60 "$DFXTOOL" badface.ply -o out.obj 2>&1)"; RC=$?
+expect_rc 1 "PLY with garbage faces"; expect_no_signal "PLY with garbage faces"
+expect_out "cannot read 'badface.ply': face 0 of mesh 0 has no corners or a corner beyond its 4 vertices" "PLY garbage faces message"
+expect_no_file out.obj "PLY with garbage faces"
+rm -f badface.ply
 
 # A glTF whose accessors declare 10^9 vertices (2·10^9 indices) in a 42-byte buffer:
 # Open Asset Import's glTF 2 reader checks each accessor against its buffer view

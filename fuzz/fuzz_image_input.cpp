@@ -23,10 +23,12 @@ extern "C" int
 LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
 {
     static std::unique_ptr<dfx::ColorContext> color = [] {
-        // A small budget: the header check refuses what it must refuse all
+        // A small budget (1 MiB): the header check refuses what it must refuse all
         // the same, and what is read stays small enough to decode quickly
-        // (an 8-bit PNG of 65 kB may declare 256 MB of pixels).
-        dfx::set_memory_budget(std::uint64_t(16) << 20, "fuzzing");
+        // (an 8-bit PNG of 65 kB may declare 256 MB of pixels). Most of the time
+        // per input goes to pixels (the buffers' page faults, the NaN scans), so
+        // a smaller budget buys executions, not lost code paths.
+        dfx::set_memory_budget(std::uint64_t(1) << 20, "fuzzing");
         std::string why;
         return dfx::ColorContext::create("", &why);
     }();

@@ -701,11 +701,36 @@ read_item_unguarded(const std::string& path, const ColorContext& color, const Re
             "'{}' has {} subimages (parts); only subimage {} is read (select another with "
             "--subimage N or NAME)",
             path, nsubimages, subimage));
-    const bool read_ok = buf->read(subimage, 0, /*force=*/true, OIIO::TypeFloat);
+    // Pixels are read as float. OIIO's converting read of scanlines goes
+    // through a scratch buffer of about 64 MiB whatever the image's size
+    // (ImageInput::read_scanlines; ImageBuf::read always asks for a type, so
+    // it always converts): an image whose file pixels take less than that is
+    // read in the file's type by its reader and converted after, which peaks
+    // no higher and allocates only what the image needs (under
+    // AddressSanitizer the large allocation was most of a read's time).
+    bool read_ok = false;
+    std::shared_ptr<ImageBuf> file_pixels;
+    if (buf->init_spec(path, subimage, 0)) {
+        const OIIO::ImageSpec& file_spec = buf->nativespec();
+        if (file_spec.format != OIIO::TypeFloat && file_spec.channelformats.empty()
+            && !file_spec.deep && file_spec.image_bytes(true) <= (std::uint64_t(1) << 26)) {
+            file_pixels = std::make_shared<ImageBuf>(path, file_spec, OIIO::InitializePixels::No);
+            auto in = OIIO::ImageInput::open(path);
+            read_ok = in
+                && in->read_image(subimage, 0, 0, file_spec.nchannels, TypeDesc::UNKNOWN,
+                    file_pixels->localpixels());
+            if (in && in->has_error())
+                file_pixels->errorfmt("{}", in->geterror());
+        }
+    }
+    if (!file_pixels)
+        read_ok = buf->read(subimage, 0, /*force=*/true, OIIO::TypeFloat);
     // Readers report truncated or corrupt data (a JPEG cut short, a PNG whose
     // rows stop early) as errors on the buffer or the global OIIO error, and
     // may still return true: either is an error here.
-    std::string oiio_error = buf->has_error() ? buf->geterror() : std::string();
+    std::string oiio_error = file_pixels
+        ? (file_pixels->has_error() ? file_pixels->geterror() : std::string())
+        : (buf->has_error() ? buf->geterror() : std::string());
     const std::string global_error = OIIO::geterror();
     if (oiio_error.empty())
         oiio_error = global_error;
@@ -725,6 +750,16 @@ read_item_unguarded(const std::string& path, const ColorContext& color, const Re
     if (resolved.empty())
         return fail("'" + path + "': unknown colour space '" + wanted
             + "' (known: " + OIIO::Strutil::join(color.colorspace_names(), ", ") + ")");
+    if (file_pixels) {
+        // Same name and metadata as ImageBuf::read gives; float pixels (what
+        // OIIO's own conversion gives, bit for bit).
+        OIIO::ImageSpec float_spec = buf->spec();
+        float_spec.set_format(OIIO::TypeFloat);
+        auto converted = std::make_shared<ImageBuf>(path, float_spec, OIIO::InitializePixels::No);
+        if (!converted->copy_pixels(*file_pixels))
+            return fail("cannot read '" + path + "': " + converted->geterror());
+        buf = converted;
+    }
     out = Item();
     out.image = buf;
     out.colorspace = resolved;

@@ -260,6 +260,93 @@ jpeg_is_complete(const std::string& path)
     return false;
 }
 
+/// A JPEG's marker segments before its first scan, walked as libjpeg reads
+/// them: each must fit in the file, and an APP13 segment that OIIO 2.4 takes
+/// for Photoshop IPTC data must hold what OIIO reads from it. OIIO checks
+/// neither the segment's length against "Photoshop 3.0\0", "8BIM" and the
+/// resource header it reads at fixed offsets nor the IPTC block's declared
+/// size against the segment, and reads past the end of libjpeg's copy of the
+/// segment (found by fuzz_image_input, under AddressSanitizer). Empty when the
+/// file is not a JPEG or its segments are sound; else the reason.
+static std::string
+jpeg_segment_problem(const std::string& path)
+{
+    std::ifstream f(path, std::ios::binary);
+    const std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    auto byte = [&](size_t k) { return static_cast<unsigned char>(data[k]); };
+    if (data.size() < 2 || byte(0) != 0xFF || byte(1) != 0xD8)
+        return {};
+    size_t at = 2;
+    while (at + 1 < data.size()) {
+        // libjpeg skips what lies between segments (with a warning) up to the
+        // next FF that a marker code follows; FF fill bytes before a code.
+        if (byte(at) != 0xFF) {
+            ++at;
+            continue;
+        }
+        size_t m = at + 1;
+        while (m < data.size() && byte(m) == 0xFF)
+            ++m;
+        if (m >= data.size())
+            return {};
+        const unsigned char marker = byte(m);
+        if (marker == 0x00) { // a stuffed FF 00 is not a marker
+            at = m + 1;
+            continue;
+        }
+        if (marker == 0xDA || marker == 0xD9) // start of scan, end of image
+            return {};
+        if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) {
+            at = m + 1;
+            continue;
+        }
+        if (m + 2 >= data.size())
+            return "the JPEG ends inside the marker FF"
+                + OIIO::Strutil::fmt::format("{:02X}", marker) + " at byte " + std::to_string(at)
+                + " (truncated)";
+        const size_t length = (size_t(byte(m + 1)) << 8) | byte(m + 2);
+        const size_t left = data.size() - (m + 1);
+        const std::string name = OIIO::Strutil::fmt::format("FF{:02X}", marker);
+        if (length < 2 || length > left)
+            return "the JPEG segment " + name + " at byte " + std::to_string(at) + " declares "
+                + std::to_string(length) + " bytes but the file has " + std::to_string(left)
+                + " left (truncated or corrupt)";
+        if (marker == 0xED) { // APP13
+            const std::string segment = data.substr(m + 3, length - 2);
+            static const std::string photoshop("Photoshop 3.0\0", 14), bim("8BIM");
+            const std::string where = "the JPEG's APP13 segment at byte " + std::to_string(at);
+            // OIIO compares with strcmp: a segment that matches as far as it goes
+            // without a NUL is read past its end.
+            const size_t head = std::min(segment.size(), photoshop.size());
+            if (segment.compare(0, head, photoshop, 0, head) == 0) {
+                if (segment.size() < photoshop.size())
+                    return where + " ends inside its 'Photoshop 3.0' tag (corrupt)";
+                const std::string rest = segment.substr(photoshop.size());
+                const size_t tag = std::min(rest.size(), bim.size());
+                if (rest.compare(0, tag, bim, 0, tag) == 0) {
+                    // "8BIM", resource type (2), padding (4), IPTC size (2)
+                    if (rest.size() < 6)
+                        return where + " ends inside its 8BIM resource header (corrupt)";
+                    const unsigned type = (unsigned(static_cast<unsigned char>(rest[4])) << 8)
+                        | static_cast<unsigned char>(rest[5]);
+                    if (type == 1028) {
+                        if (rest.size() < 12)
+                            return where + " ends inside its IPTC resource header (corrupt)";
+                        const size_t iptc = (size_t(static_cast<unsigned char>(rest[10])) << 8)
+                            | static_cast<unsigned char>(rest[11]);
+                        if (iptc > rest.size() - 12)
+                            return where + " declares " + std::to_string(iptc)
+                                + " bytes of IPTC metadata but holds "
+                                + std::to_string(rest.size() - 12) + " (corrupt)";
+                    }
+                }
+            }
+        }
+        at = m + 1 + length;
+    }
+    return {};
+}
+
 /// A PNG's chunks must each fit in the file: libpng allocates (and zeroes) a
 /// chunk's declared length before it finds the data missing, so a 357-byte
 /// file declaring a 2 GiB text chunk costs seconds and gigabytes inside the
@@ -521,6 +608,8 @@ check_image_header(const std::string& path, std::string* error)
     };
     if (const std::string png = png_chunk_problem(path); !png.empty())
         return fail("cannot read '" + path + "': " + png);
+    if (const std::string jpeg = jpeg_segment_problem(path); !jpeg.empty())
+        return fail("cannot read '" + path + "': " + jpeg);
     double exr_bytes = 0;
     std::string exr_sizes;
     if (const std::string exr = exr_header_problem(path, exr_bytes, exr_sizes); !exr.empty())

@@ -221,7 +221,35 @@ mesh_file_problem(const std::string& path)
     std::string why;
     if (!check_memory(16.0 * file_size, "'" + path + "' (" + format_bytes(file_size) + ")", &why))
         return why;
-    if (OIIO::Strutil::lower(fs::path(path).extension().string()) != ".ply")
+    // The contents must be what the extension says: Open Asset Import tries
+    // every importer it has on a file its extension's importer declines, so a
+    // PLY header named .gltf met the PLY importer's endless header read (the
+    // mesh fuzzer's fourth find) past every check below.
+    const std::string ext = OIIO::Strutil::lower(fs::path(path).extension().string());
+    std::string start(4, '\0');
+    {
+        std::ifstream head(path, std::ios::binary);
+        head.read(&start[0], 4);
+        start.resize(size_t(std::max<std::streamsize>(0, head.gcount())));
+    }
+    const bool looks_ply = start.size() >= 3 && OIIO::Strutil::iequals(start.substr(0, 3), "ply");
+    const bool looks_glb = start == "glTF";
+    if (looks_ply && ext != ".ply")
+        return "its contents are a PLY file, not " + ext + " data";
+    if (looks_glb && ext != ".glb")
+        return "its contents are a binary glTF (.glb) file, not " + ext + " data";
+    if (ext == ".glb" && !looks_glb)
+        return "a .glb file must start with 'glTF' (not a binary glTF file, or corrupt)";
+    if (ext == ".gltf") {
+        std::ifstream text(path, std::ios::binary);
+        char c = 0;
+        while (text.get(c) && (c == ' ' || c == '\t' || c == '\r' || c == '\n'))
+            ;
+        if (c != '{')
+            return "a .gltf file must be a JSON object, starting with '{' (not a glTF file, or "
+                   "corrupt)";
+    }
+    if (ext != ".ply")
         return {};
     std::ifstream in(path, std::ios::binary);
     std::string line;

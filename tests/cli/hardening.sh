@@ -90,6 +90,23 @@ OUT="$(timeout 60 "$DFXTOOL" badmagic.ply -o out.obj 2>&1)"; RC=$?
 expect_rc 1 "PLY whose first line is not 'ply'"
 expect_out "cannot read 'badmagic.ply': the first line of a PLY file must be 'ply'" "PLY first line message"
 expect_no_file out.obj "PLY whose first line is not 'ply'"
+# Contents that are not what the extension says (the mesh fuzzer's fourth find: the
+# PLY header above named .gltf, which Open Asset Import handed to its PLY importer
+# once the glTF one declined it, and the same endless read).
+cp noend.ply noend.gltf; cp noend.ply noend.obj
+printf 'glTF\x02\x00\x00\x00' > magic.gltf; printf '{"asset":{"version":"2.0"}}' > json.glb
+for f in noend.gltf noend.obj magic.gltf json.glb; do
+  case "$f" in
+    noend.*) want="its contents are a PLY file, not .${f##*.} data" ;;
+    magic.gltf) want="its contents are a binary glTF (.glb) file, not .gltf data" ;;
+    json.glb) want="a .glb file must start with 'glTF'" ;;
+  esac
+  OUT="$(timeout 60 "$DFXTOOL" "$f" -o out.obj 2>&1)"; RC=$?
+  expect_rc 1 "mesh contents against extension ($f)"; expect_no_signal "mesh contents ($f)"
+  expect_out "cannot read '$f': $want" "mesh contents message ($f)"
+  expect_no_file out.obj "mesh contents ($f)"
+done
+rm -f noend.gltf noend.obj magic.gltf json.glb
 rm -f badmagic.ply noend.ply
 # Faces whose corners are garbage (the mesh fuzzer's third find): Debian's Open Asset
 # Import aborted the process on an assertion in its triangulation.
@@ -195,6 +212,28 @@ for f in hostile.gif hostile_gif.png; do
   expect_no_file out.exr "hostile GIF ($f)"
 done
 rm -f hostile.gif hostile_gif.png
+
+# A JPEG whose APP13 (Photoshop IPTC) segment declares more IPTC bytes than it holds
+# (the image fuzzer's find: OpenImageIO 2.4 reads past its copy of the segment,
+# a heap overflow under AddressSanitizer), right after the start of image and after
+# bytes libjpeg skips to find it.
+oiiotool --pattern constant:color=0.2,0.4,0.6 16x16 3 -d uint8 -o small.jpg
+app13='\xff\xed\x00\x29Photoshop 3.0\x008BIM\x04\x04\x00\x00\x00\x00\x00\x78\x1c\x02\x78\x00\x73abcdefgh'
+{ head -c 2 small.jpg; printf "$app13"; tail -c +3 small.jpg; } > iptc_long.jpg
+{ head -c 2 small.jpg; printf 'skipped!'; printf "$app13"; tail -c +3 small.jpg; } > iptc_long_after_junk.jpg
+for f in iptc_long.jpg iptc_long_after_junk.jpg; do
+  run_dfx "$f" -o out.exr
+  expect_rc 1 "APP13 IPTC past its segment ($f)"; expect_no_signal "APP13 IPTC ($f)"
+  expect_out "cannot read '$f': the JPEG's APP13 segment at byte" "APP13 IPTC message ($f)"
+  expect_out "declares 120 bytes of IPTC metadata but holds 13 (corrupt)" "APP13 IPTC sizes ($f)"
+  expect_no_file out.exr "APP13 IPTC ($f)"
+done
+# The same segment with its true IPTC size reads, and its caption is kept.
+{ head -c 2 small.jpg; printf '\xff\xed\x00\x29Photoshop 3.0\x008BIM\x04\x04\x00\x00\x00\x00\x00\x0d\x1c\x02\x78\x00\x08abcdefgh'; tail -c +3 small.jpg; } > iptc_ok.jpg
+run_dfx iptc_ok.jpg -o out.exr
+expect_rc 0 "a sound APP13 IPTC segment reads"
+iinfo -v out.exr | grep -q 'IPTC:Caption: "abcdefgh"' && pass || fail "the sound IPTC caption was not kept"
+rm -f small.jpg iptc_long.jpg iptc_long_after_junk.jpg iptc_ok.jpg out.exr
 
 # --- Frames: checked integers, no overflow, no huge lists.
 run_dfx --frames 2147483647 a.exr -o "f_#.exr"

@@ -161,6 +161,7 @@ solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior&
         out.S[c] = with_specular ? theta(6 + c) : 0.0;
     }
     out.cost = best_cost;
+    out.data_ii = total_ii;
     out.ok = std::isfinite(best_cost) && theta.allFinite();
 
     // A constraint binds when it costs something: the constrained optimum is worse

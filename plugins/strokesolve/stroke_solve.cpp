@@ -1520,12 +1520,34 @@ report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry&
     r.residual_rms = std::sqrt(sse / (3.0 * N));
 
     const LightSolution& final_light = o.max_iterations > 0 ? st.light : init_light;
-    if (final_light.any_order_active() || final_light.active[0] || final_light.active[3]) {
-        r.order_active = true;
-        r.order_active_which = describe_active(final_light);
-        r.warn("a colour-order constraint is active at the optimum (" + r.order_active_which
-            + "): the photo's colours disagree with the sun-warmer-than-sky prior, so the light "
-              "colours are clamped to it");
+    const int binding = int(std::count(final_light.active.begin(), final_light.active.end(), true));
+    if (binding > 0) {
+        // Does the photo disagree with the bounds, or merely sit on one? A
+        // likelihood-ratio test: the residual sum of squares the bounds add, in
+        // units of the residual variance of the unbounded fit, against the 99 %
+        // point of chi-squared with one degree of freedom per binding bound. The
+        // variance is the residual per value (3N values), which the per-pixel
+        // albedo makes an underestimate, so the test leans towards warning.
+        static const double chi2_99[7] = { 0, 6.635, 9.210, 11.345, 13.277, 15.086, 16.812 };
+        const double sse_free = std::max(0.0, final_light.unconstrained_cost + final_light.data_ii);
+        const double variance = sse_free / std::max(1.0, 3.0 * N - 6.0);
+        const double excess = std::max(0.0, final_light.cost - final_light.unconstrained_cost);
+        const double in_variances = excess / std::max(variance, 1e-300);
+        const double level = chi2_99[std::min(binding, 6)];
+        const std::string which = describe_active(final_light);
+        const std::string cost = format("%s %.3g residual variances to the fit, against %.3g "
+                                        "at the 99 %% level",
+            binding == 1 ? "the bound adds" : "the bounds add", in_variances, level);
+        if (in_variances > level) {
+            r.order_active = true;
+            r.order_active_which = which;
+            r.warn("a colour-order constraint is active at the optimum (" + which
+                + "): the photo's colours disagree with the sun-warmer-than-sky prior, so the "
+                  "light colours are clamped to it ("
+                + cost + ")");
+        } else
+            r.info("the lights sit on a bound of the colour-order constraints (" + which
+                + "), and the photo is consistent with it: " + cost);
     }
     if (!r.converged && o.max_iterations > 0)
         r.warn(format("iteration cap reached: max_iterations=%d with |dE|^2+|dL|^2 = %.3g > "

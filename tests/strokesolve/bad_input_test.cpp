@@ -2,6 +2,7 @@
 // MaterialStrokeSolve: the bad-input list and the stated warnings. Each case
 // gives a clear error naming the input, or a warning, and never a NaN in any output.
 #include <cmath>
+#include <cstdio>
 
 #include <gtest/gtest.h>
 #include <OpenImageIO/imagebufalgo.h>
@@ -319,6 +320,40 @@ TEST(StrokeSolveWarnings, ColourOrderConstraintActive)
     expect_finite(fine);
     EXPECT_FALSE(fine.r.order_active);
     EXPECT_FALSE(warned(fine, "colour-order"));
+}
+
+// A photo that sits on a bound is not a photo that disagrees with it. Oracle: a sky
+// with no red (L_R = 0, on the bound L_R >= 0) under 1 % noise. About half the seeds
+// put the unbounded optimum below 0, so the bound binds, but what it adds to the fit
+// is noise (chi-squared with one degree of freedom): no warning, and -v says it. The
+// same noise on a sun bluer than the sky still warns.
+TEST(StrokeSolveWarnings, ABoundThePhotoSitsOnIsNotADisagreement)
+{
+    Truth on_bound;
+    on_bound.L = { 0.0, 0.26, 0.34 };
+    int bound_seen = 0;
+    for (unsigned seed = 1; seed <= 6; ++seed) {
+        const Scene sc = make_scene(sphere(), on_bound, halves, 0.01, seed);
+        const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
+        expect_finite(o);
+        EXPECT_FALSE(o.r.order_active) << "seed " << seed << ": " << o.r.order_active_which;
+        EXPECT_FALSE(warned(o, "colour-order")) << "seed " << seed;
+        for (const auto& i : o.r.infos())
+            if (i.find("the photo is consistent with it") != std::string::npos)
+                ++bound_seen;
+    }
+    std::printf("L_R = 0 under 1%% noise: the bound binds for %d of 6 seeds\n", bound_seen);
+    EXPECT_GE(bound_seen, 1) << "no seed put the lights on the bound: the case is not tested";
+
+    Truth bluer_sun;
+    bluer_sun.E = { 2.2, 2.6, 3.0 };
+    bluer_sun.L = { 0.34, 0.26, 0.20 };
+    const Scene sc = make_scene(sphere(), bluer_sun, halves, 0.01, 1);
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
+    expect_finite(o);
+    EXPECT_TRUE(o.r.order_active);
+    EXPECT_TRUE(warned(o, "colour-order constraint is active"));
+    EXPECT_TRUE(warned(o, "residual variances"));
 }
 
 // Oracle: the README's encoding (label/255). A float EXR with the raw labels 1.0 and

@@ -13,6 +13,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <map>
 
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imagecache.h>
@@ -397,6 +398,56 @@ png_chunk_problem(const std::string& path)
     return "the PNG has no IEND chunk after byte " + std::to_string(at) + " (truncated)";
 }
 
+/// The bytes OpenEXR 3.1's reader of an attribute of `type` takes from the
+/// stream at `f`, whose declared size is `declared`: fixed for most known
+/// types, parsed for a channel list and a preview; the declared size for
+/// strings, vectors and the types OpenEXR does not know (read whole). −1 when
+/// the value runs past `declared` before its reader would stop.
+static std::int64_t
+exr_value_size(std::ifstream& f, const std::string& type, std::int64_t declared)
+{
+    static const std::map<std::string, std::int64_t> fixed = { { "box2i", 16 }, { "box2f", 16 },
+        { "chromaticities", 32 }, { "compression", 1 }, { "deepImageState", 1 }, { "double", 8 },
+        { "envmap", 1 }, { "float", 4 }, { "int", 4 }, { "keycode", 28 }, { "lineOrder", 1 },
+        { "m33f", 36 }, { "m33d", 72 }, { "m44f", 64 }, { "m44d", 128 }, { "rational", 8 },
+        { "tiledesc", 9 }, { "timecode", 8 }, { "v2i", 8 }, { "v2f", 8 }, { "v2d", 16 },
+        { "v3i", 12 }, { "v3f", 12 }, { "v3d", 24 } };
+    if (const auto it = fixed.find(type); it != fixed.end())
+        return it->second;
+    if (type == "floatvector")
+        return declared / 4 * 4;
+    if (type == "chlist") {
+        // Per channel: name (up to 255 characters) and its NUL, pixel type
+        // (4), pLinear and 3 reserved (4), x and y sampling (8); a NUL ends.
+        std::int64_t used = 0;
+        for (;;) {
+            std::int64_t length = 0;
+            for (char c; used + length < declared && f.get(c) && c != '\0';)
+                ++length;
+            if (used + length >= declared || length > 255)
+                return -1;
+            if (length == 0)
+                return used + 1;
+            used += length + 1 + 16;
+            if (used > declared)
+                return -1;
+            f.seekg(16, std::ios::cur);
+        }
+    }
+    if (type == "preview") {
+        unsigned char b[8];
+        if (declared < 8 || !f.read(reinterpret_cast<char*>(b), 8))
+            return -1;
+        const std::uint64_t w = std::uint64_t(b[0]) | std::uint64_t(b[1]) << 8
+            | std::uint64_t(b[2]) << 16 | std::uint64_t(b[3]) << 24;
+        const std::uint64_t h = std::uint64_t(b[4]) | std::uint64_t(b[5]) << 8
+            | std::uint64_t(b[6]) << 16 | std::uint64_t(b[7]) << 24;
+        const double bytes = 8.0 + 4.0 * double(w) * double(h);
+        return bytes > double(declared) ? -1 : std::int64_t(bytes);
+    }
+    return declared;
+}
+
 /// The same for an OpenEXR header: every attribute's declared size must fit in
 /// the file (OpenEXR allocates it before reading the value: a 400-byte file
 /// declaring a 2 GiB attribute costs as much). Walks the header(s): magic,
@@ -476,6 +527,19 @@ exr_header_problem(const std::string& path, double& declared_bytes, std::string&
                     + std::to_string(declared) + " bytes but the file has " + std::to_string(left)
                     + " left (truncated or corrupt)";
             const std::streamoff value_at = f.tellg();
+            // OpenEXR reads a value of a type it knows by the type, not by the
+            // declared size, and goes on from where its reader stopped: a
+            // size that disagrees puts its walk somewhere this one is not
+            // (the image fuzzer's find: a chlist declaring 55 bytes that its
+            // reader ends after 19, and OpenEXR then allocating 757 MB for an
+            // "attribute" inside this one's value). Such a header is refused.
+            const std::int64_t takes = exr_value_size(f, type, declared);
+            if (takes != declared)
+                return "the OpenEXR attribute '" + name + "' (" + type + ") declares "
+                    + std::to_string(declared) + " bytes but its value takes "
+                    + (takes < 0 ? std::string("more") : std::to_string(takes)) + " (corrupt)";
+            f.clear();
+            f.seekg(value_at);
             std::int64_t a = 0, b = 0, c = 0, d = 0;
             if (name == "dataWindow" && type == "box2i" && declared == 16 && read_int32(a)
                 && read_int32(b) && read_int32(c) && read_int32(d)) {

@@ -325,6 +325,36 @@ TEST(InputFiles, AnExrAttributeLongerThanTheFileIsRefusedBeforeOpenExrAllocatesI
         << why;
 }
 
+// OpenEXR reads a value of a type it knows by its type and goes on where its reader
+// stopped, whatever size the attribute declares (the image fuzzer's find). Oracle:
+// the channel list of a 3-channel file takes 3 × (2 + 16) + 1 = 55 bytes; declared 11
+// bytes longer, with an "attribute" of 2^31 − 65536 bytes hidden in those 11 (where
+// OpenEXR would read next and allocate), the header is refused by name.
+TEST(InputFiles, AnExrValueWhoseDeclaredSizeIsNotWhatItsTypeTakesIsRefused)
+{
+    TempDir dir;
+    const std::string good = (dir.path / "good.exr").string();
+    OIIO::ImageBuf image(OIIO::ImageSpec(8, 4, 3, OIIO::TypeHalf));
+    ASSERT_TRUE(image.write(good));
+    std::string why;
+    EXPECT_TRUE(check_image_header(good, &why)) << why;
+    std::string bytes = read_text(good);
+    const std::string key("channels\0chlist\0", 16);
+    const size_t at = bytes.find(key);
+    ASSERT_NE(at, std::string::npos);
+    ASSERT_EQ(bytes.substr(at + key.size(), 4), std::string("\x37\0\0\0", 4)); // 55
+    bytes.replace(at + key.size(), 4, std::string("\x42\0\0\0", 4)); // 66
+    bytes.insert(at + key.size() + 4 + 55, std::string("x\0blob\0\0\0\xff\x7f", 11));
+    const std::string hidden = (dir.path / "hidden.exr").string();
+    write_text(hidden, bytes);
+    EXPECT_FALSE(check_image_header(hidden, &why));
+    EXPECT_NE(why.find("cannot read '" + hidden
+                  + "': the OpenEXR attribute 'channels' (chlist) declares 66 bytes but its "
+                    "value takes 55 (corrupt)"),
+        std::string::npos)
+        << why;
+}
+
 TEST(InputFiles, OnlyRegularFilesAreRead)
 {
     TempDir dir;

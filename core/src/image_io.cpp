@@ -400,8 +400,9 @@ png_chunk_problem(const std::string& path)
 
 /// The bytes OpenEXR 3.1's reader of an attribute of `type` takes from the
 /// stream at `f`, whose declared size is `declared`: fixed for most known
-/// types, parsed for a channel list and a preview; the declared size for
-/// strings, vectors and the types OpenEXR does not know (read whole). −1 when
+/// types, parsed for a channel list, a string vector and a preview; the
+/// declared size for a string, a float vector's whole floats and the types
+/// OpenEXR does not know (read whole). −1 when
 /// the value runs past `declared` before its reader would stop.
 static std::int64_t
 exr_value_size(std::ifstream& f, const std::string& type, std::int64_t declared)
@@ -416,6 +417,24 @@ exr_value_size(std::ifstream& f, const std::string& type, std::int64_t declared)
         return it->second;
     if (type == "floatvector")
         return declared / 4 * 4;
+    if (type == "stringvector") {
+        // Strings as int32 length and bytes until the size is used up: each
+        // must fit in the value (whatever a given OpenEXR makes of one that
+        // does not).
+        std::int64_t used = 0;
+        while (used < declared) {
+            unsigned char b[4];
+            if (used + 4 > declared || !f.read(reinterpret_cast<char*>(b), 4))
+                return -1;
+            const std::int64_t n = std::int32_t(std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8
+                | std::uint32_t(b[2]) << 16 | std::uint32_t(b[3]) << 24);
+            if (n < 0 || used + 4 + n > declared)
+                return -1;
+            used += 4 + n;
+            f.seekg(n, std::ios::cur);
+        }
+        return used;
+    }
     if (type == "chlist") {
         // Per channel: name (up to 255 characters) and its NUL, pixel type
         // (4), pLinear and 3 reserved (4), x and y sampling (8); a NUL ends.

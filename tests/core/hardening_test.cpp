@@ -353,6 +353,26 @@ TEST(InputFiles, AnExrValueWhoseDeclaredSizeIsNotWhatItsTypeTakesIsRefused)
                     "value takes 55 (corrupt)"),
         std::string::npos)
         << why;
+
+    // A string vector ("a", "bb", "ccc": 3 × 4 + 6 = 18 bytes) reads; its first
+    // length patched to 2^31 − 1 runs past the value and is refused.
+    const std::string strings = (dir.path / "strings.exr").string();
+    const char* values[] = { "a", "bb", "ccc" };
+    image.specmod().attribute("dfx:strings", OIIO::TypeDesc(OIIO::TypeDesc::STRING, 3), values);
+    ASSERT_TRUE(image.write(strings));
+    EXPECT_TRUE(check_image_header(strings, &why)) << why;
+    bytes = read_text(strings);
+    const std::string sv_key("dfx:strings\0stringvector\0", 25);
+    const size_t sv = bytes.find(sv_key);
+    ASSERT_NE(sv, std::string::npos);
+    ASSERT_EQ(bytes.substr(sv + sv_key.size(), 4), std::string("\x12\0\0\0", 4)); // 18
+    bytes.replace(sv + sv_key.size() + 4, 4, std::string("\xff\xff\xff\x7f", 4));
+    write_text(strings, bytes);
+    EXPECT_FALSE(check_image_header(strings, &why));
+    EXPECT_NE(why.find("the OpenEXR attribute 'dfx:strings' (stringvector) declares 18 bytes "
+                       "but its value takes more (corrupt)"),
+        std::string::npos)
+        << why;
 }
 
 TEST(InputFiles, OnlyRegularFilesAreRead)

@@ -681,6 +681,38 @@ gif_screen_pixels(const std::string& path, int& width, int& height)
     return double(width) * double(height);
 }
 
+// A DPX file's user data (its size a uint32 at byte 32 of the generic header,
+// in the byte order the magic gives; the data after the 2048 bytes of fixed
+// headers): OpenImageIO 2.4's DPX reader allocates the declared size as it
+// opens and copies it into the image's metadata (the image fuzzer's find:
+// 1.9 GB live from a 2 KB file). Empty when the file is not a DPX or its user
+// data fits in it; else the reason.
+static std::string
+dpx_header_problem(const std::string& path)
+{
+    std::ifstream f(path, std::ios::binary | std::ios::ate);
+    const std::uint64_t size = std::uint64_t(std::max<std::streamoff>(0, f.tellg()));
+    f.seekg(0);
+    unsigned char b[36] = {};
+    if (!f.read(reinterpret_cast<char*>(b), 36))
+        return {};
+    const bool big = std::memcmp(b, "SDPX", 4) == 0, little = std::memcmp(b, "XPDS", 4) == 0;
+    if (!big && !little)
+        return {};
+    const std::uint32_t user = big ? std::uint32_t(b[32]) << 24 | std::uint32_t(b[33]) << 16
+            | std::uint32_t(b[34]) << 8 | b[35]
+                                   : std::uint32_t(b[35]) << 24 | std::uint32_t(b[34]) << 16
+            | std::uint32_t(b[33]) << 8 | b[32];
+    if (user == 0 || user == 0xFFFFFFFFu)
+        return {};
+    const std::uint64_t room = size > 2048 ? size - 2048 : 0;
+    if (user > room)
+        return "the DPX header declares " + std::to_string(user)
+            + " bytes of user data but the file has " + std::to_string(room)
+            + " after its 2048 bytes of headers (truncated or corrupt)";
+    return {};
+}
+
 bool
 check_image_header(const std::string& path, std::string* error)
 {
@@ -693,6 +725,8 @@ check_image_header(const std::string& path, std::string* error)
         return fail("cannot read '" + path + "': " + png);
     if (const std::string jpeg = jpeg_segment_problem(path); !jpeg.empty())
         return fail("cannot read '" + path + "': " + jpeg);
+    if (const std::string dpx = dpx_header_problem(path); !dpx.empty())
+        return fail("cannot read '" + path + "': " + dpx);
     double exr_bytes = 0;
     std::string exr_sizes;
     if (const std::string exr = exr_header_problem(path, exr_bytes, exr_sizes); !exr.empty())

@@ -375,6 +375,33 @@ TEST(InputFiles, AnExrValueWhoseDeclaredSizeIsNotWhatItsTypeTakesIsRefused)
         << why;
 }
 
+// OIIO 2.4's DPX reader allocates the user data the header declares as it opens
+// (and copies it into the metadata): the image fuzzer's find, 1.9 GB live from a 2 KB
+// file. Oracle: a DPX written by OIIO reads; its user-data size (bytes 32-35, in the
+// magic's byte order) patched to 400 MB is refused before the reader opens it.
+TEST(InputFiles, ADpxDeclaringMoreUserDataThanItHoldsIsRefused)
+{
+    TempDir dir;
+    const std::string good = (dir.path / "good.dpx").string();
+    OIIO::ImageBuf image(OIIO::ImageSpec(8, 4, 3, OIIO::TypeUInt16));
+    ASSERT_TRUE(image.write(good));
+    std::string why;
+    EXPECT_TRUE(check_image_header(good, &why)) << why;
+    std::string bytes = read_text(good);
+    ASSERT_GE(bytes.size(), size_t(2048));
+    const bool big = bytes.compare(0, 4, "SDPX") == 0;
+    ASSERT_TRUE(big || bytes.compare(0, 4, "XPDS") == 0);
+    const std::string huge = big ? std::string("\x18\0\0\0", 4) : std::string("\0\0\0\x18", 4);
+    bytes.replace(32, 4, huge); // 0x18000000 = 402653184
+    const std::string bomb = (dir.path / "bomb.dpx").string();
+    write_text(bomb, bytes);
+    EXPECT_FALSE(check_image_header(bomb, &why));
+    EXPECT_NE(why.find("cannot read '" + bomb
+                  + "': the DPX header declares 402653184 bytes of user data but the file has "),
+        std::string::npos)
+        << why;
+}
+
 TEST(InputFiles, OnlyRegularFilesAreRead)
 {
     TempDir dir;

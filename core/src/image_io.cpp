@@ -786,6 +786,13 @@ check_image_header(const std::string& path, std::string* error)
             spec = in->spec();
             if (spec.width < 0 || spec.height < 0 || spec.depth < 0 || spec.nchannels < 0)
                 return fail("'" + path + "' has a header with a negative size");
+            // No pixels costs nothing by the budget, but a reader may still
+            // size buffers from the other dimension (the image fuzzer's 0 x
+            // 2015101505 DPX): refused before any pixel buffer exists.
+            if (spec.width == 0 || spec.height == 0 || spec.nchannels == 0)
+                return fail("'" + path + "' has no pixels (" + std::to_string(spec.width) + "x"
+                    + std::to_string(spec.height) + ", " + std::to_string(spec.nchannels)
+                    + " channels)");
             const double bytes = double(spec.width) * double(spec.height)
                 * double(std::max(1, spec.depth)) * double(spec.nchannels)
                 * (4.0 + double(spec.format.size())); // the float copy and the file's own
@@ -919,7 +926,8 @@ read_item_unguarded(const std::string& path, const ColorContext& color, const Re
     if (buf->init_spec(path, subimage, 0)) {
         const OIIO::ImageSpec& file_spec = buf->nativespec();
         if (file_spec.format != OIIO::TypeFloat && file_spec.channelformats.empty()
-            && !file_spec.deep && file_spec.image_bytes(true) <= (std::uint64_t(1) << 26)) {
+            && !file_spec.deep && file_spec.width > 0 && file_spec.height > 0
+            && file_spec.nchannels > 0 && file_spec.image_bytes(true) <= (std::uint64_t(1) << 26)) {
             file_pixels = std::make_shared<ImageBuf>(path, file_spec, OIIO::InitializePixels::No);
             auto in = OIIO::ImageInput::open(path);
             read_ok = in

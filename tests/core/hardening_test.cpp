@@ -400,6 +400,25 @@ TEST(InputFiles, ADpxDeclaringMoreUserDataThanItHoldsIsRefused)
                   + "': the DPX header declares 402653184 bytes of user data but the file has "),
         std::string::npos)
         << why;
+
+    // No pixels: 0 pixels per line (bytes 772-775) and 2015101505 lines (776-779).
+    // Nothing by the budget, yet the reader sizes from the lines (the fuzzer's find,
+    // a 16 GB buffer): refused in the header check.
+    bytes = read_text(good);
+    auto u32 = [big](std::uint32_t v) {
+        std::string b(4, '\0');
+        for (int i = 0; i < 4; ++i)
+            b[big ? 3 - i : i] = char((v >> (8 * i)) & 0xff);
+        return b;
+    };
+    bytes.replace(772, 4, u32(0));
+    bytes.replace(776, 4, u32(2015101505u));
+    const std::string empty = (dir.path / "empty.dpx").string();
+    write_text(empty, bytes);
+    EXPECT_FALSE(check_image_header(empty, &why));
+    EXPECT_NE(
+        why.find("'" + empty + "' has no pixels (0x2015101505, 3 channels)"), std::string::npos)
+        << why;
 }
 
 TEST(InputFiles, OnlyRegularFilesAreRead)

@@ -398,6 +398,14 @@ png_chunk_problem(const std::string& path)
     return "the PNG has no IEND chunk after byte " + std::to_string(at) + " (truncated)";
 }
 
+/// A little-endian uint32 (OpenEXR's byte order) from 4 bytes.
+static std::uint32_t
+le_uint32(const unsigned char* b)
+{
+    return std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8 | std::uint32_t(b[2]) << 16
+        | std::uint32_t(b[3]) << 24;
+}
+
 /// The bytes OpenEXR 3.1's reader of an attribute of `type` takes from the
 /// stream at `f`, whose declared size is `declared`: fixed for most known
 /// types, parsed for a channel list, a string vector and a preview; the
@@ -426,8 +434,7 @@ exr_value_size(std::ifstream& f, const std::string& type, std::int64_t declared)
             unsigned char b[4];
             if (used + 4 > declared || !f.read(reinterpret_cast<char*>(b), 4))
                 return -1;
-            const std::int64_t n = std::int32_t(std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8
-                | std::uint32_t(b[2]) << 16 | std::uint32_t(b[3]) << 24);
+            const std::int64_t n = std::int32_t(le_uint32(b));
             if (n < 0 || used + 4 + n > declared)
                 return -1;
             used += 4 + n;
@@ -457,10 +464,8 @@ exr_value_size(std::ifstream& f, const std::string& type, std::int64_t declared)
         unsigned char b[8];
         if (declared < 8 || !f.read(reinterpret_cast<char*>(b), 8))
             return -1;
-        const std::uint64_t w = std::uint64_t(b[0]) | std::uint64_t(b[1]) << 8
-            | std::uint64_t(b[2]) << 16 | std::uint64_t(b[3]) << 24;
-        const std::uint64_t h = std::uint64_t(b[4]) | std::uint64_t(b[5]) << 8
-            | std::uint64_t(b[6]) << 16 | std::uint64_t(b[7]) << 24;
+        const std::uint64_t w = le_uint32(b);
+        const std::uint64_t h = le_uint32(b + 4);
         const double bytes = 8.0 + 4.0 * double(w) * double(h);
         return bytes > double(declared) ? -1 : std::int64_t(bytes);
     }
@@ -504,8 +509,7 @@ exr_header_problem(const std::string& path, double& declared_bytes, std::string&
         unsigned char b[4];
         if (!f.read(reinterpret_cast<char*>(b), 4))
             return false;
-        v = std::int32_t(std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8 | std::uint32_t(b[2]) << 16
-            | std::uint32_t(b[3]) << 24);
+        v = std::int32_t(le_uint32(b));
         return true;
     };
     auto part_bytes = [&](std::int64_t w, std::int64_t h, std::int64_t tile_w, std::int64_t tile_h,
@@ -538,8 +542,7 @@ exr_header_problem(const std::string& path, double& declared_bytes, std::string&
             unsigned char n[4];
             if (!f.read(reinterpret_cast<char*>(n), 4))
                 return "the OpenEXR header is truncated (attribute '" + name + "')";
-            const std::int64_t declared = std::int32_t(std::uint32_t(n[0])
-                | std::uint32_t(n[1]) << 8 | std::uint32_t(n[2]) << 16 | std::uint32_t(n[3]) << 24);
+            const std::int64_t declared = std::int32_t(le_uint32(n));
             const std::int64_t left = std::int64_t(size) - std::int64_t(f.tellg());
             if (declared < 0 || declared > left)
                 return "the OpenEXR attribute '" + name + "' (" + type + ") declares "

@@ -33,8 +33,15 @@ def main(argv=None):
     with open(os.path.join(lb, "ladybird_proxy.txt")) as f:
         verb, modifiers = dfx.parse_command(f.read().strip())
     stem = dfx.op(verb, [photo], nthreads=n, params=modifiers)
-    # photo stem --dofestimate --label proxy
-    proxy = dfx.dofestimate(photo, stem, nthreads=n)
+    # photo stem --dofestimate --label stemlens
+    stemlens = dfx.dofestimate(photo, stem, nthreads=n)
+    # photo $(cat ladybird_blade_proxy.txt) ladybird_blade_mask.png --proxymask --label blade
+    with open(os.path.join(lb, "ladybird_blade_proxy.txt")) as f:
+        verb, modifiers = dfx.parse_command(f.read().strip())
+    plane = dfx.op(verb, [photo], nthreads=n, params=modifiers)
+    blade = dfx.proxymask(plane, os.path.join(lb, "ladybird_blade_mask.png"), nthreads=n)
+    # stemlens blade --proxymerge --label proxy
+    proxy = dfx.proxymerge(stemlens, blade, nthreads=n)
     # photo proxy ladybird_materials.png --strokesolve:$(cat ladybird_sun.txt) --label solve
     with open(os.path.join(lb, "ladybird_sun.txt")) as f:
         _, sun = dfx.parse_command("--strokesolve:" + f.read().strip())

@@ -4,11 +4,14 @@
 # (samples/ladybird/, a sunlit grass stem) -> out/final.exr and out/final.png.
 #
 #   photo ─ proxy (cylinder along the stem, receding: samples/ladybird/ladybird_proxy.txt)
-#         ─ dofestimate                          -> focus distance + lens radius on the proxy
+#         ─ dofestimate                          -> focus distance + lens radius on the stem
+#   photo ─ proxy (plane at the blade's depth, samples/ladybird/ladybird_blade_proxy.txt)
+#         ─ proxymask (the blade's outline)      -> the blade in the lower left
+#   stem + blade ─ proxymerge                    -> one proxy of both (the stem's lens kept)
 #         ─ strokesolve (material strokes, the sun direction read off the photo)
 #                                                -> E_sun, L_env, albedo texture
 #         ─ shrescale (CC0 forest panorama)      -> rescaled environment
-#         ─ heightfield + resting (6 beads) + hanging (4 pendant drops, JSON) + smooth
+#         ─ heightfield + resting (6 beads on the stem, 5 on the blade) + hanging (4 pendant drops, JSON) + smooth
 #         ─ dropletrender (Embree, thin lens)    -> I, I_aug, I_naug, M
 #         ─ diffcomp                             -> composite
 #         ─ grain (the photo's noise on the changed pixels) -> final EXR + PNG preview
@@ -31,7 +34,9 @@ l="$s/ladybird"
 "$dfxtool" "$@" \
     "$l/ladybird.jpg" --label photo \
     $(cat "$l/ladybird_proxy.txt") --label stem \
-    photo stem --dofestimate --label proxy \
+    photo stem --dofestimate --label stemlens \
+    photo $(cat "$l/ladybird_blade_proxy.txt") "$l/ladybird_blade_mask.png" --proxymask --label blade \
+    stemlens blade --proxymerge --label proxy \
     photo proxy "$l/ladybird_materials.png" --strokesolve:$(cat "$l/ladybird_sun.txt") --label solve \
     proxy solve "$s/panoramas/forest_512.exr" --shrescale --label env \
     proxy "$l/ladybird_droplets.png" --heightfield --resting \

@@ -27,10 +27,13 @@ DROPLETS = os.path.join(LADYBIRD, "ladybird_droplets.png")
 HANGING = os.path.join(LADYBIRD, "ladybird_hanging.json")
 with open(os.path.join(LADYBIRD, "ladybird_proxy.txt")) as _f:
     PROXY_COMMAND = _f.read().strip()
+with open(os.path.join(LADYBIRD, "ladybird_blade_proxy.txt")) as _f:
+    BLADE_COMMAND = _f.read().strip()
+BLADE_MASK = os.path.join(LADYBIRD, "ladybird_blade_mask.png")
 with open(os.path.join(LADYBIRD, "ladybird_sun.txt")) as _f:
     SUN = _f.read().strip()
 
-IMAGES = ["stem.exr", "proxy.exr", "solve.exr", "env.exr", "heightfield.exr", "I.exr",
+IMAGES = ["stem.exr", "stemlens.exr", "blade.exr", "proxy.exr", "solve.exr", "env.exr", "heightfield.exr", "I.exr",
           "I_aug.exr", "I_naug.exr", "M.exr", "composite.exr", "final.exr", "final.png"]
 MESHES = ["resting.obj", "hanging.obj", "smooth.obj"]
 
@@ -44,7 +47,9 @@ def dfxtool_dir(tmp_path_factory):
         "--threads", "2",
         PHOTO, "--label", "photo",
         PROXY_COMMAND, "--label", "stem", "-o", o("stem.exr"),
-        "photo", "stem", "--dofestimate", "--label", "proxy", "-o", o("proxy.exr"),
+        "photo", "stem", "--dofestimate", "--label", "stemlens", "-o", o("stemlens.exr"),
+        "photo", BLADE_COMMAND, BLADE_MASK, "--proxymask", "--label", "blade", "-o", o("blade.exr"),
+        "stemlens", "blade", "--proxymerge", "--label", "proxy", "-o", o("proxy.exr"),
         "photo", "proxy", MATERIALS, "--strokesolve:" + SUN, "--label", "solve",
         "-o", o("solve.exr"),
         "proxy", "solve", PANORAMA, "--shrescale", "--label", "env", "-o", o("env.exr"),
@@ -75,7 +80,11 @@ def python_run(tmp_path_factory, dfx):
     r["photo"] = photo = dfx.read(PHOTO)
     verb, modifiers = dfx.parse_command(PROXY_COMMAND)
     r["stem"] = stem = dfx.op(verb, [photo], nthreads=n, params=modifiers)
-    r["proxy"] = proxy = dfx.dofestimate(photo, stem, nthreads=n)
+    r["stemlens"] = stemlens = dfx.dofestimate(photo, stem, nthreads=n)
+    verb, modifiers = dfx.parse_command(BLADE_COMMAND)
+    plane = dfx.op(verb, [photo], nthreads=n, params=modifiers)
+    r["blade"] = blade = dfx.proxymask(plane, BLADE_MASK, nthreads=n)
+    r["proxy"] = proxy = dfx.proxymerge(stemlens, blade, nthreads=n)
     _, sun = dfx.parse_command("--strokesolve:" + SUN)
     r["solve"] = solve = dfx.op("strokesolve", [photo, proxy, MATERIALS], nthreads=n,
                                 params=sun)

@@ -29,13 +29,14 @@ elongated along the axis (semi-axes a along, b across), centred a little above t
 whole droplet lies on the proxy.
 """
 import os
+import subprocess
 import sys
 import tempfile
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scripts"))
-from dfx_samples import ellipse, pixel_centres, write_label_png  # noqa: E402
+from dfx_samples import ellipse, pixel_centres, read_ppm, write_label_png  # noqa: E402
 
 here = os.path.dirname(os.path.abspath(__file__))
 photo = os.path.join(here, "ladybird.jpg")
@@ -93,10 +94,32 @@ for bx, a, b in beads:
     inside = ellipse(along, across, s, centre_across, a, b)
     droplets[inside] = 255
 
+# Droplet strokes on the blade (ladybird_blade_mask.png, fit_ladybird_blade.py): (y of the
+# centre on the blade's centre line x = 839.1 - 0.6895 (y - 1400), offset across it in px,
+# a along the blade, b across it), all inside the mask.
+BLADE_DIR = np.array([-0.6895, 1.0]) / np.hypot(0.6895, 1.0)  # down the blade
+BLADE_ACROSS = np.array([BLADE_DIR[1], -BLADE_DIR[0]])
+blade_beads = [(1255, 25, 34, 28), (1335, -30, 52, 44), (1420, 60, 24, 21), (1470, -20, 36, 31),
+               (1545, 40, 20, 18)]
+with tempfile.TemporaryDirectory() as tmp:
+    ppm = os.path.join(tmp, "mask.ppm")
+    subprocess.run(["oiiotool", os.path.join(here, "ladybird_blade_mask.png"), "--ch", "0,0,0",
+                    "-d", "uint8", "-o", ppm], check=True, capture_output=True)
+    mask = read_ppm(ppm)[..., 0] > 127
+for by, off, a, b in blade_beads:
+    centre = np.array([839.1 - 0.6895 * (by - 1400), by]) + off * BLADE_ACROSS
+    u = (xx - centre[0]) * BLADE_DIR[0] + (yy - centre[1]) * BLADE_DIR[1]
+    v = (xx - centre[0]) * BLADE_ACROSS[0] + (yy - centre[1]) * BLADE_ACROSS[1]
+    inside = ellipse(u, v, 0.0, 0.0, a, b)
+    if not mask[inside].all():
+        sys.exit("blade bead at y=%d leaves the blade mask" % by)
+    droplets[inside] = 255
+
 
 with tempfile.TemporaryDirectory() as tmp:
     write_label_png(materials, os.path.join(here, "ladybird_materials.png"), tmp)
     write_label_png(droplets, os.path.join(here, "ladybird_droplets.png"), tmp)
-print("wrote ladybird_materials.png (%d stroke pixels) and ladybird_droplets.png (%d beads, "
-      "%d pixels)" % (int((materials > 0).sum()), len(beads), int((droplets > 0).sum())),
+print("wrote ladybird_materials.png (%d stroke pixels) and ladybird_droplets.png (%d beads on "
+      "the stem, %d on the blade, %d pixels)" % (int((materials > 0).sum()), len(beads),
+                                               len(blade_beads), int((droplets > 0).sum())),
       file=sys.stderr)

@@ -3,8 +3,8 @@
 # Windows and colour tags through every operator (issue 14). The photo is an
 # overscan plate made by oiiotool: a 72x56 data window at -4,-4 around a 64x48
 # display window, tagged only by AP1 `chromaticities` (so it is ACEScg). Every
-# operator runs on it, in the README's chain plus dofestimate, grain and
-# glasstemplate; each image output must keep the photo's data and display
+# operator runs on it, in the README's chain plus dofestimate, grain,
+# glasstemplate, proxymask and proxymerge; each image output must keep the photo's data and display
 # windows (iinfo, as oiiotool prints them) and carry the right colour tag:
 # colour outputs ACEScg (colorInteropID lin_ap1_scene and the AP1
 # chromaticities), data outputs "data".
@@ -41,7 +41,9 @@ run_dfx -q --runstats photo.exr --label photo --proxy:shape=plane:hfov=40:depth=
   I aug naug M --diffcomp -o final.exr --label final \
   photo proxy --dofestimate:focus=0.5:aperture=0.001 -o lens.exr --pop \
   photo final M --grain -o grain.exr --pop \
-  template.exr photo --glasstemplate:radius=1,2 -o glass_passes.exr --pop -o glass_final.exr
+  template.exr photo --glasstemplate:radius=1,2 -o glass_passes.exr --pop -o glass_final.exr \
+  photo --proxy:shape=sphere:hfov=40:depth=0.4:radius=12 droplets.exr --proxymask --label ball \
+  proxy ball --proxymerge -o merged.exr
 expect_rc 0 "the chain on an overscan ACEScg photo"
 
 window() { # window FILE: its data and display windows as iinfo prints them
@@ -51,7 +53,7 @@ attr() { iinfo -v "$1" | sed -n "s/^    $2: //p" | head -1; }
 want=$(window photo.exr)
 [ "$want" = "    pixel data origin: x=-4, y=-4;    full/display size: 64 x 48;    full/display origin: 0, 0;" ] \
   && pass || fail "the test photo's windows: $want"
-for f in proxy solve heightfield M I I_aug I_naug final lens grain glass_passes glass_final; do
+for f in proxy solve heightfield M I I_aug I_naug final lens grain glass_passes glass_final merged; do
   [ "$(window $f.exr)" = "$want" ] && pass || fail "$f.exr windows: '$(window $f.exr)', wanted '$want'"
 done
 for f in I I_aug I_naug final grain glass_final; do
@@ -60,7 +62,7 @@ for f in I I_aug I_naug final grain glass_final; do
   [ "$(attr $f.exr chromaticities)" = "$(attr photo.exr chromaticities)" ] && pass \
     || fail "$f.exr chromaticities: $(attr $f.exr chromaticities)"
 done
-for f in proxy solve heightfield M lens glass_passes; do
+for f in proxy solve heightfield M lens glass_passes merged; do
   [ "$(attr $f.exr colorInteropID)" = '"data"' ] && pass || fail "$f.exr is not tagged data"
 done
 # The panorama keeps its own (default) windows.

@@ -10,7 +10,8 @@
 Writes render_demo.jpg (final.png at 1280×800) and, for the crop x 915–2105, y 461–1056 at
 900×450: walkthrough_1_proxy_normals.jpg ((N + 1)/2 where the proxy covers the photo, 65 %
 over it, in 8-bit sRGB), walkthrough_2_strokes.jpg (material strokes blue, droplet strokes
-yellow) and walkthrough_3_final_crop.jpg. Needs numpy and oiiotool.
+yellow) and walkthrough_3_final_crop.jpg; walkthrough_4_blade_crop.jpg is final.png's crop
+x 300–1300, y 900–1600 (the grass blade) at 900×630. Needs numpy and oiiotool.
 """
 import os
 import subprocess
@@ -25,17 +26,18 @@ from dfx_samples import read_ppm, read_rgb8  # noqa: E402
 here = os.path.dirname(os.path.abspath(__file__))
 images = os.path.join(here, "..", "..", "docs", "images")
 out = sys.argv[1] if len(sys.argv) > 1 else "out"
-CROP = "1190x595+915+461"
+# (cut, resize) of each picture size: the stem crop, the blade crop, the whole frame.
+SIZES = {"crop": ("1190x595+915+461", "900x450"), "blade": ("1000x700+300+900", "900x630"),
+         "full": ("2560x1600+0+0", "1280x800")}
 
 
 def jpg(rgb8, name, tmp, size):
     ppm = os.path.join(tmp, "pic.ppm")
     with open(ppm, "wb") as f:
         f.write(b"P6\n%d %d\n255\n" % (rgb8.shape[1], rgb8.shape[0]) + rgb8.tobytes())
-    subprocess.run(["oiiotool", "--nosoftwareattrib", ppm, "--cut", CROP if size == "crop" else
-                    "%dx%d+0+0" % (rgb8.shape[1], rgb8.shape[0]), "--resize",
-                    "900x450" if size == "crop" else "1280x800", "--quality", "88", "-o",
-                    os.path.join(images, name)], check=True)
+    cut, resize = SIZES[size]
+    subprocess.run(["oiiotool", "--nosoftwareattrib", ppm, "--cut", cut, "--resize", resize,
+                    "--quality", "88", "-o", os.path.join(images, name)], check=True)
 
 
 def gray(path, tmp):
@@ -49,6 +51,7 @@ with tempfile.TemporaryDirectory() as tmp:
     final = read_rgb8(os.path.join(out, "final.png"), tmp)
     jpg(final, "render_demo.jpg", tmp, "full")
     jpg(final, "walkthrough_3_final_crop.jpg", tmp, "crop")
+    jpg(final, "walkthrough_4_blade_crop.jpg", tmp, "blade")
     # Normals: N in [-1, 1] -> 8-bit (N + 1)/2, no display transform (data).
     ppm = os.path.join(tmp, "n.ppm")
     subprocess.run(["oiiotool", os.path.join(out, "stem.exr"), "--ch", "N.X,N.Y,N.Z", "--mulc",
@@ -65,4 +68,4 @@ with tempfile.TemporaryDirectory() as tmp:
     strokes[gray(os.path.join(here, "ladybird_materials.png"), tmp) > 0] = (0, 180, 240)
     strokes[gray(os.path.join(here, "ladybird_droplets.png"), tmp) > 0] = (250, 230, 0)
     jpg(strokes, "walkthrough_2_strokes.jpg", tmp, "crop")
-print("wrote docs/images/render_demo.jpg and walkthrough_{1,2,3}_*.jpg", file=sys.stderr)
+print("wrote docs/images/render_demo.jpg and walkthrough_{1,2,3,4}_*.jpg", file=sys.stderr)

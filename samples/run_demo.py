@@ -47,8 +47,8 @@ def main(argv=None):
         _, sun = dfx.parse_command("--strokesolve:" + f.read().strip())
     solve = dfx.op("strokesolve", [photo, proxy, os.path.join(lb, "ladybird_materials.png")],
                    nthreads=n, params=sun)
-    # proxy solve forest_512.exr --shrescale --label env
-    env = dfx.shrescale(proxy, solve, os.path.join(s, "panoramas", "forest_512.exr"),
+    # proxy solve forest_512.exr --shrescale:mu=luminance --label env
+    env = dfx.shrescale(proxy, solve, os.path.join(s, "panoramas", "forest_512.exr"), mu="luminance",
                         nthreads=n)
     # proxy ladybird_droplets.png --heightfield --resting
     heights = dfx.heightfield(os.path.join(lb, "ladybird_droplets.png"), nthreads=n)

@@ -37,10 +37,16 @@ namespace {
 
 constexpr int k_nproxy = int(k_proxy_layout.size());
 
-/// The PROXY channels of `buf` as a tight float array (7 per pixel, layout order).
+/// The PROXY channels of an image as a tight float array (7 per pixel, layout
+/// order): the image's own pixels when they already are that (a --proxy
+/// output), else a copy.
+struct ProxyPixels {
+    const float* data = nullptr;
+    std::vector<float> copy;
+};
+
 bool
-read_proxy(
-    const ImageBuf& buf, const char* role, const char* op, std::vector<float>& pixels, Result& out)
+read_proxy(const ImageBuf& buf, const char* role, const char* op, ProxyPixels& pixels, Result& out)
 {
     if (!buf.initialized()) {
         out.errorfmt("{}: {} is empty", op, role);
@@ -54,22 +60,44 @@ read_proxy(
     }
     const ImageSpec& s = buf.spec();
     const size_t n = size_t(s.width) * size_t(s.height);
-    std::vector<float> all(n * size_t(s.nchannels));
-    if (!buf.get_pixels(buf.roi(), OIIO::TypeFloat, all.data())) {
-        out.errorfmt("{}: {}: {}", op, role, buf.geterror());
-        return false;
-    }
-    pixels.assign(n * k_nproxy, 0.0f);
-    for (size_t i = 0; i < n; ++i)
-        for (int k = 0; k < k_nproxy; ++k) {
-            const float v = all[i * size_t(s.nchannels) + size_t(index[size_t(k)])];
-            if (!std::isfinite(v)) {
-                out.errorfmt("{}: {} has a non-finite {} at pixel ({}, {})", op, role,
-                    k_proxy_layout.channels[size_t(k)], s.x + long(i % size_t(s.width)),
-                    s.y + long(i / size_t(s.width)));
+    bool in_order = true;
+    for (int k = 0; k < k_nproxy; ++k)
+        in_order = in_order && index[size_t(k)] == index[0] + k;
+    if (in_order && index[0] == 0 && s.nchannels == k_nproxy && s.format == OIIO::TypeFloat
+        && s.channelformats.empty() && buf.localpixels() && s.depth == 1) {
+        pixels.data = static_cast<const float*>(buf.localpixels());
+    } else {
+        pixels.copy.resize(n * k_nproxy);
+        OIIO::ROI roi = buf.roi();
+        if (in_order) {
+            roi.chbegin = index[0];
+            roi.chend = index[0] + k_nproxy;
+            if (!buf.get_pixels(roi, OIIO::TypeFloat, pixels.copy.data())) {
+                out.errorfmt("{}: {}: {}", op, role, buf.geterror());
                 return false;
             }
-            pixels[i * k_nproxy + size_t(k)] = v;
+        } else {
+            std::vector<float> channel(n);
+            for (int k = 0; k < k_nproxy; ++k) {
+                roi.chbegin = index[size_t(k)];
+                roi.chend = roi.chbegin + 1;
+                if (!buf.get_pixels(roi, OIIO::TypeFloat, channel.data())) {
+                    out.errorfmt("{}: {}: {}", op, role, buf.geterror());
+                    return false;
+                }
+                for (size_t i = 0; i < n; ++i)
+                    pixels.copy[i * k_nproxy + size_t(k)] = channel[i];
+            }
+        }
+        pixels.data = pixels.copy.data();
+    }
+    for (size_t i = 0; i < n * k_nproxy; ++i)
+        if (!std::isfinite(pixels.data[i])) {
+            const size_t px = i / k_nproxy;
+            out.errorfmt("{}: {} has a non-finite {} at pixel ({}, {})", op, role,
+                k_proxy_layout.channels[i % k_nproxy], s.x + long(px % size_t(s.width)),
+                s.y + long(px / size_t(s.width)));
+            return false;
         }
     return true;
 }
@@ -89,18 +117,17 @@ windows_text(const ImageSpec& s)
         s.height, s.x, s.y, s.full_width, s.full_height, s.full_x, s.full_y);
 }
 
-/// A PROXY image of `like`'s windows holding `pixels`, with `meta`'s attributes.
+/// An empty PROXY image of `like`'s windows with `meta`'s dfx: attributes; its
+/// local float pixels (7 per pixel, layout order) are for the caller to fill.
 ImageBuf
-make_proxy(const ImageSpec& like, const ImageSpec& meta, const std::vector<float>& pixels)
+make_proxy(const ImageSpec& like, const ImageSpec& meta)
 {
     ImageSpec spec(like.width, like.height, k_nproxy, OIIO::TypeFloat);
     spec.set_roi(like.roi());
     spec.set_roi_full(like.roi_full());
     spec.channelnames.assign(k_proxy_layout.channels.begin(), k_proxy_layout.channels.end());
     copy_dfx_metadata(spec, meta);
-    ImageBuf buf(spec);
-    buf.set_pixels(buf.roi(), OIIO::TypeFloat, pixels.data());
-    return buf;
+    return ImageBuf(spec);
 }
 
 bool
@@ -118,8 +145,8 @@ proxy_mask(ProxyMergeResult& out, const ImageBuf& proxy, const ImageBuf& mask,
     const char* op = "ProxyMask";
     if (!require_no_roi(out, roi, "ProxyMask: a region of interest is not supported"))
         return false;
-    std::vector<float> px;
-    if (!read_proxy(proxy, "the proxy (first input)", op, px, out))
+    ProxyPixels in;
+    if (!read_proxy(proxy, "the proxy (first input)", op, in, out))
         return false;
     if (!mask.initialized() || mask.nchannels() < 1) {
         out.errorfmt("{}: the mask (second input) is empty", op);
@@ -147,20 +174,24 @@ proxy_mask(ProxyMergeResult& out, const ImageBuf& proxy, const ImageBuf& mask,
                 long(i % size_t(proxy.spec().width)), long(i / size_t(proxy.spec().width)));
             return false;
         }
+    out.proxy = make_proxy(proxy.spec(), proxy.spec());
+    float* dst = static_cast<float*>(out.proxy.localpixels());
     OIIO::ImageBufAlgo::parallel_image(
         OIIO::ROI(0, int(n), 0, 1), OIIO::paropt(nthreads), [&](OIIO::ROI r) {
             for (int i = r.xbegin; i < r.xend; ++i) {
-                float* p = &px[size_t(i) * k_nproxy];
+                const float* p = &in.data[size_t(i) * k_nproxy];
+                float* o = &dst[size_t(i) * k_nproxy];
                 const float a = p[k_proxy_coverage] * std::clamp(m[size_t(i)], 0.0f, 1.0f);
-                if (a > 0.0f)
-                    p[k_proxy_coverage] = a;
-                else
-                    std::fill(p, p + k_nproxy, 0.0f);
+                if (a > 0.0f) {
+                    std::copy(p, p + k_nproxy, o);
+                    o[k_proxy_coverage] = a;
+                } else {
+                    std::fill(o, o + k_nproxy, 0.0f);
+                }
             }
         });
     for (size_t i = 0; i < n; ++i)
-        out.covered += px[i * k_nproxy + k_proxy_coverage] > 0.0f ? 1 : 0;
-    out.proxy = make_proxy(proxy.spec(), proxy.spec(), px);
+        out.covered += dst[i * k_nproxy + k_proxy_coverage] > 0.0f ? 1 : 0;
     out.infofmt("ProxyMask: {} of {} pixels stay covered", out.covered, long(n));
     if (out.covered == 0)
         out.warnfmt("ProxyMask: the mask leaves no pixel of the proxy covered (is it black "
@@ -184,7 +215,7 @@ proxy_merge(ProxyMergeResult& out, const ImageBuf& first, const ImageBuf& second
     const char* op = "ProxyMerge";
     if (!require_no_roi(out, roi, "ProxyMerge: a region of interest is not supported"))
         return false;
-    std::vector<float> a, b;
+    ProxyPixels a, b;
     if (!read_proxy(first, "the first proxy", op, a, out)
         || !read_proxy(second, "the second proxy", op, b, out))
         return false;
@@ -228,17 +259,31 @@ proxy_merge(ProxyMergeResult& out, const ImageBuf& first, const ImageBuf& second
         return false;
     }
 
+    // Metadata: the first's, then what only the second has; the shapes joined.
+    ImageSpec meta = sa;
+    for (const OIIO::ParamValue& p : sb.extra_attribs)
+        if (OIIO::Strutil::starts_with(p.name().string(), "dfx:")
+            && !has_attribute(meta, p.name().string()))
+            meta.attribute(p.name().string(), p.type(), p.data());
+    const std::string da = sa.get_string_attribute("dfx:proxy", "a proxy"),
+                      db = sb.get_string_attribute("dfx:proxy", "a proxy");
+    meta.attribute("dfx:proxy", da + " + " + db);
+    out.proxy = make_proxy(sa, meta);
+    float* merged = static_cast<float*>(out.proxy.localpixels());
+
     const size_t n = size_t(sa.width) * size_t(sa.height);
-    std::vector<float> merged(n * k_nproxy, 0.0f);
     std::vector<uint8_t> from_second(n, 0);
     OIIO::ImageBufAlgo::parallel_image(
         OIIO::ROI(0, int(n), 0, 1), OIIO::paropt(nthreads), [&](OIIO::ROI r) {
             for (int i = r.xbegin; i < r.xend; ++i) {
-                const float* p[2] = { &a[size_t(i) * k_nproxy], &b[size_t(i) * k_nproxy] };
+                const float* p[2]
+                    = { &a.data[size_t(i) * k_nproxy], &b.data[size_t(i) * k_nproxy] };
                 const float cov[2] = { p[0][k_proxy_coverage], p[1][k_proxy_coverage] };
-                if (!(cov[0] > 0.0f) && !(cov[1] > 0.0f))
-                    continue;
                 float* o = &merged[size_t(i) * k_nproxy];
+                if (!(cov[0] > 0.0f) && !(cov[1] > 0.0f)) {
+                    std::fill(o, o + k_nproxy, 0.0f);
+                    continue;
+                }
                 if (!(cov[1] > 0.0f) || !(cov[0] > 0.0f)) {
                     const int k = cov[0] > 0.0f ? 0 : 1;
                     std::copy(p[k], p[k] + k_nproxy, o);
@@ -265,16 +310,6 @@ proxy_merge(ProxyMergeResult& out, const ImageBuf& first, const ImageBuf& second
             out.from_second += from_second[i];
         }
 
-    // Metadata: the first's, then what only the second has; the shapes joined.
-    ImageSpec meta = sa;
-    for (const OIIO::ParamValue& p : sb.extra_attribs)
-        if (OIIO::Strutil::starts_with(p.name().string(), "dfx:")
-            && !has_attribute(meta, p.name().string()))
-            meta.attribute(p.name().string(), p.type(), p.data());
-    const std::string da = sa.get_string_attribute("dfx:proxy", "a proxy"),
-                      db = sb.get_string_attribute("dfx:proxy", "a proxy");
-    meta.attribute("dfx:proxy", da + " + " + db);
-    out.proxy = make_proxy(sa, meta, merged);
     out.infofmt("ProxyMerge: {} covered pixels, {} of them from the second proxy ({})", out.covered,
         out.from_second, db);
     return true;

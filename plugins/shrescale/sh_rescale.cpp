@@ -492,9 +492,14 @@ fit_mu(const Sh9& coeffs, const std::vector<V3d>& normals, const V3d& l_env, Sky
 bool
 fit_mu(const Sh9& coeffs, const std::vector<DirectionalLight>& lights,
     const std::vector<V3d>& normals, const V3d& l_env, SkyModel model, RescaleFit& fit,
-    std::string* error)
+    std::string* error, MuMode mode)
 {
-    double num[3] = {}, den[3] = {}, target2 = 0;
+    // Channels 0-2: R, G, B; 3: the Rec.709 luminance Y.
+    auto luminance = [](const V3d& v) {
+        return k_rec709_luminance[0] * v.x + k_rec709_luminance[1] * v.y
+            + k_rec709_luminance[2] * v.z;
+    };
+    double num[4] = {}, den[4] = {}, target2 = 0;
     std::vector<V3d> irradiance(normals.size());
     for (size_t p = 0; p < normals.size(); ++p) {
         const V3d e = split_irradiance(coeffs, lights, normals[p]);
@@ -505,16 +510,21 @@ fit_mu(const Sh9& coeffs, const std::vector<DirectionalLight>& lights,
             num[ch] += e[ch] * target[ch];
             den[ch] += e[ch] * e[ch];
         }
+        num[3] += luminance(e) * luminance(target);
+        den[3] += luminance(e) * luminance(e);
         target2 += target.length2();
     }
-    for (int ch = 0; ch < 3; ++ch)
+    const bool per_channel = mode == MuMode::Channels;
+    for (int ch = per_channel ? 0 : 3; ch < (per_channel ? 3 : 4); ++ch)
         if (!(den[ch] > 0.0)) {
             if (error)
-                *error = std::string("the panorama gives no irradiance in channel ") + "RGB"[ch]
+                *error = std::string("the panorama gives no irradiance in ")
+                    + (ch < 3 ? std::string("channel ") + "RGB"[ch] : std::string("luminance"))
                     + " on any stroke normal (it is black there): μ is undefined";
             return false;
         }
-    fit.mu = V3d(num[0] / den[0], num[1] / den[1], num[2] / den[2]);
+    fit.mu = per_channel ? V3d(num[0] / den[0], num[1] / den[1], num[2] / den[2])
+                         : V3d(num[3] / den[3]);
     double resid2 = 0;
     for (size_t p = 0; p < normals.size(); ++p) {
         const double c_p = sky_factor(model, normals[p]);
@@ -570,7 +580,13 @@ sh_rescale_params()
                       { "skydome", ShCmodel::Skydome } },
                   "C_p model: auto (the solve's dfx:Cmodel, else hemisphere), hemisphere, skydome")
               .add("lenv", &S::lenv,
-                  "override L_env (RGB sky radiance); default the solve's dfx:Lenv");
+                  "override L_env (RGB sky radiance); default the solve's dfx:Lenv")
+              .add("mu", &S::mu,
+                  { { "channels", MuMode::Channels }, { "luminance", MuMode::Luminance } },
+                  "channels: one mu per channel, the panorama takes the solved sky's colour (the "
+                  "paper); luminance: one mu from the Rec.709 luminances, the panorama keeps its "
+                  "own colour (when the solve cannot tell the sky's colour, or the surroundings "
+                  "are not a sky)");
     return table;
 }
 
@@ -887,13 +903,18 @@ sh_rescale(ShRescaleResult& out, const ImageBuf& proxy, const ImageBuf& solve,
     }
     progress(0.7);
     RescaleFit& fit = out.fit;
-    if (!fit_mu(projection.residual, projection.lights, normals, l_env, model, fit, &why)) {
+    if (!fit_mu(projection.residual, projection.lights, normals, l_env, model, fit, &why, s.mu)) {
         out.error(why);
         return false;
     }
-    for (int c = 0; c < 3; ++c)
-        if (fit.mu[c] == 0.0)
-            out.warn(std::string("μ = 0 in channel ") + "RGB"[c] + ": L_env is 0 there");
+    if (s.mu == MuMode::Luminance) {
+        if (fit.mu.x == 0.0)
+            out.warn("μ = 0: L_env's luminance is 0");
+    } else {
+        for (int c = 0; c < 3; ++c)
+            if (fit.mu[c] == 0.0)
+                out.warn(std::string("μ = 0 in channel ") + "RGB"[c] + ": L_env is 0 there");
+    }
     {
         std::ostringstream text;
         text << "mu = (" << fit.mu.x << ", " << fit.mu.y << ", " << fit.mu.z << ") over "
@@ -936,7 +957,9 @@ ShRescaleOp::decl() const
               "angle), evaluates irradiance E'(n) with Ramamoorthi–Hanrahan eq. 13 (clamped\n"
               "at 0), and fits per channel over the stroke pixels p (SOLVE stroke.mask = 1 and\n"
               "PROXY A > 0):  μ = Σ E'(n_p)·C_p·L_env / Σ E'(n_p)²,  C_p = π (hemisphere) or\n"
-              "π(1+n·up)/2 (skydome), L_env from the solve's dfx:Lenv. Output: the panorama\n"
+              "π(1+n·up)/2 (skydome), L_env from the solve's dfx:Lenv. mu=luminance: one μ\n"
+              "for all channels from the Rec.709 luminances Y(E'), Y(L_env) (the panorama\n"
+              "keeps its colour). Output: the panorama\n"
               "(rotated by yaw) × μ, metadata dfx:mu, dfx:sh9 (coefficients of the output map,\n"
               "27 floats coefficient-major: L00.R L00.G L00.B L1-1.R ...; with exclude_sun,\n"
               "of the map without the sun disc, as used by the fit), dfx:yaw, and\n"

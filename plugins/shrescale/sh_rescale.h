@@ -113,11 +113,18 @@ struct RescaleFit {
     long pixels = 0;
 };
 
-/// μ per channel (closed form) with E' = split_irradiance(coeffs, lights, n).
-/// Fails when a channel has Σ E'² = 0.
+/// What μ matches: the sky per channel (the paper; the panorama takes the
+/// solved sky's colour), or its Rec.709 luminance only (one μ for the three
+/// channels; the panorama keeps its own colour).
+enum class MuMode { Channels, Luminance };
+
+/// μ (closed form) with E' = split_irradiance(coeffs, lights, n): per channel
+/// μ_c = Σ E'_c·C_p·L_c / Σ E'_c², or with MuMode::Luminance one
+/// μ = Σ Y(E')·C_p·Y(L) / Σ Y(E')² for all three (Y = Rec.709 luminance).
+/// Fails when a channel (the luminance) has Σ E'² = 0.
 bool fit_mu(const Sh9& coeffs, const std::vector<DirectionalLight>& lights,
     const std::vector<Imath::V3d>& normals, const Imath::V3d& l_env, SkyModel model,
-    RescaleFit& fit, std::string* error);
+    RescaleFit& fit, std::string* error, MuMode mode = MuMode::Channels);
 
 /// μ per channel with the pure 9-coefficient E' (no lights).
 bool fit_mu(const Sh9& coeffs, const std::vector<Imath::V3d>& normals, const Imath::V3d& l_env,
@@ -141,6 +148,7 @@ struct ShRescaleSettings {
     int max_lights = 256;
     ShCmodel cmodel = ShCmodel::Auto;
     std::optional<Imath::V3d> lenv; ///< unset: the solve's dfx:Lenv
+    MuMode mu = MuMode::Channels; ///< per channel, or the luminance only
     ProgressFn progress; ///< not a parameter
 };
 const ParamTable<ShRescaleSettings>& sh_rescale_params();

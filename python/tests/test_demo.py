@@ -52,7 +52,7 @@ def dfxtool_dir(tmp_path_factory):
         "stemlens", "blade", "--proxymerge", "--label", "proxy", "-o", o("proxy.exr"),
         "photo", "proxy", MATERIALS, "--strokesolve:" + SUN, "--label", "solve",
         "-o", o("solve.exr"),
-        "proxy", "solve", PANORAMA, "--shrescale", "--label", "env", "-o", o("env.exr"),
+        "proxy", "solve", PANORAMA, "--shrescale:mu=luminance", "--label", "env", "-o", o("env.exr"),
         "proxy", DROPLETS, "--heightfield", "-o", o("heightfield.exr"),
         "--resting", "-o", o("resting.obj"),
         "proxy", "--hanging:max_tilt=30", HANGING, "-o", o("hanging.obj"),
@@ -88,7 +88,7 @@ def python_run(tmp_path_factory, dfx):
     _, sun = dfx.parse_command("--strokesolve:" + SUN)
     r["solve"] = solve = dfx.op("strokesolve", [photo, proxy, MATERIALS], nthreads=n,
                                 params=sun)
-    r["env"] = env = dfx.shrescale(proxy, solve, PANORAMA, nthreads=n)
+    r["env"] = env = dfx.shrescale(proxy, solve, PANORAMA, mu="luminance", nthreads=n)
     r["heightfield"] = heights = dfx.heightfield(DROPLETS, nthreads=n)
     r["resting"] = resting = dfx.resting(proxy, heights, nthreads=n)
     r["hanging"] = hanging = dfx.op("hanging", [resting, proxy], placements=HANGING, max_tilt=30,

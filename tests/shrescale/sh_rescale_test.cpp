@@ -642,6 +642,51 @@ TEST(ShRescaleOp, ConstantSkyGivesMuExactly)
     EXPECT_TRUE(ctx.warnings.empty());
 }
 
+TEST(ShRescaleOp, LuminanceMuKeepsThePanoramasColour)
+{
+    // Exact algebra: constant radiance K → E' = πK on every normal; with C_p = π and
+    // mu=luminance, μ = Y(L_env) / Y(K) for all three channels (Y = Rec.709), so the
+    // output is K·Y(L)/Y(K): L_env's luminance in K's colour.
+    const V3d K(2.0, 1.0, 0.5), L(0.2, 0.3, 0.6);
+    auto Y = [](const V3d& v) { return 0.2126 * v.x + 0.7152 * v.y + 0.0722 * v.z; };
+    auto [proxy, solve] = proxy_and_solve(
+        24, 16, [](int x, int y) { return sphere_normal(x, y, 24, 16); },
+        [](int x, int y) { return (x + y) % 3 == 0; }, L);
+    dfx::OpContext ctx;
+    std::vector<dfx::Item> out;
+    ASSERT_TRUE(
+        run_op({ proxy, solve, pano_item(make_panorama(64, 32, [&](const V3d&) { return K; })) },
+            { { "mu", "luminance" } }, ctx, out))
+        << ctx.error;
+    std::vector<float> mu;
+    ASSERT_TRUE(dfx::get_float_array(out[0].image->spec(), "dfx:mu", mu, 3));
+    const double want = Y(L) / Y(K);
+    for (int c = 0; c < 3; ++c)
+        EXPECT_NEAR(mu[c], want, 1e-5 * want);
+    float px[3];
+    out[0].image->getpixel(10, 5, px, 3);
+    for (int c = 0; c < 3; ++c)
+        EXPECT_NEAR(px[c], K[c] * want, 1e-5 * K[c] * want);
+    EXPECT_TRUE(ctx.warnings.empty());
+
+    // A sky of no luminance gives μ = 0 with its own warning; a black panorama is an error.
+    auto [proxy0, solve0] = proxy_and_solve(
+        24, 16, [](int x, int y) { return sphere_normal(x, y, 24, 16); },
+        [](int x, int y) { return (x + y) % 3 == 0; }, V3d(0));
+    dfx::OpContext ctx0;
+    ASSERT_TRUE(
+        run_op({ proxy0, solve0, pano_item(make_panorama(64, 32, [&](const V3d&) { return K; })) },
+            { { "mu", "luminance" } }, ctx0, out))
+        << ctx0.error;
+    ASSERT_EQ(ctx0.warnings.size(), 1u);
+    EXPECT_NE(ctx0.warnings[0].find("L_env's luminance is 0"), std::string::npos);
+    dfx::OpContext ctx1;
+    EXPECT_FALSE(run_op(
+        { proxy, solve, pano_item(make_panorama(64, 32, [&](const V3d&) { return V3d(0); })) },
+        { { "mu", "luminance" } }, ctx1, out));
+    EXPECT_NE(ctx1.error.find("no irradiance in luminance"), std::string::npos) << ctx1.error;
+}
+
 TEST(ShRescaleOp, SkydomeModelWithUpperHemisphereSky)
 {
     // Closed form: a sky of radiance K above the horizon gives E' = K·π(1+n·up)/2,

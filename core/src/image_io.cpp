@@ -238,15 +238,28 @@ check_input_file(const std::string& path, std::string* error)
     return true;
 }
 
+/// The whole file when it starts with a JPEG's start-of-image marker (FF D8),
+/// else empty: read once for both JPEG checks below.
+static std::string
+read_if_jpeg(const std::string& path)
+{
+    std::ifstream f(path, std::ios::binary);
+    char soi[2] = {};
+    if (!f.read(soi, 2) || static_cast<unsigned char>(soi[0]) != 0xFF
+        || static_cast<unsigned char>(soi[1]) != 0xD8)
+        return {};
+    return std::string(soi, 2)
+        + std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
 /// libjpeg reports a file cut short only as a warning ("Premature end of JPEG
 /// file", then grey rows) that OIIO 2.4 drops: a complete JPEG has an EOI
 /// marker (FF D9) after its last start of scan (FF DA). Inside entropy-coded
 /// data FF is always followed by 00 or a restart marker, so the search is exact.
-bool
-jpeg_is_complete(const std::string& path)
+/// `data` is the file's bytes.
+static bool
+jpeg_is_complete(const std::string& data)
 {
-    std::ifstream f(path, std::ios::binary);
-    const std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
     size_t last_sos = std::string::npos;
     for (size_t k = 0; k + 1 < data.size(); ++k)
         if (static_cast<unsigned char>(data[k]) == 0xFF
@@ -267,13 +280,12 @@ jpeg_is_complete(const std::string& path)
 /// neither the segment's length against "Photoshop 3.0\0", "8BIM" and the
 /// resource header it reads at fixed offsets nor the IPTC block's declared
 /// size against the segment, and reads past the end of libjpeg's copy of the
-/// segment (found by fuzz_image_input, under AddressSanitizer). Empty when the
-/// file is not a JPEG or its segments are sound; else the reason.
+/// segment (found by fuzz_image_input, under AddressSanitizer). `data` is the
+/// file's bytes. Empty when the file is not a JPEG or its segments are sound;
+/// else the reason.
 static std::string
-jpeg_segment_problem(const std::string& path)
+jpeg_segment_problem(const std::string& data)
 {
-    std::ifstream f(path, std::ios::binary);
-    const std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
     auto byte = [&](size_t k) { return static_cast<unsigned char>(data[k]); };
     if (data.size() < 2 || byte(0) != 0xFF || byte(1) != 0xD8)
         return {};
@@ -726,7 +738,8 @@ check_image_header(const std::string& path, std::string* error)
     };
     if (const std::string png = png_chunk_problem(path); !png.empty())
         return fail("cannot read '" + path + "': " + png);
-    if (const std::string jpeg = jpeg_segment_problem(path); !jpeg.empty())
+    const std::string jpeg_bytes = read_if_jpeg(path); // both JPEG checks, one read
+    if (const std::string jpeg = jpeg_segment_problem(jpeg_bytes); !jpeg.empty())
         return fail("cannot read '" + path + "': " + jpeg);
     if (const std::string dpx = dpx_header_problem(path); !dpx.empty())
         return fail("cannot read '" + path + "': " + dpx);
@@ -813,7 +826,7 @@ check_image_header(const std::string& path, std::string* error)
     std::string why;
     if (!check_memory(total, "reading '" + path + "' (" + sizes + ", as float)", &why))
         return fail(why);
-    if (format_name == "jpeg" && !jpeg_is_complete(path))
+    if (format_name == "jpeg" && !jpeg_is_complete(jpeg_bytes))
         return fail("cannot read '" + path
             + "': the JPEG data is truncated (no end-of-image marker after the last scan)");
     return true;

@@ -130,12 +130,6 @@ make_proxy(const ImageSpec& like, const ImageSpec& meta)
     return ImageBuf(spec);
 }
 
-bool
-has_attribute(const ImageSpec& s, const std::string& name)
-{
-    return s.extra_attribs.contains(name);
-}
-
 } // namespace
 
 bool
@@ -152,9 +146,8 @@ proxy_mask(ProxyMergeResult& out, const ImageBuf& proxy, const ImageBuf& mask,
         out.errorfmt("{}: the mask (second input) is empty", op);
         return false;
     }
-    if (!same_windows(proxy.spec(), mask.spec())
-        && !(
-            proxy.spec().width == mask.spec().width && proxy.spec().height == mask.spec().height)) {
+    // The mask's data window may start elsewhere (a PNG's starts at 0,0): its size must match.
+    if (proxy.spec().width != mask.spec().width || proxy.spec().height != mask.spec().height) {
         out.errorfmt("{}: the mask (second input) is {} but the proxy is {}: paint the mask on "
                      "the photo the proxy was made on",
             op, windows_text(mask.spec()), windows_text(proxy.spec()));
@@ -263,7 +256,7 @@ proxy_merge(ProxyMergeResult& out, const ImageBuf& first, const ImageBuf& second
     ImageSpec meta = sa;
     for (const OIIO::ParamValue& p : sb.extra_attribs)
         if (OIIO::Strutil::starts_with(p.name().string(), "dfx:")
-            && !has_attribute(meta, p.name().string()))
+            && !meta.extra_attribs.contains(p.name()))
             meta.attribute(p.name().string(), p.type(), p.data());
     const std::string da = sa.get_string_attribute("dfx:proxy", "a proxy"),
                       db = sb.get_string_attribute("dfx:proxy", "a proxy");

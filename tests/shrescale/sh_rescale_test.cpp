@@ -610,14 +610,21 @@ pano_item(ImageBuf buf)
     return dfx::Item::colour(std::move(buf), "lin_rec709", "panorama");
 }
 
+// The stroke set of the constant-sky tests: sphere normals, every third pixel, sky L.
+std::pair<dfx::Item, dfx::Item>
+sphere_strokes(const V3d& L)
+{
+    return proxy_and_solve(
+        24, 16, [](int x, int y) { return sphere_normal(x, y, 24, 16); },
+        [](int x, int y) { return (x + y) % 3 == 0; }, L);
+}
+
 TEST(ShRescaleOp, ConstantSkyGivesMuExactly)
 {
     // Exact algebra: constant radiance K → E' = πK on every normal; with C_p = π,
     // μ = L_env / K (1e-5 relative: the SH constant term carries ~1e-7 rounding).
     const V3d K(2.0, 1.0, 0.5), L(0.2, 0.3, 0.6);
-    auto [proxy, solve] = proxy_and_solve(
-        24, 16, [](int x, int y) { return sphere_normal(x, y, 24, 16); },
-        [](int x, int y) { return (x + y) % 3 == 0; }, L);
+    auto [proxy, solve] = sphere_strokes(L);
     dfx::OpContext ctx;
     std::vector<dfx::Item> out;
     ASSERT_TRUE(
@@ -649,9 +656,7 @@ TEST(ShRescaleOp, LuminanceMuKeepsThePanoramasColour)
     // output is K·Y(L)/Y(K): L_env's luminance in K's colour.
     const V3d K(2.0, 1.0, 0.5), L(0.2, 0.3, 0.6);
     auto Y = [](const V3d& v) { return 0.2126 * v.x + 0.7152 * v.y + 0.0722 * v.z; };
-    auto [proxy, solve] = proxy_and_solve(
-        24, 16, [](int x, int y) { return sphere_normal(x, y, 24, 16); },
-        [](int x, int y) { return (x + y) % 3 == 0; }, L);
+    auto [proxy, solve] = sphere_strokes(L);
     dfx::OpContext ctx;
     std::vector<dfx::Item> out;
     ASSERT_TRUE(
@@ -670,9 +675,7 @@ TEST(ShRescaleOp, LuminanceMuKeepsThePanoramasColour)
     EXPECT_TRUE(ctx.warnings.empty());
 
     // A sky of no luminance gives μ = 0 with its own warning; a black panorama is an error.
-    auto [proxy0, solve0] = proxy_and_solve(
-        24, 16, [](int x, int y) { return sphere_normal(x, y, 24, 16); },
-        [](int x, int y) { return (x + y) % 3 == 0; }, V3d(0));
+    auto [proxy0, solve0] = sphere_strokes(V3d(0));
     dfx::OpContext ctx0;
     ASSERT_TRUE(
         run_op({ proxy0, solve0, pano_item(make_panorama(64, 32, [&](const V3d&) { return K; })) },

@@ -106,6 +106,14 @@ solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior&
         Eigen::CompleteOrthogonalDecomposition<MatUpTo9> cod(Hn);
         const VecUpTo9 zu = cod.solve(gn);
         out.unconstrained_cost = zu.dot(Hn * zu) - 2.0 * gn.dot(zu);
+        Vec9 z_full = Vec9::Zero();
+        z_full.head(nvar) = zu;
+        const Vec9 theta_u = T * z_full;
+        for (int c = 0; c < 3; ++c) {
+            out.unconstrained_E[c] = theta_u(c);
+            out.unconstrained_L[c] = theta_u(3 + c);
+            out.unconstrained_S[c] = with_specular ? theta_u(6 + c) : 0.0;
+        }
     }
 
     // Exact solution: enumerate the active sets of the lower bounds; each gives a

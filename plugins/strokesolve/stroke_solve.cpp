@@ -1062,6 +1062,28 @@ model_value(const StrokeSet& set, const PixelGeometry& geo, const LightState& st
         + px.k[p] * geo.specular_lobe[p] * set.sun_visible[p] * st.S[c];
 }
 
+// One row of eq. 4's linear model at stroke pixel p, channel c, for a_i, k_i:
+// target ≈ E_c·x + L_c·y. With S = E (the default) I ≈ E_c·(a cos s/π + k spec s) +
+// L_c·(a C/π); with specular_colour=free I − S_c·(k spec s) ≈ E_c·(a cos s/π) +
+// L_c·(a C/π), S as the initialisation found it (per material, where it is best
+// determined; per-pixel k with a free S over-fits noise). The target is the photo less
+// the interreflected light (a/π)·R.
+struct LightRow {
+    double x, y, target;
+};
+LightRow
+eq4_row(const StrokeSet& set, const PixelGeometry& geo, const PixelState& px, bool free_colour,
+    const std::array<double, 3>& S, int p, int c)
+{
+    const double xv = px.albedo[p][c] * geo.cosine[p] * set.sun_visible[p] * k_inv_pi;
+    const double yv = px.albedo[p][c] * set.sky[p] * k_inv_pi;
+    const double zv = px.k[p] * geo.specular_lobe[p] * set.sun_visible[p];
+    const double target = set.photo[p][c] - px.albedo[p][c] * set.bounce[p][c] * k_inv_pi;
+    if (free_colour)
+        return { xv, yv, target - zv * S[c] };
+    return { xv + zv, yv, target };
+}
+
 // The gauge as equalities inside the blocks (docs/design.md §6.2):
 // with gauge=mean_albedo, Σ_p Σ_c w_c a_pc = N·mean_albedo in eq. 3 and a
 // neutral T_c = E_c·max(n̄·l,0) + C̄·L_c in eq. 4; with gauge=region, the
@@ -1163,23 +1185,12 @@ algorithm1(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
             qp, previous, px.albedo, px.k, o.fista_max_iterations, o.fista_tolerance, nthreads);
         fista_total += stats.iterations;
         r.objective.push_back(objective(set, geo, sm, st, px));
-        // eq. 4 with a_i, k_i: I ≈ E_c·(a cos s/π + k spec s) + L_c·(a C/π) (S = E), or
-        // with specular_colour=free I − S_c·(k spec s) ≈ E_c·(a cos s/π) + L_c·(a C/π),
-        // S as the initialisation found it (per material, where it is best determined;
-        // per-pixel k with a free S over-fits noise).
+        // eq. 4 with a_i, k_i (eq4_row).
         LightNormalEquations ne;
         for (int p = 0; p < N; ++p)
             for (int c = 0; c < 3; ++c) {
-                const double xv = px.albedo[p][c] * geo.cosine[p] * set.sun_visible[p] * k_inv_pi;
-                const double yv = px.albedo[p][c] * set.sky[p] * k_inv_pi;
-                const double zv = px.k[p] * geo.specular_lobe[p] * set.sun_visible[p];
-                // The photo less the interreflected light (a/π)·R.
-                const double target
-                    = set.photo[p][c] - px.albedo[p][c] * set.bounce[p][c] * k_inv_pi;
-                if (free_colour)
-                    ne.add(c, xv, yv, target - zv * S[c]);
-                else
-                    ne.add(c, xv + zv, yv, target);
+                const LightRow row = eq4_row(set, geo, px, free_colour, S, p, c);
+                ne.add(c, row.x, row.y, row.target);
             }
         // The white-balance half of the gauge is an equality of this solve and the
         // mean-albedo half one of eq. 3, so no rescaling happens between the blocks.
@@ -1501,6 +1512,49 @@ bootstrap_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const Gauge& g
     light_intervals(r, st, lights, ok, B);
 }
 
+// The residuals of a photo are correlated over neighbouring pixels (lens blur,
+// demosaicing, JPEG's 8 × 8 blocks), and a likelihood-ratio test in units of the
+// per-value variance assumes they are not: it then overstates significance by about
+// the correlation area. The factor here is the cluster-robust (block) variance of
+// the bounds' score against the independent one: with m_pc the change the bounds make
+// to the model of eq. 4 (the last Algorithm 1 step) and r_pc the unbounded fit's
+// residual, κ = G/(G−1) · Σ_blocks (Σ_(p∈block, c) m·r)² / (σ²·Σ m²), over the
+// bootstrap's blocks (G of them), as the bootstrap's intervals treat the same
+// correlation. Independent residuals give κ ≈ 1; noise smoothed by a w × w box has w²
+// times the variance in a sum, of which κ sees the part Algorithm 1's per-pixel albedo
+// leaves in the residual (≈ 2–7 for w = 4 in the tests). A smooth misfit (a photo that
+// does disagree) raises κ too, so the test loses power against small disagreements;
+// large ones still pass the level. Returns 1 when there are fewer than 2 blocks.
+double
+bound_variance_factor(const StrokeSet& set, const PixelGeometry& geo, const PixelState& px,
+    const StrokeSolveSettings& o, const LightState& st, double variance)
+{
+    std::vector<int> block;
+    const int nb = stroke_blocks(set, o, block);
+    if (nb < 2 || !(variance > 0))
+        return 1.0;
+    const bool free_colour = o.specular_colour == SpecularColour::Free;
+    const LightSolution& fit = st.light;
+    std::vector<double> score(size_t(nb), 0.0);
+    double mm = 0;
+    for (int p = 0; p < set.n; ++p)
+        for (int c = 0; c < 3; ++c) {
+            const LightRow row = eq4_row(set, geo, px, free_colour, st.S, p, c);
+            const double m = row.x * (fit.E[c] - fit.unconstrained_E[c])
+                + row.y * (fit.L[c] - fit.unconstrained_L[c]);
+            const double residual
+                = row.target - row.x * fit.unconstrained_E[c] - row.y * fit.unconstrained_L[c];
+            score[size_t(block[p])] += m * residual;
+            mm += m * m;
+        }
+    if (!(mm > 0))
+        return 1.0;
+    double ss = 0;
+    for (double v : score)
+        ss += v * v;
+    return double(nb) / double(nb - 1) * ss / (variance * mm);
+}
+
 void
 report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry& geo,
     const StrokeSolveSettings& o, const LightState& st, const PixelState& px,
@@ -1524,20 +1578,28 @@ report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry&
     if (binding > 0) {
         // Does the photo disagree with the bounds, or merely sit on one? A
         // likelihood-ratio test: the residual sum of squares the bounds add, in
-        // units of the residual variance of the unbounded fit, against the 99 %
-        // point of chi-squared with one degree of freedom per binding bound. The
-        // variance is the residual per value (3N values), which the per-pixel
-        // albedo makes an underestimate, so the test leans towards warning.
+        // units of the residual variance of the unbounded fit times the correlation
+        // factor κ ≥ 1 (bound_variance_factor; 1 for the initialisation's own fit),
+        // against the 99 % point of chi-squared with one degree of freedom per binding
+        // bound (above the one-sided test's chi-bar-squared point: for one bound a
+        // 99.5 % test). The variance is the residual per value (3N values), which the
+        // per-pixel albedo makes an underestimate, so the test leans towards warning.
         static const double chi2_99[7] = { 0, 6.635, 9.210, 11.345, 13.277, 15.086, 16.812 };
         const double sse_free = std::max(0.0, final_light.unconstrained_cost + final_light.data_ii);
         const double variance = sse_free / std::max(1.0, 3.0 * N - 6.0);
+        r.order_variance_factor
+            = o.max_iterations > 0 ? bound_variance_factor(set, geo, px, o, st, variance) : 1.0;
+        const double kappa = std::max(1.0, r.order_variance_factor);
         const double excess = std::max(0.0, final_light.cost - final_light.unconstrained_cost);
-        const double in_variances = excess / std::max(variance, 1e-300);
+        r.order_excess_variances = excess / std::max(variance, 1e-300);
+        const double in_variances = r.order_excess_variances / kappa;
         const double level = chi2_99[std::min(binding, 6)];
         const std::string which = describe_active(final_light);
-        const std::string cost = format("%s %.3g residual variances to the fit, against %.3g "
-                                        "at the 99 %% level",
-            binding == 1 ? "the bound adds" : "the bounds add", in_variances, level);
+        const std::string cost = format("%s %.3g residual variances to the fit (%.3g with "
+                                        "independent residuals; correlation factor %.3g over "
+                                        "%d-pixel blocks), against %.3g at the 99 %% level",
+            binding == 1 ? "the bound adds" : "the bounds add", in_variances,
+            r.order_excess_variances, r.order_variance_factor, o.bootstrap_block, level);
         if (in_variances > level) {
             r.order_active = true;
             r.order_active_which = which;

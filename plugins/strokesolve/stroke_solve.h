@@ -117,6 +117,12 @@ struct StrokeSolveResult : Result {
     bool separable = true;
     double separability = 0;
     bool order_active = false;
+    /// The colour-order test when a bound binds: what the bounds add to the residual sum
+    /// of squares in residual variances, and κ, the block (cluster-robust) variance of
+    /// the bounds' effect over the independent-residual one (the test divides by
+    /// max(1, κ); κ = 1 for the initialisation's own fit and when no bound binds).
+    double order_excess_variances = 0;
+    double order_variance_factor = 1.0;
     std::string order_active_which;
     // Per stroke pixel used by the solve (same order everywhere).
     std::vector<int> pixel_x, pixel_y, material;

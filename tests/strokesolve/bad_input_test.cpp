@@ -3,6 +3,7 @@
 // gives a clear error naming the input, or a warning, and never a NaN in any output.
 #include <cmath>
 #include <cstdio>
+#include <random>
 
 #include <gtest/gtest.h>
 #include <OpenImageIO/imagebufalgo.h>
@@ -91,6 +92,33 @@ max_rel_error_aE(const Outcome& o, const Truth& t)
             worst = std::max(worst, std::abs(est - ref) / ref);
         }
     return worst;
+}
+
+/// Multiply each pixel by 1 + relative·n, n a unit Gaussian field smoothed by a w × w
+/// box (the sum of w² independent unit Gaussians over w, so its std stays 1):
+/// noise correlated over w pixels, as a lens blur or demosaicing leaves it.
+void
+add_box_noise(OIIO::ImageBuf& photo, double relative, int w, unsigned seed)
+{
+    const int W = photo.spec().width, H = photo.spec().height, C = photo.nchannels();
+    const int PW = W + w, PH = H + w;
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> gauss(0.0, 1.0);
+    std::vector<double> white(size_t(PW) * PH * C);
+    for (double& v : white)
+        v = gauss(rng);
+    std::vector<float> px(size_t(W) * H * C);
+    photo.get_pixels(photo.roi(), OIIO::TypeFloat, px.data());
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x)
+            for (int c = 0; c < C; ++c) {
+                double sum = 0;
+                for (int j = 0; j < w; ++j)
+                    for (int i = 0; i < w; ++i)
+                        sum += white[(size_t(y + j) * PW + (x + i)) * C + c];
+                px[(size_t(y) * W + x) * C + c] *= float(1.0 + relative * sum / w);
+            }
+    photo.set_pixels(photo.roi(), OIIO::TypeFloat, px.data());
 }
 
 } // namespace
@@ -354,6 +382,64 @@ TEST(StrokeSolveWarnings, ABoundThePhotoSitsOnIsNotADisagreement)
     EXPECT_TRUE(o.r.order_active);
     EXPECT_TRUE(warned(o, "colour-order constraint is active"));
     EXPECT_TRUE(warned(o, "residual variances"));
+}
+
+// The colour-order test with correlated residuals. Oracle: the variance of a sum over
+// noise smoothed by a w × w box is w² times the independent one (the sum of its
+// autocorrelation), so what the bounds add, in units of the per-value variance, is
+// inflated by up to w² = 16 for w = 4. On the sky with no red (L_R = 0, on the bound)
+// the iid statistic then passes the 99 % level for some seeds: false alarms. The block
+// factor κ is ≈ 1 for independent noise and well above 1, below w² (the per-pixel albedo
+// absorbs part of the smooth noise, so the residual is less correlated than the
+// noise), for the box noise; divided by it, no seed warns. The bluer sun under the
+// same correlated noise still warns.
+TEST(StrokeSolveWarnings, CorrelatedNoiseIsNotTakenForADisagreement)
+{
+    Truth on_bound;
+    on_bound.L = { 0.0, 0.26, 0.34 };
+    std::vector<double> kappa_iid, kappa_box;
+    int binds = 0, iid_would_warn = 0;
+    for (unsigned seed = 1; seed <= 6; ++seed) {
+        const Scene iid = make_scene(sphere(), on_bound, halves, 0.01, seed);
+        const Outcome a = solve(iid.photo, iid.proxy, iid.strokes);
+        expect_finite(a);
+        if (a.r.order_excess_variances > 0)
+            kappa_iid.push_back(a.r.order_variance_factor);
+
+        Scene box = make_scene(sphere(), on_bound, halves);
+        add_box_noise(box.photo, 0.01, 4, seed);
+        const Outcome b = solve(box.photo, box.proxy, box.strokes);
+        expect_finite(b);
+        EXPECT_FALSE(b.r.order_active) << "seed " << seed << ": " << b.r.order_active_which;
+        EXPECT_FALSE(warned(b, "colour-order")) << "seed " << seed;
+        if (b.r.order_excess_variances > 0) {
+            ++binds;
+            kappa_box.push_back(b.r.order_variance_factor);
+            if (b.r.order_excess_variances > 6.635)
+                ++iid_would_warn;
+        }
+        std::printf("seed %u: iid noise excess %.3g kappa %.3g; 4x4 box noise excess %.3g kappa "
+                    "%.3g\n",
+            seed, a.r.order_excess_variances, a.r.order_variance_factor, b.r.order_excess_variances,
+            b.r.order_variance_factor);
+    }
+    ASSERT_GE(binds, 2) << "the bound seldom binds: the case is not tested";
+    EXPECT_GE(iid_would_warn, 1) << "the independent-residual test never fails here, so this "
+                                    "case cannot show what the factor does";
+    for (double k : kappa_iid)
+        EXPECT_TRUE(k > 0.3 && k < 3.0) << "independent noise: kappa " << k;
+    for (double k : kappa_box)
+        EXPECT_TRUE(k > 2.0 && k < 16.0) << "4x4 box noise: kappa " << k;
+
+    Truth bluer_sun;
+    bluer_sun.E = { 2.2, 2.6, 3.0 };
+    bluer_sun.L = { 0.34, 0.26, 0.20 };
+    Scene sc = make_scene(sphere(), bluer_sun, halves);
+    add_box_noise(sc.photo, 0.01, 4, 1);
+    const Outcome o = solve(sc.photo, sc.proxy, sc.strokes);
+    expect_finite(o);
+    EXPECT_TRUE(o.r.order_active);
+    EXPECT_TRUE(warned(o, "colour-order constraint is active"));
 }
 
 // Oracle: the README's encoding (label/255). A float EXR with the raw labels 1.0 and

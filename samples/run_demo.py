@@ -47,9 +47,10 @@ def main(argv=None):
         _, sun = dfx.parse_command("--strokesolve:" + f.read().strip())
     solve = dfx.op("strokesolve", [photo, proxy, os.path.join(lb, "ladybird_materials.png")],
                    nthreads=n, params=sun)
-    # proxy solve forest_512.exr --shrescale:mu=luminance --label env
-    env = dfx.shrescale(proxy, solve, os.path.join(s, "panoramas", "forest_512.exr"), mu="luminance",
-                        nthreads=n)
+    # photo proxy --photoenv --label surroundings
+    surroundings = dfx.photoenv(photo, proxy, nthreads=n)
+    # proxy solve surroundings --shrescale:mu=luminance --label env
+    env = dfx.shrescale(proxy, solve, surroundings, mu="luminance", nthreads=n)
     # proxy ladybird_droplets.png --heightfield --resting
     heights = dfx.heightfield(os.path.join(lb, "ladybird_droplets.png"), nthreads=n)
     drops = dfx.resting(proxy, heights, nthreads=n)

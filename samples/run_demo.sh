@@ -10,7 +10,8 @@
 #   stem + blade ─ proxymerge                    -> one proxy of both (the stem's lens kept)
 #         ─ strokesolve (material strokes, the sun direction read off the photo)
 #                                                -> E_sun, L_env, albedo texture
-#         ─ shrescale (CC0 forest panorama, luminance μ) -> rescaled environment
+#   photo ─ photoenv (the photo's surroundings: the frame, push-pull filled over the sphere)
+#         ─ shrescale (luminance μ, to the solve's sky)  -> rescaled environment
 #         ─ heightfield + resting (6 beads on the stem, 5 on the blade) + hanging (4 pendant drops, JSON) + smooth
 #         ─ dropletrender (Embree, thin lens)    -> I, I_aug, I_naug, M
 #         ─ diffcomp                             -> composite
@@ -38,7 +39,8 @@ l="$s/ladybird"
     photo $(cat "$l/ladybird_blade_proxy.txt") "$l/ladybird_blade_mask.png" --proxymask --label blade \
     stemlens blade --proxymerge --label proxy \
     photo proxy "$l/ladybird_materials.png" --strokesolve:$(cat "$l/ladybird_sun.txt") --label solve \
-    proxy solve "$s/panoramas/forest_512.exr" --shrescale:mu=luminance --label env \
+    photo proxy --photoenv --label surroundings \
+    proxy solve surroundings --shrescale:mu=luminance --label env \
     proxy "$l/ladybird_droplets.png" --heightfield --resting \
     proxy --hanging:max_tilt=30 "$l/ladybird_hanging.json" \
     --smooth:level=2 --label drops \

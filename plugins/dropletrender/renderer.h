@@ -24,6 +24,7 @@
 
 #include <tbb/enumerable_thread_specific.h>
 
+#include <dfx/backplate.h>
 #include <dfx/camera.h>
 #include <dfx/optics.h>
 #include <dfx/raytrace.h>
@@ -31,7 +32,6 @@
 #include <dfx/sh9.h>
 
 #include "droplet_render.h"
-#include "backplate.h"
 #include "environment.h"
 
 namespace dfx::render {

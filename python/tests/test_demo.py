@@ -22,7 +22,6 @@ from conftest import DFXTOOL, SAMPLES, SOURCE, assert_same_bits, assert_same_ima
 LADYBIRD = os.path.join(SAMPLES, "ladybird")
 PHOTO = os.path.join(LADYBIRD, "ladybird.jpg")
 MATERIALS = os.path.join(LADYBIRD, "ladybird_materials.png")
-PANORAMA = os.path.join(SAMPLES, "panoramas", "forest_512.exr")
 DROPLETS = os.path.join(LADYBIRD, "ladybird_droplets.png")
 HANGING = os.path.join(LADYBIRD, "ladybird_hanging.json")
 with open(os.path.join(LADYBIRD, "ladybird_proxy.txt")) as _f:
@@ -33,7 +32,7 @@ BLADE_MASK = os.path.join(LADYBIRD, "ladybird_blade_mask.png")
 with open(os.path.join(LADYBIRD, "ladybird_sun.txt")) as _f:
     SUN = _f.read().strip()
 
-IMAGES = ["stem.exr", "stemlens.exr", "blade.exr", "proxy.exr", "solve.exr", "env.exr", "heightfield.exr", "I.exr",
+IMAGES = ["stem.exr", "stemlens.exr", "blade.exr", "proxy.exr", "solve.exr", "surroundings.exr", "env.exr", "heightfield.exr", "I.exr",
           "I_aug.exr", "I_naug.exr", "M.exr", "composite.exr", "final.exr", "final.png"]
 MESHES = ["resting.obj", "hanging.obj", "smooth.obj"]
 
@@ -52,7 +51,8 @@ def dfxtool_dir(tmp_path_factory):
         "stemlens", "blade", "--proxymerge", "--label", "proxy", "-o", o("proxy.exr"),
         "photo", "proxy", MATERIALS, "--strokesolve:" + SUN, "--label", "solve",
         "-o", o("solve.exr"),
-        "proxy", "solve", PANORAMA, "--shrescale:mu=luminance", "--label", "env", "-o", o("env.exr"),
+        "photo", "proxy", "--photoenv", "--label", "surroundings", "-o", o("surroundings.exr"),
+        "proxy", "solve", "surroundings", "--shrescale:mu=luminance", "--label", "env", "-o", o("env.exr"),
         "proxy", DROPLETS, "--heightfield", "-o", o("heightfield.exr"),
         "--resting", "-o", o("resting.obj"),
         "proxy", "--hanging:max_tilt=30", HANGING, "-o", o("hanging.obj"),
@@ -88,7 +88,8 @@ def python_run(tmp_path_factory, dfx):
     _, sun = dfx.parse_command("--strokesolve:" + SUN)
     r["solve"] = solve = dfx.op("strokesolve", [photo, proxy, MATERIALS], nthreads=n,
                                 params=sun)
-    r["env"] = env = dfx.shrescale(proxy, solve, PANORAMA, mu="luminance", nthreads=n)
+    r["surroundings"] = surroundings = dfx.photoenv(photo, proxy, nthreads=n)
+    r["env"] = env = dfx.shrescale(proxy, solve, surroundings, mu="luminance", nthreads=n)
     r["heightfield"] = heights = dfx.heightfield(DROPLETS, nthreads=n)
     r["resting"] = resting = dfx.resting(proxy, heights, nthreads=n)
     r["hanging"] = hanging = dfx.op("hanging", [resting, proxy], placements=HANGING, max_tilt=30,

@@ -4,7 +4,7 @@
 # overscan plate made by oiiotool: a 72x56 data window at -4,-4 around a 64x48
 # display window, tagged only by AP1 `chromaticities` (so it is ACEScg). Every
 # operator runs on it, in the README's chain plus dofestimate, grain,
-# glasstemplate, proxymask and proxymerge; each image output must keep the photo's data and display
+# glasstemplate, proxymask, proxymerge and photoenv; each image output must keep the photo's data and display
 # windows (iinfo, as oiiotool prints them) and carry the right colour tag:
 # colour outputs ACEScg (colorInteropID lin_ap1_scene and the AP1
 # chromaticities), data outputs "data".
@@ -43,7 +43,8 @@ run_dfx -q --runstats photo.exr --label photo --proxy:shape=plane:hfov=40:depth=
   photo final M --grain -o grain.exr --pop \
   template.exr photo --glasstemplate:radius=1,2 -o glass_passes.exr --pop -o glass_final.exr \
   photo --proxy:shape=sphere:hfov=40:depth=0.4:radius=12 droplets.exr --proxymask --label ball \
-  proxy ball --proxymerge -o merged.exr
+  proxy ball --proxymerge -o merged.exr --pop \
+  photo proxy --photoenv:width=64 -o photoenv.exr
 expect_rc 0 "the chain on an overscan ACEScg photo"
 
 window() { # window FILE: its data and display windows as iinfo prints them
@@ -56,7 +57,7 @@ want=$(window photo.exr)
 for f in proxy solve heightfield M I I_aug I_naug final lens grain glass_passes glass_final merged; do
   [ "$(window $f.exr)" = "$want" ] && pass || fail "$f.exr windows: '$(window $f.exr)', wanted '$want'"
 done
-for f in I I_aug I_naug final grain glass_final; do
+for f in I I_aug I_naug final grain glass_final photoenv; do
   [ "$(attr $f.exr colorInteropID)" = '"lin_ap1_scene"' ] && pass \
     || fail "$f.exr colour tag: $(attr $f.exr colorInteropID)"
   [ "$(attr $f.exr chromaticities)" = "$(attr photo.exr chromaticities)" ] && pass \
@@ -65,8 +66,9 @@ done
 for f in proxy solve heightfield M lens glass_passes merged; do
   [ "$(attr $f.exr colorInteropID)" = '"data"' ] && pass || fail "$f.exr is not tagged data"
 done
-# The panorama keeps its own (default) windows.
+# The panoramas keep their own (default) windows.
 [ "$(window env_out.exr)" = "" ] && pass || fail "env_out.exr windows: $(window env_out.exr)"
+[ "$(window photoenv.exr)" = "" ] && pass || fail "photoenv.exr windows: $(window photoenv.exr)"
 # The identity: no droplets change nothing, so I = the photo, bit for bit.
 check_same() { idiff -fail 0 -failpercent 0 "$1" "$2" > same.log 2>&1 && pass || { fail "$3"; cat same.log; }; }
 check_same photo.exr I.exr "I is not the photo"

@@ -1,10 +1,10 @@
 // SPDX-License-Identifier: Apache-2.0
-#include "backplate.h"
+#include <dfx/backplate.h>
 
 #include <algorithm>
 #include <cmath>
 
-namespace dfx::render {
+namespace dfx {
 
 using Imath::V3f;
 
@@ -86,4 +86,4 @@ Backplate::lookup(const Camera& camera, const V3f& dir, float radius, V3f& L) co
     return w;
 }
 
-} // namespace dfx::render
+} // namespace dfx

@@ -1,11 +1,12 @@
 // SPDX-License-Identifier: Apache-2.0
-// The photo as the background of the droplets (README "Backplate"): a camera
-// path that leaves the droplets in a direction inside the photo's frame sees
-// what the camera saw in that direction — the photo, its background taken as
-// far away — instead of the panorama, which knows nothing of the meadow or
-// the wall behind the subject. Lookups are averaged over the ray's footprint
-// (a 2×2 box pyramid of the photo, trilinear between its levels) and fade to
-// the panorama over a border inside the frame's edges.
+// The photo as what surrounds the scene in the camera's frame
+// (plugins/dropletrender/README.md "Backplate", plugins/photoenv/README.md):
+// a direction inside the photo's frame sees what the camera saw in that
+// direction — the photo, its background taken as far away. DropletRender uses
+// it for camera paths that leave the droplets, PhotoEnv to make a panorama of
+// the photo. Lookups are averaged over a cone (a 2×2 box pyramid of the photo,
+// trilinear between its levels) and fade out over a border inside the frame's
+// edges.
 #pragma once
 
 #include <vector>
@@ -16,7 +17,7 @@
 
 #include <dfx/camera.h>
 
-namespace dfx::render {
+namespace dfx {
 
 class Backplate {
 public:
@@ -43,4 +44,4 @@ private:
     std::vector<Level> m_levels; // [0] is the photo
 };
 
-} // namespace dfx::render
+} // namespace dfx

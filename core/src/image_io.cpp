@@ -204,6 +204,21 @@ is_mesh_file(const std::string& path)
 }
 
 bool
+same_data_and_display_windows(const OIIO::ImageSpec& a, const OIIO::ImageSpec& b)
+{
+    return a.x == b.x && a.y == b.y && a.width == b.width && a.height == b.height
+        && a.full_x == b.full_x && a.full_y == b.full_y && a.full_width == b.full_width
+        && a.full_height == b.full_height;
+}
+
+std::string
+windows_text(const OIIO::ImageSpec& s)
+{
+    return OIIO::Strutil::fmt::format("{}x{}{:+d}{:+d} (display {}x{}{:+d}{:+d})", s.width,
+        s.height, s.x, s.y, s.full_width, s.full_height, s.full_x, s.full_y);
+}
+
+bool
 is_display_format(const std::string& path)
 {
     const std::string ext = extension_of(path);

@@ -13,6 +13,7 @@
 #include <dfx/backplate.h>
 #include <dfx/camera.h>
 #include <dfx/constants.h>
+#include <dfx/image_io.h>
 #include <dfx/latlong.h>
 #include <dfx/parallel.h>
 
@@ -57,14 +58,9 @@ photo_env(PhotoEnvResult& out, const ImageBuf& photo, const ImageBuf& proxy,
                   "give a --proxy output made on this photo");
         return false;
     }
-    if (xs.x != ps.x || xs.y != ps.y || xs.width != ps.width || xs.height != ps.height
-        || xs.full_x != ps.full_x || xs.full_y != ps.full_y || xs.full_width != ps.full_width
-        || xs.full_height != ps.full_height) {
-        out.errorfmt("PhotoEnv: the proxy's windows ({}x{}{:+d}{:+d}, display {}x{}{:+d}{:+d}) "
-                     "differ from the photo's ({}x{}{:+d}{:+d}, display {}x{}{:+d}{:+d}): make "
-                     "the proxy on this photo",
-            xs.width, xs.height, xs.x, xs.y, xs.full_width, xs.full_height, xs.full_x, xs.full_y,
-            ps.width, ps.height, ps.x, ps.y, ps.full_width, ps.full_height, ps.full_x, ps.full_y);
+    if (!same_data_and_display_windows(xs, ps)) {
+        out.errorfmt("PhotoEnv: the proxy is {} but the photo is {}: make the proxy on this photo",
+            windows_text(xs), windows_text(ps));
         return false;
     }
     CameraPose pose;

@@ -11,6 +11,7 @@
 #include <OpenImageIO/imagebufalgo_util.h>
 
 #include <dfx/camera.h>
+#include <dfx/image_io.h>
 #include <dfx/layouts.h>
 #include <dfx/metadata.h>
 
@@ -100,21 +101,6 @@ read_proxy(const ImageBuf& buf, const char* role, const char* op, ProxyPixels& p
             return false;
         }
     return true;
-}
-
-bool
-same_windows(const ImageSpec& a, const ImageSpec& b)
-{
-    return a.x == b.x && a.y == b.y && a.width == b.width && a.height == b.height
-        && a.full_x == b.full_x && a.full_y == b.full_y && a.full_width == b.full_width
-        && a.full_height == b.full_height;
-}
-
-std::string
-windows_text(const ImageSpec& s)
-{
-    return OIIO::Strutil::fmt::format("{}x{}{:+d}{:+d} (display {}x{}{:+d}{:+d})", s.width,
-        s.height, s.x, s.y, s.full_width, s.full_height, s.full_x, s.full_y);
 }
 
 /// An empty PROXY image of `like`'s windows with `meta`'s dfx: attributes; its
@@ -213,7 +199,7 @@ proxy_merge(ProxyMergeResult& out, const ImageBuf& first, const ImageBuf& second
         || !read_proxy(second, "the second proxy", op, b, out))
         return false;
     const ImageSpec &sa = first.spec(), &sb = second.spec();
-    if (!same_windows(sa, sb)) {
+    if (!same_data_and_display_windows(sa, sb)) {
         out.errorfmt("{}: the first proxy is {} but the second is {}: make both on one photo", op,
             windows_text(sa), windows_text(sb));
         return false;

@@ -187,7 +187,8 @@ TEST(PhotoEnv, BadInput)
         OIIO::ImageBufAlgo::zero(small);
         const auto r = dfx::photo_env(small, proxy_of(40, 0, 0));
         EXPECT_TRUE(r.has_error());
-        EXPECT_NE(r.geterror().find("differ from the photo's (80x120"), std::string::npos)
+        EXPECT_NE(r.geterror().find("but the photo is 80x120+0+0 (display 80x120+0+0)"),
+            std::string::npos)
             << r.geterror();
     }
     {

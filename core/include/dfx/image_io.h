@@ -167,6 +167,12 @@ bool write_image_file(const OIIO::ImageBuf& buf, const std::string& file, const 
 bool check_latlong_panorama(
     const OIIO::ImageBuf& image, const std::string& role, std::string* error);
 
+/// True when `a` and `b` have the same data window (origin and size) and the
+/// same display window: two images of one photo's pixels.
+bool same_data_and_display_windows(const OIIO::ImageSpec& a, const OIIO::ImageSpec& b);
+/// An image's windows for messages: "WxH+X+Y (display WxH+X+Y)".
+std::string windows_text(const OIIO::ImageSpec& spec);
+
 /// True for the file extensions whose pixels are display-referred (png, jpg,
 /// jpeg, gif, bmp, webp).
 bool is_display_format(const std::string& path);

@@ -88,8 +88,8 @@ photo_env(PhotoEnvResult& out, const ImageBuf& photo, const ImageBuf& proxy,
     ImageSpec ws(WW, H, 4, OIIO::TypeFloat);
     ws.channelnames = { "R", "G", "B", "A" };
     ws.alpha_channel = 3;
-    ImageBuf work(ws);
-    std::vector<float> px(size_t(WW) * H * 4, 0.0f);
+    ImageBuf work(ws); // zero-initialised local float pixels, filled below
+    float* px = static_cast<float*>(work.localpixels());
     std::vector<double> row_cover(size_t(H), 0.0);
     run_with_threads(nthreads, [&] {
         tbb::parallel_for(0, H, [&](int i) {
@@ -131,28 +131,21 @@ photo_env(PhotoEnvResult& out, const ImageBuf& photo, const ImageBuf& proxy,
                   "empty)");
         return false;
     }
-    work.set_pixels(work.roi(), OIIO::TypeFloat, px.data());
     ImageBuf filled;
     if (!OIIO::ImageBufAlgo::fillholes_pushpull(filled, work, {}, nthreads)) {
         out.error("PhotoEnv: push-pull fill: " + filled.geterror());
         return false;
     }
-    filled.get_pixels(filled.roi(), OIIO::TypeFloat, px.data());
-
-    ImageSpec spec(W, H, 3, OIIO::TypeFloat);
+    // The middle turn, without the alpha (1 everywhere after the fill). The fill
+    // averages non-negative texels (the backplate reads negatives as 0).
+    const int rgb[3] = { 0, 1, 2 };
+    out.panorama = OIIO::ImageBufAlgo::channels(
+        OIIO::ImageBufAlgo::cut(filled, OIIO::ROI(W / 2, W / 2 + W, 0, H), nthreads), 3, rgb);
+    OIIO::ImageSpec& spec = out.panorama.specmod();
     spec.channelnames = { "R", "G", "B" };
+    spec.alpha_channel = -1;
     spec.attribute("dfx:envsource", "photo");
     spec.attribute("dfx:photoenv_frame_fraction", float(out.frame_fraction));
-    out.panorama.reset(spec);
-    std::vector<float> rgb(size_t(W) * H * 3);
-    for (int i = 0; i < H; ++i)
-        for (int jf = 0; jf < W; ++jf) {
-            const float* p = &px[(size_t(i) * WW + (jf + W / 2)) * 4];
-            float* q = &rgb[(size_t(i) * W + jf) * 3];
-            for (int c = 0; c < 3; ++c)
-                q[c] = std::max(0.0f, p[c]);
-        }
-    out.panorama.set_pixels(out.panorama.roi(), OIIO::TypeFloat, rgb.data());
     out.info(OIIO::Strutil::fmt::format(
         "panorama {}x{}: the photo covers {:.2f} % of the sphere, the rest is its push-pull fill",
         W, H, 100.0 * out.frame_fraction));

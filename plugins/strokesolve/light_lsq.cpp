@@ -112,7 +112,6 @@ solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior&
         for (int c = 0; c < 3; ++c) {
             out.unconstrained_E[c] = theta_u(c);
             out.unconstrained_L[c] = theta_u(3 + c);
-            out.unconstrained_S[c] = with_specular ? theta_u(6 + c) : 0.0;
         }
     }
 

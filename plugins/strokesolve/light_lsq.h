@@ -54,7 +54,7 @@ struct LightSolution {
     double cost = 0; ///< Σ residual² (data + prior), up to the constant Σ I²
     double unconstrained_cost = 0; ///< same without the colour-order constraints
     /// The lights of that unconstrained optimum (minimum-norm when singular).
-    std::array<double, 3> unconstrained_E {}, unconstrained_L {}, unconstrained_S {};
+    std::array<double, 3> unconstrained_E {}, unconstrained_L {};
     double data_ii = 0; ///< Σ I² of the data: cost + data_ii is the residual sum of squares
     /// Which ordering constraints bind at the optimum (multiplier > 0):
     /// [E_B≥0, E_G≥E_B+ε, E_R≥E_G+ε, L_R≥0, L_G≥L_R+ε, L_B≥L_G+ε].

@@ -1527,14 +1527,13 @@ bootstrap_uncertainty(StrokeSolveResult& r, const StrokeSet& set, const Gauge& g
 // large ones still pass the level. Returns 1 when there are fewer than 2 blocks.
 double
 bound_variance_factor(const StrokeSet& set, const PixelGeometry& geo, const PixelState& px,
-    const StrokeSolveSettings& o, const LightState& st, double variance)
+    const StrokeSolveSettings& o, const LightState& st, const LightSolution& fit, double variance)
 {
     std::vector<int> block;
     const int nb = stroke_blocks(set, o, block);
     if (nb < 2 || !(variance > 0))
         return 1.0;
     const bool free_colour = o.specular_colour == SpecularColour::Free;
-    const LightSolution& fit = st.light;
     std::vector<double> score(size_t(nb), 0.0);
     double mm = 0;
     for (int p = 0; p < set.n; ++p)
@@ -1587,8 +1586,9 @@ report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry&
         static const double chi2_99[7] = { 0, 6.635, 9.210, 11.345, 13.277, 15.086, 16.812 };
         const double sse_free = std::max(0.0, final_light.unconstrained_cost + final_light.data_ii);
         const double variance = sse_free / std::max(1.0, 3.0 * N - 6.0);
-        r.order_variance_factor
-            = o.max_iterations > 0 ? bound_variance_factor(set, geo, px, o, st, variance) : 1.0;
+        r.order_variance_factor = o.max_iterations > 0
+            ? bound_variance_factor(set, geo, px, o, st, final_light, variance)
+            : 1.0;
         const double kappa = std::max(1.0, r.order_variance_factor);
         const double excess = std::max(0.0, final_light.cost - final_light.unconstrained_cost);
         r.order_excess_variances = excess / std::max(variance, 1e-300);

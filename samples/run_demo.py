@@ -42,9 +42,10 @@ def main(argv=None):
     blade = dfx.proxymask(plane, os.path.join(lb, "ladybird_blade_mask.png"), nthreads=n)
     # stemlens blade --proxymerge --label proxy
     proxy = dfx.proxymerge(stemlens, blade, nthreads=n)
-    # photo proxy ladybird_materials.png --strokesolve:$(cat ladybird_sun.txt) --label solve
+    # photo proxy ladybird_materials.png --strokesolve:$(cat ladybird_sun.txt):max_iterations=400
+    #   --label solve
     with open(os.path.join(lb, "ladybird_sun.txt")) as f:
-        _, sun = dfx.parse_command("--strokesolve:" + f.read().strip())
+        _, sun = dfx.parse_command("--strokesolve:" + f.read().strip() + ":max_iterations=400")
     solve = dfx.op("strokesolve", [photo, proxy, os.path.join(lb, "ladybird_materials.png")],
                    nthreads=n, params=sun)
     # photo proxy --photoenv --label surroundings

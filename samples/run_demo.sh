@@ -17,7 +17,9 @@
 #         ─ diffcomp                             -> composite
 #         ─ grain (the photo's noise on the changed pixels) -> final EXR + PNG preview
 #
-# It prints one known warning (strokesolve reaches its iteration cap: samples/ladybird/README.md "Limits"). samples/ladybird/README.md says how each input was made
+# It prints no warning: Algorithm 1 converges (≈ 300 iterations; the cap is raised
+# to 400) and the lights it finds agree with the colour order (samples/ladybird/
+# README.md "The solve"). samples/ladybird/README.md says how each input was made
 # and why the sun is given (a cylinder constrains it only across its axis).
 #
 # DFXTOOL overrides the host (default: build/bin/dfxtool); extra arguments are
@@ -38,7 +40,7 @@ l="$s/ladybird"
     photo stem --dofestimate --label stemlens \
     photo $(cat "$l/ladybird_blade_proxy.txt") "$l/ladybird_blade_mask.png" --proxymask --label blade \
     stemlens blade --proxymerge --label proxy \
-    photo proxy "$l/ladybird_materials.png" --strokesolve:$(cat "$l/ladybird_sun.txt") --label solve \
+    photo proxy "$l/ladybird_materials.png" --strokesolve:$(cat "$l/ladybird_sun.txt"):max_iterations=400 --label solve \
     photo proxy --photoenv --label surroundings \
     proxy solve surroundings --shrescale:mu=luminance --label env \
     proxy "$l/ladybird_droplets.png" --heightfield --resting \

@@ -37,7 +37,8 @@ substitution_matrix()
 
 LightSolution
 solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior& prior,
-    double margin, const WhiteBalanceConstraint& white_balance)
+    double margin, const WhiteBalanceConstraint& white_balance,
+    const SkyColourConstraint& sky_colour)
 {
     // Cost(θ) = θᵀHθ − 2gᵀθ + Σ I², per channel over the columns (X, Y, Z).
     Mat9 H = Mat9::Zero();
@@ -70,16 +71,18 @@ solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior&
 
     // θ = T·z over the free variables z. Without white balance z is the full
     // substitution (z0..z5 [, S]); with it, z4 = κ·z2 and z5 = κ·z1 are eliminated
-    // and z = (z0, z1, z2, z3 [, S]).
-    const bool wb
-        = white_balance.enabled && white_balance.mean_cos >= 0 && white_balance.mean_C > 0;
+    // and z = (z0, z1, z2, z3 [, S]). With a given sky colour z3 is μ instead and
+    // (L_R, z4, z5) = μ·(colour_R, colour_G − colour_R, colour_B − colour_G).
+    const bool fixed_sky = sky_colour.enabled;
+    const bool wb = !fixed_sky && white_balance.enabled && white_balance.mean_cos >= 0
+        && white_balance.mean_C > 0;
     const double kappa = wb ? white_balance.mean_cos / white_balance.mean_C : 0.0;
     Mat9 reduce = Mat9::Identity(); // z_full = reduce·z
     int nvar = nfull;
     int full_of[9];
     for (int i = 0; i < 9; ++i)
         full_of[i] = i;
-    if (wb) {
+    if (wb || fixed_sky) {
         reduce = Mat9::Zero();
         const int keep[7] = { 0, 1, 2, 3, 6, 7, 8 };
         nvar = with_specular ? 7 : 4;
@@ -87,8 +90,15 @@ solve_lights_constrained(const LightNormalEquations& ne, const SunFractionPrior&
             reduce(keep[r], r) = 1;
             full_of[r] = keep[r];
         }
-        reduce(4, 2) = kappa; // z4 = κ z2: L_G − L_R = κ (E_R − E_G)
-        reduce(5, 1) = kappa; // z5 = κ z1: L_B − L_G = κ (E_G − E_B)
+        if (wb) {
+            reduce(4, 2) = kappa; // z4 = κ z2: L_G − L_R = κ (E_R − E_G)
+            reduce(5, 1) = kappa; // z5 = κ z1: L_B − L_G = κ (E_G − E_B)
+        } else {
+            const std::array<double, 3>& s = sky_colour.colour;
+            reduce(3, 3) = s[0]; // L_R = colour_R μ
+            reduce(4, 3) = s[1] - s[0]; // L_G − L_R
+            reduce(5, 3) = s[2] - s[1]; // L_B − L_G
+        }
     }
     const Mat9 T = substitution_matrix() * reduce;
     const Mat9 Hz = T.transpose() * H * T;

@@ -74,10 +74,23 @@ struct WhiteBalanceConstraint {
     double mean_C = 3.14159265358979323846; ///< C(n̄)
 };
 
+/// A sky of a given colour instead of the sky's colour order (`sky=surroundings` or
+/// `sky=colour`, docs/design.md §6.1): L_c = μ·colour_c with μ ≥ 0 the one unknown of
+/// the sky, so L_R = z3 = colour_R·μ, z4 = (colour_G − colour_R)·μ and
+/// z5 = (colour_B − colour_G)·μ are no longer bounded; the sun keeps its order. It fixes
+/// the per-channel gauge, so it excludes the white-balance constraint.
+struct SkyColourConstraint {
+    bool enabled = false;
+    std::array<double, 3> colour { 1, 1, 1 }; ///< > 0 per channel (any scale)
+};
+
 /// Solve the bounded problem exactly. `margin` is ε (≥ 0). With `white_balance`
 /// enabled, the lights also satisfy T_R = T_G = T_B exactly (the sky's order margins
-/// become κ·ε).
+/// become κ·ε). With `sky_colour` enabled (which takes precedence over
+/// `white_balance`), L = μ·colour with μ ≥ 0; `active[3]` then reports μ ≥ 0 and
+/// active[4], active[5] stay false.
 LightSolution solve_lights_constrained(const LightNormalEquations& ne,
-    const SunFractionPrior& prior, double margin, const WhiteBalanceConstraint& white_balance = {});
+    const SunFractionPrior& prior, double margin, const WhiteBalanceConstraint& white_balance = {},
+    const SkyColourConstraint& sky_colour = {});
 
 } // namespace dfx

@@ -23,8 +23,11 @@
 #include <dfx/metadata.h>
 #include <dfx/parallel.h>
 #include <dfx/sampling.h>
+#include <dfx/sh9.h>
 #include <dfx/shading.h>
 #include <dfx/sky_visibility.h>
+
+#include "photo_env.h"
 
 #include "light_lsq.h"
 #include "material_qp.h"
@@ -134,6 +137,16 @@ stroke_solve_params()
                   { { "sun", SpecularColour::Sun }, { "free", SpecularColour::Free } },
                   "sun: highlights have the sun's colour, S = E_sun (paper); free: solve "
                   "the highlight colour S with the lights (dfx:specular_colour)")
+              .add("sky", &S::sky,
+                  { { "order", SkyColour::Order }, { "surroundings", SkyColour::Surroundings },
+                      { "colour", SkyColour::Given } },
+                  "the sky's colour: order = solved, bluer than the sun (L_R <= L_G <= L_B, the "
+                  "paper); surroundings = that of the light the photo's own surroundings "
+                  "(--photoenv's panorama) send the strokes; colour = sky_colour. The last two "
+                  "solve only the sky's brightness and fix the white balance with it (the gauge "
+                  "keeps the mean albedo's luminance)")
+              .add("sky_colour", &S::sky_colour, "sky=colour: the sky's colour r,g,b (any scale)",
+                  1e-9, 1e9)
               .add("gauge", &S::gauge,
                   { { "mean_albedo", GaugeMode::MeanAlbedo }, { "region", GaugeMode::Region } },
                   "mean_albedo: white-balanced light on the mean stroke normal and mean "
@@ -611,6 +624,9 @@ smoothness_terms(const SolveInputs& in, const StrokeSolveSettings& o, StrokeSet&
 struct Gauge {
     V3d mean_normal { 0, 0, 1 };
     double mean_C = k_pi;
+    /// sky=surroundings or colour: the sky's colour is fixed, and with it the white
+    /// balance; the gauge is then one scale for all channels.
+    SkyColourConstraint sky;
 };
 
 // The mean stroke normal, for the gauge and the sun-fraction prior.
@@ -641,6 +657,18 @@ gauge_scale(const StrokeSolveSettings& o, const Gauge& g, const V3d& sundir,
     const std::array<double, 3>& mean_albedo_c, std::array<double, 3>& alpha)
 {
     alpha = { 1, 1, 1 };
+    if (g.sky.enabled) {
+        // One scale: the mean albedo's luminance becomes the target's.
+        const double target = o.gauge == GaugeMode::Region ? k_luma[0] * o.known_albedo[0]
+                + k_luma[1] * o.known_albedo[1] + k_luma[2] * o.known_albedo[2]
+                                                           : o.mean_albedo;
+        const double lum = k_luma[0] * mean_albedo_c[0] + k_luma[1] * mean_albedo_c[1]
+            + k_luma[2] * mean_albedo_c[2];
+        if (!(lum > 0))
+            return false;
+        alpha.fill(lum / target);
+        return true;
+    }
     if (o.gauge == GaugeMode::Region) {
         // The region's mean albedo becomes known_albedo: ā_c/α_c = known_c.
         for (int c = 0; c < 3; ++c)
@@ -669,15 +697,70 @@ gauge_scale(const StrokeSolveSettings& o, const Gauge& g, const V3d& sundir,
 }
 
 std::string
-describe_active(const LightSolution& s)
+describe_active(const LightSolution& s, bool fixed_sky)
 {
     static const char* names[6]
         = { "E_B >= 0", "E_G >= E_B", "E_R >= E_G", "L_R >= 0", "L_G >= L_R", "L_B >= L_G" };
     std::string out;
     for (int i = 0; i < 6; ++i)
         if (s.active[i])
-            out += (out.empty() ? "" : ", ") + std::string(names[i]);
+            out += (out.empty() ? "" : ", ")
+                + std::string(fixed_sky && i == 3 ? "L_env >= 0" : names[i]);
     return out;
+}
+
+// The sky's colour when it is fixed (sky=surroundings or colour), luminance 1; false
+// (error on r) when the surroundings cannot be made or send no light.
+// sky=surroundings: the colour of the light the photo's own surroundings send the
+// strokes. PhotoEnv's panorama of the photo (the frame, push-pull filled over the
+// sphere; plugins/photoenv/README.md) is projected on the nine SH functions; its
+// irradiance E_env(n_p) (docs/design.md §3.2, clamped at 0) on each stroke normal,
+// turned into the panorama's frame by the proxy's pose (R_y(yaw)), is weighted by the
+// pixel's open sky C_p/π and summed over the strokes.
+bool
+fixed_sky_colour(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& proxy,
+    const StrokeSet& set, const StrokeSolveSettings& o, std::array<double, 3>& colour, int nthreads)
+{
+    std::array<double, 3> sum = o.sky_colour;
+    if (o.sky == SkyColour::Surroundings) {
+        PhotoEnvSettings pes;
+        pes.width = o.sky_surroundings_width;
+        PhotoEnvResult env;
+        if (!photo_env(env, photo, proxy, pes, {}, nthreads))
+            return fail(r, "sky=surroundings: " + env.geterror());
+        Sh9 sh;
+        std::string why;
+        if (!sh9_project(env.panorama, sh, &why, nthreads))
+            return fail(r, "sky=surroundings: " + why);
+        CameraPose pose;
+        bool posed = false;
+        if (!get_pose_metadata(proxy.spec(), pose, posed, &why))
+            return fail(r, "sky=surroundings: proxy: " + why);
+        const double yaw = pose.yaw_degrees * k_pi / 180.0;
+        const double cy = std::cos(yaw), sy = std::sin(yaw);
+        sum = { 0, 0, 0 };
+        for (int p = 0; p < set.n; ++p) {
+            const V3d& n = set.normal[p];
+            const V3d e = sh9_irradiance(sh, V3d(cy * n.x + sy * n.z, n.y, -sy * n.x + cy * n.z));
+            const double w = set.sky[p] * k_inv_pi;
+            for (int c = 0; c < 3; ++c)
+                sum[c] += w * std::max(0.0, e[c]);
+        }
+    }
+    const double lum = k_luma[0] * sum[0] + k_luma[1] * sum[1] + k_luma[2] * sum[2];
+    if (!(lum > 0) || !(sum[0] > 0 && sum[1] > 0 && sum[2] > 0) || !std::isfinite(lum))
+        return fail(r,
+            format("sky=%s: the sky's colour (%.4g, %.4g, %.4g) is not positive in every "
+                   "channel",
+                o.sky == SkyColour::Surroundings ? "surroundings" : "colour", sum[0], sum[1],
+                sum[2]));
+    for (int c = 0; c < 3; ++c)
+        colour[c] = sum[c] / lum;
+    r.info(format("sky=%s: the sky's colour is fixed to (%.4f, %.4f, %.4f) (luminance 1); only "
+                  "its brightness is solved, and the white balance with it",
+        o.sky == SkyColour::Surroundings ? "surroundings" : "colour", colour[0], colour[1],
+        colour[2]));
+    return true;
 }
 
 // ---------------------------------------------------------------------------
@@ -791,6 +874,8 @@ separability_prior(StrokeSolveResult& r, const StrokeSet& set, const PixelGeomet
 // margin set for these equations.
 struct LightSolver {
     SunFractionPrior prior;
+    SkyColourConstraint sky; ///< sky=surroundings or colour
+
     int N = 0;
     double mean_albedo = 0.25;
 
@@ -812,7 +897,7 @@ struct LightSolver {
         for (int c = 0; c < 3; ++c)
             photo_mean += std::sqrt(std::max(0.0, ne.ii[c]) / N);
         const double margin = 1e-6 * k_pi * photo_mean / 3.0 / mean_albedo;
-        return solve_lights_constrained(ne, pr, margin, white_balance);
+        return solve_lights_constrained(ne, pr, margin, white_balance, sky);
     }
 };
 
@@ -1096,6 +1181,23 @@ gauge_constraints(const StrokeSet& set, const Gauge& gauge, const V3d& l,
 {
     const int N = set.n;
     WhiteBalanceConstraint white_balance;
+    if (gauge.sky.enabled) {
+        // The sky's colour fixes the white balance: only the scale is a gauge, the
+        // luminance of the mean albedo (of all strokes, or of the gauge region).
+        AlbedoSumConstraint mean;
+        mean.weight = { k_luma[0], k_luma[1], k_luma[2] };
+        double target = o.mean_albedo;
+        if (gauge_material >= 0) {
+            for (int p = 0; p < N; ++p)
+                if (set.material[p] == gauge_material)
+                    mean.pixels.push_back(p);
+            target = k_luma[0] * o.known_albedo[0] + k_luma[1] * o.known_albedo[1]
+                + k_luma[2] * o.known_albedo[2];
+        }
+        mean.target = double(gauge_material >= 0 ? mean.pixels.size() : size_t(N)) * target;
+        qp.albedo_constraints.push_back(mean);
+        return white_balance;
+    }
     if (gauge_material < 0) {
         white_balance.enabled = true;
         white_balance.mean_cos = std::max(0.0, gauge.mean_normal.dot(l));
@@ -1594,7 +1696,8 @@ report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry&
         r.order_excess_variances = excess / std::max(variance, 1e-300);
         const double in_variances = r.order_excess_variances / kappa;
         const double level = chi2_99[std::min(binding, 6)];
-        const std::string which = describe_active(final_light);
+        const bool fixed_sky = o.sky != SkyColour::Order;
+        const std::string which = describe_active(final_light, fixed_sky);
         const std::string cost = format("%s %.3g residual variances to the fit (%.3g with "
                                         "independent residuals; correlation factor %.3g over "
                                         "%d-pixel blocks), against %.3g at the 99 %% level",
@@ -1604,8 +1707,11 @@ report_solution(StrokeSolveResult& r, const StrokeSet& set, const PixelGeometry&
             r.order_active = true;
             r.order_active_which = which;
             r.warn("a colour-order constraint is active at the optimum (" + which
-                + "): the photo's colours disagree with the sun-warmer-than-sky prior, so the "
-                  "light colours are clamped to it ("
+                + (fixed_sky ? "): the photo's colours disagree with a sun ordered E_R >= E_G >= "
+                               "E_B under a sky of the fixed colour, so the lights are clamped "
+                               "to it ("
+                             : "): the photo's colours disagree with the sun-warmer-than-sky "
+                               "prior, so the light colours are clamped to it (")
                 + cost + ")");
         } else
             r.info("the lights sit on a bound of the colour-order constraints (" + which
@@ -1776,10 +1882,19 @@ write_solve_image(StrokeSolveResult& r, const SolveInputs& in, const ImageBuf& p
         ds, "dfx:Lenv_high", { float(r.L_high[0]), float(r.L_high[1]), float(r.L_high[2]) });
     ds.attribute("dfx:interreflection", int(pl.interreflection));
     ds.attribute("dfx:visibility_rays", o.visibility_rays);
+    const bool fixed_sky = o.sky != SkyColour::Order;
     ds.attribute("dfx:gauge",
-        o.gauge == GaugeMode::Region ? format("region label %d albedo %g,%g,%g", o.gauge_label,
-            o.known_albedo[0], o.known_albedo[1], o.known_albedo[2])
-                                     : format("mean_albedo %g, white-balanced", o.mean_albedo));
+        o.gauge == GaugeMode::Region
+            ? format("region label %d albedo %g,%g,%g%s", o.gauge_label, o.known_albedo[0],
+                o.known_albedo[1], o.known_albedo[2], fixed_sky ? " (luminance)" : "")
+            : format("mean_albedo %g, %s", o.mean_albedo,
+                fixed_sky ? "sky colour fixed" : "white-balanced"));
+    ds.attribute("dfx:sky",
+        o.sky == SkyColour::Order ? "order"
+                                  : (o.sky == SkyColour::Surroundings ? "surroundings" : "colour"));
+    if (fixed_sky)
+        set_float_array(ds, "dfx:sky_colour",
+            { float(r.sky_colour[0]), float(r.sky_colour[1]), float(r.sky_colour[2]) });
 }
 
 } // namespace
@@ -1814,7 +1929,13 @@ stroke_solve(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& proxy,
     if (!trace_stroke_light(r, in, o, set, pl, nthreads))
         return false;
     const Smoothness sm = smoothness_terms(in, o, set);
-    const Gauge gauge = mean_stroke_normal(set, o);
+    Gauge gauge = mean_stroke_normal(set, o);
+    if (o.sky != SkyColour::Order) {
+        gauge.sky.enabled = true;
+        if (!fixed_sky_colour(r, photo, proxy, set, o, gauge.sky.colour, nthreads))
+            return false;
+        r.sky_colour = gauge.sky.colour;
+    }
     progress(0.02);
 
     // 3. The sun, the per-pixel geometry, the prior when sun and sky cannot be told apart.
@@ -1824,6 +1945,7 @@ stroke_solve(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& proxy,
     const int gauge_material
         = o.gauge == GaugeMode::Region ? set.dense_of_label[o.gauge_label] : -1;
     LightSolver solve_lights;
+    solve_lights.sky = gauge.sky;
     solve_lights.N = set.n;
     solve_lights.mean_albedo = o.mean_albedo;
     // The photo the sun search fits (eq. 2 has no interreflection term): the photo less

@@ -45,6 +45,7 @@ enum class GaugeMode { MeanAlbedo, Region };
 enum class SunMode { Auto, Fixed };
 enum class SpecularColour { Sun, Free };
 enum class Interreflection { Auto, On, Off };
+enum class SkyColour { Order, Surroundings, Given };
 
 /// The parameters of MaterialStrokeSolve (stroke_solve_params() binds them),
 /// named as on the command line (C_p's model is `Cmodel`, as in the paper).
@@ -75,6 +76,15 @@ struct StrokeSolveSettings {
     /// in the gauge's frame. Free: S is solved with the lights (exact in any
     /// gauge on synthetic eq. 1 data; on real photos it can over-fit).
     SpecularColour specular_colour = SpecularColour::Sun;
+    /// The sky's colour. Order (the paper): the sky is bluer than the sun,
+    /// L_R <= L_G <= L_B, its colour solved. Surroundings: the colour of the light the
+    /// photo's own surroundings send the strokes (PhotoEnv's panorama of the photo and
+    /// proxy, its SH irradiance on each stroke normal weighted by its open sky), only
+    /// its brightness solved. Given: sky_colour. Both fix the sky's colour, and with it
+    /// the white balance: the gauge keeps only the mean albedo's luminance.
+    SkyColour sky = SkyColour::Order;
+    std::array<double, 3> sky_colour { 1, 1, 1 }; ///< sky=colour: the sky's r,g,b (any scale)
+    int sky_surroundings_width = 256; ///< sky=surroundings: the panorama's width (not a parameter)
     GaugeMode gauge = GaugeMode::MeanAlbedo;
     double mean_albedo = 0.25; ///< gauge: mean stroke albedo (luminance)
     int gauge_label = 1; ///< gauge=region: the material label of known albedo
@@ -102,6 +112,9 @@ struct StrokeSolveResult : Result {
     /// 95 % intervals per channel (bootstrap over stroke blocks, see the README).
     std::array<double, 3> E_low {}, E_high {}, L_low {}, L_high {};
     bool interreflection_used = false;
+    /// sky=surroundings or colour: the sky's colour used, luminance 1 (L_env = μ·it);
+    /// {0, 0, 0} with sky=order.
+    std::array<double, 3> sky_colour {};
     long proxy_ray_hits = 0; ///< rays from stroke pixels that met the proxy
     std::vector<float> visibility; ///< V_p per stroke pixel (order below)
     std::vector<std::array<float, 3>> bounce; ///< R_p per stroke pixel

@@ -21,6 +21,9 @@ MaterialStrokeSolveOp::decl() const
               "  I = (a/pi)(E_sun max(n.l,0) s_sun + C_p L_env) + k (n.h)^alpha s_sun E_sun\n"
               "1. initialisation: diffuse model, one albedo per material, colour-order-\n"
               "   constrained least squares E_R>=E_G>=E_B, L_R<=L_G<=L_B (6 variables, exact);\n"
+              "   sky=surroundings (or sky=colour): L_env = mu x the colour of the light the\n"
+              "   photo's own surroundings (--photoenv) send the strokes (or sky_colour), only\n"
+              "   mu >= 0 solved, the sun still ordered, the white balance fixed by it;\n"
               "2. Algorithm 1: eq. 3 (per-pixel a, k in [0,1]: data + gamma1 m_p |grad a|^2 +\n"
               "   gamma2 |a_i - a_(i-1)|^2 + gamma3 |grad k|^2, FISTA) then eq. 4 (E, L with the\n"
               "   colour constraints) until |dE|^2 + |dL|^2 <= threshold or max_iterations;\n"
@@ -37,7 +40,8 @@ MaterialStrokeSolveOp::decl() const
               "129..255 material k-128 in shadow (s_sun = 0).\n"
               "Stack order: photo proxy strokes --strokesolve  -> SOLVE (data): albedo.R,G,B,\n"
               "specular.k, stroke.mask, stroke_albedo.R,G,B; metadata dfx:Esun, dfx:Lenv,\n"
-              "dfx:sundir, dfx:Cmodel, dfx:iterations, dfx:residual, dfx:sun_uncertainty, camera.";
+              "dfx:sundir, dfx:Cmodel, dfx:iterations, dfx:residual, dfx:sun_uncertainty, dfx:sky\n"
+              "(and dfx:sky_colour when fixed), camera.";
         d.inputs = { { "photo", PortKind::Colour, "the photo (scene-linear; R, G, B used)" },
             { "proxy", PortKind::Data,
                 "PROXY image: N.X,N.Y,N.Z,P.X,P.Y,P.Z,A (world normal, position, coverage)" },

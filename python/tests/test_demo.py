@@ -49,7 +49,7 @@ def dfxtool_dir(tmp_path_factory):
         "photo", "stem", "--dofestimate", "--label", "stemlens", "-o", o("stemlens.exr"),
         "photo", BLADE_COMMAND, BLADE_MASK, "--proxymask", "--label", "blade", "-o", o("blade.exr"),
         "stemlens", "blade", "--proxymerge", "--label", "proxy", "-o", o("proxy.exr"),
-        "photo", "proxy", MATERIALS, "--strokesolve:" + SUN, "--label", "solve",
+        "photo", "proxy", MATERIALS, "--strokesolve:" + SUN + ":max_iterations=400", "--label", "solve",
         "-o", o("solve.exr"),
         "photo", "proxy", "--photoenv", "--label", "surroundings", "-o", o("surroundings.exr"),
         "proxy", "solve", "surroundings", "--shrescale:mu=luminance", "--label", "env", "-o", o("env.exr"),
@@ -127,23 +127,16 @@ def test_meshes_equal_dfxtool(dfxtool_dir, python_run, name):
 
 def test_warnings_are_dfxtools(dfxtool_dir, python_run):
     # dfxtool's "WARNING: --verb : why" lines are Python's "verb: why" warnings, and
-    # the main job has no other than one known one: Algorithm 1 reaches its
-    # iteration cap on the ladybird stem (one material under a sun and a sky that
-    # is really a green meadow; samples/ladybird/README.md "Limits"). Any new
-    # warning fails here.
+    # the main job has none (issue 12: "the main job runs with no warning"; the
+    # solve converges and agrees with its colour order, samples/ladybird/README.md).
+    # Any warning fails here.
     _, r = python_run
     told = sorted(re.findall(r"dfxtool WARNING: --(\S+) : (.*)",
                              (dfxtool_dir / "stderr.txt").read_text()))
     caught = sorted(tuple(str(w.message).split(": ", 1)) for w in r["warnings"]
                     if issubclass(w.category, dfx_warning()))
     assert caught == [tuple(x) for x in told]
-    unexpected = [w for w in told if not known_warning(*w)]
-    assert unexpected == [], unexpected
-
-
-def known_warning(verb, why):
-    # The main job's one known warning (samples/ladybird/README.md "Limits").
-    return verb == "strokesolve" and why.startswith("iteration cap reached")
+    assert told == [], told
 
 
 def dfx_warning():
@@ -157,7 +150,7 @@ def test_run_demo_py_writes_what_run_demo_sh_writes(tmp_path):
                         env=env, capture_output=True, text=True)
     assert sh.returncode == 0, sh.stderr
     told = re.findall(r"dfxtool WARNING: --(\S+) : (.*)", sh.stderr)
-    assert [w for w in told if not known_warning(*w)] == [], sh.stderr
+    assert told == [], sh.stderr
     py = subprocess.run([sys.executable, os.path.join(SAMPLES, "run_demo.py"), "--out",
                          str(tmp_path / "py"), "--threads", "2"], capture_output=True, text=True,
                         cwd=SOURCE)

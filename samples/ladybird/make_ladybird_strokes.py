@@ -12,14 +12,16 @@ depth (1 − u)·depth + u·depth1 (u taken along the image axis: a first-order 
 
 ladybird_materials.png (plugins/strokesolve/README.md encoding, one channel,
 label = round(value·255)): label 1 = material 1 (the green stem) lit by the sun.
-Strokes are 5 px wide bars across the axis, every 20 px along it, each from −0.3 to +0.15
+Strokes are 5 px wide bars across the axis, every 20 px along it, each from −0.9 to +0.15
 of the local half-width above the axis: they cross the normals, so the albedo smoothness
 ties pixels of different shading together (lines along the axis each see one normal, and
 a per-line albedo absorbs any sun/sky split). They leave out the stem's specular line at
 ≈ +0.2…+0.55 half-widths (near white, e.g. (220, 243, 187) against the diffuse
 (160, 200, 100) at x = 1600: strokes there drove the sky to zero and bound the
-colour-order constraints) and the underside below −0.3 (lit by the green meadow around
-it, not by a blue sky). Pieces along the stem leave out the pale node at x 1060–1130, the
+colour-order constraints), and reach down to the underside, lit by ambient light alone,
+which measures the sky: the former bars from −0.3 left it out and, at their optimum,
+wanted a negative red sky (a colour-order warning); these converge to lights inside the
+order (samples/ladybird/README.md, "The solve"). Pieces along the stem leave out the pale node at x 1060–1130, the
 ladybird and its shadow at x 1660–1930, and the ends (x < 1020; x > 1940, where the
 cylinder's flat end cuts the top of the bars).
 
@@ -73,7 +75,7 @@ def excluded(x):
 
 # Material strokes: 5 px wide bars across the stem, every SPACING px along the kept stem,
 # each from LOW to HIGH half-widths above the axis.
-SPACING, LOW, HIGH = 20.0, -0.3, 0.15
+SPACING, LOW, HIGH = 20.0, -0.9, 0.15
 materials = np.zeros((H, W), np.uint8)
 for s0 in np.arange(SPACING / 2, length, SPACING):
     bar = (np.abs(along - s0) <= 2.5) & (across >= LOW * half_width)

@@ -40,6 +40,7 @@ struct Truth {
     std::vector<std::array<double, 3>> albedo { { 0, 0, 0 }, { 0.30, 0.50, 0.20 },
         { 0.60, 0.40, 0.30 } };
     std::vector<double> k { 0, 0.0, 0.0 };
+    std::array<double, 3> background { 0.05, 0.05, 0.05 }; ///< the photo off the shapes
 };
 
 struct Scene {
@@ -146,9 +147,9 @@ make_scene(const std::vector<Shape>& shapes, const Truth& truth, const Labeller&
         for (int x = 0; x < width; ++x) {
             const size_t i = size_t(y) * width + x;
             V3d P, N;
-            // Background: a dim constant.
+            // Background: a constant (dim by default).
             for (int c = 0; c < 3; ++c)
-                photo[i * 3 + c] = 0.05f;
+                photo[i * 3 + c] = float(truth.background[c]);
             int shape_id;
             if (!hit_nearest(shapes, cam.ray_direction(x + 0.5, y + 0.5), P, N, shape_id))
                 continue;

@@ -85,7 +85,7 @@ def python_run(tmp_path_factory, dfx):
     plane = dfx.op(verb, [photo], nthreads=n, params=modifiers)
     r["blade"] = blade = dfx.proxymask(plane, BLADE_MASK, nthreads=n)
     r["proxy"] = proxy = dfx.proxymerge(stemlens, blade, nthreads=n)
-    _, sun = dfx.parse_command("--strokesolve:" + SUN)
+    _, sun = dfx.parse_command("--strokesolve:" + SUN + ":max_iterations=400")
     r["solve"] = solve = dfx.op("strokesolve", [photo, proxy, MATERIALS], nthreads=n,
                                 params=sun)
     r["surroundings"] = surroundings = dfx.photoenv(photo, proxy, nthreads=n)

@@ -84,4 +84,32 @@ if out=$("$DFXTOOL" "$T/photo.exr" "$T/proxy.exr" "$T/strokes.exr" \
     fail "conflicting sun parameters accepted"
 fi
 echo "$out" | grep -q "either sundir" || fail "unclear message: $out"
+
+# 7. sky=colour with the true sky's colour (any scale) and the region gauge, which then
+# holds the known albedo's luminance: the same lights, within 1e-3 (the fixed colour
+# fixes the white balance the region's colour fixed above); dfx:sky recorded. A
+# sky_colour of two values is refused, naming the modifier, with no output.
+out=$("$DFXTOOL" -v "$T/photo.exr" "$T/proxy.exr" "$T/strokes.exr" \
+    --strokesolve:sundir=0,0.6,0.8:gauge=region:known_albedo=0.3,0.5,0.2:sky=colour:sky_colour=2,2.6,3.4 \
+    -o "$T/sky.exr" 2>&1) || fail "sky=colour failed: $out"
+echo "$out" | grep -q "sky's colour is fixed" || fail "-v did not print the sky's colour: $out"
+info=$(oiiotool --info -v "$T/sky.exr")
+echo "$info" | grep -q 'dfx:sky: "colour"' || fail "dfx:sky missing: $info"
+/usr/bin/python3 - "$info" <<'EOF2' || fail "sky=colour: E_sun / L_env not recovered"
+import re, sys
+text = sys.argv[1]
+def get(name):
+    m = re.search(name + r': ([-0-9.e, ]+)', text)
+    return [float(v) for v in m.group(1).split(',')]
+E, L = get('dfx:Esun'), get('dfx:Lenv')
+for est, ref in zip(E + L, [3, 2.6, 2.2, 0.2, 0.26, 0.34]):
+    if abs(est - ref) > 1e-3 * ref:
+        print('got', E, L); sys.exit(1)
+EOF2
+if out=$("$DFXTOOL" "$T/photo.exr" "$T/proxy.exr" "$T/strokes.exr" \
+    --strokesolve:sundir=0,0.6,0.8:sky=colour:sky_colour=1,2 -o "$T/bad2.exr" 2>&1); then
+    fail "a two-value sky_colour accepted"
+fi
+echo "$out" | grep -q "sky_colour" || fail "unclear message: $out"
+[ ! -e "$T/bad2.exr" ] || fail "partial output left behind"
 echo "strokesolve CLI: all cases passed"

@@ -43,6 +43,12 @@ namespace {
 // Rec. 709 luminance weights, for the gauge's mean albedo.
 constexpr const double (&k_luma)[3] = k_rec709_luminance;
 
+double
+luminance(const std::array<double, 3>& v)
+{
+    return k_luma[0] * v[0] + k_luma[1] * v[1] + k_luma[2] * v[2];
+}
+
 std::string format(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
 std::string
 format(const char* fmt, ...)
@@ -659,11 +665,9 @@ gauge_scale(const StrokeSolveSettings& o, const Gauge& g, const V3d& sundir,
     alpha = { 1, 1, 1 };
     if (g.sky.enabled) {
         // One scale: the mean albedo's luminance becomes the target's.
-        const double target = o.gauge == GaugeMode::Region ? k_luma[0] * o.known_albedo[0]
-                + k_luma[1] * o.known_albedo[1] + k_luma[2] * o.known_albedo[2]
-                                                           : o.mean_albedo;
-        const double lum = k_luma[0] * mean_albedo_c[0] + k_luma[1] * mean_albedo_c[1]
-            + k_luma[2] * mean_albedo_c[2];
+        const double target
+            = o.gauge == GaugeMode::Region ? luminance(o.known_albedo) : o.mean_albedo;
+        const double lum = luminance(mean_albedo_c);
         if (!(lum > 0))
             return false;
         alpha.fill(lum / target);
@@ -747,7 +751,7 @@ fixed_sky_colour(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& pr
                 sum[c] += w * std::max(0.0, e[c]);
         }
     }
-    const double lum = k_luma[0] * sum[0] + k_luma[1] * sum[1] + k_luma[2] * sum[2];
+    const double lum = luminance(sum);
     if (!(lum > 0) || !(sum[0] > 0 && sum[1] > 0 && sum[2] > 0) || !std::isfinite(lum))
         return fail(r,
             format("sky=%s: the sky's colour (%.4g, %.4g, %.4g) is not positive in every "
@@ -1191,8 +1195,7 @@ gauge_constraints(const StrokeSet& set, const Gauge& gauge, const V3d& l,
             for (int p = 0; p < N; ++p)
                 if (set.material[p] == gauge_material)
                     mean.pixels.push_back(p);
-            target = k_luma[0] * o.known_albedo[0] + k_luma[1] * o.known_albedo[1]
-                + k_luma[2] * o.known_albedo[2];
+            target = luminance(o.known_albedo);
         }
         mean.target = double(gauge_material >= 0 ? mean.pixels.size() : size_t(N)) * target;
         qp.albedo_constraints.push_back(mean);

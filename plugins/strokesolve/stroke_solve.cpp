@@ -49,6 +49,15 @@ luminance(const std::array<double, 3>& v)
     return k_luma[0] * v[0] + k_luma[1] * v[1] + k_luma[2] * v[2];
 }
 
+// The `sky` modifier's value, as typed (messages and dfx:sky).
+const char*
+sky_name(SkyColour sky)
+{
+    return sky == SkyColour::Order       ? "order"
+        : sky == SkyColour::Surroundings ? "surroundings"
+                                         : "colour";
+}
+
 std::string format(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
 std::string
 format(const char* fmt, ...)
@@ -740,12 +749,10 @@ fixed_sky_colour(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& pr
         bool posed = false;
         if (!get_pose_metadata(proxy.spec(), pose, posed, &why))
             return fail(r, "sky=surroundings: proxy: " + why);
-        const double yaw = pose.yaw_degrees * k_pi / 180.0;
-        const double cy = std::cos(yaw), sy = std::sin(yaw);
+        const Imath::M33d pano_from_world = pose.scene_from_dfx_rotation();
         sum = { 0, 0, 0 };
         for (int p = 0; p < set.n; ++p) {
-            const V3d& n = set.normal[p];
-            const V3d e = sh9_irradiance(sh, V3d(cy * n.x + sy * n.z, n.y, -sy * n.x + cy * n.z));
+            const V3d e = sh9_irradiance(sh, apply(pano_from_world, set.normal[p]));
             const double w = set.sky[p] * k_inv_pi;
             for (int c = 0; c < 3; ++c)
                 sum[c] += w * std::max(0.0, e[c]);
@@ -756,14 +763,12 @@ fixed_sky_colour(StrokeSolveResult& r, const ImageBuf& photo, const ImageBuf& pr
         return fail(r,
             format("sky=%s: the sky's colour (%.4g, %.4g, %.4g) is not positive in every "
                    "channel",
-                o.sky == SkyColour::Surroundings ? "surroundings" : "colour", sum[0], sum[1],
-                sum[2]));
+                sky_name(o.sky), sum[0], sum[1], sum[2]));
     for (int c = 0; c < 3; ++c)
         colour[c] = sum[c] / lum;
     r.info(format("sky=%s: the sky's colour is fixed to (%.4f, %.4f, %.4f) (luminance 1); only "
                   "its brightness is solved, and the white balance with it",
-        o.sky == SkyColour::Surroundings ? "surroundings" : "colour", colour[0], colour[1],
-        colour[2]));
+        sky_name(o.sky), colour[0], colour[1], colour[2]));
     return true;
 }
 
@@ -1892,9 +1897,7 @@ write_solve_image(StrokeSolveResult& r, const SolveInputs& in, const ImageBuf& p
                 o.known_albedo[1], o.known_albedo[2], fixed_sky ? " (luminance)" : "")
             : format("mean_albedo %g, %s", o.mean_albedo,
                 fixed_sky ? "sky colour fixed" : "white-balanced"));
-    ds.attribute("dfx:sky",
-        o.sky == SkyColour::Order ? "order"
-                                  : (o.sky == SkyColour::Surroundings ? "surroundings" : "colour"));
+    ds.attribute("dfx:sky", sky_name(o.sky));
     if (fixed_sky)
         set_float_array(ds, "dfx:sky_colour",
             { float(r.sky_colour[0]), float(r.sky_colour[1]), float(r.sky_colour[2]) });

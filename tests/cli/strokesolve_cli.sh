@@ -20,6 +20,22 @@ oiiotool --pattern constant:color=0.2891815,0.4610386,0.1800397 64x48 3 \
 oiiotool --pattern constant:color=0.00392157 64x48 1 --fill:color=0.505882 64x24+0+0 \
     -d float -o "$T/strokes.exr" || fail "oiiotool strokes"
 
+# The oracle: dfx:Esun and dfx:Lenv in `oiiotool --info -v` text ($1) are the scene's
+# (3, 2.6, 2.2) and (0.2, 0.26, 0.34) within 1e-3.
+lights_recovered() {
+    /usr/bin/python3 - "$1" <<'EOF'
+import re, sys
+text = sys.argv[1]
+def get(name):
+    m = re.search(name + r': ([-0-9.e, ]+)', text)
+    return [float(v) for v in m.group(1).split(',')]
+E, L = get('dfx:Esun'), get('dfx:Lenv')
+for est, ref in zip(E + L, [3, 2.6, 2.2, 0.2, 0.26, 0.34]):
+    if abs(est - ref) > 1e-3 * ref:
+        print('got', E, L); sys.exit(1)
+EOF
+}
+
 # 1. The chain: exit 0, the SOLVE layout, E_sun/L_env recovered (1e-3), infos with -v.
 out=$("$DFXTOOL" -v "$T/photo.exr" "$T/proxy.exr" "$T/strokes.exr" \
     --strokesolve:sundir=0,0.6,0.8:gauge=region:known_albedo=0.3,0.5,0.2 -o "$T/solve.exr" 2>&1) \
@@ -32,17 +48,7 @@ for ch in albedo.R albedo.G albedo.B specular.k stroke.mask stroke_albedo.R stro
     stroke_albedo.B sky.V bounce.R bounce.G bounce.B; do
     echo "$info" | grep "channel list" | grep -q "\b$ch\b" || fail "SOLVE channel $ch missing: $info"
 done
-/usr/bin/python3 - "$info" <<'EOF' || fail "E_sun / L_env not recovered"
-import re, sys
-text = sys.argv[1]
-def get(name):
-    m = re.search(name + r': ([-0-9.e, ]+)', text)
-    return [float(v) for v in m.group(1).split(',')]
-E, L = get('dfx:Esun'), get('dfx:Lenv')
-for est, ref in zip(E + L, [3, 2.6, 2.2, 0.2, 0.26, 0.34]):
-    if abs(est - ref) > 1e-3 * ref:
-        print('got', E, L); sys.exit(1)
-EOF
+lights_recovered "$info" || fail "E_sun / L_env not recovered"
 # Albedo texture = photo / (E max(n.l,0) + C L): the true albedo on the lit half (the
 # shadow half is divided by the lit shading too, s = 1, as the renderer will light it).
 stats=$(oiiotool "$T/solve.exr" --ch albedo.R,albedo.G,albedo.B --cut 64x24+0+24 --printstats)
@@ -95,17 +101,7 @@ out=$("$DFXTOOL" -v "$T/photo.exr" "$T/proxy.exr" "$T/strokes.exr" \
 echo "$out" | grep -q "sky's colour is fixed" || fail "-v did not print the sky's colour: $out"
 info=$(oiiotool --info -v "$T/sky.exr")
 echo "$info" | grep -q 'dfx:sky: "colour"' || fail "dfx:sky missing: $info"
-/usr/bin/python3 - "$info" <<'EOF2' || fail "sky=colour: E_sun / L_env not recovered"
-import re, sys
-text = sys.argv[1]
-def get(name):
-    m = re.search(name + r': ([-0-9.e, ]+)', text)
-    return [float(v) for v in m.group(1).split(',')]
-E, L = get('dfx:Esun'), get('dfx:Lenv')
-for est, ref in zip(E + L, [3, 2.6, 2.2, 0.2, 0.26, 0.34]):
-    if abs(est - ref) > 1e-3 * ref:
-        print('got', E, L); sys.exit(1)
-EOF2
+lights_recovered "$info" || fail "sky=colour: E_sun / L_env not recovered"
 if out=$("$DFXTOOL" "$T/photo.exr" "$T/proxy.exr" "$T/strokes.exr" \
     --strokesolve:sundir=0,0.6,0.8:sky=colour:sky_colour=1,2 -o "$T/bad2.exr" 2>&1); then
     fail "a two-value sky_colour accepted"
